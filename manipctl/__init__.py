@@ -1,0 +1,43 @@
+"""manipctl: robot-arm control with python-control, after Aminzadeh Ghavifekr et al.
+
+A 2-link planar elbow arm hit by a constant unknown torque disturbance, and
+three controllers that reject it: (a) inverse dynamics with integral action,
+(b) a Lyapunov (Slotine-Li) controller with an integral disturbance estimate,
+(c) a discontinuous unit-vector Lyapunov controller.
+
+Typical use::
+
+    import manipctl as mc
+    res = mc.simulate("lyapunov", disturbance=(1.0, 0.5), t_final=30)
+    res.plot()
+"""
+
+from .arm import (ArmParams, coriolis_matrix, forward_dynamics,
+                  forward_kinematics, gravity, inverse_dynamics,
+                  kinetic_energy, mass_matrix, potential_energy, total_energy)
+from .blocks import (acceleration_disturbance, arm_system, closed_loop,
+                     connection_table, reference_system)
+from .controllers import (CONTROLLERS, DEFAULT_GAINS,
+                          discontinuous_controller,
+                          inverse_dynamics_controller, lyapunov_controller,
+                          make_controller, validate_gains)
+from .reference import (QuinticMove, Reference, SetPoint, Sinusoid,
+                        paper_reference)
+from .simulate import (ENGINES, ManipctlWarning, Scenario, SimulationError,
+                       SimulationResult, make_scenario, simulate)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ArmParams", "mass_matrix", "coriolis_matrix", "gravity",
+    "kinetic_energy", "potential_energy", "total_energy",
+    "forward_dynamics", "inverse_dynamics", "forward_kinematics",
+    "arm_system", "reference_system", "acceleration_disturbance",
+    "closed_loop", "connection_table",
+    "CONTROLLERS", "DEFAULT_GAINS", "inverse_dynamics_controller",
+    "lyapunov_controller", "discontinuous_controller", "make_controller",
+    "validate_gains",
+    "Reference", "Sinusoid", "SetPoint", "QuinticMove", "paper_reference",
+    "simulate", "make_scenario", "Scenario", "SimulationResult",
+    "SimulationError", "ManipctlWarning", "ENGINES",
+]

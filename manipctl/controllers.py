@@ -1,0 +1,318 @@
+"""The paper's three control laws, each as its own python-control system.
+
+Every controller reads the measured joint state and the reference through
+named signals and writes the joint torque ``tau``:
+
+============  ==========================================================
+inputs        ``q[0..1]``, ``dq[0..1]``, ``qd[0..1]``, ``dqd[0..1]``,
+              ``ddqd[0..1]``
+outputs       ``tau[0..1]``
+states        (a) ``z[0..1]``; (b) ``dhat[0..1]``; (c) none
+params        the gains, under the law's own names (``kd``, ``kp``, ...)
+============  ==========================================================
+
+Each controller carries its *own* model of the arm, bound in a closure and
+never exposed through ``params``: python-control merges the ``params`` of
+every subsystem of an interconnect into one flat dict, so a model parameter
+named like the plant's would silently be replaced by the true value and a
+payload on the true arm could never be unknown to the controller.
+"""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+import control as ct
+
+from .arm import (ArmParams, coriolis_apply_terms, gravity_terms,
+                  mass_terms)
+
+__all__ = [
+    "CONTROLLERS",
+    "DEFAULT_GAINS",
+    "inverse_dynamics_controller",
+    "lyapunov_controller",
+    "discontinuous_controller",
+    "make_controller",
+    "validate_gains",
+]
+
+#: Names of the three laws, as used by :func:`make_controller` and the CLI.
+CONTROLLERS = ("inverse-dynamics", "lyapunov", "discontinuous")
+
+#: The paper's gains (section 4); for (c), which the paper leaves open, those
+#: of (b), and ``eps = 0`` (the exact, sampled unit-vector law).
+DEFAULT_GAINS = {
+    "inverse-dynamics": {"kd": 12.0, "kp": 21.0, "ki": 10.0},
+    "lyapunov": {"kd": 2.0, "ki": 1.0, "lam": 2.0},
+    "discontinuous": {"kd": 2.0, "lam": 2.0, "eps": 0.0},
+}
+
+_SIGNALS_IN = ["q[0]", "q[1]", "dq[0]", "dq[1]", "qd[0]", "qd[1]",
+               "dqd[0]", "dqd[1]", "ddqd[0]", "ddqd[1]"]
+_SIGNALS_OUT = ["tau[0]", "tau[1]"]
+
+
+def validate_gains(controller, gains=None):
+    """Merge `gains` into the controller's defaults and check them.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`CONTROLLERS`.
+    gains : dict, optional
+        Gains to override, by name (see :data:`DEFAULT_GAINS`).
+
+    Returns
+    -------
+    dict
+        The complete gain set as floats.
+
+    Raises
+    ------
+    ValueError
+        If the controller or a gain name is unknown, or a gain is not finite
+        or not positive (``eps`` may be zero).
+    TypeError
+        If a gain is not a real number.
+    """
+    if controller not in DEFAULT_GAINS:
+        raise ValueError(
+            f"unknown controller {controller!r}; choose one of "
+            f"{', '.join(CONTROLLERS)}")
+    merged = dict(DEFAULT_GAINS[controller])
+    if gains is None:
+        gains = {}
+    if not isinstance(gains, dict):
+        raise TypeError(
+            f"gains must be a dict of name -> number, got {type(gains).__name__}")
+    for name, value in gains.items():
+        if name not in merged:
+            raise ValueError(
+                f"unknown gain {name!r} for controller {controller!r}; "
+                f"allowed: {', '.join(merged)}")
+        if isinstance(value, bool) or not isinstance(value, Real):
+            raise TypeError(
+                f"gain {name} must be a real number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ValueError(f"gain {name} must be finite, got {value}")
+        if name == "eps":
+            if value < 0:
+                raise ValueError(
+                    f"gain eps must be >= 0 (0 = exact sampled law), got {value}")
+        elif value <= 0:
+            raise ValueError(f"gain {name} must be positive, got {value}")
+        merged[name] = value
+    return merged
+
+
+def _model_constants(model):
+    if model is None:
+        model = ArmParams()
+    if not isinstance(model, ArmParams):
+        raise TypeError(
+            f"model must be an ArmParams, got {type(model).__name__}")
+    return model.lumped()
+
+
+def _slotine_li_feedforward(k, q1, q2, dq1, dq2, e1, e2, de1, de2,
+                            dqd1, dqd2, ddqd1, ddqd2, lam):
+    """Common part of laws (b) and (c): ``D xi'' + C xi' + G`` and sigma.
+
+    xi' = q_d' - lam q~ and sigma = q' - xi' (eq. 23).
+    """
+    dxi1 = dqd1 - lam * e1
+    dxi2 = dqd2 - lam * e2
+    ddxi1 = ddqd1 - lam * de1
+    ddxi2 = ddqd2 - lam * de2
+    d11, d12, d22 = mass_terms(k, q2)
+    c1, c2 = coriolis_apply_terms(k, q2, dq1, dq2, dxi1, dxi2)
+    g1, g2 = gravity_terms(k, q1, q2)
+    return (d11 * ddxi1 + d12 * ddxi2 + c1 + g1,
+            d12 * ddxi1 + d22 * ddxi2 + c2 + g2,
+            de1 + lam * e1, de2 + lam * e2)
+
+
+def inverse_dynamics_controller(kd=12.0, kp=21.0, ki=10.0, model=None,
+                                name="controller"):
+    """Inverse dynamics (computed torque) with integral action, eq. 2-3.
+
+    ``u = D(q) v + C(q, q') q' + G(q)`` with
+    ``v = q_d'' + kd (q_d' - q') + kp (q_d - q) + ki z`` and ``z' = q_d - q``.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Derivative, proportional and integral gains (eq. 5: ``K = k I``).
+        Defaults are the paper's, giving poles -1, -1, -10.
+    model : ArmParams, optional
+        The controller's model of the arm (default: the nominal Table I arm).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States ``z[0..1]`` (integral of ``q_d - q``); see the module docstring
+        for the signals.
+    """
+    gains = validate_gains("inverse-dynamics", {"kd": kd, "kp": kp, "ki": ki})
+    k = _model_constants(model)
+
+    def updfcn(t, x, u, params):
+        return (u[4] - u[0], u[5] - u[1])
+
+    def outfcn(t, x, u, params):
+        kd_, kp_, ki_ = params["kd"], params["kp"], params["ki"]
+        q1, q2, dq1, dq2 = u[0], u[1], u[2], u[3]
+        v1 = u[8] + kd_ * (u[6] - dq1) + kp_ * (u[4] - q1) + ki_ * x[0]
+        v2 = u[9] + kd_ * (u[7] - dq2) + kp_ * (u[5] - q2) + ki_ * x[1]
+        d11, d12, d22 = mass_terms(k, q2)
+        c1, c2 = coriolis_apply_terms(k, q2, dq1, dq2, dq1, dq2)
+        g1, g2 = gravity_terms(k, q1, q2)
+        return (d11 * v1 + d12 * v2 + c1 + g1,
+                d12 * v1 + d22 * v2 + c2 + g2)
+
+    return ct.nlsys(updfcn, outfcn, inputs=_SIGNALS_IN, outputs=_SIGNALS_OUT,
+                    states=["z[0]", "z[1]"], params=gains, name=name)
+
+
+def lyapunov_controller(kd=2.0, ki=1.0, lam=2.0, model=None,
+                        name="controller"):
+    """Lyapunov (Slotine-Li) law with integral disturbance estimate, eq. 23.
+
+    ``u = D(q) xi'' + C(q, q') xi' + G(q) - kd sigma - d_hat`` with
+    ``xi' = q_d' - lam q~``, ``sigma = q~' + lam q~`` and
+    ``d_hat' = +ki sigma``, ``d_hat(0) = 0``.  Eq. 8 as printed has
+    ``C xi`` and eq. 14 the opposite sign; both are corrected here (see the
+    errata).
+
+    Parameters
+    ----------
+    kd, ki, lam : float
+        Damping gain ``K_D = kd I``, estimator gain ``K_I = ki I`` and
+        ``Lambda = lam I``.  Defaults are the paper's (2, 1, 2).
+    model : ArmParams, optional
+        The controller's model of the arm (default: the nominal Table I arm).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States ``dhat[0..1]``, the disturbance estimate in N m.
+    """
+    gains = validate_gains("lyapunov", {"kd": kd, "ki": ki, "lam": lam})
+    k = _model_constants(model)
+
+    def updfcn(t, x, u, params):
+        lam_, ki_ = params["lam"], params["ki"]
+        return (ki_ * ((u[2] - u[6]) + lam_ * (u[0] - u[4])),
+                ki_ * ((u[3] - u[7]) + lam_ * (u[1] - u[5])))
+
+    def outfcn(t, x, u, params):
+        kd_ = params["kd"]
+        w1, w2, s1, s2 = _slotine_li_feedforward(
+            k, u[0], u[1], u[2], u[3], u[0] - u[4], u[1] - u[5],
+            u[2] - u[6], u[3] - u[7], u[6], u[7], u[8], u[9], params["lam"])
+        return (w1 - kd_ * s1 - x[0], w2 - kd_ * s2 - x[1])
+
+    return ct.nlsys(updfcn, outfcn, inputs=_SIGNALS_IN, outputs=_SIGNALS_OUT,
+                    states=["dhat[0]", "dhat[1]"], params=gains, name=name)
+
+
+def unit_vector(s1, s2, eps):
+    """Return ``s / ||s||`` (``eps = 0``, zero at ``s = 0``) or ``s / (||s|| + eps)``."""
+    norm = math.hypot(s1, s2)
+    denom = norm + eps
+    if denom == 0.0:
+        return 0.0, 0.0
+    return s1 / denom, s2 / denom
+
+
+def discontinuous_controller(kd=2.0, lam=2.0, eps=0.0, model=None,
+                             sample_time=1e-3, name="controller"):
+    """Discontinuous unit-vector Lyapunov law, eq. 21.
+
+    ``u = D(q) xi'' + C(q, q') xi' + G(q) - kd sigma / ||sigma||``, with
+    ``xi'`` and ``sigma`` as in eq. 23.  With ``V = sigma' D sigma / 2``,
+    ``V' = -kd ||sigma|| + sigma' d``: sigma reaches zero in finite time only
+    if ``||d|| < kd``.
+
+    Parameters
+    ----------
+    kd, lam : float
+        Switching gain and ``Lambda = lam I`` (defaults 2, 2: those of (b),
+        since the paper gives none).
+    eps : float
+        Boundary-layer width in rad/s.  ``eps = 0`` is the exact law, which
+        adaptive ODE solvers cannot integrate (it chatters): it is returned
+        as a *sampled* controller with period `sample_time` whose torque is
+        held between samples (zero-order hold).  ``eps > 0`` gives the smooth
+        continuous-time law ``sigma / (||sigma|| + eps)``.
+    model : ArmParams, optional
+        The controller's model of the arm (default: the nominal Table I arm).
+    sample_time : float
+        Sampling period in s of the exact law (default 1 ms); ignored when
+        ``eps > 0``.
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        A static system; discrete-time (``dt = sample_time``) when
+        ``eps = 0``, continuous-time otherwise.
+    """
+    gains = validate_gains("discontinuous", {"kd": kd, "lam": lam, "eps": eps})
+    if isinstance(sample_time, bool) or not isinstance(sample_time, Real):
+        raise TypeError(
+            f"sample_time must be a real number, got {sample_time!r}")
+    if not (math.isfinite(sample_time) and sample_time > 0):
+        raise ValueError(
+            f"sample_time must be positive and finite, got {sample_time}")
+    k = _model_constants(model)
+
+    def outfcn(t, x, u, params):
+        kd_ = params["kd"]
+        w1, w2, s1, s2 = _slotine_li_feedforward(
+            k, u[0], u[1], u[2], u[3], u[0] - u[4], u[1] - u[5],
+            u[2] - u[6], u[3] - u[7], u[6], u[7], u[8], u[9], params["lam"])
+        n1, n2 = unit_vector(s1, s2, params["eps"])
+        return (w1 - kd_ * n1, w2 - kd_ * n2)
+
+    dt = float(sample_time) if gains["eps"] == 0 else 0
+    return ct.nlsys(None, outfcn, inputs=_SIGNALS_IN, outputs=_SIGNALS_OUT,
+                    params=gains, dt=dt, name=name)
+
+
+def make_controller(controller, gains=None, model=None, sample_time=1e-3,
+                    name="controller"):
+    """Build one of the three controllers by name.
+
+    Parameters
+    ----------
+    controller : str
+        ``'inverse-dynamics'``, ``'lyapunov'`` or ``'discontinuous'``.
+    gains : dict, optional
+        Gains overriding the defaults (:data:`DEFAULT_GAINS`).
+    model : ArmParams, optional
+        The controller's model of the arm (default: nominal).
+    sample_time : float
+        Sampling period of the exact discontinuous law (s).
+    name : str
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+    """
+    g = validate_gains(controller, gains)
+    if controller == "inverse-dynamics":
+        return inverse_dynamics_controller(model=model, name=name, **g)
+    if controller == "lyapunov":
+        return lyapunov_controller(model=model, name=name, **g)
+    return discontinuous_controller(model=model, sample_time=sample_time,
+                                    name=name, **g)
