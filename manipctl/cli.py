@@ -1,0 +1,103 @@
+"""The ``manipctl`` command line: a thin argparse front over the API.
+
+Each sub-command lives in its own ``cli_*`` module, which provides
+``add_parser(subparsers)`` and sets ``func`` on its parser.  A handler that
+meets bad input raises ``ValueError`` or ``TypeError``; :func:`main` turns it
+into one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import warnings
+
+__all__ = ["main", "build_parser", "CLIError"]
+
+#: Modules that contribute sub-commands, in the order of ``manipctl --help``.
+_COMMAND_MODULES = (
+    "manipctl.cli_simulate",
+)
+
+
+class CLIError(ValueError):
+    """Bad command-line input (reported on one line, exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line and exit status 2."""
+
+    def error(self, message):
+        raise CLIError(f"{self.prog}: {message}")
+
+
+def build_parser():
+    """Build the ``manipctl`` argument parser with every sub-command.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    from . import __version__
+    parser = _Parser(
+        prog="manipctl",
+        description="Robot-arm disturbance rejection with python-control "
+                    "(three controllers for a 2-link elbow arm).")
+    parser.add_argument("--version", action="version",
+                        version=f"manipctl {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND",
+                                parser_class=_Parser)
+    sub.required = True
+    for name in _COMMAND_MODULES:
+        importlib.import_module(name).add_parser(sub)
+    return parser
+
+
+def main(argv=None):
+    """Run the command line.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status: 0 on success, 2 on bad input, 1 on a failed run.
+    """
+    from .simulate import ManipctlWarning, SimulationError
+
+    def show_warning(message, category, filename, lineno, file=None,
+                     line=None):
+        print(f"manipctl: warning: {message}", file=sys.stderr)
+
+    warnings.showwarning = show_warning
+    warnings.simplefilter("always", ManipctlWarning)
+    try:
+        args = build_parser().parse_args(argv)
+        status = args.func(args)
+    except (CLIError, ValueError, TypeError) as exc:
+        text = " ".join(str(exc).split())
+        if not text.startswith("manipctl"):
+            text = f"manipctl: error: {text}"
+        print(text, file=sys.stderr)
+        return 2
+    except SimulationError as exc:
+        print(f"manipctl: simulation failed: {' '.join(str(exc).split())}",
+              file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f"manipctl: error: {exc.strerror or exc}: "
+              f"{getattr(exc, 'filename', '') or ''}".rstrip(": "),
+              file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("manipctl: interrupted", file=sys.stderr)
+        return 130
+    return 0 if status is None else int(status)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
