@@ -1,0 +1,5 @@
+"""Linear analysis of the paper's controllers, held against the nonlinear simulation."""
+from .errortf import *  # noqa: F401,F403
+from .errortf import __all__ as _errortf_all
+
+__all__ = list(_errortf_all)

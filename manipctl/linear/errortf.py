@@ -1,0 +1,843 @@
+"""Eq. 6 as python-control objects: the error dynamics of controller (a).
+
+With a perfect model, the inverse-dynamics law with integral action (eq. 2-3)
+turns the arm into the decoupled linear error dynamics of eq. 4,
+
+.. math::
+
+    \\ddot{\\tilde q} + K_D \\dot{\\tilde q} + K_P \\tilde q
+    + K_I \\int_0^t \\tilde q\\, ds = \\delta, \\qquad
+    \\delta = D(q)^{-1} d,
+
+and, per joint with ``K = k I`` (eq. 5), the transfer function of eq. 6,
+
+.. math::
+
+    E_i(s) = \\frac{s}{s^3 + k_d s^2 + k_p s + k_i}\\, \\Delta_i(s).
+
+This module builds that transfer function (SISO and the 2x2 MIMO diagonal),
+a third-order state-space realization of eq. 4, the poles and a damping
+table, the step response to a step in delta with its peak and settling time,
+the frequency response, and a final-value helper that applies the final value
+theorem (eq. 7) only when it is valid.
+"""
+
+from __future__ import annotations
+
+import cmath
+import dataclasses
+import math
+from numbers import Real
+
+import control as ct
+import numpy as np
+
+__all__ = [
+    "PAPER_GAINS",
+    "FinalValue",
+    "DampingRow",
+    "error_polynomial",
+    "error_tf",
+    "error_tf_mimo",
+    "error_ss",
+    "error_poles",
+    "hurwitz_stable",
+    "damping_table",
+    "format_damping_table",
+    "error_step_response",
+    "error_step_info",
+    "error_frequency_response",
+    "final_value",
+    "error_final_value",
+    "analyze_error_tf",
+    "bode_figure",
+]
+
+#: The paper's gains for controller (a) (section 4): poles (s+1)^2 (s+10).
+PAPER_GAINS = {"kd": 12.0, "kp": 21.0, "ki": 10.0}
+
+
+def _gain(name, value):
+    if isinstance(value, bool) or not isinstance(value, Real):
+        raise TypeError(f"gain {name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"gain {name} must be finite, got {value}")
+    return value
+
+
+def _gains(kd, kp, ki):
+    return _gain("kd", kd), _gain("kp", kp), _gain("ki", ki)
+
+
+def _n_joints(n):
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    return n
+
+
+def error_polynomial(kd=12.0, kp=21.0, ki=10.0):
+    """Characteristic polynomial ``s^3 + kd s^2 + kp s + ki`` of eq. 4 / eq. 6.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Derivative, proportional and integral gains (``K = k I``, eq. 5).
+
+    Returns
+    -------
+    ndarray, shape (4,)
+        Coefficients, highest power first: ``[1, kd, kp, ki]``.
+
+    Notes
+    -----
+    It is the denominator of eq. 6 and the characteristic polynomial of the
+    third-order realization :func:`error_ss`.  The paper's gains give
+    ``(s + 1)^2 (s + 10) = s^3 + 12 s^2 + 21 s + 10``.
+
+    Examples
+    --------
+    >>> from manipctl.linear import error_polynomial
+    >>> error_polynomial(12, 21, 10).tolist()
+    [1.0, 12.0, 21.0, 10.0]
+    """
+    kd, kp, ki = _gains(kd, kp, ki)
+    return np.array([1.0, kd, kp, ki])
+
+
+def error_tf(kd=12.0, kp=21.0, ki=10.0):
+    """Eq. 6 for one joint: ``E(s) / Delta(s) = s / (s^3 + kd s^2 + kp s + ki)``.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+
+    Returns
+    -------
+    control.TransferFunction
+        SISO, input ``delta``, output ``e``.  The factor ``s`` is kept in the
+        numerator and never cancelled against the denominator, so ``ki = 0``
+        still shows its pole at the origin.
+
+    Notes
+    -----
+    Derived from eq. 4 with zero initial conditions: ``(s^2 + kd s + kp +
+    ki/s) E = Delta``.  The zero at ``s = 0`` is the integral action: a
+    constant delta gives zero steady error (eq. 7).
+
+    Examples
+    --------
+    >>> from manipctl.linear import error_tf
+    >>> G = error_tf()
+    >>> round(float(abs(G(1j))), 4)
+    0.0498
+    """
+    return ct.tf([1.0, 0.0], error_polynomial(kd, kp, ki),
+                 inputs="delta", outputs="e", name="eq6")
+
+
+def error_tf_mimo(kd=12.0, kp=21.0, ki=10.0, n=2):
+    """Eq. 6 for all joints: the ``n x n`` diagonal transfer matrix.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+    n : int
+        Number of joints (default 2).
+
+    Returns
+    -------
+    control.TransferFunction
+        MIMO, inputs ``delta[0..n-1]``, outputs ``e[0..n-1]``; off-diagonal
+        entries are zero (eq. 5 decouples the joints).
+
+    Notes
+    -----
+    python-control without Slycot cannot convert a MIMO transfer function to
+    state space; use :func:`error_ss` (the same system, realised directly)
+    for time responses.
+
+    Examples
+    --------
+    >>> from manipctl.linear import error_tf_mimo
+    >>> error_tf_mimo().ninputs
+    2
+    """
+    n = _n_joints(n)
+    den = error_polynomial(kd, kp, ki).tolist()
+    num = [[[1.0, 0.0] if i == j else [0.0] for j in range(n)]
+           for i in range(n)]
+    dens = [[den if i == j else [1.0] for j in range(n)] for i in range(n)]
+    return ct.tf(num, dens, inputs=[f"delta[{i}]" for i in range(n)],
+                 outputs=[f"e[{i}]" for i in range(n)], name="eq6_mimo")
+
+
+def error_ss(kd=12.0, kp=21.0, ki=10.0, n=2):
+    """Third-order-per-joint state-space realization of eq. 4.
+
+    States per joint ``i``: ``w[i] = integral of e_i``, ``e[i]``, ``de[i]``:
+
+    .. math::
+
+        \\dot w = e, \\quad \\dot e = \\dot e, \\quad
+        \\ddot e = -k_i w - k_p e - k_d \\dot e + \\delta.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+    n : int
+        Number of joints (default 2; ``n = 1`` gives a SISO system).
+
+    Returns
+    -------
+    control.StateSpace
+        Inputs ``delta[i]``, outputs ``e[i]``, states ``w[i], e[i], de[i]``
+        (joint-major order).
+
+    Notes
+    -----
+    The integrator state of controller (a) is ``z = -w`` (``z' = q_d - q``),
+    so a simulation with ``z(0) = 0`` starts this model at ``w(0) = 0``.  Use
+    it with :func:`control.initial_response` or
+    :func:`control.forced_response` for nonzero initial errors.
+
+    Examples
+    --------
+    >>> from manipctl.linear import error_ss
+    >>> error_ss().nstates
+    6
+    """
+    kd, kp, ki = _gains(kd, kp, ki)
+    n = _n_joints(n)
+    a = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [-ki, -kp, -kd]])
+    b = np.array([[0.0], [0.0], [1.0]])
+    c = np.array([[0.0, 1.0, 0.0]])
+    A = np.kron(np.eye(n), a)
+    B = np.kron(np.eye(n), b)
+    C = np.kron(np.eye(n), c)
+    D = np.zeros((n, n))
+    states = [f"{s}[{i}]" for i in range(n) for s in ("w", "e", "de")]
+    if n == 1:
+        return ct.ss(A, B, C, D, inputs="delta", outputs="e",
+                     states=["w", "e", "de"], name="eq4")
+    return ct.ss(A, B, C, D, inputs=[f"delta[{i}]" for i in range(n)],
+                 outputs=[f"e[{i}]" for i in range(n)], states=states,
+                 name="eq4")
+
+
+def error_poles(kd=12.0, kp=21.0, ki=10.0):
+    """Poles of eq. 6: the roots of ``s^3 + kd s^2 + kp s + ki``.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+
+    Returns
+    -------
+    ndarray of complex, shape (3,)
+        Sorted by real part, then imaginary part.
+
+    Notes
+    -----
+    A repeated root is computed with an error of order ``sqrt(eps)``
+    relative (the root of a polynomial with a double root is
+    ill-conditioned): the paper's double pole at -1 comes out as
+    ``-1 +- 1e-8``.  Compare polynomials (:func:`error_polynomial`) when
+    exactness matters.
+
+    Examples
+    --------
+    >>> from manipctl.linear import error_poles
+    >>> [round(p.real, 6) for p in error_poles(12, 21, 10)]
+    [-10.0, -1.0, -1.0]
+    """
+    roots = np.roots(error_polynomial(kd, kp, ki)).astype(complex)
+    return np.array(sorted(roots, key=lambda p: (p.real, p.imag)))
+
+
+def hurwitz_stable(kd=12.0, kp=21.0, ki=10.0):
+    """Routh-Hurwitz test of ``s^3 + kd s^2 + kp s + ki``, exact in the gains.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+
+    Returns
+    -------
+    stable : bool
+        True iff every root lies in the open left half-plane.
+    reason : str
+        The Routh condition that holds or fails, e.g. ``"kd*kp = 12 <= ki =
+        20"``.
+
+    Notes
+    -----
+    For a monic cubic the conditions are ``kd > 0``, ``ki > 0`` and
+    ``kd kp > ki`` (which together imply ``kp > 0``).  On the boundary
+    ``kd kp = ki`` two poles sit on the imaginary axis at
+    ``+- j sqrt(kp)``; with ``ki = 0`` one pole sits at the origin.
+
+    Examples
+    --------
+    >>> from manipctl.linear import hurwitz_stable
+    >>> hurwitz_stable(12, 21, 10)[0]
+    True
+    >>> hurwitz_stable(1, 1, 2)
+    (False, 'kd*kp = 1 <= ki = 2')
+    """
+    kd, kp, ki = _gains(kd, kp, ki)
+    if kd <= 0:
+        return False, f"kd = {kd:g} <= 0"
+    if ki <= 0:
+        return False, f"ki = {ki:g} <= 0"
+    if kd * kp <= ki:
+        return False, f"kd*kp = {kd * kp:g} <= ki = {ki:g}"
+    return True, f"kd = {kd:g} > 0, ki = {ki:g} > 0, kd*kp = {kd * kp:g} > ki"
+
+
+@dataclasses.dataclass(frozen=True)
+class DampingRow:
+    """One pole with its natural frequency and damping ratio.
+
+    Attributes
+    ----------
+    pole : complex
+        The pole.
+    wn : float
+        Natural frequency ``|p|`` in rad/s.
+    zeta : float
+        Damping ratio ``-Re(p) / |p|`` (1 for a stable real pole, negative
+        for an unstable one).
+    """
+
+    pole: complex
+    wn: float
+    zeta: float
+
+    def as_dict(self):
+        """Return the row as JSON-ready floats.
+
+        Returns
+        -------
+        dict
+            ``{"pole": [re, im], "wn": wn, "zeta": zeta}``.
+        """
+        return {"pole": [float(self.pole.real), float(self.pole.imag)],
+                "wn": float(self.wn), "zeta": float(self.zeta)}
+
+
+def damping_table(sys):
+    """Natural frequency and damping of every pole (``ct.damp`` without printing).
+
+    Parameters
+    ----------
+    sys : control.LTI
+        A continuous-time system, e.g. :func:`error_tf` or :func:`error_ss`.
+
+    Returns
+    -------
+    list of DampingRow
+        Sorted by natural frequency, then imaginary part.
+
+    Notes
+    -----
+    Uses :func:`control.damp` (``doprint=False``).  A pole at the origin has
+    ``wn = 0`` and an undefined damping ratio, reported as ``nan``.
+
+    Examples
+    --------
+    >>> from manipctl.linear import damping_table, error_tf
+    >>> [round(r.zeta, 3) for r in damping_table(error_tf())]
+    [1.0, 1.0, 1.0]
+    """
+    if not isinstance(sys, ct.LTI):
+        raise TypeError(f"sys must be a control LTI system, got "
+                        f"{type(sys).__name__}")
+    wn, zeta, poles = ct.damp(sys, doprint=False)
+    rows = []
+    for w, z, p in zip(wn, zeta, poles):
+        p = complex(p)
+        w = float(abs(p))
+        z = float(-p.real / w) if w > 0 else float("nan")
+        rows.append(DampingRow(p, w, z))
+    return sorted(rows, key=lambda r: (r.wn, r.pole.imag))
+
+
+def format_damping_table(rows):
+    """Format a damping table as fixed-width text.
+
+    Parameters
+    ----------
+    rows : list of DampingRow
+        From :func:`damping_table`.
+
+    Returns
+    -------
+    str
+        One header line and one line per pole.
+
+    Examples
+    --------
+    >>> from manipctl.linear import damping_table, error_tf, format_damping_table
+    >>> print(format_damping_table(damping_table(error_tf())).splitlines()[0])
+                  pole          wn (rad/s)     zeta
+    """
+    lines = [f"{'pole':>18}  {'wn (rad/s)':>18} {'zeta':>8}"]
+    for r in rows:
+        p = r.pole
+        sign = "+" if p.imag >= 0 else "-"
+        lines.append(f"{p.real:>10.5g} {sign}{abs(p.imag):>6.4g}j  "
+                     f"{r.wn:>18.6g} {r.zeta:>8.4g}")
+    return "\n".join(lines)
+
+
+def error_step_response(kd=12.0, kp=21.0, ki=10.0, T=None, delta=1.0):
+    """Error response of eq. 6 to a step of size `delta` in delta.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+    T : array_like, optional
+        Time points in s (default: chosen by python-control).
+    delta : float
+        Step size in rad/s^2 (default 1).
+
+    Returns
+    -------
+    control.TimeResponseData
+        Output ``e`` in rad.
+
+    Notes
+    -----
+    The Laplace transform is ``delta / (s^3 + kd s^2 + kp s + ki)``; for the
+    paper's gains, by partial fractions,
+    ``e(t) = delta (-e^{-t}/81 + t e^{-t}/9 + e^{-10 t}/81)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from manipctl.linear import error_step_response
+    >>> r = error_step_response(T=np.linspace(0, 30, 301))
+    >>> abs(float(r.outputs[-1])) < 1e-10
+    True
+    """
+    delta = _gain("delta", delta)
+    G = error_tf(kd, kp, ki)
+    if T is not None:
+        T = np.asarray(T, dtype=float)
+    resp = ct.step_response(G * delta if delta != 1.0 else G, T=T)
+    return resp
+
+
+def _step_eval(sys, t):
+    """Step response of a SISO state-space `sys` at times `t` (exact, expm)."""
+    from scipy.linalg import expm
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C,
+                                                       sys.D))
+    n = A.shape[0]
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    out = np.empty(t.shape)
+    # [[A, B], [0, 0]] exponentiated gives int_0^t e^{A s} ds B in its corner.
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n] = A
+    M[:n, n:] = B
+    for k, tk in enumerate(t):
+        x = expm(M * tk)[:n, n]
+        out[k] = (C @ x + D[:, 0])[0]
+    return out
+
+
+def error_step_info(kd=12.0, kp=21.0, ki=10.0, settling_threshold=0.02,
+                    delta=1.0):
+    """Peak, peak time and settling time of the error after a step in delta.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5); must be stable.
+    settling_threshold : float
+        Settling band as a fraction of the peak (default 2 %).
+    delta : float
+        Step size in rad/s^2 (default 1); the results scale with it.
+
+    Returns
+    -------
+    dict
+        ``Peak`` (rad, signed), ``PeakTime`` (s), ``SettlingTime`` (s, last
+        time ``|e|`` leaves ``settling_threshold * |Peak|``), ``SteadyStateValue``
+        (0 by eq. 7), ``IAE`` (integral of ``|e|``, rad s), and
+        ``ct_step_info``: :func:`control.step_info` of the tracking loop.
+
+    Raises
+    ------
+    ValueError
+        If the gains are not Hurwitz (the response does not settle).
+
+    Notes
+    -----
+    :func:`control.step_info` measures rise time and overshoot relative to
+    the final value, which is 0 here (eq. 7), so its figures are undefined
+    for eq. 6; this function measures relative to the peak instead.  The peak
+    is located on a dense grid and polished with a bounded scalar search on
+    the exact (matrix-exponential) step response.  ``ct_step_info`` is what
+    ``step_info`` is meant for: the tracking loop
+    ``(kd s^2 + kp s + ki) / (s^3 + kd s^2 + kp s + ki)`` from q_d to q.
+
+    Examples
+    --------
+    >>> from manipctl.linear import error_step_info
+    >>> info = error_step_info()
+    >>> round(info["PeakTime"], 4), round(info["Peak"], 5)
+    (1.1111, 0.03658)
+    """
+    from scipy.optimize import minimize_scalar
+    kd, kp, ki = _gains(kd, kp, ki)
+    delta = _gain("delta", delta)
+    thr = _gain("settling_threshold", settling_threshold)
+    if not 0 < thr < 1:
+        raise ValueError(
+            f"settling_threshold must be in (0, 1), got {settling_threshold}")
+    stable, why = hurwitz_stable(kd, kp, ki)
+    if not stable:
+        raise ValueError(f"eq. 6 is unstable for these gains ({why}): the "
+                         "step response does not settle")
+    sys = ct.ss(error_tf(kd, kp, ki))
+    slowest = max(p.real for p in error_poles(kd, kp, ki))
+    t_end = 12.0 / -slowest + 10.0 / max(abs(p) for p in error_poles(kd, kp, ki))
+    t = np.linspace(0.0, t_end, 6001)
+    y = ct.step_response(sys, T=t).outputs
+    i = int(np.argmax(np.abs(y)))
+    lo, hi = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)]
+    sgn = 1.0 if y[i] >= 0 else -1.0
+    opt = minimize_scalar(lambda s: -sgn * _step_eval(sys, s)[0],
+                          bounds=(lo, hi), method="bounded",
+                          options={"xatol": 1e-12})
+    t_peak = float(opt.x)
+    peak = float(_step_eval(sys, t_peak)[0])
+    outside = np.nonzero(np.abs(y) > thr * abs(peak))[0]
+    t_settle = float(t[outside[-1] + 1]) if outside.size else 0.0
+    iae = float(np.trapezoid(np.abs(y), t)) if hasattr(np, "trapezoid") \
+        else float(np.trapz(np.abs(y), t))
+    tracking = ct.tf([kd, kp, ki], error_polynomial(kd, kp, ki))
+    return {"Peak": peak * delta, "PeakTime": t_peak,
+            "SettlingTime": t_settle, "SteadyStateValue": 0.0,
+            "IAE": iae * abs(delta), "ct_step_info": ct.step_info(tracking)}
+
+
+def error_frequency_response(kd=12.0, kp=21.0, ki=10.0, omega=None):
+    """Frequency response of eq. 6 (the data of a Bode plot).
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+    omega : array_like, optional
+        Frequencies in rad/s (default: 400 points from 0.01 to 100).
+
+    Returns
+    -------
+    control.FrequencyResponseData
+        ``G(j omega)``; ``.magnitude``, ``.phase`` and ``.complex`` as usual.
+
+    Notes
+    -----
+    The zero at the origin makes ``|G(j omega)| -> 0`` as ``omega -> 0``:
+    eq. 6 rejects constant disturbances (eq. 7) but passes a periodic delta
+    at the reference's harmonics, which is what
+    :func:`manipctl.linear.harmonic_residual_check` uses.
+
+    Examples
+    --------
+    >>> from manipctl.linear import error_frequency_response
+    >>> fr = error_frequency_response(omega=[0.5, 1.0, 2.0])
+    >>> fr.magnitude.shape
+    (3,)
+    """
+    if omega is None:
+        omega = np.logspace(-2, 2, 400)
+    omega = np.asarray(omega, dtype=float).reshape(-1)
+    if omega.size == 0 or not np.all(np.isfinite(omega)) or np.any(omega < 0):
+        raise ValueError("omega must be a non-empty array of finite, "
+                         "non-negative frequencies")
+    G = error_tf(kd, kp, ki)
+    # Built explicitly: ct.frequency_response reads a 2-element list as
+    # frequency *limits*.
+    resp = np.array([complex(G(1j * w)) for w in omega])
+    return ct.frd(resp, omega, inputs="delta", outputs="e", name="eq6")
+
+
+@dataclasses.dataclass(frozen=True)
+class FinalValue:
+    """Outcome of the final value theorem.
+
+    Attributes
+    ----------
+    value : float, ndarray or None
+        The final value, or None when the theorem does not apply.
+    valid : bool
+        True iff every pole of ``s Y(s)`` lies in the open left half-plane.
+    reason : str
+        Why the theorem applies or not.
+    """
+
+    value: object
+    valid: bool
+    reason: str
+
+    def as_dict(self):
+        """Return a JSON-ready dict.
+
+        Returns
+        -------
+        dict
+            ``{"final_value": ..., "final_value_valid": ..., "final_value_reason": ...}``.
+        """
+        v = self.value
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        return {"final_value": v, "final_value_valid": bool(self.valid),
+                "final_value_reason": self.reason}
+
+
+def _fmt_pole(p):
+    p = complex(p)
+    scale = 1e-9 * max(1.0, abs(p))
+    re = 0.0 if abs(p.real) < scale else p.real
+    if abs(p.imag) < scale:
+        return f"{re:.6g}"
+    p = complex(re, p.imag)
+    sign = "+" if p.imag >= 0 else "-"
+    return f"{p.real:.6g}{sign}{abs(p.imag):.6g}j"
+
+
+def final_value(sys, amplitude=1.0, tol=1e-9):
+    """Final value of the step response of `sys`, when the theorem applies.
+
+    For a step input of size ``c``, ``y(inf) = lim_{s->0} s G(s) c / s =
+    G(0) c``, valid only if every pole of ``s Y(s) = G(s) c`` is in the open
+    left half-plane.
+
+    Parameters
+    ----------
+    sys : control.LTI
+        Continuous-time system; for a transfer function, its poles are the
+        roots of its denominators as given (no cancellation).
+    amplitude : float or array_like
+        Step size ``c`` (a vector for a MIMO system, one entry per input).
+    tol : float
+        A pole counts as in the closed right half-plane if
+        ``Re(p) >= -tol * max(1, |p|)`` (so a numerically perturbed
+        imaginary-axis pole is not mistaken for a stable one).
+
+    Returns
+    -------
+    FinalValue
+        ``value`` is ``G(0) c`` (float for SISO, ndarray otherwise) or None.
+
+    Notes
+    -----
+    Eq. 7 of the paper applies this to eq. 6 with ``c = delta_i``.  See
+    :func:`error_final_value`, which decides stability exactly (Routh).
+
+    Examples
+    --------
+    >>> import control as ct
+    >>> from manipctl.linear import final_value
+    >>> final_value(ct.tf([1], [1, 2])).value
+    0.5
+    >>> final_value(ct.tf([1], [1, -2])).valid
+    False
+    """
+    if not isinstance(sys, ct.LTI):
+        raise TypeError(f"sys must be a control LTI system, got "
+                        f"{type(sys).__name__}")
+    if not ct.isctime(sys, strict=False):
+        raise ValueError("final_value needs a continuous-time system")
+    c = np.asarray(amplitude, dtype=float).reshape(-1)
+    if not np.all(np.isfinite(c)):
+        raise ValueError(f"amplitude must be finite, got {amplitude!r}")
+    if c.size == 1 and sys.ninputs > 1:
+        c = np.repeat(c, sys.ninputs)
+    if c.size != sys.ninputs:
+        raise ValueError(f"amplitude must have {sys.ninputs} entries, "
+                         f"got {c.size}")
+    poles = np.asarray(ct.poles(sys), dtype=complex)
+    bad = [p for p in poles if p.real >= -tol * max(1.0, abs(p))]
+    if bad:
+        worst = max(bad, key=lambda p: p.real)
+        return FinalValue(None, False,
+                          f"pole at {_fmt_pole(worst)} in the closed right "
+                          "half-plane: the response does not settle, the "
+                          "final value theorem does not apply")
+    gain = np.asarray(ct.dcgain(sys), dtype=float).reshape(sys.noutputs,
+                                                            sys.ninputs)
+    value = gain @ c
+    if sys.noutputs == 1 and sys.ninputs == 1:
+        value = float(value[0])
+    slowest = max(poles, key=lambda p: p.real) if poles.size else None
+    reason = (f"all {poles.size} poles of s*Y(s) in the open left half-plane"
+              + (f" (slowest {_fmt_pole(slowest)})" if slowest is not None
+                 else ""))
+    return FinalValue(value, True, reason)
+
+
+def error_final_value(kd=12.0, kp=21.0, ki=10.0, delta=1.0):
+    """Eq. 7: final tracking error after a step ``delta`` in delta, if it exists.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+    delta : float
+        Step size in rad/s^2 (default 1).
+
+    Returns
+    -------
+    FinalValue
+        ``value = 0.0`` (the zero of eq. 6 at the origin) when the gains are
+        Hurwitz; otherwise ``value = None``, ``valid = False`` and a reason
+        naming the offending pole, e.g. ``"pole at 0 in the closed right
+        half-plane (ki = 0 <= 0) ..."``.
+
+    Notes
+    -----
+    ``s E(s) = delta s / (s^3 + kd s^2 + kp s + ki)``: the theorem applies
+    iff the cubic is Hurwitz, decided exactly by :func:`hurwitz_stable`
+    (``kd > 0``, ``ki > 0``, ``kd kp > ki``) rather than from floating-point
+    roots.  With ``ki = 0`` the ``s`` cancels formally, but the integrator
+    state of eq. 4 then has a pole at the origin (it ramps), so the
+    realization is not internally stable and the theorem is not applied.
+
+    Examples
+    --------
+    >>> from manipctl.linear import error_final_value
+    >>> error_final_value(12, 21, 10).value
+    0.0
+    >>> error_final_value(1, 1, 2).valid
+    False
+    """
+    kd, kp, ki = _gains(kd, kp, ki)
+    delta = _gain("delta", delta)
+    stable, why = hurwitz_stable(kd, kp, ki)
+    if stable:
+        return FinalValue(0.0 * delta, True,
+                          "all poles of s*E(s) in the open left half-plane "
+                          f"(Routh: {why}); e(inf) = G(0) delta = 0 by the "
+                          "zero of eq. 6 at s = 0")
+    poles = error_poles(kd, kp, ki)
+    worst = max(poles, key=lambda p: p.real)
+    if ki == 0:
+        worst = 0j
+    return FinalValue(None, False,
+                      f"pole at {_fmt_pole(worst)} in the closed right "
+                      f"half-plane ({why}): the error does not settle, the "
+                      "final value theorem does not apply")
+
+
+def analyze_error_tf(kd=12.0, kp=21.0, ki=10.0):
+    """Everything about eq. 6 for one gain set, as JSON-ready data.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+
+    Returns
+    -------
+    dict
+        ``gains``, ``numerator``, ``denominator``, ``poles`` (``[[re, im],
+        ...]``), ``zeros``, ``stable``, ``stability_reason``, ``damping``
+        (rows of :class:`DampingRow`), ``step_info`` (None if unstable),
+        ``final_value``, ``final_value_valid``, ``final_value_reason``.
+
+    Notes
+    -----
+    This is what ``manipctl errortf`` prints (eq. 6 and eq. 7).
+
+    Examples
+    --------
+    >>> from manipctl.linear import analyze_error_tf
+    >>> out = analyze_error_tf()
+    >>> out["final_value"], out["final_value_valid"]
+    (0.0, True)
+    """
+    kd, kp, ki = _gains(kd, kp, ki)
+    G = error_tf(kd, kp, ki)
+    stable, why = hurwitz_stable(kd, kp, ki)
+    info = None
+    if stable:
+        si = error_step_info(kd, kp, ki)
+        info = {k: float(v) for k, v in si.items() if k != "ct_step_info"}
+    out = {
+        "gains": {"kd": kd, "kp": kp, "ki": ki},
+        "numerator": [1.0, 0.0],
+        "denominator": error_polynomial(kd, kp, ki).tolist(),
+        "poles": [[float(p.real), float(p.imag)]
+                  for p in error_poles(kd, kp, ki)],
+        "zeros": [[float(complex(z).real), float(complex(z).imag)]
+                  for z in ct.zeros(G)],
+        "stable": stable,
+        "stability_reason": why,
+        "damping": [r.as_dict() for r in damping_table(G)],
+        "step_info": info,
+    }
+    out.update(error_final_value(kd, kp, ki).as_dict())
+    return out
+
+
+def bode_figure(kd=12.0, kp=21.0, ki=10.0, omega=None, harmonics=None):
+    """Bode plot of eq. 6 on a :class:`matplotlib.figure.Figure`.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 5).
+    omega : array_like, optional
+        Frequencies in rad/s (default 0.01 to 100).
+    harmonics : array_like, optional
+        Frequencies to mark (e.g. the reference's harmonics ``k omega_0``).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Magnitude (dB) and phase (deg) axes.
+
+    Notes
+    -----
+    Drawn without pyplot, so it is safe in threads and in tests.
+
+    Examples
+    --------
+    >>> from manipctl.linear import bode_figure
+    >>> len(bode_figure().axes)
+    2
+    """
+    from matplotlib.figure import Figure
+    fr = error_frequency_response(kd, kp, ki, omega)
+    w = fr.omega
+    g = np.asarray(fr.complex).reshape(-1)
+    fig = Figure(figsize=(6.4, 5.0))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    ax1.semilogx(w, 20 * np.log10(np.abs(g)))
+    ax2.semilogx(w, np.degrees(np.unwrap(np.angle(g))))
+    if harmonics is not None:
+        G = error_tf(kd, kp, ki)
+        for h in np.asarray(harmonics, dtype=float).reshape(-1):
+            if h > 0:
+                gh = complex(G(1j * h))
+                ax1.plot(h, 20 * np.log10(abs(gh)), "o", color="C3")
+                ax2.plot(h, math.degrees(cmath.phase(gh)), "o", color="C3")
+    ax1.set_ylabel("|E/Delta| (dB)")
+    ax2.set_ylabel("phase (deg)")
+    ax2.set_xlabel("omega (rad/s)")
+    ax1.set_title(f"eq. 6: s/(s^3 + {kd:g} s^2 + {kp:g} s + {ki:g})")
+    for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    return fig
