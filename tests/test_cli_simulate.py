@@ -1,0 +1,98 @@
+"""`manipctl simulate` end to end, in a subprocess as a user runs it."""
+
+import csv
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import manipctl as mc
+from manipctl.cli import main
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "manipctl", *args],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_simulate_csv_and_plot(tmp_path):
+    out_csv, out_png = tmp_path / "run.csv", tmp_path / "run.png"
+    p = run_cli("simulate", "--controller", "lyapunov", "--disturbance", "1",
+                "0.5", "--t-final", "3", "--payload", "0.2",
+                "--csv", str(out_csv), "--plot", str(out_png))
+    assert p.returncode == 0, p.stderr
+    assert "max |error| over the last 2 s" in p.stdout
+    assert "peak |u|" in p.stdout
+    with open(out_csv) as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["t", "q1", "q2", "dq1", "dq2", "q1_des", "q2_des",
+                       "u1", "u2", "dhat1", "dhat2"]
+    data = np.array(rows[1:], dtype=float)
+    assert data.shape == (3 * 100 + 1, 11)
+    # the CSV holds the API's numbers for the same scenario
+    res = mc.simulate("lyapunov", disturbance=(1, 0.5), t_final=3.0,
+                      payload=0.2)
+    np.testing.assert_allclose(data[:, 1], res.q[0], rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(data[:, 9], res.dhat[0], rtol=1e-8, atol=1e-10)
+    assert out_png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_simulate_row_count_non_integer_horizon(tmp_path):
+    out = tmp_path / "a.csv"
+    p = run_cli("simulate", "--t-final", "0.255", "--csv", str(out))
+    assert p.returncode == 0, p.stderr
+    lines = out.read_text().splitlines()
+    assert lines[0].endswith("z1,z2")
+    assert len(lines) == 1 + 26 + 1  # header, t = 0..0.25 step 0.01, final
+    assert float(lines[-1].split(",")[0]) == pytest.approx(0.255)
+
+
+def test_simulate_discontinuous_warns_on_large_d():
+    p = run_cli("simulate", "--controller", "discontinuous", "--gains",
+                "eps=0.05", "--disturbance", "3", "0", "--t-final", "0.2")
+    assert p.returncode == 0
+    assert "warning" in p.stderr and "kd" in p.stderr
+
+
+@pytest.mark.parametrize("args, phrase", [
+    (["--controller", "pid"], "invalid choice"),
+    (["--gains", "kd=abc"], "must be a number"),
+    (["--gains", "kx=1"], "unknown gain"),
+    (["--gains", "kd"], "name=value"),
+    (["--gains", "kd=1,kd=2"], "twice"),
+    (["--gains", "kd=-1"], "must be positive"),
+    (["--gains", "kd=nan"], "finite"),
+    (["--disturbance", "1"], "expected 2 arguments"),
+    (["--disturbance", "1", "inf"], "finite"),
+    (["--t-final", "0"], "t_final must be positive"),
+    (["--t-final", "-3"], "t_final must be positive"),
+    (["--initial-state", "0", "0", "0", "x"], "must be a number"),
+    (["--payload", "-1"], "non-negative"),
+    (["--sample-time", "0"], "sample_time must be positive"),
+    (["--csv", "/nonexistent-dir/x.csv"], "does not exist"),
+    (["--plot", "out.txt"], "extension"),
+    (["--gains", "__import__('os').system('echo pwned')"], "name=value"),
+])
+def test_simulate_bad_input(args, phrase, capsys):
+    # in-process (same main() as the console script), for speed
+    argv = ["simulate", *args] if "--t-final" in args else \
+        ["simulate", "--t-final", "0.1", *args]
+    status = main(argv)
+    out, err = capsys.readouterr()
+    assert status == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert phrase in lines[0]
+    assert "Traceback" not in err and "pwned" not in out
+
+
+def test_bad_input_in_subprocess_has_no_traceback():
+    p = run_cli("simulate", "--gains", "kd=abc")
+    assert p.returncode == 2
+    assert p.stderr.strip() == "manipctl: error: gain kd must be a number, got 'abc'"
+
+
+def test_no_command_is_usage_error():
+    p = run_cli()
+    assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
