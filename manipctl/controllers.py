@@ -108,6 +108,16 @@ def validate_gains(controller, gains=None):
     return merged
 
 
+def _scalar_io(sys):
+    """Mark `sys` as taking plain float sequences (see manipctl.blocks).
+
+    Its ``updfcn``/``outfcn`` only index ``x`` and ``u`` and return tuples of
+    floats, so the lean interconnect may pass them lists instead of arrays.
+    """
+    sys.scalar_io = True
+    return sys
+
+
 def _model_constants(model):
     if model is None:
         model = ArmParams()
@@ -133,6 +143,53 @@ def _slotine_li_feedforward(k, q1, q2, dq1, dq2, e1, e2, de1, de2,
     return (d11 * ddxi1 + d12 * ddxi2 + c1 + g1,
             d12 * ddxi1 + d22 * ddxi2 + c2 + g2,
             de1 + lam * e1, de2 + lam * e2)
+
+
+# ---------------------------------------------------------------------------
+# Control-law kernels.  Plain-float arithmetic, like the arm kernels: the
+# python-control blocks below call them, and manipctl.fast compiles the very
+# same functions with numba, so each law is written once.
+# ---------------------------------------------------------------------------
+
+def inverse_dynamics_law(k, kd, kp, ki, q1, q2, dq1, dq2, qd1, qd2,
+                         dqd1, dqd2, ddqd1, ddqd2, z1, z2):
+    """Torque of law (a), eq. 2-3, as two floats (kernel).
+
+    ``u = D v + C q' + G`` with ``v = q_d'' + kd (q_d' - q') + kp (q_d - q)
+    + ki z``.
+    """
+    v1 = ddqd1 + kd * (dqd1 - dq1) + kp * (qd1 - q1) + ki * z1
+    v2 = ddqd2 + kd * (dqd2 - dq2) + kp * (qd2 - q2) + ki * z2
+    d11, d12, d22 = mass_terms(k, q2)
+    c1, c2 = coriolis_apply_terms(k, q2, dq1, dq2, dq1, dq2)
+    g1, g2 = gravity_terms(k, q1, q2)
+    return (d11 * v1 + d12 * v2 + c1 + g1,
+            d12 * v1 + d22 * v2 + c2 + g2)
+
+
+def lyapunov_law(k, kd, lam, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2,
+                 ddqd1, ddqd2, dhat1, dhat2):
+    """Torque of law (b), eq. 23, as two floats (kernel)."""
+    w1, w2, s1, s2 = _slotine_li_feedforward(
+        k, q1, q2, dq1, dq2, q1 - qd1, q2 - qd2, dq1 - dqd1, dq2 - dqd2,
+        dqd1, dqd2, ddqd1, ddqd2, lam)
+    return (w1 - kd * s1 - dhat1, w2 - kd * s2 - dhat2)
+
+
+def lyapunov_estimate_rate(ki, lam, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2):
+    """``d_hat' = ki sigma`` of law (b), eq. 23, as two floats (kernel)."""
+    return (ki * ((dq1 - dqd1) + lam * (q1 - qd1)),
+            ki * ((dq2 - dqd2) + lam * (q2 - qd2)))
+
+
+def discontinuous_law(k, kd, lam, eps, q1, q2, dq1, dq2, qd1, qd2, dqd1,
+                      dqd2, ddqd1, ddqd2):
+    """Torque of law (c), eq. 21 (boundary layer `eps`), as two floats (kernel)."""
+    w1, w2, s1, s2 = _slotine_li_feedforward(
+        k, q1, q2, dq1, dq2, q1 - qd1, q2 - qd2, dq1 - dqd1, dq2 - dqd2,
+        dqd1, dqd2, ddqd1, ddqd2, lam)
+    n1, n2 = unit_vector(s1, s2, eps)
+    return (w1 - kd * n1, w2 - kd * n2)
 
 
 def inverse_dynamics_controller(kd=12.0, kp=21.0, ki=10.0, model=None,
@@ -165,18 +222,13 @@ def inverse_dynamics_controller(kd=12.0, kp=21.0, ki=10.0, model=None,
         return (u[4] - u[0], u[5] - u[1])
 
     def outfcn(t, x, u, params):
-        kd_, kp_, ki_ = params["kd"], params["kp"], params["ki"]
-        q1, q2, dq1, dq2 = u[0], u[1], u[2], u[3]
-        v1 = u[8] + kd_ * (u[6] - dq1) + kp_ * (u[4] - q1) + ki_ * x[0]
-        v2 = u[9] + kd_ * (u[7] - dq2) + kp_ * (u[5] - q2) + ki_ * x[1]
-        d11, d12, d22 = mass_terms(k, q2)
-        c1, c2 = coriolis_apply_terms(k, q2, dq1, dq2, dq1, dq2)
-        g1, g2 = gravity_terms(k, q1, q2)
-        return (d11 * v1 + d12 * v2 + c1 + g1,
-                d12 * v1 + d22 * v2 + c2 + g2)
+        return inverse_dynamics_law(
+            k, params["kd"], params["kp"], params["ki"], u[0], u[1], u[2],
+            u[3], u[4], u[5], u[6], u[7], u[8], u[9], x[0], x[1])
 
-    return ct.nlsys(updfcn, outfcn, inputs=_SIGNALS_IN, outputs=_SIGNALS_OUT,
-                    states=["z[0]", "z[1]"], params=gains, name=name)
+    return _scalar_io(ct.nlsys(
+        updfcn, outfcn, inputs=_SIGNALS_IN, outputs=_SIGNALS_OUT,
+        states=["z[0]", "z[1]"], params=gains, name=name))
 
 
 def lyapunov_controller(kd=2.0, ki=1.0, lam=2.0, model=None,
@@ -208,19 +260,17 @@ def lyapunov_controller(kd=2.0, ki=1.0, lam=2.0, model=None,
     k = _model_constants(model)
 
     def updfcn(t, x, u, params):
-        lam_, ki_ = params["lam"], params["ki"]
-        return (ki_ * ((u[2] - u[6]) + lam_ * (u[0] - u[4])),
-                ki_ * ((u[3] - u[7]) + lam_ * (u[1] - u[5])))
+        return lyapunov_estimate_rate(params["ki"], params["lam"], u[0], u[1],
+                                      u[2], u[3], u[4], u[5], u[6], u[7])
 
     def outfcn(t, x, u, params):
-        kd_ = params["kd"]
-        w1, w2, s1, s2 = _slotine_li_feedforward(
-            k, u[0], u[1], u[2], u[3], u[0] - u[4], u[1] - u[5],
-            u[2] - u[6], u[3] - u[7], u[6], u[7], u[8], u[9], params["lam"])
-        return (w1 - kd_ * s1 - x[0], w2 - kd_ * s2 - x[1])
+        return lyapunov_law(k, params["kd"], params["lam"], u[0], u[1], u[2],
+                            u[3], u[4], u[5], u[6], u[7], u[8], u[9], x[0],
+                            x[1])
 
-    return ct.nlsys(updfcn, outfcn, inputs=_SIGNALS_IN, outputs=_SIGNALS_OUT,
-                    states=["dhat[0]", "dhat[1]"], params=gains, name=name)
+    return _scalar_io(ct.nlsys(
+        updfcn, outfcn, inputs=_SIGNALS_IN, outputs=_SIGNALS_OUT,
+        states=["dhat[0]", "dhat[1]"], params=gains, name=name))
 
 
 def unit_vector(s1, s2, eps):
@@ -276,16 +326,14 @@ def discontinuous_controller(kd=2.0, lam=2.0, eps=0.0, model=None,
     k = _model_constants(model)
 
     def outfcn(t, x, u, params):
-        kd_ = params["kd"]
-        w1, w2, s1, s2 = _slotine_li_feedforward(
-            k, u[0], u[1], u[2], u[3], u[0] - u[4], u[1] - u[5],
-            u[2] - u[6], u[3] - u[7], u[6], u[7], u[8], u[9], params["lam"])
-        n1, n2 = unit_vector(s1, s2, params["eps"])
-        return (w1 - kd_ * n1, w2 - kd_ * n2)
+        return discontinuous_law(k, params["kd"], params["lam"],
+                                 params["eps"], u[0], u[1], u[2], u[3], u[4],
+                                 u[5], u[6], u[7], u[8], u[9])
 
     dt = float(sample_time) if gains["eps"] == 0 else 0
-    return ct.nlsys(None, outfcn, inputs=_SIGNALS_IN, outputs=_SIGNALS_OUT,
-                    params=gains, dt=dt, name=name)
+    return _scalar_io(ct.nlsys(None, outfcn, inputs=_SIGNALS_IN,
+                               outputs=_SIGNALS_OUT, params=gains, dt=dt,
+                               name=name))
 
 
 def make_controller(controller, gains=None, model=None, sample_time=1e-3,

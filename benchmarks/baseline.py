@@ -1,0 +1,105 @@
+"""The baseline a user would write: numpy right-hand side + ``solve_ivp``.
+
+Controller (a) -- inverse dynamics with integral action, eq. 2-3 -- on the
+Table I arm, tracking eq. 22, written from the paper with plain ``np.array``
+operations and deliberately independent of the manipctl package, so the
+benchmark compares the package against code a student would write.
+"""
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+# Table I
+M1 = M2 = 1.0
+I1 = I2 = 0.25
+L1 = 0.5
+LC1 = LC2 = 0.25
+G0 = 9.81
+
+
+def arm_terms(q, dq):
+    """Return ``D(q)``, ``C(q, dq)`` and ``G(q)`` of eq. 1 as numpy arrays.
+
+    Parameters
+    ----------
+    q, dq : ndarray, shape (2,)
+        Joint angles (rad) and velocities (rad/s).
+
+    Returns
+    -------
+    D : ndarray, shape (2, 2)
+    C : ndarray, shape (2, 2)
+    G : ndarray, shape (2,)
+    """
+    c2 = np.cos(q[1])
+    d11 = M1 * LC1**2 + M2 * (L1**2 + LC2**2 + 2 * L1 * LC2 * c2) + I1 + I2
+    d12 = M2 * (LC2**2 + L1 * LC2 * c2) + I2
+    d22 = M2 * LC2**2 + I2
+    D = np.array([[d11, d12], [d12, d22]])
+    h = -M2 * L1 * LC2 * np.sin(q[1])
+    C = np.array([[h * dq[1], h * (dq[0] + dq[1])], [-h * dq[0], 0.0]])
+    G = np.array([(M1 * LC1 + M2 * L1) * G0 * np.cos(q[0])
+                  + M2 * LC2 * G0 * np.cos(q[0] + q[1]),
+                  M2 * LC2 * G0 * np.cos(q[0] + q[1])])
+    return D, C, G
+
+
+def make_rhs(kd=12.0, kp=21.0, ki=10.0, d=(0.0, 0.0)):
+    """Closed-loop right-hand side of controller (a) with the arm.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of eq. 3.
+    d : sequence of 2 floats
+        Constant torque disturbance in N m.
+
+    Returns
+    -------
+    callable
+        ``rhs(t, x)`` with ``x = (q1, q2, dq1, dq2, z1, z2)``.
+    """
+    d = np.asarray(d, dtype=float)
+
+    def rhs(t, x):
+        q, dq, z = x[0:2], x[2:4], x[4:6]
+        qd = 0.5 * np.array([np.sin(t), np.cos(t)])
+        dqd = 0.5 * np.array([np.cos(t), -np.sin(t)])
+        ddqd = -qd
+        D, C, G = arm_terms(q, dq)
+        v = ddqd + kd * (dqd - dq) + kp * (qd - q) + ki * z
+        u = D @ v + C @ dq + G
+        ddq = np.linalg.solve(D, u + d - C @ dq - G)
+        return np.concatenate([dq, ddq, qd - q])
+
+    return rhs
+
+
+def run_baseline(t_final=10.0, rtol=1e-8, atol=1e-10, kd=12.0, kp=21.0,
+                 ki=10.0, d=(0.0, 0.0)):
+    """Simulate controller (a) with ``solve_ivp`` (RK45) on a 100 Hz grid.
+
+    Parameters
+    ----------
+    t_final : float
+        Simulated time in s.
+    rtol, atol : float
+        Solver tolerances.
+    kd, kp, ki : float
+        Gains of eq. 3.
+    d : sequence of 2 floats
+        Constant torque disturbance in N m.
+
+    Returns
+    -------
+    t : ndarray, shape (N,)
+    x : ndarray, shape (6, N)
+    nfev : int
+    """
+    n = int(np.ceil(t_final * 100 - 1e-9))
+    t_eval = np.append(np.arange(n) / 100.0, t_final)
+    sol = solve_ivp(make_rhs(kd, kp, ki, d), (0.0, t_final), np.zeros(6),
+                    method="RK45", t_eval=t_eval, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise RuntimeError(sol.message)
+    return sol.t, sol.y, sol.nfev
