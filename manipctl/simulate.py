@@ -225,24 +225,49 @@ class _WorkLimit(Exception):
 
 
 class _Budget:
-    """Counts right-hand-side evaluations and watches the clock."""
+    """Counts right-hand-side evaluations, watches the clock, detects stalls.
 
-    def __init__(self, max_evals, max_wall):
+    A stall (step sizes collapsing on a chattering or stiff loop) is caught
+    early: every ``window`` evaluations the rate of progress in simulated
+    time is extrapolated, and if finishing at that rate would exceed
+    `max_evals` the run stops at once instead of grinding to the bound.
+    """
+
+    window = 4096
+
+    def __init__(self, max_evals, max_wall, t_final=None):
         self.max_evals = max_evals
         self.max_wall = max_wall
+        self.t_final = t_final
         self.count = 0
         self.start = _time.perf_counter()
+        self.t_max = 0.0
+        self._t_mark = 0.0
+        self._count_mark = 0
 
-    def tick(self, n=1):
-        self.count += n
+    def tick(self, t=None):
+        self.count += 1
+        if t is not None and t > self.t_max:
+            self.t_max = t
         if self.count > self.max_evals:
             raise _WorkLimit(
                 f"stopped after {self.max_evals} right-hand-side evaluations "
-                "(max_rhs_evals)")
-        if (self.count & 0x3FF) == 0 and \
-                _time.perf_counter() - self.start > self.max_wall:
-            raise _WorkLimit(
-                f"stopped after {self.max_wall:g} s of wall time (max_wall_time)")
+                f"(max_rhs_evals) at t = {self.t_max:.6g} s")
+        if self.count - self._count_mark >= self.window:
+            if _time.perf_counter() - self.start > self.max_wall:
+                raise _WorkLimit(
+                    f"stopped after {self.max_wall:g} s of wall time "
+                    f"(max_wall_time) at t = {self.t_max:.6g} s")
+            if self.t_final is not None:
+                rate = (self.t_max - self._t_mark) / (self.count - self._count_mark)
+                remaining = self.t_final - self.t_max
+                if remaining > 0 and (rate <= 0 or self.count + remaining / rate
+                                      > self.max_evals):
+                    raise _WorkLimit(
+                        f"stalled at t = {self.t_max:.6g} s: progress of "
+                        f"{rate:.3g} s per evaluation would need more than "
+                        f"max_rhs_evals = {self.max_evals} evaluations")
+            self._t_mark, self._count_mark = self.t_max, self.count
 
 
 def _real(name, value, *, positive=False, nonneg=False):
@@ -490,6 +515,25 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
                     max_wall_time=max_wall_time, state_bound=state_bound)
 
 
+def _stability_hint(scenario):
+    """Explain a divergence by the linear verdict on the gains, if there is one."""
+    if scenario.controller != "inverse-dynamics":
+        return ("The linear analysis guarantees stability for any positive "
+                "gains of this law; look at the disturbance, the payload or "
+                "the initial state.")
+    g = scenario.gains
+    kd, kp, ki = g["kd"], g["kp"], g["ki"]
+    from .design.routh import routh_array
+    verdict = routh_array([1.0, kd, kp, ki])
+    if verdict.classification == "stable":
+        return (f"Routh says s^3 + {kd:g} s^2 + {kp:g} s + {ki:g} is stable, "
+                "so the divergence is nonlinear (model mismatch or a large "
+                "disturbance).")
+    return (f"Routh verdict on eq. 6, s^3 + {kd:g} s^2 + {kp:g} s + {ki:g}: "
+            f"{verdict.classification} ({verdict.rhp} right-half-plane roots; "
+            f"stability needs kd*kp > ki, here {kd * kp:g} vs {ki:g}).")
+
+
 def _bound_event(bound):
     def event(t, x):
         return bound - np.max(np.abs(x))
@@ -526,6 +570,9 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
     """
     qd, dqd, _ = scenario.reference.sample(t)
     names = _state_names(scenario.controller)
+    if diverged_time is not None:
+        message = (f"diverged: a state left +-{scenario.state_bound:g} at "
+                   f"t = {diverged_time:.6g} s. {_stability_hint(scenario)}")
     d = scenario.disturbance
     inputs = np.repeat(d[:, None], t.size, axis=1)
     outputs = np.vstack([x[:4], qd, dqd, u])
@@ -550,7 +597,7 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
 def _integrate(fun, span, x0, t_eval, scenario, budget):
     """solve_ivp with the work and state bounds; returns the solution."""
     def counted(t, x):
-        budget.tick()
+        budget.tick(t)
         return fun(t, x)
 
     try:
@@ -584,7 +631,8 @@ def _run_block(scenario):
     def fun(t, x):
         return rhs(t, x, d)
 
-    budget = _Budget(scenario.max_rhs_evals, scenario.max_wall_time)
+    budget = _Budget(scenario.max_rhs_evals, scenario.max_wall_time,
+                     scenario.t_final)
     sol = _integrate(fun, (0.0, scenario.t_final), scenario.x0,
                      scenario.t_eval, scenario, budget)
     t, x = sol.t, sol.y
@@ -619,7 +667,8 @@ def _run_sampled(scenario):
     T = scenario.sample_time
     n_samples = int(math.ceil(scenario.t_final / T - 1e-9))
     t_eval = scenario.t_eval
-    budget = _Budget(scenario.max_rhs_evals, scenario.max_wall_time)
+    budget = _Budget(scenario.max_rhs_evals, scenario.max_wall_time,
+                     scenario.t_final)
 
     def control(t, x):
         r = ref._out(t, (), ())

@@ -213,8 +213,17 @@ def test_unstable_gains_diverge_and_are_flagged():
                       t_final=60.0, state_bound=50.0)
     assert res.diverged
     assert 0 < res.diverged_time < 60.0
+    assert "Routh" in res.message and "unstable" in res.message
     assert np.max(np.abs(np.vstack([res.q, res.dq]))[:, -1]) == \
         pytest.approx(50.0, rel=1e-6)
+
+
+def test_chattering_stall_is_caught_early():
+    # A vanishing boundary layer makes the adaptive solver's steps collapse;
+    # the stall detector stops it long before max_rhs_evals is spent.
+    with pytest.raises(mc.SimulationError, match="stalled"):
+        mc.simulate("discontinuous", {"eps": 1e-9}, disturbance=(1.0, 0.5),
+                    t_final=10.0)
 
 
 def test_work_bound_raises_simulation_error():
