@@ -23,6 +23,7 @@ from .controllers import (CONTROLLERS, DEFAULT_GAINS,
                           make_controller, validate_gains)
 from .reference import (QuinticMove, Reference, SetPoint, Sinusoid,
                         paper_reference)
+from .free_motion import simulate_free
 from .simulate import (ENGINES, ManipctlWarning, Scenario, SimulationError,
                        SimulationResult, make_scenario, simulate)
 
@@ -39,5 +40,5 @@ __all__ = [
     "validate_gains",
     "Reference", "Sinusoid", "SetPoint", "QuinticMove", "paper_reference",
     "simulate", "make_scenario", "Scenario", "SimulationResult",
-    "SimulationError", "ManipctlWarning", "ENGINES",
+    "SimulationError", "ManipctlWarning", "ENGINES", "simulate_free",
 ]

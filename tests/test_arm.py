@@ -249,3 +249,19 @@ def test_params_immutable():
 def test_bad_arrays(func, args, exc, phrase):
     with pytest.raises(exc, match=phrase):
         func(*args)
+
+
+def test_free_motion_conserves_energy_and_warns_when_loose():
+    import warnings as _w
+
+    from manipctl.free_motion import simulate_free
+    with _w.catch_warnings():
+        _w.simplefilter("error")
+        resp = simulate_free(initial_state=(0.9, -0.4, 1.0, -0.5), t_final=4.0)
+    assert resp.energy_drift < 1e-6
+    assert np.ptp(resp.states[0]) > 0.5
+    # Loose tolerances drift: the health check must say so.
+    with pytest.warns(mc.ManipctlWarning, match="energy drift"):
+        loose = simulate_free(initial_state=(0.9, -0.4, 1.0, -0.5),
+                              t_final=4.0, rtol=1e-2, atol=1e-2)
+    assert loose.energy_drift > 1e-6

@@ -1,0 +1,87 @@
+"""The uncontrolled arm: free motion, with an energy-conservation health check.
+
+With ``u = d = 0`` the arm is a conservative system, so its total energy is a
+first integral.  A simulation that drifts in energy beyond a tolerance is
+numerically suspect, and :func:`simulate_free` says so with a warning.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import control as ct
+import numpy as np
+
+from .arm import ArmParams, total_energy
+from .blocks import arm_system
+from .simulate import ManipctlWarning, SimulationError, _real, _vector
+
+__all__ = ["simulate_free"]
+
+
+def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
+                  rtol=1e-9, atol=1e-11, energy_tol=1e-6, n_points=501):
+    """Simulate the unforced arm (``u = d = 0``) and check energy conservation.
+
+    Parameters
+    ----------
+    arm : ArmParams, optional
+        The arm (default Table I).
+    initial_state : sequence of 4 floats
+        ``(q1, q2, dq1, dq2)`` at t = 0.
+    t_final : float
+        Simulated time in s.
+    rtol, atol : float
+        Solver tolerances (RK45).
+    energy_tol : float
+        Largest acceptable energy drift, relative to ``max(1 J, |E(0)|)``.
+    n_points : int
+        Number of output points.
+
+    Returns
+    -------
+    control.TimeResponseData
+        The arm's response, with two extra attributes: ``energy`` (J, one
+        value per output time) and ``energy_drift`` (max relative drift).
+
+    Warns
+    -----
+    ManipctlWarning
+        If the energy drift exceeds `energy_tol`.
+
+    Raises
+    ------
+    SimulationError
+        If the solver fails.
+    """
+    if arm is None:
+        arm = ArmParams()
+    if not isinstance(arm, ArmParams):
+        raise TypeError(f"arm must be an ArmParams, got {type(arm).__name__}")
+    x0 = _vector("initial_state", initial_state, 4)
+    t_final = _real("t_final", t_final, positive=True)
+    rtol = _real("rtol", rtol, positive=True)
+    atol = _real("atol", atol, positive=True)
+    energy_tol = _real("energy_tol", energy_tol, positive=True)
+    if isinstance(n_points, bool) or not isinstance(n_points, int) \
+            or n_points < 2:
+        raise ValueError(f"n_points must be an integer >= 2, got {n_points!r}")
+    T = np.linspace(0.0, t_final, n_points)
+    resp = ct.input_output_response(
+        arm_system(arm), T, np.zeros((4, T.size)), x0,
+        solve_ivp_method="RK45",
+        solve_ivp_kwargs={"rtol": rtol, "atol": atol})
+    if not resp.success:
+        raise SimulationError(f"free-motion simulation failed: {resp.message}")
+    x = resp.states
+    energy = np.array([total_energy(arm, xi[:2], xi[2:]) for xi in x.T])
+    scale = max(1.0, abs(energy[0]))
+    drift = float(np.max(np.abs(energy - energy[0])) / scale)
+    resp.energy = energy
+    resp.energy_drift = drift
+    if drift > energy_tol:
+        warnings.warn(
+            f"energy drift {drift:.2e} of the unforced arm exceeds "
+            f"energy_tol = {energy_tol:.1e}: the result is numerically suspect; "
+            "tighten rtol/atol", ManipctlWarning, stacklevel=2)
+    return resp
