@@ -1,0 +1,68 @@
+"""Every course notebook runs top to bottom and checks its own results.
+
+The notebooks are MyST Markdown text files (``notebooks/NN-*.md``); jupytext
+reads each into a notebook, nbclient executes it in a fresh kernel with a
+per-cell timeout.  Every notebook must contain at least one code cell that
+asserts something about its results, and every notebook must show figures
+(an inherited ``MPLBACKEND=Agg`` would silently turn them into text).
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.md"))
+
+jupytext = pytest.importorskip("jupytext")
+nbclient = pytest.importorskip("nbclient")
+
+CELL_TIMEOUT = 300
+
+
+def _kernel_env():
+    env = dict(os.environ)
+    env.pop("MPLBACKEND", None)
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    return env
+
+
+def test_there_are_at_least_seven_lessons():
+    assert len(NOTEBOOKS) >= 7, [p.name for p in NOTEBOOKS]
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_structure(path):
+    nb = jupytext.read(path)
+    text = path.read_text(encoding="utf-8")
+    assert "Learning goals" in text.split("```{code-cell}")[0], \
+        "a lesson opens with its learning goals"
+    assert re.search(r"^## Exercises", text, re.M), "a lesson ends with exercises"
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert any(re.search(r"^\s*assert ", c.source, re.M) for c in code
+               if "solution" not in c.metadata.get("tags", [])), \
+        "at least one (non-solution) cell asserts something about the results"
+    assert any("solution" in c.metadata.get("tags", []) for c in code), \
+        "solutions live in cells tagged 'solution'"
+
+
+@pytest.mark.timeout(900)
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_executes(path, tmp_path):
+    nb = jupytext.read(path)
+    client = nbclient.NotebookClient(
+        nb, timeout=CELL_TIMEOUT, kernel_name="python3",
+        resources={"metadata": {"path": str(tmp_path)}},
+        allow_errors=False, record_timing=False)
+    # The kernel gets this environment minus MPLBACKEND (see module doc).
+    client.execute(env=_kernel_env())
+    images = sum(1 for c in nb.cells if c.cell_type == "code"
+                 for o in c.get("outputs", [])
+                 if "image/png" in o.get("data", {}))
+    assert images >= 1, "no figure was rendered (MPLBACKEND leaking in?)"
+
