@@ -243,11 +243,13 @@ def error_poles(kd=12.0, kp=21.0, ki=10.0):
 
     Notes
     -----
-    A repeated root is computed with an error of order ``sqrt(eps)``
-    relative (the root of a polynomial with a double root is
-    ill-conditioned): the paper's double pole at -1 comes out as
-    ``-1 +- 1e-8``.  Compare polynomials (:func:`error_polynomial`) when
-    exactness matters.
+    A repeated root is ill-conditioned: ``numpy.roots`` returns the paper's
+    double pole at -1 as ``-1 +- 7e-9j`` (an error of order ``sqrt(eps)``).
+    A cluster of ``m`` roots closer than ``1e-4`` (relative) is therefore
+    polished: a root of multiplicity ``m`` of ``p`` is a simple root of the
+    derivative ``p^(m-1)`` (``3 (s + 1)(s + 7)`` here), which is accepted
+    only if ``p`` vanishes there to rounding.  Compare polynomials
+    (:func:`error_polynomial`) when exactness matters.
 
     Examples
     --------
@@ -255,8 +257,44 @@ def error_poles(kd=12.0, kp=21.0, ki=10.0):
     >>> [round(p.real, 6) for p in error_poles(12, 21, 10)]
     [-10.0, -1.0, -1.0]
     """
-    roots = np.roots(error_polynomial(kd, kp, ki)).astype(complex)
+    poly = error_polynomial(kd, kp, ki)
+    roots = _polish_multiple_roots(poly, np.roots(poly).astype(complex))
     return np.array(sorted(roots, key=lambda p: (p.real, p.imag)))
+
+
+def _polish_multiple_roots(poly, roots, cluster_tol=1e-4):
+    """Replace a cluster of ``m`` nearly equal roots by one root of p^(m-1).
+
+    A root of multiplicity ``m`` of ``p`` is a *simple* (well-conditioned)
+    root of the derivative ``p^(m-1)``; it is accepted only if ``p`` vanishes
+    there to rounding.
+    """
+    roots = list(roots)
+    out, used = [], [False] * len(roots)
+    scale = np.sum(np.abs(poly))
+    for i, r in enumerate(roots):
+        if used[i]:
+            continue
+        tol = cluster_tol * max(1.0, abs(r))
+        members = [j for j in range(len(roots))
+                   if not used[j] and abs(roots[j] - r) < tol]
+        for j in members:
+            used[j] = True
+        m = len(members)
+        if m > 1:
+            centre = np.mean([roots[j] for j in members])
+            deriv = np.polyder(poly, m - 1)
+            cands = np.roots(deriv).astype(complex) if deriv.size > 1 \
+                else np.array([centre])
+            best = complex(cands[np.argmin(np.abs(cands - centre))])
+            if abs(best.imag) < tol:
+                best = complex(best.real, 0.0)
+            mag = max(1.0, abs(best)) ** (len(poly) - 1)
+            if abs(np.polyval(poly, best)) <= 1e-12 * scale * mag:
+                out += [best] * m
+                continue
+        out += [roots[j] for j in members]
+    return np.array(out, dtype=complex)
 
 
 def hurwitz_stable(kd=12.0, kp=21.0, ki=10.0):
@@ -358,7 +396,8 @@ def damping_table(sys):
     if not isinstance(sys, ct.LTI):
         raise TypeError(f"sys must be a control LTI system, got "
                         f"{type(sys).__name__}")
-    wn, zeta, poles = ct.damp(sys, doprint=False)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        wn, zeta, poles = ct.damp(sys, doprint=False)
     rows = []
     for w, z, p in zip(wn, zeta, poles):
         p = complex(p)

@@ -32,6 +32,7 @@ from ..arm import ArmParams, mass_matrix
 from ..blocks import closed_loop
 from ..controllers import make_controller, validate_gains
 from ..reference import SetPoint, paper_reference
+from .errortf import _polish_multiple_roots
 
 __all__ = [
     "default_q_star",
@@ -451,7 +452,8 @@ def analytic_closed_loop_poles(controller="inverse-dynamics", gains=None,
         J22 = -np.linalg.solve(D, dD @ Di_d)[1]
         p2 = np.polysub(p, [0.0, 0.0, J22, 0.0])
         charpoly = np.polymul(p, p2)
-        poles = np.concatenate([np.roots(p), np.roots(p2)])
+        poles = np.concatenate([_polish_multiple_roots(p, np.roots(p)),
+                                _polish_multiple_roots(p2, np.roots(p2))])
     elif controller == "lyapunov":
         quartic = lyapunov_polynomial(g["kd"], g["ki"], q, arm)
         charpoly = np.polymul(quartic, np.polymul([1, g["lam"]],
