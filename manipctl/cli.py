@@ -18,6 +18,7 @@ __all__ = ["main", "build_parser", "CLIError"]
 #: Modules that contribute sub-commands, in the order of ``manipctl --help``.
 _COMMAND_MODULES = (
     "manipctl.cli_simulate",
+    "manipctl.cli_linear",
 )
 
 
