@@ -1,0 +1,244 @@
+"""Linear-analysis and design results for the reproduction, by calling their APIs.
+
+Nothing here re-derives a result: the checks are those of
+:mod:`manipctl.linear` (eq. 6 against the nonlinear loop, the harmonic
+residual of (a) under a constant d, the frozen model of (b) and its
+``d_hat -> d``) and the stability verdicts are :mod:`manipctl.design`'s
+Routh arrays of (a)'s cubic ``s^3 + kd s^2 + kp s + ki`` and of (b)'s
+frozen-linear-model polynomial.  When a module is missing the section is
+returned as ``{"available": False, "note": "not available: <module> missing"}``
+and the page says so.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+import numpy as np
+
+from ..controllers import CONTROLLERS, DEFAULT_GAINS
+
+__all__ = [
+    "missing",
+    "linear_checks",
+    "stability_verdicts",
+    "final_value_eq7",
+    "run_analysis",
+    "ANALYSIS_TASKS",
+]
+
+
+def missing(module, what=None):
+    """The placeholder of a section whose module is not installed.
+
+    Parameters
+    ----------
+    module : str
+        Dotted module name.
+    what : str, optional
+        The missing attribute, if the module exists but lacks it.
+
+    Returns
+    -------
+    dict
+        ``{"available": False, "note": "not available: ... missing"}``.
+    """
+    name = f"{module}.{what}" if what else module
+    return {"available": False, "note": f"not available: {name} missing"}
+
+
+def _load(module, *names):
+    """Import `names` from `module`, or return a :func:`missing` placeholder."""
+    try:
+        mod = importlib.import_module(module)
+    except ImportError:
+        return None, missing(module)
+    out = []
+    for n in names:
+        if not hasattr(mod, n):
+            return None, missing(module, n)
+        out.append(getattr(mod, n))
+    return out, None
+
+
+def _floats(x):
+    return [float(v) for v in np.asarray(x, dtype=float).reshape(-1)]
+
+
+def linear_checks(disturbance=(1.0, 0.5)):
+    """The three linear-vs-nonlinear checks of :mod:`manipctl.linear`.
+
+    Parameters
+    ----------
+    disturbance : sequence of 2 floats
+        Constant torque disturbance (N m) for the residual and (b) checks.
+
+    Returns
+    -------
+    list of dict
+        One row a check: ``name``, ``controller``, ``quantity``,
+        ``predicted``, ``simulated``, ``difference`` (lists per joint or a
+        single float), ``agreement`` (text) and ``available``; a missing
+        module gives one placeholder row.
+    """
+    funcs, gap = _load("manipctl.linear", "exactness_check",
+                       "harmonic_residual_check", "lyapunov_check")
+    if gap:
+        return [dict(gap, name="linear checks")]
+    exactness_check, harmonic_residual_check, lyapunov_check = funcs
+    d = tuple(float(v) for v in disturbance)
+    rows = []
+    ex = exactness_check()
+    rows.append({
+        "available": True, "name": "exactness", "controller": "inverse-dynamics",
+        "quantity": "max |q~| with constant delta = "
+                    f"{_floats(ex.delta)} rad/s^2 (rad)",
+        "predicted": float(np.max(np.abs(ex.predicted))),
+        "simulated": ex.scale, "difference": ex.difference,
+        "agreement": f"max |nonlinear - eq. 6| = {ex.difference:.3g} rad",
+    })
+    hr = harmonic_residual_check(d)
+    rows.append({
+        "available": True, "name": "harmonic residual",
+        "controller": "inverse-dynamics",
+        "quantity": f"steady residual amplitude, d = {list(d)} N m (rad)",
+        "predicted": _floats(hr.predicted), "simulated": _floats(hr.simulated),
+        "difference": _floats(np.asarray(hr.predicted) - hr.simulated),
+        "relative_difference": _floats(hr.difference),
+        "final_value_eq7": hr.final_value.value,
+        "agreement": "relative difference "
+                     + ", ".join(f"{v:+.2e}" for v in hr.difference)
+                     + f" (eq. 7 predicts {hr.final_value.value:g})",
+    })
+    ly = lyapunov_check(d)
+    rows.append({
+        "available": True, "name": "frozen model of (b)",
+        "controller": "lyapunov",
+        "quantity": f"max |e| at q* = {_floats(ly.q_star)} under step d (rad)",
+        "predicted": float(np.max(np.abs(ly.predicted))),
+        "simulated": float(np.max(np.abs(ly.simulated))),
+        "difference": ly.difference,
+        "relative_difference": ly.relative_difference,
+        "agreement": f"relative difference {ly.relative_difference:.3g}; "
+                     f"d_hat difference {ly.dhat_difference:.3g} N m",
+    })
+    if ly.paper_dhat is not None:
+        rows.append({
+            "available": True, "name": "d_hat -> d on eq. 22",
+            "controller": "lyapunov",
+            "quantity": f"d_hat(T = {float(ly.paper_t[-1]):g} s) (N m)",
+            "predicted": list(d), "simulated": _floats(ly.paper_dhat[:, -1]),
+            "difference": _floats(ly.paper_dhat[:, -1] - np.asarray(d)),
+            "agreement": "max |d_hat - d| = "
+                         f"{float(np.max(ly.paper_dhat_error)):.3g} N m",
+        })
+    return rows
+
+
+def _routh_row(controller, polynomial, label, routh_array):
+    r = routh_array(polynomial)
+    return {
+        "available": True, "controller": controller, "polynomial": label,
+        "coefficients": _floats(polynomial),
+        "first_column": [float(x) for x in r.first_column],
+        "sign_changes": int(r.sign_changes),
+        "classification": r.classification,
+    }
+
+
+def stability_verdicts():
+    """Routh verdict of each controller's default gain set.
+
+    (a): the cubic ``s^3 + kd s^2 + kp s + ki`` of eq. 6; (b): the quartic
+    ``det(D(q*) s^2 + kd s + ki)`` of its frozen linear model at ``q* =
+    q_d(0)`` (the remaining poles are ``-lambda`` twice); (c) is
+    discontinuous and has no characteristic polynomial: its verdict is the
+    finite-time condition ``||d|| < kd`` (reported by the caller).
+
+    Returns
+    -------
+    list of dict
+        One row per controller with ``polynomial``, ``coefficients``,
+        ``first_column``, ``sign_changes``, ``classification``, ``poles``
+        (``[re, im]`` pairs) and ``available``; placeholders where a module
+        is missing.
+    """
+    rows = []
+    rfun, gap = _load("manipctl.design", "routh_array")
+    if gap:
+        rfun, gap = _load("manipctl.design.routh", "routh_array")
+    lin, lgap = _load("manipctl.linear", "error_polynomial", "error_poles",
+                      "lyapunov_polynomial", "lyapunov_poles")
+    if gap or lgap:
+        note = (gap or lgap)["note"]
+        for c in CONTROLLERS[:2]:
+            rows.append({"available": False, "controller": c, "note": note})
+    else:
+        (routh_array,) = rfun
+        error_polynomial, error_poles, lyapunov_polynomial, lyapunov_poles = lin
+        ga, gb = DEFAULT_GAINS["inverse-dynamics"], DEFAULT_GAINS["lyapunov"]
+        row = _routh_row("inverse-dynamics",
+                         error_polynomial(ga["kd"], ga["kp"], ga["ki"]),
+                         "s^3 + kd s^2 + kp s + ki (eq. 6)", routh_array)
+        row["poles"] = [[float(p.real), float(p.imag)]
+                        for p in error_poles(ga["kd"], ga["kp"], ga["ki"])]
+        rows.append(row)
+        row = _routh_row("lyapunov", lyapunov_polynomial(gb["kd"], gb["ki"]),
+                         "det(D(q*) s^2 + kd s + ki), q* = q_d(0)", routh_array)
+        row["poles"] = [[float(p.real), float(p.imag)] for p in
+                        lyapunov_poles(gb["kd"], gb["ki"], gb["lam"])]
+        rows.append(row)
+    gc = DEFAULT_GAINS["discontinuous"]
+    rows.append({
+        "available": True, "controller": "discontinuous",
+        "polynomial": "none (discontinuous law)", "coefficients": None,
+        "first_column": None, "sign_changes": None,
+        "classification": f"finite-time if ||d|| < kd = {gc['kd']:g}",
+        "poles": None,
+    })
+    return rows
+
+
+def final_value_eq7():
+    """Eq. 7 by the package's final-value helper, for (a)'s default gains.
+
+    Returns
+    -------
+    dict
+        ``value``, ``valid``, ``reason`` and ``available``.
+    """
+    funcs, gap = _load("manipctl.linear", "error_final_value")
+    if gap:
+        return gap
+    g = DEFAULT_GAINS["inverse-dynamics"]
+    fv = funcs[0](g["kd"], g["kp"], g["ki"])
+    return {"available": True, "value": fv.value, "valid": bool(fv.valid),
+            "reason": fv.reason}
+
+
+#: The analysis sections, by name (each a picklable top-level function).
+ANALYSIS_TASKS = ("linear_checks", "stability_verdicts", "final_value_eq7")
+
+
+def run_analysis(name, disturbance=(1.0, 0.5)):
+    """Run one analysis section by name (a worker entry point).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`ANALYSIS_TASKS`.
+    disturbance : sequence of 2 floats
+        Disturbance for :func:`linear_checks`.
+
+    Returns
+    -------
+    object
+        The section's result.
+    """
+    if name == "linear_checks":
+        return linear_checks(disturbance)
+    if name == "stability_verdicts":
+        return stability_verdicts()
+    if name == "final_value_eq7":
+        return final_value_eq7()
+    raise ValueError(f"unknown analysis section {name!r}")

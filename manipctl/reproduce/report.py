@@ -1,0 +1,377 @@
+"""Tables (Markdown, CSV, JSON), the index page and the stdout summary.
+
+Everything written here is deterministic: numbers are rounded to
+:data:`SIGNIFICANT` significant digits (CSV/JSON) or 4 (Markdown), rows come
+in a fixed order, keys are sorted where order is not meaningful, and no
+timestamps or paths outside the output folder appear.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+
+from .metrics import METRIC_COLUMNS
+from .scenarios import CONTROLLER_LABELS, SCENARIO_LABELS
+
+__all__ = [
+    "SIGNIFICANT",
+    "round_value",
+    "metric_rows",
+    "TABLE_COLUMNS",
+    "metrics_csv",
+    "checks_csv",
+    "stability_csv",
+    "results_json",
+    "results_markdown",
+    "index_markdown",
+    "summary_text",
+]
+
+#: Significant digits of the CSV and JSON tables.
+SIGNIFICANT = 6
+
+#: Columns of the comparison table, in order.
+TABLE_COLUMNS = (("controller", ""), ("scenario", ""), ("t_final", "s"),
+                 ("d1", "N m"), ("d2", "N m"), ("payload", "kg")) \
+    + METRIC_COLUMNS + (("diverged", ""),)
+
+
+def round_value(x, digits=SIGNIFICANT):
+    """Round a number to `digits` significant digits (recursively for lists/dicts).
+
+    Parameters
+    ----------
+    x : object
+        A float, int, bool, str, None, or a list/tuple/dict of those.
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    object
+        The same structure with every float rounded (``-0.0`` becomes
+        ``0.0``; non-finite floats become None).
+    """
+    if isinstance(x, bool) or x is None or isinstance(x, str):
+        return x
+    if isinstance(x, dict):
+        return {k: round_value(v, digits) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [round_value(v, digits) for v in x]
+    if isinstance(x, int):
+        return x
+    x = float(x)
+    if not math.isfinite(x):
+        return None
+    y = float(f"{x:.{digits}g}")
+    return 0.0 if y == 0 else y
+
+
+def metric_rows(specs, metrics):
+    """The comparison table as a list of dicts (unrounded).
+
+    Parameters
+    ----------
+    specs : sequence of RunSpec
+        The runs, in table order.
+    metrics : dict
+        Run key -> :func:`~manipctl.reproduce.metrics.compute_metrics` dict.
+
+    Returns
+    -------
+    list of dict
+        Keys of :data:`TABLE_COLUMNS`.
+    """
+    rows = []
+    for s in specs:
+        row = {"controller": s.controller, "scenario": s.scenario,
+               "t_final": s.t_final, "d1": s.disturbance[0],
+               "d2": s.disturbance[1], "payload": s.payload}
+        row.update(metrics[s.key])
+        rows.append({name: row[name] for name, _ in TABLE_COLUMNS})
+    return rows
+
+
+def _cell(v, digits=SIGNIFICANT):
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (list, tuple)):
+        return " ".join(_cell(x, digits) for x in v)
+    if isinstance(v, int):
+        return str(v)
+    r = round_value(v, digits)
+    return "" if r is None else f"{r:.{digits}g}"
+
+
+def _csv(header, rows):
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        w.writerow([_cell(r.get(h)) for h in header])
+    return buf.getvalue()
+
+
+def metrics_csv(rows):
+    """The comparison table as CSV text.
+
+    Parameters
+    ----------
+    rows : list of dict
+        From :func:`metric_rows`.
+
+    Returns
+    -------
+    str
+        Header of :data:`TABLE_COLUMNS` names; numbers with
+        :data:`SIGNIFICANT` significant digits, empty cells for None,
+        ``yes``/``no`` for ``diverged``.
+    """
+    return _csv([n for n, _ in TABLE_COLUMNS], rows)
+
+
+_CHECK_COLUMNS = ("name", "controller", "quantity", "predicted", "simulated",
+                  "difference", "agreement")
+_STABILITY_COLUMNS = ("controller", "polynomial", "coefficients",
+                      "first_column", "sign_changes", "classification")
+
+
+def checks_csv(checks):
+    """The linear-vs-nonlinear checks as CSV text (vectors space-separated).
+
+    Parameters
+    ----------
+    checks : list of dict
+        From :func:`manipctl.reproduce.analysis.linear_checks`.
+
+    Returns
+    -------
+    str
+    """
+    return _csv(list(_CHECK_COLUMNS) + ["note"], checks)
+
+
+def stability_csv(stability):
+    """The Routh verdicts as CSV text.
+
+    Parameters
+    ----------
+    stability : list of dict
+        From :func:`manipctl.reproduce.analysis.stability_verdicts`.
+
+    Returns
+    -------
+    str
+    """
+    return _csv(list(_STABILITY_COLUMNS) + ["note"], stability)
+
+
+def results_json(rows, checks, stability, errata, settings):
+    """Everything numeric of the run as JSON text.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The comparison table.
+    checks : list of dict
+        Linear-vs-nonlinear checks.
+    stability : list of dict
+        Routh verdicts.
+    errata : dict
+        The errata page's numbers.
+    settings : dict
+        The run's settings (quick, disturbance, payload, horizons).
+
+    Returns
+    -------
+    str
+        Indented JSON, keys sorted, numbers rounded to
+        :data:`SIGNIFICANT` digits, with a final newline.
+    """
+    doc = {"settings": settings, "metrics": rows, "linear_checks": checks,
+           "stability": stability, "errata": errata,
+           "units": {n: u for n, u in TABLE_COLUMNS if u}}
+    return json.dumps(round_value(doc), indent=1, sort_keys=True) + "\n"
+
+
+def _md_table(header, rows, digits=4):
+    out = ["| " + " | ".join(header) + " |",
+           "|" + "|".join("---" for _ in header) + "|"]
+    for r in rows:
+        out.append("| " + " | ".join(_cell(v, digits).replace("|", "\\|")
+                                     for v in r) + " |")
+    return out
+
+
+def results_markdown(rows, checks, stability, settings):
+    """The comparison, checks and stability tables as one Markdown page.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The comparison table.
+    checks : list of dict
+        Linear-vs-nonlinear checks.
+    stability : list of dict
+        Routh verdicts.
+    settings : dict
+        The run's settings.
+
+    Returns
+    -------
+    str
+    """
+    d = settings["disturbance"]
+    lines = ["# Results", ""]
+    if settings.get("quick"):
+        lines += ["> **Quick run** (`--quick`): short horizons, for smoke "
+                  "tests only.", ""]
+    lines += [
+        "Every controller with its default gains on the reference of eq. 22, "
+        "the arm starting at rest at q = (0, 0). Scenarios: `paper` "
+        f"(d = 0), `disturbance` (d = ({d[0]:g}, {d[1]:g}) N m), `payload` "
+        f"({settings['payload']:g} kg at the tip, unknown to the controller).",
+        "",
+        "## Comparison", "",
+        "Columns: max |q~_i| over the last 2 s (rad); RMS error "
+        "sqrt(1/T int ||q~||^2 dt) (rad); peak |u_i| (N m); control energy "
+        "int ||u||^2 dt (N^2 m^2 s); chattering = total variation of u per "
+        "second on the 1 kHz output grid (N m/s); for (b) the final d_hat "
+        "(N m) and max |d_hat - d| (not for the payload, which has no single "
+        "true d). CSV: [metrics.csv](metrics.csv); JSON: "
+        "[results.json](results.json).", ""]
+    header = ["controller", "scenario", "T (s)", "max e1 last 2 s",
+              "max e2 last 2 s", "RMS e", "peak u1", "peak u2", "energy",
+              "chattering", "d_hat1(T)", "d_hat2(T)", "d_hat err", "diverged"]
+    lines += _md_table(header, [
+        [CONTROLLER_LABELS[r["controller"]],
+         SCENARIO_LABELS[r["scenario"]], r["t_final"],
+         r["max_err_last2_q1"], r["max_err_last2_q2"], r["rms_error"],
+         r["peak_u1"], r["peak_u2"], r["control_energy"], r["chattering"],
+         r["dhat1_final"], r["dhat2_final"], r["dhat_error"], r["diverged"]]
+        for r in rows])
+    lines += ["", "## Linear analysis against the nonlinear simulation", "",
+              "From `manipctl.linear` (CSV: [linear-checks.csv]"
+              "(linear-checks.csv)).", ""]
+    if checks and not checks[0].get("available", True):
+        lines.append(f"*{checks[0]['note']}*")
+    else:
+        lines += _md_table(["check", "controller", "quantity", "predicted",
+                            "simulated", "difference", "agreement"],
+                           [[c[k] for k in _CHECK_COLUMNS] for c in checks])
+    lines += ["", "## Stability of the gain sets (Routh)", "",
+              "From `manipctl.design` (CSV: [stability.csv](stability.csv)).",
+              ""]
+    srows = []
+    for s in stability:
+        if not s.get("available", True):
+            srows.append([s["controller"], s["note"], "", "", "", ""])
+        else:
+            srows.append([s["controller"], s["polynomial"],
+                          s["coefficients"], s["first_column"],
+                          s["sign_changes"], s["classification"]])
+    lines += _md_table(["controller", "polynomial", "coefficients",
+                        "Routh first column", "sign changes", "verdict"],
+                       srows)
+    return "\n".join(lines) + "\n"
+
+
+def index_markdown(files, figures, animations, settings):
+    """The index page linking every output.
+
+    Parameters
+    ----------
+    files : list of (str, str)
+        ``(relative path, description)`` of the tables and pages.
+    figures : list of (str, str)
+        ``(relative stem, caption)`` of each figure (PNG and PDF exist).
+    animations : list of (str, str)
+        ``(relative path, caption)`` of each GIF.
+    settings : dict
+        The run's settings.
+
+    Returns
+    -------
+    str
+    """
+    d = settings["disturbance"]
+    lines = ["# manipctl reproduce", "",
+             "The evaluation of Aminzadeh Ghavifekr et al., *Evaluation of "
+             "three nonlinear control methods to reject the constant bounded "
+             "disturbance for robotic manipulators*, regenerated and "
+             "extended by `manipctl reproduce"
+             + (" --quick" if settings.get("quick") else "") + "`.", "",
+             f"Disturbance scenario d = ({d[0]:g}, {d[1]:g}) N m; payload "
+             f"scenario {settings['payload']:g} kg.", "",
+             "## Tables and pages", ""]
+    lines += [f"- [{p}]({p}): {desc}" for p, desc in files]
+    lines += ["", "## Figures", ""]
+    for stem, caption in figures:
+        png, pdf = stem + ".png", stem + ".pdf"
+        lines += [f"### {caption}", "",
+                  f"![{caption}]({png})", "",
+                  f"[PNG]({png}) | [PDF]({pdf})", ""]
+    lines += ["## Animations", ""]
+    for path, caption in animations:
+        lines += [f"### {caption}", "", f"![{caption}]({path})", ""]
+    return "\n".join(lines).rstrip("\n") + "\n"
+
+
+def summary_text(rows, checks, stability, out, n_files, settings):
+    """The one-screen summary printed on stdout.
+
+    Parameters
+    ----------
+    rows : list of dict
+        The comparison table.
+    checks : list of dict
+        Linear-vs-nonlinear checks.
+    stability : list of dict
+        Routh verdicts.
+    out : str
+        The output folder, as given.
+    n_files : int
+        Number of files written.
+    settings : dict
+        The run's settings.
+
+    Returns
+    -------
+    str
+    """
+    d = settings["disturbance"]
+    lines = [f"manipctl reproduce{' --quick' if settings.get('quick') else ''}:"
+             f" 3 controllers x 3 scenarios (d = ({d[0]:g}, {d[1]:g}) N m, "
+             f"payload {settings['payload']:g} kg)",
+             f"{'controller':<18}{'scenario':<13}{'T':>4} {'max|e| last2':>12}"
+             f"{'RMS e':>10}{'peak|u|':>9}{'energy':>9}{'chatter':>9}"
+             f"{'|dhat-d|':>10}"]
+    for r in rows:
+        e = max(r["max_err_last2_q1"], r["max_err_last2_q2"])
+        u = max(r["peak_u1"], r["peak_u2"])
+        dh = "" if r["dhat_error"] is None else f"{r['dhat_error']:.2e}"
+        flag = "  DIVERGED" if r["diverged"] else ""
+        lines.append(
+            f"{r['controller']:<18}{r['scenario']:<13}{r['t_final']:>4g} "
+            f"{e:>12.3e}{r['rms_error']:>10.3e}{u:>9.4g}"
+            f"{r['control_energy']:>9.4g}{r['chattering']:>9.4g}{dh:>10}{flag}")
+    lines.append("linear vs nonlinear:")
+    for c in checks:
+        if not c.get("available", True):
+            lines.append(f"  {c['note']}")
+        else:
+            lines.append(f"  {c['name']} ({c['controller']}): {c['agreement']}")
+    lines.append("Routh: " + "; ".join(
+        f"{s['controller']} {s.get('classification') or s.get('note')}"
+        for s in stability))
+    lines.append(f"wrote {n_files} files to {out} (open "
+                 f"{os.path.join(out, 'index.md')})")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,312 @@
+"""``reproduce()``: the whole evaluation, in parallel if asked, into one folder.
+
+Work is split into independent tasks -- one simulation a run, the analysis
+sections, the printed-eq.-14 simulation, then one rendering task per figure
+group and animation -- executed in order (``jobs = 1``) or by a
+:class:`concurrent.futures.ProcessPoolExecutor` (``jobs > 1``).  Each task is
+a pure function of its arguments and results are collected by name, never by
+completion order, so the output does not depend on `jobs`.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import dataclasses
+import multiprocessing
+import os
+import sys
+import tempfile
+
+from tqdm import tqdm
+
+from ..controllers import CONTROLLERS
+from . import analysis as _analysis
+from .animation import animate_arm
+from .errata import errata_markdown, errata_numbers, simulate_printed_eq14
+from .figures import PAPER_FIGURES, figure_stems, overlay_figures, paper_figures
+from .metrics import compute_metrics
+from .report import (checks_csv, index_markdown, metric_rows, metrics_csv,
+                     results_json, results_markdown, stability_csv,
+                     summary_text)
+from .scenarios import (CONTROLLER_LABELS, DEFAULT_DISTURBANCE,
+                        DEFAULT_PAYLOAD, HORIZONS, OUTPUT_RATE,
+                        QUICK_HORIZONS, SCENARIOS, auxiliary_specs,
+                        scenario_matrix, run_spec)
+
+__all__ = ["reproduce", "ReproduceResult", "prepare_output", "DEFAULT_OUT"]
+
+#: Default output folder.
+DEFAULT_OUT = "manipctl-output"
+
+#: Sub-folders of the output folder.
+_SUBDIRS = ("figures", "animations")
+
+
+@dataclasses.dataclass
+class ReproduceResult:
+    """What :func:`reproduce` wrote and computed.
+
+    Attributes
+    ----------
+    out : str
+        The output folder, as given.
+    files : list of str
+        Every file written, relative to `out`, sorted.
+    rows : list of dict
+        The comparison table (unrounded).
+    checks : list of dict
+        The linear-vs-nonlinear checks.
+    stability : list of dict
+        The Routh verdicts.
+    errata : dict
+        The errata page's numbers.
+    summary : str
+        The stdout summary.
+    """
+
+    out: str
+    files: list
+    rows: list
+    checks: list
+    stability: list
+    errata: dict
+    summary: str
+
+
+def prepare_output(out):
+    """Create the output folder (and its sub-folders) or explain why not.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The folder; it may exist (it is updated in place, nothing is
+        deleted).
+
+    Returns
+    -------
+    str
+        Its absolute path.
+
+    Raises
+    ------
+    ValueError
+        If `out` is a file, cannot be created, or is not writable.
+    """
+    text = os.fspath(out)
+    if not text:
+        raise ValueError("the output folder must not be empty")
+    path = os.path.abspath(text)
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ValueError(
+            f"cannot write to {text!r}: it exists and is not a folder")
+    try:
+        os.makedirs(path, exist_ok=True)
+        for sub in _SUBDIRS:
+            os.makedirs(os.path.join(path, sub), exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise ValueError(
+            f"cannot write to {text!r}: {reason}"
+            + (f" ({exc.filename})" if exc.filename
+               and os.path.abspath(exc.filename) != path else "")) from None
+    return path
+
+
+# -- tasks (top-level, picklable) -------------------------------------------
+
+def _task_simulate(spec):
+    result = run_spec(spec)
+    metrics = compute_metrics(result, compare_dhat=spec.scenario != "payload")
+    # the python-control response duplicates the arrays: not needed here
+    return spec.key, metrics, dataclasses.replace(result, response=None)
+
+
+def _task_analysis(name, disturbance):
+    return name, _analysis.run_analysis(name, disturbance)
+
+
+def _task_printed_eq14(disturbance, t_final):
+    return "printed_eq14", simulate_printed_eq14(disturbance, t_final)
+
+
+def _task_paper_figures(result, outdir, numbers):
+    return paper_figures(result, outdir, *numbers)
+
+
+def _task_overlays(results, outdir, disturbance, payload):
+    return overlay_figures(results, outdir, disturbance, payload)
+
+
+def _task_animation(result, path, max_frames, title):
+    return [animate_arm(result, path, max_frames=max_frames, title=title)]
+
+
+class _Runner:
+    """Runs tasks inline or in a process pool; yields results in task order."""
+
+    def __init__(self, jobs, bar):
+        self.jobs = jobs
+        self.bar = bar
+        self.pool = None
+        if jobs > 1:
+            self.pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=jobs,
+                mp_context=multiprocessing.get_context("spawn"))
+
+    def map(self, tasks):
+        if self.pool is None:
+            out = []
+            for fn, args in tasks:
+                out.append(fn(*args))
+                self.bar.update(1)
+            return out
+        futures = [self.pool.submit(fn, *args) for fn, args in tasks]
+        for fut in concurrent.futures.as_completed(futures):
+            fut.result()  # re-raise early
+            self.bar.update(1)
+        return [f.result() for f in futures]
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _check_jobs(jobs):
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    return jobs
+
+
+def _write_text(path, text):
+    with open(path, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write(text)
+
+
+def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
+              disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD,
+              progress=True):
+    """Regenerate the paper's evaluation, and its extensions, into `out`.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        Output folder (created if needed, updated in place).
+    quick : bool
+        Short horizons and short animations (smoke tests).
+    jobs : int
+        Parallel worker processes (1: everything in this process).  The
+        output does not depend on it.
+    disturbance : sequence of 2 floats
+        The constant disturbance of the ``disturbance`` scenario (N m).
+    payload : float
+        The tip payload of the ``payload`` scenario (kg).
+    progress : bool
+        Show a tqdm progress bar on stderr.
+
+    Returns
+    -------
+    ReproduceResult
+
+    Raises
+    ------
+    ValueError
+        For a bad argument or an output folder that cannot be written.
+    """
+    jobs = _check_jobs(jobs)
+    specs = scenario_matrix(quick=quick, disturbance=disturbance,
+                            payload=payload)
+    d = specs[1].disturbance
+    payload = specs[2].payload
+    outdir = prepare_output(out)
+    aux = auxiliary_specs(quick=quick)
+    horizons = QUICK_HORIZONS if quick else HORIZONS
+    settings = {
+        "quick": bool(quick), "disturbance": list(d), "payload": payload,
+        "horizons": dict(horizons), "output_rate": OUTPUT_RATE,
+        "initial_state": [0.0, 0.0, 0.0, 0.0], "engine": "block",
+        "paper_gains": {c: dict(s.gains) for c, s in
+                        zip(CONTROLLERS, specs[::len(SCENARIOS)])},
+    }
+    phase1 = [(_task_simulate, (s,)) for s in specs + aux]
+    phase1 += [(_task_analysis, (name, d))
+               for name in _analysis.ANALYSIS_TASKS]
+    phase1.append((_task_printed_eq14, (d, horizons["lyapunov"])))
+    n_render = 3 * len(CONTROLLERS)
+    bar = tqdm(total=len(phase1) + n_render + 1, desc="manipctl reproduce",
+               unit="task", file=sys.stderr, disable=not progress,
+               dynamic_ncols=True)
+    runner = _Runner(jobs, bar)
+    try:
+        done = runner.map(phase1)
+        results, metrics, extra = {}, {}, {}
+        for item in done:
+            if len(item) == 3:
+                key, m, res = item
+                results[key], metrics[key] = res, m
+            else:
+                extra[item[0]] = item[1]
+        rows = metric_rows(specs, metrics)
+        aux_rows = metric_rows(aux, metrics)
+        checks = extra["linear_checks"]
+        stability = extra["stability_verdicts"]
+        residual = next((c for c in checks if c.get("name") ==
+                         "harmonic residual"), checks[0] if checks else None)
+        analysis = {"final_value": extra["final_value_eq7"],
+                    "residual_check": residual}
+
+        numbers = {n: (n1, n2) for n, (n1, n2) in zip(
+            CONTROLLERS, zip(PAPER_FIGURES[::2], PAPER_FIGURES[1::2]))}
+        render = []
+        for ctrl in CONTROLLERS:
+            (f1, _, _), (f2, _, _) = numbers[ctrl]
+            render.append((_task_paper_figures,
+                           (results[f"{ctrl}-paper"], outdir, (f1, f2))))
+            render.append((_task_overlays,
+                           ({s: results[f"{ctrl}-{s}"] for s in SCENARIOS},
+                            outdir, d, payload)))
+            render.append((_task_animation, (
+                results[f"{ctrl}-disturbance"],
+                os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
+                25 if quick else 100,
+                f"{CONTROLLER_LABELS[ctrl]}\nd = ({d[0]:g}, {d[1]:g}) N m")))
+        written = [p for paths in runner.map(render) for p in paths]
+    finally:
+        runner.close()
+
+    errata = errata_numbers(results, rows + aux_rows, analysis,
+                            extra["printed_eq14"], d, payload)
+    texts = {
+        "results.md": results_markdown(rows, checks, stability, settings),
+        "metrics.csv": metrics_csv(rows),
+        "linear-checks.csv": checks_csv(checks),
+        "stability.csv": stability_csv(stability),
+        "results.json": results_json(rows, checks, stability, errata,
+                                     settings),
+        "errata.md": errata_markdown(errata, d, payload, quick=quick),
+    }
+    pages = [
+        ("results.md", "comparison table, linear-vs-nonlinear checks, Routh "
+                       "verdicts"),
+        ("metrics.csv", "comparison table (CSV)"),
+        ("linear-checks.csv", "linear analysis against the simulation (CSV)"),
+        ("stability.csv", "Routh verdict of each gain set (CSV)"),
+        ("results.json", "every number of the run (JSON)"),
+        ("errata.md", "the paper's typos and gaps, with evidence"),
+    ]
+    animations = [(os.path.join("animations", f"arm-{c}.gif"),
+                   f"{CONTROLLER_LABELS[c]}, d = ({d[0]:g}, {d[1]:g}) N m")
+                  for c in CONTROLLERS]
+    texts["index.md"] = index_markdown(pages, figure_stems(), animations,
+                                       settings)
+    for name, text in texts.items():
+        _write_text(os.path.join(outdir, name), text)
+    bar.update(1)
+    bar.close()
+    files = sorted(set(texts) | {os.path.relpath(p, outdir) for p in written})
+    summary = summary_text(rows, checks, stability, os.fspath(out),
+                           len(files), settings)
+    return ReproduceResult(out=os.fspath(out), files=files, rows=rows,
+                           checks=checks, stability=stability, errata=errata,
+                           summary=summary)

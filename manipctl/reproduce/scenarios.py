@@ -1,0 +1,296 @@
+"""The controller x scenario matrix of ``manipctl reproduce``.
+
+Three controllers (the paper's (a), (b), (c) with their default gains) run
+under three scenarios:
+
+``paper``
+    the paper's figures: reference eq. 22, ``d = (0, 0)``, no payload;
+``disturbance``
+    the paper's claim: a constant torque disturbance, default
+    ``d = (1, 0.5)`` N m (``||d|| = 1.118 < kd = 2``, as (c) requires);
+``payload``
+    model mismatch: a tip payload unknown to the controllers, default 0.5 kg.
+
+Horizons are the paper's: 10 s for (a) and (c), 30 s for (b); ``quick``
+shortens them for smoke tests.  Every run starts with the arm at rest at
+``q = (0, 0)`` (the paper gives no initial state) and records its output on a
+1 kHz grid, the sample rate of the exact discontinuous law, so the chattering
+measure sees every switch.
+
+A :class:`RunSpec` is a plain, picklable description of one run;
+:func:`run_spec` is the single code path that turns it into a
+:class:`~manipctl.simulate.SimulationResult`, used by the command, by the
+parallel workers and by the tests alike.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from ..controllers import CONTROLLERS, DEFAULT_GAINS
+from ..reference import paper_reference
+from ..simulate import output_times, simulate
+
+__all__ = [
+    "SCENARIOS",
+    "CONTROLLER_LABELS",
+    "SCENARIO_LABELS",
+    "DEFAULT_DISTURBANCE",
+    "DEFAULT_PAYLOAD",
+    "HORIZONS",
+    "QUICK_HORIZONS",
+    "OUTPUT_RATE",
+    "RunSpec",
+    "make_spec",
+    "scenario_matrix",
+    "auxiliary_specs",
+    "run_spec",
+    "run_scenario",
+]
+
+#: Scenario names, in table order.
+SCENARIOS = ("paper", "disturbance", "payload")
+
+#: Short labels of the controllers (the paper's section letters).
+CONTROLLER_LABELS = {
+    "inverse-dynamics": "(a) inverse dynamics + integral",
+    "lyapunov": "(b) Lyapunov + integral estimate",
+    "discontinuous": "(c) discontinuous Lyapunov",
+}
+
+#: Human-readable scenario labels.
+SCENARIO_LABELS = {
+    "paper": "paper (d = 0)",
+    "disturbance": "constant d",
+    "payload": "unknown payload",
+    "on-reference": "start on the reference",
+}
+
+#: Default constant disturbance of the ``disturbance`` scenario (N m).
+DEFAULT_DISTURBANCE = (1.0, 0.5)
+
+#: Default tip payload of the ``payload`` scenario (kg).
+DEFAULT_PAYLOAD = 0.5
+
+#: The paper's horizons (s).
+HORIZONS = {"inverse-dynamics": 10.0, "lyapunov": 30.0, "discontinuous": 10.0}
+
+#: Horizons of ``--quick`` (s).
+QUICK_HORIZONS = {"inverse-dynamics": 3.0, "lyapunov": 4.0,
+                  "discontinuous": 3.0}
+
+#: Output points per second of every run.
+OUTPUT_RATE = 1000.0
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One closed-loop run of the reproduction, as plain data.
+
+    Attributes
+    ----------
+    controller : str
+        One of :data:`manipctl.controllers.CONTROLLERS`.
+    scenario : str
+        ``'paper'``, ``'disturbance'``, ``'payload'`` or ``'on-reference'``.
+    t_final : float
+        Horizon in s.
+    disturbance : tuple of float
+        Constant torque disturbance in N m.
+    payload : float
+        Tip payload in kg, unknown to the controller.
+    initial_state : tuple of float
+        ``(q1, q2, dq1, dq2)`` at t = 0.
+    gains : tuple of (str, float)
+        The complete gain set, as sorted pairs (hashable).
+    """
+
+    controller: str
+    scenario: str
+    t_final: float
+    disturbance: tuple = (0.0, 0.0)
+    payload: float = 0.0
+    initial_state: tuple = (0.0, 0.0, 0.0, 0.0)
+    gains: tuple = ()
+
+    @property
+    def key(self):
+        """Identifier ``'<controller>-<scenario>'`` used in file names."""
+        return f"{self.controller}-{self.scenario}"
+
+    def gain_dict(self):
+        """The gains as a dict.
+
+        Returns
+        -------
+        dict
+        """
+        return dict(self.gains)
+
+    def simulate_kwargs(self):
+        """Keyword arguments of :func:`manipctl.simulate` for this run.
+
+        Returns
+        -------
+        dict
+            ``controller``, ``gains``, ``disturbance``, ``t_final``,
+            ``payload``, ``initial_state`` and ``t_eval``.
+        """
+        return {
+            "controller": self.controller,
+            "gains": self.gain_dict(),
+            "disturbance": self.disturbance,
+            "t_final": self.t_final,
+            "payload": self.payload,
+            "initial_state": self.initial_state,
+            "t_eval": output_times(self.t_final, OUTPUT_RATE),
+        }
+
+
+def _check_disturbance(disturbance):
+    d = np.asarray(disturbance, dtype=float)
+    if d.shape != (2,) or not np.all(np.isfinite(d)):
+        raise ValueError(
+            f"disturbance must be two finite numbers, got {disturbance!r}")
+    return (float(d[0]), float(d[1]))
+
+
+def _check_payload(payload):
+    if isinstance(payload, bool):
+        raise TypeError(f"payload must be a real number, got {payload!r}")
+    payload = float(payload)
+    if not np.isfinite(payload) or payload < 0:
+        raise ValueError(f"payload must be finite and >= 0, got {payload}")
+    return payload
+
+
+def make_spec(controller, scenario, *, quick=False,
+              disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD):
+    """The :class:`RunSpec` of one cell of the matrix.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`manipctl.controllers.CONTROLLERS`.
+    scenario : str
+        One of :data:`SCENARIOS`, or ``'on-reference'`` (the paper's case
+        started exactly on the reference, used by the errata).
+    quick : bool
+        Use :data:`QUICK_HORIZONS` instead of the paper's horizons.
+    disturbance : sequence of 2 floats
+        The constant disturbance of the ``disturbance`` scenario (N m).
+    payload : float
+        The tip payload of the ``payload`` scenario (kg).
+
+    Returns
+    -------
+    RunSpec
+
+    Raises
+    ------
+    ValueError
+        For an unknown controller or scenario or a bad disturbance/payload.
+    """
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}; choose one of "
+                         f"{', '.join(CONTROLLERS)}")
+    if scenario not in SCENARIOS + ("on-reference",):
+        raise ValueError(f"unknown scenario {scenario!r}; choose one of "
+                         f"{', '.join(SCENARIOS + ('on-reference',))}")
+    d = _check_disturbance(disturbance)
+    payload = _check_payload(payload)
+    t_final = (QUICK_HORIZONS if quick else HORIZONS)[controller]
+    gains = tuple(sorted(DEFAULT_GAINS[controller].items()))
+    kw = {}
+    if scenario == "disturbance":
+        kw["disturbance"] = d
+    elif scenario == "payload":
+        kw["payload"] = payload
+    elif scenario == "on-reference":
+        qd, dqd, _ = paper_reference().sample(np.array([0.0]))
+        kw["initial_state"] = tuple(float(v) for v in
+                                    np.concatenate([qd[:, 0], dqd[:, 0]]))
+    return RunSpec(controller=controller, scenario=scenario, t_final=t_final,
+                   gains=gains, **kw)
+
+
+def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
+                    payload=DEFAULT_PAYLOAD):
+    """Every controller under every scenario, in table order.
+
+    Parameters
+    ----------
+    quick : bool
+        Shorter horizons (:data:`QUICK_HORIZONS`).
+    disturbance : sequence of 2 floats
+        Disturbance of the ``disturbance`` scenario (N m).
+    payload : float
+        Payload of the ``payload`` scenario (kg).
+
+    Returns
+    -------
+    list of RunSpec
+        Nine specs, controller-major.
+    """
+    return [make_spec(c, s, quick=quick, disturbance=disturbance,
+                      payload=payload)
+            for c in CONTROLLERS for s in SCENARIOS]
+
+
+def auxiliary_specs(quick=False):
+    """Extra runs the errata page needs (the paper's case started on the reference).
+
+    Parameters
+    ----------
+    quick : bool
+        Shorter horizons.
+
+    Returns
+    -------
+    list of RunSpec
+    """
+    return [make_spec(c, "on-reference", quick=quick) for c in CONTROLLERS]
+
+
+def run_spec(spec):
+    """Simulate one :class:`RunSpec` (the code path of every reproduce run).
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The run.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    if not isinstance(spec, RunSpec):
+        raise TypeError(f"spec must be a RunSpec, got {type(spec).__name__}")
+    return simulate(**spec.simulate_kwargs())
+
+
+def run_scenario(controller, scenario, *, quick=False,
+                 disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD):
+    """Simulate one cell of the matrix, exactly as ``manipctl reproduce`` does.
+
+    Parameters
+    ----------
+    controller : str
+        One of :data:`manipctl.controllers.CONTROLLERS`.
+    scenario : str
+        One of :data:`SCENARIOS` or ``'on-reference'``.
+    quick : bool
+        Shorter horizons.
+    disturbance : sequence of 2 floats
+        Disturbance of the ``disturbance`` scenario (N m).
+    payload : float
+        Payload of the ``payload`` scenario (kg).
+
+    Returns
+    -------
+    SimulationResult
+    """
+    return run_spec(make_spec(controller, scenario, quick=quick,
+                              disturbance=disturbance, payload=payload))
