@@ -363,10 +363,12 @@ class DampingRow:
         Returns
         -------
         dict
-            ``{"pole": [re, im], "wn": wn, "zeta": zeta}``.
+            ``{"pole": [re, im], "wn": wn, "zeta": zeta}`` (``zeta`` None
+            for a pole at the origin).
         """
+        zeta = None if math.isnan(self.zeta) else float(self.zeta)
         return {"pole": [float(self.pole.real), float(self.pole.imag)],
-                "wn": float(self.wn), "zeta": float(self.zeta)}
+                "wn": float(self.wn), "zeta": zeta}
 
 
 def damping_table(sys):
