@@ -1,0 +1,651 @@
+"""Pole placement for the paper's two integral-action loops, with verification.
+
+Controller (a), inverse dynamics with integral action (eq. 2-3), has per joint
+the error transfer function of eq. 6,
+
+.. math:: \\tilde q_i(s) = \\frac{s}{s^3 + k_D s^2 + k_P s + k_I}\\,\\delta_i(s),
+
+so desired poles :math:`p_1, p_2, p_3` give the gains by matching
+coefficients of :math:`(s-p_1)(s-p_2)(s-p_3)`:
+:math:`k_D = -(p_1+p_2+p_3)`, :math:`k_P = p_1p_2 + p_1p_3 + p_2p_3`,
+:math:`k_I = -p_1p_2p_3` (:func:`gains_from_poles`).
+
+Controller (b), the Lyapunov law with integral disturbance estimate (eq. 23),
+closes the loop of eq. 10, :math:`D\\dot\\sigma + C\\sigma + K_D\\sigma = d -
+\\hat d`, :math:`\\dot{\\hat d} = K_I\\sigma`, :math:`\\sigma = \\dot{\\tilde q}
++ \\Lambda\\tilde q`.  Frozen at a configuration :math:`q^*` (``D* = D(q*)``,
+at rest so :math:`C\\sigma` is second order) with :math:`K_D = k_D I`,
+:math:`K_I = k_I I`, :math:`\\Lambda = \\lambda I`:
+
+.. math:: (D^* s + k_D I + k_I I / s)\\,\\sigma(s) = d(s),\\qquad
+          \\tilde q(s) = \\sigma(s) / (s + \\lambda),
+
+whose characteristic polynomial (six poles) is
+
+.. math:: \\det(D^* s^2 + k_D s + k_I I)\\,(s + \\lambda)^2
+          = \\prod_{j=1,2} (m_j s^2 + k_D s + k_I)\\,(s+\\lambda)^2,
+
+with :math:`m_j` the eigenvalues of the symmetric positive definite
+:math:`D^*` (diagonalise :math:`D^* = V M V^T`; the scalar gains commute with
+:math:`V`).  Three scalar gains cannot place six poles: one pair is placed
+exactly for a chosen eigenvalue and :math:`-\\lambda` (double) is placed
+exactly; the other pair follows (:func:`lyapunov_gains_from_poles`).
+"""
+
+from __future__ import annotations
+
+import cmath
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+
+__all__ = [
+    "gains_from_poles",
+    "poles_from_gains",
+    "poles_from_spec",
+    "lyapunov_gains_from_poles",
+    "lyapunov_characteristic_polynomial",
+    "lyapunov_closed_loop_poles",
+    "verify_gains",
+    "GainReport",
+]
+
+_REL_TOL = 1e-9
+
+
+# ----------------------------------------------------------------------------
+# validation helpers
+# ----------------------------------------------------------------------------
+def _as_complex_list(poles, name="poles"):
+    if isinstance(poles, (str, bytes)):
+        raise TypeError(f"{name} must be a sequence of numbers, not a string "
+                        "(use manipctl.design.parse_complex for text)")
+    try:
+        items = list(np.atleast_1d(np.asarray(poles, dtype=object)).ravel())
+    except Exception as exc:  # pragma: no cover - exotic containers
+        raise TypeError(f"{name} must be a sequence of numbers") from exc
+    out = []
+    for k, p in enumerate(items):
+        if isinstance(p, (bool, np.bool_)) or not isinstance(p, (numbers.Number, np.number)):
+            raise TypeError(f"pole {k + 1} ({p!r}) is not a number")
+        z = complex(p)
+        if not (math.isfinite(z.real) and math.isfinite(z.imag)):
+            raise ValueError(f"pole {k + 1} ({p}) is not finite")
+        out.append(z)
+    return out
+
+
+def _check_conjugate_closed(poles):
+    """Return the poles with tiny imaginary parts zeroed; raise if not conjugate-closed."""
+    scale = max(1.0, max(abs(p) for p in poles))
+    tol = 1e-9 * scale
+    cleaned = [complex(p.real, 0.0) if abs(p.imag) <= tol else p for p in poles]
+    unmatched = [p for p in cleaned if p.imag != 0]
+    while unmatched:
+        p = unmatched.pop(0)
+        match = next((k for k, q in enumerate(unmatched)
+                      if abs(q - p.conjugate()) <= tol), None)
+        if match is None:
+            raise ValueError(f"pole {_fmt(p)} has no complex-conjugate partner: complex "
+                             "poles must come in pairs like -1+2j -1-2j (real gains)")
+        unmatched.pop(match)
+    return cleaned
+
+
+def _check_left_half_plane(poles):
+    for p in poles:
+        if p.real >= 0:
+            where = "on the imaginary axis" if p.real == 0 else "in the right half-plane"
+            raise ValueError(f"pole {_fmt(p)} is {where}: every designed pole must have a "
+                             "negative real part")
+
+
+def _fmt(z):
+    z = complex(z)
+    if z.imag == 0:
+        return f"{z.real:g}"
+    return f"{z.real:g}{z.imag:+g}j"
+
+
+def _real(x):
+    return float(np.real_if_close(x, tol=1e6).real)
+
+
+# ----------------------------------------------------------------------------
+# controller (a): eq. 6
+# ----------------------------------------------------------------------------
+def gains_from_poles(poles):
+    """Gains of controller (a) that put the poles of eq. 6 at `poles`.
+
+    Matches :math:`s^3 + k_D s^2 + k_P s + k_I = (s-p_1)(s-p_2)(s-p_3)`.
+
+    Parameters
+    ----------
+    poles : sequence of 3 complex
+        Desired closed-loop poles of eq. 6; complex poles must come in
+        conjugate pairs and all must have negative real parts.
+
+    Returns
+    -------
+    dict
+        ``{'kd': float, 'kp': float, 'ki': float}`` (``K = k I`` per joint).
+
+    Raises
+    ------
+    ValueError
+        If there are not exactly 3 poles, a pole is not finite, a complex pole
+        has no conjugate partner, or a pole is on the imaginary axis or in the
+        right half-plane.
+    TypeError
+        If a pole is not a number.
+
+    See Also
+    --------
+    poles_from_gains, poles_from_spec, verify_gains
+
+    Examples
+    --------
+    >>> gains_from_poles([-1, -1, -10])      # the paper's gains
+    {'kd': 12.0, 'kp': 21.0, 'ki': 10.0}
+    >>> gains_from_poles([-1 + 2j, -1 - 2j, -4])
+    {'kd': 6.0, 'kp': 13.0, 'ki': 20.0}
+    """
+    p = _as_complex_list(poles)
+    if len(p) != 3:
+        raise ValueError(f"eq. 6 has exactly 3 poles, got {len(p)}: give three poles "
+                         "such as -1 -1 -10")
+    p = _check_conjugate_closed(p)
+    _check_left_half_plane(p)
+    p1, p2, p3 = p
+    kd = -(p1 + p2 + p3)
+    kp = p1 * p2 + p1 * p3 + p2 * p3
+    ki = -(p1 * p2 * p3)
+    return {"kd": _real(kd), "kp": _real(kp), "ki": _real(ki)}
+
+
+def poles_from_gains(kd, kp, ki):
+    """Poles of eq. 6, the roots of :math:`s^3 + k_D s^2 + k_P s + k_I`.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Derivative, proportional and integral gains of controller (a).
+
+    Returns
+    -------
+    ndarray of complex, shape (3,)
+        The roots, sorted by real part then imaginary part.
+
+    Raises
+    ------
+    ValueError
+        If a gain is not finite.
+
+    Examples
+    --------
+    >>> np.round(poles_from_gains(12, 21, 10).real, 6)
+    array([-10.,  -1.,  -1.])
+    """
+    coeffs = [1.0, float(kd), float(kp), float(ki)]
+    if not all(math.isfinite(c) for c in coeffs):
+        raise ValueError(f"gains must be finite, got kd={kd}, kp={kp}, ki={ki}")
+    roots = np.roots(coeffs).astype(complex)
+    return roots[np.lexsort((roots.imag, roots.real))]
+
+
+def _pair_from_zeta_wn(zeta, wn):
+    if zeta < 1:
+        wd = wn * math.sqrt(1 - zeta * zeta)
+        return [complex(-zeta * wn, wd), complex(-zeta * wn, -wd)]
+    if zeta == 1:
+        return [complex(-wn), complex(-wn)]
+    r = math.sqrt(zeta * zeta - 1)
+    return [complex(-wn * (zeta - r)), complex(-wn * (zeta + r))]
+
+
+def _positive(name, value):
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite positive number, got {value}")
+    return value
+
+
+def poles_from_spec(zeta=None, wn=None, *, third_pole_ratio=5.0, settling_time=None,
+                    overshoot=None, prototype=None):
+    """Desired poles of eq. 6 from a specification.
+
+    Exactly one way of specifying must be used:
+
+    * ``zeta`` and ``wn``: a dominant pair with damping ratio ``zeta`` and
+      natural frequency ``wn``, and a real third pole at
+      ``-third_pole_ratio * zeta * wn`` (far enough left to be negligible for
+      ratios of 5 or more);
+    * ``settling_time`` and ``overshoot``: ``zeta = -ln(OS) / sqrt(pi^2 +
+      ln^2 OS)`` and ``wn = 4 / (zeta * Ts)`` (2 % settling time of the
+      dominant pair), then as above;
+    * ``prototype`` with ``wn``: ``'butterworth'`` (``s^3 + 2 w s^2 + 2 w^2 s
+      + w^3``), ``'itae'`` (``s^3 + 1.75 w s^2 + 2.15 w^2 s + w^3``, the
+      normalised third-order ITAE polynomial for a step) or ``'binomial'``
+      (``(s + w)^3``).
+
+    Parameters
+    ----------
+    zeta : float, optional
+        Damping ratio of the dominant pair (> 0).
+    wn : float, optional
+        Natural frequency in rad/s (> 0); with ``prototype`` the prototype's
+        frequency scale.
+    third_pole_ratio : float, optional
+        Third pole at ``third_pole_ratio`` times the dominant real part
+        (default 5, must be > 0).
+    settling_time : float, optional
+        2 % settling time in s (> 0), with ``overshoot``.
+    overshoot : float, optional
+        Peak overshoot as a fraction in ``[0, 1)`` (``0.05`` is 5 %); 0 means
+        critically damped.
+    prototype : {'butterworth', 'itae', 'binomial'}, optional
+        Prototype polynomial, with ``wn``.
+
+    Returns
+    -------
+    ndarray of complex, shape (3,)
+        The poles (conjugate pairs exact), ready for :func:`gains_from_poles`.
+
+    Raises
+    ------
+    ValueError
+        If the specification is incomplete, mixes methods, or a value is out
+        of range (e.g. ``overshoot >= 1``).
+    TypeError
+        If a value is not a real number.
+
+    Examples
+    --------
+    >>> p = poles_from_spec(zeta=1.0, wn=1.0, third_pole_ratio=10)
+    >>> gains_from_poles(p)
+    {'kd': 12.0, 'kp': 21.0, 'ki': 10.0}
+    >>> g = gains_from_poles(poles_from_spec(prototype="itae", wn=2.0))
+    >>> [round(g[k], 6) for k in ("kd", "kp", "ki")]
+    [3.5, 8.6, 8.0]
+    """
+    ways = [zeta is not None or (wn is not None and prototype is None),
+            settling_time is not None or overshoot is not None,
+            prototype is not None]
+    if sum(ways) != 1:
+        raise ValueError("give exactly one specification: zeta= and wn=, or "
+                         "settling_time= and overshoot=, or prototype= and wn=")
+    if prototype is not None:
+        if zeta is not None:
+            raise ValueError("zeta cannot be combined with a prototype")
+        if wn is None:
+            raise ValueError(f"prototype {prototype!r} needs wn= (its frequency scale)")
+        w = _positive("wn", wn)
+        name = str(prototype).lower()
+        if name == "butterworth":
+            poles = [w * cmath.exp(1j * math.pi * (0.5 + (2 * k + 1) / 6)) for k in range(3)]
+            poles = [complex(-w), poles[0], poles[0].conjugate()]
+        elif name == "itae":
+            roots = np.roots([1.0, 1.75 * w, 2.15 * w * w, w ** 3])
+            real = min(roots, key=lambda z: abs(z.imag))
+            pair = max(roots, key=lambda z: z.imag)
+            poles = [complex(real.real), complex(pair), complex(pair).conjugate()]
+        elif name == "binomial":
+            poles = [complex(-w)] * 3
+        else:
+            raise ValueError(f"unknown prototype {prototype!r}: allowed are "
+                             "'butterworth', 'itae', 'binomial'")
+        return np.array(poles, dtype=complex)
+    ratio = _positive("third_pole_ratio", third_pole_ratio)
+    if settling_time is not None or overshoot is not None:
+        if settling_time is None or overshoot is None:
+            raise ValueError("settling_time= and overshoot= must be given together")
+        if zeta is not None or wn is not None:
+            raise ValueError("settling_time/overshoot cannot be combined with zeta/wn")
+        ts = _positive("settling_time", settling_time)
+        if isinstance(overshoot, bool) or not isinstance(overshoot, numbers.Real):
+            raise TypeError(f"overshoot must be a real number, got {overshoot!r}")
+        os_ = float(overshoot)
+        if not (0 <= os_ < 1) or not math.isfinite(os_):
+            raise ValueError(f"overshoot must be a fraction in [0, 1) (0.05 for 5 %), "
+                             f"got {overshoot}")
+        if os_ == 0:
+            zeta = 1.0
+        else:
+            ln = math.log(os_)
+            zeta = -ln / math.sqrt(math.pi ** 2 + ln ** 2)
+        wn = 4.0 / (zeta * ts)
+    else:
+        if zeta is None or wn is None:
+            raise ValueError("zeta= and wn= must be given together")
+        zeta = _positive("zeta", zeta)
+        wn = _positive("wn", wn)
+    pair = _pair_from_zeta_wn(zeta, wn)
+    third = complex(-ratio * zeta * wn)
+    return np.array(pair + [third], dtype=complex)
+
+
+# ----------------------------------------------------------------------------
+# controller (b): frozen linear model at q*
+# ----------------------------------------------------------------------------
+def _frozen_mass_matrix(q_star, model):
+    """D* = D(q*) from an ArmParams, or a given 2x2 matrix."""
+    if model is not None and not hasattr(model, "lumped"):
+        d = np.asarray(model, dtype=float)
+        if d.shape != (2, 2) or not np.all(np.isfinite(d)):
+            raise ValueError("model must be an ArmParams or a finite 2x2 mass matrix D(q*)")
+        if not np.allclose(d, d.T, rtol=1e-12, atol=1e-12):
+            raise ValueError("the mass matrix D(q*) must be symmetric")
+        if np.linalg.eigvalsh(d).min() <= 0:
+            raise ValueError("the mass matrix D(q*) must be positive definite")
+        if q_star is not None:
+            raise ValueError("give q_star with an ArmParams model, not with a matrix")
+        return d
+    from ..arm import ArmParams, mass_matrix
+    params = ArmParams() if model is None else model
+    q = (0.0, 0.0) if q_star is None else q_star
+    return np.asarray(mass_matrix(params, q), dtype=float)
+
+
+def lyapunov_characteristic_polynomial(kd, ki, lam, q_star=None, model=None):
+    """Characteristic polynomial of controller (b)'s loop frozen at ``q*``.
+
+    Computes :math:`\\det(D^* s^2 + k_D s + k_I I)\\,(s+\\lambda)^2` directly
+    from the entries of ``D*`` (no eigen-decomposition).
+
+    Parameters
+    ----------
+    kd, ki, lam : float
+        Gains ``K_D = kd I``, ``K_I = ki I``, ``Lambda = lam I`` of eq. 23.
+    q_star : array_like of 2 float, optional
+        Configuration at which ``D`` is frozen (default ``(0, 0)``, the
+        initial configuration).
+    model : ArmParams or array_like (2, 2), optional
+        Arm parameters (default Table I) or ``D(q*)`` itself.
+
+    Returns
+    -------
+    ndarray, shape (7,)
+        Coefficients, highest power first.
+
+    Raises
+    ------
+    ValueError
+        If the model is not a symmetric positive definite 2x2 matrix, or a
+        gain is not finite.
+
+    Examples
+    --------
+    >>> c = lyapunov_characteristic_polynomial(2, 1, 2, model=np.eye(2))
+    >>> np.allclose(c, np.polymul(np.polymul([1, 2, 1], [1, 2, 1]), [1, 4, 4]))
+    True
+    """
+    for name, v in (("kd", kd), ("ki", ki), ("lam", lam)):
+        if not math.isfinite(float(v)):
+            raise ValueError(f"{name} must be finite, got {v}")
+    d = _frozen_mass_matrix(q_star, model)
+    p11 = np.array([d[0, 0], kd, ki], dtype=float)
+    p22 = np.array([d[1, 1], kd, ki], dtype=float)
+    p12 = np.array([d[0, 1], 0.0, 0.0])
+    det = np.polysub(np.polymul(p11, p22), np.polymul(p12, p12))
+    return np.polymul(det, np.polymul([1.0, lam], [1.0, lam]))
+
+
+def lyapunov_closed_loop_poles(kd, ki, lam, q_star=None, model=None):
+    """The six poles of controller (b)'s loop frozen at ``q*``.
+
+    Parameters
+    ----------
+    kd, ki, lam : float
+        Gains of eq. 23 (``K_D = kd I``, ``K_I = ki I``, ``Lambda = lam I``).
+    q_star : array_like of 2 float, optional
+        Frozen configuration (default ``(0, 0)``).
+    model : ArmParams or array_like (2, 2), optional
+        Arm parameters (default Table I) or ``D(q*)``.
+
+    Returns
+    -------
+    dict
+        ``'eigenvalues'``: the eigenvalues ``m_1 <= m_2`` of ``D*``;
+        ``'pairs'``: a list of two arrays, the roots of
+        ``m_j s^2 + kd s + ki``; ``'lambda'``: ``[-lam, -lam]``;
+        ``'all'``: all six poles.
+
+    Raises
+    ------
+    ValueError
+        If the model is invalid.
+
+    Examples
+    --------
+    >>> out = lyapunov_closed_loop_poles(2, 1, 2, model=np.eye(2))
+    >>> np.round(out["pairs"][0].real, 6)
+    array([-1., -1.])
+    """
+    d = _frozen_mass_matrix(q_star, model)
+    m = np.linalg.eigvalsh(d)
+    pairs = [np.sort_complex(np.roots([mj, kd, ki]).astype(complex)) for mj in m]
+    lam_poles = np.array([-lam, -lam], dtype=complex)
+    return {"eigenvalues": m, "pairs": pairs, "lambda": lam_poles,
+            "all": np.concatenate(pairs + [lam_poles])}
+
+
+def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max"):
+    """Gains ``kd, ki, lam`` of controller (b) from poles of its frozen linear model.
+
+    The frozen loop has six poles: the roots of ``m_j s^2 + kd s + ki`` for
+    the two eigenvalues ``m_j`` of ``D* = D(q*)``, and ``-lam`` twice (see the
+    module docstring).  With three scalar gains exactly these can be placed:
+
+    * the pair ``poles[0], poles[1]`` for the chosen eigenvalue ``m``:
+      ``kd = -m (p1 + p2)``, ``ki = m p1 p2``;
+    * the double pole ``poles[2] = -lam``.
+
+    The other pair is then ``m' s^2 + kd s + ki = 0``: natural frequency
+    ``sqrt(ki / m')`` and damping ``kd / (2 sqrt(ki m'))``.  With the default
+    ``eigenvalue='max'`` the other direction is lighter (``m' <= m``), so its
+    pair is at least as fast and at least as damped as the designed one.
+    Any positive gains make all six frozen poles stable.
+
+    Parameters
+    ----------
+    poles : sequence of 3 complex
+        ``[p1, p2, p3]``: ``p1, p2`` a conjugate pair or two real poles,
+        ``p3`` real; all with negative real parts.
+    q_star : array_like of 2 float, optional
+        Configuration at which ``D`` is frozen (default ``(0, 0)``).
+    model : ArmParams or array_like (2, 2), optional
+        Arm parameters (default Table I) or ``D(q*)`` itself.
+    eigenvalue : {'max', 'min', 'mean'} or float, optional
+        Which inertia the pair is placed for: the largest or smallest
+        eigenvalue of ``D*``, their mean (``trace / 2``), or a given positive
+        value.  Default ``'max'``.
+
+    Returns
+    -------
+    dict
+        ``{'kd': float, 'ki': float, 'lam': float}``, verified: the frozen
+        polynomial's roots contain the requested poles and its Routh array
+        says stable.
+
+    Raises
+    ------
+    ValueError
+        If there are not 3 poles, ``p1, p2`` are not conjugate, ``p3`` is not
+        real, a pole is not in the open left half-plane, the eigenvalue choice
+        is unknown, or the verification fails.
+    TypeError
+        If a pole is not a number.
+
+    Examples
+    --------
+    >>> g = lyapunov_gains_from_poles([-1, -1, -2], model=np.eye(2))
+    >>> g                                        # the paper's gains with D* = I
+    {'kd': 2.0, 'ki': 1.0, 'lam': 2.0}
+    """
+    p = _as_complex_list(poles)
+    if len(p) != 3:
+        raise ValueError(f"give 3 poles [p1, p2, -lam] (a pair and a real pole), got {len(p)}")
+    pair = _check_conjugate_closed(p[:2])
+    third = _check_conjugate_closed(p[2:])[0]
+    if third.imag != 0:
+        raise ValueError(f"the third pole (-lam) must be real, got {_fmt(third)}")
+    _check_left_half_plane(pair + [third])
+    d = _frozen_mass_matrix(q_star, model)
+    eig = np.linalg.eigvalsh(d)
+    if isinstance(eigenvalue, str):
+        choice = {"max": eig.max(), "min": eig.min(), "mean": eig.mean()}.get(eigenvalue)
+        if choice is None:
+            raise ValueError(f"eigenvalue must be 'max', 'min', 'mean' or a positive number, "
+                             f"got {eigenvalue!r}")
+        m = float(choice)
+    else:
+        m = _positive("eigenvalue", eigenvalue)
+    kd = _real(-m * (pair[0] + pair[1]))
+    ki = _real(m * pair[0] * pair[1])
+    lam = -third.real
+    gains = {"kd": kd, "ki": ki, "lam": lam}
+    # verification: the requested poles are roots, and Routh says stable
+    from .routh import routh_array
+    coeffs = lyapunov_characteristic_polynomial(kd, ki, lam, model=d)
+    scale = max(1.0, max(abs(z) for z in pair + [third]))
+    for z in pair + [third]:
+        val = np.polyval(coeffs, z)
+        norm = np.polyval(np.abs(coeffs), abs(z))
+        if abs(val) > 1e-8 * max(norm, 1.0) * scale:
+            raise ValueError(f"verification failed: {_fmt(z)} is not a pole of the frozen "
+                             f"loop (residual {abs(val):.3g})")
+    r = routh_array(list(coeffs), tol=1e-12)
+    if r.classification != "stable":
+        raise ValueError(f"verification failed: the frozen loop is {r.classification}")
+    return gains
+
+
+# ----------------------------------------------------------------------------
+# verification of a gain set for controller (a)
+# ----------------------------------------------------------------------------
+@dataclasses.dataclass
+class GainReport:
+    """Result of :func:`verify_gains`.
+
+    Attributes
+    ----------
+    gains : dict
+        ``{'kd', 'kp', 'ki'}`` checked.
+    routh : RouthArray
+        Routh array of ``s^3 + kd s^2 + kp s + ki`` (eq. 6).
+    poles : ndarray
+        Roots of that polynomial.
+    simulated : bool
+        Whether the nonlinear closed loop was simulated.
+    final_error : float or None
+        ``max |q_d - q|`` over the last quarter of the simulation.
+    peak_error : float or None
+        ``max |q_d - q|`` over the whole simulation.
+    diverged : bool or None
+        The simulation's divergence flag.
+    sim_stable : bool or None
+        Not diverged and the error decays or stays bounded (last quarter not
+        above the third quarter, or below ``error_tol``).
+    ok : bool
+        Routh says stable and (if simulated) the simulation agrees.
+    message : str
+        One-line summary.
+    """
+
+    gains: dict
+    routh: object
+    poles: np.ndarray
+    simulated: bool = False
+    final_error: float | None = None
+    peak_error: float | None = None
+    diverged: bool | None = None
+    sim_stable: bool | None = None
+    ok: bool = False
+    message: str = ""
+
+    def __str__(self):
+        return self.message
+
+
+def _classify_error(t, err, diverged, error_tol):
+    """Stable / unstable from an error history (2, N): decaying or bounded and small."""
+    err = np.abs(np.asarray(err, dtype=float))
+    if diverged or not np.all(np.isfinite(err)):
+        return False, float("inf"), float("inf")
+    n = err.shape[-1]
+    q3 = err[..., n // 2: 3 * n // 4]
+    q4 = err[..., 3 * n // 4:]
+    last = float(q4.max()) if q4.size else float(err.max())
+    before = float(q3.max()) if q3.size else last
+    stable = last <= error_tol or last <= before * (1 + 1e-6)
+    return stable, last, float(err.max())
+
+
+def verify_gains(kd, kp, ki, *, simulate=True, t_final=10.0, disturbance=(0.0, 0.0),
+                 error_tol=1e-3, engine="block"):
+    """Check a gain set of controller (a): Routh on eq. 6 and a nonlinear simulation.
+
+    Parameters
+    ----------
+    kd, kp, ki : float
+        Gains of controller (a) (eq. 2-3, ``K = k I``).
+    simulate : bool, optional
+        Also simulate the nonlinear closed loop with
+        ``manipctl.simulate('inverse-dynamics', ...)`` (default True).
+    t_final : float, optional
+        Simulated time in s (default 10).
+    disturbance : sequence of 2 float, optional
+        Constant disturbance ``d`` in N m (default zero: the error dynamics
+        are then exactly those of eq. 6, driven by the initial error).
+    error_tol : float, optional
+        An error below this (rad) over the last quarter counts as converged
+        (default 1e-3).
+    engine : {'block', 'fast'}, optional
+        Simulation engine passed to ``manipctl.simulate`` (default 'block').
+
+    Returns
+    -------
+    GainReport
+        With the Routh array, poles, simulation summary and ``ok``.
+
+    Raises
+    ------
+    ValueError
+        If a gain is not finite.
+
+    Examples
+    --------
+    >>> rep = verify_gains(12, 21, 10, simulate=False)
+    >>> rep.ok, rep.routh.classification
+    (True, 'stable')
+    """
+    from .routh import routh_array
+    vals = [float(kd), float(kp), float(ki)]
+    if not all(math.isfinite(v) for v in vals):
+        raise ValueError(f"gains must be finite, got kd={kd}, kp={kp}, ki={ki}")
+    gains = {"kd": vals[0], "kp": vals[1], "ki": vals[2]}
+    r = routh_array([1.0] + vals)
+    poles = poles_from_gains(*vals)
+    rep = GainReport(gains=gains, routh=r, poles=poles)
+    routh_ok = r.classification == "stable"
+    text = f"kd={vals[0]:g}, kp={vals[1]:g}, ki={vals[2]:g}: Routh says {r.classification}"
+    if simulate:
+        from .. import simulate as _simulate
+        res = _simulate("inverse-dynamics", gains=gains, disturbance=tuple(disturbance),
+                        t_final=t_final, engine=engine)
+        stable, last, peak = _classify_error(res.t, res.error, res.diverged, error_tol)
+        rep.simulated = True
+        rep.final_error, rep.peak_error = last, peak
+        rep.diverged, rep.sim_stable = bool(res.diverged), stable
+        text += (f"; simulation {'decays' if stable else 'does not decay'} "
+                 f"(final |e| {last:.3g} rad, peak {peak:.3g} rad"
+                 f"{', diverged' if res.diverged else ''})")
+        rep.ok = routh_ok and stable
+    else:
+        rep.ok = routh_ok
+    rep.message = text
+    return rep
