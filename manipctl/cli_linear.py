@@ -179,12 +179,12 @@ def run_compare(args):
     gains = validate_gains(args.controller,
                            parse_gains(args.gains, args.controller))
     d = _vec(args.disturbance, "disturbance")
+    delta = _vec(args.delta, "delta")
     if args.plot:
         _check_plot(args.plot)
     lin = linearization_check(args.controller, gains, disturbance=d)
     out = {"controller": args.controller, "gains": gains, "disturbance": d}
     if args.controller == "inverse-dynamics":
-        delta = _vec(args.delta, "delta")
         ex = exactness_check(delta, gains)
         res = harmonic_residual_check(d, gains)
         out["exactness"] = ex.as_dict()

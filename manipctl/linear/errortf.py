@@ -254,7 +254,7 @@ def error_poles(kd=12.0, kp=21.0, ki=10.0):
     Examples
     --------
     >>> from manipctl.linear import error_poles
-    >>> [round(p.real, 6) for p in error_poles(12, 21, 10)]
+    >>> [round(float(p.real), 6) for p in error_poles(12, 21, 10)]
     [-10.0, -1.0, -1.0]
     """
     poly = error_polynomial(kd, kp, ki)
@@ -421,6 +421,11 @@ def format_damping_table(rows):
     -------
     str
         One header line and one line per pole.
+
+    Notes
+    -----
+    The rows of :func:`damping_table` for eq. 6; ``manipctl errortf``
+    prints this table.
 
     Examples
     --------

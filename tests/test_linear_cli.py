@@ -1,0 +1,126 @@
+"""`manipctl errortf` and `manipctl compare`."""
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from manipctl.cli import main
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "manipctl", *args],
+                          capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def run_main(capsys, *args):
+    status = main(list(args))
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def test_help_lists_both_commands():
+    p = run_cli("--help")
+    assert p.returncode == 0
+    assert "errortf" in p.stdout and "compare" in p.stdout
+
+
+def test_errortf_json_paper_gains(capsys):
+    status, out, err = run_main(capsys, "errortf", "--kd", "12", "--kp", "21",
+                                "--ki", "10", "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    poles = sorted(complex(*p).real for p in data["poles"])
+    assert np.allclose(poles, [-10, -1, -1], atol=10 * math.sqrt(2.2e-16))
+    assert all(abs(p[1]) < 1e-7 for p in data["poles"])
+    assert data["final_value"] == 0.0 and data["final_value_valid"] is True
+    assert data["step_info"]["PeakTime"] == pytest.approx(10 / 9, abs=1e-3)
+
+
+@pytest.mark.parametrize("gains", [("1", "1", "2"), ("12", "21", "0"),
+                                   ("1", "1", "1"), ("0", "5", "1")])
+def test_errortf_json_unstable(capsys, gains):
+    kd, kp, ki = gains
+    status, out, err = run_main(capsys, "errortf", "--kd", kd, "--kp", kp,
+                                "--ki", ki, "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert data["final_value"] is None
+    assert data["final_value_valid"] is False
+    assert "closed right half-plane" in data["final_value_reason"]
+
+
+def test_errortf_text(capsys):
+    status, out, _ = run_main(capsys, "errortf")
+    assert status == 0
+    for word in ("poles:", "zeta", "peak", "final value (eq. 7): 0",
+                 "valid"):
+        assert word in out
+    status, out, _ = run_main(capsys, "errortf", "--ki", "0")
+    assert status == 0
+    assert "not defined" in out and "pole at 0" in out
+
+
+@pytest.mark.parametrize("args", [
+    ("errortf", "--kd", "-1"), ("errortf", "--ki", "nan"),
+    ("errortf", "--kp", "inf"), ("errortf", "--kd", "abc"),
+    ("errortf", "--ki", "-0.5", "--json"),
+    ("compare", "--gains", "kd=-1"), ("compare", "--gains", "kd=nan"),
+    ("compare", "--gains", "ki=inf"), ("compare", "--gains", "lam=1"),
+    ("compare", "--controller", "lyapunov", "--gains", "kp=1"),
+    ("compare", "--disturbance", "x", "1"),
+    ("compare", "--disturbance", "1", "nan"),
+    ("compare", "--delta", "1", "inf"),
+    ("compare", "--controller", "discontinuous"),
+    ("compare", "--plot", "out.txt"),
+])
+def test_bad_input_exit_2_one_line(capsys, args):
+    status, out, err = run_main(capsys, *args)
+    assert status == 2
+    assert out == ""
+    assert len(err.strip().splitlines()) == 1
+    assert err.startswith("manipctl")
+    assert "Traceback" not in err
+
+
+def test_bad_input_in_a_subprocess():
+    p = run_cli("errortf", "--kd", "-3")
+    assert p.returncode == 2
+    assert len(p.stderr.strip().splitlines()) == 1
+
+
+def test_compare_inverse_dynamics_json(capsys):
+    status, out, err = run_main(capsys, "compare", "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    ra = data["residual_amplitude"]
+    assert len(ra["predicted"]) == len(ra["simulated"]) == 2
+    pred, sim = np.array(ra["predicted"]), np.array(ra["simulated"])
+    assert np.all(sim > 0)
+    assert np.max(np.abs(pred - sim) / sim) < 0.01
+    assert data["exactness"]["max_abs_difference"] < 1e-7
+    assert data["linearization"]["passed"] is True
+
+
+def test_compare_lyapunov_text_and_plot(tmp_path):
+    png = tmp_path / "cmp.png"
+    p = run_cli("compare", "--controller", "lyapunov", "--disturbance", "0.5",
+                "-0.2", "--gains", "kd=3,ki=1.5", "--plot", str(png))
+    assert p.returncode == 0, p.stderr
+    assert "frozen model" in p.stdout and "d_hat(30 s)" in p.stdout
+    assert "match" in p.stdout
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_compare_lyapunov_json(capsys):
+    status, out, err = run_main(capsys, "compare", "--controller", "lyapunov",
+                                "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    ly = data["lyapunov"]
+    assert ly["relative_error_difference"] < 0.01
+    assert max(ly["paper_reference"]["dhat_error"]) < 1e-3
+    assert "residual_amplitude" not in data
