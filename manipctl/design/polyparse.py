@@ -408,7 +408,7 @@ def parse_expression(text, symbols=None, *, implicit_multiplication=True):
     Examples
     --------
     >>> parse_expression("s^3 + kd*s^2 + kp*s + ki")
-    ki + kd*s**2 + kp*s + s**3
+    kd*s**2 + ki + kp*s + s**3
     >>> parse_expression("0.5 s")
     s/2
     """
