@@ -235,6 +235,9 @@ def run_compare(args):
           f"{li['charpoly_error']:.2e}: {'match' if li['passed'] else 'MISMATCH'}")
     print("  poles: " + ", ".join(_fmt_complex(*p)
                                   for p in li["analytic_poles"]))
+    if args.controller == "inverse-dynamics" and any(d):
+        print("  (with d != 0, delta = D(q)^-1 d depends on q: one cubic of "
+              "eq. 6 becomes s^3 + kd s^2 + (kp - J22) s + ki)")
     if args.plot:
         print(f"wrote {args.plot}")
     return 0
