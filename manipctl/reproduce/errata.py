@@ -86,8 +86,8 @@ def simulate_printed_eq14(disturbance=(1.0, 0.5), t_final=30.0, gains=None,
     -------
     dict
         ``t_end`` (s), ``diverged`` (bool), ``max_abs_error`` (rad, over the
-        run), ``max_abs_dhat`` (N m) and ``error_at`` (max |q~| up to 5, 10
-        and 15 s).
+        run), ``max_abs_dhat`` (N m) and ``error_at`` (max ``|q~|`` up to 5,
+        10 and 15 s).
     """
     g = dict(DEFAULT_GAINS["lyapunov"])
     g.update(gains or {})
