@@ -55,7 +55,7 @@ def frame_indices(t, max_frames=100, fps=10.0):
 
 
 def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
-                dpi=60, title=None):
+                dpi=80, title=None):
     """Write a GIF of the arm and its reference pose under one run.
 
     The arm is drawn solid, the reference pose ``q_d(t)`` dashed, and the

@@ -1,0 +1,102 @@
+"""``manipctl reproduce``: the paper's evaluation, regenerated and extended."""
+
+from __future__ import annotations
+
+import sys
+
+from .cli_simulate import parse_float
+
+__all__ = ["add_parser", "parse_jobs", "run"]
+
+
+def parse_jobs(text):
+    """Parse the ``--jobs`` value: a positive integer.
+
+    Parameters
+    ----------
+    text : str
+        The option's text.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValueError
+        If the text is not a positive integer.
+    """
+    try:
+        value = int(str(text).strip())
+    except ValueError:
+        raise ValueError(
+            f"--jobs must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise ValueError(f"--jobs must be a positive integer, got {text!r}")
+    return value
+
+
+def add_parser(subparsers):
+    """Add the ``reproduce`` sub-command.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-command registry of the main parser.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    from .reproduce.run import DEFAULT_OUT
+    p = subparsers.add_parser(
+        "reproduce", help="regenerate the paper's evaluation into a folder",
+        description="Run the three controllers under the paper's case "
+                    "(d = 0), a constant disturbance and an unknown payload; "
+                    "write the paper's figures 2-7, overlay figures, "
+                    "comparison tables (Markdown, CSV, JSON), the "
+                    "linear-analysis checks, Routh verdicts, an errata page, "
+                    "arm animations and an index.md. An existing folder is "
+                    "updated in place; nothing in it is deleted.")
+    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
+                   help=f"output folder (default {DEFAULT_OUT}/)")
+    p.add_argument("--quick", action="store_true",
+                   help="short horizons, for smoke tests")
+    p.add_argument("--jobs", metavar="N", default="1",
+                   help="parallel worker processes (default 1; the output "
+                        "does not depend on it)")
+    p.add_argument("--disturbance", nargs=2, metavar=("D1", "D2"),
+                   default=["1", "0.5"],
+                   help="constant disturbance of the disturbance scenario "
+                        "in N m (default 1 0.5)")
+    p.add_argument("--payload", metavar="M", default="0.5",
+                   help="tip payload of the payload scenario in kg "
+                        "(default 0.5)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar on stderr")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args):
+    """Run ``manipctl reproduce`` with parsed `args`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        Exit status (0, or 1 if a run diverged).
+    """
+    from .reproduce.run import reproduce
+    jobs = parse_jobs(args.jobs)
+    d = [parse_float(v, "--disturbance") for v in args.disturbance]
+    payload = parse_float(args.payload, "--payload")
+    result = reproduce(args.out, quick=args.quick, jobs=jobs,
+                       disturbance=d, payload=payload,
+                       progress=not args.no_progress)
+    sys.stdout.write(result.summary)
+    return 0

@@ -1,0 +1,400 @@
+"""Tests of ``manipctl reproduce`` (manipctl.reproduce and manipctl.cli_reproduce).
+
+The expensive part -- one ``reproduce --quick`` run -- is a module fixture
+shared by most tests; the second run (``--jobs 2``) checks determinism,
+independence of the job count and in-place updates at once.  The full run's
+claims are tested on the scenario and analysis functions it calls (the same
+code path), not by running the whole command.
+"""
+
+import csv
+import inspect
+import json
+import math
+import os
+import re
+
+import numpy as np
+import pytest
+
+import manipctl as mc
+import manipctl.cli_reproduce as cli_reproduce
+from manipctl.cli import main
+from manipctl.reproduce import (analysis, animation, errata, figures,
+                                metrics, report, run, scenarios)
+from manipctl.reproduce.report import TABLE_COLUMNS, round_value
+from manipctl.simulate import SimulationResult, output_times
+
+TABLE_FILES = ("metrics.csv", "linear-checks.csv", "stability.csv",
+               "results.json", "results.md", "errata.md", "index.md")
+
+
+def expected_files():
+    files = set(TABLE_FILES)
+    for stem, _ in figures.figure_stems():
+        files |= {stem + ".png", stem + ".pdf"}
+    files |= {os.path.join("animations", f"arm-{c}.gif")
+              for c in mc.CONTROLLERS}
+    return files
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce") / "out"
+    import contextlib
+    import io
+    err, stdout = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(stdout):
+        status = main(["reproduce", "--out", str(out), "--quick"])
+    return {"out": out, "status": status, "stdout": stdout.getvalue(),
+            "stderr": err.getvalue()}
+
+
+def read_csv(path):
+    with open(path, newline="", encoding="utf-8") as fh:
+        return list(csv.DictReader(fh))
+
+
+# -- the quick run ------------------------------------------------------------
+
+def test_quick_run_writes_every_listed_file(quick_run):
+    assert quick_run["status"] == 0
+    out = quick_run["out"]
+    written = {os.path.relpath(os.path.join(root, f), out)
+               for root, _, names in os.walk(out) for f in names}
+    assert expected_files() <= written
+    for rel in expected_files():
+        assert os.path.getsize(out / rel) > 0, rel
+    for c in mc.CONTROLLERS:
+        gif = out / "animations" / f"arm-{c}.gif"
+        assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+        assert os.path.getsize(gif) < 2_000_000
+
+
+def test_index_links_resolve(quick_run):
+    out = quick_run["out"]
+    text = (out / "index.md").read_text()
+    links = re.findall(r"\]\(([^)]+)\)", text)
+    assert len(links) >= len(expected_files()) - 1
+    for link in links:
+        assert (out / link).is_file(), link
+    assert set(links) >= expected_files() - {"index.md"}
+
+
+def test_progress_on_stderr_summary_on_stdout(quick_run):
+    assert "manipctl reproduce" in quick_run["stderr"]
+    assert "%|" in quick_run["stderr"]  # tqdm's bar
+    lines = quick_run["stdout"].splitlines()
+    assert len(lines) <= 25
+    assert lines[-1].startswith("wrote ")
+    for c in mc.CONTROLLERS:
+        assert sum(line.startswith(c) for line in lines) == 3
+
+
+def test_tables_parse_and_agree(quick_run):
+    out = quick_run["out"]
+    rows = read_csv(out / "metrics.csv")
+    doc = json.loads((out / "results.json").read_text())
+    assert [r["controller"] for r in rows] == \
+        [c for c in mc.CONTROLLERS for _ in scenarios.SCENARIOS]
+    assert list(rows[0]) == [n for n, _ in TABLE_COLUMNS]
+    assert len(doc["metrics"]) == len(rows) == 9
+    for r, j in zip(rows, doc["metrics"]):
+        for name, _ in TABLE_COLUMNS:
+            if name in ("controller", "scenario"):
+                assert r[name] == j[name]
+            elif name == "diverged":
+                assert (r[name] == "yes") == j[name]
+            elif j[name] is None:
+                assert r[name] == ""
+            else:
+                assert float(r[name]) == j[name]
+    checks = read_csv(out / "linear-checks.csv")
+    assert [c["name"] for c in checks] == [c["name"] for c in doc["linear_checks"]]
+    stab = read_csv(out / "stability.csv")
+    assert [s["classification"] for s in stab][:2] == ["stable", "stable"]
+    assert doc["settings"]["quick"] is True
+
+
+def test_table_numbers_equal_the_api(quick_run):
+    """Each row equals a direct mc.simulate call, measured independently."""
+    rows = read_csv(quick_run["out"] / "metrics.csv")
+    d, payload = scenarios.DEFAULT_DISTURBANCE, scenarios.DEFAULT_PAYLOAD
+    for row in rows:
+        ctrl, scen = row["controller"], row["scenario"]
+        T = scenarios.QUICK_HORIZONS[ctrl]
+        res = mc.simulate(ctrl, disturbance=d if scen == "disturbance" else (0, 0),
+                          payload=payload if scen == "payload" else 0.0,
+                          t_final=T, t_eval=output_times(T, 1000.0))
+        assert float(row["t_final"]) == T
+        s = res.summary(last=2.0)
+        expect = {
+            "max_err_last2_q1": s["max_abs_error_last"][0],
+            "max_err_last2_q2": s["max_abs_error_last"][1],
+            "peak_u1": s["peak_abs_u"][0], "peak_u2": s["peak_abs_u"][1],
+            "control_energy": np.trapezoid(np.sum(res.u ** 2, axis=0), res.t),
+            "rms_error": math.sqrt(np.trapezoid(
+                np.sum(res.error ** 2, axis=0), res.t) / T),
+            "chattering": np.abs(np.diff(res.u, axis=1)).sum() / T,
+        }
+        if ctrl == "lyapunov":
+            expect["dhat1_final"] = res.dhat[0, -1]
+            expect["dhat2_final"] = res.dhat[1, -1]
+        for name, value in expect.items():
+            assert float(row[name]) == pytest.approx(value, rel=6e-6,
+                                                     abs=1e-300), (ctrl, scen, name)
+            assert float(row[name]) == round_value(
+                metrics.compute_metrics(res)[name]), (ctrl, scen, name)
+
+
+def test_second_run_identical_in_place_and_independent_of_jobs(quick_run,
+                                                             tmp_path):
+    """--jobs 2 into an existing folder: same bytes, user files kept."""
+    out = tmp_path / "again"
+    (out / "figures").mkdir(parents=True)
+    (out / "my-notes.txt").write_text("mine")
+    (out / "figures" / "mine.png").write_bytes(b"not a png")
+    (out / "metrics.csv").write_text("stale")
+    status = main(["reproduce", "--out", str(out), "--quick", "--jobs", "2",
+                   "--no-progress"])
+    assert status == 0
+    assert (out / "my-notes.txt").read_text() == "mine"
+    assert (out / "figures" / "mine.png").read_bytes() == b"not a png"
+    first = quick_run["out"]
+    for rel in sorted(expected_files()):
+        assert (out / rel).read_bytes() == (first / rel).read_bytes(), rel
+
+
+# -- bad input ------------------------------------------------------------------
+
+def _one_line_exit_2(argv, capsys):
+    status = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert status == 2
+    assert len(err.splitlines()) == 1, err
+    assert err.startswith("manipctl")
+    return err
+
+
+def test_output_is_a_file(tmp_path, capsys):
+    f = tmp_path / "file"
+    f.write_text("x")
+    err = _one_line_exit_2(["reproduce", "--out", str(f), "--quick"], capsys)
+    assert "not a folder" in err
+    err = _one_line_exit_2(["reproduce", "--out", str(f / "sub"), "--quick"],
+                           capsys)
+    assert "cannot write" in err
+    assert f.read_text() == "x"
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0,
+                    reason="root can write anywhere")
+def test_unwritable_folder(tmp_path, capsys):
+    d = tmp_path / "ro"
+    d.mkdir()
+    d.chmod(0o500)
+    try:
+        err = _one_line_exit_2(["reproduce", "--out", str(d), "--quick"],
+                               capsys)
+        assert "cannot write" in err
+    finally:
+        d.chmod(0o700)
+
+
+def test_uncreatable_folder(capsys):
+    if not os.path.isdir("/proc/self"):
+        pytest.skip("needs /proc")
+    err = _one_line_exit_2(["reproduce", "--out", "/proc/self/manipctl-out",
+                            "--quick"], capsys)
+    assert "cannot write" in err
+
+
+@pytest.mark.parametrize("argv", [
+    ["--jobs", "0"], ["--jobs", "two"], ["--jobs", "1.5"],
+    ["--payload", "-1"], ["--payload", "nan"], ["--disturbance", "1", "x"],
+])
+def test_bad_options_exit_2(argv, tmp_path, capsys):
+    _one_line_exit_2(["reproduce", "--out", str(tmp_path / "o"), "--quick"]
+                     + argv, capsys)
+
+
+def test_api_rejects_bad_jobs(tmp_path):
+    with pytest.raises(ValueError, match="jobs"):
+        run.reproduce(tmp_path, quick=True, jobs=0, progress=False)
+    with pytest.raises(ValueError, match="scenario"):
+        scenarios.make_spec("lyapunov", "nope")
+
+
+# -- the full run's claims, on the functions it calls -----------------------------
+
+def test_full_run_lyapunov_dhat_converges_to_d():
+    spec = scenarios.make_spec("lyapunov", "disturbance")
+    assert spec.t_final == 30.0
+    res = scenarios.run_spec(spec)
+    m = metrics.compute_metrics(res)
+    assert m["dhat_error"] < 1e-3
+    assert np.max(np.abs(res.dhat[:, -1] - np.array(spec.disturbance))) < 1e-3
+
+
+def test_full_run_residual_matches_linear_prediction():
+    rows = analysis.linear_checks(scenarios.DEFAULT_DISTURBANCE)
+    assert all(r["available"] for r in rows)
+    hr = next(r for r in rows if r["name"] == "harmonic residual")
+    pred, sim = np.array(hr["predicted"]), np.array(hr["simulated"])
+    assert np.all(sim > 1e-4)              # a residual, not eq. 7's zero
+    assert hr["final_value_eq7"] == 0.0
+    assert np.allclose(pred, sim, rtol=1e-2)
+    dh = next(r for r in rows if r["name"] == "d_hat -> d on eq. 22")
+    assert np.max(np.abs(dh["difference"])) < 1e-3
+
+
+def test_stability_verdicts():
+    rows = analysis.stability_verdicts()
+    assert [r["controller"] for r in rows] == list(mc.CONTROLLERS)
+    assert rows[0]["classification"] == "stable"
+    assert rows[0]["coefficients"] == [1.0, 12.0, 21.0, 10.0]
+    assert rows[1]["classification"] == "stable"
+    assert rows[1]["sign_changes"] == 0
+
+
+def test_missing_module_placeholder():
+    gap = analysis.missing("manipctl.nothing")
+    assert gap == {"available": False,
+                   "note": "not available: manipctl.nothing missing"}
+    funcs, gap = analysis._load("manipctl.linear", "no_such_check")
+    assert funcs is None and "no_such_check missing" in gap["note"]
+
+
+# -- errata -----------------------------------------------------------------------
+
+def test_eq14_as_printed_makes_vdot_positive():
+    s, dt = (0.1, 0.05), (1.0, 0.5)
+    assert errata.eq13_vdot(s, dt, sign=+1) > 0
+    assert errata.eq13_vdot(s, dt, sign=-1) == pytest.approx(
+        -2.0 * (0.1 ** 2 + 0.05 ** 2))
+
+
+def test_printed_eq14_diverges():
+    out = errata.simulate_printed_eq14((1.0, 0.5), t_final=30.0)
+    assert out["diverged"]
+    assert out["max_abs_error"] > 10
+
+
+def test_errata_page_has_evidence(quick_run):
+    text = (quick_run["out"] / "errata.md").read_text()
+    items = re.findall(r"^## \d+\. ", text, re.M)
+    assert len(items) >= 7
+    assert text.count("**Evidence (this run):**") == len(items)
+    for needle in ("Eq. 14", "Eq. 8", "zeta", "Eq. 7", "initial state",
+                   "gains for (c)", "payload"):
+        assert needle in text
+    assert "not available" not in text
+
+
+# -- small pieces -------------------------------------------------------------------
+
+def _fake_result(t, u, err):
+    z = np.zeros((2, t.size))
+    return SimulationResult(t=t, q=err, dq=z, qd=z, dqd=z, u=u,
+                            controller_states=np.zeros((0, t.size)),
+                            controller_state_names=[], controller="inverse-dynamics",
+                            gains={}, disturbance=np.zeros(2), response=None)
+
+
+def test_metrics_on_known_signals():
+    t = np.linspace(0.0, 4.0, 4001)
+    square = np.where(np.floor(t * 10) % 2 == 0, 1.0, -1.0)
+    u = np.vstack([square, np.zeros_like(t)])
+    err = np.vstack([np.full_like(t, 0.3), np.full_like(t, -0.4)])
+    r = _fake_result(t, u, err)
+    assert metrics.rms_error(r) == pytest.approx(0.5)
+    assert metrics.control_energy(r) == pytest.approx(4.0, rel=1e-3)
+    jumps = np.count_nonzero(np.diff(square))
+    assert jumps == 40
+    assert metrics.chattering(r) == pytest.approx(2.0 * jumps / 4.0)
+    assert metrics.max_error_last(r).tolist() == pytest.approx([0.3, 0.4])
+    assert metrics.final_estimate(r) is None
+    assert metrics.trapezoid([1.0, 1.0, 1.0], [0.0, 1.0, 3.0]) == 3.0
+    with pytest.raises(TypeError):
+        metrics.rms_error("not a result")
+
+
+def test_frame_indices():
+    t = np.linspace(0.0, 30.0, 30001)
+    idx = animation.frame_indices(t, max_frames=100, fps=10)
+    assert idx[0] == 0 and idx[-1] == t.size - 1 and len(idx) == 100
+    assert np.all(np.diff(idx) > 0)
+    short = animation.frame_indices(np.linspace(0, 2, 201), max_frames=100)
+    assert len(short) == 21
+    with pytest.raises(ValueError):
+        animation.frame_indices(t, max_frames=1)
+
+
+def test_round_value():
+    assert round_value(1.23456789) == 1.23457
+    assert round_value(-1e-20, 6) == -1e-20
+    assert round_value(-0.0) == 0.0
+    assert round_value({"a": [1.0000004, None, True, "x", 3]}) == \
+        {"a": [1.0, None, True, "x", 3]}
+    assert round_value(float("nan")) is None
+
+
+def test_prepare_output_keeps_files(tmp_path):
+    (tmp_path / "keep.txt").write_text("k")
+    path = run.prepare_output(tmp_path)
+    assert os.path.isdir(os.path.join(path, "figures"))
+    assert (tmp_path / "keep.txt").read_text() == "k"
+    with pytest.raises(ValueError, match="not be empty"):
+        run.prepare_output("")
+
+
+# -- documentation meta-test ----------------------------------------------------------
+
+MODULES = [scenarios, metrics, figures, animation, errata, analysis, report,
+           run, cli_reproduce]
+
+
+def _section(doc, name):
+    m = re.search(rf"^{name}\n-{{3,}}\n(.*?)(?=^\w[\w ]*\n-{{3,}}\n|\Z)",
+                  doc, re.S | re.M)
+    return m.group(1) if m else None
+
+
+def _documented(section):
+    names = set()
+    for line in section.splitlines():
+        if not line.strip() or line.startswith(" "):
+            continue
+        for part in line.split(" : ")[0].split(","):
+            names.add(part.strip())
+    return names
+
+
+def _public_callables():
+    items = []
+    for mod in MODULES:
+        for name in mod.__all__:
+            obj = getattr(mod, name)
+            if inspect.isfunction(obj):
+                items.append((f"{mod.__name__}.{name}", obj))
+            elif inspect.isclass(obj):
+                for mname, meth in vars(obj).items():
+                    if inspect.isfunction(meth) and not mname.startswith("_"):
+                        items.append((f"{mod.__name__}.{name}.{mname}", meth))
+    return items
+
+
+@pytest.mark.parametrize("qualname, func", _public_callables(),
+                         ids=lambda x: x if isinstance(x, str) else "")
+def test_every_parameter_documented(qualname, func):
+    doc = inspect.getdoc(func)
+    assert doc, f"{qualname} has no docstring"
+    params = [p for p in inspect.signature(func).parameters.values()
+              if p.name not in ("self", "cls")]
+    if params:
+        sec = _section(doc, "Parameters")
+        assert sec is not None, f"{qualname}: no Parameters section"
+        documented = _documented(sec)
+        for p in params:
+            assert p.name in documented, f"{qualname}: {p.name} undocumented"
+    assert _section(doc, "Returns") is not None, f"{qualname}: no Returns"
