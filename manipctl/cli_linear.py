@@ -214,10 +214,13 @@ def run_compare(args):
               f"{r['window'][1]:.4g}] s; eq. 7 (FVT) predicts "
               f"{r['final_value_theorem']:g}")
         for i in range(2):
+            rel, reb = (r["relative_difference"][i],
+                        r["refined_relative_difference"][i])
+            tail = ("relative difference n/a (no residual)" if rel is None
+                    else f"relative difference {rel:+.3e} (harmonic "
+                         f"balance {reb:+.1e})")
             print(f"  joint {i + 1}: predicted {r['predicted'][i]:.6e} rad, "
-                  f"simulated {r['simulated'][i]:.6e} rad, relative "
-                  f"difference {r['relative_difference'][i]:+.3e} "
-                  f"(harmonic balance {r['refined_relative_difference'][i]:+.1e})")
+                  f"simulated {r['simulated'][i]:.6e} rad, {tail}")
     else:
         ly_ = out["lyapunov"]
         print(f"frozen model at q* = {ly_['q_star']}: max |e| "

@@ -124,3 +124,12 @@ def test_compare_lyapunov_json(capsys):
     assert ly["relative_error_difference"] < 0.01
     assert max(ly["paper_reference"]["dhat_error"]) < 1e-3
     assert "residual_amplitude" not in data
+
+
+def test_compare_zero_disturbance_json_is_valid(capsys):
+    status, out, err = run_main(capsys, "compare", "--disturbance", "0", "0",
+                                "--json")
+    assert status == 0, err
+    ra = json.loads(out)["residual_amplitude"]
+    assert max(ra["simulated"]) < 1e-9 and max(ra["predicted"]) == 0.0
+    assert ra["relative_difference"] == [None, None]

@@ -441,22 +441,32 @@ class ResidualResult:
     prediction: ResidualPrediction
     t_final: float
 
+    def _relative(self, num):
+        # No residual to speak of (d = 0): the ratio is undefined -> nan.
+        tiny = 1e-10 * max(1.0, float(np.max(np.abs(self.disturbance))))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(self.simulated > tiny, num / self.simulated,
+                            np.nan)
+
     @property
     def difference(self):
-        """Relative amplitude difference ``(predicted - simulated) / simulated``."""
-        return (self.predicted - self.simulated) / self.simulated
+        """Relative amplitude difference ``(predicted - simulated) / simulated``.
+
+        ``nan`` for a joint without residual (``d = 0``).
+        """
+        return self._relative(self.predicted - self.simulated)
 
     @property
     def refined_difference(self):
         """Relative amplitude difference of the refined prediction."""
-        return (self.refined - self.simulated) / self.simulated
+        return self._relative(self.refined - self.simulated)
 
     @property
     def waveform_difference(self):
         """``max |pred - sim| / max |sim|`` per joint (first order)."""
-        return (np.max(np.abs(self.predicted_waveform
-                              - self.simulated_waveform), axis=1)
-                / self.simulated)
+        return self._relative(np.max(np.abs(self.predicted_waveform
+                                            - self.simulated_waveform),
+                                     axis=1))
 
     def as_dict(self):
         """JSON-ready summary.
@@ -465,14 +475,17 @@ class ResidualResult:
         -------
         dict
         """
+        def clean(a):
+            return [float(v) if np.isfinite(v) else None for v in a]
+
         return {
             "disturbance": self.disturbance.tolist(),
             "predicted": self.predicted.tolist(),
             "simulated": self.simulated.tolist(),
-            "relative_difference": self.difference.tolist(),
-            "waveform_relative_difference": self.waveform_difference.tolist(),
+            "relative_difference": clean(self.difference),
+            "waveform_relative_difference": clean(self.waveform_difference),
             "refined": self.refined.tolist(),
-            "refined_relative_difference": self.refined_difference.tolist(),
+            "refined_relative_difference": clean(self.refined_difference),
             "final_value_theorem": self.final_value.value,
             "window": [float(self.t[0]), float(self.t[-1])],
         }
