@@ -27,6 +27,13 @@ from .free_motion import simulate_free
 from .simulate import (ENGINES, ManipctlWarning, Scenario, SimulationError,
                        SimulationResult, make_scenario, simulate)
 
+from . import linear
+from .linear import (FinalValue, error_final_value, error_ss, error_tf,
+                     error_tf_mimo, exactness_check, final_value,
+                     harmonic_residual_check, linearization_check,
+                     lyapunov_check, lyapunov_linear_model, lyapunov_tf,
+                     predict_residual)
+
 __version__ = "0.1.0"
 
 __all__ = [
@@ -41,4 +48,8 @@ __all__ = [
     "Reference", "Sinusoid", "SetPoint", "QuinticMove", "paper_reference",
     "simulate", "make_scenario", "Scenario", "SimulationResult",
     "SimulationError", "ManipctlWarning", "ENGINES", "simulate_free",
+    "linear", "error_tf", "error_tf_mimo", "error_ss", "error_final_value",
+    "final_value", "FinalValue", "lyapunov_linear_model", "lyapunov_tf",
+    "linearization_check", "exactness_check", "harmonic_residual_check",
+    "lyapunov_check", "predict_residual",
 ]
