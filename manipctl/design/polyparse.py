@@ -13,7 +13,8 @@ number               ``12``, ``1.5``, ``.5``, ``1e-3``, ``2.5E+2``
                      (converted exactly, ``0.1`` becomes ``1/10``)
 imaginary number     ``2j``, ``0.5i`` (only where complex numbers are allowed)
 name                 ``[A-Za-z_][A-Za-z0-9_]*`` without ``__`` anywhere,
-                     at most 32 characters (``s``, ``kd``, ``K_P``, ``lam``)
+                     at most 32 characters, not a Python keyword
+                     (``s``, ``kd``, ``K_P``, ``lam``)
 operators            ``+ - * / ^ **`` and parentheses ``( )``
 implicit product     ``2s``, ``2 s^2``, ``kd s``, ``(s+1)(s+2)`` (optional)
 ===================  =====================================================
@@ -38,6 +39,7 @@ associative, so ``-s^2`` is ``-(s^2)`` and ``2^3^2`` is ``2^9``)::
 
 from __future__ import annotations
 
+import keyword
 import math
 import re
 from fractions import Fraction
@@ -154,6 +156,8 @@ def _tokenize(text):
             name = m.group(0)
             if "__" in name:
                 raise _error(text, i, f"invalid name {name!r}: names may not contain '__'")
+            if keyword.iskeyword(name):
+                raise _error(text, i, f"{name!r} is a reserved word, not allowed as a name")
             if len(name) > MAX_NAME_LENGTH:
                 raise _error(text, i, f"name {name[:10]!r}... is longer than {MAX_NAME_LENGTH}")
             tokens.append(_Token(_NAME, name, i))
