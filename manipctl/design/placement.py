@@ -445,7 +445,12 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
     * the double pole ``poles[2] = -lam``.
 
     The other pair is then ``m' s^2 + kd s + ki = 0``: natural frequency
-    ``sqrt(ki / m')`` and damping ``kd / (2 sqrt(ki m'))``.  With the default
+    ``sqrt(ki / m')`` and damping ``kd / (2 sqrt(ki m'))``.  With
+    ``eigenvalue='mean'`` (or a number that is not an eigenvalue) the pair
+    is placed for that *nominal* inertia and neither actual pair is exactly
+    the requested one: the actual pairs bracket it (one faster, one slower);
+    only ``-lam`` is then exact.  Use :func:`lyapunov_closed_loop_poles` to
+    see all six poles.  With the default
     ``eigenvalue='max'`` the other direction is lighter (``m' <= m``), so its
     pair is at least as fast and at least as damped as the designed one.
     Any positive gains make all six frozen poles stable.
@@ -468,8 +473,8 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
     -------
     dict
         ``{'kd': float, 'ki': float, 'lam': float}``, verified: the frozen
-        polynomial's roots contain the requested poles and its Routh array
-        says stable.
+        polynomial's roots contain the requested poles (the pair only when
+        placed for an actual eigenvalue) and its Routh array says stable.
 
     Raises
     ------
@@ -512,7 +517,10 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
     from .routh import routh_array
     coeffs = lyapunov_characteristic_polynomial(kd, ki, lam, model=d)
     scale = max(1.0, max(abs(z) for z in pair + [third]))
-    for z in pair + [third]:
+    placed = [third]
+    if np.min(np.abs(eig - m)) <= 1e-12 * max(1.0, m):
+        placed = pair + [third]
+    for z in placed:
         val = np.polyval(coeffs, z)
         norm = np.polyval(np.abs(coeffs), abs(z))
         if abs(val) > 1e-8 * max(norm, 1.0) * scale:
