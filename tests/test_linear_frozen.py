@@ -169,3 +169,26 @@ def test_bad_input(kwargs, exc):
     args.update(kwargs)
     with pytest.raises(exc):
         linearization_check(**args)
+
+
+def test_linearize_about_non_equilibrium_warns():
+    import manipctl as mc
+    from manipctl.linear import closed_loop_equilibrium, linearize_checked
+    loop = mc.closed_loop(mc.make_controller("lyapunov"),
+                          reference=mc.SetPoint((0.0, 0.5)))
+    x_eq, _ = closed_loop_equilibrium("lyapunov", q_star=(0.0, 0.5))
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        linearize_checked(loop, x_eq)
+    moved = x_eq.copy()
+    moved[2] = 0.3  # moving arm: not a rest state
+    with pytest.warns(mc.ManipctlWarning, match="non-equilibrium"):
+        linearize_checked(loop, moved)
+
+
+def test_final_value_on_unstable_system_warns():
+    import manipctl as mc
+    with pytest.warns(mc.ManipctlWarning, match="unstable"):
+        fv = mc.error_final_value(1.0, 1.0, 5.0)
+    assert fv.value is None and not fv.valid

@@ -27,6 +27,7 @@ from __future__ import annotations
 import cmath
 import dataclasses
 import math
+import warnings
 from numbers import Real
 
 import control as ct
@@ -662,6 +663,14 @@ def _fmt_pole(p):
     return f"{p.real:.6g}{sign}{abs(p.imag):.6g}j"
 
 
+def _invalid(reason):
+    """An inapplicable final value: returned, and said aloud as a warning."""
+    from ..simulate import ManipctlWarning
+    warnings.warn(f"final value requested on an unstable system: {reason}",
+                  ManipctlWarning, stacklevel=3)
+    return FinalValue(None, False, reason)
+
+
 def final_value(sys, amplitude=1.0, tol=1e-9):
     """Final value of the step response of `sys`, when the theorem applies.
 
@@ -717,10 +726,9 @@ def final_value(sys, amplitude=1.0, tol=1e-9):
     bad = [p for p in poles if p.real >= -tol * max(1.0, abs(p))]
     if bad:
         worst = max(bad, key=lambda p: p.real)
-        return FinalValue(None, False,
-                          f"pole at {_fmt_pole(worst)} in the closed right "
-                          "half-plane: the response does not settle, the "
-                          "final value theorem does not apply")
+        return _invalid(f"pole at {_fmt_pole(worst)} in the closed right "
+                        "half-plane: the response does not settle, the "
+                        "final value theorem does not apply")
     gain = np.asarray(ct.dcgain(sys), dtype=float).reshape(sys.noutputs,
                                                             sys.ninputs)
     value = gain @ c
@@ -780,10 +788,9 @@ def error_final_value(kd=12.0, kp=21.0, ki=10.0, delta=1.0):
     worst = max(poles, key=lambda p: p.real)
     if ki == 0:
         worst = 0j
-    return FinalValue(None, False,
-                      f"pole at {_fmt_pole(worst)} in the closed right "
-                      f"half-plane ({why}): the error does not settle, the "
-                      "final value theorem does not apply")
+    return _invalid(f"pole at {_fmt_pole(worst)} in the closed right "
+                    f"half-plane ({why}): the error does not settle, the "
+                    "final value theorem does not apply")
 
 
 def analyze_error_tf(kd=12.0, kp=21.0, ki=10.0):

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import control as ct
 import numpy as np
@@ -42,6 +43,7 @@ __all__ = [
     "lyapunov_polynomial",
     "closed_loop_equilibrium",
     "linearize_closed_loop",
+    "linearize_checked",
     "analytic_closed_loop_poles",
     "LinearizationCheck",
     "linearization_check",
@@ -393,8 +395,76 @@ def linearize_closed_loop(controller="inverse-dynamics", gains=None,
     ctrl = make_controller(controller, g, model=arm)
     sys = closed_loop(ctrl, arm=arm, reference=SetPoint(tuple(x_eq[:2])),
                       disturbance="torque")
-    lin = ct.linearize(sys, x_eq, u_eq, eps=eps, copy_names=True)
+    lin = linearize_checked(sys, x_eq, u_eq, eps=eps)
     return lin, x_eq
+
+
+def linearize_checked(sys, xeq, ueq=None, tol=1e-8, eps=1e-6):
+    """``ct.linearize`` that warns when the point is not an equilibrium.
+
+    A linearization about a point where ``f(x, u) != 0`` describes the
+    motion through that point, not small deviations from a rest state; its
+    poles then say nothing about stability.
+
+    Parameters
+    ----------
+    sys : control.NonlinearIOSystem
+        A continuous-time system, e.g. :func:`manipctl.blocks.closed_loop`.
+    xeq : array_like
+        State to linearize about.
+    ueq : array_like, optional
+        Input (default zero).
+    tol : float
+        Largest ``||f(xeq, ueq)||`` accepted as an equilibrium.
+    eps : float
+        Finite-difference step of :func:`control.linearize`.
+
+    Returns
+    -------
+    control.StateSpace
+
+    Warns
+    -----
+    ManipctlWarning
+        If ``||f(xeq, ueq)|| > tol``.
+
+    Notes
+    -----
+    The check evaluates the system's own right-hand side at the point, so it
+    holds for any block diagram, not only the paper's loops.
+
+    Examples
+    --------
+    >>> import manipctl as mc
+    >>> from manipctl.linear import linearize_checked
+    >>> loop = mc.closed_loop(mc.make_controller("lyapunov"),
+    ...                       reference=mc.SetPoint((0.0, 0.5)))
+    >>> x_eq, _ = closed_loop_equilibrium("lyapunov", q_star=(0.0, 0.5))
+    >>> linearize_checked(loop, x_eq).nstates
+    6
+    """
+    from ..simulate import ManipctlWarning
+    if not isinstance(sys, ct.NonlinearIOSystem):
+        raise TypeError(
+            f"sys must be a control.NonlinearIOSystem, got {type(sys).__name__}")
+    xeq = np.asarray(xeq, dtype=float).reshape(-1)
+    if xeq.size != sys.nstates:
+        raise ValueError(
+            f"xeq must have {sys.nstates} entries, got {xeq.size}")
+    ueq = np.zeros(sys.ninputs) if ueq is None else \
+        np.asarray(ueq, dtype=float).reshape(-1)
+    if ueq.size != sys.ninputs:
+        raise ValueError(
+            f"ueq must have {sys.ninputs} entries, got {ueq.size}")
+    if not (np.all(np.isfinite(xeq)) and np.all(np.isfinite(ueq))):
+        raise ValueError("xeq and ueq must be finite")
+    residual = float(np.linalg.norm(sys.dynamics(0.0, xeq, ueq)))
+    if residual > tol:
+        warnings.warn(
+            f"linearizing about a non-equilibrium: ||f(x, u)|| = "
+            f"{residual:.3g} > {tol:g}; the poles do not describe the "
+            "stability of a rest state", ManipctlWarning, stacklevel=2)
+    return ct.linearize(sys, xeq, ueq, eps=eps, copy_names=True)
 
 
 def analytic_closed_loop_poles(controller="inverse-dynamics", gains=None,
