@@ -12,5 +12,5 @@ out="${1:-$here/_build/html}"
 python="${PYTHON:-python}"
 unset MPLBACKEND   # an inherited Agg backend would drop every notebook plot
 "$python" "$here/_ext/vendor_mathjax.py" >/dev/null
-exec "$python" -m sphinx -W --keep-going -b html -n -j 1 \
+exec "$python" -m sphinx -W --keep-going -b html -j 1 \
     -d "$here/_build/doctrees" "$here" "$out"

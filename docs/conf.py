@@ -63,16 +63,6 @@ if ONLINE:
         "control": ("https://python-control.readthedocs.io/en/0.10.2/", None),
     }
 
-# Nitpicky mode (build.sh passes -n) checks every cross-reference into
-# manipctl.  Offline, references into other projects cannot resolve: ignore
-# exactly those.
-if not ONLINE:
-    nitpick_ignore_regex = [
-        (r"py:.*", r"(numpy|scipy|matplotlib|control|sympy|argparse|"
-                   r"pathlib|os|collections|typing|dataclasses)(\..*)?"),
-        (r"py:.*", r"(ct|np|plt)\..*"),
-    ]
-
 exclude_patterns = ["_build", "_vendor", "Thumbs.db", ".DS_Store",
                     "**.ipynb_checkpoints", "notebooks/README.md",
                     "notebooks/make_student.py"]
@@ -148,6 +138,56 @@ def _copy_notebooks(app):
         shutil.copy2(extra, dst / extra.name)
 
 
+def public_modules():
+    """Every importable manipctl module, package first, private ones skipped.
+
+    Returns
+    -------
+    list of str
+    """
+    import pkgutil
+
+    names = ["manipctl"]
+    for info in pkgutil.walk_packages(manipctl.__path__, "manipctl."):
+        parts = info.name.split(".")
+        if any(p.startswith("_") for p in parts):
+            continue
+        names.append(info.name)
+    return sorted(names)
+
+
+def _write_api_pages(app):
+    """One page per module into api/generated/ (git-ignored).
+
+    Generated rather than written by hand so that a module added to the
+    package appears in the reference without touching the docs.
+    """
+    import importlib
+
+    out = DOCS / "api" / "generated"
+    out.mkdir(parents=True, exist_ok=True)
+    wanted = set()
+    for name in public_modules():
+        if name == "manipctl":
+            continue   # the package re-exports; each object is documented once, in its module
+        mod = importlib.import_module(name)
+        title = f"``{name}``"
+        text = (f"{title}\n{'=' * len(title)}\n\n"
+                f".. automodule:: {name}\n")
+        if hasattr(mod, "__path__"):
+            # A sub-package re-exports its modules' names; those are
+            # documented once, on the modules' own pages.
+            text += "   :no-members:\n"
+        target = out / f"{name}.rst"
+        wanted.add(target.name)
+        if not target.exists() or target.read_text() != text:
+            target.write_text(text)
+    for old in out.glob("*.rst"):
+        if old.name not in wanted:
+            old.unlink()
+
+
 def setup(app):
     app.connect("builder-inited", _copy_notebooks)
+    app.connect("builder-inited", _write_api_pages)
     return {"parallel_read_safe": True}

@@ -83,6 +83,11 @@ class ManipctlCLI(SphinxDirective):
         from manipctl.cli import build_parser
 
         parser = build_parser()
+        # Re-read this page whenever any CLI module changes.
+        import manipctl
+        from pathlib import Path
+        for path in sorted(Path(manipctl.__file__).parent.glob("cli*.py")):
+            self.env.note_dependency(str(path))
         if "prog" in self.options:
             parser.prog = self.options["prog"]
         result = []
