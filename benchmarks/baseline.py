@@ -44,6 +44,50 @@ def arm_terms(q, dq):
     return D, C, G
 
 
+def make_lyapunov_rhs(kd=2.0, ki=1.0, lam=2.0, d=(0.0, 0.0), eps=None):
+    """Closed-loop right-hand side of controller (b), or (c) if `eps` is set.
+
+    Parameters
+    ----------
+    kd, ki, lam : float
+        Gains of eq. 23 (`ki` unused for (c)).
+    d : sequence of 2 floats
+        Constant torque disturbance in N m.
+    eps : float, optional
+        Boundary layer of the discontinuous law (c), eq. 21; None: law (b).
+
+    Returns
+    -------
+    callable
+        ``rhs(t, x)`` with ``x = (q1, q2, dq1, dq2, dhat1, dhat2)`` for (b)
+        and ``(q1, q2, dq1, dq2)`` for (c).
+    """
+    d = np.asarray(d, dtype=float)
+
+    def rhs(t, x):
+        q, dq = x[0:2], x[2:4]
+        qd = 0.5 * np.array([np.sin(t), np.cos(t)])
+        dqd = 0.5 * np.array([np.cos(t), -np.sin(t)])
+        ddqd = -qd
+        D, C, G = arm_terms(q, dq)
+        e, de = q - qd, dq - dqd
+        dxi = dqd - lam * e
+        ddxi = ddqd - lam * de
+        sigma = de + lam * e
+        u = D @ ddxi + C @ dxi + G
+        if eps is None:
+            dhat = x[4:6]
+            u = u - kd * sigma - dhat
+        else:
+            u = u - kd * sigma / (np.linalg.norm(sigma) + eps)
+        ddq = np.linalg.solve(D, u + d - C @ dq - G)
+        if eps is None:
+            return np.concatenate([dq, ddq, ki * sigma])
+        return np.concatenate([dq, ddq])
+
+    return rhs
+
+
 def make_rhs(kd=12.0, kp=21.0, ki=10.0, d=(0.0, 0.0)):
     """Closed-loop right-hand side of controller (a) with the arm.
 
@@ -76,8 +120,8 @@ def make_rhs(kd=12.0, kp=21.0, ki=10.0, d=(0.0, 0.0)):
 
 
 def run_baseline(t_final=10.0, rtol=1e-8, atol=1e-10, kd=12.0, kp=21.0,
-                 ki=10.0, d=(0.0, 0.0)):
-    """Simulate controller (a) with ``solve_ivp`` (RK45) on a 100 Hz grid.
+                 ki=10.0, d=(0.0, 0.0), controller="a"):
+    """Simulate a controller with ``solve_ivp`` (RK45) on a 100 Hz grid.
 
     Parameters
     ----------
@@ -86,9 +130,12 @@ def run_baseline(t_final=10.0, rtol=1e-8, atol=1e-10, kd=12.0, kp=21.0,
     rtol, atol : float
         Solver tolerances.
     kd, kp, ki : float
-        Gains of eq. 3.
+        Gains of eq. 3 (controller (a) only; (b) and (c) use the paper's).
     d : sequence of 2 floats
         Constant torque disturbance in N m.
+    controller : {'a', 'b', 'c'}
+        (a) inverse dynamics, (b) Lyapunov, (c) discontinuous with the
+        boundary layer eps = 0.05.
 
     Returns
     -------
@@ -98,7 +145,13 @@ def run_baseline(t_final=10.0, rtol=1e-8, atol=1e-10, kd=12.0, kp=21.0,
     """
     n = int(np.ceil(t_final * 100 - 1e-9))
     t_eval = np.append(np.arange(n) / 100.0, t_final)
-    sol = solve_ivp(make_rhs(kd, kp, ki, d), (0.0, t_final), np.zeros(6),
+    if controller == "a":
+        rhs, x0 = make_rhs(kd, kp, ki, d), np.zeros(6)
+    elif controller == "b":
+        rhs, x0 = make_lyapunov_rhs(d=d), np.zeros(6)
+    else:
+        rhs, x0 = make_lyapunov_rhs(d=d, eps=0.05), np.zeros(4)
+    sol = solve_ivp(rhs, (0.0, t_final), x0,
                     method="RK45", t_eval=t_eval, rtol=rtol, atol=atol)
     if not sol.success:
         raise RuntimeError(sol.message)

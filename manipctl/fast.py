@@ -98,12 +98,13 @@ def _sources_hash():
 _DEPS = _sources_hash()
 
 
-def _jit(parallel=False):
+def _jit(parallel=False, nogil=False):
     """``numba.njit(cache=True)``, or the identity without numba."""
     def deco(fn):
         if not HAVE_NUMBA:
             return fn
-        disp = numba.njit(cache=True, parallel=parallel)(fn)
+        disp = numba.njit(cache=True, parallel=parallel, nogil=nogil,
+                          error_model="numpy")(fn)
         # numba invalidates a cached function only when its own file
         # changes; the kernels inline arm.py's and controllers.py's code, so
         # bind the cache to those files too (private API: best effort).
@@ -678,33 +679,96 @@ def _run_sampled(rk, dmode, P, y, n, t_final, T, t_out, X, U, rtol, atol,
     return 1
 
 
+@_jit()
+def _sweep_one(r, ctl, rk, dmode, Pm, X0, t_final, T, t_out, rtol, atol,
+               bound, max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw,
+               M):
+    """Run `r` of a sweep, then its metrics (see :func:`_sweep_kernel`)."""
+    n = X0.shape[1]
+    nt = t_out.size
+    y = X0[r].copy()
+    P = Pm[r].copy()
+    st = np.zeros(8)
+    work = np.zeros((11, n))
+    Q = np.zeros((n, 4))
+    X = Xall[r]
+    U = Uall[r]
+    c = ctl[r]
+    if c == 3:
+        ist = np.zeros(4, np.int64)
+        s = _run_sampled(rk, dmode, P, y, n, t_final, T, t_out, X, U, rtol,
+                         atol, bound, max_evals, 1 << 60, st, work, Q, ist)
+        m = ist[1] if s > 0 else 0
+        nfev[r] = ist[2]
+    else:
+        s = _run_continuous(c, rk, dmode, P, y, n, t_final, t_out, X, U,
+                            rtol, atol, bound, max_evals, 1 << 60, st, work,
+                            Q)
+        m = int(st[4]) if s > 0 else 0
+        nfev[r] = int(st[6])
+    status[r] = s
+    ncol[r] = m
+    tev[r] = st[3] if s == 2 else np.nan
+    # metrics over the valid grid columns (the event column excluded)
+    mg = m - 1 if s == 2 else m
+    for i in range(n):
+        for j in range(m, nt + 1):
+            X[i, j] = np.nan
+    for i in range(2):
+        for j in range(m, nt + 1):
+            U[i, j] = np.nan
+    for i in range(2):
+        sq = 0.0
+        peak = 0.0
+        last = 0.0
+        for j in range(mg):
+            e = X[i, j] - qd[i, j]
+            sq += e * e
+            if abs(U[i, j]) > peak:
+                peak = abs(U[i, j])
+            if j >= jw and abs(e) > last:
+                last = abs(e)
+        if mg > 0:
+            M[r, i] = X[i, mg - 1] - qd[i, mg - 1]
+            M[r, 4 + i] = math.sqrt(sq / mg)
+            M[r, 6 + i] = peak
+        else:
+            M[r, i] = np.nan
+            M[r, 4 + i] = np.nan
+            M[r, 6 + i] = np.nan
+        M[r, 2 + i] = last if s == 1 else np.nan
+
+
 @_jit(parallel=True)
 def _sweep_kernel(ctl, rk, dmode, Pm, X0, t_final, T, t_out, rtol, atol,
-                  bound, max_evals, Xall, Uall, status, nfev, ncol, tev):
-    """Many runs at once (numba ``prange`` over the rows of `Pm`)."""
-    nrun = Pm.shape[0]
-    n = X0.shape[1]
-    for r in prange(nrun):
-        y = X0[r].copy()
-        P = Pm[r].copy()
-        st = np.zeros(8)
-        work = np.zeros((11, n))
-        Q = np.zeros((n, 4))
-        if ctl == 3:
-            ist = np.zeros(4, np.int64)
-            s = _run_sampled(rk, dmode, P, y, n, t_final, T, t_out, Xall[r],
-                             Uall[r], rtol, atol, bound, max_evals, 1 << 60,
-                             st, work, Q, ist)
-            ncol[r] = ist[1]
-            nfev[r] = ist[2]
-        else:
-            s = _run_continuous(ctl, rk, dmode, P, y, n, t_final, t_out,
-                                Xall[r], Uall[r], rtol, atol, bound,
-                                max_evals, 1 << 60, st, work, Q)
-            ncol[r] = int(st[4]) if s > 0 else 0
-            nfev[r] = int(st[6])
-        status[r] = s
-        tev[r] = st[3] if s == 2 else np.nan
+                  bound, max_evals, Xall, Uall, status, nfev, ncol, tev, qd,
+                  jw, M):
+    """Many runs at once: numba ``prange`` over the rows of `Pm`.
+
+    Run ``r`` uses controller code ``ctl[r]``, parameters ``Pm[r]`` and
+    initial state ``X0[r]``, and fills ``Xall[r]``, ``Uall[r]``
+    (``t_out.size + 1`` columns, NaN after the last valid one),
+    ``status[r]``, ``nfev[r]``, ``ncol[r]`` (filled columns, the last one at
+    the event time for a diverged run), ``tev[r]`` (event time) and the
+    metrics ``M[r]`` = final error (2), max error from output ``jw`` on
+    (2), RMS error (2) and peak torque (2), with ``qd`` the reference on the
+    output grid.
+    """
+    for r in prange(Pm.shape[0]):
+        _sweep_one(r, ctl, rk, dmode, Pm, X0, t_final, T, t_out, rtol, atol,
+                   bound, max_evals, Xall, Uall, status, nfev, ncol, tev, qd,
+                   jw, M)
+
+
+@_jit(nogil=True)
+def _sweep_serial(ctl, rk, dmode, Pm, X0, t_final, T, t_out, rtol, atol,
+                  bound, max_evals, Xall, Uall, status, nfev, ncol, tev, qd,
+                  jw, M):
+    """As :func:`_sweep_kernel`, one thread, GIL released (for executors)."""
+    for r in range(Pm.shape[0]):
+        _sweep_one(r, ctl, rk, dmode, Pm, X0, t_final, T, t_out, rtol, atol,
+                   bound, max_evals, Xall, Uall, status, nfev, ncol, tev, qd,
+                   jw, M)
 
 
 # ---------------------------------------------------------------------------

@@ -1,0 +1,235 @@
+"""Benchmark: the package's engines against a hand-written solve_ivp loop.
+
+Run from the repository root::
+
+    python benchmarks/run.py            # full table (about 1-2 minutes)
+    python benchmarks/run.py --quick    # controller (a) only
+
+In one process it times (minimum of several repeats, after a warm-up that
+loads numba's cache) the baseline of :mod:`baseline` -- a numpy right-hand
+side passed to ``scipy.integrate.solve_ivp`` (RK45), written as a user
+would, independent of manipctl -- and, on the same closed loops (eq. 22
+reference, 10 s, from rest, d = 0):
+
+* ``naive``: python-control's generic ``ct.interconnect`` of the same blocks,
+  integrated the same way (for comparison only);
+* ``block``: ``simulate(engine='block')``, the lean block diagram;
+* ``fast``: ``simulate(engine='fast')``, the compiled engine;
+* ``batch``: :func:`manipctl.batch.sweep` of 1000 gain sets, per simulation.
+
+It checks that they agree (max abs state difference on the output grid) and
+prints times and ratios to the baseline.  The last line is::
+
+    ratios: block=R1 fast=R2 batch=R3
+
+for one 10 s simulation of controller (a) at rtol 1e-8, atol 1e-10.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, HERE)
+
+import control as ct  # noqa: E402
+from scipy.integrate import solve_ivp  # noqa: E402
+
+import manipctl as mc  # noqa: E402
+from manipctl import batch  # noqa: E402
+from baseline import run_baseline  # noqa: E402
+
+TOLERANCES = {"tight": (1e-8, 1e-10), "scipy-default": (1e-3, 1e-6)}
+CASES = [  # label, controller, gains, baseline code
+    ("(a) inverse-dynamics", "inverse-dynamics", None, "a"),
+    ("(b) lyapunov", "lyapunov", None, "b"),
+    ("(c) eps=0.05", "discontinuous", {"eps": 0.05}, "c"),
+]
+
+
+def best_of(fn, repeats):
+    """Minimum wall time of `repeats` calls of `fn` and its last result.
+
+    Parameters
+    ----------
+    fn : callable
+        Called without arguments.
+    repeats : int
+        Number of timed calls.
+
+    Returns
+    -------
+    seconds : float
+    result : object
+    """
+    best, result = float("inf"), None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = fn()
+        best = min(best, time.perf_counter() - start)
+    return best, result
+
+
+def run_naive(controller, gains, rtol, atol):
+    """The same loop through python-control's generic interconnect.
+
+    Parameters
+    ----------
+    controller : str
+        Controller name.
+    gains : dict or None
+        Gain overrides.
+    rtol, atol : float
+        Tolerances.
+
+    Returns
+    -------
+    t : ndarray
+    x : ndarray, shape (k, N)
+    """
+    ctrl = mc.make_controller(controller, gains)
+    sys_ = ct.interconnect(
+        [mc.reference_system(), mc.arm_system(), ctrl],
+        inputs=["d[0]", "d[1]"],
+        outputs=["q[0]", "q[1]", "dq[0]", "dq[1]", "qd[0]", "qd[1]",
+                 "dqd[0]", "dqd[1]", "tau[0]", "tau[1]"])
+    sys_._update_params(None)
+    d = np.zeros(2)
+    t_eval = np.append(np.arange(1000) / 100.0, 10.0)
+    sol = solve_ivp(lambda t, x: sys_._rhs(t, x, d), (0.0, 10.0),
+                    np.zeros(sys_.nstates), t_eval=t_eval, rtol=rtol,
+                    atol=atol)
+    np.array([sys_._out(t, x, d) for t, x in zip(sol.t, sol.y.T)])
+    return sol.t, sol.y
+
+
+def states(res):
+    """Stack a SimulationResult's states (arm, then controller).
+
+    Parameters
+    ----------
+    res : SimulationResult
+        A result.
+
+    Returns
+    -------
+    ndarray, shape (k, N)
+    """
+    return np.vstack([res.q, res.dq, res.controller_states])
+
+
+def main(argv=None):
+    """Run the benchmark and print the table.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status (0; 1 if an agreement check failed).
+    """
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true",
+                        help="controller (a) at the tight tolerance only")
+    parser.add_argument("--batch-size", type=int, default=1000,
+                        help="gain sets in the batch sweep (default 1000)")
+    args = parser.parse_args(argv)
+    quick = args.quick
+    rep_slow, rep_fast = (3, 10) if quick else (5, 20)
+    rep_batch = 5
+
+    t0 = time.perf_counter()
+    mc.simulate(engine="fast", t_final=0.05)        # load numba's cache
+    batch.sweep(gains={"kp": [21.0, 22.0]}, t_final=0.05, progress=False)
+    print(f"warm-up (numba cache load or first compile): "
+          f"{time.perf_counter() - t0:.2f} s")
+    print(f"numba: {mc.fast.HAVE_NUMBA if hasattr(mc, 'fast') else 'n/a'}, "
+          f"python-control {ct.__version__}, cores {os.cpu_count()}")
+
+    cases = CASES[:1] if quick else CASES
+    tols = {"tight": TOLERANCES["tight"]} if quick else TOLERANCES
+    header = (f"{'closed loop':22s} {'tol':14s} {'baseline':>9s} "
+              f"{'naive':>7s} {'block':>7s} {'fast':>7s} {'batch':>8s}   "
+              f"{'dx block':>8s} {'dx fast':>8s} {'dx batch':>8s}")
+    print()
+    print("times in ms per 10 s simulation; ratios = time / baseline")
+    print(header)
+    print("-" * len(header))
+    ok = True
+    headline = None
+    kp = np.linspace(18.0, 24.0, args.batch_size)
+    for label, controller, gains, code in cases:
+        for tname, (rtol, atol) in tols.items():
+            tb, (tt, xb, _) = best_of(
+                lambda: run_baseline(rtol=rtol, atol=atol, controller=code),
+                rep_slow)
+            tn, _ = best_of(lambda: run_naive(controller, gains, rtol, atol),
+                            max(1, rep_slow - 2))
+            tk, rb = best_of(lambda: mc.simulate(
+                controller, gains, rtol=rtol, atol=atol), rep_slow)
+            tf, rf = best_of(lambda: mc.simulate(
+                controller, gains, rtol=rtol, atol=atol, engine="fast"),
+                rep_fast)
+            if gains is None and controller == "inverse-dynamics":
+                sweep_gains = {"kp": kp}
+            elif controller == "lyapunov":
+                sweep_gains = {"kd": np.linspace(1.5, 2.5, args.batch_size)}
+            else:
+                sweep_gains = {"kd": np.linspace(1.5, 2.5, args.batch_size),
+                               "eps": [0.05]}
+            ts, rs = best_of(lambda: batch.sweep(
+                controller, gains=sweep_gains, rtol=rtol, atol=atol,
+                progress=False), rep_batch)
+            tper = ts / args.batch_size
+            # agreement: engines vs baseline; batch run vs individual run
+            dxb = np.max(np.abs(states(rb) - xb))
+            dxf = np.max(np.abs(states(rf) - xb))
+            i = args.batch_size // 2
+            g_i = {k: float(v[i]) for k, v in rs.gains.items()}
+            single = mc.simulate(controller, g_i, rtol=rtol, atol=atol,
+                                 engine="fast")
+            dxs = np.max(np.abs(states(single) - rs.x[i]))
+            limit = 1e-6 if tname == "tight" else 1e-2
+            if max(dxb, dxf) > limit or dxs > 1e-12:
+                ok = False
+            print(f"{label:22s} {tname:14s} {1e3 * tb:9.2f} "
+                  f"{tn / tb:7.2f} {tk / tb:7.3f} {tf / tb:7.4f} "
+                  f"{tper / tb:8.5f}   {dxb:8.1e} {dxf:8.1e} {dxs:8.1e}")
+            if controller == "inverse-dynamics" and tname == "tight":
+                headline = (tb, tk, tf, tper)
+
+    if not quick:
+        # the exact discontinuous law: sampled loop, engines only
+        tk, rb = best_of(lambda: mc.simulate("discontinuous", t_final=10.0),
+                         2)
+        tf, rf = best_of(lambda: mc.simulate("discontinuous", t_final=10.0,
+                                             engine="fast"), 5)
+        dx = np.max(np.abs(states(rb) - states(rf)))
+        print(f"{'(c) eps=0 sampled 1ms':22s} {'tight':14s} "
+              f"{'block ' + format(1e3 * tk, '.0f') + ' ms':>17s}  "
+              f"fast {1e3 * tf:.1f} ms = block/{tk / tf:.0f}   "
+              f"dx {dx:.1e}")
+
+    tb, tk, tf, tper = headline
+    print()
+    print(f"controller (a), rtol 1e-8, atol 1e-10: baseline {1e3 * tb:.1f} ms, "
+          f"block {1e3 * tk:.1f} ms, fast {1e3 * tf:.2f} ms, "
+          f"batch {1e3 * tper:.3f} ms per simulation "
+          f"(fast: baseline/{tb / tf:.0f}, batch: baseline/{tb / tper:.0f})")
+    if not ok:
+        print("WARNING: an agreement check failed (see the dx columns)")
+    print(f"ratios: block={tk / tb:.3f} fast={tf / tb:.4f} "
+          f"batch={tper / tb:.5f}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

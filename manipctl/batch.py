@@ -1,0 +1,825 @@
+"""Batch sweeps: many closed-loop runs at once, and a stability map.
+
+:func:`sweep` simulates many gain sets, disturbances or payloads of one
+controller with the compiled engine of :mod:`manipctl.fast` -- one numba
+kernel loops over the runs in parallel (``prange``), each run with the same
+adaptive RK45, tolerances, state bound and work bound as
+``simulate(engine='fast')``, so a run of a sweep equals the individual
+simulation (:meth:`SweepResult.result` rebuilds it).  Results come back as
+arrays (:class:`SweepResult`) plus a tidy table (:meth:`SweepResult.table`,
+:meth:`SweepResult.to_csv`; no pandas needed -- ``pandas.DataFrame(res.table())``
+works if you have it).
+
+Large sweeps show a tqdm progress bar on stderr and can be spread over any
+:class:`concurrent.futures.Executor` (a process pool, or a
+``dask.distributed`` client's ``get_executor()``): the runs are cut into
+chunks and each chunk is submitted to the executor.
+
+:func:`stability_map` uses a sweep to classify ``(kp, ki)`` of controller (a)
+by simulation, and :func:`plot_stability_map` overlays the Routh boundary
+``kd kp = ki`` of the error dynamics ``s^3 + kd s^2 + kp s + ki`` (eq. 6).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import itertools
+import math
+import sys
+import time as _time
+import warnings
+from numbers import Real
+
+import numpy as np
+
+from . import fast as _fast
+from .arm import ArmParams
+from .controllers import CONTROLLERS, validate_gains
+
+__all__ = [
+    "sweep",
+    "SweepResult",
+    "stability_map",
+    "StabilityMap",
+    "plot_stability_map",
+    "routh_boundary",
+]
+
+STATUS_TEXT = {_fast.DONE: "ok", _fast.DIVERGED: "diverged",
+               _fast.FAIL_STEP: "solver-failure",
+               _fast.FAIL_EVALS: "work-bound"}
+
+
+def _sim():
+    return sys.modules["manipctl.simulate"]
+
+
+# ---------------------------------------------------------------------------
+# Building the runs
+# ---------------------------------------------------------------------------
+
+def _gain_sets(controller, gains):
+    """A list of gain dicts (overrides only) from the `gains` argument."""
+    if gains is None:
+        return [{}]
+    if isinstance(gains, dict):
+        if not gains:
+            return [{}]
+        arrays = {}
+        for name, value in gains.items():
+            arr = np.asarray(value, dtype=float).reshape(-1) \
+                if not isinstance(value, Real) else np.array([float(value)])
+            arrays[name] = arr
+        lengths = {a.size for a in arrays.values() if a.size != 1}
+        if len(lengths) > 1:
+            raise ValueError(
+                "gains: the arrays must have equal lengths (or length 1), got "
+                + ", ".join(f"{k}: {a.size}" for k, a in arrays.items()))
+        n = lengths.pop() if lengths else 1
+        return [{name: float(a[i] if a.size > 1 else a[0])
+                 for name, a in arrays.items()} for i in range(n)]
+    try:
+        sets = list(gains)
+    except TypeError:
+        raise TypeError(
+            "gains must be a dict of name -> array or a list of dicts, got "
+            f"{type(gains).__name__}") from None
+    for g in sets:
+        if not isinstance(g, dict):
+            raise TypeError(
+                f"gains: each gain set must be a dict, got {type(g).__name__}")
+    return sets or [{}]
+
+
+def _pairs(name, value):
+    """A list of 2-vectors from a pair or a sequence of pairs."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (2,):
+        return [arr]
+    if arr.ndim == 2 and arr.shape[1] == 2 and arr.shape[0] > 0:
+        return list(arr)
+    raise ValueError(
+        f"{name} must be a pair (d1, d2) or a sequence of pairs, "
+        f"got shape {arr.shape}")
+
+
+def _scalars(name, value):
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.size == 0:
+        raise ValueError(f"{name} must not be empty")
+    return list(arr)
+
+
+def _combine(lists, product):
+    """Zip (broadcasting length-1 lists) or take the Cartesian product."""
+    if product:
+        return [tuple(c) for c in itertools.product(*lists)]
+    lengths = {len(v) for v in lists if len(v) != 1}
+    if len(lengths) > 1:
+        raise ValueError(
+            "gains, disturbances and payloads must have equal numbers of "
+            "entries (or one entry) unless product=True; got "
+            f"{[len(v) for v in lists]}")
+    n = lengths.pop() if lengths else 1
+    return [tuple(v[i] if len(v) > 1 else v[0] for v in lists)
+            for i in range(n)]
+
+
+# ---------------------------------------------------------------------------
+# Result
+# ---------------------------------------------------------------------------
+
+@dataclasses.dataclass
+class SweepResult:
+    """Outcome of :func:`sweep`: arrays over runs plus a tidy table.
+
+    Attributes
+    ----------
+    controller : str
+        The law simulated.
+    gains : dict of str to ndarray
+        Complete gain set of every run, shape (n,) each.
+    disturbance : ndarray, shape (n, 2)
+        Disturbance of every run.
+    payload : ndarray, shape (n,)
+        Tip payload (kg) of every run.
+    t : ndarray, shape (N,)
+        Output times.
+    x : ndarray, shape (n, k, N) or None
+        States (arm, then controller) on the output grid; NaN after a run
+        diverged.  None if ``keep_trajectories=False``.
+    u : ndarray, shape (n, 2, N) or None
+        Torques on the output grid (NaN after divergence).
+    x_event : ndarray, shape (n, k)
+        State at the divergence time (NaN for runs that did not diverge).
+    u_event : ndarray, shape (n, 2)
+        Torque at the divergence time.
+    status : ndarray of str, shape (n,)
+        ``'ok'``, ``'diverged'``, ``'work-bound'`` (max_rhs_evals exceeded)
+        or ``'solver-failure'``.
+    diverged : ndarray of bool, shape (n,)
+    diverged_time : ndarray, shape (n,)
+        NaN where not diverged.
+    nfev : ndarray of int, shape (n,)
+        Right-hand-side evaluations per run.
+    final_error : ndarray, shape (n, 2)
+        ``q - q_d`` at the last valid output time.
+    max_abs_error_last : ndarray, shape (n, 2)
+        Max ``|q - q_d|`` over the last `last` seconds (as
+        :meth:`SimulationResult.summary`); NaN unless status is ok.
+    rms_error : ndarray, shape (n, 2)
+        RMS of ``q - q_d`` over the valid outputs.
+    peak_abs_u : ndarray, shape (n, 2)
+        Max ``|u|`` over the valid outputs.
+    elapsed : float
+        Wall time of the sweep in s.
+    """
+
+    controller: str
+    gains: dict
+    disturbance: np.ndarray
+    payload: np.ndarray
+    t: np.ndarray
+    x: np.ndarray | None
+    u: np.ndarray | None
+    x_event: np.ndarray
+    u_event: np.ndarray
+    status: np.ndarray
+    diverged: np.ndarray
+    diverged_time: np.ndarray
+    nfev: np.ndarray
+    final_error: np.ndarray
+    max_abs_error_last: np.ndarray
+    rms_error: np.ndarray
+    peak_abs_u: np.ndarray
+    elapsed: float = 0.0
+    _scenario_kwargs: dict = dataclasses.field(default_factory=dict,
+                                               repr=False)
+
+    def __len__(self):
+        return self.status.size
+
+    def table(self):
+        """The sweep as a tidy table: one dict per run.
+
+        Returns
+        -------
+        list of dict
+            Keys: the gains, ``payload``, ``d1``, ``d2``, ``status``,
+            ``diverged_time``, ``nfev``, then per joint ``final_error1/2``,
+            ``max_abs_error_last1/2``, ``rms_error1/2``, ``peak_abs_u1/2``.
+        """
+        rows = []
+        for i in range(len(self)):
+            row = {name: float(v[i]) for name, v in self.gains.items()}
+            row["payload"] = float(self.payload[i])
+            row["d1"] = float(self.disturbance[i, 0])
+            row["d2"] = float(self.disturbance[i, 1])
+            row["status"] = str(self.status[i])
+            row["diverged_time"] = (float(self.diverged_time[i])
+                                    if self.diverged[i] else None)
+            row["nfev"] = int(self.nfev[i])
+            for name in ("final_error", "max_abs_error_last", "rms_error",
+                         "peak_abs_u"):
+                arr = getattr(self, name)
+                row[f"{name}1"] = float(arr[i, 0])
+                row[f"{name}2"] = float(arr[i, 1])
+            rows.append(row)
+        return rows
+
+    def to_csv(self, path):
+        """Write :meth:`table` as CSV (header row, one line per run).
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Destination file.
+
+        Returns
+        -------
+        None
+        """
+        rows = self.table()
+        with open(path, "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            writer.writeheader()
+            for row in rows:
+                writer.writerow({k: ("" if v is None else v)
+                                 for k, v in row.items()})
+
+    def scenario(self, i):
+        """The validated :class:`~manipctl.simulate.Scenario` of run `i`.
+
+        Parameters
+        ----------
+        i : int
+            Run index.
+
+        Returns
+        -------
+        Scenario
+        """
+        gains = {name: float(v[i]) for name, v in self.gains.items()}
+        kw = dict(self._scenario_kwargs)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            return _sim().make_scenario(
+                self.controller, gains, disturbance=self.disturbance[i],
+                payload=float(self.payload[i]), **kw)
+
+    def result(self, i):
+        """Run `i` as a :class:`~manipctl.simulate.SimulationResult`.
+
+        It equals ``simulate(..., engine='fast')`` of that run (same
+        integrator, same arrays), including the final point at the
+        divergence time of a diverged run.
+
+        Parameters
+        ----------
+        i : int
+            Run index.
+
+        Returns
+        -------
+        SimulationResult
+
+        Raises
+        ------
+        ValueError
+            If trajectories were not kept or the run did not complete.
+        """
+        if self.x is None:
+            raise ValueError("run the sweep with keep_trajectories=True")
+        if self.status[i] not in ("ok", "diverged"):
+            raise ValueError(f"run {i} did not complete: {self.status[i]}")
+        sc = self.scenario(i)
+        valid = ~np.isnan(self.x[i, 0])
+        t = self.t[valid]
+        x = self.x[i][:, valid]
+        u = self.u[i][:, valid]
+        dt = None
+        if self.diverged[i]:
+            dt = float(self.diverged_time[i])
+            t = np.append(t, dt)
+            x = np.hstack([x, self.x_event[i][:, None]])
+            u = np.hstack([u, self.u_event[i][:, None]])
+        engine = "fast-sampled" if sc.sampled else "fast"
+        return _sim().package_result(sc, t, x, u, int(self.nfev[i]), engine,
+                                     dt, "sweep")
+
+
+# ---------------------------------------------------------------------------
+# Running
+# ---------------------------------------------------------------------------
+
+def _run_chunk(ctl, rk, dmode, Pm, X0, t_final, sample_time, t_out, rtol,
+               atol, bound, max_evals, qd, jw, out=None, parallel=True):
+    """Simulate the runs of one chunk with the compiled sweep kernel.
+
+    Module-level (picklable) so that any Executor can run it.
+
+    Parameters
+    ----------
+    ctl : ndarray of int, shape (m,)
+        Controller code per run.
+    rk, dmode : int
+        Reference code and disturbance mode.
+    Pm : ndarray, shape (m, 28)
+        Packed parameters per run.
+    X0 : ndarray, shape (m, k)
+        Initial states.
+    t_final, sample_time : float
+        Final time and sampling period (s).
+    t_out : ndarray, shape (N,)
+        Output times.
+    rtol, atol, bound : float
+        Tolerances and state bound.
+    max_evals : int
+        Work bound per run.
+    qd : ndarray, shape (2, N)
+        Reference on the output grid (for the metrics).
+    jw : int
+        First output index of the final-error window.
+    out : tuple of ndarray, optional
+        Arrays to fill in place (``X, U, status, nfev, ncol, tev, M``);
+        default: new arrays.
+    parallel : bool
+        Use the multi-threaded kernel (False: one thread, GIL released).
+
+    Returns
+    -------
+    tuple of ndarray
+        ``X (m, k, N+1), U (m, 2, N+1), status, nfev, ncol, tev, M (m, 8)``.
+    """
+    m, n = X0.shape
+    nt = t_out.size
+    if out is None:
+        out = (np.empty((m, n, nt + 1)), np.empty((m, 2, nt + 1)),
+               np.zeros(m, np.int64), np.zeros(m, np.int64),
+               np.zeros(m, np.int64), np.full(m, np.nan), np.zeros((m, 8)))
+    kernel = _fast._sweep_kernel if parallel else _fast._sweep_serial
+    kernel(np.ascontiguousarray(ctl, dtype=np.int64), rk, dmode,
+           np.ascontiguousarray(Pm), np.ascontiguousarray(X0),
+           float(t_final), float(sample_time),
+           np.ascontiguousarray(t_out, dtype=float), float(rtol),
+           float(atol), float(bound), int(max_evals), *out[:6],
+           np.ascontiguousarray(qd), int(jw), out[6])
+    return out
+
+
+def _chunk_size(n_run, executor, chunk_size):
+    if chunk_size is not None:
+        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) \
+                or chunk_size <= 0:
+            raise ValueError(
+                f"chunk_size must be a positive integer, got {chunk_size!r}")
+        return chunk_size
+    if executor is not None:
+        return max(1, min(1000, math.ceil(n_run / 32)))
+    return max(16, min(500, math.ceil(n_run / 20)))
+
+
+def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
+          payloads=None, product=False, t_final=10.0, progress=True,
+          executor=None, chunk_size=None, keep_trajectories=True,
+          last=2.0, max_wall_time=None, **scenario_kwargs):
+    """Simulate many runs of one controller with the compiled engine.
+
+    Parameters
+    ----------
+    controller : {'inverse-dynamics', 'lyapunov', 'discontinuous'}
+        The law.
+    gains : dict of str to array_like, or list of dict, optional
+        Gain sets: ``{'kp': [..], 'ki': [..]}`` (equal lengths, or length 1
+        to broadcast) or a list of gain dicts.  Gains not given take the
+        defaults of :data:`~manipctl.controllers.DEFAULT_GAINS`.
+    disturbances : array_like, shape (2,) or (m, 2), optional
+        Torque disturbances (default: the ``disturbance`` keyword, else 0).
+    payloads : float or array_like, shape (m,), optional
+        Tip payloads in kg on the true arm (default: the ``payload``
+        keyword, else 0).
+    product : bool
+        False (default): gain sets, disturbances and payloads are zipped
+        (length-1 entries broadcast).  True: their Cartesian product.
+    t_final : float
+        Simulated time per run in s.
+    progress : bool
+        Show a tqdm progress bar on stderr for sweeps of more than one chunk.
+    executor : concurrent.futures.Executor, optional
+        Where to run the chunks (e.g. ``ProcessPoolExecutor()`` or a dask
+        client's ``get_executor()``).  Default: in this process, with the
+        compiled kernel's own threads.
+    chunk_size : int, optional
+        Runs per chunk (default: about 1/20 of the sweep, at most 500).
+    keep_trajectories : bool
+        Keep ``x`` and ``u`` on the output grid (default True); False keeps
+        only the per-run metrics (less memory for huge sweeps).
+    last : float
+        Window in s of ``max_abs_error_last``.
+    max_wall_time : float, optional
+        Work bound on the whole sweep in s, checked between chunks (each run
+        is bounded by ``max_rhs_evals``).
+    **scenario_kwargs
+        Any other argument of :func:`~manipctl.simulate.simulate`
+        (``rtol``, ``atol``, ``reference``, ``initial_state``, ``model``,
+        ``arm``, ``disturbance``, ``payload``, ``disturbance_mode``,
+        ``sample_time``, ``t_eval``, ``max_rhs_evals``, ``state_bound``).
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    ValueError, TypeError
+        For invalid arguments (each run is validated as by ``simulate``).
+    SimulationError
+        If `max_wall_time` is exceeded.
+
+    Warns
+    -----
+    ManipctlWarning
+        Once, for discontinuous-law runs with ``||d|| >= kd``.
+
+    Examples
+    --------
+    >>> import numpy as np, manipctl as mc
+    >>> res = mc.batch.sweep("inverse-dynamics",
+    ...                      gains={"kp": np.linspace(10, 30, 4)},
+    ...                      t_final=2.0, progress=False)
+    >>> res.status.tolist()
+    ['ok', 'ok', 'ok', 'ok']
+    """
+    S = _sim()
+    start = _time.perf_counter()
+    if not isinstance(controller, str) or controller not in CONTROLLERS:
+        raise ValueError(
+            f"unknown controller {controller!r}; choose one of "
+            f"{', '.join(CONTROLLERS)}")
+    for bad in ("engine", "method", "max_wall_time", "gains"):
+        if bad in scenario_kwargs:
+            raise TypeError(f"sweep() got an unexpected argument {bad!r}")
+    base_d = scenario_kwargs.pop("disturbance", (0.0, 0.0))
+    base_payload = scenario_kwargs.pop("payload", 0.0)
+    sets = _gain_sets(controller, gains)
+    dists = _pairs("disturbances",
+                   base_d if disturbances is None else disturbances)
+    pays = _scalars("payloads",
+                    base_payload if payloads is None else payloads)
+    runs = _combine([sets, dists, pays], product)
+    n_run = len(runs)
+    kw = dict(scenario_kwargs, t_final=t_final)
+
+    # Validate once through make_scenario (all shared arguments) ...
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        base = S.make_scenario(controller, runs[0][0], disturbance=runs[0][1],
+                               payload=float(runs[0][2]), **kw)
+    if not _fast.supports(base.reference):
+        raise ValueError(
+            f"sweep needs a Sinusoid, SetPoint or QuinticMove reference, got "
+            f"{type(base.reference).__name__}")
+    _, rk, dmode, P0 = _fast.scenario_arrays(base)
+    order = _fast._GAIN_ORDER[controller]
+    true_arm = scenario_kwargs.get("arm") or ArmParams()
+    lumped = {}
+
+    # ... and each run's own values cheaply.
+    Pm = np.repeat(P0[None, :], n_run, axis=0)
+    ctl = np.empty(n_run, np.int64)
+    full_gains = {name: np.empty(n_run) for name in validate_gains(controller)}
+    dist = np.empty((n_run, 2))
+    pay = np.empty(n_run)
+    bad_norm = 0
+    for i, (g, d, p) in enumerate(runs):
+        merged = validate_gains(controller, g)
+        d = S._vector("disturbance", d, 2)
+        p = S._real("payload", p, nonneg=True)
+        for name, value in merged.items():
+            full_gains[name][i] = value
+        Pm[i, 10:13] = [merged[name] for name in order]
+        Pm[i, 14:16] = d
+        if p not in lumped:
+            lumped[p] = (true_arm.with_payload(p) if p else true_arm).lumped()
+        Pm[i, 5:10] = lumped[p]
+        dist[i] = d
+        pay[i] = p
+        if controller == "discontinuous":
+            sampled = merged["eps"] == 0
+            if base.disturbance_mode == "torque" and \
+                    math.hypot(d[0], d[1]) >= merged["kd"]:
+                bad_norm += 1
+        else:
+            sampled = False
+        ctl[i] = _fast.CTL_SAMPLED if sampled else _fast._CTL_CODE[controller]
+    if bad_norm:
+        warnings.warn(
+            f"{bad_norm} of {n_run} discontinuous-law runs have ||d|| >= kd: "
+            "no guarantee that sigma reaches zero (eq. 21 needs ||d|| < kd)",
+            S.ManipctlWarning, stacklevel=2)
+
+    t_out = base.t_eval
+    nt = t_out.size
+    n = base.x0.size
+    X0 = np.repeat(base.x0[None, :], n_run, axis=0)
+    size = _chunk_size(n_run, executor, chunk_size)
+    chunks = [slice(k, min(k + size, n_run)) for k in range(0, n_run, size)]
+    qd_out = np.ascontiguousarray(base.reference.sample(t_out)[0])
+    jw = int(np.searchsorted(t_out, t_out[-1] - last - 1e-12, side="left"))
+    if keep_trajectories:
+        Xall = np.empty((n_run, n, nt + 1))
+        Uall = np.empty((n_run, 2, nt + 1))
+    status = np.zeros(n_run, np.int64)
+    nfev = np.zeros(n_run, np.int64)
+    ncol = np.zeros(n_run, np.int64)
+    tev = np.full(n_run, np.nan)
+    M = np.zeros((n_run, 8))
+    x_event = np.full((n_run, n), np.nan)
+    u_event = np.full((n_run, 2), np.nan)
+
+    def args(sl):
+        return (ctl[sl], rk, dmode, Pm[sl], X0[sl], base.t_final,
+                base.sample_time, t_out, base.rtol, base.atol,
+                base.state_bound, base.max_rhs_evals, qd_out, jw)
+
+    def views(sl):
+        if keep_trajectories:
+            return (Xall[sl], Uall[sl], status[sl], nfev[sl], ncol[sl],
+                    tev[sl], M[sl])
+        m = sl.stop - sl.start
+        return (np.empty((m, n, nt + 1)), np.empty((m, 2, nt + 1)),
+                status[sl], nfev[sl], ncol[sl], tev[sl], M[sl])
+
+    def store(sl, out, inplace):
+        """Copy a chunk's results in place; pick out the event columns."""
+        if not inplace:  # came back from an executor
+            status[sl], nfev[sl], ncol[sl], tev[sl], M[sl] = out[2:7]
+            if keep_trajectories:
+                Xall[sl] = out[0]
+                Uall[sl] = out[1]
+        Xc, Uc = (Xall[sl], Uall[sl]) if keep_trajectories else out[:2]
+        div = np.flatnonzero(status[sl] == _fast.DIVERGED)
+        if div.size:
+            cols = ncol[sl][div] - 1
+            x_event[sl.start + div] = Xc[div, :, cols]
+            u_event[sl.start + div] = Uc[div, :, cols]
+            Xc[div, :, cols] = np.nan
+            Uc[div, :, cols] = np.nan
+
+    bar = None
+    if progress and len(chunks) > 1:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=n_run, desc=f"sweep {controller}", unit="run",
+                   file=sys.stderr, leave=False)
+
+    def check_time():
+        if max_wall_time is not None and \
+                _time.perf_counter() - start > max_wall_time:
+            raise S.SimulationError(
+                f"sweep stopped after {max_wall_time:g} s of wall time "
+                "(max_wall_time)")
+
+    try:
+        if executor is None:
+            for sl in chunks:
+                store(sl, _run_chunk(*args(sl), out=views(sl)), True)
+                if bar is not None:
+                    bar.update(sl.stop - sl.start)
+                check_time()
+        else:
+            from concurrent.futures import as_completed
+            futures = {executor.submit(_run_chunk, *args(sl),
+                                       parallel=False): sl for sl in chunks}
+            try:
+                for fut in as_completed(futures):
+                    sl = futures[fut]
+                    store(sl, fut.result(), False)
+                    if bar is not None:
+                        bar.update(sl.stop - sl.start)
+                    check_time()
+            except BaseException:
+                for fut in futures:
+                    fut.cancel()
+                raise
+    finally:
+        if bar is not None:
+            bar.close()
+
+    X = Xall[:, :, :nt] if keep_trajectories else None
+    U = Uall[:, :, :nt] if keep_trajectories else None
+    final_error, max_last, rms, peak_u = M[:, 0:2], M[:, 2:4], M[:, 4:6], \
+        M[:, 6:8]
+    kw_keep = dict(scenario_kwargs, t_final=t_final)
+    return SweepResult(
+        controller=controller, gains=full_gains, disturbance=dist,
+        payload=pay, t=t_out.copy(), x=X, u=U, x_event=x_event,
+        u_event=u_event,
+        status=np.array([STATUS_TEXT.get(int(s), "failed") for s in status]),
+        diverged=status == _fast.DIVERGED, diverged_time=tev, nfev=nfev,
+        final_error=final_error, max_abs_error_last=max_last, rms_error=rms,
+        peak_abs_u=peak_u, elapsed=_time.perf_counter() - start,
+        _scenario_kwargs=kw_keep)
+
+
+# ---------------------------------------------------------------------------
+# Stability map of controller (a)
+# ---------------------------------------------------------------------------
+
+def routh_boundary(kd, kp):
+    """The Routh boundary ``ki = kd kp`` of ``s^3 + kd s^2 + kp s + ki``.
+
+    The error dynamics of eq. 6 are stable exactly when ``kd > 0``,
+    ``ki > 0`` and ``kd kp > ki``.
+
+    Parameters
+    ----------
+    kd : float
+        Derivative gain.
+    kp : array_like
+        Proportional gains.
+
+    Returns
+    -------
+    ndarray
+        The integral gain on the boundary for each `kp`.
+    """
+    return float(kd) * np.asarray(kp, dtype=float)
+
+
+def _routh_verdict(kd, KP, KI):
+    """Closed-form Routh verdict on a grid, and the condition text if the
+    design tools are available."""
+    stable = (kd > 0) & (KI > 0) & (kd * KP > KI)
+    text = "kd > 0, ki > 0, kd*kp > ki"
+    try:  # the gain-design tools, if present, state the condition exactly
+        from .design.routh import routh_array
+        text = str(routh_array("s^3 + kd*s^2 + kp*s + ki").conditions)
+    except Exception:  # noqa: BLE001 - optional, any failure keeps the text
+        pass
+    return stable, text
+
+
+@dataclasses.dataclass
+class StabilityMap:
+    """A (kp, ki) stability map of controller (a) at fixed kd.
+
+    Attributes
+    ----------
+    kd : float
+        Derivative gain.
+    kp, ki : ndarray, shape (n_kp,), (n_ki,)
+        Grid axes.
+    stable : ndarray of bool, shape (n_ki, n_kp)
+        Verdict by simulation (rows: ki, columns: kp).
+    routh_stable : ndarray of bool, shape (n_ki, n_kp)
+        Verdict of the Routh criterion.
+    growth : ndarray, shape (n_ki, n_kp)
+        Ratio of the error envelope over the last quarter of the run to that
+        over the quarter before (inf if the run diverged).
+    routh_condition : str
+        The Routh stability conditions.
+    sweep : SweepResult
+        The underlying sweep (trajectories not kept).
+    """
+
+    kd: float
+    kp: np.ndarray
+    ki: np.ndarray
+    stable: np.ndarray
+    routh_stable: np.ndarray
+    growth: np.ndarray
+    routh_condition: str
+    sweep: SweepResult
+
+    @property
+    def agreement(self):
+        """Fraction of grid points where simulation and Routh agree."""
+        return float(np.mean(self.stable == self.routh_stable))
+
+    def plot(self, **kwargs):
+        """Draw the map (see :func:`plot_stability_map`).
+
+        Parameters
+        ----------
+        **kwargs
+            Passed to :func:`plot_stability_map`.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        return plot_stability_map(self, **kwargs)
+
+
+def stability_map(kd=12.0, kp_range=(1.0, 40.0), ki_range=(1.0, 600.0), n=25,
+                  *, t_final=20.0, rtol=1e-6, atol=1e-8, state_bound=1e3,
+                  progress=True, executor=None):
+    """Classify ``(kp, ki)`` of controller (a) by simulation.
+
+    Each grid point is simulated (perfect model, no disturbance, eq. 22
+    reference from rest) and called stable if it did not diverge and its
+    tracking-error envelope over the last quarter of the run is not larger
+    than over the quarter before (or has decayed below 1e-7 rad).  With a
+    perfect model the error obeys eq. 4-6 exactly, so the verdict should
+    match the Routh condition ``kd kp > ki`` except within the slowly
+    varying band next to the boundary.
+
+    Parameters
+    ----------
+    kd : float
+        Derivative gain (default the paper's 12).
+    kp_range, ki_range : tuple of 2 floats
+        Ranges of the proportional and integral gains (positive).
+    n : int or tuple of 2 int
+        Grid points per axis, or ``(n_kp, n_ki)``.
+    t_final : float
+        Simulated time per point in s.
+    rtol, atol : float
+        Solver tolerances.
+    state_bound : float
+        Divergence bound on the states.
+    progress : bool
+        Show a progress bar.
+    executor : concurrent.futures.Executor, optional
+        Passed to :func:`sweep`.
+
+    Returns
+    -------
+    StabilityMap
+    """
+    n_kp, n_ki = (n, n) if isinstance(n, (int, np.integer)) else n
+    if int(n_kp) < 2 or int(n_ki) < 2:
+        raise ValueError(f"n must be at least 2 per axis, got {n!r}")
+    for name, rng in (("kp_range", kp_range), ("ki_range", ki_range)):
+        if len(rng) != 2 or not 0 < rng[0] < rng[1]:
+            raise ValueError(
+                f"{name} must be (low, high) with 0 < low < high, got {rng!r}")
+    kp = np.linspace(kp_range[0], kp_range[1], int(n_kp))
+    ki = np.linspace(ki_range[0], ki_range[1], int(n_ki))
+    KP, KI = np.meshgrid(kp, ki)
+    res = sweep("inverse-dynamics",
+                gains={"kd": float(kd), "kp": KP.ravel(), "ki": KI.ravel()},
+                t_final=t_final, rtol=rtol, atol=atol,
+                state_bound=state_bound, progress=progress,
+                executor=executor, keep_trajectories=True)
+    err = np.max(np.abs(res.x[:, :2, :] - res.scenario(0).reference.sample(
+        res.t)[0][None]), axis=1)  # (runs, N)
+    nt = res.t.size
+    q3, q4 = slice(nt // 2, 3 * nt // 4), slice(3 * nt // 4, nt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        late = np.nanmax(err[:, q4], axis=1)
+        mid = np.nanmax(err[:, q3], axis=1)
+        growth = late / mid
+    growth[res.diverged | (res.status != "ok")] = np.inf
+    stable = (np.isfinite(growth) & ((growth <= 1.0) | (late < 1e-7)))
+    routh, text = _routh_verdict(float(kd), KP, KI)
+    res.x = None  # the map keeps only the verdicts
+    res.u = None
+    return StabilityMap(kd=float(kd), kp=kp, ki=ki,
+                        stable=stable.reshape(KP.shape), routh_stable=routh,
+                        growth=growth.reshape(KP.shape),
+                        routh_condition=text, sweep=res)
+
+
+def plot_stability_map(smap, ax=None, show_routh=True):
+    """Plot a :class:`StabilityMap` with the Routh boundary ``ki = kd kp``.
+
+    Parameters
+    ----------
+    smap : StabilityMap
+        From :func:`stability_map`.
+    ax : matplotlib.axes.Axes, optional
+        Axes to draw into (default: a new :class:`matplotlib.figure.Figure`).
+    show_routh : bool
+        Overlay the boundary line (default True).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.colors import ListedColormap
+    from matplotlib.figure import Figure
+
+    if ax is None:
+        fig = Figure(figsize=(6.0, 4.5), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+    cmap = ListedColormap(["#d9534f", "#5cb85c"])
+    ax.pcolormesh(smap.kp, smap.ki, smap.stable.astype(float), cmap=cmap,
+                  vmin=0, vmax=1, shading="nearest", alpha=0.75)
+    if show_routh:
+        kp_line = np.linspace(smap.kp[0], smap.kp[-1], 200)
+        ax.plot(kp_line, routh_boundary(smap.kd, kp_line), "k-", lw=2,
+                label=f"Routh boundary $k_i = k_d k_p$ ($k_d$ = {smap.kd:g})")
+        ax.legend(loc="upper left")
+    ax.set_xlim(smap.kp[0], smap.kp[-1])
+    ax.set_ylim(smap.ki[0], smap.ki[-1])
+    ax.set_xlabel("$k_p$")
+    ax.set_ylabel("$k_i$")
+    ax.set_title("Controller (a) by simulation: green stable, red unstable "
+                 f"({100 * smap.agreement:.0f}% agree with Routh)",
+                 fontsize="medium")
+    return fig
