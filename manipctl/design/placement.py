@@ -556,8 +556,8 @@ class GainReport:
     diverged : bool or None
         The simulation's divergence flag.
     sim_stable : bool or None
-        Not diverged and the error decays or stays bounded (last quarter not
-        above the third quarter, or below ``error_tol``).
+        Not diverged and the error over the last quarter is below
+        ``error_tol`` or below its peak over the first quarter.
     ok : bool
         Routh says stable and (if simulated) the simulation agrees.
     message : str
@@ -580,16 +580,23 @@ class GainReport:
 
 
 def _classify_error(t, err, diverged, error_tol):
-    """Stable / unstable from an error history (2, N): decaying or bounded and small."""
+    """Stable / unstable from an error history (2, N).
+
+    Stable: not diverged, and the error over the last quarter of the run is
+    below ``error_tol`` or below its peak over the first quarter (the loop
+    forgets its initial error rather than amplifying it).  Comparing late
+    windows with each other instead misjudges slow, lightly damped modes whose
+    period exceeds the window.
+    """
     err = np.abs(np.asarray(err, dtype=float))
     if diverged or not np.all(np.isfinite(err)):
         return False, float("inf"), float("inf")
     n = err.shape[-1]
-    q3 = err[..., n // 2: 3 * n // 4]
+    q1 = err[..., : max(1, n // 4)]
     q4 = err[..., 3 * n // 4:]
     last = float(q4.max()) if q4.size else float(err.max())
-    before = float(q3.max()) if q3.size else last
-    stable = last <= error_tol or last <= before * (1 + 1e-6)
+    first = float(q1.max())
+    stable = last <= error_tol or last < first
     return stable, last, float(err.max())
 
 

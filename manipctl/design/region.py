@@ -127,8 +127,10 @@ def classify_gain_points(points, x="kp", y="ki", fixed=None, *, t_final=10.0,
     """Simulate the nonlinear loop of controller (a) at gain points and classify them.
 
     A run counts as stable if it did not diverge and its tracking error over
-    the last quarter of the run is below ``error_tol`` or not larger than over
-    the third quarter (decaying or bounded).
+    the last quarter of the run is below ``error_tol`` or below its peak over
+    the first quarter (the initial error is forgotten, not amplified).  Points
+    very close to the Routh boundary have slow modes that a finite run cannot
+    judge; lengthen ``t_final`` there.
 
     Parameters
     ----------
