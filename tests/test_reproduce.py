@@ -255,6 +255,9 @@ def test_stability_verdicts():
     assert rows[0]["coefficients"] == [1.0, 12.0, 21.0, 10.0]
     assert rows[1]["classification"] == "stable"
     assert rows[1]["sign_changes"] == 0
+    assert len(rows[1]["coefficients"]) == 7      # quartic times (s + lam)^2
+    assert rows[0]["placement_ok"] and rows[1]["placement_ok"]
+    assert [p[0] for p in rows[0]["poles"]] == pytest.approx([-10, -1, -1])
 
 
 def test_missing_module_placeholder():

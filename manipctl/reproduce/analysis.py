@@ -5,7 +5,7 @@ Nothing here re-derives a result: the checks are those of
 residual of (a) under a constant d, the frozen model of (b) and its
 ``d_hat -> d``) and the stability verdicts are :mod:`manipctl.design`'s
 Routh arrays of (a)'s cubic ``s^3 + kd s^2 + kp s + ki`` and of (b)'s
-frozen-linear-model polynomial.  When a module is missing the section is
+frozen-linear-model polynomial, with the pole-placement round trip.  When a module is missing the section is
 returned as ``{"available": False, "note": "not available: <module> missing"}``
 and the page says so.
 """
@@ -135,66 +135,105 @@ def linear_checks(disturbance=(1.0, 0.5)):
     return rows
 
 
-def _routh_row(controller, polynomial, label, routh_array):
-    r = routh_array(polynomial)
-    return {
-        "available": True, "controller": controller, "polynomial": label,
-        "coefficients": _floats(polynomial),
-        "first_column": [float(x) for x in r.first_column],
-        "sign_changes": int(r.sign_changes),
-        "classification": r.classification,
-    }
+def _pole_list(poles):
+    """``[re, im]`` pairs; an imaginary part below 1e-6 |p| (the rounding
+    noise of a repeated real root) is shown as 0."""
+    out = []
+    for p in poles:
+        p = complex(p)
+        im = 0.0 if abs(p.imag) <= 1e-6 * max(1.0, abs(p)) else p.imag
+        out.append([float(p.real), float(im)])
+    return out
+
+
+def _pole_text(poles, digits=4):
+    out = []
+    for p in poles:
+        p = complex(p)
+        if abs(p.imag) <= 1e-6 * max(1.0, abs(p)):
+            out.append(f"{p.real:.{digits}g}")
+        else:
+            out.append(f"{p.real:.{digits}g}{'+' if p.imag > 0 else '-'}"
+                       f"{abs(p.imag):.{digits}g}j")
+    return " ".join(out)
+
+
+def _same_gains(a, b, rtol=1e-9):
+    return all(abs(a[k] - b[k]) <= rtol * max(1.0, abs(b[k])) for k in b)
 
 
 def stability_verdicts():
-    """Routh verdict of each controller's default gain set.
+    """Routh and pole-placement verdict of each controller's default gain set.
 
-    (a): the cubic ``s^3 + kd s^2 + kp s + ki`` of eq. 6; (b): the quartic
-    ``det(D(q*) s^2 + kd s + ki)`` of its frozen linear model at ``q* =
-    q_d(0)`` (the remaining poles are ``-lambda`` twice); (c) is
-    discontinuous and has no characteristic polynomial: its verdict is the
-    finite-time condition ``||d|| < kd`` (reported by the caller).
+    All from :mod:`manipctl.design`.  (a): the Routh array of eq. 6's cubic
+    ``s^3 + kd s^2 + kp s + ki``, its poles, and whether
+    ``gains_from_poles`` of those poles gives back the gains.  (b): the
+    Routh array of the frozen-linear-model polynomial
+    ``det(D(q*) s^2 + kd s + ki) (s + lambda)^2`` at design's default
+    ``q* = (0, 0)`` (where the arm starts), its six poles, and the same
+    round trip through ``lyapunov_gains_from_poles`` (pair placed for the
+    largest eigenvalue of ``D*``).  (c) is discontinuous and has no
+    characteristic polynomial: its verdict is the finite-time condition
+    ``||d|| < kd``.
 
     Returns
     -------
     list of dict
         One row per controller with ``polynomial``, ``coefficients``,
         ``first_column``, ``sign_changes``, ``classification``, ``poles``
-        (``[re, im]`` pairs) and ``available``; placeholders where a module
-        is missing.
+        (``[re, im]`` pairs), ``placement`` (text), ``placement_ok`` and
+        ``available``; placeholders where :mod:`manipctl.design` is missing.
     """
+    funcs, gap = _load("manipctl.design", "routh_array", "poles_from_gains",
+                       "gains_from_poles", "lyapunov_characteristic_polynomial",
+                       "lyapunov_closed_loop_poles", "lyapunov_gains_from_poles")
     rows = []
-    rfun, gap = _load("manipctl.design", "routh_array")
     if gap:
-        rfun, gap = _load("manipctl.design.routh", "routh_array")
-    lin, lgap = _load("manipctl.linear", "error_polynomial", "error_poles",
-                      "lyapunov_polynomial", "lyapunov_poles")
-    if gap or lgap:
-        note = (gap or lgap)["note"]
-        for c in CONTROLLERS[:2]:
-            rows.append({"available": False, "controller": c, "note": note})
+        rows += [dict(gap, controller=c) for c in CONTROLLERS[:2]]
     else:
-        (routh_array,) = rfun
-        error_polynomial, error_poles, lyapunov_polynomial, lyapunov_poles = lin
+        (routh_array, poles_from_gains, gains_from_poles, lyap_poly,
+         lyap_poles, lyap_gains) = funcs
         ga, gb = DEFAULT_GAINS["inverse-dynamics"], DEFAULT_GAINS["lyapunov"]
-        row = _routh_row("inverse-dynamics",
-                         error_polynomial(ga["kd"], ga["kp"], ga["ki"]),
-                         "s^3 + kd s^2 + kp s + ki (eq. 6)", routh_array)
-        row["poles"] = [[float(p.real), float(p.imag)]
-                        for p in error_poles(ga["kd"], ga["kp"], ga["ki"])]
-        rows.append(row)
-        row = _routh_row("lyapunov", lyapunov_polynomial(gb["kd"], gb["ki"]),
-                         "det(D(q*) s^2 + kd s + ki), q* = q_d(0)", routh_array)
-        row["poles"] = [[float(p.real), float(p.imag)] for p in
-                        lyapunov_poles(gb["kd"], gb["ki"], gb["lam"])]
-        rows.append(row)
+        coeffs = [1.0, ga["kd"], ga["kp"], ga["ki"]]
+        r = routh_array(coeffs)
+        poles = poles_from_gains(ga["kd"], ga["kp"], ga["ki"])
+        back = gains_from_poles(poles)
+        rows.append({
+            "available": True, "controller": "inverse-dynamics",
+            "polynomial": "s^3 + kd s^2 + kp s + ki (eq. 6)",
+            "coefficients": coeffs,
+            "first_column": [float(x) for x in r.first_column],
+            "sign_changes": int(r.sign_changes),
+            "classification": r.classification, "poles": _pole_list(poles),
+            "placement": f"poles {_pole_text(poles)}; gains_from_poles -> "
+                         + ", ".join(f"{k} = {v:.6g}" for k, v in back.items()),
+            "placement_ok": _same_gains(back, ga, 1e-6),
+        })
+        coeffs = lyap_poly(gb["kd"], gb["ki"], gb["lam"])
+        r = routh_array([float(c) for c in coeffs])
+        info = lyap_poles(gb["kd"], gb["ki"], gb["lam"])
+        heavy = int(np.argmax(info["eigenvalues"]))
+        back = lyap_gains(list(info["pairs"][heavy]) + [-gb["lam"]])
+        rows.append({
+            "available": True, "controller": "lyapunov",
+            "polynomial": "det(D(q*) s^2 + kd s + ki) (s + lam)^2, q* = (0, 0)",
+            "coefficients": _floats(coeffs),
+            "first_column": [float(x) for x in r.first_column],
+            "sign_changes": int(r.sign_changes),
+            "classification": r.classification,
+            "poles": _pole_list(info["all"]),
+            "placement": f"poles {_pole_text(info['all'])}; "
+                         "lyapunov_gains_from_poles -> "
+                         + ", ".join(f"{k} = {v:.6g}" for k, v in back.items()),
+            "placement_ok": _same_gains(back, gb, 1e-6),
+        })
     gc = DEFAULT_GAINS["discontinuous"]
     rows.append({
         "available": True, "controller": "discontinuous",
         "polynomial": "none (discontinuous law)", "coefficients": None,
         "first_column": None, "sign_changes": None,
         "classification": f"finite-time if ||d|| < kd = {gc['kd']:g}",
-        "poles": None,
+        "poles": None, "placement": "not applicable", "placement_ok": None,
     })
     return rows
 

@@ -356,10 +356,14 @@ def _linear_check_text(check):
     if not check or not check.get("available", False):
         note = (check or {}).get("note", "not available: manipctl.linear missing")
         return f"linear-analysis check: {note}."
-    return (f"linear-analysis prediction of the residual amplitude "
-            f"{_vec(check['predicted'])} rad, simulated {_vec(check['simulated'])} "
-            f"rad, difference {_vec(check['difference'], 2)} rad "
-            f"({check.get('name', 'check')}).")
+    rel = check.get("relative_difference")
+    return ("eq. 6's frequency response applied to the harmonics of delta "
+            "along the reference (manipctl.linear.harmonic_residual_check) "
+            f"predicts a residual amplitude {_vec(check['predicted'])} rad; "
+            "the nonlinear loop started on the reference shows "
+            f"{_vec(check['simulated'])} rad over its last period"
+            + (f" (relative difference {_vec(rel, 2)})" if rel else "")
+            + ".")
 
 
 def errata_markdown(numbers, disturbance, payload, quick=False):
@@ -448,8 +452,10 @@ def errata_markdown(numbers, disturbance, payload, quick=False):
          f"{_fmt(e7['delta_range']['max'][0])}] and delta_2 over "
          f"[{_fmt(e7['delta_range']['min'][1])}, "
          f"{_fmt(e7['delta_range']['max'][1])}] rad/s^2 for d = {d} N m. "
-         f"Simulated: max |q~(d) - q~(d = 0)| over the last 2 s of "
-         f"{_fmt(e7['t_final'], 3)} s = {_vec(e7['residual_last2'])} rad. "
+         f"Simulated: max |q~(d) - q~(d = 0)| over the last 2 s of the "
+         f"{_fmt(e7['t_final'], 3)}-s runs = {_vec(e7['residual_last2'])} rad "
+         "(this still holds the decaying response to the step in d, "
+         "t e^-t from eq. 6's double pole at -1). Steady state: "
          + _linear_check_text(e7.get("linear_check"))),
         ("No initial state",
          "Not given.",

@@ -141,7 +141,8 @@ def metrics_csv(rows):
 _CHECK_COLUMNS = ("name", "controller", "quantity", "predicted", "simulated",
                   "difference", "agreement")
 _STABILITY_COLUMNS = ("controller", "polynomial", "coefficients",
-                      "first_column", "sign_changes", "classification")
+                      "first_column", "sign_changes", "classification",
+                      "placement", "placement_ok")
 
 
 def checks_csv(checks):
@@ -267,20 +268,21 @@ def results_markdown(rows, checks, stability, settings):
         lines += _md_table(["check", "controller", "quantity", "predicted",
                             "simulated", "difference", "agreement"],
                            [[c[k] for k in _CHECK_COLUMNS] for c in checks])
-    lines += ["", "## Stability of the gain sets (Routh)", "",
+    lines += ["", "## Stability of the gain sets (Routh, pole placement)", "",
               "From `manipctl.design` (CSV: [stability.csv](stability.csv)).",
               ""]
     srows = []
     for s in stability:
         if not s.get("available", True):
-            srows.append([s["controller"], s["note"], "", "", "", ""])
+            srows.append([s["controller"], s["note"], "", "", "", "", ""])
         else:
             srows.append([s["controller"], s["polynomial"],
                           s["coefficients"], s["first_column"],
-                          s["sign_changes"], s["classification"]])
+                          s["sign_changes"], s["classification"],
+                          s["placement"]])
     lines += _md_table(["controller", "polynomial", "coefficients",
-                        "Routh first column", "sign changes", "verdict"],
-                       srows)
+                        "Routh first column", "sign changes", "verdict",
+                        "pole placement"], srows)
     return "\n".join(lines) + "\n"
 
 
@@ -372,6 +374,11 @@ def summary_text(rows, checks, stability, out, n_files, settings):
     lines.append("Routh: " + "; ".join(
         f"{s['controller']} {s.get('classification') or s.get('note')}"
         for s in stability))
+    placed = [s for s in stability if s.get("placement_ok") is not None]
+    if placed:
+        lines.append("pole placement gives back the paper's gains: " + "; ".join(
+            f"{s['controller']} {'yes' if s['placement_ok'] else 'NO'}"
+            for s in placed))
     lines.append(f"wrote {n_files} files to {out} (open "
                  f"{os.path.join(out, 'index.md')})")
     return "\n".join(lines) + "\n"
