@@ -819,7 +819,8 @@ def plot_stability_map(smap, ax=None, show_routh=True):
     ax.set_ylim(smap.ki[0], smap.ki[-1])
     ax.set_xlabel("$k_p$")
     ax.set_ylabel("$k_i$")
-    ax.set_title("Controller (a) by simulation: green stable, red unstable "
-                 f"({100 * smap.agreement:.0f}% agree with Routh)",
+    ax.set_title(f"Controller (a), $k_d$ = {smap.kd:g}, by simulation: "
+                 "green stable, red unstable\n"
+                 f"{100 * smap.agreement:.0f}% of the grid agrees with Routh",
                  fontsize="medium")
     return fig

@@ -11,8 +11,7 @@ The block diagram in code reads like the one on paper::
 ``ct.interconnect`` connects the blocks by matching signal names, so the
 connection table (:func:`connection_table`) lists exactly these arrows.
 
-Why the closed loop is a :class:`LeanInterconnect`
---------------------------------------------------
+**Why the closed loop is a** :class:`LeanInterconnect`.
 python-control 0.10.2 evaluates an ``InterconnectedSystem`` generically: every
 right-hand-side call runs ``_compute_static_io``, which sweeps *all*
 subsystems' output functions up to ``len(syslist) + 1`` times (until the

@@ -157,6 +157,24 @@ def inverse_dynamics_law(k, kd, kp, ki, q1, q2, dq1, dq2, qd1, qd2,
 
     ``u = D v + C q' + G`` with ``v = q_d'' + kd (q_d' - q') + kp (q_d - q)
     + ki z``.
+
+    Parameters
+    ----------
+    k : sequence of 5 floats
+        Lumped constants of the controller's model (:meth:`ArmParams.lumped`).
+    kd, kp, ki : float
+        Gains of eq. 3.
+    q1, q2, dq1, dq2 : float
+        Measured joint angles (rad) and velocities (rad/s).
+    qd1, qd2, dqd1, dqd2, ddqd1, ddqd2 : float
+        Reference, its velocity and its acceleration.
+    z1, z2 : float
+        Integral states ``z``.
+
+    Returns
+    -------
+    tuple of 2 floats
+        Joint torque in N m.
     """
     v1 = ddqd1 + kd * (dqd1 - dq1) + kp * (qd1 - q1) + ki * z1
     v2 = ddqd2 + kd * (dqd2 - dq2) + kp * (qd2 - q2) + ki * z2
@@ -169,7 +187,26 @@ def inverse_dynamics_law(k, kd, kp, ki, q1, q2, dq1, dq2, qd1, qd2,
 
 def lyapunov_law(k, kd, lam, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2,
                  ddqd1, ddqd2, dhat1, dhat2):
-    """Torque of law (b), eq. 23, as two floats (kernel)."""
+    """Torque of law (b), eq. 23, as two floats (kernel).
+
+    Parameters
+    ----------
+    k : sequence of 5 floats
+        Lumped constants of the controller's model (:meth:`ArmParams.lumped`).
+    kd, lam : float
+        Damping gain and ``Lambda``.
+    q1, q2, dq1, dq2 : float
+        Measured joint angles (rad) and velocities (rad/s).
+    qd1, qd2, dqd1, dqd2, ddqd1, ddqd2 : float
+        Reference, its velocity and its acceleration.
+    dhat1, dhat2 : float
+        Disturbance estimate in N m.
+
+    Returns
+    -------
+    tuple of 2 floats
+        Joint torque in N m.
+    """
     w1, w2, s1, s2 = _slotine_li_feedforward(
         k, q1, q2, dq1, dq2, q1 - qd1, q2 - qd2, dq1 - dqd1, dq2 - dqd2,
         dqd1, dqd2, ddqd1, ddqd2, lam)
@@ -177,14 +214,46 @@ def lyapunov_law(k, kd, lam, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2,
 
 
 def lyapunov_estimate_rate(ki, lam, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2):
-    """``d_hat' = ki sigma`` of law (b), eq. 23, as two floats (kernel)."""
+    """``d_hat' = ki sigma`` of law (b), eq. 23, as two floats (kernel).
+
+    Parameters
+    ----------
+    ki, lam : float
+        Estimator gain and ``Lambda``.
+    q1, q2, dq1, dq2 : float
+        Measured joint angles (rad) and velocities (rad/s).
+    qd1, qd2, dqd1, dqd2 : float
+        Reference and its velocity.
+
+    Returns
+    -------
+    tuple of 2 floats
+        The estimate's rate in N m/s.
+    """
     return (ki * ((dq1 - dqd1) + lam * (q1 - qd1)),
             ki * ((dq2 - dqd2) + lam * (q2 - qd2)))
 
 
 def discontinuous_law(k, kd, lam, eps, q1, q2, dq1, dq2, qd1, qd2, dqd1,
                       dqd2, ddqd1, ddqd2):
-    """Torque of law (c), eq. 21 (boundary layer `eps`), as two floats (kernel)."""
+    """Torque of law (c), eq. 21 (boundary layer `eps`), as two floats (kernel).
+
+    Parameters
+    ----------
+    k : sequence of 5 floats
+        Lumped constants of the controller's model (:meth:`ArmParams.lumped`).
+    kd, lam, eps : float
+        Switching gain, ``Lambda`` and boundary layer (0: exact law).
+    q1, q2, dq1, dq2 : float
+        Measured joint angles (rad) and velocities (rad/s).
+    qd1, qd2, dqd1, dqd2, ddqd1, ddqd2 : float
+        Reference, its velocity and its acceleration.
+
+    Returns
+    -------
+    tuple of 2 floats
+        Joint torque in N m.
+    """
     w1, w2, s1, s2 = _slotine_li_feedforward(
         k, q1, q2, dq1, dq2, q1 - qd1, q2 - qd2, dq1 - dqd1, dq2 - dqd2,
         dqd1, dqd2, ddqd1, ddqd2, lam)
