@@ -267,16 +267,19 @@ def test_cli_routh_malformed(capsys, poly):
         args.func(args)
 
 
-def test_main_integration(capsys):
+def test_main_integration(capsys, monkeypatch):
+    # through manipctl.cli.main, registering cli_design if the lead has not yet
     from manipctl import cli
-    try:
-        names = cli.build_parser()._subparsers._group_actions[0].choices
-    except Exception:  # pragma: no cover
-        pytest.skip("cli parser layout changed")
-    if "routh" not in names:
-        pytest.skip("manipctl.cli_design is not registered in manipctl.cli yet")
+    if "manipctl.cli_design" not in cli._COMMAND_MODULES:
+        monkeypatch.setattr(cli, "_COMMAND_MODULES",
+                            tuple(cli._COMMAND_MODULES) + ("manipctl.cli_design",))
     assert cli.main(["routh", "1", "12", "21", "10", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["classification"] == "stable"
-    assert cli.main(["routh", "__import__('os').system('echo hi')"]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("manipctl: error:") and len(err.strip().splitlines()) == 1
+    assert cli.main(["place", "--poles", "-1+2j", "-1-2j", "-4", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {"kd": 6, "kp": 13, "ki": 20}
+    for argv in (["routh", "__import__('os').system('echo hi')"], ["routh", "(s+1"],
+                 ["place", "--poles", "1", "-1", "-1"], ["place", "--poles", "-1+2j", "-1", "-1"]):
+        assert cli.main(argv) == 2
+        captured = capsys.readouterr()
+        assert captured.err.startswith("manipctl: error:") and captured.out == ""
+        assert len(captured.err.strip().splitlines()) == 1

@@ -1,15 +1,15 @@
 """Gain design helpers: Routh--Hurwitz arrays, pole placement, stability regions.
 
-=================================  ==============================================
-:func:`routh_array`                Routh array, counts, special cases, conditions
-:class:`RouthArray`                its result object (text / LaTeX / HTML / dict)
-:func:`parse_polynomial`           safe parser (no eval) for text polynomials
-:func:`gains_from_poles`           eq. 6 poles -> kd, kp, ki of controller (a)
-:func:`poles_from_spec`            zeta/wn, settling time/overshoot, prototypes
-:func:`lyapunov_gains_from_poles`  kd, ki, lam of controller (b) at q*
-:func:`verify_gains`               Routh + nonlinear simulation of a gain set
-:func:`plot_stability_region`      Routh region in a gain plane, simulated points
-=================================  ==============================================
+===================================  ==============================================
+:func:`routh_array`                  Routh array, counts, special cases, conditions
+:class:`RouthArray`                  its result object (text / LaTeX / HTML / dict)
+:func:`parse_polynomial`             safe parser (no eval) for text polynomials
+:func:`gains_from_poles`             eq. 6 poles -> kd, kp, ki of controller (a)
+:func:`poles_from_spec`              zeta/wn, settling time/overshoot, prototypes
+:func:`lyapunov_gains_from_poles`    kd, ki, lam of controller (b) at q*
+:func:`verify_gains`                 Routh + nonlinear simulation of a gain set
+:func:`plot_stability_region`        Routh region in a gain plane, simulated points
+===================================  ==============================================
 """
 
 from .placement import (GainReport, gains_from_poles, lyapunov_characteristic_polynomial,

@@ -539,7 +539,7 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
 class GainReport:
     """Result of :func:`verify_gains`.
 
-    Attributes
+    Parameters
     ----------
     gains : dict
         ``{'kd', 'kp', 'ki'}`` checked.

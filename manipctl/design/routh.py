@@ -33,18 +33,20 @@ polynomial) or among the two rows an entry is computed from.
 Relation to sympy's ``RouthHurwitz`` (``sympy.physics.control``, unreleased
 in sympy 1.14); the names are mirrored so users can move later:
 
-===================================  =====================================================
-sympy ``RouthHurwitz``               :class:`RouthArray`
-===================================  =====================================================
-``RouthHurwitz(p, s)`` (Matrix)      ``routh_array(p, s)`` / ``RouthArray(p, s)``;
-                                     ``.array`` is the sympy Matrix, ``.rows`` the lists
-``table[:, 0]``                      ``.first_column``
-``.zero_col_infos``                  ``.zero_col_infos`` (same ``(row, n_zeros)`` tuples;
-                                     we then use epsilon, sympy an extended table)
-``.zero_row_case``                   ``.zero_row_case``
-``.auxiliary_polynomials``           ``.auxiliary_polynomials`` (``None`` if no zero row)
-``negative_real_part_conditions``    ``.conditions`` (simplified inequalities)
-===================================  =====================================================
+====================================  ==================================================
+sympy ``RouthHurwitz``                :class:`RouthArray`
+====================================  ==================================================
+``RouthHurwitz(p, s)`` (a Matrix)     ``routh_array(p, s)`` or ``RouthArray(p, s)``;
+                                      ``.array`` is the sympy Matrix, ``.rows`` lists
+``table[:, 0]``                       ``.first_column``
+``.zero_col_infos``                   ``.zero_col_infos`` (same ``(row, n_zeros)``
+                                      tuples; we then use epsilon, sympy an extended
+                                      table)
+``.zero_row_case``                    ``.zero_row_case``
+``.auxiliary_polynomials``            ``.auxiliary_polynomials`` (``None`` without a
+                                      zero row)
+``negative_real_part_conditions``     ``.conditions`` (simplified inequalities)
+====================================  ==================================================
 """
 
 from __future__ import annotations
