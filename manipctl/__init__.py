@@ -27,7 +27,11 @@ from .free_motion import simulate_free
 from .simulate import (ENGINES, ManipctlWarning, Scenario, SimulationError,
                        SimulationResult, make_scenario, simulate)
 
-from . import linear
+from . import design, linear, reproduce
+from .design import (RouthArray, gains_from_poles,
+                     lyapunov_gains_from_poles, parse_polynomial,
+                     plot_stability_region, poles_from_spec, routh_array,
+                     verify_gains)
 from .linear import (FinalValue, error_final_value, error_ss, error_tf,
                      error_tf_mimo, exactness_check, final_value,
                      harmonic_residual_check, linearization_check,
@@ -48,6 +52,9 @@ __all__ = [
     "Reference", "Sinusoid", "SetPoint", "QuinticMove", "paper_reference",
     "simulate", "make_scenario", "Scenario", "SimulationResult",
     "SimulationError", "ManipctlWarning", "ENGINES", "simulate_free",
+    "design", "reproduce", "routh_array", "RouthArray", "parse_polynomial",
+    "gains_from_poles", "poles_from_spec", "lyapunov_gains_from_poles",
+    "verify_gains", "plot_stability_region",
     "linear", "error_tf", "error_tf_mimo", "error_ss", "error_final_value",
     "final_value", "FinalValue", "lyapunov_linear_model", "lyapunov_tf",
     "linearization_check", "exactness_check", "harmonic_residual_check",

@@ -19,6 +19,7 @@ __all__ = ["main", "build_parser", "CLIError"]
 _COMMAND_MODULES = (
     "manipctl.cli_simulate",
     "manipctl.cli_linear",
+    "manipctl.cli_design",
     "manipctl.cli_reproduce",
 )
 
