@@ -108,6 +108,8 @@ class SimulationResult:
         Right-hand-side evaluations spent.
     engine : str
         The engine that produced the result.
+    message : str
+        The solver's message, or why the run diverged.
     """
 
     t: np.ndarray
