@@ -98,13 +98,14 @@ def _sources_hash():
 _DEPS = _sources_hash()
 
 
-def _jit(parallel=False, nogil=False):
+def _jit(parallel=False, nogil=False, inline=False):
     """``numba.njit(cache=True)``, or the identity without numba."""
     def deco(fn):
         if not HAVE_NUMBA:
             return fn
         disp = numba.njit(cache=True, parallel=parallel, nogil=nogil,
-                          error_model="numpy")(fn)
+                          error_model="numpy",
+                          inline="always" if inline else "never")(fn)
         # numba invalidates a cached function only when its own file
         # changes; the kernels inline arm.py's and controllers.py's code, so
         # bind the cache to those files too (private API: best effort).
@@ -206,7 +207,7 @@ def scenario_arrays(scenario):
 # Compiled kernels
 # ---------------------------------------------------------------------------
 
-@_jit()
+@_jit(inline=True)
 def _reference(rk, P, t):
     """``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)`` of a packed reference."""
     if rk == 0:  # Sinusoid: offset + a sin(w t + phase)
@@ -257,7 +258,7 @@ def _sampled_torque(rk, P, t, y):
                              y[3], qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)
 
 
-@_jit()
+@_jit(inline=True)
 def _rhs(ctl, rk, dmode, P, t, y, out):
     """Closed-loop right-hand side (arm, then controller states) into `out`."""
     q1, q2, dq1, dq2 = y[0], y[1], y[2], y[3]
@@ -329,7 +330,7 @@ _SAFETY, _MIN_FACTOR, _MAX_FACTOR = 0.9, 0.2, 10.0
 _EPS = np.finfo(float).eps
 
 
-@_jit()
+@_jit(inline=True)
 def _rms(v, n):
     s = 0.0
     for i in range(n):
@@ -337,7 +338,7 @@ def _rms(v, n):
     return math.sqrt(s / n)
 
 
-@_jit()
+@_jit(inline=True)
 def _bound_gap(bound, y, n):
     """The state-bound event ``bound - max|y|`` (as the block engine's)."""
     m = 0.0
@@ -348,7 +349,7 @@ def _bound_gap(bound, y, n):
     return bound - m
 
 
-@_jit()
+@_jit(inline=True)
 def _dense(t, t_old, h, y_old, Q, n, out):
     """SciPy's quartic RK45 interpolant at `t` into `out`."""
     x = (t - t_old) / h
