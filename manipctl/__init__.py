@@ -15,8 +15,9 @@ Typical use::
 from .arm import (ArmParams, coriolis_matrix, forward_dynamics,
                   forward_kinematics, gravity, inverse_dynamics,
                   kinetic_energy, mass_matrix, potential_energy, total_energy)
-from .blocks import (acceleration_disturbance, arm_system, closed_loop,
-                     connection_table, reference_system)
+from .blocks import (LeanInterconnect, acceleration_disturbance,
+                     arm_system, closed_loop, connection_table,
+                     lean_interconnect, reference_system)
 from .controllers import (CONTROLLERS, DEFAULT_GAINS,
                           discontinuous_controller,
                           inverse_dynamics_controller, lyapunov_controller,
@@ -45,7 +46,8 @@ __all__ = [
     "kinetic_energy", "potential_energy", "total_energy",
     "forward_dynamics", "inverse_dynamics", "forward_kinematics",
     "arm_system", "reference_system", "acceleration_disturbance",
-    "closed_loop", "connection_table",
+    "closed_loop", "connection_table", "LeanInterconnect",
+    "lean_interconnect",
     "CONTROLLERS", "DEFAULT_GAINS", "inverse_dynamics_controller",
     "lyapunov_controller", "discontinuous_controller", "make_controller",
     "validate_gains",
@@ -60,3 +62,22 @@ __all__ = [
     "linearization_check", "exactness_check", "harmonic_residual_check",
     "lyapunov_check", "predict_residual",
 ]
+__all__ += ["fast", "batch", "sweep", "stability_map", "plot_stability_map",
+            "SweepResult", "StabilityMap"]
+
+# The compiled engines import numba (about half a second): load them only
+# when first used, so `import manipctl` stays quick for teaching.
+_LAZY = {"sweep": "batch", "stability_map": "batch",
+         "plot_stability_map": "batch", "SweepResult": "batch",
+         "StabilityMap": "batch"}
+
+
+def __getattr__(name):
+    import importlib
+    if name in ("fast", "batch"):
+        return importlib.import_module(f".{name}", __name__)
+    if name in _LAZY:
+        module = importlib.import_module(f".{_LAZY[name]}", __name__)
+        return getattr(module, name)
+    raise AttributeError(f"module 'manipctl' has no attribute {name!r}")
+

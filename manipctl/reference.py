@@ -138,6 +138,26 @@ class Sinusoid(Reference):
                 (a1 * w1 * c1, a2 * w2 * c2),
                 (-a1 * w1 * w1 * s1, -a2 * w2 * w2 * s2))
 
+    def sample(self, t):
+        """Evaluate the reference on an array of times (vectorised).
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+            Times in s.
+
+        Returns
+        -------
+        qd, dqd, ddqd : ndarray, shape (2, N)
+        """
+        t = np.asarray(t, dtype=float).reshape(-1)
+        a = np.array(self.amplitude)[:, None]
+        w = np.array(self.omega)[:, None]
+        arg = w * t[None, :] + np.array(self.phase)[:, None]
+        s, c = np.sin(arg), np.cos(arg)
+        return (np.array(self.offset)[:, None] + a * s, a * w * c,
+                -a * w * w * s)
+
 
 def paper_reference():
     """The reference of eq. 22: ``q_d(t) = 0.5 [sin t, cos t]``.
@@ -179,6 +199,22 @@ class SetPoint(Reference):
         qd, dqd, ddqd : tuple of float
         """
         return self.target, (0.0, 0.0), (0.0, 0.0)
+
+    def sample(self, t):
+        """Evaluate the reference on an array of times (vectorised).
+
+        Parameters
+        ----------
+        t : array_like, shape (N,)
+            Times in s.
+
+        Returns
+        -------
+        qd, dqd, ddqd : ndarray, shape (2, N)
+        """
+        n = np.asarray(t, dtype=float).reshape(-1).size
+        qd = np.repeat(np.array(self.target)[:, None], n, axis=1)
+        return qd, np.zeros((2, n)), np.zeros((2, n))
 
 
 @dataclasses.dataclass(frozen=True)

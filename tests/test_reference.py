@@ -65,3 +65,12 @@ def test_sample_shapes():
 def test_bad_references(make, exc, phrase):
     with pytest.raises(exc, match=phrase):
         make()
+
+
+@pytest.mark.parametrize("ref", REFERENCES, ids=type)
+def test_vectorised_sample_equals_pointwise(ref):
+    t = np.linspace(0, 5, 57)
+    got = ref.sample(t)
+    expected = [np.array([ref.evaluate(ti)[k] for ti in t]).T for k in range(3)]
+    for g, e in zip(got, expected):
+        np.testing.assert_allclose(g, e, rtol=1e-14, atol=1e-15)
