@@ -9,7 +9,11 @@
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 out="${1:-$here/_build/html}"
-python="${PYTHON:-python}"
+# The project's venv if there is one (make setup), else whatever python is on PATH.
+python="${PYTHON:-}"
+if [ -z "$python" ]; then
+    if [ -x "$here/../.venv/bin/python" ]; then python="$here/../.venv/bin/python"; else python=python3; fi
+fi
 unset MPLBACKEND   # an inherited Agg backend would drop every notebook plot
 "$python" "$here/_ext/vendor_mathjax.py" >/dev/null
 exec "$python" -m sphinx -W --keep-going -b html -j 1 \

@@ -66,3 +66,24 @@ def test_notebook_executes(path, tmp_path):
                  if "image/png" in o.get("data", {}))
     assert images >= 1, "no figure was rendered (MPLBACKEND leaking in?)"
 
+
+
+def test_student_version_drops_every_solution(tmp_path):
+    import importlib.util
+
+    import nbformat
+
+    spec = importlib.util.spec_from_file_location(
+        "make_student", ROOT / "notebooks" / "make_student.py")
+    make_student = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(make_student)
+    assert make_student.main(["--all", "-o", str(tmp_path)]) == 0
+    for src in NOTEBOOKS:
+        teacher = jupytext.read(src)
+        student = nbformat.read(tmp_path / (src.stem + ".ipynb"), as_version=4)
+        nbformat.validate(student)
+        n_solutions = sum("solution" in c.metadata.get("tags", []) for c in teacher.cells)
+        assert n_solutions >= 1
+        assert not any("solution" in c.metadata.get("tags", []) for c in student.cells)
+        assert sum("exercise" in c.metadata.get("tags", []) for c in student.cells) == n_solutions
+        assert len(student.cells) == len(teacher.cells)
