@@ -346,8 +346,11 @@ def _frozen_mass_matrix(q_star, model):
         return d
     from ..arm import ArmParams, mass_matrix
     params = ArmParams() if model is None else model
-    q = (0.0, 0.0) if q_star is None else q_star
-    return np.asarray(mass_matrix(params, q), dtype=float)
+    if q_star is None:
+        # the same default as manipctl.linear: the start of eq. 22, q_d(0)
+        from ..reference import paper_reference
+        q_star = paper_reference().evaluate(0.0)[0]
+    return np.asarray(mass_matrix(params, q_star), dtype=float)
 
 
 def lyapunov_characteristic_polynomial(kd, ki, lam, q_star=None, model=None):
@@ -361,8 +364,8 @@ def lyapunov_characteristic_polynomial(kd, ki, lam, q_star=None, model=None):
     kd, ki, lam : float
         Gains ``K_D = kd I``, ``K_I = ki I``, ``Lambda = lam I`` of eq. 23.
     q_star : array_like of 2 float, optional
-        Configuration at which ``D`` is frozen (default ``(0, 0)``, the
-        initial configuration).
+        Configuration at which ``D`` is frozen (default ``q_d(0) = (0, 0.5)``,
+        the start of eq. 22, as in :func:`manipctl.linear.default_q_star`).
     model : ArmParams or array_like (2, 2), optional
         Arm parameters (default Table I) or ``D(q*)`` itself.
 
@@ -402,7 +405,7 @@ def lyapunov_closed_loop_poles(kd, ki, lam, q_star=None, model=None):
     kd, ki, lam : float
         Gains of eq. 23 (``K_D = kd I``, ``K_I = ki I``, ``Lambda = lam I``).
     q_star : array_like of 2 float, optional
-        Frozen configuration (default ``(0, 0)``).
+        Frozen configuration (default ``q_d(0) = (0, 0.5)``).
     model : ArmParams or array_like (2, 2), optional
         Arm parameters (default Table I) or ``D(q*)``.
 
@@ -461,7 +464,7 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
         ``[p1, p2, p3]``: ``p1, p2`` a conjugate pair or two real poles,
         ``p3`` real; all with negative real parts.
     q_star : array_like of 2 float, optional
-        Configuration at which ``D`` is frozen (default ``(0, 0)``).
+        Configuration at which ``D`` is frozen (default ``q_d(0) = (0, 0.5)``).
     model : ArmParams or array_like (2, 2), optional
         Arm parameters (default Table I) or ``D(q*)`` itself.
     eigenvalue : {'max', 'min', 'mean'} or float, optional

@@ -170,7 +170,7 @@ def stability_verdicts():
     ``gains_from_poles`` of those poles gives back the gains.  (b): the
     Routh array of the frozen-linear-model polynomial
     ``det(D(q*) s^2 + kd s + ki) (s + lambda)^2`` at design's default
-    ``q* = (0, 0)`` (where the arm starts), its six poles, and the same
+    ``q* = q_d(0) = (0, 0.5)`` (the start of eq. 22), its six poles, and the same
     round trip through ``lyapunov_gains_from_poles`` (pair placed for the
     largest eigenvalue of ``D*``).  (c) is discontinuous and has no
     characteristic polynomial: its verdict is the finite-time condition
@@ -216,7 +216,7 @@ def stability_verdicts():
         back = lyap_gains(list(info["pairs"][heavy]) + [-gb["lam"]])
         rows.append({
             "available": True, "controller": "lyapunov",
-            "polynomial": "det(D(q*) s^2 + kd s + ki) (s + lam)^2, q* = (0, 0)",
+            "polynomial": "det(D(q*) s^2 + kd s + ki) (s + lam)^2, q* = q_d(0) = (0, 0.5)",
             "coefficients": _floats(coeffs),
             "first_column": [float(x) for x in r.first_column],
             "sign_changes": int(r.sign_changes),
