@@ -46,6 +46,9 @@ from fractions import Fraction
 
 import sympy
 
+# Names that read as numbers but are not finite ones: refused, never symbols.
+_NON_FINITE_NAMES = frozenset({"nan", "inf", "infinity", "oo", "zoo"})
+
 __all__ = [
     "parse_expression",
     "parse_polynomial",
@@ -158,6 +161,9 @@ def _tokenize(text):
                 raise _error(text, i, f"invalid name {name!r}: names may not contain '__'")
             if keyword.iskeyword(name):
                 raise _error(text, i, f"{name!r} is a reserved word, not allowed as a name")
+            if name.lower() in _NON_FINITE_NAMES:
+                raise _error(text, i, f"{name!r} is not a finite number: coefficients "
+                                      "must be finite")
             if len(name) > MAX_NAME_LENGTH:
                 raise _error(text, i, f"name {name[:10]!r}... is longer than {MAX_NAME_LENGTH}")
             tokens.append(_Token(_NAME, name, i))
