@@ -106,3 +106,35 @@ def test_arm_params_numeric_inputs(values):
     import numpy as np
     D = mc.mass_matrix(arm, (0.3, 1.1))
     assert np.all(np.linalg.eigvalsh(D) > 0)
+
+
+poly_text = st.one_of(
+    st.text(max_size=40),
+    st.text(alphabet="s0123456789.+-*/^() kdpij_eE", max_size=40),
+    st.lists(st.sampled_from(["s", "kd", "^", "**", "*", "+", "-", "(", ")",
+                              "2", "1e3", "__", "import", "os", ".", "'",
+                              "lambda", "[", "]", "nan", "j"]),
+             max_size=15).map("".join),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(text=poly_text)
+def test_polynomial_parser_random_text(text):
+    with no_eval_of([text]):
+        try:
+            mc.parse_polynomial(text)
+        except (ValueError, TypeError):
+            pass
+
+
+@settings(max_examples=120, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=poly_text)
+def test_cli_routh_random_text(text, capsys):
+    with no_eval_of([text]):
+        status = main(["routh", text])
+    out, err = capsys.readouterr()
+    assert status in (0, 2)
+    if status == 2:
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err

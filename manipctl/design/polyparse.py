@@ -72,6 +72,7 @@ MAX_TERMS = 5000
 MAX_NAME_LENGTH = 32
 
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_DIGITS = frozenset("0123456789")
 _NUMBER_RE = re.compile(r"(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 _SIGNED_NUMBER_RE = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?")
 _ALLOWED_TEXT = ("numbers (12, 1.5, 1e-3), names like s, kd, K_P, "
@@ -138,7 +139,9 @@ def _tokenize(text):
         if ch.isspace():
             i += 1
             continue
-        if ch.isdigit() or (ch == "." and i + 1 < n and text[i + 1].isdigit()):
+        # ASCII digits only: str.isdigit() also accepts '²' and other
+        # Unicode digits that no number syntax here can read.
+        if ch in _DIGITS or (ch == "." and i + 1 < n and text[i + 1] in _DIGITS):
             m = _NUMBER_RE.match(text, i)
             num_text = m.group(0)
             j = m.end()
