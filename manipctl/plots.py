@@ -56,14 +56,14 @@ def plot_states(result, title=None):
         ax.plot(result.t, result.qd[i], "k--", lw=1,
                 label=f"$q_{{d,{i + 1}}}$")
         ax.set_ylabel(f"joint {i + 1} angle (rad)")
-        ax.legend(loc="upper right")
+        ax.legend(loc="best", fontsize="small")
         ax.grid(True, alpha=0.3)
         ax = axes[1, i]
         ax.plot(result.t, result.error[i], color=_JOINT_COLOURS[i],
                 label=rf"$\tilde q_{i + 1} = q_{i + 1} - q_{{d,{i + 1}}}$")
         ax.set_ylabel(f"error {i + 1} (rad)")
         ax.set_xlabel("time (s)")
-        ax.legend(loc="upper right")
+        ax.legend(loc="best", fontsize="small")
         ax.grid(True, alpha=0.3)
     fig.suptitle(title or _title(result))
     return fig
@@ -91,7 +91,7 @@ def plot_inputs(result, title=None):
                 label=f"$u_{i + 1}$")
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"torque $u_{i + 1}$ (N m)")
-        ax.legend(loc="upper right")
+        ax.legend(loc="best", fontsize="small")
         ax.grid(True, alpha=0.3)
     fig.suptitle(title or _title(result))
     return fig
@@ -127,7 +127,7 @@ def plot_overview(result, title=None):
         axes[2, i].set_ylabel("torque (N m)")
         axes[2, i].set_xlabel("time (s)")
         for ax in axes[:, i]:
-            ax.legend(loc="upper right")
+            ax.legend(loc="best", fontsize="small")
             ax.grid(True, alpha=0.3)
     fig.suptitle(title or _title(result))
     return fig
@@ -177,6 +177,6 @@ def plot_overlay(results, labels=None, quantity="error", title=None):
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"{quantity} {i + 1} ({units[quantity]})")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right")
+        ax.legend(loc="best", fontsize="small")
     fig.suptitle(title or f"{results[0].controller}: {quantity}")
     return fig
