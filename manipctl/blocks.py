@@ -51,7 +51,7 @@ import control as ct
 import numpy as np
 
 from .arm import ArmParams, accel_terms, mass_terms
-from .reference import Reference, paper_reference
+from .reference import as_reference
 
 __all__ = [
     "arm_system",
@@ -130,11 +130,7 @@ def reference_system(reference=None, name="reference"):
     -------
     control.NonlinearIOSystem
     """
-    if reference is None:
-        reference = paper_reference()
-    if not isinstance(reference, Reference):
-        raise TypeError(
-            f"reference must be a Reference, got {type(reference).__name__}")
+    reference = as_reference(reference)
     evaluate = reference.evaluate
 
     def outfcn(t, x, u, _params):
@@ -372,14 +368,13 @@ class LeanInterconnect(ct.InterconnectedSystem):
             self._out_plan = _getter(full)
 
     def _signals(self, t, x, u):
-        """Evaluate every block output once; return (signal list, inputs)."""
+        """Evaluate every block output once; return (signals, x, x as list)."""
         buf = [0.0] * self._n_buf
         ne = self.ninputs
         if ne:
             buf[self._ext:self._ext + ne] = np.asarray(u, float).reshape(-1).tolist()
         x = np.asarray(x, float).reshape(-1)
         xl = x.tolist()
-        inputs = []
         for (sys, xs, xe, os, oe, get, feed, scalar, zeros) in self._plan:
             ui = get(buf) if feed else zeros
             if sys.outfcn is None:

@@ -19,6 +19,7 @@ __all__ = [
     "SetPoint",
     "QuinticMove",
     "paper_reference",
+    "as_reference",
 ]
 
 
@@ -277,3 +278,29 @@ class QuinticMove(Reference):
                 (a if factor is s else 0.0) + (b - a) * factor
                 for a, b in zip(self.start, self.end)))
         return tuple(out)
+
+
+def as_reference(reference):
+    """Return `reference`, or eq. 22 for None; refuse anything else.
+
+    Parameters
+    ----------
+    reference : Reference or None
+        A reference trajectory.
+
+    Returns
+    -------
+    Reference
+
+    Raises
+    ------
+    TypeError
+        If `reference` is neither None nor a :class:`Reference`.
+    """
+    if reference is None:
+        return paper_reference()
+    if not isinstance(reference, Reference):
+        raise TypeError(
+            f"reference must be a Reference, got {type(reference).__name__}")
+    return reference
+

@@ -31,7 +31,7 @@ from scipy.integrate import solve_ivp
 from .arm import ArmParams, mass_terms
 from .blocks import arm_system, closed_loop, reference_system
 from .controllers import CONTROLLERS, make_controller, validate_gains
-from .reference import Reference, paper_reference
+from .reference import Reference, as_reference
 
 __all__ = [
     "simulate",
@@ -476,11 +476,7 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
         if value is not None and not isinstance(value, ArmParams):
             raise TypeError(
                 f"{name} must be an ArmParams, got {type(value).__name__}")
-    if reference is None:
-        reference = paper_reference()
-    elif not isinstance(reference, Reference):
-        raise TypeError(
-            f"reference must be a Reference, got {type(reference).__name__}")
+    reference = as_reference(reference)
     true_arm = (arm or ArmParams())
     if payload:
         true_arm = true_arm.with_payload(payload)

@@ -1,7 +1,6 @@
 """Batch sweeps equal individual runs; the stability map matches Routh."""
 
 import csv
-import warnings
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np

@@ -9,7 +9,6 @@ import contextlib
 import math
 import warnings
 
-import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..arm import ArmParams, mass_matrix
 from ..controllers import validate_gains
-from ..reference import Reference, SetPoint, paper_reference
+from ..reference import SetPoint, as_reference
 from ..simulate import simulate
 from .errortf import error_final_value, error_ss, error_tf
 from .frozen import _q_star, _vec2, lyapunov_linear_model
@@ -42,15 +42,6 @@ __all__ = [
     "harmonic_residual_check",
     "lyapunov_check",
 ]
-
-
-def _reference(reference):
-    if reference is None:
-        return paper_reference()
-    if not isinstance(reference, Reference):
-        raise TypeError(
-            f"reference must be a Reference, got {type(reference).__name__}")
-    return reference
 
 
 def _figure(nrows, ncols, figsize):
@@ -208,7 +199,7 @@ def exactness_check(delta=(0.2, -0.1), gains=None, reference=None,
     True
     """
     g = validate_gains("inverse-dynamics", gains)
-    ref = _reference(reference)
+    ref = as_reference(reference)
     delta = _vec2("delta", delta)
     try:
         e0 = np.asarray(initial_error, dtype=float).reshape(-1)
@@ -370,7 +361,7 @@ def predict_residual(disturbance=(1.0, 0.5), gains=None, reference=None,
     [0.000666, 0.000341]
     """
     g = validate_gains("inverse-dynamics", gains)
-    ref = _reference(reference)
+    ref = as_reference(reference)
     arm = arm or ArmParams()
     if not isinstance(arm, ArmParams):
         raise TypeError(f"arm must be an ArmParams, got {type(arm).__name__}")
@@ -566,7 +557,7 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
     True
     """
     g = validate_gains("inverse-dynamics", gains)
-    ref = _reference(reference)
+    ref = as_reference(reference)
     d = _vec2("disturbance", disturbance)
     t_final = _positive("t_final", t_final)
     n_eval = _int("n_eval", n_eval, 3)

@@ -17,7 +17,6 @@ from ..arm import (ArmParams, coriolis_matrix, forward_dynamics, gravity,
 from ..controllers import DEFAULT_GAINS
 from ..reference import paper_reference
 from ..simulate import output_times
-from .metrics import trapezoid
 
 __all__ = [
     "eq13_vdot",
