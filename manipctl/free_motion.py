@@ -11,16 +11,19 @@ import warnings
 
 import control as ct
 import numpy as np
+from scipy.integrate import solve_ivp
 
 from .arm import ArmParams, total_energy
 from .blocks import arm_system
-from .simulate import ManipctlWarning, SimulationError, _real, _vector
+from .simulate import (ManipctlWarning, SimulationError, _Budget, _real,
+                       _vector, _WorkLimit)
 
 __all__ = ["simulate_free"]
 
 
 def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
-                  rtol=1e-9, atol=1e-11, energy_tol=1e-6, n_points=501):
+                  rtol=1e-9, atol=1e-11, energy_tol=1e-6, n_points=501,
+                  max_rhs_evals=2_000_000, max_wall_time=120.0):
     """Simulate the unforced arm (``u = d = 0``) and check energy conservation.
 
     Parameters
@@ -37,6 +40,8 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
         Largest acceptable energy drift, relative to ``max(1 J, |E(0)|)``.
     n_points : int
         Number of output points.
+    max_rhs_evals, max_wall_time : int, float
+        Work bounds, as for :func:`manipctl.simulate`.
 
     Returns
     -------
@@ -52,7 +57,7 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
     Raises
     ------
     SimulationError
-        If the solver fails.
+        If the solver fails or a work bound is exceeded.
     """
     if arm is None:
         arm = ArmParams()
@@ -66,14 +71,34 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
     if isinstance(n_points, bool) or not isinstance(n_points, int) \
             or n_points < 2:
         raise ValueError(f"n_points must be an integer >= 2, got {n_points!r}")
+    max_wall_time = _real("max_wall_time", max_wall_time, positive=True)
+    if isinstance(max_rhs_evals, bool) or not isinstance(max_rhs_evals, int) \
+            or max_rhs_evals <= 0:
+        raise ValueError(
+            f"max_rhs_evals must be a positive integer, got {max_rhs_evals!r}")
     T = np.linspace(0.0, t_final, n_points)
-    resp = ct.input_output_response(
-        arm_system(arm), T, np.zeros((4, T.size)), x0,
-        solve_ivp_method="RK45",
-        solve_ivp_kwargs={"rtol": rtol, "atol": atol})
-    if not resp.success:
-        raise SimulationError(f"free-motion simulation failed: {resp.message}")
-    x = resp.states
+    plant = arm_system(arm)
+    plant._update_params(None)
+    zero = np.zeros(4)
+    budget = _Budget(max_rhs_evals, max_wall_time, t_final)
+
+    def rhs(t, x):
+        budget.tick(t)
+        return plant._rhs(t, x, zero)
+
+    try:
+        sol = solve_ivp(rhs, (0.0, t_final), x0, t_eval=T, rtol=rtol,
+                        atol=atol)
+    except _WorkLimit as exc:
+        raise SimulationError(f"free-motion simulation {exc}") from None
+    if sol.status != 0:
+        raise SimulationError(f"free-motion simulation failed: {sol.message}")
+    x = sol.y
+    resp = ct.TimeResponseData(
+        sol.t, x, x, np.zeros((4, sol.t.size)),
+        output_labels=plant.output_labels, state_labels=plant.state_labels,
+        input_labels=plant.input_labels, title="free motion", sysname="arm",
+        success=True, message=sol.message)
     energy = np.array([total_energy(arm, xi[:2], xi[2:]) for xi in x.T])
     scale = max(1.0, abs(energy[0]))
     drift = float(np.max(np.abs(energy - energy[0])) / scale)

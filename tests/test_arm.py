@@ -265,3 +265,9 @@ def test_free_motion_conserves_energy_and_warns_when_loose():
         loose = simulate_free(initial_state=(0.9, -0.4, 1.0, -0.5),
                               t_final=4.0, rtol=1e-2, atol=1e-2)
     assert loose.energy_drift > 1e-6
+
+
+def test_free_motion_is_work_bounded():
+    from manipctl.free_motion import simulate_free
+    with pytest.raises(mc.SimulationError, match="max_rhs_evals"):
+        simulate_free(t_final=50.0, max_rhs_evals=300)
