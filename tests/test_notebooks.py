@@ -58,9 +58,19 @@ def test_notebook_executes(path, tmp_path):
     client = nbclient.NotebookClient(
         nb, timeout=CELL_TIMEOUT, kernel_name="python3",
         resources={"metadata": {"path": str(tmp_path)}},
-        allow_errors=False, record_timing=False)
+        allow_errors=False, record_timing=True)
     # The kernel gets this environment minus MPLBACKEND (see module doc).
-    client.execute(env=_kernel_env())
+    import time as _t
+    _t0 = _t.time()
+    try:
+        client.execute(env=_kernel_env())
+    finally:
+        if os.environ.get("MANIPCTL_NB_TIMING"):
+            print(f"\n{path.name}: total {_t.time() - _t0:.1f}s")
+            for c in nb.cells:
+                ex = c.get("metadata", {}).get("execution", {})
+                if ex:
+                    print(" ", {k: v for k, v in ex.items()}, c.source[:60].replace("\n", " | "))
     images = sum(1 for c in nb.cells if c.cell_type == "code"
                  for o in c.get("outputs", [])
                  if "image/png" in o.get("data", {}))
