@@ -22,7 +22,7 @@ test: setup
 	$(BIN)/python -m pytest
 
 docs: setup
-	bash docs/build.sh
+	PYTHON=$(BIN)/python bash docs/build.sh
 
 bench: setup
 	$(BIN)/python benchmarks/run.py

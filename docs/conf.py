@@ -187,7 +187,27 @@ def _write_api_pages(app):
             old.unlink()
 
 
+def _write_bad_input_page(app):
+    """docs/bad-input.md (git-ignored) from the test suite's own table.
+
+    The page lists exactly what ``tests/test_bad_input.py`` checks, because
+    both read ``tests/bad_input_cases.py``.
+    """
+    import importlib.util
+
+    path = ROOT / "tests" / "bad_input_cases.py"
+    spec = importlib.util.spec_from_file_location("_bad_input_cases", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module   # its dataclasses look themselves up there
+    spec.loader.exec_module(module)
+    text = module.to_markdown()
+    target = DOCS / "bad-input.md"
+    if not target.exists() or target.read_text(encoding="utf-8") != text:
+        target.write_text(text, encoding="utf-8")
+
+
 def setup(app):
+    app.connect("builder-inited", _write_bad_input_page)
     app.connect("builder-inited", _copy_notebooks)
     app.connect("builder-inited", _write_api_pages)
     return {"parallel_read_safe": True}

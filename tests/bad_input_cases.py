@@ -370,7 +370,7 @@ def to_markdown():
     ]
     for c in API_CASES:
         lines.append(f"| `{c.entry}` | {c.what} | `{c.exc.__name__}` | "
-                     f"{c.phrase.replace('|', '/')} |")
+                     f"`{c.phrase.replace('|', '/')}` |")
     lines += [
         "",
         f"## Command line ({len(CLI_CASES)} cases)",
@@ -383,5 +383,5 @@ def to_markdown():
     ]
     for c in CLI_CASES:
         argv = " ".join(c.argv).replace("|", "/")
-        lines.append(f"| `{c.entry}` | {c.what} | `{argv}` | {c.phrase} |")
+        lines.append(f"| `{c.entry}` | {c.what} | `{argv}` | `{c.phrase}` |")
     return "\n".join(lines) + "\n"

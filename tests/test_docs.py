@@ -38,6 +38,11 @@ pytest.importorskip("sphinx")
 pytest.importorskip("myst_nb")
 
 
+# The first test pays for the whole build (notebooks executed): allow it more
+# than the suite's per-test timeout.
+pytestmark = pytest.mark.timeout(1200)
+
+
 def _build_env():
     env = dict(os.environ)
     env.pop("MPLBACKEND", None)     # would silently drop every notebook plot
