@@ -52,6 +52,10 @@ __all__ = [
     "forward_kinematics",
 ]
 
+# Non-physical beyond this (kg, m, kg m^2, m/s^2): refused before it can
+# overflow the dynamics.
+_PARAM_LIMIT = 1e6
+
 _FIELDS_POSITIVE = ("m1", "m2", "l1", "l2", "lc1", "lc2")
 
 
@@ -83,8 +87,9 @@ class ArmParams:
     TypeError
         If a parameter is not a real number.
     ValueError
-        If a parameter is not finite, a mass or length is not positive,
-        ``lc > l``, an inertia or the payload is negative, or ``g < 0``.
+        If a parameter is not finite or above 1e6, a mass or length is not
+        positive, ``lc > l``, an inertia or the payload is negative, or
+        ``g < 0``.
 
     Examples
     --------
@@ -116,6 +121,10 @@ class ArmParams:
             if not math.isfinite(value):
                 raise ValueError(
                     f"arm parameter {field.name} must be finite, got {value}")
+            if abs(value) > _PARAM_LIMIT:
+                raise ValueError(
+                    f"arm parameter {field.name} = {value:g} is too large: "
+                    f"at most {_PARAM_LIMIT:g}")
             object.__setattr__(self, field.name, value)
         for name in _FIELDS_POSITIVE:
             if getattr(self, name) <= 0:

@@ -49,6 +49,10 @@ DEFAULT_GAINS = {
     "discontinuous": {"kd": 2.0, "lam": 2.0, "eps": 0.0},
 }
 
+#: Largest gain accepted (beyond it the closed loop is numerically stiff
+#: beyond any use, and products of gains overflow).
+GAIN_LIMIT = 1e8
+
 _SIGNALS_IN = ["q[0]", "q[1]", "dq[0]", "dq[1]", "qd[0]", "qd[1]",
                "dqd[0]", "dqd[1]", "ddqd[0]", "ddqd[1]"]
 _SIGNALS_OUT = ["tau[0]", "tau[1]"]
@@ -72,8 +76,8 @@ def validate_gains(controller, gains=None):
     Raises
     ------
     ValueError
-        If the controller or a gain name is unknown, or a gain is not finite
-        or not positive (``eps`` may be zero).
+        If the controller or a gain name is unknown, or a gain is not finite,
+        not positive (``eps`` may be zero) or above :data:`GAIN_LIMIT`.
     TypeError
         If a gain is not a real number.
     """
@@ -98,6 +102,9 @@ def validate_gains(controller, gains=None):
         value = float(value)
         if not math.isfinite(value):
             raise ValueError(f"gain {name} must be finite, got {value}")
+        if abs(value) > GAIN_LIMIT:
+            raise ValueError(
+                f"gain {name} = {value:g} is too large: at most {GAIN_LIMIT:g}")
         if name == "eps":
             if value < 0:
                 raise ValueError(

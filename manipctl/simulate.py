@@ -272,7 +272,12 @@ class _Budget:
             self._t_mark, self._count_mark = self.t_max, self.count
 
 
-def _real(name, value, *, positive=False, nonneg=False):
+#: Largest magnitudes accepted: far beyond anything physical for this arm,
+#: well inside what double precision integrates without overflow.
+LIMITS = {"disturbance": 1e6, "t_final": 1e6, "payload": 1e4}
+
+
+def _real(name, value, *, positive=False, nonneg=False, limit=None):
     if isinstance(value, bool) or not isinstance(value, Real):
         raise TypeError(f"{name} must be a real number, got {value!r}")
     value = float(value)
@@ -282,6 +287,8 @@ def _real(name, value, *, positive=False, nonneg=False):
         raise ValueError(f"{name} must be positive, got {value}")
     if nonneg and value < 0:
         raise ValueError(f"{name} must be non-negative, got {value}")
+    if limit is not None and abs(value) > limit:
+        raise ValueError(f"{name} = {value:g} is too large: at most {limit:g}")
     return value
 
 
@@ -454,9 +461,14 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
             f"{', '.join(CONTROLLERS)}")
     gains = validate_gains(controller, gains)
     d = _vector("disturbance", disturbance, 2)
-    t_final = _real("t_final", t_final, positive=True)
+    if np.max(np.abs(d)) > LIMITS["disturbance"]:
+        raise ValueError(
+            f"disturbance {d.tolist()} is too large: at most "
+            f"{LIMITS['disturbance']:g} in magnitude")
+    t_final = _real("t_final", t_final, positive=True,
+                    limit=LIMITS["t_final"])
     x_arm = _vector("initial_state", initial_state, 4)
-    payload = _real("payload", payload, nonneg=True)
+    payload = _real("payload", payload, nonneg=True, limit=LIMITS["payload"])
     sample_time = _real("sample_time", sample_time, positive=True)
     rtol = _real("rtol", rtol, positive=True)
     atol = _real("atol", atol, positive=True)
