@@ -10,6 +10,11 @@ from manipctl.linear import (error_ss, exactness_check,
                              harmonic_residual_check, lyapunov_check,
                              predict_residual)
 
+# These tests ask for final values of unstable gain sets on purpose; the
+# warning that request raises is itself tested in test_linear_frozen.py.
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:final value requested on an unstable system")
+
 
 # --- 1. exactness --------------------------------------------------------
 

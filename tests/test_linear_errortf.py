@@ -17,6 +17,11 @@ from manipctl.linear import (analyze_error_tf, bode_figure, damping_table,
                              error_tf_mimo, final_value, format_damping_table,
                              hurwitz_stable)
 
+# These tests ask for final values of unstable gain sets on purpose; the
+# warning that request raises is itself tested in test_linear_frozen.py.
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:final value requested on an unstable system")
+
 EPS = np.finfo(float).eps
 
 # (a, b, c): the gains that place the poles at -a, -b, -c.
