@@ -25,8 +25,9 @@ from .controllers import (CONTROLLERS, DEFAULT_GAINS,
 from .reference import (QuinticMove, Reference, SetPoint, Sinusoid,
                         paper_reference)
 from .free_motion import simulate_free
-from .simulate import (ENGINES, ManipctlWarning, Scenario, SimulationError,
-                       SimulationResult, make_scenario, simulate)
+from .errors import ManipctlWarning, SimulationError
+from .result import SimulationResult
+from .simulate import ENGINES, Scenario, make_scenario, simulate
 
 from . import design, linear, reproduce
 from .design import (RouthArray, gains_from_poles,

@@ -34,6 +34,7 @@ from numbers import Real
 import numpy as np
 
 from . import fast as _fast
+from ._validate import real_number, real_vector
 from .arm import ArmParams
 from .controllers import CONTROLLERS, validate_gains
 
@@ -269,7 +270,7 @@ class SweepResult:
                 payload=float(self.payload[i]), **kw)
 
     def result(self, i):
-        """Run `i` as a :class:`~manipctl.simulate.SimulationResult`.
+        """Run `i` as a :class:`~manipctl.result.SimulationResult`.
 
         It equals ``simulate(..., engine='fast')`` of that run (same
         integrator, same arrays), including the final point at the
@@ -494,8 +495,8 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     bad_norm = 0
     for i, (g, d, p) in enumerate(runs):
         merged = validate_gains(controller, g)
-        d = S._vector("disturbance", d, 2)
-        p = S._real("payload", p, nonneg=True)
+        d = real_vector("disturbance", d, 2)
+        p = real_number("payload", p, nonneg=True)
         for name, value in merged.items():
             full_gains[name][i] = value
         Pm[i, 10:13] = [merged[name] for name in order]

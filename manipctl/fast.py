@@ -25,7 +25,7 @@ the block engine, one adaptive integration per sample.
 Work bounds are honoured: ``max_rhs_evals`` is counted inside the kernel,
 and the kernel returns to Python every few thousand steps so that
 ``max_wall_time`` is checked; either raises
-:class:`~manipctl.simulate.SimulationError`, as does a step-size underflow.
+:class:`~manipctl.errors.SimulationError`, as does a step-size underflow.
 
 Compiled code is cached on disk (``cache=True``), so only the very first run
 on a machine pays the compile time (about 10-30 s); the cache is invalidated
@@ -934,7 +934,8 @@ def run_fast(scenario):
             "Sinusoid, SetPoint, QuinticMove); using the block engine",
             S.ManipctlWarning, stacklevel=3)
         if scenario.sampled:
-            return S._run_sampled(scenario)
+            from .zoh import run_sampled
+            return run_sampled(scenario)
         return S._run_block(scenario)
     if scenario.method != "RK45":
         warnings.warn(

@@ -15,8 +15,9 @@ from scipy.integrate import solve_ivp
 
 from .arm import ArmParams, total_energy
 from .blocks import arm_system
-from .simulate import (ManipctlWarning, SimulationError, _Budget, _real,
-                       _vector, _WorkLimit)
+from ._budget import Budget, WorkLimit
+from ._validate import real_number, real_vector
+from .errors import ManipctlWarning, SimulationError
 
 __all__ = ["simulate_free"]
 
@@ -63,15 +64,15 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
         arm = ArmParams()
     if not isinstance(arm, ArmParams):
         raise TypeError(f"arm must be an ArmParams, got {type(arm).__name__}")
-    x0 = _vector("initial_state", initial_state, 4)
-    t_final = _real("t_final", t_final, positive=True)
-    rtol = _real("rtol", rtol, positive=True)
-    atol = _real("atol", atol, positive=True)
-    energy_tol = _real("energy_tol", energy_tol, positive=True)
+    x0 = real_vector("initial_state", initial_state, 4)
+    t_final = real_number("t_final", t_final, positive=True)
+    rtol = real_number("rtol", rtol, positive=True)
+    atol = real_number("atol", atol, positive=True)
+    energy_tol = real_number("energy_tol", energy_tol, positive=True)
     if isinstance(n_points, bool) or not isinstance(n_points, int) \
             or n_points < 2:
         raise ValueError(f"n_points must be an integer >= 2, got {n_points!r}")
-    max_wall_time = _real("max_wall_time", max_wall_time, positive=True)
+    max_wall_time = real_number("max_wall_time", max_wall_time, positive=True)
     if isinstance(max_rhs_evals, bool) or not isinstance(max_rhs_evals, int) \
             or max_rhs_evals <= 0:
         raise ValueError(
@@ -80,7 +81,7 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
     plant = arm_system(arm)
     plant._update_params(None)
     zero = np.zeros(4)
-    budget = _Budget(max_rhs_evals, max_wall_time, t_final)
+    budget = Budget(max_rhs_evals, max_wall_time, t_final)
 
     def rhs(t, x):
         budget.tick(t)
@@ -89,7 +90,7 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
     try:
         sol = solve_ivp(rhs, (0.0, t_final), x0, t_eval=T, rtol=rtol,
                         atol=atol)
-    except _WorkLimit as exc:
+    except WorkLimit as exc:
         raise SimulationError(f"free-motion simulation {exc}") from None
     if sol.status != 0:
         raise SimulationError(f"free-motion simulation failed: {sol.message}")
