@@ -12,6 +12,9 @@ import inspect
 import json
 import math
 import os
+import shutil
+import tempfile
+import sys
 import re
 
 import numpy as np
@@ -187,18 +190,58 @@ def test_output_is_a_file(tmp_path, capsys):
     assert f.read_text() == "x"
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0,
-                    reason="root can write anywhere")
-def test_unwritable_folder(tmp_path, capsys):
-    d = tmp_path / "ro"
-    d.mkdir()
-    d.chmod(0o500)
+def _main_as_nobody(argv):
+    """Run ``manipctl.cli.main(argv)`` in a forked child that dropped root.
+
+    Root may write anywhere, so an unwritable folder needs another user; the
+    child keeps the already-imported interpreter (the venv's files may not be
+    readable by 'nobody') and reports its exit status and stderr by a pipe.
+    """
+    import io
+
+    from manipctl.cli import main
+    import manipctl.reproduce.run  # noqa: F401  (imported before dropping root)
+    r, w = os.pipe()
+    pid = os.fork()
+    if pid == 0:  # child
+        status = 99
+        try:
+            os.close(r)
+            os.setgid(65534)
+            os.setuid(65534)
+            err = io.StringIO()
+            sys.stderr = err
+            status = main(argv)
+            os.write(w, err.getvalue().encode())
+        finally:
+            os._exit(status)
+    os.close(w)
+    with os.fdopen(r) as fh:
+        err = fh.read()
+    _, code = os.waitpid(pid, 0)
+    return os.waitstatus_to_exitcode(code), err
+
+
+def test_unwritable_folder(capsys):
+    base = tempfile.mkdtemp(prefix="manipctl-ro-")
+    os.chmod(base, 0o755)
+    d = os.path.join(base, "ro")
+    os.mkdir(d)
+    os.chmod(d, 0o555)
+    argv = ["reproduce", "--out", d, "--quick", "--no-progress"]
     try:
-        err = _one_line_exit_2(["reproduce", "--out", str(d), "--quick"],
-                               capsys)
-        assert "cannot write" in err
+        if hasattr(os, "geteuid") and os.geteuid() == 0:
+            status, err = _main_as_nobody(argv)
+            assert status == 2, err
+            lines = err.strip().splitlines()
+            assert len(lines) == 1 and "cannot write" in lines[0], err
+        else:
+            err = _one_line_exit_2(argv, capsys)
+            assert "cannot write" in err
+        assert os.listdir(d) == []
     finally:
-        d.chmod(0o700)
+        os.chmod(d, 0o755)
+        shutil.rmtree(base)
 
 
 def test_uncreatable_folder(capsys):
