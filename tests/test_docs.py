@@ -312,3 +312,33 @@ def test_browser_every_page_loads_its_local_resources(browser_page, site):
         page.goto(f"{base}/{rel}", wait_until="load")
         assert not _broken_images(page), rel
     assert not problems, problems
+
+
+def test_mathjax_pypi_fallback_matches_npm(tmp_path):
+    # A machine without npm takes MathJax from a PyPI wheel of the same
+    # release: both routes must give the same es5 tree of the same version
+    # (the wheel's bundles are an equivalent re-minification, so not the
+    # same bytes).
+    import importlib.util
+    import shutil as _shutil
+
+    if _shutil.which("npm") is None:
+        pytest.skip("npm is not installed: nothing to compare the wheel with")
+    spec = importlib.util.spec_from_file_location(
+        "_vendor_mathjax", DOCS / "_ext" / "vendor_mathjax.py")
+    vm = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(vm)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    npm = vm._fetch_npm(vm.MATHJAX_VERSION, tmp_path / "a")
+    pypi = vm._fetch_pypi(vm.MATHJAX_VERSION, tmp_path / "b")
+    files = sorted(p.relative_to(npm) for p in npm.rglob("*") if p.is_file())
+    assert (npm / "tex-chtml.js").is_file() and len(files) > 50
+    assert files == sorted(p.relative_to(pypi) for p in pypi.rglob("*")
+                           if p.is_file())
+    marker = f'VERSION="{vm.MATHJAX_VERSION}"'
+    for root in (npm, pypi):
+        assert marker in (root / "tex-chtml.js").read_text(encoding="utf-8")
+    for rel in files:
+        a, b = (npm / rel).stat().st_size, (pypi / rel).stat().st_size
+        assert abs(a - b) <= 0.001 * a + 64, (rel, a, b)
