@@ -168,7 +168,12 @@ def acceleration_disturbance(params=None, name="disturbance"):
     -------
     control.NonlinearIOSystem
     """
-    k = (params or ArmParams()).lumped()
+    if params is None:
+        params = ArmParams()
+    if not isinstance(params, ArmParams):
+        raise TypeError(
+            f"params must be an ArmParams, got {type(params).__name__}")
+    k = params.lumped()
 
     def outfcn(t, x, u, _params):
         d11, d12, d22 = mass_terms(k, u[3])
@@ -251,6 +256,10 @@ def connection_table(sys, show_names=True):
     -------
     None
     """
+    if not isinstance(sys, ct.InterconnectedSystem):
+        raise TypeError(
+            "connection_table needs an interconnected system (from "
+            f"closed_loop), got {type(sys).__name__}")
     sys.connection_table(show_names=show_names)
 
 
