@@ -137,3 +137,29 @@ def test_cli_routh_random_text(text, capsys):
     assert status in (0, 2)
     if status == 2:
         assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+number_words = st.one_of(
+    st.text(max_size=10),
+    st.sampled_from(["1", "-1", "0", "nan", "inf", "-1+2j", "-1-2j", "1e400",
+                     "--json", "--kd", "--kp", "--ki", "--poles", "(",
+                     "__import__('os')"]),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+)
+
+
+@settings(max_examples=120, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(command=st.sampled_from(["errortf", "place"]),
+       argv=st.lists(number_words, max_size=6))
+def test_cli_errortf_and_place_never_crash(command, argv, capsys):
+    try:
+        with no_eval_of(argv):
+            status = main([command, *argv])
+    except SystemExit as exc:  # --help only
+        assert exc.code == 0
+        return
+    out, err = capsys.readouterr()
+    assert status in (0, 2)
+    if status == 2:
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
