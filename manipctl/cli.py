@@ -68,7 +68,8 @@ def main(argv=None):
     Returns
     -------
     int
-        Exit status: 0 on success, 2 on bad input, 1 on a failed run.
+        Exit status: 0 on success, 2 on bad input, 1 on a failed run or an
+        internal error (reported on one line, without a traceback).
     """
     from .simulate import ManipctlWarning, SimulationError
 
@@ -99,6 +100,13 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("manipctl: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 -- the last line of defence
+        # A bug, not bad input: still one line, never a traceback; the
+        # exception type tells a bug report where to look.
+        text = " ".join(str(exc).split()) or "(no message)"
+        print(f"manipctl: internal error ({type(exc).__name__}): {text}; "
+              "please report it", file=sys.stderr)
+        return 1
     return 0 if status is None else int(status)
 
 

@@ -96,3 +96,16 @@ def test_bad_input_in_subprocess_has_no_traceback():
 def test_no_command_is_usage_error():
     p = run_cli()
     assert p.returncode == 2 and len(p.stderr.strip().splitlines()) == 1
+
+
+def test_internal_error_is_one_line_not_a_traceback(capsys, monkeypatch):
+    import manipctl.cli_simulate as cs
+
+    def broken(args):
+        raise ZeroDivisionError("division by zero")
+    monkeypatch.setattr(cs, "run", broken)
+    status = main(["simulate"])
+    err = capsys.readouterr().err
+    assert status == 1
+    assert err.strip() == ("manipctl: internal error (ZeroDivisionError): "
+                           "division by zero; please report it")
