@@ -12,7 +12,8 @@ from scipy.integrate import solve_ivp
 
 from .errors import SimulationError
 
-__all__ = ["Budget", "WorkLimit", "bound_event", "integrate_bounded"]
+__all__ = ["Budget", "WorkLimit", "bound_event", "integrate_bounded",
+           "work_bound_advice"]
 
 
 class WorkLimit(Exception):
@@ -66,8 +67,14 @@ class Budget:
 
 
 def bound_event(bound):
+    """Terminal ``solve_ivp`` event: an arm state leaves ``[-bound, bound]``.
+
+    Only the arm's four states (rad, rad/s) are bounded: the controller's
+    states (an integral, a torque estimate) carry other units and follow the
+    arm.
+    """
     def event(t, x):
-        return bound - np.max(np.abs(x))
+        return bound - np.max(np.abs(x[:4]))
     event.terminal = True
     return event
 
@@ -88,12 +95,35 @@ def integrate_bounded(fun, span, x0, t_eval, scenario, budget):
                         events=bound_event(scenario.state_bound))
     except WorkLimit as exc:
         raise SimulationError(
-            f"{scenario.controller} simulation {exc}: the solver is stalling "
-            "(a stiff or chattering closed loop). For the discontinuous law "
-            "use eps = 0 (sampled) or a wider boundary layer; otherwise "
-            "raise the bound or loosen rtol/atol") from None
+            f"{scenario.controller} simulation {exc}: "
+            f"{work_bound_advice(scenario)}") from None
     if sol.status < 0:
+        t_fail = sol.t[-1] if len(sol.t) else budget.t_max
         raise SimulationError(
-            f"{scenario.controller} simulation failed at t = {sol.t[-1]:.6g} s: "
+            f"{scenario.controller} simulation failed at t = {t_fail:.6g} s: "
             f"{sol.message}")
     return sol
+
+
+def work_bound_advice(scenario):
+    """What to try when a run exceeds its work bound, for this run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run that hit the bound.
+
+    Returns
+    -------
+    str
+    """
+    if scenario.controller == "discontinuous" and scenario.gains["eps"] > 0:
+        return ("the solver is stalling on the switching law (chattering "
+                "inside a thin boundary layer): widen eps, or use eps = 0 "
+                "(the exact law, sampled)")
+    if scenario.controller == "discontinuous":
+        return ("the sampled law needs more work than allowed: a longer "
+                "sample_time, a shorter t_final or a larger max_rhs_evals")
+    return ("the solver is stalling (a stiff closed loop: very large gains?) "
+            "or the horizon is long: loosen rtol/atol, shorten t_final or "
+            "raise max_rhs_evals / max_wall_time")

@@ -473,9 +473,15 @@ def forward_kinematics(params, q):
         Cartesian ``(x, y)`` positions in m.
     """
     p = _check_params(params)
-    q = np.asarray(q, dtype=float)
-    if q.shape[0] != 2:
-        raise ValueError(f"q must have 2 rows, got shape {q.shape}")
+    try:
+        q = np.asarray(q, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"q must be real numbers, got {q!r}") from None
+    if q.ndim not in (1, 2) or q.shape[0] != 2:
+        raise ValueError(
+            f"q must have shape (2,) or (2, N), got shape {q.shape}")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("q must be finite")
     elbow = np.array([p.l1 * np.cos(q[0]), p.l1 * np.sin(q[0])])
     tip = elbow + np.array([p.l2 * np.cos(q[0] + q[1]),
                             p.l2 * np.sin(q[0] + q[1])])

@@ -34,9 +34,13 @@ from numbers import Real
 import numpy as np
 
 from . import fast as _fast
-from ._validate import real_number, real_vector
+from ._validate import LIMITS, real_number, real_vector
 from .arm import ArmParams
 from .controllers import CONTROLLERS, validate_gains
+
+
+# Trajectories a sweep may keep in memory (bytes); beyond it, ask first.
+_MAX_SWEEP_BYTES = 4 * 2**30
 
 __all__ = [
     "sweep",
@@ -470,6 +474,11 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
                     base_payload if payloads is None else payloads)
     runs = _combine([sets, dists, pays], product)
     n_run = len(runs)
+    if n_run == 0:
+        raise ValueError("sweep needs at least one run; got an empty batch")
+    if max_wall_time is not None:
+        real_number("max_wall_time", max_wall_time, positive=True)
+    real_number("last", last, positive=True)
     kw = dict(scenario_kwargs, t_final=t_final)
 
     # Validate once through make_scenario (all shared arguments) ...
@@ -496,7 +505,11 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     for i, (g, d, p) in enumerate(runs):
         merged = validate_gains(controller, g)
         d = real_vector("disturbance", d, 2)
-        p = real_number("payload", p, nonneg=True)
+        if np.max(np.abs(d)) > LIMITS["disturbance"]:
+            raise ValueError(
+                f"disturbance {d.tolist()} of run {i} is too large: at most "
+                f"{LIMITS['disturbance']:g} in magnitude")
+        p = real_number("payload", p, nonneg=True, limit=LIMITS["payload"])
         for name, value in merged.items():
             full_gains[name][i] = value
         Pm[i, 10:13] = [merged[name] for name in order]
@@ -523,6 +536,13 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     t_out = base.t_eval
     nt = t_out.size
     n = base.x0.size
+    stored = n_run * nt * (n + 2) * 8 if keep_trajectories else 0
+    if stored > _MAX_SWEEP_BYTES:
+        raise ValueError(
+            f"{n_run} runs x {nt} output points would store "
+            f"{stored / 2**30:.1f} GiB of trajectories (at most "
+            f"{_MAX_SWEEP_BYTES / 2**30:.0f} GiB): pass keep_trajectories="
+            "False, a coarser t_eval or fewer runs")
     X0 = np.repeat(base.x0[None, :], n_run, axis=0)
     size = _chunk_size(n_run, executor, chunk_size)
     chunks = [slice(k, min(k + size, n_run)) for k in range(0, n_run, size)]

@@ -231,13 +231,18 @@ def closed_loop(controller, arm=None, reference=None,
     if disturbance == "torque":
         inputs = ["d[0]", "d[1]"]
     else:
-        systems.append(acceleration_disturbance(plant.arm_params))
+        arm_params = getattr(plant, "arm_params", None)
+        if arm_params is None:
+            raise ValueError(
+                "disturbance='acceleration' needs the arm's inertia: give arm "
+                "as an ArmParams (or a system from arm_system)")
+        systems.append(acceleration_disturbance(arm_params))
         inputs = ["delta[0]", "delta[1]"]
     outputs = (_Q + _DQ + ["qd[0]", "qd[1]", "dqd[0]", "dqd[1]",
                            "tau[0]", "tau[1]"])
     sys = lean_interconnect(
         ct.interconnect(systems, inputs=inputs, outputs=outputs, name=name))
-    sys.arm_params = plant.arm_params
+    sys.arm_params = getattr(plant, "arm_params", None)
     sys.reference = ref.reference
     return sys
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 import warnings
 
@@ -24,12 +25,23 @@ _COMMAND_MODULES = (
 )
 
 
+_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+
+
 class CLIError(ValueError):
     """Bad command-line input (reported on one line, exit status 2)."""
 
 
 class _Parser(argparse.ArgumentParser):
-    """An ArgumentParser whose errors are one line and exit status 2."""
+    """An ArgumentParser whose errors are one line and exit status 2.
+
+    It also reads ``-1e-3`` as a negative number, not an option (argparse's
+    own pattern knows only ``-1`` and ``-1.5``).
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message):
         raise CLIError(f"{self.prog}: {message}")

@@ -168,9 +168,9 @@ def run(args):
     print(f"controller {res.controller}  gains "
           + ", ".join(f"{k}={v:g}" for k, v in res.gains.items()))
     print(f"disturbance {d[0]:g} {d[1]:g} N m, payload {payload:g} kg, "
-          f"t_final {res.t[-1]:g} s")
+          f"t_final {t_final:g} s")
     if res.diverged:
-        print(f"DIVERGED: a state left the bound at t = {res.diverged_time:.4g} s")
+        print(res.message.replace("diverged:", "DIVERGED:", 1))
     print("max |error| over the last 2 s: "
           f"q1 {s['max_abs_error_last'][0]:.3e} rad, "
           f"q2 {s['max_abs_error_last'][1]:.3e} rad")

@@ -50,6 +50,7 @@ from . import controllers as _ctl
 from .arm import accel_terms, mass_terms
 from .controllers import (discontinuous_law, inverse_dynamics_law,
                           lyapunov_estimate_rate, lyapunov_law)
+from ._budget import work_bound_advice
 from .reference import QuinticMove, SetPoint, Sinusoid
 
 __all__ = [
@@ -340,9 +341,12 @@ def _rms(v, n):
 
 @_jit(inline=True)
 def _bound_gap(bound, y, n):
-    """The state-bound event ``bound - max|y|`` (as the block engine's)."""
+    """The state-bound event ``bound - max|y[:4]|`` (as the block engine's).
+
+    Only the arm's states are bounded; the controller's follow them.
+    """
     m = 0.0
-    for i in range(n):
+    for i in range(min(n, 4)):
         a = abs(y[i])
         if a > m or a != a:
             m = a
@@ -600,7 +604,7 @@ def _run_sampled(rk, dmode, P, y, n, t_final, T, t_out, X, U, rtol, atol,
     event time).  A diverged run ends with the state at the event time in
     column ``ist[1] - 1``.
     """
-    n_samples = int(math.ceil(t_final / T - 1e-9))
+    n_samples = max(1, int(math.ceil(t_final / T - 1e-9)))
     nt = t_out.size
     k = ist[0]
     j = ist[1]
@@ -801,7 +805,8 @@ def _chunk_steps():
 
 def solve_packed(ctl, rk, dmode, P, x0, t_final, sample_time, t_out, rtol,
                  atol, state_bound, max_rhs_evals, max_wall_time,
-                 label="closed loop"):
+                 label="closed loop", advice="raise the bound or loosen "
+                 "rtol/atol"):
     """Run the compiled loop for one packed scenario.
 
     Parameters
@@ -829,6 +834,8 @@ def solve_packed(ctl, rk, dmode, P, x0, t_final, sample_time, t_out, rtol,
         Work bound in seconds.
     label : str
         Name used in error messages.
+    advice : str
+        What to try, appended to a work-bound error.
 
     Returns
     -------
@@ -875,16 +882,11 @@ def solve_packed(ctl, rk, dmode, P, x0, t_final, sample_time, t_out, rtol,
         if _time.perf_counter() - start > max_wall_time:
             raise S.SimulationError(
                 f"{label} simulation stopped after {max_wall_time:g} s of "
-                "wall time (max_wall_time): the solver is stalling (a stiff "
-                "or chattering closed loop); raise the bound or loosen "
-                "rtol/atol")
+                f"wall time (max_wall_time): {advice}")
     if status == FAIL_EVALS:
         raise S.SimulationError(
             f"{label} simulation stopped after {max_rhs_evals} "
-            "right-hand-side evaluations (max_rhs_evals): the solver is "
-            "stalling (a stiff or chattering closed loop). For the "
-            "discontinuous law use eps = 0 (sampled) or a wider boundary "
-            "layer; otherwise raise the bound or loosen rtol/atol")
+            f"right-hand-side evaluations (max_rhs_evals): {advice}")
     if status == FAIL_STEP:
         raise S.SimulationError(
             f"{label} simulation failed at t = {st[0]:.6g} s: Required step "
@@ -947,7 +949,7 @@ def run_fast(scenario):
         ctl, rk, dmode, P, scenario.x0, scenario.t_final,
         scenario.sample_time, scenario.t_eval, scenario.rtol, scenario.atol,
         scenario.state_bound, scenario.max_rhs_evals, scenario.max_wall_time,
-        label=scenario.controller)
+        label=scenario.controller, advice=work_bound_advice(scenario))
     engine = "fast-sampled" if ctl == CTL_SAMPLED else "fast"
     if diverged_time is not None:
         message = "A termination event occurred."

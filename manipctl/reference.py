@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 
 import numpy as np
 
@@ -23,16 +24,27 @@ __all__ = [
 ]
 
 
-def _pair(name, value):
+# Angles (rad) and frequencies (rad/s) beyond these describe no motion the
+# arm could follow; refused before they overflow the integrator.
+_ANGLE_LIMIT = 1e3
+_OMEGA_LIMIT = 1e4
+_MIN_DURATION = 1e-6
+
+
+def _pair(name, value, limit=_ANGLE_LIMIT):
     try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
+        arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise TypeError(
             f"{name} must be 2 real numbers, got {value!r}") from None
     if arr.shape != (2,):
-        raise ValueError(f"{name} must have 2 entries, got {arr.size}")
+        raise ValueError(
+            f"{name} must have 2 entries, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    if np.max(np.abs(arr)) > limit:
+        raise ValueError(
+            f"{name} {arr.tolist()} is too large: at most {limit:g}")
     return (float(arr[0]), float(arr[1]))
 
 
@@ -101,7 +113,9 @@ class Sinusoid(Reference):
 
     def __post_init__(self):
         for name in ("amplitude", "omega", "phase", "offset"):
-            object.__setattr__(self, name, _pair(name, getattr(self, name)))
+            limit = _OMEGA_LIMIT if name == "omega" else _ANGLE_LIMIT
+            object.__setattr__(self, name,
+                               _pair(name, getattr(self, name), limit))
         if min(self.omega) < 0:
             raise ValueError(f"omega must be non-negative, got {self.omega}")
 
@@ -245,13 +259,18 @@ class QuinticMove(Reference):
         object.__setattr__(self, "end", _pair("end", self.end))
         for name in ("duration", "t0"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise TypeError(f"{name} must be a real number, got {value!r}")
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value}")
+            object.__setattr__(self, name, float(value))
         if self.duration <= 0:
             raise ValueError(
                 f"duration must be positive, got {self.duration}")
+        if self.duration < _MIN_DURATION:
+            raise ValueError(
+                f"duration = {self.duration:g} s is too short: at least "
+                f"{_MIN_DURATION:g} s")
 
     def evaluate(self, t):
         """Return ``(qd, dqd, ddqd)`` at time `t`.

@@ -177,10 +177,20 @@ def controller_state_names(controller):
 
 def _stability_hint(scenario):
     """Explain a divergence by the linear verdict on the gains, if there is one."""
+    if scenario.controller == "discontinuous":
+        dnorm = float(np.hypot(*scenario.disturbance))
+        if dnorm >= scenario.gains["kd"]:
+            return (f"||d|| = {dnorm:.4g} >= kd = {scenario.gains['kd']:.4g}: "
+                    "the switching gain cannot dominate the disturbance "
+                    "(eq. 21 needs ||d|| < kd).")
+        return ("||d|| < kd, so sigma should reach zero; look at the payload "
+                "(model mismatch acts as an extra disturbance) or the "
+                "initial state.")
     if scenario.controller != "inverse-dynamics":
-        return ("The linear analysis guarantees stability for any positive "
-                "gains of this law; look at the disturbance, the payload or "
-                "the initial state.")
+        return ("The Lyapunov analysis guarantees convergence for any "
+                "positive gains of this law with a constant d; look at the "
+                "payload (a configuration-dependent disturbance) or the "
+                "initial state.")
     g = scenario.gains
     kd, kp, ki = g["kd"], g["kp"], g["ki"]
     from .design.routh import routh_array

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 import warnings
 
 import numpy as np
@@ -44,6 +45,14 @@ __all__ = [
     "package_result",
     "ENGINES",
 ]
+
+#: Shortest sampling period of the exact discontinuous law (s).
+MIN_SAMPLE_TIME = 1e-6
+
+#: Most output points one run may store (memory is a bound too).
+MAX_OUTPUT_POINTS = 2_000_000
+
+_RTOL_FLOOR = 100 * np.finfo(float).eps
 
 #: Simulation engines selectable by ``simulate(engine=...)``.
 ENGINES = ("block", "fast")
@@ -261,18 +270,31 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
             f"disturbance {d.tolist()} is too large: at most "
             f"{LIMITS['disturbance']:g} in magnitude")
     t_final = real_number("t_final", t_final, positive=True,
-                    limit=LIMITS["t_final"])
+                          limit=LIMITS["t_final"])
     x_arm = real_vector("initial_state", initial_state, 4)
-    payload = real_number("payload", payload, nonneg=True, limit=LIMITS["payload"])
+    payload = real_number("payload", payload, nonneg=True,
+                          limit=LIMITS["payload"])
     sample_time = real_number("sample_time", sample_time, positive=True)
+    if sample_time < MIN_SAMPLE_TIME:
+        raise ValueError(
+            f"sample_time = {sample_time:g} s is too short: at least "
+            f"{MIN_SAMPLE_TIME:g} s")
     rtol = real_number("rtol", rtol, positive=True)
+    if rtol < _RTOL_FLOOR:
+        # solve_ivp raises such an rtol to 100 eps itself; doing it here
+        # makes every engine integrate to the same tolerance.
+        warnings.warn(f"rtol = {rtol:g} is below 100 eps; using {_RTOL_FLOOR:g}",
+                      ManipctlWarning, stacklevel=3)
+        rtol = _RTOL_FLOOR
     atol = real_number("atol", atol, positive=True)
     max_wall_time = real_number("max_wall_time", max_wall_time, positive=True)
     state_bound = real_number("state_bound", state_bound, positive=True)
-    if isinstance(max_rhs_evals, bool) or not isinstance(max_rhs_evals, int) \
+    if isinstance(max_rhs_evals, bool) \
+            or not isinstance(max_rhs_evals, numbers.Integral) \
             or max_rhs_evals <= 0:
         raise ValueError(
             f"max_rhs_evals must be a positive integer, got {max_rhs_evals!r}")
+    max_rhs_evals = int(max_rhs_evals)
     if disturbance_mode not in ("torque", "acceleration"):
         raise ValueError(
             "disturbance_mode must be 'torque' or 'acceleration', got "
@@ -286,9 +308,14 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
     reference = as_reference(reference)
     true_arm = (arm or ArmParams())
     if payload:
-        true_arm = true_arm.with_payload(payload)
+        # added to whatever the given arm already carries
+        true_arm = true_arm.with_payload(true_arm.payload + payload)
     model = model or ArmParams()
     if t_eval is None:
+        if t_final * 100 > MAX_OUTPUT_POINTS:
+            raise ValueError(
+                f"t_final = {t_final:g} s at 100 output points per second "
+                f"exceeds {MAX_OUTPUT_POINTS:g} points: pass a coarser t_eval")
         t_eval = output_times(t_final)
     else:
         t_eval = np.asarray(t_eval, dtype=float).reshape(-1)
@@ -298,9 +325,19 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
             raise ValueError(
                 "t_eval must be a non-empty increasing array of finite times "
                 f"within [0, t_final={t_final}]")
+        if t_eval.size > MAX_OUTPUT_POINTS:
+            raise ValueError(
+                f"t_eval has {t_eval.size} points: at most "
+                f"{MAX_OUTPUT_POINTS:g}")
     if np.max(np.abs(x_arm)) >= state_bound:
         raise ValueError(
             f"initial_state {x_arm.tolist()} is outside state_bound={state_bound}")
+    if controller == "discontinuous" and gains["eps"] == 0 \
+            and t_final / sample_time > max_rhs_evals:
+        raise ValueError(
+            f"t_final / sample_time = {t_final / sample_time:.3g} samples of "
+            f"the sampled law exceed max_rhs_evals = {max_rhs_evals}: use a "
+            "longer sample_time or a shorter t_final")
     if controller == "discontinuous":
         dnorm = float(np.hypot(*d))
         if disturbance_mode == "torque" and dnorm >= gains["kd"]:

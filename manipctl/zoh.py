@@ -56,7 +56,7 @@ def run_sampled(scenario):
     k_true = scenario.arm.lumped()
     accel_mode = scenario.disturbance_mode == "acceleration"
     T = scenario.sample_time
-    n_samples = int(math.ceil(scenario.t_final / T - 1e-9))
+    n_samples = max(1, int(math.ceil(scenario.t_final / T - 1e-9)))
     t_eval = scenario.t_eval
     budget = Budget(scenario.max_rhs_evals, scenario.max_wall_time,
                      scenario.t_final)

@@ -109,3 +109,19 @@ def test_internal_error_is_one_line_not_a_traceback(capsys, monkeypatch):
     assert status == 1
     assert err.strip() == ("manipctl: internal error (ZeroDivisionError): "
                            "division by zero; please report it")
+
+
+def test_negative_numbers_in_scientific_notation(capsys):
+    status = main(["simulate", "--disturbance", "-1e-3", "0",
+                   "--initial-state", "-1e-3", "0", "0", "0", "--t-final",
+                   "0.05"])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert "disturbance -0.001 0 N m" in out
+
+
+def test_divergence_message_points_at_routh(capsys):
+    status = main(["simulate", "--gains", "kd=1,kp=1,ki=5", "--t-final", "60"])
+    out = capsys.readouterr().out
+    assert status == 1
+    assert "DIVERGED" in out and "Routh" in out and "unstable" in out

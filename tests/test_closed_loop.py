@@ -260,3 +260,44 @@ def test_bad_simulate_arguments(kwargs, exc, phrase):
 def test_discontinuous_eps_negative_rejected():
     with pytest.raises(ValueError, match="eps must be >= 0"):
         mc.discontinuous_controller(eps=-0.1)
+
+
+def test_state_bound_watches_the_arm_not_the_estimate():
+    # d_hat (N m) may legitimately exceed the bound on angles and rates.
+    res = mc.simulate("lyapunov", {"kd": 200.0, "ki": 400.0, "lam": 5.0},
+                      disturbance=(1500.0, 0.0), t_final=5.0)
+    assert not res.diverged
+    assert res.dhat[0, -1] == pytest.approx(1500.0, rel=1e-3)
+
+
+@pytest.mark.parametrize("engine", ["block", "fast"])
+def test_sample_time_longer_than_horizon_still_samples(engine):
+    res = mc.simulate("discontinuous", sample_time=5.0, t_final=1.0,
+                      initial_state=(0.3, 0.0, 0.0, 0.0), engine=engine)
+    assert res.nfev > 0
+    assert abs(res.q[0, -1] - 0.3) > 1e-3   # the arm moved under the held torque
+
+
+def test_payload_adds_to_an_arm_that_carries_one():
+    a = mc.simulate("lyapunov", t_final=1.0,
+                    arm=mc.ArmParams(payload=0.2), payload=0.3)
+    b = mc.simulate("lyapunov", t_final=1.0, arm=mc.ArmParams(payload=0.5))
+    np.testing.assert_allclose(a.q, b.q, rtol=1e-12, atol=1e-14)
+
+
+def test_closed_loop_accepts_a_custom_arm_system():
+    plant = mc.arm_system(mc.ArmParams(payload=0.1))
+    custom = ct.nlsys(plant.updfcn, None, states=plant.state_labels,
+                      inputs=plant.input_labels, outputs=plant.output_labels,
+                      name="arm")
+    loop = mc.closed_loop(mc.make_controller("lyapunov"), arm=custom)
+    assert loop.arm_params is None and loop.nstates == 6
+    with pytest.raises(ValueError, match="needs the arm's inertia"):
+        mc.closed_loop(mc.make_controller("lyapunov"), arm=custom,
+                       disturbance="acceleration")
+
+
+def test_rtol_below_machine_precision_is_raised_with_a_warning():
+    with pytest.warns(mc.ManipctlWarning, match="below 100 eps"):
+        res = mc.simulate("lyapunov", t_final=0.05, rtol=1e-20)
+    assert res.t[-1] == pytest.approx(0.05)
