@@ -83,14 +83,24 @@ def main(argv=None):
         Exit status: 0 on success, 2 on bad input, 1 on a failed run or an
         internal error (reported on one line, without a traceback).
     """
-    from .simulate import ManipctlWarning, SimulationError
+    from .errors import ManipctlWarning
 
     def show_warning(message, category, filename, lineno, file=None,
                      line=None):
         print(f"manipctl: warning: {message}", file=sys.stderr)
 
-    warnings.showwarning = show_warning
-    warnings.simplefilter("always", ManipctlWarning)
+    # Warnings become one line each, for this call only (main() is also
+    # called in-process, by tests and notebooks).
+    with warnings.catch_warnings():
+        warnings.showwarning = show_warning
+        warnings.simplefilter("always", ManipctlWarning)
+        return _run(argv)
+
+
+def _run(argv):
+    """Parse and dispatch; map every failure to one line and a status."""
+    from .errors import SimulationError
+
     try:
         args = build_parser().parse_args(argv)
         status = args.func(args)
