@@ -1,18 +1,36 @@
 """``manipctl routh`` and ``manipctl place``: Routh arrays and pole placement.
 
 ``routh POLY... [--json]`` prints the Routh array of a polynomial given as
-coefficients (``1 12 21 10``, as separate arguments or one string) or as an
-expression in ``s`` (``"s^3 + kd*s^2 + kp*s + ki"``), parsed without
-evaluating the text as Python.  ``place --poles P1 P2 P3 [--json]`` prints
-the gains ``kd, kp, ki`` of controller (a) that put the poles of eq. 6 there
-(``-1+2j -1-2j`` for a complex pair).  Handlers raise ``ValueError`` on bad
-input; :func:`manipctl.cli.main` prints it on one line with exit status 2.
+coefficients or as an expression in ``s``, parsed without evaluating the text
+as Python:
+
+* several POLY arguments are always a coefficient list, highest power first,
+  each coefficient a number or an expression without ``s`` (``1 12 21 10``,
+  ``1 kd kp ki``, ``1 2 x`` is ``s^2 + 2 s + x``);
+* one POLY argument made only of plain tokens (numbers or names other than
+  ``s``) separated by spaces or commas, with no operator, is a coefficient
+  list too (``"1 12 21 10"``, ``"1 kd kp ki"``);
+* any other single argument is an expression (``"s^3 + kd*s^2 + kp*s + ki"``);
+  two numbers in a row inside it (``"21 s + 1 0"``) are an error, not a
+  product.
+
+``place --poles P1 P2 P3 [--json] [--t-final T]`` prints the gains
+``kd, kp, ki`` of controller (a) that put the poles of eq. 6 there
+(``-1+2j -1-2j`` for a complex pair), rounded to 12 significant digits, and
+the verdict of :func:`manipctl.design.verify_gains` on those printed gains:
+Routh on eq. 6 and a short simulation of the nonlinear closed loop under work
+bounds.  Gains that are not finite or exceed
+:data:`manipctl.controllers.GAIN_LIMIT`, or that Routh does not call stable,
+are refused.  Handlers raise ``ValueError`` on bad input;
+:func:`manipctl.cli.main` prints it on one line with exit status 2.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import re
+import sys
 
 __all__ = ["add_parser", "add_routh_parser", "add_place_parser", "run_routh", "run_place"]
 
@@ -53,10 +71,16 @@ def add_routh_parser(subparsers):
     p = subparsers.add_parser(
         "routh", help="Routh array and stability of a polynomial",
         description="Routh array of a polynomial: coefficients highest power first "
-                    "(1 12 21 10) or an expression in s ('s^3 + kd*s^2 + kp*s + ki'). "
-                    "Symbolic gains give the stability conditions.")
+                    "(1 12 21 10, or 1 kd kp ki) or an expression in s "
+                    "('s^3 + kd*s^2 + kp*s + ki'). Several POLY arguments are a "
+                    "coefficient list, each a number or a symbol; one argument made only "
+                    "of numbers and names (not s) separated by spaces, with no operator, "
+                    "is a coefficient list too ('1 12 21 10'); anything else is an "
+                    "expression, where two numbers in a row ('1 0') are an error: use * "
+                    "to multiply. Symbolic gains give the stability conditions.")
     p.add_argument("poly", nargs="+", metavar="POLY",
-                   help="coefficients (separate arguments or one string) or an expression")
+                   help="coefficients (separate arguments, or one string of numbers/names "
+                        "separated by spaces) or one expression in s")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _allow_negative_values(p)
     p.set_defaults(func=run_routh)
@@ -87,10 +111,14 @@ def add_place_parser(subparsers):
     p = subparsers.add_parser(
         "place", help="gains kd, kp, ki of controller (a) from desired poles of eq. 6",
         description="Pole placement for eq. 6: s^3 + kd s^2 + kp s + ki = (s-p1)(s-p2)(s-p3). "
-                    "Complex poles as -1+2j -1-2j; all poles need negative real parts.")
+                    "Complex poles as -1+2j -1-2j; all poles need negative real parts. "
+                    "The gains (12 significant digits) are verified: Routh on eq. 6 and a "
+                    "short simulation of the nonlinear loop; the verdict is printed.")
     p.add_argument("--poles", nargs="+", required=True, metavar="P",
                    help="three poles, e.g. -1 -1 -10 or -1+2j -1-2j -4")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--t-final", type=float, default=10.0, metavar="T",
+                   help="simulated time of the verification run in s (default 10)")
     _allow_negative_values(p)
     p.set_defaults(func=run_place)
     return p
@@ -120,6 +148,15 @@ def add_parser(subparsers):
 def _json_number(x):
     x = float(x)
     return int(x) if x.is_integer() and abs(x) < 2 ** 53 else x
+
+
+#: Significant digits of the printed gains.
+GAIN_DIGITS = 12
+
+
+def _round_significant(x, digits=GAIN_DIGITS):
+    """``x`` rounded to `digits` significant digits (not decimal places)."""
+    return float(f"{float(x):.{digits}g}")
 
 
 def run_routh(args):
@@ -171,11 +208,22 @@ def run_routh(args):
 def run_place(args):
     """Handle ``manipctl place``: print ``kd, kp, ki`` for the given poles of eq. 6.
 
+    The gains are rounded to 12 significant digits and those printed gains
+    are verified with :func:`manipctl.design.verify_gains`: Routh on eq. 6
+    and a simulation of the nonlinear closed loop for ``t_final`` seconds
+    under the verification work bounds.  The verdict is printed (JSON key
+    ``"verified"``: ``{"routh": ..., "simulated": "decays" | "does not
+    decay" | "stopped", "t_final": ..., "final_error": ..., "peak_error":
+    ..., "diverged": ..., "ok": ...}``).  A simulated error that does not
+    decay within ``t_final`` (very slow poles) is reported, with a warning
+    on stderr, but is not an error: the gains are still exact.
+
     Parameters
     ----------
     args : argparse.Namespace
         With ``poles`` (list of str, parsed safely: ``-1``, ``-1+2j``,
-        ``-1-2i``) and ``json`` (bool).
+        ``-1-2i``), ``json`` (bool) and optionally ``t_final`` (float,
+        default 10).
 
     Returns
     -------
@@ -185,17 +233,20 @@ def run_place(args):
     Raises
     ------
     ValueError
-        For malformed poles, not three poles, non-conjugate pairs, or poles
-        not in the open left half-plane.
+        For malformed poles, not three poles, non-conjugate pairs, poles not
+        in the open left half-plane, gains that are not finite or exceed
+        :data:`manipctl.controllers.GAIN_LIMIT`, or printed gains that Routh
+        does not call stable (e.g. a gain that underflows to zero).
 
     Examples
     --------
     >>> import argparse
-    >>> run_place(argparse.Namespace(poles=["-1", "-1", "-10"], json=True))
-    {"kd": 12, "kp": 21, "ki": 10}
+    >>> run_place(argparse.Namespace(poles=["-1", "-1", "-10"], json=True))  # doctest: +ELLIPSIS
+    {"kd": 12, "kp": 21, "ki": 10, "verified": {"routh": "stable", "simulated": "decays", ...}}
     0
     """
-    from .design.placement import gains_from_poles
+    from .controllers import GAIN_LIMIT
+    from .design.placement import gains_from_poles, verify_gains
     from .design.polyparse import parse_complex
 
     items = []
@@ -207,10 +258,35 @@ def run_place(args):
             poles.append(parse_complex(text))
         except ValueError as exc:
             raise ValueError(f"pole {k + 1} ({text!r}): {exc}") from None
-    gains = gains_from_poles(poles)
+    exact = gains_from_poles(poles)
+    for k in ("kd", "kp", "ki"):
+        v = exact[k]
+        if not math.isfinite(v):
+            raise ValueError(f"gain {k} is not finite ({v}): choose poles of smaller magnitude")
+        if abs(v) > GAIN_LIMIT:
+            raise ValueError(f"gain {k} = {v:.6g} exceeds manipctl's gain limit {GAIN_LIMIT:g} "
+                             "(manipctl.controllers.GAIN_LIMIT): choose poles closer to the "
+                             "origin")
+    gains = {k: _round_significant(exact[k]) for k in ("kd", "kp", "ki")}
+    t_final = float(getattr(args, "t_final", 10.0))
+    if not (math.isfinite(t_final) and t_final > 0):
+        raise ValueError(f"--t-final must be a finite positive number of seconds, got {t_final}")
+    routh = verify_gains(gains["kd"], gains["kp"], gains["ki"], simulate=False).routh
+    if routh.classification != "stable":  # a guard: LHP poles give Routh-stable gains
+        raise ValueError(f"verification failed: Routh says {routh.classification} for "
+                         f"kd={gains['kd']:.12g}, kp={gains['kp']:.12g}, ki={gains['ki']:.12g}")
+    report = verify_gains(gains["kd"], gains["kp"], gains["ki"], t_final=t_final)
+    verdict = report.verdict()
     if args.json:
-        print(json.dumps({k: _json_number(round(v, 12)) for k, v in gains.items()}))
+        out = {k: _json_number(v) for k, v in gains.items()}
+        out["verified"] = verdict
+        print(json.dumps(out, allow_nan=False))
     else:
         for k in ("kd", "kp", "ki"):
-            print(f"{k} = {round(gains[k], 12):g}")
+            print(f"{k} = {gains[k]:.{GAIN_DIGITS}g}")
+        print(f"verified: Routh says {verdict['routh']}; " + report.message.split("; ", 1)[-1])
+    if not report.ok:
+        print(f"warning: verification by simulation did not confirm the design "
+              f"({verdict['simulated']} within {t_final:g} s); for slow poles use a larger "
+              "--t-final", file=sys.stderr)
     return 0

@@ -192,17 +192,113 @@ def _place(capsys, *argv):
     return capsys.readouterr().out
 
 
+def _gains(out):
+    return {k: out[k] for k in ("kd", "kp", "ki")}
+
+
+def _strict_json(text):
+    """json.loads that refuses NaN / Infinity (not JSON)."""
+    def refuse(name):
+        raise ValueError(f"{name} is not valid JSON")
+    return json.loads(text, parse_constant=refuse)
+
+
 def test_cli_place_paper(capsys):
-    assert json.loads(_place(capsys, "--poles", "-1", "-1", "-10", "--json")) == \
-        {"kd": 12, "kp": 21, "ki": 10}
-    assert "kd = 12" in _place(capsys, "--poles", "-1", "-1", "-10")
+    out = _strict_json(_place(capsys, "--poles", "-1", "-1", "-10", "--json"))
+    assert _gains(out) == {"kd": 12, "kp": 21, "ki": 10}
+    text = _place(capsys, "--poles", "-1", "-1", "-10")
+    assert "kd = 12" in text and "verified: Routh says stable" in text and "decays" in text
 
 
 def test_cli_place_complex(capsys):
     out = json.loads(_place(capsys, "--poles", "-1+2j", "-1-2j", "-4", "--json"))
-    assert out == {"kd": 6, "kp": 13, "ki": 20}
+    assert _gains(out) == {"kd": 6, "kp": 13, "ki": 20}
     out = json.loads(_place(capsys, "--poles", "-1+2j,-1-2j,-4", "--json"))
-    assert out == {"kd": 6, "kp": 13, "ki": 20}
+    assert _gains(out) == {"kd": 6, "kp": 13, "ki": 20}
+
+
+# --- regression: place verifies (Routh + simulation) and prints the verdict ----
+def test_cli_place_runs_verification(capsys, monkeypatch):
+    import manipctl.design.placement as placement
+    calls = []
+    real = placement.verify_gains
+
+    def spy(*args, **kwargs):
+        calls.append((args, kwargs))
+        return real(*args, **kwargs)
+    monkeypatch.setattr(placement, "verify_gains", spy)
+    out = _strict_json(_place(capsys, "--poles", "-1", "-1", "-10", "--json"))
+    assert any(kw.get("simulate", True) for _, kw in calls)       # a simulation ran
+    assert all(args == (12.0, 21.0, 10.0) for args, _ in calls)   # on the printed gains
+    v = out["verified"]
+    assert v["routh"] == "stable" and v["simulated"] == "decays" and v["ok"] is True
+    assert v["t_final"] == 10.0 and v["diverged"] is False
+    assert 0 <= v["final_error"] < 1e-2 and v["peak_error"] == pytest.approx(0.5)
+
+
+def test_cli_place_t_final(capsys):
+    out = _strict_json(_place(capsys, "--poles", "-1", "-1", "-10", "--json",
+                              "--t-final", "3"))
+    assert out["verified"]["t_final"] == 3.0
+    p = argparse.ArgumentParser()
+    add_place_parser(p.add_subparsers())
+    for bad in ("0", "-1", "nan"):
+        args = p.parse_args(["place", "--poles", "-1", "-1", "-10", "--t-final", bad])
+        with pytest.raises(ValueError, match="t-final"):
+            args.func(args)
+
+
+def test_cli_place_rounds_to_significant_digits(capsys):
+    # round(v, 12) printed ki = 0 here (an unstable set); 12 significant digits keep it
+    p = argparse.ArgumentParser()
+    add_place_parser(p.add_subparsers())
+    args = p.parse_args(["place", "--poles", "-1e-5", "-1e-5", "-1e-5", "--json"])
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    out = _strict_json(captured.out)
+    assert _gains(out) == {"kd": 3e-05, "kp": 3e-10, "ki": 1e-15}
+    assert out["verified"]["routh"] == "stable"
+    # 10 s cannot show poles at -1e-5 converging: reported, with a warning, not hidden
+    assert out["verified"]["simulated"] == "does not decay" and out["verified"]["ok"] is False
+    assert captured.err.startswith("warning:") and "--t-final" in captured.err
+    text = _place(capsys, "--poles", "-1e-5", "-1e-5", "-1e-5")
+    assert "ki = 1e-15" in text
+
+
+@pytest.mark.parametrize("poles", random_stable_sets(6, 7))
+def test_cli_place_printed_gains_have_12_significant_digits(capsys, poles):
+    argv = ["--poles", *[repr(complex(p)).strip("()") if complex(p).imag else repr(float(
+        complex(p).real)) for p in poles], "--json"]
+    out = _strict_json(_place(capsys, *argv))
+    exact = gains_from_poles(poles)
+    for k in ("kd", "kp", "ki"):
+        assert out[k] == pytest.approx(exact[k], rel=1e-11)
+        assert out[k] == float(f"{exact[k]:.12g}")
+    assert out["verified"]["routh"] == "stable"
+
+
+@pytest.mark.parametrize("poles,fragment", [
+    (["-1e200", "-1e200", "-1e200"], "not finite"),
+    (["-1000", "-1000", "-1000"], "gain limit"),
+    (["-1e-300", "-1e-300", "-1e-300"], "underflows"),
+])
+def test_cli_place_refuses_unusable_gains(capsys, monkeypatch, poles, fragment):
+    from manipctl import cli
+    if "manipctl.cli_design" not in cli._COMMAND_MODULES:
+        monkeypatch.setattr(cli, "_COMMAND_MODULES",
+                            tuple(cli._COMMAND_MODULES) + ("manipctl.cli_design",))
+    assert cli.main(["place", "--poles", *poles, "--json"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and fragment in captured.err
+    assert len(captured.err.strip().splitlines()) == 1
+
+
+def test_gains_from_poles_overflow_and_underflow():
+    with pytest.raises(ValueError, match="not finite"):
+        gains_from_poles([-1e200, -1e200, -1e200])
+    with pytest.raises(ValueError, match="underflows"):
+        gains_from_poles([-1e-300, -1e-300, -1e-300])
+    assert mc.controllers.GAIN_LIMIT == 1e8
 
 
 @pytest.mark.parametrize("poles", [["-1+2j", "-1-1j", "-4"], ["1", "-1", "-1"],
@@ -213,3 +309,28 @@ def test_cli_place_errors(poles):
     args = p.parse_args(["place", "--poles", *poles])
     with pytest.raises(ValueError):
         args.func(args)
+
+
+# --- verification details ---------------------------------------------------
+def test_verify_verdict_and_work_bounds():
+    assert verify_gains(12, 21, 10, simulate=False).verdict() == \
+        {"routh": "stable", "simulated": "not run", "ok": True}
+    rep = verify_gains(12, 21, 10, max_rhs_evals=100)     # work bound hit: reported
+    v = rep.verdict()
+    assert not rep.ok and rep.sim_error and v["simulated"] == "stopped"
+    assert "max_rhs_evals" in v["sim_error"] and v["final_error"] is None
+    json.dumps(v, allow_nan=False)
+    v = verify_gains(1, 1, 5).verdict()                   # Routh unstable
+    assert v["routh"] == "unstable" and v["simulated"] == "does not decay" and not v["ok"]
+    json.dumps(v, allow_nan=False)
+
+
+def test_lyapunov_design_can_simulate_verify():
+    g = lyapunov_gains_from_poles([-1.5, -1.5, -2.0], simulate=True)
+    assert g == lyapunov_gains_from_poles([-1.5, -1.5, -2.0])      # default: no simulation
+    arm = mc.ArmParams()
+    assert lyapunov_gains_from_poles([-1.5, -1.5, -2.0], model=arm, simulate=True) == g
+    with pytest.raises(ValueError, match="verification failed.*does not decay"):
+        lyapunov_gains_from_poles([-0.01, -0.01, -0.02], simulate=True)
+    with pytest.raises(ValueError, match="ArmParams"):
+        lyapunov_gains_from_poles([-1, -1, -2], model=np.eye(2), simulate=True)

@@ -214,3 +214,70 @@ def test_round_trip_through_text(terms):
         return
     text = str(sympy.expand(expr)).replace("**", "^")
     assert sympy.expand(parse_expression(text) - expr) == 0
+
+
+# --- regression: two numbers in a row are an error, never a product -----------
+@pytest.mark.parametrize("text", ["s^3 + 12 s^2 + 21 s + 1 0", "1 0 + s", "2^3 4 s",
+                                  "s + 1.5 2", "(s + 1) 2 3", "1e-3 2 s", "s + 2 .5"])
+def test_two_numbers_in_a_row_are_refused(no_eval, text):
+    no_eval(text)
+    with pytest.raises(ValueError, match="two numbers in a row") as info:
+        parse_polynomial(text)
+    assert "use * to multiply or give coefficients separately" in str(info.value)
+    with pytest.raises(ValueError, match="two numbers in a row"):
+        parse_expression(text)
+
+
+def test_two_numbers_in_a_row_in_numbers_and_poles():
+    with pytest.raises(ValueError, match="two numbers in a row"):
+        parse_number("1 0")
+    with pytest.raises(ValueError, match="two numbers in a row"):
+        parse_complex("-1 2j")
+    assert parse_complex("-1+2j") == complex(-1, 2)
+
+
+def test_explicit_products_of_numbers_still_work():
+    assert parse_polynomial("s^3 + 12 s^2 + 21 s + 1*0").all_coeffs() == [1, 12, 21, 0]
+    assert parse_polynomial("(2)(3) s").all_coeffs() == [6, 0]
+    assert parse_polynomial("2 s 3").all_coeffs() == [6, 0]     # a name in between
+
+
+# --- regression: the coefficient-list rule for one string --------------------
+x = sympy.Symbol("x")
+
+
+@pytest.mark.parametrize("text,coeffs", [
+    ("1 2 x", [1, 2, x]),
+    ("1 kd kp ki", [1, kd, kp, ki]),
+    ("1, kd, kp, ki", [1, kd, kp, ki]),
+    ("1 -2 3", [1, -2, 3]),
+    ("1\t12\n21 10", [1, 12, 21, 10]),
+    ("kd 1.5e1", [kd, 15]),
+])
+def test_plain_tokens_are_a_coefficient_list(no_eval, text, coeffs):
+    no_eval(text)
+    assert parse_polynomial(text).all_coeffs() == coeffs
+
+
+@pytest.mark.parametrize("text,expr", [
+    ("kd s", kd * s),                # names the variable: an expression
+    ("2 s", 2 * s),
+    ("s kd", kd * s),
+    ("1 - 2", sympy.Integer(-1)),    # an operator: an expression
+    ("kd*kp", kd * kp),
+    ("7", sympy.Integer(7)),         # a single token: a constant polynomial
+])
+def test_other_strings_are_expressions(text, expr):
+    assert parse_polynomial(text).as_expr() == expr
+
+
+def test_coefficient_list_rule_keeps_the_parser_checks(no_eval):
+    for text, fragment in [("1 __import__ 2", "__"), ("1 nan 2", "finite"),
+                           ("1 lambda 2", "reserved")]:
+        no_eval(text)
+        with pytest.raises(ValueError, match=fragment):
+            parse_polynomial(text)
+    z = sympy.Symbol("z")
+    # with another variable, 's' is an ordinary gain name
+    assert parse_polynomial("1 s 2", variable="z").all_coeffs() == [1, s, 2]
+    assert parse_polynomial("1 z", variable="z").as_expr() == z

@@ -276,10 +276,172 @@ def test_main_integration(capsys, monkeypatch):
     assert cli.main(["routh", "1", "12", "21", "10", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["classification"] == "stable"
     assert cli.main(["place", "--poles", "-1+2j", "-1-2j", "-4", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out) == {"kd": 6, "kp": 13, "ki": 20}
+    out = json.loads(capsys.readouterr().out)
+    assert {k: out[k] for k in ("kd", "kp", "ki")} == {"kd": 6, "kp": 13, "ki": 20}
+    assert out["verified"]["routh"] == "stable" and out["verified"]["simulated"] == "decays"
     for argv in (["routh", "__import__('os').system('echo hi')"], ["routh", "(s+1"],
                  ["place", "--poles", "1", "-1", "-1"], ["place", "--poles", "-1+2j", "-1", "-1"]):
         assert cli.main(argv) == 2
         captured = capsys.readouterr()
         assert captured.err.startswith("manipctl: error:") and captured.out == ""
         assert len(captured.err.strip().splitlines()) == 1
+
+
+# --- regression: a gain named epsilon is not the internal infinitesimal -------
+def test_user_symbol_epsilon_is_a_gain(capsys):
+    eps, e = sympy.symbols("epsilon e")
+    named_e = routh_array("s^3 + e*s^2 + 2*s + 1").conditions
+    assert named_e == [e > 0, 2 * e > 1]
+    r = routh_array("s^3 + epsilon*s^2 + 2*s + 1")
+    assert r.symbolic and r.classification == "conditional"
+    assert r.conditions == [c.subs(e, eps) for c in named_e]
+    assert r.free_symbols == {eps}
+    out = json.loads(_run(capsys, "routh", "s^3 + epsilon*s^2 + 2*s + 1", "--json"))
+    assert out["classification"] == "conditional"
+    assert out["conditions"] == ["epsilon > 0", "2*epsilon > 1"]
+    # numeric check of the conditions on both sides of the boundary
+    assert r.subs({"epsilon": 1}).is_stable and not r.subs({"epsilon": "1/4"}).is_stable
+
+
+def test_internal_epsilon_is_a_dummy_printed_as_epsilon():
+    assert isinstance(EPSILON, sympy.Dummy) and EPSILON != sympy.Symbol("epsilon")
+    assert str(EPSILON) == "epsilon" and sympy.latex(EPSILON) == r"\varepsilon"
+    assert sympy.pretty(EPSILON) == "\N{GREEK SMALL LETTER EPSILON}"
+    r = routh_array([1, 1, 2, 2, 3])            # special case 1
+    assert r.first_column[2] is EPSILON and r.epsilon is EPSILON
+    assert "epsilon" in str(r) and r"\varepsilon" in r._repr_latex_()
+    assert r.to_dict()["first_column"][2] == "epsilon"
+
+
+def test_user_epsilon_together_with_special_case_1():
+    # s^4 + s^3 + 2 s^2 + 2 s + epsilon: the s^2 pivot is zero for every gain, so the
+    # internal infinitesimal is used; it must not be confused with the gain
+    eps = sympy.Symbol("epsilon")
+    r = routh_array("s^4 + s^3 + 2*s^2 + 2*s + epsilon")
+    assert r.zero_col_infos == [(2, 1)] and r.first_column[2] is r.epsilon
+    assert isinstance(r.epsilon, sympy.Dummy) and r.epsilon != eps
+    # printed differently from the gain, so the table is unambiguous
+    assert str(r.epsilon) == "\N{GREEK SMALL LETTER EPSILON}" and "(-epsilon + 2*" in str(r)
+    assert all(r.epsilon not in c.free_symbols for c in r.conditions)
+    assert r.conditions == [sympy.false] or not any(
+        bool(sympy.And(*r.conditions).subs(eps, v)) for v in (-2, -0.5, 0.5, 3))
+    numeric = r.subs({"epsilon": 3})             # the textbook polynomial
+    assert (numeric.rhp, numeric.lhp) == (2, 2)
+    assert (routh_array([1, 1, 2, 2, 3]).rhp, routh_array([1, 1, 2, 2, 3]).lhp) == (2, 2)
+
+
+# --- regression: subs never evaluates text ---------------------------------
+@pytest.fixture
+def no_eval(monkeypatch):
+    """eval/exec/compile raise if they see the user's text; sympify of a str raises.
+
+    ``sympify(str)`` imports ``parse_expr`` from ``sympy.parsing.sympy_parser``
+    when called, so forbidding that (and ``eval_expr``) catches every route by
+    which sympy would evaluate a string, including ``Expr.subs``.
+    """
+    import builtins
+
+    import sympy.parsing.sympy_parser as sympy_parser
+    current = {"text": ""}
+    real = {name: getattr(builtins, name) for name in ("eval", "exec", "compile")}
+
+    def guarded(name):
+        def wrapper(source, *args, **kwargs):
+            text = current["text"]
+            if isinstance(source, (str, bytes)) and text and (
+                    text in (source if isinstance(source, str) else source.decode())):
+                raise AssertionError(f"user text reached {name}: {text!r}")
+            return real[name](source, *args, **kwargs)
+        return wrapper
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("sympy's string parser was called")
+
+    real_sympify = sympy.sympify
+
+    def sympify_guard(a, *args, **kwargs):
+        if isinstance(a, str):
+            raise AssertionError(f"sympify was called on the string {a!r}")
+        return real_sympify(a, *args, **kwargs)
+
+    for name in real:
+        monkeypatch.setattr(builtins, name, guarded(name))
+    monkeypatch.setattr(sympy_parser, "parse_expr", forbidden)
+    monkeypatch.setattr(sympy_parser, "eval_expr", forbidden)
+    monkeypatch.setattr(sympy, "sympify", sympify_guard)
+
+    def use(text):
+        current["text"] = text
+        return text
+    return use
+
+
+def test_no_eval_guard_can_fail(no_eval):
+    no_eval("(lambda: 3)()")
+    with pytest.raises(AssertionError):
+        eval("(lambda: 3)()")
+    with pytest.raises(AssertionError):
+        sympy.sympify("1")
+    # and what the unguarded subs used to do: Expr.subs sympifies its values
+    with pytest.raises(AssertionError):
+        (S + sympy.Symbol("k")).subs({sympy.Symbol("k"): "(lambda: 3)()"})
+
+
+@pytest.mark.parametrize("text", ["(lambda: 3)()", "__import__('os').getpid()",
+                                  "k + 1", "s", "exec('1')", "[3]", "1 0"])
+def test_subs_refuses_code_in_strings(no_eval, text):
+    r = routh_array("s^2 + k*s + 1")
+    no_eval(text)
+    with pytest.raises(ValueError, match="value for 'k'"):
+        r.subs({"k": text})
+
+
+def test_subs_accepts_numbers_sympy_and_constant_strings(no_eval):
+    r = routh_array("s^2 + k*s + 1")
+    k = sympy.Symbol("k")
+    no_eval("21/2")
+    assert r.subs({"k": "21/2"}).polynomial.as_expr() == S**2 + sympy.Rational(21, 2) * S + 1
+    assert r.subs({"k": 3}).is_stable and r.subs({k: -1.5}).rhp == 2
+    assert r.subs({"k": np.float64(0.5)}).polynomial.all_coeffs()[1] == sympy.Rational(1, 2)
+    assert r.subs({"k": sympy.Rational(1, 3)}).is_stable
+    assert r.subs({"k": sympy.Symbol("g")}).free_symbols == {sympy.Symbol("g")}
+    assert r.subs({"other": "5"}).symbolic        # unknown names are ignored
+
+
+@pytest.mark.parametrize("value,exc", [(None, TypeError), ([3], TypeError), (True, TypeError),
+                                       (object(), TypeError), (float("nan"), ValueError),
+                                       (1 + 2j, ValueError), (sympy.true, TypeError)])
+def test_subs_bad_values(value, exc):
+    with pytest.raises(exc):
+        routh_array("s^2 + k*s + 1").subs({"k": value})
+
+
+def test_subs_bad_mapping():
+    r = routh_array("s^2 + k*s + 1")
+    with pytest.raises(TypeError):
+        r.subs([("k", 1)])
+    with pytest.raises(TypeError):
+        r.subs({1: 2})
+
+
+# --- regression: coefficient lists on the command line --------------------
+def test_cli_routh_coefficient_lists(capsys):
+    out = json.loads(_run(capsys, "routh", "1", "2", "x", "--json"))
+    assert out["conditions"] == ["x > 0"]
+    assert out["first_column"] == ["1", "2", "x"]
+    assert "s**2 + 2*s + x" in _run(capsys, "routh", "1", "2", "x")
+    assert "s**2 + 2*s + x" in _run(capsys, "routh", "1 2 x")       # one string: same rule
+    cubic = json.loads(_run(capsys, "routh", "1", "kd", "kp", "ki", "--json"))
+    assert cubic["conditions"] == ["kd > 0", "ki > 0", "kd*kp > ki"]
+    assert json.loads(_run(capsys, "routh", "1 kd kp ki", "--json")) == cubic
+    assert json.loads(_run(capsys, "routh", "1 12 21 10", "--json"))["first_column"] == \
+        [1, 12, 121 / 6, 10]
+
+
+@pytest.mark.parametrize("argv", [["s^3 + 12 s^2 + 21 s + 1 0"], ["1 0 + s"], ["1", "2 3"]])
+def test_cli_routh_two_numbers_in_a_row(argv):
+    p = argparse.ArgumentParser()
+    add_routh_parser(p.add_subparsers())
+    args = p.parse_args(["routh", *argv])
+    with pytest.raises(ValueError, match="two numbers in a row"):
+        args.func(args)

@@ -50,9 +50,17 @@ __all__ = [
     "lyapunov_closed_loop_poles",
     "verify_gains",
     "GainReport",
+    "VERIFY_MAX_RHS_EVALS",
+    "VERIFY_MAX_WALL_TIME",
 ]
 
 _REL_TOL = 1e-9
+
+#: Default work bound (right-hand-side evaluations) of a verification run:
+#: far below :func:`manipctl.simulate`'s, since the run is a short check.
+VERIFY_MAX_RHS_EVALS = 400_000
+#: Default work bound (wall-clock seconds) of a verification run.
+VERIFY_MAX_WALL_TIME = 30.0
 
 
 # ----------------------------------------------------------------------------
@@ -136,8 +144,9 @@ def gains_from_poles(poles):
     ------
     ValueError
         If there are not exactly 3 poles, a pole is not finite, a complex pole
-        has no conjugate partner, or a pole is on the imaginary axis or in the
-        right half-plane.
+        has no conjugate partner, a pole is on the imaginary axis or in the
+        right half-plane, or a gain overflows (is not finite) or underflows
+        to zero.
     TypeError
         If a pole is not a number.
 
@@ -162,7 +171,16 @@ def gains_from_poles(poles):
     kd = -(p1 + p2 + p3)
     kp = p1 * p2 + p1 * p3 + p2 * p3
     ki = -(p1 * p2 * p3)
-    return {"kd": _real(kd), "kp": _real(kp), "ki": _real(ki)}
+    gains = {"kd": _real(kd), "kp": _real(kp), "ki": _real(ki)}
+    for name, value in gains.items():
+        if not math.isfinite(value):
+            raise ValueError(f"gain {name} is not finite ({value}): the poles are too large "
+                             "in magnitude (the gains overflow)")
+        if value <= 0:
+            # left-half-plane poles give positive gains; 0 means floating-point underflow
+            raise ValueError(f"gain {name} underflows to {value:g}: the poles are too small "
+                             "in magnitude")
+    return gains
 
 
 def poles_from_gains(kd, kp, ki):
@@ -436,7 +454,11 @@ def lyapunov_closed_loop_poles(kd, ki, lam, q_star=None, model=None):
             "all": np.concatenate(pairs + [lam_poles])}
 
 
-def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max"):
+def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max",
+                              simulate=False, t_final=10.0, disturbance=(0.0, 0.0),
+                              error_tol=1e-3, engine="block",
+                              max_rhs_evals=VERIFY_MAX_RHS_EVALS,
+                              max_wall_time=VERIFY_MAX_WALL_TIME):
     """Gains ``kd, ki, lam`` of controller (b) from poles of its frozen linear model.
 
     The frozen loop has six poles: the roots of ``m_j s^2 + kd s + ki`` for
@@ -471,20 +493,44 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
         Which inertia the pair is placed for: the largest or smallest
         eigenvalue of ``D*``, their mean (``trace / 2``), or a given positive
         value.  Default ``'max'``.
+    simulate : bool, optional
+        Also verify by simulating the *nonlinear* closed loop of controller
+        (b) (``manipctl.simulate('lyapunov', ...)`` on the arm ``model``,
+        default Table I) for ``t_final`` seconds under the work bounds, and
+        raise if the tracking error does not decay.  Default False, because
+        it costs a simulation and needs an ``ArmParams`` model (not a bare
+        matrix); the Routh check of the frozen loop is always done.
+    t_final : float, optional
+        Simulated time in s when ``simulate`` (default 10).
+    disturbance : sequence of 2 float, optional
+        Constant disturbance in N m for the simulation (default zero).
+    error_tol : float, optional
+        Error (rad) over the last quarter below which the run counts as
+        decayed (default 1e-3); otherwise the error must be below its peak
+        over the first quarter.
+    engine : {'block', 'fast'}, optional
+        Simulation engine (default 'block').
+    max_rhs_evals : int, optional
+        Work bound of the simulation (default :data:`VERIFY_MAX_RHS_EVALS`).
+    max_wall_time : float, optional
+        Work bound of the simulation in s (default
+        :data:`VERIFY_MAX_WALL_TIME`).
 
     Returns
     -------
     dict
         ``{'kd': float, 'ki': float, 'lam': float}``, verified: the frozen
         polynomial's roots contain the requested poles (the pair only when
-        placed for an actual eigenvalue) and its Routh array says stable.
+        placed for an actual eigenvalue), its Routh array says stable and,
+        with ``simulate=True``, the simulated error decays.
 
     Raises
     ------
     ValueError
         If there are not 3 poles, ``p1, p2`` are not conjugate, ``p3`` is not
         real, a pole is not in the open left half-plane, the eigenvalue choice
-        is unknown, or the verification fails.
+        is unknown, ``simulate`` is asked for with a matrix ``model``, or the
+        verification fails (message ``verification failed: ...``).
     TypeError
         If a pole is not a number.
 
@@ -493,7 +539,11 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
     >>> g = lyapunov_gains_from_poles([-1, -1, -2], model=np.eye(2))
     >>> g                                        # the paper's gains with D* = I
     {'kd': 2.0, 'ki': 1.0, 'lam': 2.0}
+    >>> g = lyapunov_gains_from_poles([-1.5, -1.5, -2], simulate=True)
     """
+    if simulate and model is not None and not hasattr(model, "lumped"):
+        raise ValueError("simulate=True needs an ArmParams model (or None for Table I), "
+                         "not a mass matrix: the nonlinear arm cannot be simulated from D(q*)")
     p = _as_complex_list(poles)
     if len(p) != 3:
         raise ValueError(f"give 3 poles [p1, p2, -lam] (a pair and a real pole), got {len(p)}")
@@ -532,7 +582,41 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
     r = routh_array(list(coeffs), tol=1e-12)
     if r.classification != "stable":
         raise ValueError(f"verification failed: the frozen loop is {r.classification}")
+    if simulate:
+        outcome = _simulate_and_classify(
+            "lyapunov", gains, disturbance=disturbance, t_final=t_final, engine=engine,
+            error_tol=error_tol, max_rhs_evals=max_rhs_evals, max_wall_time=max_wall_time,
+            arm=model)
+        if not outcome["decays"]:
+            raise ValueError(f"verification failed: kd={kd:g}, ki={ki:g}, lam={lam:g}: "
+                             f"{outcome['text']}; lengthen t_final for slow poles")
     return gains
+
+
+# ----------------------------------------------------------------------------
+# verification by simulation
+# ----------------------------------------------------------------------------
+def _simulate_and_classify(controller, gains, *, disturbance, t_final, engine, error_tol,
+                           max_rhs_evals, max_wall_time, arm=None):
+    """Simulate the nonlinear loop under work bounds; say whether the error decays."""
+    from .. import simulate as _simulate
+    from ..errors import SimulationError
+    kwargs = {} if arm is None else {"arm": arm, "model": arm}
+    try:
+        res = _simulate(controller, gains=gains, disturbance=tuple(disturbance),
+                        t_final=t_final, engine=engine, max_rhs_evals=max_rhs_evals,
+                        max_wall_time=max_wall_time, **kwargs)
+    except SimulationError as exc:
+        msg = " ".join(str(exc).split())
+        return {"decays": False, "final_error": None, "peak_error": None, "diverged": None,
+                "sim_error": msg, "text": f"simulation stopped ({msg})"}
+    stable, last, peak = _classify_error(res.t, res.error, res.diverged, error_tol)
+    text = (f"simulated error over {float(t_final):g} s "
+            f"{'decays' if stable else 'does not decay'} "
+            f"(final |e| {last:.3g} rad, peak {peak:.3g} rad"
+            f"{', diverged' if res.diverged else ''})")
+    return {"decays": bool(stable), "final_error": last, "peak_error": peak,
+            "diverged": bool(res.diverged), "sim_error": None, "text": text}
 
 
 # ----------------------------------------------------------------------------
@@ -559,12 +643,20 @@ class GainReport:
     diverged : bool or None
         The simulation's divergence flag.
     sim_stable : bool or None
-        Not diverged and the error over the last quarter is below
-        ``error_tol`` or below its peak over the first quarter.
+        The simulated tracking error *decays*: not diverged and the error
+        over the last quarter is below ``error_tol`` or below its peak over
+        the first quarter.  False also when the run was stopped
+        (``sim_error``).  This is a finite-time check, not a proof: very slow
+        (but stable) poles may not decay within ``t_final``.
     ok : bool
-        Routh says stable and (if simulated) the simulation agrees.
+        Routh says stable and (if simulated) the simulated error decays.
     message : str
         One-line summary.
+    t_final : float or None
+        Simulated time in s (None if not simulated).
+    sim_error : str or None
+        Why the simulation stopped early (a work bound or solver failure,
+        :class:`manipctl.errors.SimulationError`), else None.
     """
 
     gains: dict
@@ -577,9 +669,48 @@ class GainReport:
     sim_stable: bool | None = None
     ok: bool = False
     message: str = ""
+    t_final: float | None = None
+    sim_error: str | None = None
 
     def __str__(self):
         return self.message
+
+    def verdict(self):
+        """Return the verification verdict as a JSON-serialisable dict.
+
+        Returns
+        -------
+        dict
+            ``'routh'``: the Routh classification (``'stable'``, ...);
+            ``'simulated'``: ``'decays'``, ``'does not decay'``,
+            ``'stopped'`` (work bound or solver failure, see
+            ``'sim_error'``) or ``'not run'``; when simulated also
+            ``'t_final'`` (s), ``'final_error'`` and ``'peak_error'``
+            (rad, None if stopped) and ``'diverged'``; ``'ok'``: bool.
+
+        Examples
+        --------
+        >>> verify_gains(12, 21, 10, simulate=False).verdict()
+        {'routh': 'stable', 'simulated': 'not run', 'ok': True}
+        """
+        out = {"routh": self.routh.classification}
+        if not self.simulated:
+            out["simulated"] = "not run"
+        else:
+            if self.sim_error is not None:
+                out["simulated"] = "stopped"
+                out["sim_error"] = self.sim_error
+            else:
+                out["simulated"] = "decays" if self.sim_stable else "does not decay"
+            out["t_final"] = self.t_final
+
+            def finite(x):
+                return None if x is None or not math.isfinite(x) else float(x)
+            out["final_error"] = finite(self.final_error)
+            out["peak_error"] = finite(self.peak_error)
+            out["diverged"] = self.diverged
+        out["ok"] = bool(self.ok)
+        return out
 
 
 def _classify_error(t, err, diverged, error_tol):
@@ -604,7 +735,8 @@ def _classify_error(t, err, diverged, error_tol):
 
 
 def verify_gains(kd, kp, ki, *, simulate=True, t_final=10.0, disturbance=(0.0, 0.0),
-                 error_tol=1e-3, engine="block"):
+                 error_tol=1e-3, engine="block", max_rhs_evals=VERIFY_MAX_RHS_EVALS,
+                 max_wall_time=VERIFY_MAX_WALL_TIME):
     """Check a gain set of controller (a): Routh on eq. 6 and a nonlinear simulation.
 
     Parameters
@@ -620,20 +752,30 @@ def verify_gains(kd, kp, ki, *, simulate=True, t_final=10.0, disturbance=(0.0, 0
         Constant disturbance ``d`` in N m (default zero: the error dynamics
         are then exactly those of eq. 6, driven by the initial error).
     error_tol : float, optional
-        An error below this (rad) over the last quarter counts as converged
+        An error below this (rad) over the last quarter counts as decayed
         (default 1e-3).
     engine : {'block', 'fast'}, optional
         Simulation engine passed to ``manipctl.simulate`` (default 'block').
+    max_rhs_evals : int, optional
+        Work bound of the simulation: right-hand-side evaluations (default
+        :data:`VERIFY_MAX_RHS_EVALS`).  A run that hits a work bound is
+        reported (``sim_error``, verdict ``'stopped'``, ``ok`` False), not
+        raised.
+    max_wall_time : float, optional
+        Work bound of the simulation: wall-clock seconds (default
+        :data:`VERIFY_MAX_WALL_TIME`).
 
     Returns
     -------
     GainReport
-        With the Routh array, poles, simulation summary and ``ok``.
+        With the Routh array, poles, simulation summary, ``ok`` and
+        :meth:`GainReport.verdict`.
 
     Raises
     ------
     ValueError
-        If a gain is not finite.
+        If a gain is not finite, or (when simulating) is refused by the
+        controller (e.g. above :data:`manipctl.controllers.GAIN_LIMIT`).
 
     Examples
     --------
@@ -652,17 +794,17 @@ def verify_gains(kd, kp, ki, *, simulate=True, t_final=10.0, disturbance=(0.0, 0
     routh_ok = r.classification == "stable"
     text = f"kd={vals[0]:g}, kp={vals[1]:g}, ki={vals[2]:g}: Routh says {r.classification}"
     if simulate:
-        from .. import simulate as _simulate
-        res = _simulate("inverse-dynamics", gains=gains, disturbance=tuple(disturbance),
-                        t_final=t_final, engine=engine)
-        stable, last, peak = _classify_error(res.t, res.error, res.diverged, error_tol)
+        outcome = _simulate_and_classify(
+            "inverse-dynamics", gains, disturbance=disturbance, t_final=t_final,
+            engine=engine, error_tol=error_tol, max_rhs_evals=max_rhs_evals,
+            max_wall_time=max_wall_time)
         rep.simulated = True
-        rep.final_error, rep.peak_error = last, peak
-        rep.diverged, rep.sim_stable = bool(res.diverged), stable
-        text += (f"; simulation {'decays' if stable else 'does not decay'} "
-                 f"(final |e| {last:.3g} rad, peak {peak:.3g} rad"
-                 f"{', diverged' if res.diverged else ''})")
-        rep.ok = routh_ok and stable
+        rep.t_final = float(t_final)
+        rep.final_error, rep.peak_error = outcome["final_error"], outcome["peak_error"]
+        rep.diverged, rep.sim_stable = outcome["diverged"], outcome["decays"]
+        rep.sim_error = outcome["sim_error"]
+        text += "; " + outcome["text"]
+        rep.ok = routh_ok and outcome["decays"]
     else:
         rep.ok = routh_ok
     rep.message = text

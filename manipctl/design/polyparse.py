@@ -16,8 +16,20 @@ name                 ``[A-Za-z_][A-Za-z0-9_]*`` without ``__`` anywhere,
                      at most 32 characters, not a Python keyword
                      (``s``, ``kd``, ``K_P``, ``lam``)
 operators            ``+ - * / ^ **`` and parentheses ``( )``
-implicit product     ``2s``, ``2 s^2``, ``kd s``, ``(s+1)(s+2)`` (optional)
+implicit product     ``2s``, ``2 s^2``, ``kd s``, ``(s+1)(s+2)`` (optional);
+                     never between two numbers: ``1 0`` or ``2^3 4`` is
+                     refused ("two numbers in a row"), write ``1*0``
 ===================  =====================================================
+
+**Coefficient lists.**  :func:`parse_polynomial` reads a string as a list of
+coefficients, highest power first, when it is made *only* of at least two
+plain tokens separated by whitespace or commas, with no operator and no
+parenthesis: each token a number (optionally signed: ``-2``, ``1.5e-3``) or a
+name other than the polynomial variable.  So ``"1 12 21 10"`` is
+``s^3 + 12 s^2 + 21 s + 10``, ``"1 kd kp ki"`` is ``s^3 + kd s^2 + kp s + ki``
+and ``"1 2 x"`` is ``s^2 + 2 s + x``.  Anything else is an expression:
+``"kd s"`` (it names the variable) is ``kd*s``, and ``"1 0 + s"`` is refused
+(two numbers in a row).
 
 Anything else -- dots after names, brackets, quotes, commas inside an
 expression, function calls such as ``sin(s)`` -- is rejected with a
@@ -275,6 +287,11 @@ class _Parser:
                 if not self.implicit:
                     raise self.fail(tok, f"missing operator before {tok.describe()} "
                                          "(implicit multiplication is switched off)")
+                prev = self.tokens[self.i - 1]
+                if tok.kind in (_NUM, _IMAG) and prev.kind in (_NUM, _IMAG):
+                    raise self.fail(tok, f"two numbers in a row ({prev.text!r} then "
+                                         f"{tok.text!r}): use * to multiply or give "
+                                         "coefficients separately")
                 rhs, rterms, rdeg = self.power()
                 value = value * rhs
             else:
@@ -412,8 +429,9 @@ def parse_expression(text, symbols=None, *, implicit_multiplication=True):
     ------
     ValueError
         If the text is empty, too long, contains a character or name that is
-        not allowed, has unbalanced parentheses, a function call, a non-integer
-        or too large exponent, or a division by zero.  The message gives the
+        not allowed, has unbalanced parentheses, a function call, two numbers
+        in a row (``"1 0"``: use ``*``), a non-integer or too large exponent,
+        or a division by zero.  The message gives the
         offending token and its position.
     TypeError
         If ``text`` is not a string.
@@ -549,9 +567,12 @@ def parse_coefficients(items, symbols=None):
     return coeffs
 
 
-def _looks_like_coefficient_list(text):
+def _looks_like_coefficient_list(text, variable):
+    """True for >= 2 plain tokens (signed numbers, or names other than `variable`)."""
     parts = [p for p in re.split(r"[\s,]+", text.strip()) if p]
-    return len(parts) >= 2 and all(_SIGNED_NUMBER_RE.fullmatch(p) for p in parts)
+    return len(parts) >= 2 and all(
+        _SIGNED_NUMBER_RE.fullmatch(p) or (_NAME_RE.fullmatch(p) and p != variable)
+        for p in parts)
 
 
 def parse_polynomial(text, variable="s", symbols=None, *, implicit_multiplication=True):
@@ -562,9 +583,14 @@ def parse_polynomial(text, variable="s", symbols=None, *, implicit_multiplicatio
     text : str or sequence of str
         An expression in the variable (``"s^3 + 12*s^2 + 21*s + 10"``,
         ``"s^3 + kd s^2 + kp s + ki"``, ``"(s+1)^2 (s+10)"``), or coefficients
-        highest power first: a string of at least two whitespace/comma
-        separated plain numbers (``"1 12 21 10"``), or a list of strings each
-        an expression (``["1", "kd", "kp", "ki"]``).
+        highest power first.  Rule: a string made only of at least two
+        whitespace/comma separated plain tokens -- numbers (``-2``, ``1.5``)
+        or names other than the variable -- with no operator or parenthesis is
+        a coefficient list (``"1 12 21 10"``, ``"1 kd kp ki"``, ``"1 2 x"``);
+        any other string is an expression, in which two numbers in a row
+        (``"s + 1 0"``) are an error, never a product.  A list of strings is a
+        coefficient list whose items are each an expression
+        (``["1", "kd", "kp", "ki"]``).
     variable : str or sympy.Symbol, optional
         The polynomial variable, default ``"s"``.
     symbols : iterable of str or sympy.Symbol, optional
@@ -581,8 +607,9 @@ def parse_polynomial(text, variable="s", symbols=None, *, implicit_multiplicatio
     Raises
     ------
     ValueError
-        On malformed text (see :func:`parse_expression`), or if the result is
-        not a polynomial in the variable (e.g. ``1/s``), or is identically 0.
+        On malformed text (see :func:`parse_expression`; two numbers in a row
+        inside an expression, ``"s^2 + 1 0"``, are refused), or if the result
+        is not a polynomial in the variable (e.g. ``1/s``), or is identically 0.
     TypeError
         If ``text`` is neither a string nor a sequence of strings.
 
@@ -592,6 +619,8 @@ def parse_polynomial(text, variable="s", symbols=None, *, implicit_multiplicatio
     [1, 12, 21, 10]
     >>> parse_polynomial("1 12 21 10").all_coeffs()
     [1, 12, 21, 10]
+    >>> parse_polynomial("1 2 x").all_coeffs()
+    [1, 2, x]
     >>> parse_polynomial("s^3 + kd*s^2 + kp*s + ki").all_coeffs()
     [1, kd, kp, ki]
     """
@@ -607,7 +636,7 @@ def parse_polynomial(text, variable="s", symbols=None, *, implicit_multiplicatio
         if any(c.has(var) for c in coeffs):
             raise ValueError(f"coefficients must not contain the variable {var.name!r}")
         expr = sum(c * var ** k for k, c in enumerate(reversed(coeffs)))
-    elif _looks_like_coefficient_list(text):
+    elif _looks_like_coefficient_list(text, var.name):
         coeffs = parse_coefficients(text, table)
         expr = sum(c * var ** k for k, c in enumerate(reversed(coeffs)))
     else:

@@ -4,7 +4,9 @@ The region is where the Routh conditions of a characteristic polynomial
 (default: eq. 6, ``s^3 + kd s^2 + kp s + ki``, giving ``kd > 0, ki > 0,
 kd*kp > ki``) hold, with the other gains fixed.  Overlaid points come from
 simulating the *nonlinear* closed loop of controller (a) with
-``manipctl.simulate`` and classifying each run as decaying or not.
+``manipctl.simulate`` and classifying each finite run by whether its tracking
+error *decays* or *does not decay* (a finite-time check of the simulated
+error, not a stability proof: it says neither "converged" nor "diverged").
 """
 
 from __future__ import annotations
@@ -124,13 +126,15 @@ def stability_region_grid(x="kp", y="ki", fixed=None, ranges=None, *, resolution
 
 def classify_gain_points(points, x="kp", y="ki", fixed=None, *, t_final=10.0,
                          disturbance=(0.0, 0.0), error_tol=1e-3, engine="block"):
-    """Simulate the nonlinear loop of controller (a) at gain points and classify them.
+    """Simulate the nonlinear loop of controller (a) at gain points: does the error decay?
 
-    A run counts as stable if it did not diverge and its tracking error over
-    the last quarter of the run is below ``error_tol`` or below its peak over
-    the first quarter (the initial error is forgotten, not amplified).  Points
-    very close to the Routh boundary have slow modes that a finite run cannot
-    judge; lengthen ``t_final`` there.
+    A run is classified as *decays* if it did not diverge and its tracking
+    error over the last quarter of the run is below ``error_tol`` or below
+    its peak over the first quarter (the initial error is forgotten, not
+    amplified); otherwise as *does not decay*.  This classifies a finite
+    simulation, not the loop's asymptotic stability: points very close to the
+    Routh boundary have slow modes that a finite run cannot judge; lengthen
+    ``t_final`` there.
 
     Parameters
     ----------
@@ -145,14 +149,16 @@ def classify_gain_points(points, x="kp", y="ki", fixed=None, *, t_final=10.0,
     disturbance : sequence of 2 float, optional
         Constant disturbance in N m (default zero).
     error_tol : float, optional
-        Error (rad) below which a run counts as converged (default 1e-3).
+        Error (rad) over the last quarter below which a run counts as
+        decayed (default 1e-3).
     engine : {'block', 'fast'}, optional
         Engine for ``manipctl.simulate`` (default 'block').
 
     Returns
     -------
     ndarray of bool, shape (N,)
-        True where the simulated loop is stable.
+        True where the simulated tracking error decays, False where it does
+        not decay.
 
     Raises
     ------
@@ -189,6 +195,10 @@ def plot_stability_region(x="kp", y="ki", fixed=None, ranges=None, simulate_poin
                           disturbance=(0.0, 0.0), engine="block", ax=None):
     """Plot the Routh stability region of two gains, with simulated points.
 
+    The shading is where the Routh conditions hold ("Routh: stable"); the
+    markers say whether a finite simulation's tracking error decays, which
+    is evidence for, not a proof of, the region.
+
     Parameters
     ----------
     x, y : str, optional
@@ -199,8 +209,9 @@ def plot_stability_region(x="kp", y="ki", fixed=None, ranges=None, simulate_poin
         Axis ranges, e.g. ``{'kp': (0, 60), 'ki': (0, 60)}``.
     simulate_points : int, optional
         Number of random gain points (seeded) at which the nonlinear loop of
-        controller (a) is simulated and drawn as stable (o) / unstable (x)
-        markers; 0 (default) draws none.  Only for eq. 6.
+        controller (a) is simulated and drawn as "simulated T s: error
+        decays" (o) or "... error does not decay" (x) markers, classified by
+        :func:`classify_gain_points`; 0 (default) draws none.  Only for eq. 6.
     resolution : int, optional
         Grid points per axis for the shading (default 201).
     polynomial : str or sympy.Expr, optional
@@ -221,7 +232,8 @@ def plot_stability_region(x="kp", y="ki", fixed=None, ranges=None, simulate_poin
     matplotlib.figure.Figure
         The figure; ``fig.stability_region`` holds the grid dict of
         :func:`stability_region_grid` plus ``'points'`` and
-        ``'points_stable'`` (or None).
+        ``'points_stable'`` (True where the simulated error decays; both
+        None without simulated points).
 
     Raises
     ------
@@ -267,9 +279,9 @@ def plot_stability_region(x="kp", y="ki", fixed=None, ranges=None, simulate_poin
         ax.plot(pts[pts_stable, 0], pts[pts_stable, 1], "o", color="#1f5fbf", ms=5)
         ax.plot(pts[~pts_stable, 0], pts[~pts_stable, 1], "x", color="#c0392b", ms=6)
         handles += [Line2D([], [], marker="o", ls="", color="#1f5fbf",
-                           label="simulated: decays"),
+                           label=f"simulated {t_final:g} s: error decays"),
                     Line2D([], [], marker="x", ls="", color="#c0392b",
-                           label="simulated: does not decay")]
+                           label=f"simulated {t_final:g} s: error does not decay")]
     fixed_txt = ", ".join(f"{k} = {v:g}" for k, v in (fixed or {}).items())
     conds = ", ".join(str(c) for c in grid["routh"].conditions)
     ax.set_xlabel(x)

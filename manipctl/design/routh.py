@@ -59,15 +59,45 @@ from fractions import Fraction
 import numpy as np
 import sympy
 
-from .polyparse import parse_polynomial
+from .polyparse import parse_number, parse_polynomial
 
 __all__ = ["RouthArray", "routh_array", "EPSILON"]
 
-#: The infinitesimal used by special case 1.  It is a plain Symbol (no
-#: assumptions, which would make sympy's arithmetic slow); it is always
+class _Infinitesimal(sympy.Dummy):
+    """The positive infinitesimal of special case 1 (prints as ``epsilon`` / ``ε``).
+
+    A :class:`sympy.Dummy`, so it is never equal to a user's symbol, even one
+    named ``epsilon``; only its printed forms use the name.
+    """
+
+    def _sympystr(self, printer):
+        return "epsilon"
+
+    def _latex(self, printer):
+        return r"\varepsilon"
+
+    def _pretty(self, printer):
+        from sympy.printing.pretty.stringpict import prettyForm
+        return prettyForm("\N{GREEK SMALL LETTER EPSILON}")
+
+
+class _GreekInfinitesimal(_Infinitesimal):
+    """The infinitesimal printed ``ε`` in text too, used when a gain is named ``epsilon``."""
+
+    def _sympystr(self, printer):
+        return "\N{GREEK SMALL LETTER EPSILON}"
+
+
+#: The infinitesimal used by special case 1.  It is a :class:`sympy.Dummy`
+#: (printed ``epsilon`` in text, ``\varepsilon`` in LaTeX, ``ε`` pretty-printed),
+#: so a gain the user calls ``epsilon`` is a separate, ordinary symbol.  It has
+#: no assumptions (which would make sympy's arithmetic slow); it is always
 #: understood as ``epsilon -> 0+``, and signs are decided from exact leading
-#: terms in ``epsilon``.
-EPSILON = sympy.Symbol("epsilon")
+#: terms in ``epsilon``.  (If the polynomial has a symbol named ``epsilon``,
+#: an array uses a second such Dummy printed ``ε`` in text as well, so that the
+#: two never look alike; :attr:`RouthArray.epsilon` is the one used.)
+EPSILON = _Infinitesimal("epsilon")
+_EPSILON_GREEK = _GreekInfinitesimal("epsilon")
 
 
 # ----------------------------------------------------------------------------
@@ -164,8 +194,27 @@ def _normalise(poly, var):
     return coeffs, var
 
 
-def _is_numeric(x):
-    return not (x.free_symbols - {EPSILON})
+def _substitution_value(val, key):
+    """A safe exact value for :meth:`RouthArray.subs` (never evaluates text)."""
+    if isinstance(val, str):
+        try:
+            return parse_number(val)
+        except ValueError as exc:
+            raise ValueError(f"value for {key!r}: {exc}") from None
+    if isinstance(val, (bool, np.bool_)):
+        raise TypeError(f"value for {key!r} is a bool, expected a real number")
+    if isinstance(val, sympy.Basic):
+        if not isinstance(val, sympy.Expr):
+            raise TypeError(f"value for {key!r} must be a sympy expression, not "
+                            f"{type(val).__name__}")
+        return val
+    if isinstance(val, (numbers.Number, np.number)):
+        try:
+            return _exact_number(val, key)
+        except ValueError as exc:
+            raise ValueError(f"value for {key!r}: {exc}") from None
+    raise TypeError(f"value for {key!r} must be a number, a sympy expression or a str "
+                    f"holding a constant, not {type(val).__name__}")
 
 
 def _exact_is_zero(x):
@@ -178,15 +227,15 @@ def _exact_is_zero(x):
     return bool(x.equals(0))
 
 
-def _leading_sign_expr(x):
-    """Expression whose sign equals the sign of ``x`` as epsilon -> 0+ (x itself if no eps)."""
+def _leading_sign_expr(x, eps=EPSILON):
+    """Expression whose sign equals the sign of ``x`` as eps -> 0+ (x itself if no eps)."""
     x = sympy.cancel(x)
-    if not x.has(EPSILON):
+    if not x.has(eps):
         return x
     num, den = sympy.fraction(x)
     lead = []
     for part in (num, den):
-        coeffs = sympy.Poly(part, EPSILON).all_coeffs()[::-1]  # lowest power first
+        coeffs = sympy.Poly(part, eps).all_coeffs()[::-1]  # lowest power first
         lead.append(next(c for c in coeffs if c != 0))
     return sympy.cancel(lead[0] * lead[1])
 
@@ -253,7 +302,11 @@ class RouthArray:
     zero_col_infos : list of tuple
         ``(row, n_zeros)`` for each row whose first element was zero although
         the row was not (special case 1); that zero was replaced by
-        :data:`EPSILON`.
+        :attr:`epsilon`.
+    epsilon : sympy.Dummy
+        The positive infinitesimal of special case 1: :data:`EPSILON`
+        (printed ``epsilon``), or, if a symbol of the polynomial is itself
+        named ``epsilon``, another Dummy printed ``ε``.
     zero_row_case : bool
         True if a row of zeros occurred (special case 2).
     zero_rows : list of int
@@ -298,6 +351,8 @@ class RouthArray:
         self.coefficients = coeffs
         self.degree = len(coeffs) - 1
         self.symbolic = any(c.free_symbols for c in coeffs)
+        names = {sym.name for c in coeffs for sym in c.free_symbols}
+        self.epsilon = _EPSILON_GREEK if "epsilon" in names else EPSILON
         self.zero_col_infos = []
         self.zero_rows = []
         self._aux = []  # (row index of A, degree of A)
@@ -308,7 +363,7 @@ class RouthArray:
     def _is_zero(self, x, scale):
         if _exact_is_zero(x):
             return True
-        if self.tol > 0 and x.is_number and not x.has(EPSILON):
+        if self.tol > 0 and x.is_number and not x.has(self.epsilon):
             return abs(x) <= self.tol * scale
         return False
 
@@ -329,7 +384,7 @@ class RouthArray:
                 for j in range(width - 1):
                     value = (b[0] * a[j + 1] - a[0] * b[j + 1]) / b[0]
                     rows[i][j] = value if plain else sympy.cancel(value)
-                parents = [abs(x) for x in a + b if x.is_number and not x.has(EPSILON)]
+                parents = [abs(x) for x in a + b if x.is_number and not x.has(self.epsilon)]
                 scale = max(parents) if parents else 1
             else:
                 parents = [abs(x) for x in self.coefficients if x.is_number]
@@ -351,7 +406,7 @@ class RouthArray:
                 # special case 1: zero pivot in a non-zero row -> epsilon
                 n_zeros = next(j for j, x in enumerate(row) if x != 0)
                 self.zero_col_infos.append((i, n_zeros))
-                row[0] = EPSILON
+                row[0] = self.epsilon
 
     def _aux_poly(self, row_index, degree):
         s = self.variable
@@ -370,7 +425,7 @@ class RouthArray:
                 self.classification = "unstable" if not self.zero_row_case else "not-asymptotic"
             return
         self._conditions = []
-        signs = [_sign(_leading_sign_expr(x)) for x in self.first_column]
+        signs = [_sign(_leading_sign_expr(x, self.epsilon)) for x in self.first_column]
         if 0 in signs:  # cannot happen for numeric arrays; guard anyway
             raise ArithmeticError("zero left in the first column of the Routh array")
         self._signs = signs
@@ -453,7 +508,7 @@ class RouthArray:
             # A(s) is a factor for every value of the gains and its roots are
             # mirrored about the origin: never asymptotically stable.
             return [sympy.false]
-        first = [_leading_sign_expr(x) for x in self.first_column]
+        first = [_leading_sign_expr(x, self.epsilon) for x in self.first_column]
         lead = first[0]
         lead_sign = None
         if lead.is_number:
@@ -524,7 +579,8 @@ class RouthArray:
         :func:`sympy.limit` and may be ``0``, ``oo`` or ``-oo``.
         """
         if self._limits is None:
-            self._limits = [sympy.limit(x, EPSILON, 0, "+") if x.has(EPSILON) else x
+            eps = self.epsilon
+            self._limits = [sympy.limit(x, eps, 0, "+") if x.has(eps) else x
                             for x in self.first_column]
         return self._limits
 
@@ -577,15 +633,31 @@ class RouthArray:
     def subs(self, values):
         """Return the Routh array of the polynomial with symbols substituted.
 
+        Values are never evaluated as Python: a value must be a real number
+        (int, float, Fraction, numpy scalar), a sympy expression, or a string
+        holding a constant, which is read by the safe
+        :func:`~manipctl.design.polyparse.parse_number` (``"21/2"``,
+        ``"1e-3"``; no names, no function calls).
+
         Parameters
         ----------
         values : dict
             Map from symbol or symbol name to value, e.g. ``{'kd': 12}``.
+            Names that are not symbols of the polynomial are ignored.
 
         Returns
         -------
         RouthArray
             A new array (numeric if every symbol got a value).
+
+        Raises
+        ------
+        TypeError
+            If ``values`` is not a dict, a key is neither a str nor a
+            Symbol, or a value is of another type (e.g. a list or a bool).
+        ValueError
+            If a value is not finite or not real, or a string value is not a
+            constant (see :func:`~manipctl.design.polyparse.parse_number`).
 
         Examples
         --------
@@ -593,15 +665,21 @@ class RouthArray:
         ...     {"kd": 12, "kp": 21, "ki": 10}).classification
         'stable'
         """
+        if not isinstance(values, dict):
+            raise TypeError(f"values must be a dict, not {type(values).__name__}")
         by_name = {sym.name: sym for sym in self.free_symbols}
         mapping = {}
         for key, val in values.items():
-            sym = by_name.get(str(key)) if not isinstance(key, sympy.Symbol) else key
+            if isinstance(key, sympy.Symbol):
+                sym = key
+            elif isinstance(key, str):
+                sym = by_name.get(key)
+            else:
+                raise TypeError(f"keys must be symbol names or sympy Symbols, not "
+                                f"{type(key).__name__}")
             if sym is None:
                 continue
-            if isinstance(val, (numbers.Number, np.number)) and not isinstance(val, bool):
-                val = _exact_number(val, str(key))
-            mapping[sym] = val
+            mapping[sym] = _substitution_value(val, str(key))
         expr = self.polynomial.as_expr().subs(mapping)
         return RouthArray(sympy.Poly(expr, self.variable), self.variable, tol=self.tol)
 
@@ -613,7 +691,7 @@ class RouthArray:
     def _row_notes(self):
         notes = {}
         for i, nz in self.zero_col_infos:
-            notes[i] = "zero first element replaced by epsilon"
+            notes[i] = f"zero first element replaced by {self.epsilon} -> 0+"
         for (r, m), i in zip(self._aux, self.zero_rows):
             a = self._aux_poly(r, m).as_expr()
             notes[i] = f"row of zeros: coefficients of d/d{self.variable.name} of A = {a}"
@@ -720,7 +798,7 @@ class RouthArray:
                 return int(x)
             return float(x)
 
-        if self.symbolic or any(x.has(EPSILON) for x in self.first_column):
+        if self.symbolic or any(x.has(self.epsilon) for x in self.first_column):
             first = [str(x) for x in self.first_column]
         else:
             first = [num(x) for x in self.first_column]
