@@ -105,7 +105,8 @@ def run_errortf(args):
     Raises
     ------
     ValueError
-        If a gain is not a finite, non-negative number.
+        If a gain is not a finite, non-negative number, or exceeds
+        :data:`manipctl.controllers.GAIN_LIMIT`.
     """
     from .linear import (analyze_error_tf, damping_table, error_tf,
                          format_damping_table)
@@ -124,12 +125,16 @@ def run_errortf(args):
     print(format_damping_table(damping_table(error_tf(kd, kp, ki))))
     si = out["step_info"]
     if si is None:
-        print("step info: none (the error does not settle)")
+        print(f"step info: none ({out['step_info_reason']})")
     else:
-        print(f"error after a unit step in delta: peak {si['Peak']:.6g} rad "
-              f"at {si['PeakTime']:.4g} s, settles (2% of peak) by "
-              f"{si['SettlingTime']:.4g} s, steady state "
-              f"{si['SteadyStateValue']:g}")
+        peak = ("peak n/a" if si["Peak"] is None else
+                f"peak {si['Peak']:.6g} rad at {si['PeakTime']:.4g} s")
+        settle = ("not settled" if si["SettlingTime"] is None else
+                  f"settles (2% of peak) by {si['SettlingTime']:.4g} s")
+        print(f"error after a unit step in delta: {peak}, {settle}, "
+              f"steady state {si['SteadyStateValue']:g}")
+        if si.get("reason"):
+            print(f"  (step info: {si['reason']})")
     if out["final_value_valid"]:
         print(f"final value (eq. 7): {out['final_value']:g}  [valid: "
               f"{out['final_value_reason']}]")
@@ -213,6 +218,10 @@ def run_compare(args):
         print(f"steady residual over [{r['window'][0]:.4g}, "
               f"{r['window'][1]:.4g}] s; eq. 7 (FVT) predicts "
               f"{r['final_value_theorem']:g}")
+        if not r["transient_decayed"]:
+            print(f"  warning: the run ({r['t_final']:.4g} s) is capped: the "
+                  "transient of eq. 6 may not have decayed, so the simulated "
+                  "residual may still contain it")
         for i in range(2):
             rel, reb = (r["relative_difference"][i],
                         r["refined_relative_difference"][i])
@@ -223,10 +232,12 @@ def run_compare(args):
                   f"simulated {r['simulated'][i]:.6e} rad, {tail}")
     else:
         ly_ = out["lyapunov"]
+        rel = ly_["relative_error_difference"]
+        rel = "n/a, no error" if rel is None else f"{rel:.2%}"
         print(f"frozen model at q* = {ly_['q_star']}: max |e| "
               f"{ly_['max_abs_error_simulated']:.3e} rad, max |linear - "
               f"nonlinear| {ly_['max_abs_error_difference']:.3e} rad "
-              f"({ly_['relative_error_difference']:.2%}); max |dhat diff| "
+              f"({rel}); max |dhat diff| "
               f"{ly_['max_abs_dhat_difference']:.3e} N m")
         p = ly_["paper_reference"]
         print(f"on eq. 22: d_hat({p['t_final']:g} s) = "

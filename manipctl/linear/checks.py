@@ -21,15 +21,17 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import control as ct
 import numpy as np
 
 from ..arm import ArmParams, mass_matrix
 from ..controllers import validate_gains
+from ..errors import ManipctlWarning
 from ..reference import SetPoint, as_reference
 from ..simulate import simulate
-from .errortf import error_final_value, error_ss, error_tf
+from .errortf import error_final_value, error_poles, error_ss, error_tf
 from .frozen import _q_star, _vec2, lyapunov_linear_model
 
 __all__ = [
@@ -40,6 +42,7 @@ __all__ = [
     "exactness_check",
     "predict_residual",
     "harmonic_residual_check",
+    "residual_run_length",
     "lyapunov_check",
 ]
 
@@ -418,6 +421,13 @@ class ResidualResult:
         The first-order prediction (its harmonics, delta samples).
     t_final : float
         End of the run (s).
+    transient_decayed : bool
+        True iff the compared window starts at least ``30 / |Re p_slow|``
+        after t = 0 (``p_slow`` the slowest pole of eq. 6): the transient
+        has decayed by ``e^-30``.  False when the cap on the automatic
+        `t_final` of :func:`harmonic_residual_check` binds (or a given
+        `t_final` is shorter): the simulated amplitude may still contain
+        transient.
     """
 
     t: np.ndarray
@@ -431,6 +441,7 @@ class ResidualResult:
     final_value: object
     prediction: ResidualPrediction
     t_final: float
+    transient_decayed: bool = True
 
     def _relative(self, num):
         # No residual to speak of (d = 0): the ratio is undefined -> nan.
@@ -479,6 +490,8 @@ class ResidualResult:
             "refined_relative_difference": clean(self.refined_difference),
             "final_value_theorem": self.final_value.value,
             "window": [float(self.t[0]), float(self.t[-1])],
+            "t_final": float(self.t_final),
+            "transient_decayed": bool(self.transient_decayed),
         }
 
     def plot(self):
@@ -507,8 +520,63 @@ class ResidualResult:
         return fig
 
 
+#: Transient decay required before the residual window, in time constants
+#: of the slowest pole of eq. 6 (``e^-30``: below any tolerance used here).
+SETTLE_TIME_CONSTANTS = 30.0
+#: Shortest automatic run of :func:`harmonic_residual_check` (s); with the
+#: paper's gains (slowest pole -1) the run is exactly this long.
+RESIDUAL_T_MIN = 40.0
+#: Longest automatic run of :func:`harmonic_residual_check` (s).
+RESIDUAL_T_MAX = 2000.0
+
+
+def _slowest_decay(g):
+    """``-Re`` of the slowest pole of eq. 6 (<= 0 if it is not decaying)."""
+    return float(-max(p.real for p in error_poles(g["kd"], g["kp"], g["ki"])))
+
+
+def residual_run_length(gains=None, period=2 * math.pi):
+    """Length of the run that lets the transient of eq. 6 decay, and whether it does.
+
+    Parameters
+    ----------
+    gains : dict, optional
+        Gains of controller (a) (default the paper's).
+    period : float
+        Reference period ``P`` in s (default ``2 pi``, eq. 22).
+
+    Returns
+    -------
+    t_final : float
+        ``max(RESIDUAL_T_MIN, P + SETTLE_TIME_CONSTANTS / |Re p_slow|)``,
+        capped at :data:`RESIDUAL_T_MAX`.
+    decayed : bool
+        False when the cap binds: the window ``[t_final - P, t_final]``
+        then starts before the transient has decayed.
+
+    Notes
+    -----
+    ``p_slow`` is the pole of eq. 6 with the largest real part.  The
+    paper's gains (slowest pole -1) give 40 s; ``kd = 2, kp = 1, ki = 1``
+    (slowest pole about -0.12) about 256 s.
+
+    Examples
+    --------
+    >>> from manipctl.linear import residual_run_length
+    >>> residual_run_length()
+    (40.0, True)
+    """
+    g = validate_gains("inverse-dynamics", gains)
+    period = _positive("period", period)
+    sigma = _slowest_decay(g)
+    need = period + SETTLE_TIME_CONSTANTS / sigma if sigma > 0 else math.inf
+    if need > RESIDUAL_T_MAX:
+        return RESIDUAL_T_MAX, False
+    return float(max(RESIDUAL_T_MIN, need)), True
+
+
 def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
-                            reference=None, t_final=40.0, n_samples=256,
+                            reference=None, t_final=None, n_samples=256,
                             n_eval=513, refine_iterations=3, rtol=1e-9,
                             atol=1e-11):
     """Eq. 6's frequency response vs the nonlinear steady residual (a).
@@ -521,10 +589,12 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
         Gains of controller (a) (default the paper's).
     reference : Reference, optional
         A periodic reference (default eq. 22).
-    t_final : float
+    t_final : float, optional
         End of the run in s; the last period ``[t_final - P, t_final]`` is
-        compared, so it must exceed the transient (``t e^{-t}`` at the
-        paper's gains: negligible after about 30 s).
+        compared, so it must exceed the transient.  Default: chosen from
+        the slowest pole of eq. 6 by :func:`residual_run_length`, ``P + 30
+        / |Re p_slow|`` but at least 40 s (the paper's gains: 40 s) and at
+        most 2000 s.
     n_samples : int
         FFT samples of delta per period.
     n_eval : int
@@ -537,6 +607,12 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
     Returns
     -------
     ResidualResult
+
+    Warns
+    -----
+    ManipctlWarning
+        When the automatic `t_final` is capped at 2000 s: the transient may
+        not have decayed (``transient_decayed`` is then False).
 
     Notes
     -----
@@ -559,21 +635,35 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
     g = validate_gains("inverse-dynamics", gains)
     ref = as_reference(reference)
     d = _vec2("disturbance", disturbance)
-    t_final = _positive("t_final", t_final)
     n_eval = _int("n_eval", n_eval, 3)
     first = predict_residual(d, g, ref, n_samples=n_samples)
     refined = predict_residual(d, g, ref, n_samples=n_samples,
                                iterations=refine_iterations)
     P = first.period
+    if t_final is None:
+        t_final, decayed = residual_run_length(g, P)
+        if not decayed:
+            warnings.warn(
+                f"the slowest pole of eq. 6 needs more than "
+                f"{RESIDUAL_T_MAX:g} s to decay by e^-30; the run is capped "
+                f"at {RESIDUAL_T_MAX:g} s, so the transient may not have "
+                "decayed and the simulated residual may contain it",
+                ManipctlWarning, stacklevel=2)
+    else:
+        t_final = _positive("t_final", t_final)
+        decayed = (t_final - P) * _slowest_decay(g) >= SETTLE_TIME_CONSTANTS
     if t_final <= P:
         raise ValueError(f"t_final = {t_final} must exceed the reference "
                          f"period {P:.6g} s")
     t_win = np.linspace(t_final - P, t_final, n_eval)
     t_eval = np.concatenate([[0.0], t_win])
     qd0, dqd0, _ = ref.evaluate(0.0)
+    # Work bound scaled with the run (the default 2e6 covers 40 s many
+    # times over; a slow gain set runs up to 50 times longer).
     res = simulate("inverse-dynamics", g, disturbance=d, reference=ref,
                    initial_state=(*qd0, *dqd0), t_final=t_final,
-                   t_eval=t_eval, rtol=rtol, atol=atol, method="DOP853")
+                   t_eval=t_eval, rtol=rtol, atol=atol, method="DOP853",
+                   max_rhs_evals=int(2_000_000 * max(1.0, t_final / 40.0)))
     if res.diverged:
         raise ValueError("the nonlinear run diverged; no steady residual")
     sim = res.error[:, 1:]
@@ -585,7 +675,7 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
         simulated=np.max(np.abs(sim), axis=1),
         refined=np.max(np.abs(ref_w), axis=1), disturbance=d,
         final_value=error_final_value(g["kd"], g["kp"], g["ki"]),
-        prediction=first, t_final=t_final)
+        prediction=first, t_final=t_final, transient_decayed=decayed)
 
 
 # ---------------------------------------------------------------------------
@@ -638,8 +728,16 @@ class LyapunovResult:
 
     @property
     def relative_difference(self):
-        """:attr:`difference` over ``max |simulated|``."""
-        return self.difference / float(np.max(np.abs(self.simulated)))
+        """:attr:`difference` over ``max |simulated|``.
+
+        ``nan`` when there is no error to compare against (``d = 0``: the
+        arm stays at ``q*``), like the inverse-dynamics residual.
+        """
+        scale = float(np.max(np.abs(self.simulated)))
+        tiny = 1e-10 * max(1.0, float(np.max(np.abs(self.disturbance))))
+        if not scale > tiny:
+            return float("nan")
+        return self.difference / scale
 
     @property
     def dhat_difference(self):
@@ -665,7 +763,9 @@ class LyapunovResult:
             "q_star": self.q_star.tolist(),
             "max_abs_error_simulated": float(np.max(np.abs(self.simulated))),
             "max_abs_error_difference": self.difference,
-            "relative_error_difference": self.relative_difference,
+            "relative_error_difference": (
+                None if math.isnan(self.relative_difference)
+                else self.relative_difference),
             "max_abs_dhat_difference": self.dhat_difference,
             "dhat_final_predicted": self.predicted_dhat[:, -1].tolist(),
             "dhat_final_simulated": self.simulated_dhat[:, -1].tolist(),

@@ -28,6 +28,7 @@ import cmath
 import dataclasses
 import math
 import warnings
+from fractions import Fraction
 from numbers import Real
 
 import control as ct
@@ -47,6 +48,7 @@ __all__ = [
     "format_damping_table",
     "error_step_response",
     "error_step_info",
+    "STEP_GRID_MAX",
     "error_frequency_response",
     "final_value",
     "error_final_value",
@@ -58,17 +60,33 @@ __all__ = [
 PAPER_GAINS = {"kd": 12.0, "kp": 21.0, "ki": 10.0}
 
 
-def _gain(name, value):
+def _gain(name, value, limit=None):
     if isinstance(value, bool) or not isinstance(value, Real):
         raise TypeError(f"gain {name} must be a real number, got {value!r}")
     value = float(value)
     if not math.isfinite(value):
         raise ValueError(f"gain {name} must be finite, got {value}")
+    if limit is not None and abs(value) > limit:
+        raise ValueError(f"gain {name} = {value:g} is too large: at most "
+                         f"{limit:g} in magnitude")
     return value
 
 
 def _gains(kd, kp, ki):
-    return _gain("kd", kd), _gain("kp", kp), _gain("ki", ki)
+    # The core's limit (manipctl.controllers.GAIN_LIMIT): beyond it products
+    # of gains overflow and the cubic is numerically meaningless.
+    from ..controllers import GAIN_LIMIT
+    return (_gain("kd", kd, GAIN_LIMIT), _gain("kp", kp, GAIN_LIMIT),
+            _gain("ki", ki, GAIN_LIMIT))
+
+
+def _exact(x):
+    """The decimal the user typed, as an exact rational (``Fraction(repr(x))``).
+
+    The convention of :mod:`manipctl.design.routh`: ``0.1`` is 1/10, not the
+    binary double nearest to it.
+    """
+    return Fraction(repr(float(x)))
 
 
 def _n_joints(n):
@@ -312,7 +330,13 @@ def hurwitz_stable(kd=12.0, kp=21.0, ki=10.0):
         True iff every root lies in the open left half-plane.
     reason : str
         The Routh condition that holds or fails, e.g. ``"kd*kp = 12 <= ki =
-        20"``.
+        20"``; on the boundary ``kd*kp = ki`` it says "marginal".
+
+    Raises
+    ------
+    ValueError
+        If a gain is not finite or exceeds
+        :data:`manipctl.controllers.GAIN_LIMIT` in magnitude.
 
     Notes
     -----
@@ -321,6 +345,11 @@ def hurwitz_stable(kd=12.0, kp=21.0, ki=10.0):
     ``kd kp = ki`` two poles sit on the imaginary axis at
     ``+- j sqrt(kp)``; with ``ki = 0`` one pole sits at the origin.
 
+    The decision is exact: each gain is read as the decimal it prints as,
+    ``Fraction(repr(x))`` (the convention of :mod:`manipctl.design.routh`),
+    so ``hurwitz_stable(3, 0.1, 0.3)`` is marginal (``3 * 1/10 = 3/10``)
+    although ``3 * 0.1 > 0.3`` in binary floating point.
+
     Examples
     --------
     >>> from manipctl.linear import hurwitz_stable
@@ -328,15 +357,30 @@ def hurwitz_stable(kd=12.0, kp=21.0, ki=10.0):
     True
     >>> hurwitz_stable(1, 1, 2)
     (False, 'kd*kp = 1 <= ki = 2')
+    >>> hurwitz_stable(3, 0.1, 0.3)[0]
+    False
     """
+    return _routh(kd, kp, ki)[:2]
+
+
+def _routh(kd, kp, ki):
+    """``(stable, reason, marginal)``: :func:`hurwitz_stable` plus a flag
+    for the boundary ``kd kp = ki`` (poles ``+- j sqrt(kp)``)."""
     kd, kp, ki = _gains(kd, kp, ki)
-    if kd <= 0:
-        return False, f"kd = {kd:g} <= 0"
-    if ki <= 0:
-        return False, f"ki = {ki:g} <= 0"
-    if kd * kp <= ki:
-        return False, f"kd*kp = {kd * kp:g} <= ki = {ki:g}"
-    return True, f"kd = {kd:g} > 0, ki = {ki:g} > 0, kd*kp = {kd * kp:g} > ki"
+    xd, xp, xi = _exact(kd), _exact(kp), _exact(ki)
+    if xd <= 0:
+        return False, f"kd = {kd:.12g} <= 0", False
+    if xi <= 0:
+        return False, f"ki = {ki:.12g} <= 0", False
+    prod = xd * xp
+    if prod == xi:
+        return (False, f"kd*kp = {float(prod):.12g} = ki exactly: marginal, two "
+                f"poles on the imaginary axis at +-j sqrt(kp) = "
+                f"+-{math.sqrt(kp):.6g}j", True)
+    if prod < xi:
+        return False, f"kd*kp = {float(prod):.12g} <= ki = {ki:.12g}", False
+    return (True, f"kd = {kd:.12g} > 0, ki = {ki:.12g} > 0, kd*kp = "
+            f"{float(prod):.12g} > ki", False)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -482,26 +526,145 @@ def error_step_response(kd=12.0, kp=21.0, ki=10.0, T=None, delta=1.0):
     return resp
 
 
-def _step_eval(sys, t):
-    """Step response of a SISO state-space `sys` at times `t` (exact, expm)."""
-    from scipy.linalg import expm
-    A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C,
-                                                       sys.D))
+#: Most time samples of the step-response grid of :func:`error_step_info`
+#: (bounds its work: a few tenths of a second).
+STEP_GRID_MAX = 100_001
+_STEP_POINTS = 6001       # the uniform grid, when it resolves the response
+_STEP_RESOLUTION = 0.05   # |p| dt of the fastest mode that still matters
+_STEP_CHUNK = 2000        # samples between re-decisions of the step size
+
+
+def _augmented(sys):
+    """``[[A, B], [0, 0]]``: its exponential holds the step-input transition."""
+    A, B = (np.asarray(m, dtype=float) for m in (sys.A, sys.B))
     n = A.shape[0]
-    t = np.atleast_1d(np.asarray(t, dtype=float))
-    out = np.empty(t.shape)
-    # [[A, B], [0, 0]] exponentiated gives int_0^t e^{A s} ds B in its corner.
     M = np.zeros((n + 1, n + 1))
     M[:n, :n] = A
     M[:n, n:] = B
+    return M
+
+
+def _step_eval(sys, t, z0=None, t0=0.0):
+    """Step response of a SISO state-space `sys` at times `t` (exact, expm).
+
+    From the augmented state `z0` (state and the constant input 1) at time
+    `t0`; default at rest at t = 0.
+    """
+    from scipy.linalg import expm
+    M = _augmented(sys)
+    n = M.shape[0] - 1
+    C, D = (np.asarray(m, dtype=float) for m in (sys.C, sys.D))
+    if z0 is None:
+        z0 = np.zeros(n + 1)
+        z0[n] = 1.0
+    t = np.atleast_1d(np.asarray(t, dtype=float))
+    out = np.empty(t.shape)
     for k, tk in enumerate(t):
-        x = expm(M * tk)[:n, n]
+        x = (expm(M * (tk - t0)) @ z0)[:n]
         out[k] = (C @ x + D[:, 0])[0]
     return out
 
 
+def _residues(poles):
+    """Residues ``r_i`` of ``1 / prod (s - p_i)``, or None.
+
+    The step response of eq. 6 is ``sum_i r_i e^{p_i t}`` for distinct
+    poles; None when two poles (nearly) coincide, where the residues lose
+    their meaning.
+    """
+    p = np.asarray(poles, dtype=complex)
+    scale = float(np.max(np.abs(p))) if p.size else 0.0
+    if not scale > 0:
+        return None
+    r = []
+    with np.errstate(all="ignore"):
+        for i in range(p.size):
+            diff = p[i] - np.delete(p, i)
+            near = 1e-6 * np.maximum(abs(p[i]), np.abs(np.delete(p, i)))
+            if np.any(np.abs(diff) <= near):
+                return None
+            r.append(1.0 / np.prod(diff))
+    r = np.array(r)
+    return r if np.all(np.isfinite(r)) else None
+
+
+def _envelope(poles, res, t):
+    """``sum |r_i| e^{Re p_i t} >= |e(t)|`` (all poles stable)."""
+    with np.errstate(all="ignore"):
+        return float(np.sum(np.abs(res) * np.exp(np.real(poles) * t)))
+
+
+def _step_multirate(sys, poles, res, t_end, thr, budget):
+    """Step response on a bounded grid whose step follows the live modes.
+
+    The step is ``_STEP_RESOLUTION / |p|`` for the fastest pole whose modal
+    envelope is still above ``1e-6 * thr * peak`` (but at most ``t_end /
+    (_STEP_POINTS - 1)``, the uniform grid's step); a mode below it is
+    dropped (it can no longer alias into the band test).  Stops at `t_end`,
+    when every mode is below the tolerance (``decayed``), or after `budget`
+    samples (``truncated``).  Exact at the samples (transition matrices).
+
+    Returns ``t, y, z, truncated, decayed`` (``z``: augmented states).
+    """
+    from scipy.linalg import expm
+    M = _augmented(sys)
+    n = M.shape[0] - 1
+    C, D = (np.asarray(m, dtype=float) for m in (sys.C, sys.D))
+    c, d0 = C[0], float(D[0, 0])
+    z = np.zeros(n + 1)
+    z[n] = 1.0
+    ts, ys, zs = [0.0], [d0], [z.copy()]
+    T, peak, decayed = 0.0, 0.0, False
+    poles = np.asarray(poles, dtype=complex)
+    while T < t_end and len(ts) < budget:
+        if res is None:
+            live = np.ones(poles.size, dtype=bool)
+        else:
+            with np.errstate(all="ignore"):
+                env = np.abs(res) * np.exp(poles.real * T)
+            live = env > 1e-6 * thr * peak
+            if not live.any():
+                decayed = True
+                break
+        # never coarser than the uniform grid would be
+        dt = min(_STEP_RESOLUTION / float(np.max(np.abs(poles[live]))),
+                 t_end / (_STEP_POINTS - 1))
+        m = min(_STEP_CHUNK, budget - len(ts))
+        if T + m * dt >= t_end:
+            m = max(1, int(math.ceil((t_end - T) / dt)))
+            dt = (t_end - T) / m
+        Phi = expm(M * dt)
+        for k in range(1, m + 1):
+            z = Phi @ z
+            ts.append(T + k * dt)
+            ys.append(float(c @ z[:n]) + d0)
+            zs.append(z)
+        T = ts[-1]
+        peak = max(peak, float(np.max(np.abs(ys[-m:]))))
+        if not math.isfinite(peak):
+            break
+    truncated = not decayed and T < t_end
+    return np.array(ts), np.array(ys), zs, truncated, decayed
+
+
+def _tracking_step_info(kd, kp, ki):
+    """:func:`control.step_info` of the tracking loop, or ``(None, reason)``."""
+    tracking = ct.tf([kd, kp, ki], error_polynomial(kd, kp, ki))
+    try:
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            info = ct.step_info(tracking)
+    except (ArithmeticError, IndexError, ValueError,
+            np.linalg.LinAlgError) as exc:
+        return None, (f"control.step_info failed on the tracking loop "
+                      f"({type(exc).__name__}: {exc})")
+    if not all(math.isfinite(float(v)) for v in info.values()):
+        return None, "control.step_info returned non-finite figures"
+    return info, None
+
+
 def error_step_info(kd=12.0, kp=21.0, ki=10.0, settling_threshold=0.02,
-                    delta=1.0):
+                    delta=1.0, tracking=True):
     """Peak, peak time and settling time of the error after a step in delta.
 
     Parameters
@@ -512,29 +675,45 @@ def error_step_info(kd=12.0, kp=21.0, ki=10.0, settling_threshold=0.02,
         Settling band as a fraction of the peak (default 2 %).
     delta : float
         Step size in rad/s^2 (default 1); the results scale with it.
+    tracking : bool
+        Also compute ``ct_step_info`` (default True); False skips it.
 
     Returns
     -------
     dict
         ``Peak`` (rad, signed), ``PeakTime`` (s), ``SettlingTime`` (s, last
         time ``|e|`` leaves ``settling_threshold * |Peak|``), ``SteadyStateValue``
-        (0 by eq. 7), ``IAE`` (integral of ``|e|``, rad s), and
-        ``ct_step_info``: :func:`control.step_info` of the tracking loop.
+        (0 by eq. 7), ``IAE`` (integral of ``|e|``, rad s), ``reason``
+        (None, or why some of these are None: a figure the bounded time grid
+        cannot resolve is reported as None, never guessed), and, with
+        `tracking`, ``ct_step_info``: :func:`control.step_info` of the
+        tracking loop (None if python-control fails on it, with
+        ``ct_step_info_reason``).
 
     Raises
     ------
     ValueError
-        If the gains are not Hurwitz (the response does not settle).
+        If the gains are not Hurwitz (the response does not settle), or a
+        gain exceeds :data:`manipctl.controllers.GAIN_LIMIT`.
 
     Notes
     -----
     :func:`control.step_info` measures rise time and overshoot relative to
     the final value, which is 0 here (eq. 7), so its figures are undefined
     for eq. 6; this function measures relative to the peak instead.  The peak
-    is located on a dense grid and polished with a bounded scalar search on
+    is located on a grid and polished with a bounded scalar search on
     the exact (matrix-exponential) step response.  ``ct_step_info`` is what
     ``step_info`` is meant for: the tracking loop
     ``(kd s^2 + kp s + ki) / (s^3 + kd s^2 + kp s + ki)`` from q_d to q.
+
+    The grid runs to ``t_end = 12 / |Re p_slow| + 10 / |p_fast|``: 6001
+    uniform samples when they resolve the fastest pole, otherwise a grid
+    whose step follows the fastest mode still alive (by its modal
+    envelope), at most :data:`STEP_GRID_MAX` samples.  When the budget ends
+    first (time scales too far apart, e.g. a pole at ``-ki/kp`` close to
+    0), the peak is kept only if the modal envelope proves nothing larger
+    follows, and the settling time and IAE are None ("not settled within
+    the resolved window").
 
     Examples
     --------
@@ -547,6 +726,8 @@ def error_step_info(kd=12.0, kp=21.0, ki=10.0, settling_threshold=0.02,
     kd, kp, ki = _gains(kd, kp, ki)
     delta = _gain("delta", delta)
     thr = _gain("settling_threshold", settling_threshold)
+    if not isinstance(tracking, (bool, np.bool_)):
+        raise TypeError(f"tracking must be a bool, got {tracking!r}")
     if not 0 < thr < 1:
         raise ValueError(
             f"settling_threshold must be in (0, 1), got {settling_threshold}")
@@ -554,27 +735,103 @@ def error_step_info(kd=12.0, kp=21.0, ki=10.0, settling_threshold=0.02,
     if not stable:
         raise ValueError(f"eq. 6 is unstable for these gains ({why}): the "
                          "step response does not settle")
+    out = {"Peak": None, "PeakTime": None, "SettlingTime": None,
+           "SteadyStateValue": 0.0, "IAE": None, "reason": None}
+    if tracking:
+        out["ct_step_info"], out["ct_step_info_reason"] = \
+            _tracking_step_info(kd, kp, ki)
+    notes = []
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        _step_figures(kd, kp, ki, thr, out, notes, minimize_scalar)
+    if out["Peak"] is not None:
+        out["Peak"] *= delta
+    if out["IAE"] is not None:
+        out["IAE"] *= abs(delta)
+    out["reason"] = "; ".join(notes) if notes else None
+    return out
+
+
+def _step_figures(kd, kp, ki, thr, out, notes, minimize_scalar):
+    """Fill ``Peak``, ``PeakTime``, ``SettlingTime``, ``IAE`` of a unit step."""
     sys = ct.ss(error_tf(kd, kp, ki))
-    slowest = max(p.real for p in error_poles(kd, kp, ki))
-    t_end = 12.0 / -slowest + 10.0 / max(abs(p) for p in error_poles(kd, kp, ki))
-    t = np.linspace(0.0, t_end, 6001)
-    y = ct.step_response(sys, T=t).outputs
+    poles = error_poles(kd, kp, ki)
+    sigma = -max(p.real for p in poles)
+    wmax = max(abs(p) for p in poles)
+    t_end = 12.0 / sigma + 10.0 / wmax if sigma > 0 else math.inf
+    if not (sigma > 0 and math.isfinite(t_end)):
+        notes.append(f"the slowest pole is on the imaginary axis in floating "
+                     f"point (Re p = {-sigma:.3g}): too close to the "
+                     "stability boundary to resolve the step response")
+        return
+    res = _residues(poles)
+    z_at = None
+    truncated = False
+    if wmax * t_end / (_STEP_POINTS - 1) <= 0.1:
+        t = np.linspace(0.0, t_end, _STEP_POINTS)
+        y = np.asarray(ct.step_response(sys, T=t).outputs, dtype=float)
+    else:
+        t, y, z_at, truncated, _ = _step_multirate(
+            sys, poles, res, t_end, thr, STEP_GRID_MAX)
+    if not np.all(np.isfinite(y)) or not np.any(y):
+        notes.append("the step response is not finite (or identically 0) "
+                     "in floating point: not resolved")
+        return
     i = int(np.argmax(np.abs(y)))
-    lo, hi = t[max(i - 1, 0)], t[min(i + 1, t.size - 1)]
-    sgn = 1.0 if y[i] >= 0 else -1.0
-    opt = minimize_scalar(lambda s: -sgn * _step_eval(sys, s)[0],
-                          bounds=(lo, hi), method="bounded",
-                          options={"xatol": 1e-12})
-    t_peak = float(opt.x)
-    peak = float(_step_eval(sys, t_peak)[0])
-    outside = np.nonzero(np.abs(y) > thr * abs(peak))[0]
-    t_settle = float(t[outside[-1] + 1]) if outside.size else 0.0
-    iae = float(np.trapezoid(np.abs(y), t)) if hasattr(np, "trapezoid") \
-        else float(np.trapz(np.abs(y), t))
-    tracking = ct.tf([kd, kp, ki], error_polynomial(kd, kp, ki))
-    return {"Peak": peak * delta, "PeakTime": t_peak,
-            "SettlingTime": t_settle, "SteadyStateValue": 0.0,
-            "IAE": iae * abs(delta), "ct_step_info": ct.step_info(tracking)}
+    t_peak, peak = float(t[i]), float(y[i])
+    lo_i, hi_i = max(i - 1, 0), min(i + 1, t.size - 1)
+    lo, hi = float(t[lo_i]), float(t[hi_i])
+    if hi > lo:
+        sgn = 1.0 if y[i] >= 0 else -1.0
+        z0 = None if z_at is None else z_at[lo_i]
+        t0 = 0.0 if z_at is None else lo
+
+        def f(s):
+            return float(_step_eval(sys, s, z0, t0)[0])
+
+        opt = minimize_scalar(lambda s: -sgn * f(s), bounds=(lo, hi),
+                              method="bounded", options={"xatol": 1e-12})
+        tp = float(opt.x)
+        pp = f(tp)
+        if math.isfinite(pp) and abs(pp) >= abs(peak):
+            t_peak, peak = tp, pp
+    if truncated and (res is None or _envelope(poles, res, t[-1]) > abs(peak)):
+        notes.append(f"the response is not resolved within "
+                     f"{STEP_GRID_MAX} samples (t <= {t[-1]:.4g} s, time "
+                     f"scales {1 / wmax:.3g} s to {1 / sigma:.3g} s): a "
+                     "larger excursion later cannot be excluded, so no peak, "
+                     "settling time or IAE")
+        return
+    out["Peak"], out["PeakTime"] = peak, t_peak
+    band = thr * abs(peak)
+    outside = np.nonzero(np.abs(y) > band)[0]
+    if outside.size and outside[-1] == t.size - 1:
+        where = (f"within the resolved window t <= {t[-1]:.4g} s "
+                 f"({STEP_GRID_MAX} samples)" if truncated
+                 else f"by t = {t[-1]:.4g} s")
+        note = f"not settled {where}"
+        if res is not None:
+            bound = max(math.log(3 * abs(r) / band) / -p.real
+                        for r, p in zip(res, poles) if 3 * abs(r) > band) \
+                if any(3 * abs(r) > band for r in res) else 0.0
+            note += (f"; the modal envelope is inside the band after "
+                     f"t = {bound:.4g} s")
+        notes.append(note)
+    elif truncated and (res is None
+                        or _envelope(poles, res, t[-1]) > band):
+        notes.append(f"inside the band at t = {t[-1]:.4g} s (end of the "
+                     "resolved window) but it may leave it again: settling "
+                     "time not resolved")
+    else:
+        out["SettlingTime"] = float(t[outside[-1] + 1]) if outside.size \
+            else 0.0
+    if truncated:
+        notes.append("IAE not computed: the response is not resolved to "
+                     "its end")
+    else:
+        absy = np.abs(y)
+        out["IAE"] = float(np.trapezoid(absy, t)) if hasattr(np, "trapezoid") \
+            else float(np.trapz(absy, t))
 
 
 def error_frequency_response(kd=12.0, kp=21.0, ki=10.0, omega=None):
@@ -778,7 +1035,7 @@ def error_final_value(kd=12.0, kp=21.0, ki=10.0, delta=1.0):
     """
     kd, kp, ki = _gains(kd, kp, ki)
     delta = _gain("delta", delta)
-    stable, why = hurwitz_stable(kd, kp, ki)
+    stable, why, marginal = _routh(kd, kp, ki)
     if stable:
         return FinalValue(0.0 * delta, True,
                           "all poles of s*E(s) in the open left half-plane "
@@ -788,6 +1045,8 @@ def error_final_value(kd=12.0, kp=21.0, ki=10.0, delta=1.0):
     worst = max(poles, key=lambda p: p.real)
     if ki == 0:
         worst = 0j
+    elif marginal:
+        worst = complex(0.0, math.sqrt(kp))  # exact: +-j sqrt(kp)
     return _invalid(f"pole at {_fmt_pole(worst)} in the closed right "
                     f"half-plane ({why}): the error does not settle, the "
                     "final value theorem does not apply")
@@ -805,9 +1064,19 @@ def analyze_error_tf(kd=12.0, kp=21.0, ki=10.0):
     -------
     dict
         ``gains``, ``numerator``, ``denominator``, ``poles`` (``[[re, im],
-        ...]``), ``zeros``, ``stable``, ``stability_reason``, ``damping``
-        (rows of :class:`DampingRow`), ``step_info`` (None if unstable),
-        ``final_value``, ``final_value_valid``, ``final_value_reason``.
+        ...]``), ``zeros``, ``stable``, ``stability_reason``, ``marginal``
+        (True on the exact boundary ``kd kp = ki``), ``damping`` (rows of
+        :class:`DampingRow`), ``step_info`` (None if unstable or marginal;
+        otherwise :func:`error_step_info` without ``ct_step_info``, fields
+        None where the bounded grid cannot resolve them), ``step_info_reason``
+        (None, or why step info is missing or partial), ``final_value``,
+        ``final_value_valid``, ``final_value_reason``.
+
+    Raises
+    ------
+    ValueError
+        If a gain is not finite or exceeds
+        :data:`manipctl.controllers.GAIN_LIMIT` in magnitude.
 
     Notes
     -----
@@ -822,11 +1091,25 @@ def analyze_error_tf(kd=12.0, kp=21.0, ki=10.0):
     """
     kd, kp, ki = _gains(kd, kp, ki)
     G = error_tf(kd, kp, ki)
-    stable, why = hurwitz_stable(kd, kp, ki)
+    stable, why, marginal = _routh(kd, kp, ki)
     info = None
     if stable:
-        si = error_step_info(kd, kp, ki)
-        info = {k: float(v) for k, v in si.items() if k != "ct_step_info"}
+        try:
+            info = error_step_info(kd, kp, ki, tracking=False)
+        except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+            info_reason = (f"step response not computed ({type(exc).__name__}"
+                           f": {exc})")
+        else:
+            info = {k: (v if v is None or isinstance(v, str) else float(v))
+                    for k, v in info.items()}
+            info_reason = info["reason"]
+    else:
+        info_reason = (f"{'marginal' if marginal else 'unstable'} ({why}): "
+                       "the error does not settle, so there is no peak, "
+                       "settling time or IAE")
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        damping = [r.as_dict() for r in damping_table(G)]
     out = {
         "gains": {"kd": kd, "kp": kp, "ki": ki},
         "numerator": [1.0, 0.0],
@@ -837,8 +1120,10 @@ def analyze_error_tf(kd=12.0, kp=21.0, ki=10.0):
                   for z in ct.zeros(G)],
         "stable": stable,
         "stability_reason": why,
-        "damping": [r.as_dict() for r in damping_table(G)],
+        "marginal": marginal,
+        "damping": damping,
         "step_info": info,
+        "step_info_reason": info_reason,
     }
     out.update(error_final_value(kd, kp, ki).as_dict())
     return out
