@@ -89,7 +89,11 @@ def run(args):
     Returns
     -------
     int
-        Exit status (0, or 1 if a run diverged).
+        Exit status: 0, or 1 if any run of the comparison table diverged (a
+        state left the simulator's bound).  Every file is written either
+        way, and the diverged runs are named on stderr.  Losing track
+        without diverging (e.g. (c) with a payload beyond what ``kd``
+        tolerates) is a result, not a failure: exit 0.
     """
     from .reproduce.run import reproduce
     jobs = parse_jobs(args.jobs)
@@ -99,4 +103,11 @@ def run(args):
                        disturbance=d, payload=payload,
                        progress=not args.no_progress)
     sys.stdout.write(result.summary)
+    diverged = [f"{r['controller']}/{r['scenario']}" for r in result.rows
+                if r.get("diverged")]
+    if diverged:
+        sys.stderr.write(f"manipctl reproduce: {len(diverged)} run"
+                         f"{'s' if len(diverged) > 1 else ''} diverged: "
+                         f"{', '.join(diverged)} (files written; exit 1)\n")
+        return 1
     return 0

@@ -279,8 +279,14 @@ def test_full_run_lyapunov_dhat_converges_to_d():
     assert np.max(np.abs(res.dhat[:, -1] - np.array(spec.disturbance))) < 1e-3
 
 
-def test_full_run_residual_matches_linear_prediction():
-    rows = analysis.linear_checks(scenarios.DEFAULT_DISTURBANCE)
+@pytest.fixture(scope="module")
+def full_linear_checks():
+    """The linear checks exactly as the full run computes them (its analysis task)."""
+    return analysis.run_analysis("linear_checks", scenarios.DEFAULT_DISTURBANCE)
+
+
+def test_full_run_residual_matches_linear_prediction(full_linear_checks):
+    rows = full_linear_checks
     assert all(r["available"] for r in rows)
     hr = next(r for r in rows if r["name"] == "harmonic residual")
     pred, sim = np.array(hr["predicted"]), np.array(hr["simulated"])
@@ -289,6 +295,58 @@ def test_full_run_residual_matches_linear_prediction():
     assert np.allclose(pred, sim, rtol=1e-2)
     dh = next(r for r in rows if r["name"] == "d_hat -> d on eq. 22")
     assert np.max(np.abs(dh["difference"])) < 1e-3
+
+
+def test_full_run_table_carries_the_steady_residual(full_linear_checks):
+    """The (a) / constant-d row of the full run's table: steady residual vs eq. 6.
+
+    Built by the full run's own code path: its spec, its simulation, its
+    metrics and ``metric_rows`` with the linear checks of its analysis task.
+    """
+    specs = scenarios.scenario_matrix()
+    spec = next(s for s in specs if s.key == "inverse-dynamics-disturbance")
+    assert spec.t_final == 10.0               # the paper's figure horizon kept
+    res = scenarios.run_spec(spec)
+    table = report.metric_rows([spec], {spec.key: metrics.compute_metrics(res)},
+                               full_linear_checks)
+    row = table[0]
+    assert row["steady_run_t_final"] >= 30.0  # long enough for t e^-t to die
+    for i in (1, 2):
+        sim = row[f"steady_residual_sim_q{i}"]
+        pred = row[f"steady_residual_pred_q{i}"]
+        rel = row[f"steady_residual_rel_q{i}"]
+        assert sim > 1e-4                     # a residual, not eq. 7's zero
+        assert rel == pytest.approx((pred - sim) / sim)
+        assert abs(rel) < 1e-2, (i, sim, pred)
+    # only that row carries the steady columns
+    other = report.metric_rows(
+        [specs[0]], {specs[0].key: metrics.compute_metrics(
+            scenarios.run_spec(scenarios.make_spec(
+                "inverse-dynamics", "paper", quick=True)))},
+        full_linear_checks)[0]
+    assert all(other[name] is None for name, _ in report.STEADY_COLUMNS)
+
+
+def test_quick_table_has_the_steady_residual(quick_run):
+    out = quick_run["out"]
+    rows = read_csv(out / "metrics.csv")
+    for r in rows:
+        filled = [r[name] != "" for name, _ in report.STEADY_COLUMNS]
+        if (r["controller"], r["scenario"]) == report.STEADY_ROW:
+            assert all(filled)
+            assert abs(float(r["steady_residual_rel_q1"])) < 1e-2
+        else:
+            assert not any(filled)
+    text = (out / "results.md").read_text()
+    assert "## Steady residual of (a) under the constant d" in text
+    row = next(r for r in rows
+               if (r["controller"], r["scenario"]) == report.STEADY_ROW)
+    assert _md_number(row["steady_residual_sim_q1"]) in text
+
+
+def _md_number(cell):
+    """A CSV number as results.md prints it (4 significant digits)."""
+    return f"{round_value(float(cell), 4):.4g}"
 
 
 def test_stability_verdicts():
@@ -335,6 +393,149 @@ def test_errata_page_has_evidence(quick_run):
                    "gains for (c)", "payload"):
         assert needle in text
     assert "not available" not in text
+    # the default d: the finite-time condition holds, and the page says so
+    assert "||d|| = 1.118 N m < kd = 2" in text
+    assert "no finite-time guarantee" not in text
+
+
+def test_errata_quick_wording_uses_the_quick_horizons(quick_run):
+    """A --quick page describes the short runs, not the paper's 5/10/15 s."""
+    out = quick_run["out"]
+    text = (out / "errata.md").read_text()
+    doc = json.loads((out / "results.json").read_text())
+    T = scenarios.QUICK_HORIZONS["lyapunov"]
+    pr = doc["errata"]["eq14"]["printed_run"]
+    assert pr["t_final"] == T
+    assert [t for t, _ in pr["error_at"]] == pytest.approx([T / 3, 2 * T / 3, T],
+                                                          rel=1e-5)
+    eq14 = text.split("## 1. ")[1].split("## 2. ")[0]
+    assert f"over {T:g} s" in eq14
+    assert f"at t = {T:g} s" in eq14
+    for stale in ("by 5 s", "by 10 s", "by 15 s"):
+        assert stale not in text
+    # 4 s is too short to diverge: the page must not claim it does
+    assert not pr["diverged"]
+    assert "diverges" not in eq14
+    assert "does not diverge within this 4-s run" in eq14
+    eq20 = text.split("## 3. ")[1].split("## 4. ")[0]
+    assert f"over {T:g} s" in eq20
+
+
+@pytest.fixture(scope="module")
+def large_d_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reproduce-large-d") / "out"
+    status = main(["reproduce", "--out", str(out), "--quick", "--no-progress",
+                   "--disturbance", "3", "3"])
+    return {"out": out, "status": status}
+
+
+def test_errata_large_disturbance_wording(large_d_run):
+    """||d|| = 4.243 > kd = 2: the page says '>=' and drops the guarantee."""
+    text = (large_d_run["out"] / "errata.md").read_text()
+    c = text.split("## 6. ")[1].split("## 7. ")[0]
+    assert "||d|| = 4.243 N m >= kd = 2" in c
+    assert "no finite-time guarantee" in c
+    assert "< kd" not in c.split("**Evidence (this run):**")[1]
+    grav = text.split("## 8. ")[1]
+    # joint 2's gravity torque (2.453 N m) is below d_2 = 3 N m
+    assert "|G_2(0)| = 2.453 < |d_2| = 3" in grav
+    assert "|G_1(0)| = 9.81 > |d_1| = 3" in grav
+
+
+def test_eq14_printed_full_horizon_wording():
+    """The 30-s printed-sign run diverges, and the page says so, with its own times."""
+    pr = errata.simulate_printed_eq14((1.0, 0.5), t_final=30.0)
+    text = errata._printed_eq14_text(pr, "(1, 0.5)")
+    assert pr["diverged"] and "diverges: a state leaves +-1000" in text
+    assert all(t <= pr["t_end"] for t, _ in pr["error_at"])
+    with pytest.raises(ValueError, match="checkpoints"):
+        errata.simulate_printed_eq14(t_final=4.0, checkpoints=[5.0])
+
+
+def test_eq20_check_can_fail():
+    """Eq. 20 vs eq. 23: equal for the same law, unequal when the laws differ."""
+    spec = scenarios.make_spec("lyapunov", "disturbance", quick=True)
+    res = scenarios.run_spec(spec)
+    same = errata.eq20_consistency(res)
+    assert same["same"] and same["max_q_difference"] < 1e-7
+    x0 = res.q[:, 0].tolist() + res.dq[:, 0].tolist()
+    other = errata.simulate_eq20(res.disturbance, spec.t_final,
+                                 dict(res.gains, ki=2.0), x0, res.t)
+    diff = errata.eq20_consistency(res, other)
+    assert not diff["same"] and diff["max_q_difference"] > 1e-4
+    page = errata.errata_markdown(
+        _with(json.loads(json.dumps(_numbers_stub())), eq20=diff), (1, .5), .5)
+    assert "the trajectories differ" in page
+
+
+def _with(numbers, **kw):
+    numbers.update(kw)
+    return numbers
+
+
+def _numbers_stub():
+    """A minimal errata-numbers dict (for wording tests of errata_markdown)."""
+    return {
+        "eq14": {"sigma": [0.25, 0.125], "dtilde": [1.0, 0.5],
+                 "dtilde_is_d": True, "vdot_printed": 0.47,
+                 "vdot_corrected": -0.16,
+                 "printed_run": {"t_final": 4.0, "t_end": 4.0,
+                                 "diverged": False, "bound": 1e3,
+                                 "initial_error": 0.5, "final_error": 0.4,
+                                 "max_abs_error": 0.5, "max_abs_dhat": 1.4,
+                                 "min_error": 0.03, "t_min": 1.3,
+                                 "error_at": [[4.0, 0.4]]},
+                 "corrected_t_final": 4.0, "corrected_dhat_error": 0.16,
+                 "corrected_max_err_last2": 0.19},
+        "eq8": {"peak": 0.04, "t_peak": 2.5, "peak_u": 11.7},
+        "eq20": {},
+        "eq7": {"d_zero": False,
+                "delta_range": {"min": [0.58, 0.76], "max": [0.62, 0.78]},
+                "residual_last2": [0.02, 0.03], "t_final": 3.0,
+                "final_value": None, "linear_check": None, "steady": {}},
+        "initial_state": {"lyapunov": {"peak_u_rest": 1, "peak_u_on_reference": 1,
+                                       "rms_rest": 1, "rms_on_reference": 1}},
+        "gains_c": {"kd": 2.0, "lam": 2.0, "d_norm": 1.118,
+                    "finite_time": True, "max_err_last2": 0.08,
+                    "chattering_c": 4267.0, "chattering_b": 2.4},
+        "payload": {"payload": 0.5, "min_norm": 4.2, "max_norm": 5.4,
+                    "kd_c": 2.0, "max_err_last2": {"lyapunov": 0.7}},
+        "gravity": {"G0": [9.81, 2.45], "G0_norm": 10.1, "d": [1.0, 0.5],
+                    "d_norm": 1.118},
+    }
+
+
+# -- exit status -------------------------------------------------------------------
+
+def _fake_reproduce(diverged):
+    def fake(out, **kw):
+        rows = [{"controller": c, "scenario": s,
+                 "diverged": diverged and (c, s) == ("lyapunov", "payload")}
+                for c in mc.CONTROLLERS for s in scenarios.SCENARIOS]
+        return run.ReproduceResult(out=str(out), files=[], rows=rows, checks=[],
+                                   stability=[], errata={}, summary="summary\n")
+    return fake
+
+
+@pytest.mark.parametrize("diverged, status", [(False, 0), (True, 1)])
+def test_exit_status_1_when_a_run_diverged(diverged, status, monkeypatch,
+                                           tmp_path, capsys):
+    monkeypatch.setattr(run, "reproduce", _fake_reproduce(diverged))
+    assert main(["reproduce", "--out", str(tmp_path), "--no-progress"]) == status
+    cap = capsys.readouterr()
+    assert cap.out == "summary\n"
+    if diverged:
+        assert "lyapunov/payload" in cap.err and "diverged" in cap.err
+    else:
+        assert cap.err == ""
+
+
+def test_quick_run_nothing_diverged(quick_run, large_d_run):
+    """Both quick runs end with exit 0: no run of their tables diverged."""
+    for r in (quick_run, large_d_run):
+        rows = read_csv(r["out"] / "metrics.csv")
+        assert not any(row["diverged"] == "yes" for row in rows)
+        assert r["status"] == 0
 
 
 # -- small pieces -------------------------------------------------------------------

@@ -78,8 +78,10 @@ def linear_checks(disturbance=(1.0, 0.5)):
     list of dict
         One row a check: ``name``, ``controller``, ``quantity``,
         ``predicted``, ``simulated``, ``difference`` (lists per joint or a
-        single float), ``agreement`` (text) and ``available``; a missing
-        module gives one placeholder row.
+        single float), ``agreement`` (text) and ``available``; the harmonic
+        residual row also has ``relative_difference``, ``final_value_eq7``
+        and ``t_final`` (its run's length, s).  A missing module gives one
+        placeholder row.
     """
     funcs, gap = _load("manipctl.linear", "exactness_check",
                        "harmonic_residual_check", "lyapunov_check")
@@ -106,6 +108,7 @@ def linear_checks(disturbance=(1.0, 0.5)):
         "difference": _floats(np.asarray(hr.predicted) - hr.simulated),
         "relative_difference": _floats(hr.difference),
         "final_value_eq7": hr.final_value.value,
+        "t_final": float(hr.t_final),
         "agreement": "relative difference "
                      + ", ".join(f"{v:+.2e}" for v in hr.difference)
                      + f" (eq. 7 predicts {hr.final_value.value:g})",

@@ -20,7 +20,10 @@ from .scenarios import CONTROLLER_LABELS, SCENARIO_LABELS
 __all__ = [
     "SIGNIFICANT",
     "round_value",
+    "steady_residual",
     "metric_rows",
+    "STEADY_COLUMNS",
+    "STEADY_ROW",
     "TABLE_COLUMNS",
     "metrics_csv",
     "checks_csv",
@@ -34,10 +37,28 @@ __all__ = [
 #: Significant digits of the CSV and JSON tables.
 SIGNIFICANT = 6
 
+#: The steady-residual columns: filled only for controller (a) under the
+#: constant disturbance, from :func:`manipctl.linear.harmonic_residual_check`
+#: (a run started on the reference, long enough for the transient to die out;
+#: amplitude ``max |q~_i|`` over its last reference period) against eq. 6's
+#: linear prediction, and ``(predicted - simulated) / simulated``.
+STEADY_COLUMNS = (
+    ("steady_run_t_final", "s"),
+    ("steady_residual_sim_q1", "rad"),
+    ("steady_residual_sim_q2", "rad"),
+    ("steady_residual_pred_q1", "rad"),
+    ("steady_residual_pred_q2", "rad"),
+    ("steady_residual_rel_q1", ""),
+    ("steady_residual_rel_q2", ""),
+)
+
+#: The run whose table row carries :data:`STEADY_COLUMNS`.
+STEADY_ROW = ("inverse-dynamics", "disturbance")
+
 #: Columns of the comparison table, in order.
 TABLE_COLUMNS = (("controller", ""), ("scenario", ""), ("t_final", "s"),
                  ("d1", "N m"), ("d2", "N m"), ("payload", "kg")) \
-    + METRIC_COLUMNS + (("diverged", ""),)
+    + METRIC_COLUMNS + STEADY_COLUMNS + (("diverged", ""),)
 
 
 def round_value(x, digits=SIGNIFICANT):
@@ -71,7 +92,40 @@ def round_value(x, digits=SIGNIFICANT):
     return 0.0 if y == 0 else y
 
 
-def metric_rows(specs, metrics):
+def steady_residual(checks):
+    """The steady-residual columns, from the linear checks' harmonic-residual row.
+
+    Parameters
+    ----------
+    checks : list of dict or None
+        From :func:`manipctl.reproduce.analysis.linear_checks` (the row named
+        ``'harmonic residual'``, i.e.
+        :func:`manipctl.linear.harmonic_residual_check` of the run's d).
+
+    Returns
+    -------
+    dict
+        Keys of :data:`STEADY_COLUMNS`; all None when the check is missing
+        (``manipctl.linear`` not installed) or undefined (``d = 0``: no
+        residual, so no relative difference).
+    """
+    out = {name: None for name, _ in STEADY_COLUMNS}
+    hr = next((c for c in checks or () if c.get("name") == "harmonic residual"
+               and c.get("available", True)), None)
+    if hr is None:
+        return out
+    out["steady_run_t_final"] = hr.get("t_final")
+    rel = hr.get("relative_difference") or [None, None]
+    for i in range(2):
+        out[f"steady_residual_sim_q{i + 1}"] = hr["simulated"][i]
+        out[f"steady_residual_pred_q{i + 1}"] = hr["predicted"][i]
+        r = rel[i]
+        out[f"steady_residual_rel_q{i + 1}"] = (
+            None if r is None or not math.isfinite(r) else r)
+    return out
+
+
+def metric_rows(specs, metrics, checks=None):
     """The comparison table as a list of dicts (unrounded).
 
     Parameters
@@ -80,18 +134,26 @@ def metric_rows(specs, metrics):
         The runs, in table order.
     metrics : dict
         Run key -> :func:`~manipctl.reproduce.metrics.compute_metrics` dict.
+    checks : list of dict, optional
+        The linear checks; their harmonic-residual row fills the
+        :data:`STEADY_COLUMNS` of the :data:`STEADY_ROW` run (controller (a)
+        under the constant disturbance).  Every other row, and every row when
+        `checks` is None, has None there.
 
     Returns
     -------
     list of dict
         Keys of :data:`TABLE_COLUMNS`.
     """
+    steady = steady_residual(checks)
     rows = []
     for s in specs:
         row = {"controller": s.controller, "scenario": s.scenario,
                "t_final": s.t_final, "d1": s.disturbance[0],
                "d2": s.disturbance[1], "payload": s.payload}
         row.update(metrics[s.key])
+        on = (s.controller, s.scenario) == STEADY_ROW
+        row.update({k: (v if on else None) for k, v in steady.items()})
         rows.append({name: row[name] for name, _ in TABLE_COLUMNS})
     return rows
 
@@ -212,6 +274,36 @@ def _md_table(header, rows, digits=4):
     return out
 
 
+def _steady_section(rows):
+    """The results page's steady-residual table (from the table's own columns)."""
+    row = next((r for r in rows if (r["controller"], r["scenario"])
+                == STEADY_ROW), None)
+    lines = ["", "## Steady residual of (a) under the constant d", ""]
+    if row is None or row["steady_residual_sim_q1"] is None:
+        return lines + ["*not available: no harmonic-residual check in this "
+                        "run (manipctl.linear missing, or d = 0).*"]
+    T = row["steady_run_t_final"]
+    lines += [
+        "The 'max e last 2 s' of the (a) / constant-d row above is taken "
+        f"{_cell(row['t_final'], 4)} s after a start from rest and still "
+        "contains the decaying transient. The steady residual is measured "
+        "instead on a run started on the reference and "
+        f"{_cell(T, 4)} s long (manipctl.linear.harmonic_residual_check): "
+        "amplitude max |q~_i| over its last reference period (2 pi s), "
+        "against eq. 6's linear prediction (its frequency response applied "
+        "to the harmonics of delta = D(q_d)^-1 d; eq. 7 predicts 0). "
+        "Relative difference = (predicted - simulated) / simulated. The same "
+        "numbers are the `steady_*` columns of [metrics.csv](metrics.csv).",
+        ""]
+    lines += _md_table(
+        ["joint", "steady residual, simulated (rad)",
+         "linear prediction (rad)", "relative difference"],
+        [[i, row[f"steady_residual_sim_q{i}"],
+          row[f"steady_residual_pred_q{i}"],
+          row[f"steady_residual_rel_q{i}"]] for i in (1, 2)])
+    return lines
+
+
 def results_markdown(rows, checks, stability, settings):
     """The comparison, checks and stability tables as one Markdown page.
 
@@ -259,6 +351,7 @@ def results_markdown(rows, checks, stability, settings):
          r["peak_u1"], r["peak_u2"], r["control_energy"], r["chattering"],
          r["dhat1_final"], r["dhat2_final"], r["dhat_error"], r["diverged"]]
         for r in rows])
+    lines += _steady_section(rows)
     lines += ["", "## Linear analysis against the nonlinear simulation", "",
               "From `manipctl.linear` (CSV: [linear-checks.csv]"
               "(linear-checks.csv)).", ""]

@@ -247,9 +247,9 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
                 results[key], metrics[key] = res, m
             else:
                 extra[item[0]] = item[1]
-        rows = metric_rows(specs, metrics)
-        aux_rows = metric_rows(aux, metrics)
         checks = extra["linear_checks"]
+        rows = metric_rows(specs, metrics, checks)
+        aux_rows = metric_rows(aux, metrics)
         stability = extra["stability_verdicts"]
         residual = next((c for c in checks if c.get("name") ==
                          "harmonic residual"), checks[0] if checks else None)
