@@ -111,7 +111,11 @@ def test_sampled_divergence_matches_block():
 def test_work_bounds_raise():
     with pytest.raises(SimulationError, match="max_rhs_evals"):
         mc.simulate(engine="fast", max_rhs_evals=100)
+    # 1e4 samples pass the up-front check, but need ~8 evaluations each
     with pytest.raises(SimulationError, match="max_rhs_evals"):
+        mc.simulate("discontinuous", engine="fast", max_rhs_evals=20000)
+    # fewer evaluations than samples is refused before any work is done
+    with pytest.raises(ValueError, match="exceed max_rhs_evals"):
         mc.simulate("discontinuous", engine="fast", max_rhs_evals=100)
 
 
