@@ -15,7 +15,7 @@ reference, 10 s, from rest, d = 0):
   integrated the same way (for comparison only);
 * ``block``: ``simulate(engine='block')``, the lean block diagram;
 * ``fast``: ``simulate(engine='fast')``, the compiled engine;
-* ``batch``: :func:`manipctl.batch.sweep` of 1000 gain sets, per simulation.
+* ``batch``: :func:`manipctl.sim.batch.sweep` of 1000 gain sets, per simulation.
 
 It checks that they agree (max abs state difference on the output grid) and
 prints times and ratios to the baseline.  The last line is::
@@ -41,7 +41,7 @@ import control as ct  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
 import manipctl as mc  # noqa: E402
-from manipctl import batch  # noqa: E402
+from manipctl.sim import batch  # noqa: E402
 from baseline import run_baseline  # noqa: E402
 
 TOLERANCES = {"tight": (1e-8, 1e-10), "scipy-default": (1e-3, 1e-6)}
@@ -151,7 +151,7 @@ def main(argv=None):
     batch.sweep(gains={"kp": [21.0, 22.0]}, t_final=0.05, progress=False)
     print(f"warm-up (numba cache load or first compile): "
           f"{time.perf_counter() - t0:.2f} s")
-    print(f"numba: {mc.fast.HAVE_NUMBA if hasattr(mc, 'fast') else 'n/a'}, "
+    print(f"numba: {mc.sim.fast.HAVE_NUMBA if hasattr(mc, 'fast') else 'n/a'}, "
           f"python-control {ct.__version__}, cores {os.cpu_count()}")
 
     cases = CASES[:1] if quick else CASES

@@ -12,24 +12,26 @@ Typical use::
     res.plot()
 """
 
-from .arm import (ArmParams, coriolis_matrix, forward_dynamics,
+from .model.two_link import (ArmParams, coriolis_matrix, forward_dynamics,
                   forward_kinematics, gravity, inverse_dynamics,
                   kinetic_energy, mass_matrix, potential_energy, total_energy)
-from .blocks import (LeanInterconnect, acceleration_disturbance,
+from .sim.block import (LeanInterconnect, acceleration_disturbance,
                      arm_system, closed_loop, connection_table,
                      lean_interconnect, reference_system)
-from .controllers import (CONTROLLERS, DEFAULT_GAINS,
+from .laws.paper_kernels import (CONTROLLERS, DEFAULT_GAINS,
                           discontinuous_controller,
                           inverse_dynamics_controller, lyapunov_controller,
                           make_controller, validate_gains)
-from .reference import (QuinticMove, Reference, SetPoint, Sinusoid,
+from .model.reference import (QuinticMove, Reference, SetPoint, Sinusoid,
                         paper_reference)
-from .free_motion import simulate_free
+from .sim.free_motion import simulate_free
 from .errors import ManipctlWarning, SimulationError
-from .result import SimulationResult
-from .simulate import ENGINES, Scenario, make_scenario, simulate
+from .sim.result import SimulationResult
+from .sim.engine import ENGINES, Scenario, make_scenario, simulate
 
-from . import design, linear, reproduce
+from . import design
+from . import linear
+from . import reproduce
 from .design import (RouthArray, gains_from_poles,
                      lyapunov_gains_from_poles, parse_polynomial,
                      plot_stability_region, poles_from_spec, routh_array,
@@ -63,7 +65,7 @@ __all__ = [
     "linearization_check", "exactness_check", "harmonic_residual_check",
     "lyapunov_check", "predict_residual",
 ]
-__all__ += ["fast", "batch", "sweep", "stability_map", "plot_stability_map",
+__all__ += ["sweep", "stability_map", "plot_stability_map",
             "SweepResult", "StabilityMap"]
 
 # The compiled engines import numba (about half a second): load them only
@@ -75,10 +77,8 @@ _LAZY = {"sweep": "batch", "stability_map": "batch",
 
 def __getattr__(name):
     import importlib
-    if name in ("fast", "batch"):
-        return importlib.import_module(f".{name}", __name__)
     if name in _LAZY:
-        module = importlib.import_module(f".{_LAZY[name]}", __name__)
+        module = importlib.import_module(f".sim.{_LAZY[name]}", __name__)
         return getattr(module, name)
     raise AttributeError(f"module 'manipctl' has no attribute {name!r}")
 

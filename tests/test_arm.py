@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 
 import manipctl as mc
-from manipctl.arm import accel_terms
+from manipctl.model.two_link import accel_terms
 
 from .conftest import general_states
 
@@ -254,7 +254,7 @@ def test_bad_arrays(func, args, exc, phrase):
 def test_free_motion_conserves_energy_and_warns_when_loose():
     import warnings as _w
 
-    from manipctl.free_motion import simulate_free
+    from manipctl.sim.free_motion import simulate_free
     with _w.catch_warnings():
         _w.simplefilter("error")
         resp = simulate_free(initial_state=(0.9, -0.4, 1.0, -0.5), t_final=4.0)
@@ -268,6 +268,6 @@ def test_free_motion_conserves_energy_and_warns_when_loose():
 
 
 def test_free_motion_is_work_bounded():
-    from manipctl.free_motion import simulate_free
+    from manipctl.sim.free_motion import simulate_free
     with pytest.raises(mc.SimulationError, match="max_rhs_evals"):
         simulate_free(t_final=50.0, max_rhs_evals=300)

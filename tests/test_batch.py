@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import manipctl as mc
-from manipctl import batch
+from manipctl.sim import batch
 
 
 def states(res):

@@ -99,7 +99,7 @@ def test_no_command_is_usage_error():
 
 
 def test_internal_error_is_one_line_not_a_traceback(capsys, monkeypatch):
-    import manipctl.cli_simulate as cs
+    import manipctl.cli.simulate as cs
 
     def broken(args):
         raise ZeroDivisionError("division by zero")

@@ -122,9 +122,9 @@ def test_no_page_loads_anything_from_the_network(site):
 
 
 def test_api_page_of_simulate_lists_every_parameter(site):
-    from manipctl.simulate import simulate
-    html = _html(site, "api/generated/manipctl.simulate.html")
-    start = html.index('id="manipctl.simulate.simulate"')
+    from manipctl.sim.engine import simulate
+    html = _html(site, "api/generated/manipctl.sim.engine.html")
+    start = html.index('id="manipctl.sim.engine.simulate"')
     section = html[start:start + 60000]
     for name in inspect.signature(simulate).parameters:
         # numpydoc renders "rtol, atol : float" as one <strong> term
@@ -292,9 +292,9 @@ def test_browser_notebook_page_figures_and_math(browser_page):
 
 
 def test_browser_api_page_of_simulate(browser_page):
-    from manipctl.simulate import simulate
+    from manipctl.sim.engine import simulate
     page, base, problems = browser_page
-    page.goto(f"{base}/api/generated/manipctl.simulate.html", wait_until="load")
+    page.goto(f"{base}/api/generated/manipctl.sim.engine.html", wait_until="load")
     entry = page.locator("dl.py.function:has(dt#manipctl\\.simulate\\.simulate)")
     assert entry.count() == 1
     text = entry.inner_text()

@@ -176,7 +176,7 @@ def test_every_parameter_is_documented(modname):
 
 def test_the_meta_test_sees_the_main_api():
     """Guard against the walk silently finding nothing."""
-    assert "manipctl.simulate" in MODULES and "manipctl.arm" in MODULES
+    assert "manipctl.sim.engine" in MODULES and "manipctl.model.two_link" in MODULES
     doc = _scrape("function", manipctl.simulate)
     assert "controller" in _documented(doc)
     problems = []

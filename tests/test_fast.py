@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 import manipctl as mc
-from manipctl import fast
-from manipctl.reference import QuinticMove, Reference, SetPoint, Sinusoid
+from manipctl.sim import fast
+from manipctl.model.reference import QuinticMove, Reference, SetPoint, Sinusoid
 
 SimulationError = mc.SimulationError
 TIGHT = dict(rtol=1e-11, atol=1e-12)
@@ -158,7 +158,7 @@ def test_pure_python_fallback():
         "    b = mc.simulate('lyapunov', engine='fast', t_final=0.3,"
         " disturbance=(1, 0.5))\n"
         "    mc.simulate('lyapunov', engine='fast', t_final=0.1)\n"
-        "import manipctl.fast as f\n"
+        "import manipctl.sim.fast as f\n"
         "assert not f.HAVE_NUMBA\n"
         "assert sum('numba is not installed' in str(x.message) for x in w) == 1\n"
         "a = mc.simulate('lyapunov', t_final=0.3, disturbance=(1, 0.5))\n"

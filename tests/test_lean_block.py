@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import manipctl as mc
-from manipctl.blocks import LeanInterconnect, lean_interconnect
+from manipctl.sim.block import LeanInterconnect, lean_interconnect
 
 OUTPUTS = ["q[0]", "q[1]", "dq[0]", "dq[1]", "qd[0]", "qd[1]", "dqd[0]",
            "dqd[1]", "tau[0]", "tau[1]"]

@@ -1,4 +1,4 @@
-"""Meta-tests of manipctl.linear and manipctl.cli_linear documentation."""
+"""Meta-tests of manipctl.linear and manipctl.cli.linear documentation."""
 
 import doctest
 import inspect
@@ -6,7 +6,7 @@ import re
 
 import pytest
 
-import manipctl.cli_linear as cli_linear
+import manipctl.cli.linear as cli_linear
 import manipctl.linear as linear
 from manipctl.linear import checks, errortf, frozen
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import manipctl as mc
-from manipctl.cli_design import add_place_parser
+from manipctl.cli.design import add_place_parser
 from manipctl.design import (gains_from_poles, lyapunov_characteristic_polynomial,
                              lyapunov_closed_loop_poles, lyapunov_gains_from_poles,
                              poles_from_gains, poles_from_spec, verify_gains)
@@ -284,9 +284,9 @@ def test_cli_place_printed_gains_have_12_significant_digits(capsys, poles):
 ])
 def test_cli_place_refuses_unusable_gains(capsys, monkeypatch, poles, fragment):
     from manipctl import cli
-    if "manipctl.cli_design" not in cli._COMMAND_MODULES:
+    if "manipctl.cli.design" not in cli._COMMAND_MODULES:
         monkeypatch.setattr(cli, "_COMMAND_MODULES",
-                            tuple(cli._COMMAND_MODULES) + ("manipctl.cli_design",))
+                            tuple(cli._COMMAND_MODULES) + ("manipctl.cli.design",))
     assert cli.main(["place", "--poles", *poles, "--json"]) == 2
     captured = capsys.readouterr()
     assert captured.out == "" and fragment in captured.err
@@ -298,7 +298,7 @@ def test_gains_from_poles_overflow_and_underflow():
         gains_from_poles([-1e200, -1e200, -1e200])
     with pytest.raises(ValueError, match="underflows"):
         gains_from_poles([-1e-300, -1e-300, -1e-300])
-    assert mc.controllers.GAIN_LIMIT == 1e8
+    assert mc.laws.paper_kernels.GAIN_LIMIT == 1e8
 
 
 @pytest.mark.parametrize("poles", [["-1+2j", "-1-1j", "-4"], ["1", "-1", "-1"],

@@ -1,4 +1,4 @@
-"""Tests of ``manipctl reproduce`` (manipctl.reproduce and manipctl.cli_reproduce).
+"""Tests of ``manipctl reproduce`` (manipctl.reproduce and manipctl.cli.reproduce).
 
 The expensive part -- one ``reproduce --quick`` run -- is a module fixture
 shared by most tests; the second run (``--jobs 2``) checks determinism,
@@ -21,12 +21,12 @@ import numpy as np
 import pytest
 
 import manipctl as mc
-import manipctl.cli_reproduce as cli_reproduce
+import manipctl.cli.reproduce as cli_reproduce
 from manipctl.cli import main
 from manipctl.reproduce import (analysis, animation, errata, figures,
                                 metrics, report, run, scenarios)
 from manipctl.reproduce.report import TABLE_COLUMNS, round_value
-from manipctl.simulate import SimulationResult, output_times
+from manipctl.sim.engine import SimulationResult, output_times
 
 TABLE_FILES = ("metrics.csv", "linear-checks.csv", "stability.csv",
                "results.json", "results.md", "errata.md", "index.md")

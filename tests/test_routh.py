@@ -10,7 +10,7 @@ import sympy
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from manipctl.cli_design import add_routh_parser
+from manipctl.cli.design import add_routh_parser
 from manipctl.design import EPSILON, RouthArray, parse_polynomial, routh_array
 
 S = sympy.Symbol("s")
@@ -270,9 +270,9 @@ def test_cli_routh_malformed(capsys, poly):
 def test_main_integration(capsys, monkeypatch):
     # through manipctl.cli.main, registering cli_design if the lead has not yet
     from manipctl import cli
-    if "manipctl.cli_design" not in cli._COMMAND_MODULES:
+    if "manipctl.cli.design" not in cli._COMMAND_MODULES:
         monkeypatch.setattr(cli, "_COMMAND_MODULES",
-                            tuple(cli._COMMAND_MODULES) + ("manipctl.cli_design",))
+                            tuple(cli._COMMAND_MODULES) + ("manipctl.cli.design",))
     assert cli.main(["routh", "1", "12", "21", "10", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["classification"] == "stable"
     assert cli.main(["place", "--poles", "-1+2j", "-1-2j", "-4", "--json"]) == 0

@@ -362,11 +362,11 @@ def _frozen_mass_matrix(q_star, model):
         if q_star is not None:
             raise ValueError("give q_star with an ArmParams model, not with a matrix")
         return d
-    from ..arm import ArmParams, mass_matrix
+    from ..model.two_link import ArmParams, mass_matrix
     params = ArmParams() if model is None else model
     if q_star is None:
         # the same default as manipctl.linear: the start of eq. 22, q_d(0)
-        from ..reference import paper_reference
+        from ..model.reference import paper_reference
         q_star = paper_reference().evaluate(0.0)[0]
     return np.asarray(mass_matrix(params, q_star), dtype=float)
 
@@ -599,7 +599,7 @@ def lyapunov_gains_from_poles(poles, q_star=None, model=None, *, eigenvalue="max
 def _simulate_and_classify(controller, gains, *, disturbance, t_final, engine, error_tol,
                            max_rhs_evals, max_wall_time, arm=None):
     """Simulate the nonlinear loop under work bounds; say whether the error decays."""
-    from .. import simulate as _simulate
+    from ..sim.engine import simulate as _simulate
     from ..errors import SimulationError
     kwargs = {} if arm is None else {"arm": arm, "model": arm}
     try:

@@ -171,7 +171,7 @@ def classify_gain_points(points, x="kp", y="ki", fixed=None, *, t_final=10.0,
     >>> classify_gain_points([[21, 10], [1, 20]], fixed={"kd": 12})  # doctest: +SKIP
     array([ True, False])
     """
-    from .. import simulate
+    from ..sim.engine import simulate
     from .placement import _classify_error
     pts = np.asarray(points, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2:

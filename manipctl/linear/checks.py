@@ -26,11 +26,11 @@ import warnings
 import control as ct
 import numpy as np
 
-from ..arm import ArmParams, mass_matrix
-from ..controllers import validate_gains
+from ..model.two_link import ArmParams, mass_matrix
+from ..laws.paper_kernels import validate_gains
 from ..errors import ManipctlWarning
-from ..reference import SetPoint, as_reference
-from ..simulate import simulate
+from ..model.reference import SetPoint, as_reference
+from ..sim.engine import simulate
 from .errortf import error_final_value, error_poles, error_ss, error_tf
 from .frozen import _q_star, _vec2, lyapunov_linear_model
 

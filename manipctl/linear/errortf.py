@@ -75,7 +75,7 @@ def _gain(name, value, limit=None):
 def _gains(kd, kp, ki):
     # The core's limit (manipctl.controllers.GAIN_LIMIT): beyond it products
     # of gains overflow and the cubic is numerically meaningless.
-    from ..controllers import GAIN_LIMIT
+    from ..laws.paper_kernels import GAIN_LIMIT
     return (_gain("kd", kd, GAIN_LIMIT), _gain("kp", kp, GAIN_LIMIT),
             _gain("ki", ki, GAIN_LIMIT))
 
@@ -922,7 +922,7 @@ def _fmt_pole(p):
 
 def _invalid(reason):
     """An inapplicable final value: returned, and said aloud as a warning."""
-    from ..simulate import ManipctlWarning
+    from ..sim.engine import ManipctlWarning
     warnings.warn(f"final value requested on an unstable system: {reason}",
                   ManipctlWarning, stacklevel=3)
     return FinalValue(None, False, reason)

@@ -29,10 +29,10 @@ import control as ct
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ..arm import ArmParams, mass_matrix
-from ..blocks import closed_loop
-from ..controllers import make_controller, validate_gains
-from ..reference import SetPoint, paper_reference
+from ..model.two_link import ArmParams, mass_matrix
+from ..sim.block import closed_loop
+from ..laws.paper_kernels import make_controller, validate_gains
+from ..model.reference import SetPoint, paper_reference
 from .errortf import _polish_multiple_roots
 
 __all__ = [
@@ -443,7 +443,7 @@ def linearize_checked(sys, xeq, ueq=None, tol=1e-8, eps=1e-6):
     >>> linearize_checked(loop, x_eq).nstates
     6
     """
-    from ..simulate import ManipctlWarning
+    from ..sim.engine import ManipctlWarning
     if not isinstance(sys, ct.NonlinearIOSystem):
         raise TypeError(
             f"sys must be a control.NonlinearIOSystem, got {type(sys).__name__}")

@@ -16,7 +16,7 @@ import importlib
 
 import numpy as np
 
-from ..controllers import CONTROLLERS, DEFAULT_GAINS
+from ..laws.paper_kernels import CONTROLLERS, DEFAULT_GAINS
 
 __all__ = [
     "missing",

@@ -15,8 +15,8 @@ from matplotlib.animation import PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..arm import ArmParams, forward_kinematics
-from ..simulate import SimulationResult
+from ..model.two_link import ArmParams, forward_kinematics
+from ..sim.engine import SimulationResult
 
 __all__ = ["animate_arm", "frame_indices"]
 

@@ -14,11 +14,11 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..arm import (ArmParams, coriolis_matrix, forward_dynamics, gravity,
+from ..model.two_link import (ArmParams, coriolis_matrix, forward_dynamics, gravity,
                    inverse_dynamics, mass_matrix)
-from ..controllers import DEFAULT_GAINS
-from ..reference import paper_reference
-from ..simulate import output_times
+from ..laws.paper_kernels import DEFAULT_GAINS
+from ..model.reference import paper_reference
+from ..sim.engine import output_times
 
 __all__ = [
     "eq13_vdot",

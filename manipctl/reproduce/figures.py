@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import os
 
-from ..controllers import CONTROLLERS
+from ..laws.paper_kernels import CONTROLLERS
 from ..plots import plot_inputs, plot_overlay, plot_states
 from .scenarios import CONTROLLER_LABELS, SCENARIO_LABELS, SCENARIOS
 

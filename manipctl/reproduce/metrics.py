@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..simulate import SimulationResult
+from ..sim.engine import SimulationResult
 
 __all__ = [
     "trapezoid",

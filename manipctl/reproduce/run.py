@@ -19,7 +19,7 @@ import tempfile
 
 from tqdm import tqdm
 
-from ..controllers import CONTROLLERS
+from ..laws.paper_kernels import CONTROLLERS
 from . import analysis as _analysis
 from .animation import animate_arm
 from .errata import errata_markdown, errata_numbers, simulate_printed_eq14

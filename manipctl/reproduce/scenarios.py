@@ -29,9 +29,9 @@ import dataclasses
 
 import numpy as np
 
-from ..controllers import CONTROLLERS, DEFAULT_GAINS
-from ..reference import paper_reference
-from ..simulate import output_times, simulate
+from ..laws.paper_kernels import CONTROLLERS, DEFAULT_GAINS
+from ..model.reference import paper_reference
+from ..sim.engine import output_times, simulate
 
 __all__ = [
     "SCENARIOS",

@@ -140,7 +140,7 @@ class SimulationResult:
         -------
         matplotlib.figure.Figure
         """
-        from .plots import plot_states
+        from ..plots import plot_states
         return plot_states(self, **kwargs)
 
     def plot_inputs(self, **kwargs):
@@ -155,7 +155,7 @@ class SimulationResult:
         -------
         matplotlib.figure.Figure
         """
-        from .plots import plot_inputs
+        from ..plots import plot_inputs
         return plot_inputs(self, **kwargs)
 
 
@@ -193,7 +193,7 @@ def _stability_hint(scenario):
                 "initial state.")
     g = scenario.gains
     kd, kp, ki = g["kd"], g["kp"], g["ki"]
-    from .design.routh import routh_array
+    from ..design.routh import routh_array
     verdict = routh_array([1.0, kd, kp, ki])
     if verdict.classification == "stable":
         return (f"Routh says s^3 + {kd:g} s^2 + {kp:g} s + {ki:g} is stable, "

@@ -13,11 +13,11 @@ import control as ct
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .arm import ArmParams, total_energy
-from .blocks import arm_system
-from ._budget import Budget, WorkLimit
-from ._validate import real_number, real_vector
-from .errors import ManipctlWarning, SimulationError
+from ..model.two_link import ArmParams, total_energy
+from .block import arm_system
+from ._bounds import Budget, WorkLimit
+from .._validate import real_number, real_vector
+from ..errors import ManipctlWarning, SimulationError
 
 __all__ = ["simulate_free"]
 

@@ -50,8 +50,8 @@ from operator import itemgetter
 import control as ct
 import numpy as np
 
-from .arm import ArmParams, accel_terms, mass_terms
-from .reference import as_reference
+from ..model.two_link import ArmParams, accel_terms, mass_terms
+from ..model.reference import as_reference
 
 __all__ = [
     "arm_system",

@@ -25,13 +25,13 @@ import warnings
 
 import numpy as np
 
-from ._budget import Budget, integrate_bounded
-from ._validate import LIMITS, real_number, real_vector
-from .arm import ArmParams
-from .blocks import closed_loop
-from .controllers import CONTROLLERS, make_controller, validate_gains
-from .errors import ManipctlWarning, SimulationError
-from .reference import Reference, as_reference
+from ._bounds import Budget, integrate_bounded
+from .._validate import LIMITS, real_number, real_vector
+from ..model.two_link import ArmParams
+from .block import closed_loop
+from ..laws.paper_kernels import CONTROLLERS, make_controller, validate_gains
+from ..errors import ManipctlWarning, SimulationError
+from ..model.reference import Reference, as_reference
 from .result import SimulationResult, package_result
 
 __all__ = [

@@ -10,8 +10,8 @@ from __future__ import annotations
 import json
 import os
 
-from .cli_simulate import parse_float, parse_gains
-from .controllers import DEFAULT_GAINS
+from .simulate import parse_float, parse_gains
+from ..laws.paper_kernels import DEFAULT_GAINS
 
 __all__ = ["add_parser", "run_errortf", "run_compare"]
 
@@ -108,7 +108,7 @@ def run_errortf(args):
         If a gain is not a finite, non-negative number, or exceeds
         :data:`manipctl.controllers.GAIN_LIMIT`.
     """
-    from .linear import (analyze_error_tf, damping_table, error_tf,
+    from ..linear import (analyze_error_tf, damping_table, error_tf,
                          format_damping_table)
     kd = _nonnegative(args.kd, "--kd")
     kp = _nonnegative(args.kp, "--kp")
@@ -178,8 +178,8 @@ def run_compare(args):
     ValueError
         On bad gains, disturbances or plot path.
     """
-    from .controllers import validate_gains
-    from .linear import (exactness_check, harmonic_residual_check,
+    from ..laws.paper_kernels import validate_gains
+    from ..linear import (exactness_check, harmonic_residual_check,
                          linearization_check, lyapunov_check)
     gains = validate_gains(args.controller,
                            parse_gains(args.gains, args.controller))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .cli_simulate import parse_float
+from .simulate import parse_float
 
 __all__ = ["add_parser", "parse_jobs", "run"]
 
@@ -48,7 +48,7 @@ def add_parser(subparsers):
     -------
     argparse.ArgumentParser
     """
-    from .reproduce.run import DEFAULT_OUT
+    from ..reproduce.run import DEFAULT_OUT
     p = subparsers.add_parser(
         "reproduce", help="regenerate the paper's evaluation into a folder",
         description="Run the three controllers under the paper's case "
@@ -95,7 +95,7 @@ def run(args):
         without diverging (e.g. (c) with a payload beyond what ``kd``
         tolerates) is a result, not a failure: exit 0.
     """
-    from .reproduce.run import reproduce
+    from ..reproduce.run import reproduce
     jobs = parse_jobs(args.jobs)
     d = [parse_float(v, "--disturbance") for v in args.disturbance]
     payload = parse_float(args.payload, "--payload")

@@ -25,7 +25,7 @@ from numbers import Real
 
 import control as ct
 
-from .arm import (ArmParams, coriolis_apply_terms, gravity_terms,
+from ..model.two_link import (ArmParams, coriolis_apply_terms, gravity_terms,
                   mass_terms)
 
 __all__ = [

@@ -185,8 +185,8 @@ def run_routh(args):
     {"first_column": [1, 12, 20.166666666666668, 10], "sign_changes": 0, "rhp": 0, "jw": 0, "lhp": 3, "classification": "stable"}
     0
     """
-    from .design.polyparse import parse_polynomial
-    from .design.routh import routh_array
+    from ..design.polyparse import parse_polynomial
+    from ..design.routh import routh_array
 
     items = list(args.poly)
     poly = parse_polynomial(items[0] if len(items) == 1 else items)
@@ -245,9 +245,9 @@ def run_place(args):
     {"kd": 12, "kp": 21, "ki": 10, "verified": {"routh": "stable", "simulated": "decays", ...}}
     0
     """
-    from .controllers import GAIN_LIMIT
-    from .design.placement import gains_from_poles, verify_gains
-    from .design.polyparse import parse_complex
+    from ..laws.paper_kernels import GAIN_LIMIT
+    from ..design.placement import gains_from_poles, verify_gains
+    from ..design.polyparse import parse_complex
 
     items = []
     for text in args.poles:

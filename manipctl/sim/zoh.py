@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 
-from ._budget import Budget, integrate_bounded
-from .arm import mass_terms
-from .blocks import arm_system, reference_system
-from .controllers import make_controller
+from ._bounds import Budget, integrate_bounded
+from ..model.two_link import mass_terms
+from .block import arm_system, reference_system
+from ..laws.paper_kernels import make_controller
 from .result import package_result
 
 __all__ = ["run_sampled"]

@@ -18,10 +18,10 @@ __all__ = ["main", "build_parser", "CLIError"]
 
 #: Modules that contribute sub-commands, in the order of ``manipctl --help``.
 _COMMAND_MODULES = (
-    "manipctl.cli_simulate",
-    "manipctl.cli_linear",
-    "manipctl.cli_design",
-    "manipctl.cli_reproduce",
+    "manipctl.cli.simulate",
+    "manipctl.cli.linear",
+    "manipctl.cli.design",
+    "manipctl.cli.reproduce",
 )
 
 
@@ -54,7 +54,7 @@ def build_parser():
     -------
     argparse.ArgumentParser
     """
-    from . import __version__
+    from .. import __version__
     parser = _Parser(
         prog="manipctl",
         description="Robot-arm disturbance rejection with python-control "
@@ -83,7 +83,7 @@ def main(argv=None):
         Exit status: 0 on success, 2 on bad input, 1 on a failed run or an
         internal error (reported on one line, without a traceback).
     """
-    from .errors import ManipctlWarning
+    from ..errors import ManipctlWarning
 
     def show_warning(message, category, filename, lineno, file=None,
                      line=None):
@@ -99,7 +99,7 @@ def main(argv=None):
 
 def _run(argv):
     """Parse and dispatch; map every failure to one line and a status."""
-    from .errors import SimulationError
+    from ..errors import SimulationError
 
     try:
         args = build_parser().parse_args(argv)

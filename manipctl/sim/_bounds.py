@@ -10,7 +10,7 @@ import time as _time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .errors import SimulationError
+from ..errors import SimulationError
 
 __all__ = ["Budget", "WorkLimit", "bound_event", "integrate_bounded",
            "work_bound_advice"]

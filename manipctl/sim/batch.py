@@ -34,9 +34,9 @@ from numbers import Real
 import numpy as np
 
 from . import fast as _fast
-from ._validate import LIMITS, real_number, real_vector
-from .arm import ArmParams
-from .controllers import CONTROLLERS, validate_gains
+from .._validate import LIMITS, real_number, real_vector
+from ..model.two_link import ArmParams
+from ..laws.paper_kernels import CONTROLLERS, validate_gains
 
 
 # Trajectories a sweep may keep in memory (bytes); beyond it, ask first.
@@ -57,7 +57,7 @@ STATUS_TEXT = {_fast.DONE: "ok", _fast.DIVERGED: "diverged",
 
 
 def _sim():
-    return sys.modules["manipctl.simulate"]
+    return sys.modules["manipctl.sim.engine"]
 
 
 # ---------------------------------------------------------------------------
@@ -674,7 +674,7 @@ def _routh_verdict(kd, KP, KI):
     stable = (kd > 0) & (KI > 0) & (kd * KP > KI)
     text = "kd > 0, ki > 0, kd*kp > ki"
     try:  # the gain-design tools, if present, state the condition exactly
-        from .design.routh import routh_array
+        from ..design.routh import routh_array
         text = str(routh_array("s^3 + kd*s^2 + kp*s + ki").conditions)
     except Exception:  # noqa: BLE001 - optional, any failure keeps the text
         pass

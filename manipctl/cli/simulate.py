@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import os
 
-from .controllers import CONTROLLERS, DEFAULT_GAINS
+from ..laws.paper_kernels import CONTROLLERS, DEFAULT_GAINS
 
 __all__ = ["add_parser", "parse_gains", "parse_float", "run"]
 
@@ -150,7 +150,7 @@ def run(args):
     int
         Exit status.
     """
-    from .simulate import simulate
+    from ..sim.engine import simulate
     gains = parse_gains(args.gains, args.controller)
     d = [parse_float(v, "disturbance") for v in args.disturbance]
     x0 = [parse_float(v, "initial state") for v in args.initial_state]
@@ -182,7 +182,7 @@ def run(args):
         res.to_csv(args.csv)
         print(f"wrote {args.csv}")
     if args.plot:
-        from .plots import plot_overview
+        from ..plots import plot_overview
         fig = plot_overview(res)
         fig.savefig(args.plot)
         print(f"wrote {args.plot}")

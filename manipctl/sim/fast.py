@@ -45,13 +45,13 @@ import warnings
 
 import numpy as np
 
-from . import arm as _arm
-from . import controllers as _ctl
-from .arm import accel_terms, mass_terms
-from .controllers import (discontinuous_law, inverse_dynamics_law,
+from ..model import two_link as _arm
+from ..laws import paper_kernels as _ctl
+from ..model.two_link import accel_terms, mass_terms
+from ..laws.paper_kernels import (discontinuous_law, inverse_dynamics_law,
                           lyapunov_estimate_rate, lyapunov_law)
-from ._budget import work_bound_advice
-from .reference import QuinticMove, SetPoint, Sinusoid
+from ._bounds import work_bound_advice
+from ..model.reference import QuinticMove, SetPoint, Sinusoid
 
 __all__ = [
     "run_fast",
@@ -786,7 +786,7 @@ _fallback_warned = False
 def _note_fallback():
     global _fallback_warned
     if not HAVE_NUMBA and not _fallback_warned:
-        from .simulate import ManipctlWarning
+        from .engine import ManipctlWarning
         warnings.warn(
             "numba is not installed: the fast engine runs its integrator as "
             "plain Python (correct, but much slower). Install the 'fast' "
@@ -796,7 +796,7 @@ def _note_fallback():
 
 
 def _simulate_module():
-    return sys.modules["manipctl.simulate"]
+    return sys.modules["manipctl.sim.engine"]
 
 
 def _chunk_steps():

@@ -1,0 +1,1 @@
+"""Control laws: the ControlLaw object, the paper's laws and a registry."""

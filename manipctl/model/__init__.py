@@ -1,0 +1,1 @@
+"""Physics: arm models and reference trajectories."""

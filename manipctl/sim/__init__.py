@@ -1,0 +1,1 @@
+"""Simulation engines: scenario, block diagram, zero-order hold, fast, batch."""
