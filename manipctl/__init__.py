@@ -18,16 +18,16 @@ from .model.two_link import (ArmParams, coriolis_matrix, forward_dynamics,
 from .sim.block import (LeanInterconnect, acceleration_disturbance,
                      arm_system, closed_loop, connection_table,
                      lean_interconnect, reference_system)
-from .laws.paper_kernels import (CONTROLLERS, DEFAULT_GAINS,
-                          discontinuous_controller,
-                          inverse_dynamics_controller, lyapunov_controller,
-                          make_controller, validate_gains)
+from .laws import (CONTROLLERS, DEFAULT_GAINS, ControlLaw, available_laws,
+                   control_law, get_law, load_law, make_controller,
+                   register as register_law, validate_gains)
 from .model.reference import (QuinticMove, Reference, SetPoint, Sinusoid,
                         paper_reference)
 from .sim.free_motion import simulate_free
 from .errors import ManipctlWarning, SimulationError
 from .sim.result import SimulationResult
-from .sim.engine import ENGINES, Scenario, make_scenario, simulate
+from .sim.engine import ENGINES, simulate
+from .sim.scenario import Scenario, make_scenario
 
 from . import design
 from . import linear
@@ -51,9 +51,9 @@ __all__ = [
     "arm_system", "reference_system", "acceleration_disturbance",
     "closed_loop", "connection_table", "LeanInterconnect",
     "lean_interconnect",
-    "CONTROLLERS", "DEFAULT_GAINS", "inverse_dynamics_controller",
-    "lyapunov_controller", "discontinuous_controller", "make_controller",
-    "validate_gains",
+    "CONTROLLERS", "DEFAULT_GAINS", "make_controller", "validate_gains",
+    "control_law", "ControlLaw", "available_laws", "get_law", "load_law",
+    "register_law",
     "Reference", "Sinusoid", "SetPoint", "QuinticMove", "paper_reference",
     "simulate", "make_scenario", "Scenario", "SimulationResult",
     "SimulationError", "ManipctlWarning", "ENGINES", "simulate_free",

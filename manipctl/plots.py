@@ -16,7 +16,7 @@ _JOINT_COLOURS = ("tab:blue", "tab:orange")
 
 
 def _check_result(result):
-    from .sim.engine import SimulationResult
+    from .sim.result import SimulationResult
     if not isinstance(result, SimulationResult):
         raise TypeError(
             f"expected a SimulationResult, got {type(result).__name__}")

@@ -26,7 +26,8 @@ from manipctl.cli import main
 from manipctl.reproduce import (analysis, animation, errata, figures,
                                 metrics, report, run, scenarios)
 from manipctl.reproduce.report import TABLE_COLUMNS, round_value
-from manipctl.sim.engine import SimulationResult, output_times
+from manipctl.sim.result import SimulationResult
+from manipctl.sim.scenario import output_times
 
 TABLE_FILES = ("metrics.csv", "linear-checks.csv", "stability.csv",
                "results.json", "results.md", "errata.md", "index.md")

@@ -922,7 +922,7 @@ def _fmt_pole(p):
 
 def _invalid(reason):
     """An inapplicable final value: returned, and said aloud as a warning."""
-    from ..sim.engine import ManipctlWarning
+    from ..errors import ManipctlWarning
     warnings.warn(f"final value requested on an unstable system: {reason}",
                   ManipctlWarning, stacklevel=3)
     return FinalValue(None, False, reason)

@@ -443,7 +443,7 @@ def linearize_checked(sys, xeq, ueq=None, tol=1e-8, eps=1e-6):
     >>> linearize_checked(loop, x_eq).nstates
     6
     """
-    from ..sim.engine import ManipctlWarning
+    from ..errors import ManipctlWarning
     if not isinstance(sys, ct.NonlinearIOSystem):
         raise TypeError(
             f"sys must be a control.NonlinearIOSystem, got {type(sys).__name__}")

@@ -1,1 +1,40 @@
-"""Physics: arm models and reference trajectories."""
+"""Physics: arm models and reference trajectories (the bottom layer).
+
+An *arm model* is any object with ``n`` (joints), ``mass(q)``,
+``coriolis(q, dq)``, ``gravity(q)`` and ``acceleration(q, dq, f)``;
+:class:`~manipctl.model.two_link.ArmParams` is the paper's 2-link arm.
+"""
+
+from .two_link import ArmParams
+
+__all__ = ["ArmParams", "as_arm_model"]
+
+
+def as_arm_model(value, name="arm"):
+    """Check that `value` is an arm model (None: the Table I arm).
+
+    Parameters
+    ----------
+    value : arm model or None
+        An :class:`ArmParams` or any object with the model interface.
+    name : str
+        Argument name for the error message.
+
+    Returns
+    -------
+    arm model
+
+    Raises
+    ------
+    TypeError
+        If `value` lacks the model interface.
+    """
+    if value is None:
+        return ArmParams()
+    missing = [m for m in ("mass", "coriolis", "gravity", "acceleration", "n")
+               if not hasattr(value, m)]
+    if missing:
+        raise TypeError(
+            f"{name} must be an ArmParams (or an arm model with n, mass, "
+            f"coriolis, gravity, acceleration), got {type(value).__name__}")
+    return value

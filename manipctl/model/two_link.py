@@ -34,6 +34,7 @@ with :math:`h = -a_2 \\sin q_2`.  ``C`` is the Christoffel form, so
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from numbers import Real
 
@@ -176,6 +177,82 @@ class ArmParams:
         I2 = (self.I2 + self.m2 * (self.lc2 - lc2) ** 2
               + mp * (self.l2 - lc2) ** 2)
         return dataclasses.replace(self, m2=m2, lc2=lc2, I2=I2, payload=0.0)
+
+    # -- the model interface every control law sees (``arm`` argument) ----
+    #: Number of joints.
+    n = 2
+
+    @functools.cached_property
+    def _k(self):
+        return self.lumped()
+
+    def constants(self):
+        """The lumped constants as a float array (what compiled engines read).
+
+        Returns
+        -------
+        ndarray, shape (5,)
+        """
+        return np.array(self._k)
+
+    def mass(self, q):
+        """D(q), eq. 1, without argument checks (the control laws' hot path).
+
+        Parameters
+        ----------
+        q : ndarray, shape (2,)
+            Joint angles in rad.
+
+        Returns
+        -------
+        ndarray, shape (2, 2)
+        """
+        d11, d12, d22 = mass_terms(self._k, q[1])
+        return np.array([[d11, d12], [d12, d22]])
+
+    def coriolis(self, q, dq):
+        """The matrix C(q, q') of eq. 1 (Christoffel form), without checks.
+
+        Parameters
+        ----------
+        q, dq : ndarray, shape (2,)
+            Joint angles (rad) and velocities (rad/s).
+
+        Returns
+        -------
+        ndarray, shape (2, 2)
+        """
+        h = -self._k[1] * math.sin(q[1])
+        return np.array([[h * dq[1], h * (dq[0] + dq[1])], [-h * dq[0], 0.0]])
+
+    def gravity(self, q):
+        """G(q) of eq. 1, without argument checks.
+
+        Parameters
+        ----------
+        q : ndarray, shape (2,)
+            Joint angles in rad.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+        """
+        return np.array(gravity_terms(self._k, q[0], q[1]))
+
+    def acceleration(self, q, dq, f):
+        """q'' = D^-1 (f - C q' - G) for total torque `f`, without checks.
+
+        Parameters
+        ----------
+        q, dq, f : ndarray, shape (2,)
+            Joint angles, velocities and the applied torque ``u + d``.
+
+        Returns
+        -------
+        ndarray, shape (2,)
+        """
+        return np.array(accel_terms(self._k, q[0], q[1], dq[0], dq[1],
+                                    f[0], f[1]))
 
     def lumped(self):
         """Return the lumped constants ``(a1, a2, a3, b1, b2)`` of the model.

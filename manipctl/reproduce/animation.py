@@ -16,7 +16,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from ..model.two_link import ArmParams, forward_kinematics
-from ..sim.engine import SimulationResult
+from ..sim.result import SimulationResult
 
 __all__ = ["animate_arm", "frame_indices"]
 

@@ -18,7 +18,7 @@ from ..model.two_link import (ArmParams, coriolis_matrix, forward_dynamics, grav
                    inverse_dynamics, mass_matrix)
 from ..laws.paper_kernels import DEFAULT_GAINS
 from ..model.reference import paper_reference
-from ..sim.engine import output_times
+from ..sim.scenario import output_times
 
 __all__ = [
     "eq13_vdot",

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sim.engine import SimulationResult
+from ..sim.result import SimulationResult
 
 __all__ = [
     "trapezoid",

@@ -31,7 +31,8 @@ import numpy as np
 
 from ..laws.paper_kernels import CONTROLLERS, DEFAULT_GAINS
 from ..model.reference import paper_reference
-from ..sim.engine import output_times, simulate
+from ..sim.engine import simulate
+from ..sim.scenario import output_times
 
 __all__ = [
     "SCENARIOS",

@@ -50,8 +50,9 @@ from operator import itemgetter
 import control as ct
 import numpy as np
 
-from ..model.two_link import ArmParams, accel_terms, mass_terms
+from ..model import as_arm_model
 from ..model.reference import as_reference
+from ..model.two_link import ArmParams, accel_terms
 
 __all__ = [
     "arm_system",
@@ -63,8 +64,10 @@ __all__ = [
     "lean_interconnect",
 ]
 
-_Q = ["q[0]", "q[1]"]
-_DQ = ["dq[0]", "dq[1]"]
+
+
+def _vec(name, n):
+    return [f"{name}[{i}]" for i in range(n)]
 
 
 def arm_system(params=None, name="arm"):
@@ -88,25 +91,34 @@ def arm_system(params=None, name="arm"):
     -------
     control.NonlinearIOSystem
     """
-    if params is None:
-        params = ArmParams()
-    if not isinstance(params, ArmParams):
-        raise TypeError(
-            f"params must be an ArmParams, got {type(params).__name__}")
-    k = params.lumped()
+    params = as_arm_model(params, "params")
+    n = params.n
+    if isinstance(params, ArmParams):
+        k = params.lumped()
 
-    def updfcn(t, x, u, _params):
-        a1, a2 = accel_terms(k, x[0], x[1], x[2], x[3],
-                             u[0] + u[2], u[1] + u[3])
-        return (x[2], x[3], a1, a2)
+        def updfcn(t, x, u, _params):
+            a1, a2 = accel_terms(k, x[0], x[1], x[2], x[3],
+                                 u[0] + u[2], u[1] + u[3])
+            return (x[2], x[3], a1, a2)
+        scalar = True
+    else:
+        acceleration = params.acceleration
+
+        def updfcn(t, x, u, _params):
+            x = np.asarray(x, dtype=float)
+            u = np.asarray(u, dtype=float)
+            return np.concatenate(
+                [x[n:], acceleration(x[:n], x[n:], u[:n] + u[n:])])
+        scalar = False
 
     # No output function: the outputs are the states, so they do not depend
     # on the inputs (no feedthrough), which lets the lean interconnect
     # evaluate the loop in one pass.
-    sys = ct.nlsys(updfcn, None, states=["q1", "q2", "dq1", "dq2"],
-                   inputs=["tau[0]", "tau[1]", "d[0]", "d[1]"],
-                   outputs=_Q + _DQ, name=name)
-    sys.scalar_io = True
+    sys = ct.nlsys(updfcn, None,
+                   states=[f"{s}{i + 1}" for s in ("q", "dq") for i in range(n)],
+                   inputs=_vec("tau", n) + _vec("d", n),
+                   outputs=_vec("q", n) + _vec("dq", n), name=name)
+    sys.scalar_io = scalar
     sys.arm_params = params
     return sys
 
@@ -132,14 +144,15 @@ def reference_system(reference=None, name="reference"):
     """
     reference = as_reference(reference)
     evaluate = reference.evaluate
+    n = len(evaluate(0.0)[0])
 
     def outfcn(t, x, u, _params):
         qd, dqd, ddqd = evaluate(t)
         return (*qd, *dqd, *ddqd)
 
     sys = ct.nlsys(None, outfcn, inputs=0,
-                   outputs=["qd[0]", "qd[1]", "dqd[0]", "dqd[1]",
-                            "ddqd[0]", "ddqd[1]"], name=name)
+                   outputs=_vec("qd", n) + _vec("dqd", n) + _vec("ddqd", n),
+                   name=name)
     sys.scalar_io = True
     sys.reference = reference
     return sys
@@ -168,20 +181,16 @@ def acceleration_disturbance(params=None, name="disturbance"):
     -------
     control.NonlinearIOSystem
     """
-    if params is None:
-        params = ArmParams()
-    if not isinstance(params, ArmParams):
-        raise TypeError(
-            f"params must be an ArmParams, got {type(params).__name__}")
-    k = params.lumped()
+    params = as_arm_model(params, "params")
+    n = params.n
+    mass = params.mass
 
     def outfcn(t, x, u, _params):
-        d11, d12, d22 = mass_terms(k, u[3])
-        return (d11 * u[0] + d12 * u[1], d12 * u[0] + d22 * u[1])
+        u = np.asarray(u, dtype=float)
+        return mass(u[n:]) @ u[:n]
 
-    sys = ct.nlsys(None, outfcn, inputs=["delta[0]", "delta[1]"] + _Q,
-                   outputs=["d[0]", "d[1]"], name=name)
-    sys.scalar_io = True
+    sys = ct.nlsys(None, outfcn, inputs=_vec("delta", n) + _vec("q", n),
+                   outputs=_vec("d", n), name=name)
     return sys
 
 
@@ -228,8 +237,9 @@ def closed_loop(controller, arm=None, reference=None,
     plant = arm if isinstance(arm, ct.NonlinearIOSystem) else arm_system(arm)
     ref = reference_system(reference)
     systems = [ref, plant, controller]
+    n = plant.noutputs // 2
     if disturbance == "torque":
-        inputs = ["d[0]", "d[1]"]
+        inputs = _vec("d", n)
     else:
         arm_params = getattr(plant, "arm_params", None)
         if arm_params is None:
@@ -237,9 +247,9 @@ def closed_loop(controller, arm=None, reference=None,
                 "disturbance='acceleration' needs the arm's inertia: give arm "
                 "as an ArmParams (or a system from arm_system)")
         systems.append(acceleration_disturbance(arm_params))
-        inputs = ["delta[0]", "delta[1]"]
-    outputs = (_Q + _DQ + ["qd[0]", "qd[1]", "dqd[0]", "dqd[1]",
-                           "tau[0]", "tau[1]"])
+        inputs = _vec("delta", n)
+    outputs = [f"{s}[{i}]" for s in ("q", "dq", "qd", "dqd", "tau")
+               for i in range(n)]
     sys = lean_interconnect(
         ct.interconnect(systems, inputs=inputs, outputs=outputs, name=name))
     sys.arm_params = getattr(plant, "arm_params", None)

@@ -786,7 +786,7 @@ _fallback_warned = False
 def _note_fallback():
     global _fallback_warned
     if not HAVE_NUMBA and not _fallback_warned:
-        from .engine import ManipctlWarning
+        from ..errors import ManipctlWarning
         warnings.warn(
             "numba is not installed: the fast engine runs its integrator as "
             "plain Python (correct, but much slower). Install the 'fast' "

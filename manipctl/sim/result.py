@@ -7,7 +7,7 @@ import dataclasses
 import control as ct
 import numpy as np
 
-__all__ = ["SimulationResult", "package_result", "controller_state_names"]
+__all__ = ["SimulationResult", "package_result"]
 
 
 @dataclasses.dataclass
@@ -78,10 +78,43 @@ class SimulationResult:
         return self.dq - self.dqd
 
     @property
+    def n_joints(self):
+        """Number of joints (int)."""
+        return self.q.shape[0]
+
+    def state(self, name):
+        """The law's state vector `name` over time, e.g. ``res.state('z')``.
+
+        Parameters
+        ----------
+        name : str
+            One of the law's state names.
+
+        Returns
+        -------
+        ndarray, shape (size, N)
+
+        Raises
+        ------
+        ValueError
+            If the law has no state of that name.
+        """
+        rows = [i for i, c in enumerate(self.controller_state_names)
+                if c.rstrip("0123456789") == name]
+        if not rows:
+            have = sorted({c.rstrip("0123456789")
+                           for c in self.controller_state_names})
+            raise ValueError(
+                f"the law {self.controller!r} has no state {name!r}; its "
+                f"states: {', '.join(have) or 'none'}")
+        return self.controller_states[rows]
+
+    @property
     def dhat(self):
-        """Disturbance estimate of controller (b), shape (2, N), else None."""
-        if self.controller == "lyapunov":
-            return self.controller_states
+        """The law's disturbance estimate ``dhat`` (N m), shape (n, N), else None."""
+        names = [c.rstrip("0123456789") for c in self.controller_state_names]
+        if "dhat" in names:
+            return self.state("dhat")
         return None
 
     def summary(self, last=2.0):
@@ -109,8 +142,8 @@ class SimulationResult:
     def to_csv(self, path):
         """Write the run as CSV.
 
-        Columns ``t,q1,q2,dq1,dq2,q1_des,q2_des,u1,u2`` then the controller's
-        states (``z1,z2`` or ``dhat1,dhat2``).
+        Columns ``t,q1..qn,dq1..dqn,q1_des..qn_des,u1..un`` then the
+        law's states (``z1,z2`` or ``dhat1,dhat2``, ...).
 
         Parameters
         ----------
@@ -121,8 +154,12 @@ class SimulationResult:
         -------
         None
         """
-        header = ["t", "q1", "q2", "dq1", "dq2", "q1_des", "q2_des",
-                  "u1", "u2"] + list(self.controller_state_names)
+        n = self.n_joints
+        header = (["t"] + [f"q{i + 1}" for i in range(n)]
+                  + [f"dq{i + 1}" for i in range(n)]
+                  + [f"q{i + 1}_des" for i in range(n)]
+                  + [f"u{i + 1}" for i in range(n)]
+                  + list(self.controller_state_names))
         data = np.vstack([self.t, self.q, self.dq, self.qd, self.u,
                           self.controller_states]).T
         np.savetxt(path, data, delimiter=",", header=",".join(header),
@@ -159,51 +196,6 @@ class SimulationResult:
         return plot_inputs(self, **kwargs)
 
 
-def controller_state_names(controller):
-    """Names of a law's controller states in results and CSV files.
-
-    Parameters
-    ----------
-    controller : str
-        Controller name.
-
-    Returns
-    -------
-    list of str
-    """
-    return {"inverse-dynamics": ["z1", "z2"],
-            "lyapunov": ["dhat1", "dhat2"]}.get(controller, [])
-
-
-def _stability_hint(scenario):
-    """Explain a divergence by the linear verdict on the gains, if there is one."""
-    if scenario.controller == "discontinuous":
-        dnorm = float(np.hypot(*scenario.disturbance))
-        if dnorm >= scenario.gains["kd"]:
-            return (f"||d|| = {dnorm:.4g} >= kd = {scenario.gains['kd']:.4g}: "
-                    "the switching gain cannot dominate the disturbance "
-                    "(eq. 21 needs ||d|| < kd).")
-        return ("||d|| < kd, so sigma should reach zero; look at the payload "
-                "(model mismatch acts as an extra disturbance) or the "
-                "initial state.")
-    if scenario.controller != "inverse-dynamics":
-        return ("The Lyapunov analysis guarantees convergence for any "
-                "positive gains of this law with a constant d; look at the "
-                "payload (a configuration-dependent disturbance) or the "
-                "initial state.")
-    g = scenario.gains
-    kd, kp, ki = g["kd"], g["kp"], g["ki"]
-    from ..design.routh import routh_array
-    verdict = routh_array([1.0, kd, kp, ki])
-    if verdict.classification == "stable":
-        return (f"Routh says s^3 + {kd:g} s^2 + {kp:g} s + {ki:g} is stable, "
-                "so the divergence is nonlinear (model mismatch or a large "
-                "disturbance).")
-    return (f"Routh verdict on eq. 6, s^3 + {kd:g} s^2 + {kp:g} s + {ki:g}: "
-            f"{verdict.classification} ({verdict.rhp} right-half-plane roots; "
-            f"stability needs kd*kp > ki, here {kd * kp:g} vs {ki:g}).")
-
-
 def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
                    message=""):
     """Assemble a :class:`SimulationResult` from engine arrays.
@@ -231,26 +223,29 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
     -------
     SimulationResult
     """
+    n = scenario.n_joints
+    law = scenario.law
     qd, dqd, _ = scenario.reference.sample(t)
-    names = controller_state_names(scenario.controller)
+    names = law.column_names(n)
     if diverged_time is not None:
         message = (f"diverged: a state left +-{scenario.state_bound:g} at "
-                   f"t = {diverged_time:.6g} s. {_stability_hint(scenario)}")
+                   f"t = {diverged_time:.6g} s. {law.hint(scenario)}")
     d = scenario.disturbance
     inputs = np.repeat(d[:, None], t.size, axis=1)
-    outputs = np.vstack([x[:4], qd, dqd, u])
-    labels = ["q[0]", "q[1]", "dq[0]", "dq[1]", "qd[0]", "qd[1]",
-              "dqd[0]", "dqd[1]", "tau[0]", "tau[1]"]
-    in_labels = (["d[0]", "d[1]"] if scenario.disturbance_mode == "torque"
-                 else ["delta[0]", "delta[1]"])
+    outputs = np.vstack([x[:2 * n], qd, dqd, u])
+    labels = [f"{s}[{i}]" for s in ("q", "dq", "qd", "dqd", "tau")
+              for i in range(n)]
+    dname = "d" if scenario.disturbance_mode == "torque" else "delta"
+    in_labels = [f"{dname}[{i}]" for i in range(n)]
     response = ct.TimeResponseData(
         t, outputs, x, inputs, output_labels=labels,
-        state_labels=["q1", "q2", "dq1", "dq2"] + names,
+        state_labels=[f"{s}{i + 1}" for s in ("q", "dq") for i in range(n)]
+        + names,
         input_labels=in_labels, title=f"{scenario.controller} closed loop",
         sysname=scenario.controller, success=True, message=message)
     return SimulationResult(
-        t=t, q=x[:2], dq=x[2:4], qd=qd, dqd=dqd, u=u,
-        controller_states=x[4:], controller_state_names=names,
+        t=t, q=x[:n], dq=x[n:2 * n], qd=qd, dqd=dqd, u=u,
+        controller_states=x[2 * n:], controller_state_names=names,
         controller=scenario.controller, gains=dict(scenario.gains),
         disturbance=d.copy(), response=response,
         diverged=diverged_time is not None, diverged_time=diverged_time,

@@ -12,17 +12,16 @@ import math
 
 import numpy as np
 
+from .._compat import bound_functions
 from ._bounds import Budget, integrate_bounded
-from ..model.two_link import mass_terms
 from .block import arm_system, reference_system
-from ..laws.paper_kernels import make_controller
 from .result import package_result
 
 __all__ = ["run_sampled"]
 
 
 def run_sampled(scenario):
-    """Zero-order-hold loop for the exact discontinuous law (eq. 21).
+    """Zero-order-hold loop of a sampled law (the exact eq. 21, ``eps = 0``).
 
     At each sample instant t_k the controller reads the arm and the
     reference and its torque is held on [t_k, t_k+1), over which the arm is
@@ -32,8 +31,8 @@ def run_sampled(scenario):
     Parameters
     ----------
     scenario : Scenario
-        A validated run with ``controller = 'discontinuous'`` and ``eps = 0``
-        (see :func:`manipctl.simulate.make_scenario`).
+        A validated run of a law that is sampled for its gains (see
+        :func:`manipctl.make_scenario`).
 
     Returns
     -------
@@ -45,15 +44,13 @@ def run_sampled(scenario):
     SimulationError
         If the solver fails between samples or a work bound is exceeded.
     """
-    ctrl = make_controller(scenario.controller, scenario.gains,
-                           model=scenario.model,
-                           sample_time=scenario.sample_time)
-    plant = arm_system(scenario.arm)
-    ref = reference_system(scenario.reference)
-    for block in (ctrl, plant, ref):
-        block._update_params(None)
+    ctrl = scenario.law.system(scenario.gains, model=scenario.model,
+                               sample_time=scenario.sample_time)
+    _, ctrl_out = bound_functions(ctrl)
+    plant_rhs, _ = bound_functions(arm_system(scenario.arm))
+    _, ref_out = bound_functions(reference_system(scenario.reference))
     d = scenario.disturbance
-    k_true = scenario.arm.lumped()
+    n = scenario.n_joints
     accel_mode = scenario.disturbance_mode == "acceleration"
     T = scenario.sample_time
     n_samples = max(1, int(math.ceil(scenario.t_final / T - 1e-9)))
@@ -62,8 +59,9 @@ def run_sampled(scenario):
                      scenario.t_final)
 
     def control(t, x):
-        r = ref._out(t, (), ())
-        return ctrl._out(t, (), np.concatenate([x[:4], r]))
+        # the controller's inputs in its order: qd, dqd, ddqd, q, dq
+        return np.asarray(ctrl_out(t, (), np.concatenate(
+            [ref_out(t, (), ()), x[:2 * n]])), dtype=float)
 
     x = scenario.x0.copy()
     ts, xs, us = [], [], []
@@ -73,15 +71,11 @@ def run_sampled(scenario):
         tk = k * T
         t_next = min((k + 1) * T, scenario.t_final)
         u = control(tk, x)
-        if accel_mode:
-            d11, d12, d22 = mass_terms(k_true, x[1])
-            d_now = (d11 * d[0] + d12 * d[1], d12 * d[0] + d22 * d[1])
-        else:
-            d_now = d
-        held = np.array([u[0], u[1], d_now[0], d_now[1]])
+        d_now = scenario.arm.mass(x[:n]) @ d if accel_mode else d
+        held = np.concatenate([u, d_now])
 
         def fun(t, xx, held=held):
-            return plant._rhs(t, xx, held)
+            return plant_rhs(t, xx, held)
 
         inside = []
         while j < t_eval.size and t_eval[j] < t_next - 1e-12:

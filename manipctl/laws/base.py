@@ -1,0 +1,620 @@
+"""The control-law contract: a law written once, run by every engine.
+
+A law is a torque function of the measured state, the reference, its own
+states, its gains and the *controller's model* of the arm::
+
+    import manipctl as mc
+
+    @mc.control_law(name="pid-gravity", gains={"kp": 100.0, "kd": 20.0, "ki": 5.0},
+                    states=("z",))
+    def pid_gravity(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        return arm.gravity(q) + k.kp * (qd - q) + k.kd * (dqd - dq) + k.ki * xc
+
+    @pid_gravity.rate
+    def _(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        return qd - q
+
+========  ==============================================================
+argument  meaning
+========  ==============================================================
+t         time in s
+q, dq     measured joint angles (rad) and velocities (rad/s), 1-D arrays
+qd, dqd,  reference, its velocity and acceleration, 1-D arrays
+ddqd
+xc        the law's own states: for ``states=("z",)`` one entry per joint;
+          for two names ``2 n`` entries, in order (``xc[:n]``, ``xc[n:]``)
+k         the gains by attribute (``k.kp``); a named tuple
+arm       the controller's model: ``arm.mass(q)`` (D), ``arm.coriolis(q,
+          dq)`` (the C matrix), ``arm.gravity(q)`` (G), ``arm.n`` (joints)
+========  ==============================================================
+
+The torque function returns the torque vector; the rate function (only for a
+law with states) returns ``d xc / dt`` with the shape of ``xc``.  Written in
+plain numpy arithmetic on these arguments, the same two functions run in
+the block diagram (python-control), the zero-order-hold loop and, compiled
+by numba, in the fast engine and in sweeps.  Engines never ask for a law by
+name: what differs between laws (sampling, warnings, advice, a linear error
+model) is asked of the :class:`ControlLaw` object.
+"""
+
+from __future__ import annotations
+
+import collections
+import keyword
+import math
+import re
+import sys
+from numbers import Real
+
+import numpy as np
+
+__all__ = ["ControlLaw", "control_law", "GAIN_LIMIT", "SIGNALS"]
+
+#: Largest gain accepted (beyond it the closed loop is numerically stiff
+#: beyond any use, and products of gains overflow).
+GAIN_LIMIT = 1e8
+
+#: Input signal groups of every controller block, in order.
+SIGNALS = ("qd", "dqd", "ddqd", "q", "dq")
+
+_NAME = re.compile(r"^[a-z][a-z0-9]*(-[a-z0-9]+)*$")
+
+
+def _identifier(name):
+    return re.sub(r"\W", "_", name)
+
+
+class ControlLaw:
+    """A control law: torque and state-rate functions, gains and states.
+
+    Made by :func:`control_law`; see the module docstring for the contract.
+
+    Parameters
+    ----------
+    name : str
+        Lower-case name with hyphens (``'pid-gravity'``); the CLI and the
+        registry use it.
+    torque : callable
+        ``torque(t, q, dq, qd, dqd, ddqd, xc, k, arm) -> tau``.
+    gains : dict
+        Gain names and their default values.
+    states : tuple
+        Names of the law's state vectors, one entry per joint each; a pair
+        ``(name, size)`` is a vector of fixed size (e.g. parameter estimates).
+    description : str
+        One line for ``manipctl laws`` and reports.
+    nonnegative : tuple of str
+        Gains that may be zero (every other gain must be positive).
+    sampled : callable, optional
+        ``sampled(k) -> bool``: whether, for gains `k`, the law is run as a
+        sampled controller (zero-order hold, period ``sample_time``).  Use
+        it for discontinuous laws, which adaptive solvers cannot integrate.
+    label : str, optional
+        Short label for figures (default: `name`).
+
+    Attributes
+    ----------
+    rate_function : callable or None
+        The state-rate function set by :meth:`rate`.
+    error_model : callable or None
+        The linear error model set by :meth:`linear_model`.
+    """
+
+    def __init__(self, name, torque, gains, states=(), *, description="",
+                 nonnegative=(), sampled=None, label=None):
+        if not isinstance(name, str) or not _NAME.match(name):
+            raise ValueError(
+                f"law name must be lower-case words joined by '-', like "
+                f"'pid-gravity'; got {name!r}")
+        if not callable(torque):
+            raise TypeError(f"torque must be a function, got {torque!r}")
+        if not isinstance(gains, dict):
+            raise TypeError(
+                f"gains must be a dict of name -> default value, got "
+                f"{type(gains).__name__}")
+        for g in gains:
+            if not isinstance(g, str) or not g.isidentifier() \
+                    or keyword.iskeyword(g) or g.startswith("_"):
+                raise ValueError(
+                    f"gain name {g!r} of law {name!r} must be a Python "
+                    "identifier (letters, digits, '_'; not starting with '_')")
+        if isinstance(states, str):
+            states = (states,)
+        states, sizes = _state_spec(name, states)
+        if len(set(states)) != len(states):
+            raise ValueError(f"state names of law {name!r} repeat: {states}")
+        nonnegative = tuple(nonnegative)
+        for g in nonnegative:
+            if g not in gains:
+                raise ValueError(
+                    f"nonnegative names {g!r}, which is not a gain of {name!r}")
+        self.name = name
+        self.torque = torque
+        self.states = states
+        self._sizes = sizes
+        self.description = description
+        self.nonnegative = nonnegative
+        self.label = label or name
+        self._sampled = sampled
+        self.rate_function = None
+        self.error_model = None
+        self._checks = []
+        self._hint = None
+        self._advice = None
+        # a validation pass on the defaults, so a bad default fails here
+        self.default_gains = {}
+        self.default_gains = self.validate_gains(dict(gains), merge=False)
+        self.Gains = self._gains_class(torque)
+
+    # -- the contract ------------------------------------------------------
+    def rate(self, fn):
+        """Decorator: set the rate function ``d xc/dt`` of the law's states.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(t, q, dq, qd, dqd, ddqd, xc, k, arm) -> dxc``.
+
+        Returns
+        -------
+        callable
+            `fn`, unchanged.
+        """
+        if not self.states:
+            raise ValueError(
+                f"law {self.name!r} has no states, so it has no rate function")
+        if not callable(fn):
+            raise TypeError(f"rate must be a function, got {fn!r}")
+        self.rate_function = fn
+        return fn
+
+    def linear_model(self, fn):
+        """Decorator: declare the law's linear error model.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(gains, **options) -> control.TransferFunction``: the
+            per-joint transfer function from a constant disturbance to the
+            tracking error for the complete gain dict `gains`.
+
+        Returns
+        -------
+        callable
+            `fn`, unchanged.
+        """
+        if not callable(fn):
+            raise TypeError(f"linear_model must be a function, got {fn!r}")
+        self.error_model = fn
+        return fn
+
+    def scenario_check(self, fn):
+        """Decorator: a check run on every validated scenario of this law.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(scenario) -> str or None``: a warning text, or None.
+
+        Returns
+        -------
+        callable
+        """
+        self._checks.append(fn)
+        return fn
+
+    def divergence_hint(self, fn):
+        """Decorator: explain a diverged run of this law.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(scenario) -> str``.
+
+        Returns
+        -------
+        callable
+        """
+        self._hint = fn
+        return fn
+
+    def work_advice(self, fn):
+        """Decorator: what to try when a run of this law exceeds its work bound.
+
+        Parameters
+        ----------
+        fn : callable
+            ``fn(scenario) -> str or None`` (None: the generic advice).
+
+        Returns
+        -------
+        callable
+        """
+        self._advice = fn
+        return fn
+
+    # -- what engines ask --------------------------------------------------
+    @property
+    def gain_names(self):
+        """The gain names, in declaration order (tuple of str)."""
+        return tuple(self.default_gains)
+
+    def n_states(self, n_joints):
+        """Number of controller states on an arm of `n_joints` joints.
+
+        Parameters
+        ----------
+        n_joints : int
+
+        Returns
+        -------
+        int
+        """
+        return sum(n_joints if size is None else size for size in self._sizes)
+
+    def _state_slots(self, n_joints):
+        for s, size in zip(self.states, self._sizes):
+            yield s, n_joints if size is None else size
+
+    def state_labels(self, n_joints):
+        """python-control labels of the states: ``['z[0]', 'z[1]', ...]``.
+
+        Parameters
+        ----------
+        n_joints : int
+
+        Returns
+        -------
+        list of str
+        """
+        return [f"{s}[{i}]" for s, m in self._state_slots(n_joints)
+                for i in range(m)]
+
+    def column_names(self, n_joints):
+        """CSV column names of the states: ``['z1', 'z2', ...]``.
+
+        Parameters
+        ----------
+        n_joints : int
+
+        Returns
+        -------
+        list of str
+        """
+        return [f"{s}{i + 1}" for s, m in self._state_slots(n_joints)
+                for i in range(m)]
+
+    def is_sampled(self, gains):
+        """Whether the law runs as a sampled (zero-order-hold) controller.
+
+        Parameters
+        ----------
+        gains : dict
+            A complete gain set.
+
+        Returns
+        -------
+        bool
+        """
+        if self._sampled is None:
+            return False
+        return bool(self._sampled(self.gains_tuple(gains)))
+
+    def gains_tuple(self, gains):
+        """The gains as the named tuple the law functions receive.
+
+        Parameters
+        ----------
+        gains : dict
+            A complete gain set.
+
+        Returns
+        -------
+        tuple
+        """
+        return self.Gains(*(float(gains[g]) for g in self.gain_names))
+
+    def validate_gains(self, gains=None, merge=True):
+        """Merge `gains` into the defaults and check them.
+
+        Parameters
+        ----------
+        gains : dict, optional
+            Gains to override, by name.
+        merge : bool
+            Start from the defaults (True) or from nothing.
+
+        Returns
+        -------
+        dict
+            The complete gain set as floats.
+
+        Raises
+        ------
+        ValueError
+            For an unknown name, a value that is not finite, not positive
+            (zero allowed for the law's `nonnegative` gains) or above
+            :data:`GAIN_LIMIT`.
+        TypeError
+            If `gains` is not a dict or a value is not a real number.
+        """
+        merged = dict(self.default_gains) if merge else {}
+        if gains is None:
+            gains = {}
+        if not isinstance(gains, dict):
+            raise TypeError(
+                f"gains must be a dict of name -> number, got {type(gains).__name__}")
+        allowed = self.default_gains if merge else gains
+        for name, value in gains.items():
+            if name not in allowed:
+                raise ValueError(
+                    f"unknown gain {name!r} for controller {self.name!r}; "
+                    f"allowed: {', '.join(allowed) or 'none'}")
+            if isinstance(value, bool) or not isinstance(value, Real):
+                raise TypeError(
+                    f"gain {name} must be a real number, got {value!r}")
+            try:
+                value = float(value)
+            except OverflowError:
+                raise ValueError(
+                    f"gain {name} is too large: at most {GAIN_LIMIT:g}") from None
+            if not math.isfinite(value):
+                raise ValueError(f"gain {name} must be finite, got {value}")
+            if abs(value) > GAIN_LIMIT:
+                raise ValueError(
+                    f"gain {name} = {value:g} is too large: at most {GAIN_LIMIT:g}")
+            if name in self.nonnegative:
+                if value < 0:
+                    raise ValueError(
+                        f"gain {name} must be >= 0, got {value}")
+            elif value <= 0:
+                raise ValueError(f"gain {name} must be positive, got {value}")
+            merged[name] = value
+        return merged
+
+    def check(self, scenario):
+        """Warnings the law raises on a validated scenario.
+
+        Parameters
+        ----------
+        scenario : Scenario
+
+        Returns
+        -------
+        list of str
+        """
+        return [w for w in (fn(scenario) for fn in self._checks) if w]
+
+    def hint(self, scenario):
+        """Why a run of this law may have diverged (text for the message).
+
+        Parameters
+        ----------
+        scenario : Scenario
+
+        Returns
+        -------
+        str
+        """
+        if self._hint is not None:
+            return self._hint(scenario)
+        return ("look at the gains, the payload (model mismatch acts as an "
+                "extra disturbance) and the initial state.")
+
+    def advice(self, scenario):
+        """What to try when a run of this law exceeds its work bound.
+
+        Parameters
+        ----------
+        scenario : Scenario
+
+        Returns
+        -------
+        str
+        """
+        text = self._advice(scenario) if self._advice is not None else None
+        return text or (
+            "the solver is stalling (a stiff closed loop: very large gains?) "
+            "or the horizon is long: loosen rtol/atol, shorten t_final or "
+            "raise max_rhs_evals / max_wall_time")
+
+    @property
+    def has_linear_model(self):
+        """True if the law declares a linear error model (bool)."""
+        return self.error_model is not None
+
+    def error_tf(self, gains=None, **options):
+        """The law's per-joint linear error model for `gains`.
+
+        Parameters
+        ----------
+        gains : dict, optional
+            Gains overriding the defaults.
+        **options
+            Passed to the law's model (e.g. the freezing point ``q_star``).
+
+        Returns
+        -------
+        control.TransferFunction
+
+        Raises
+        ------
+        ValueError
+            If the law declares no linear model.
+        """
+        if self.error_model is None:
+            raise ValueError(
+                f"controller {self.name!r} declares no linear error model "
+                "(see ControlLaw.linear_model)")
+        return self.error_model(self.validate_gains(gains), **options)
+
+    # -- the block ---------------------------------------------------------
+    def system(self, gains=None, model=None, n_joints=None,
+               sample_time=1e-3, name="controller"):
+        """The law as a python-control ``NonlinearIOSystem``.
+
+        =======  =========================================================
+        inputs   ``qd[i]``, ``dqd[i]``, ``ddqd[i]``, ``q[i]``, ``dq[i]``
+        outputs  ``tau[i]``
+        states   the law's, e.g. ``z[i]``
+        params   the gains, by name
+        =======  =========================================================
+
+        Parameters
+        ----------
+        gains : dict, optional
+            Gains overriding the defaults.
+        model : arm model, optional
+            The controller's model of the arm (default: the Table I arm).
+            Bound in a closure, never exposed through ``params``, so the
+            true arm's parameters cannot replace it in an interconnect.
+        n_joints : int, optional
+            Joints (default ``model.n``).
+        sample_time : float
+            Period of a sampled law (see `sampled` of :class:`ControlLaw`).
+        name : str
+            System name.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+            Discrete-time with ``dt = sample_time`` when the law is sampled
+            for these gains, else continuous-time.
+        """
+        import control as ct
+
+        from ..model import as_arm_model
+        gains = self.validate_gains(gains)
+        arm = as_arm_model(model, "model")
+        n = arm.n if n_joints is None else int(n_joints)
+        if n != arm.n:
+            raise ValueError(
+                f"n_joints = {n} does not match the model's {arm.n} joints")
+        torque, rate, Gains = self.torque, self.rate_function, self.Gains
+        names = self.gain_names
+        nx = self.n_states(n)
+        if nx and rate is None:
+            raise ValueError(
+                f"law {self.name!r} has states {self.states} but no rate "
+                "function: add one with @law.rate")
+
+        def unpack(u):
+            u = np.asarray(u, dtype=float)
+            return (u[0:n], u[n:2 * n], u[2 * n:3 * n], u[3 * n:4 * n],
+                    u[4 * n:5 * n])
+
+        def outfcn(t, x, u, params):
+            qd, dqd, ddqd, q, dq = unpack(u)
+            k = Gains(*(params[g] for g in names))
+            return np.asarray(torque(t, q, dq, qd, dqd, ddqd,
+                                     np.asarray(x, dtype=float), k, arm),
+                              dtype=float)
+
+        def updfcn(t, x, u, params):
+            qd, dqd, ddqd, q, dq = unpack(u)
+            k = Gains(*(params[g] for g in names))
+            return np.asarray(rate(t, q, dq, qd, dqd, ddqd,
+                                   np.asarray(x, dtype=float), k, arm),
+                              dtype=float)
+
+        inputs = [f"{s}[{i}]" for s in SIGNALS for i in range(n)]
+        outputs = [f"tau[{i}]" for i in range(n)]
+        dt = float(sample_time) if self.is_sampled(gains) else 0
+        sys_ = ct.nlsys(updfcn if nx else None, outfcn, inputs=inputs,
+                        outputs=outputs, states=self.state_labels(n) if nx else None,
+                        params=gains, dt=dt, name=name)
+        sys_.control_law = self
+        return sys_
+
+    # -- python-level conveniences -----------------------------------------
+    def _gains_class(self, torque):
+        # numba caches compiled code keyed on argument types; a named tuple
+        # type pickles by reference, so it must be importable from the
+        # law's module.
+        cls = collections.namedtuple(
+            f"{_identifier(self.name)}_gains", self.gain_names or ("_",))
+        module = getattr(torque, "__module__", None)
+        if module and module in sys.modules:
+            cls.__module__ = module
+            cls.__qualname__ = f"_{_identifier(self.name)}_Gains"
+            setattr(sys.modules[module], cls.__qualname__, cls)
+        if not self.gain_names:
+            base = cls
+            cls = lambda *a: base(0.0)  # noqa: E731 - a law without gains
+            cls._fields = ()
+        return cls
+
+    def __repr__(self):
+        gains = ", ".join(f"{k}={v:g}" for k, v in self.default_gains.items())
+        states = ", ".join(self.states) or "none"
+        return f"<ControlLaw {self.name!r}: gains {gains or 'none'}; states {states}>"
+
+    def summary(self):
+        """One line: name, gains with defaults, states.
+
+        Returns
+        -------
+        str
+        """
+        gains = ", ".join(f"{k}={v:g}" for k, v in self.default_gains.items())
+        return (f"{self.name}: gains {gains or 'none'}; states "
+                f"{', '.join(self.states) or 'none'}")
+
+
+def _state_spec(law, states):
+    names, sizes = [], []
+    for s in states:
+        size = None
+        if isinstance(s, tuple) and len(s) == 2:
+            s, size = s
+            if isinstance(size, bool) or not isinstance(size, int) \
+                    or not 1 <= size <= 10_000:
+                raise ValueError(
+                    f"state {s!r} of law {law!r}: a fixed size must be an "
+                    f"integer from 1 to 10000, got {size!r}")
+        if not isinstance(s, str) or not s.isidentifier() \
+                or s in SIGNALS + ("tau", "d", "delta"):
+            raise ValueError(
+                f"state name {s!r} of law {law!r} must be an identifier "
+                f"other than the signal names {', '.join(SIGNALS)}, tau, d "
+                "(or a pair (name, size) for a vector of fixed size)")
+        names.append(s)
+        sizes.append(size)
+    return tuple(names), tuple(sizes)
+
+
+def control_law(name, gains, states=(), **options):
+    """Decorator: make a :class:`ControlLaw` from its torque function.
+
+    Parameters
+    ----------
+    name : str
+        The law's name (lower-case words joined by ``-``).
+    gains : dict
+        Gain names and default values.
+    states : tuple of str
+        Names of the law's state vectors (each has one entry per joint).
+    **options
+        `description`, `nonnegative`, `sampled`, `label`: see
+        :class:`ControlLaw`.
+
+    Returns
+    -------
+    callable
+        A decorator turning ``torque(t, q, dq, qd, dqd, ddqd, xc, k, arm)``
+        into a :class:`ControlLaw`.
+
+    Examples
+    --------
+    >>> import manipctl as mc
+    >>> @mc.control_law(name="pd", gains={"kp": 100.0, "kd": 20.0})
+    ... def pd(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+    ...     return arm.gravity(q) + k.kp * (qd - q) + k.kd * (dqd - dq)
+    >>> pd.gain_names
+    ('kp', 'kd')
+    """
+    def deco(torque):
+        law = ControlLaw(name, torque, gains, states, **options)
+        law.__doc__ = getattr(torque, "__doc__", None)
+        return law
+    return deco

@@ -1,0 +1,68 @@
+"""Law (b): Lyapunov (Slotine-Li) control with an integral disturbance estimate, eq. 23.
+
+``u = D(q) xi'' + C(q, q') xi' + G(q) - kd sigma - d_hat`` with
+``xi' = q_d' - lam q~``, ``sigma = q~' + lam q~`` and ``d_hat' = ki sigma``,
+``d_hat(0) = 0``.  Eq. 8 as printed has ``C xi`` and eq. 14 the opposite
+sign of the estimate's rate; both are corrected here (see the errata).
+"""
+
+from __future__ import annotations
+
+from .base import control_law
+
+__all__ = ["lyapunov", "slotine_li_terms"]
+
+
+def slotine_li_terms(q, dq, qd, dqd, ddqd, lam, arm):
+    """``D xi'' + C xi' + G`` and sigma, shared by laws (b) and (c).
+
+    Parameters
+    ----------
+    q, dq, qd, dqd, ddqd : ndarray
+        Measured state and reference.
+    lam : float
+        ``Lambda = lam I``.
+    arm : arm model
+        The controller's model.
+
+    Returns
+    -------
+    w : ndarray
+        The model-based feedforward torque.
+    sigma : ndarray
+        The sliding variable ``q~' + lam q~``.
+    """
+    e = q - qd
+    de = dq - dqd
+    dxi = dqd - lam * e
+    ddxi = ddqd - lam * de
+    w = arm.mass(q) @ ddxi + arm.coriolis(q, dq) @ dxi + arm.gravity(q)
+    return w, de + lam * e
+
+
+@control_law(name="lyapunov", gains={"kd": 2.0, "ki": 1.0, "lam": 2.0},
+             states=("dhat",), label="(b) Lyapunov",
+             description="Slotine-Li law with an integral disturbance estimate, eq. 23")
+def lyapunov(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+    """Torque of law (b), eq. 23."""
+    w, sigma = slotine_li_terms(q, dq, qd, dqd, ddqd, k.lam, arm)
+    return w - k.kd * sigma - xc
+
+
+@lyapunov.rate
+def _estimate(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+    return k.ki * ((dq - dqd) + k.lam * (q - qd))
+
+
+@lyapunov.linear_model
+def _frozen(gains, q_star=None, arm=None, **options):
+    from ..linear.frozen import lyapunov_tf  # noqa: PLC0415 - analysis layer
+    return lyapunov_tf(gains["kd"], gains["ki"], gains["lam"], q_star=q_star,
+                       arm=arm)
+
+
+@lyapunov.divergence_hint
+def _hint(scenario):
+    return ("The Lyapunov analysis guarantees convergence for any positive "
+            "gains of this law with a constant d; look at the payload (a "
+            "configuration-dependent disturbance) or the initial state.")

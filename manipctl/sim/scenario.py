@@ -1,0 +1,252 @@
+"""The validated closed-loop run that every engine consumes.
+
+:func:`make_scenario` checks every argument of :func:`manipctl.simulate`
+once, against the law's own rules (its gain spec, its checks), and returns a
+frozen :class:`Scenario`; the block diagram, the zero-order-hold loop, the
+compiled engine and sweeps all read the same object, so they cannot disagree
+on what was asked.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+import warnings
+
+import numpy as np
+
+from .._validate import LIMITS, real_number, real_vector
+from ..errors import ManipctlWarning
+from ..laws.registry import get_law
+from ..model import as_arm_model
+from ..model.reference import Reference, as_reference
+from ..model.two_link import ArmParams
+
+__all__ = ["Scenario", "make_scenario", "output_times", "MIN_SAMPLE_TIME",
+           "MAX_OUTPUT_POINTS"]
+
+#: Shortest sampling period of the exact discontinuous law (s).
+MIN_SAMPLE_TIME = 1e-6
+
+#: Most output points one run may store (memory is a bound too).
+MAX_OUTPUT_POINTS = 2_000_000
+
+_RTOL_FLOOR = 100 * np.finfo(float).eps
+
+
+
+def output_times(t_final, rate=100.0):
+    """The output grid: `rate` points per second from 0, plus `t_final`.
+
+    Parameters
+    ----------
+    t_final : float
+        Final time in s.
+    rate : float
+        Points per second (default 100).
+
+    Returns
+    -------
+    ndarray
+    """
+    n = int(math.ceil(t_final * rate - 1e-9))
+    t = np.arange(n) / rate
+    return np.append(t, t_final)
+
+
+@dataclasses.dataclass(frozen=True)
+class Scenario:
+    """A fully validated closed-loop run: everything an engine needs.
+
+    Built by :func:`make_scenario` (which :func:`simulate` calls); every
+    engine -- block diagram, zero-order hold, compiled, batch -- consumes the
+    same object, so they cannot disagree on what was asked.
+
+    Parameters
+    ----------
+    law : ControlLaw
+        The control law (:mod:`manipctl.laws`).
+    gains : dict
+        The complete gain set.
+    arm : ArmParams
+        The true arm, payload included.
+    model : ArmParams
+        The controller's model of the arm.
+    reference : Reference
+        The reference trajectory.
+    disturbance : ndarray, shape (2,)
+        Constant torque d (or delta, see `disturbance_mode`).
+    disturbance_mode : {'torque', 'acceleration'}
+        How `disturbance` enters the arm.
+    x0 : ndarray
+        Initial state: the arm's four, then the controller's (zeros).
+    t_final : float
+        Simulated time in s.
+    t_eval : ndarray
+        Output times.
+    sample_time : float
+        Sampling period of the exact discontinuous law.
+    rtol, atol : float
+        Solver tolerances.
+    method : str
+        ``solve_ivp`` method of the block engine.
+    max_rhs_evals : int
+        Work bound on right-hand-side evaluations.
+    max_wall_time : float
+        Work bound on wall-clock seconds.
+    state_bound : float
+        Divergence bound on every state's magnitude.
+    """
+
+    law: object
+    gains: dict
+    arm: ArmParams
+    model: ArmParams
+    reference: Reference
+    disturbance: np.ndarray
+    disturbance_mode: str
+    x0: np.ndarray
+    t_final: float
+    t_eval: np.ndarray
+    sample_time: float
+    rtol: float
+    atol: float
+    method: str
+    max_rhs_evals: int
+    max_wall_time: float
+    state_bound: float
+
+    @property
+    def controller(self):
+        """The law's name (str)."""
+        return self.law.name
+
+    @property
+    def n_joints(self):
+        """Number of joints of the arm (int)."""
+        return self.arm.n
+
+    @property
+    def sampled(self):
+        """True if the law runs as a sampled (zero-order-hold) controller."""
+        return self.law.is_sampled(self.gains)
+
+
+def make_scenario(controller="inverse-dynamics", gains=None, *,
+                  disturbance=None, t_final=10.0,
+                  initial_state=None, payload=0.0, arm=None,
+                  model=None, reference=None, disturbance_mode="torque",
+                  sample_time=1e-3, rtol=1e-8, atol=1e-10, method="RK45",
+                  t_eval=None, max_rhs_evals=2_000_000, max_wall_time=120.0,
+                  state_bound=1e3):
+    """Validate the arguments of :func:`simulate` into a :class:`Scenario`.
+
+    Parameters
+    ----------
+    controller, gains, disturbance, t_final, initial_state, payload, arm, model, reference, disturbance_mode, sample_time, rtol, atol, method, t_eval, max_rhs_evals, max_wall_time, state_bound
+        As for :func:`simulate`.
+
+    Returns
+    -------
+    Scenario
+    """
+    law = get_law(controller)
+    gains = law.validate_gains(gains)
+    for name, value in (("arm", arm), ("model", model)):
+        if value is not None:
+            as_arm_model(value, name)
+    n = (arm or model or ArmParams()).n
+    d = real_vector("disturbance",
+                    np.zeros(n) if disturbance is None else disturbance, n)
+    if np.max(np.abs(d)) > LIMITS["disturbance"]:
+        raise ValueError(
+            f"disturbance {d.tolist()} is too large: at most "
+            f"{LIMITS['disturbance']:g} in magnitude")
+    t_final = real_number("t_final", t_final, positive=True,
+                          limit=LIMITS["t_final"])
+    x_arm = real_vector("initial_state", np.zeros(2 * n)
+                        if initial_state is None else initial_state, 2 * n)
+    payload = real_number("payload", payload, nonneg=True,
+                          limit=LIMITS["payload"])
+    sample_time = real_number("sample_time", sample_time, positive=True)
+    if sample_time < MIN_SAMPLE_TIME:
+        raise ValueError(
+            f"sample_time = {sample_time:g} s is too short: at least "
+            f"{MIN_SAMPLE_TIME:g} s")
+    rtol = real_number("rtol", rtol, positive=True)
+    if rtol < _RTOL_FLOOR:
+        # solve_ivp raises such an rtol to 100 eps itself; doing it here
+        # makes every engine integrate to the same tolerance.
+        warnings.warn(f"rtol = {rtol:g} is below 100 eps; using {_RTOL_FLOOR:g}",
+                      ManipctlWarning, stacklevel=3)
+        rtol = _RTOL_FLOOR
+    atol = real_number("atol", atol, positive=True)
+    max_wall_time = real_number("max_wall_time", max_wall_time, positive=True)
+    state_bound = real_number("state_bound", state_bound, positive=True)
+    if isinstance(max_rhs_evals, bool) \
+            or not isinstance(max_rhs_evals, numbers.Integral) \
+            or max_rhs_evals <= 0:
+        raise ValueError(
+            f"max_rhs_evals must be a positive integer, got {max_rhs_evals!r}")
+    max_rhs_evals = int(max_rhs_evals)
+    if disturbance_mode not in ("torque", "acceleration"):
+        raise ValueError(
+            "disturbance_mode must be 'torque' or 'acceleration', got "
+            f"{disturbance_mode!r}")
+    if not isinstance(method, str):
+        raise TypeError(f"method must be a string, got {method!r}")
+    reference = as_reference(reference)
+    true_arm = (arm or ArmParams())
+    if payload:
+        # added to whatever the given arm already carries
+        true_arm = true_arm.with_payload(true_arm.payload + payload)
+    model = model or ArmParams()
+    if model.n != n or true_arm.n != n:
+        raise ValueError(
+            f"the arm has {true_arm.n} joints and the controller's model "
+            f"{model.n}: they must match")
+    if t_eval is None:
+        if t_final * 100 > MAX_OUTPUT_POINTS:
+            raise ValueError(
+                f"t_final = {t_final:g} s at 100 output points per second "
+                f"exceeds {MAX_OUTPUT_POINTS:g} points: pass a coarser t_eval")
+        t_eval = output_times(t_final)
+    else:
+        t_eval = np.asarray(t_eval, dtype=float).reshape(-1)
+        if t_eval.size == 0 or not np.all(np.isfinite(t_eval)) \
+                or np.any(np.diff(t_eval) <= 0) or t_eval[0] < 0 \
+                or t_eval[-1] > t_final:
+            raise ValueError(
+                "t_eval must be a non-empty increasing array of finite times "
+                f"within [0, t_final={t_final}]")
+        if t_eval.size > MAX_OUTPUT_POINTS:
+            raise ValueError(
+                f"t_eval has {t_eval.size} points: at most "
+                f"{MAX_OUTPUT_POINTS:g}")
+    if np.max(np.abs(x_arm)) >= state_bound:
+        raise ValueError(
+            f"initial_state {x_arm.tolist()} is outside state_bound={state_bound}")
+    sampled = law.is_sampled(gains)
+    if sampled and law.n_states(n):
+        raise ValueError(
+            f"law {law.name!r} is sampled for these gains and has states "
+            f"{law.states}: a sampled law must be static (no states)")
+    if sampled and t_final / sample_time > max_rhs_evals:
+        raise ValueError(
+            f"t_final / sample_time = {t_final / sample_time:.3g} samples of "
+            f"the sampled law exceed max_rhs_evals = {max_rhs_evals}: use a "
+            "longer sample_time or a shorter t_final")
+    x0 = np.concatenate([x_arm, np.zeros(law.n_states(n))])
+    scenario = Scenario(law=law, gains=gains, arm=true_arm,
+                    model=model, reference=reference, disturbance=d,
+                    disturbance_mode=disturbance_mode, x0=x0,
+                    t_final=t_final, t_eval=t_eval, sample_time=sample_time,
+                    rtol=rtol, atol=atol, method=method,
+                    max_rhs_evals=max_rhs_evals,
+                    max_wall_time=max_wall_time, state_bound=state_bound)
+    for text in law.check(scenario):
+        warnings.warn(text, ManipctlWarning, stacklevel=3)
+    return scenario
+
+
