@@ -14,9 +14,31 @@ LIMITS = {"disturbance": 1e6, "t_final": 1e6, "payload": 1e4}
 
 
 def real_number(name, value, *, positive=False, nonneg=False, limit=None):
+    """`value` as a float, or one clear error naming `name` and the rule.
+
+    Parameters
+    ----------
+    name : str
+        What the number is, for the message.
+    value : object
+        The user's value.
+    positive, nonneg : bool
+        Require ``> 0`` or ``>= 0``.
+    limit : float, optional
+        Largest magnitude accepted.
+
+    Returns
+    -------
+    float
+    """
     if isinstance(value, bool) or not isinstance(value, Real):
         raise TypeError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:
+        raise ValueError(
+            f"{name} is too large to be a float"
+            + (f": at most {limit:g}" if limit is not None else "")) from None
     if not math.isfinite(value):
         raise ValueError(f"{name} must be finite, got {value}")
     if positive and value <= 0:
@@ -29,8 +51,34 @@ def real_number(name, value, *, positive=False, nonneg=False, limit=None):
 
 
 def real_vector(name, value, n):
+    """`value` as a float array of `n` finite entries, or one clear error.
+
+    Complex entries are refused (never silently made real), as are
+    booleans and integers too large for a float.
+
+    Parameters
+    ----------
+    name : str
+        What the vector is, for the message.
+    value : array_like
+        The user's value.
+    n : int
+        Required number of entries.
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    raw = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+    if raw is None or np.iscomplexobj(raw) or raw.dtype == bool or any(
+            isinstance(v, (complex, bool, np.bool_))
+            for v in (raw.ravel().tolist() if raw.dtype == object else ())):
+        raise TypeError(
+            f"{name} must be {n} real numbers, got {value!r}")
     try:
         arr = np.asarray(value, dtype=float)
+    except OverflowError:
+        raise ValueError(f"{name} has an entry too large to be a float") from None
     except (TypeError, ValueError):
         raise TypeError(
             f"{name} must be {n} real numbers, got {value!r}") from None

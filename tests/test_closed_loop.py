@@ -193,11 +193,15 @@ def test_signal_names_of_blocks():
     assert arm.input_labels == ["tau[0]", "tau[1]", "d[0]", "d[1]"]
     assert arm.output_labels == ["q[0]", "q[1]", "dq[0]", "dq[1]"]
     assert arm.state_labels == ["q1", "q2", "dq1", "dq2"]
-    ctrl = mc.inverse_dynamics_controller()
+    ctrl = mc.make_controller("inverse-dynamics")
     assert ctrl.state_labels == ["z[0]", "z[1]"]
-    assert mc.lyapunov_controller().state_labels == ["dhat[0]", "dhat[1]"]
-    assert mc.discontinuous_controller().dt == pytest.approx(1e-3)
-    assert mc.discontinuous_controller(eps=0.1).dt == 0
+    assert ctrl.input_labels == ["qd[0]", "qd[1]", "dqd[0]", "dqd[1]",
+                                 "ddqd[0]", "ddqd[1]", "q[0]", "q[1]",
+                                 "dq[0]", "dq[1]"]
+    assert ctrl.output_labels == ["tau[0]", "tau[1]"]
+    assert mc.make_controller("lyapunov").state_labels == ["dhat[0]", "dhat[1]"]
+    assert mc.make_controller("discontinuous").dt == pytest.approx(1e-3)
+    assert mc.make_controller("discontinuous", {"eps": 0.1}).dt == 0
 
 
 def test_connection_table_prints(capsys):
@@ -259,7 +263,7 @@ def test_bad_simulate_arguments(kwargs, exc, phrase):
 
 def test_discontinuous_eps_negative_rejected():
     with pytest.raises(ValueError, match="eps must be >= 0"):
-        mc.discontinuous_controller(eps=-0.1)
+        mc.make_controller("discontinuous", {"eps": -0.1})
 
 
 def test_state_bound_watches_the_arm_not_the_estimate():

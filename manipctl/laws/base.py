@@ -44,9 +44,10 @@ import keyword
 import math
 import re
 import sys
-from numbers import Real
 
 import numpy as np
+
+from .._validate import real_number
 
 __all__ = ["ControlLaw", "control_law", "GAIN_LIMIT", "SIGNALS"]
 
@@ -350,19 +351,7 @@ class ControlLaw:
                 raise ValueError(
                     f"unknown gain {name!r} for controller {self.name!r}; "
                     f"allowed: {', '.join(allowed) or 'none'}")
-            if isinstance(value, bool) or not isinstance(value, Real):
-                raise TypeError(
-                    f"gain {name} must be a real number, got {value!r}")
-            try:
-                value = float(value)
-            except OverflowError:
-                raise ValueError(
-                    f"gain {name} is too large: at most {GAIN_LIMIT:g}") from None
-            if not math.isfinite(value):
-                raise ValueError(f"gain {name} must be finite, got {value}")
-            if abs(value) > GAIN_LIMIT:
-                raise ValueError(
-                    f"gain {name} = {value:g} is too large: at most {GAIN_LIMIT:g}")
+            value = real_number(f"gain {name}", value, limit=GAIN_LIMIT)
             if name in self.nonnegative:
                 if value < 0:
                     raise ValueError(
@@ -486,6 +475,7 @@ class ControlLaw:
         from ..model import as_arm_model
         gains = self.validate_gains(gains)
         arm = as_arm_model(model, "model")
+        sample_time = real_number("sample_time", sample_time, positive=True)
         n = arm.n if n_joints is None else int(n_joints)
         if n != arm.n:
             raise ValueError(
