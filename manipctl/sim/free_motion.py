@@ -15,6 +15,7 @@ from scipy.integrate import solve_ivp
 
 from ..model.two_link import ArmParams, total_energy
 from .block import arm_system
+from .._compat import bound_functions
 from ._bounds import Budget, WorkLimit
 from .._validate import real_number, real_vector
 from ..errors import ManipctlWarning, SimulationError
@@ -78,14 +79,13 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
         raise ValueError(
             f"max_rhs_evals must be a positive integer, got {max_rhs_evals!r}")
     T = np.linspace(0.0, t_final, n_points)
-    plant = arm_system(arm)
-    plant._update_params(None)
+    plant_rhs, _ = bound_functions(arm_system(arm))
     zero = np.zeros(4)
     budget = Budget(max_rhs_evals, max_wall_time, t_final)
 
     def rhs(t, x):
         budget.tick(t)
-        return plant._rhs(t, x, zero)
+        return plant_rhs(t, x, zero)
 
     try:
         sol = solve_ivp(rhs, (0.0, t_final), x0, t_eval=T, rtol=rtol,
