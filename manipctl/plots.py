@@ -12,7 +12,21 @@ from matplotlib.figure import Figure
 
 __all__ = ["plot_states", "plot_inputs", "plot_overview", "plot_overlay"]
 
-_JOINT_COLOURS = ("tab:blue", "tab:orange")
+_JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red",
+                  "tab:purple", "tab:brown", "tab:pink", "tab:gray")
+
+
+def _colour(i):
+    return _JOINT_COLOURS[i % len(_JOINT_COLOURS)]
+
+
+def _width(n):
+    """Figure width for one column a joint (the paper's 2 joints: 9 in)."""
+    return min(4.5 * max(n, 2), 22.0)
+
+
+def _vector(v):
+    return "(" + ", ".join(f"{x:g}" for x in np.asarray(v).ravel()) + ")"
 
 
 def _check_result(result):
@@ -26,11 +40,11 @@ def _title(result):
     d = result.disturbance
     return (f"{result.controller}: "
             + ", ".join(f"{k}={v:g}" for k, v in result.gains.items())
-            + f"; d = ({d[0]:g}, {d[1]:g})")
+            + f"; d = {_vector(d)}")
 
 
 def plot_states(result, title=None):
-    """States of both joints with their references, and the tracking error.
+    """States of every joint with their references, and the tracking error.
 
     The layout of the paper's figs. 2, 4 and 6: one column a joint; top row
     ``q_i`` and ``q_d,i``, bottom row ``q_i - q_d,i``.
@@ -47,11 +61,12 @@ def plot_states(result, title=None):
     matplotlib.figure.Figure
     """
     _check_result(result)
-    fig = Figure(figsize=(9, 5.5), layout="constrained")
-    axes = fig.subplots(2, 2, sharex=True)
-    for i in range(2):
+    n = result.n_joints
+    fig = Figure(figsize=(_width(n), 5.5), layout="constrained")
+    axes = fig.subplots(2, n, sharex=True, squeeze=False)
+    for i in range(n):
         ax = axes[0, i]
-        ax.plot(result.t, result.q[i], color=_JOINT_COLOURS[i],
+        ax.plot(result.t, result.q[i], color=_colour(i),
                 label=f"$q_{i + 1}$")
         ax.plot(result.t, result.qd[i], "k--", lw=1,
                 label=f"$q_{{d,{i + 1}}}$")
@@ -59,7 +74,7 @@ def plot_states(result, title=None):
         ax.legend(loc="best", fontsize="small")
         ax.grid(True, alpha=0.3)
         ax = axes[1, i]
-        ax.plot(result.t, result.error[i], color=_JOINT_COLOURS[i],
+        ax.plot(result.t, result.error[i], color=_colour(i),
                 label=rf"$\tilde q_{i + 1} = q_{i + 1} - q_{{d,{i + 1}}}$")
         ax.set_ylabel(f"error {i + 1} (rad)")
         ax.set_xlabel("time (s)")
@@ -70,7 +85,7 @@ def plot_states(result, title=None):
 
 
 def plot_inputs(result, title=None):
-    """Control torques of both joints (the paper's figs. 3, 5 and 7).
+    """Control torques of every joint (the paper's figs. 3, 5 and 7).
 
     Parameters
     ----------
@@ -84,10 +99,11 @@ def plot_inputs(result, title=None):
     matplotlib.figure.Figure
     """
     _check_result(result)
-    fig = Figure(figsize=(9, 3.2), layout="constrained")
-    axes = fig.subplots(1, 2, sharex=True)
+    n = result.n_joints
+    fig = Figure(figsize=(_width(n), 3.2), layout="constrained")
+    axes = fig.subplots(1, n, sharex=True, squeeze=False)[0]
     for i, ax in enumerate(axes):
-        ax.plot(result.t, result.u[i], color=_JOINT_COLOURS[i],
+        ax.plot(result.t, result.u[i], color=_colour(i),
                 label=f"$u_{i + 1}$")
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"torque $u_{i + 1}$ (N m)")
@@ -112,10 +128,11 @@ def plot_overview(result, title=None):
     matplotlib.figure.Figure
     """
     _check_result(result)
-    fig = Figure(figsize=(9, 7.5), layout="constrained")
-    axes = fig.subplots(3, 2, sharex=True)
-    for i in range(2):
-        c = _JOINT_COLOURS[i]
+    n = result.n_joints
+    fig = Figure(figsize=(_width(n), 7.5), layout="constrained")
+    axes = fig.subplots(3, n, sharex=True, squeeze=False)
+    for i in range(n):
+        c = _colour(i)
         axes[0, i].plot(result.t, result.q[i], color=c, label=f"$q_{i + 1}$")
         axes[0, i].plot(result.t, result.qd[i], "k--", lw=1,
                         label=f"$q_{{d,{i + 1}}}$")
@@ -161,12 +178,14 @@ def plot_overlay(results, labels=None, quantity="error", title=None):
         raise ValueError(
             f"quantity must be one of {', '.join(units)}, got {quantity!r}")
     if labels is None:
-        labels = [f"d = ({r.disturbance[0]:g}, {r.disturbance[1]:g})"
-                  for r in results]
+        labels = [f"d = {_vector(r.disturbance)}" for r in results]
     if len(labels) != len(results):
         raise ValueError("labels and results must have the same length")
-    fig = Figure(figsize=(9, 3.5), layout="constrained")
-    axes = fig.subplots(1, 2, sharex=True)
+    n = results[0].n_joints
+    if any(r.n_joints != n for r in results):
+        raise ValueError("plot_overlay needs runs with the same number of joints")
+    fig = Figure(figsize=(_width(n), 3.5), layout="constrained")
+    axes = fig.subplots(1, n, sharex=True, squeeze=False)[0]
     for r, lab in zip(results, labels):
         data = r.dhat if quantity == "dhat" else getattr(r, quantity)
         if data is None:
