@@ -10,7 +10,7 @@ import numpy as np
 __all__ = ["SimulationResult", "package_result"]
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(repr=False)
 class SimulationResult:
     """The outcome of :func:`simulate`.
 
@@ -66,6 +66,19 @@ class SimulationResult:
     nfev: int = 0
     engine: str = "block"
     message: str = ""
+
+    def __repr__(self):
+        # a summary, as TimeResponseData and xarray print: the arrays are
+        # one attribute away
+        gains = ", ".join(f"{k}={v:g}" for k, v in self.gains.items())
+        status = (f"diverged at t = {self.diverged_time:.4g} s"
+                  if self.diverged else "completed")
+        err = np.max(np.abs(self.error), axis=1) if self.t.size else []
+        return (f"<SimulationResult {self.controller!r} ({gains}) on "
+                f"{self.n_joints} joints, engine {self.engine!r}: "
+                f"{self.t.size} samples over [0, {self.t[-1]:.4g}] s, {status}; "
+                f"max |error| per joint {np.round(err, 6).tolist()}; states "
+                f"{', '.join(self.controller_state_names) or 'none'}>")
 
     @property
     def error(self):
