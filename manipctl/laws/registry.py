@@ -193,21 +193,76 @@ class SystemLaw(ControlLaw):
         self._labels = list(sys.state_labels)
         self.dt = sys.dt
 
-    def n_states(self, n_joints):  # noqa: D102 - as ControlLaw
+    def n_states(self, n_joints):
+        """Number of the system's states.
+
+        Parameters
+        ----------
+        n_joints : int
+            Ignored (the system fixes it).
+
+        Returns
+        -------
+        int
+        """
         return len(self._labels)
 
-    def state_labels(self, n_joints):  # noqa: D102
+    def state_labels(self, n_joints):
+        """The system's own state labels.
+
+        Parameters
+        ----------
+        n_joints : int
+            Ignored.
+
+        Returns
+        -------
+        list of str
+        """
         return list(self._labels)
 
-    def column_names(self, n_joints):  # noqa: D102
+    def column_names(self, n_joints):
+        """CSV names of the states (``z[0]`` becomes ``z1``).
+
+        Parameters
+        ----------
+        n_joints : int
+            Ignored.
+
+        Returns
+        -------
+        list of str
+        """
         return [re.sub(r"\[(\d+)\]", lambda m: str(int(m.group(1)) + 1), s)
                 for s in self._labels]
 
-    def is_sampled(self, gains):  # noqa: D102
+    def is_sampled(self, gains):
+        """True for a discrete-time system.
+
+        Parameters
+        ----------
+        gains : dict
+            Ignored (a hand-written system has no gain spec).
+
+        Returns
+        -------
+        bool
+        """
         return self.dt not in (0, None)
 
     def system(self, gains=None, model=None, n_joints=None, sample_time=1e-3,
-               name="controller"):  # noqa: D102
+               name="controller"):
+        """The hand-written system itself (its own model and gains).
+
+        Parameters
+        ----------
+        gains, model, n_joints, sample_time, name
+            Ignored: the system was built by hand.
+
+        Returns
+        -------
+        control.NonlinearIOSystem
+        """
         return self.sys
 
 

@@ -106,7 +106,7 @@ def integrate_bounded(fun, span, x0, t_eval, scenario, budget):
 
 
 def work_bound_advice(scenario):
-    """What to try when a run exceeds its work bound, for this run.
+    """What to try when a run exceeds its work bound (asked of its law).
 
     Parameters
     ----------
@@ -117,13 +117,4 @@ def work_bound_advice(scenario):
     -------
     str
     """
-    if scenario.controller == "discontinuous" and scenario.gains["eps"] > 0:
-        return ("the solver is stalling on the switching law (chattering "
-                "inside a thin boundary layer): widen eps, or use eps = 0 "
-                "(the exact law, sampled)")
-    if scenario.controller == "discontinuous":
-        return ("the sampled law needs more work than allowed: a longer "
-                "sample_time, a shorter t_final or a larger max_rhs_evals")
-    return ("the solver is stalling (a stiff closed loop: very large gains?) "
-            "or the horizon is long: loosen rtol/atol, shorten t_final or "
-            "raise max_rhs_evals / max_wall_time")
+    return scenario.law.advice(scenario)

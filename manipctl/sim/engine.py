@@ -42,7 +42,7 @@ def simulate(controller="inverse-dynamics", gains=None, *,
              model=None, reference=None, disturbance_mode="torque",
              sample_time=1e-3, engine="block", rtol=1e-8, atol=1e-10,
              method="RK45", t_eval=None, max_rhs_evals=2_000_000,
-             max_wall_time=120.0, state_bound=1e3):
+             max_wall_time=None, state_bound=1e3):
     """Simulate the arm under one of the paper's controllers.
 
     Parameters
@@ -89,8 +89,10 @@ def simulate(controller="inverse-dynamics", gains=None, *,
         Output times (default: 100 per second plus `t_final`).
     max_rhs_evals : int
         Work bound: maximum right-hand-side evaluations.
-    max_wall_time : float
-        Work bound: maximum wall-clock seconds.
+    max_wall_time : float, optional
+        Wall-clock bound in s (default None: none, so that a run's outcome
+        never depends on the machine's load; the work bound is
+        `max_rhs_evals`).
     state_bound : float
         Divergence bound on every state's magnitude.
 

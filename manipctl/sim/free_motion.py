@@ -10,6 +10,8 @@ from __future__ import annotations
 import warnings
 
 import control as ct
+import math
+
 import numpy as np
 from scipy.integrate import solve_ivp
 
@@ -25,7 +27,7 @@ __all__ = ["simulate_free"]
 
 def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
                   rtol=1e-9, atol=1e-11, energy_tol=1e-6, n_points=501,
-                  max_rhs_evals=2_000_000, max_wall_time=120.0):
+                  max_rhs_evals=2_000_000, max_wall_time=None):
     """Simulate the unforced arm (``u = d = 0``) and check energy conservation.
 
     Parameters
@@ -73,7 +75,10 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
     if isinstance(n_points, bool) or not isinstance(n_points, int) \
             or n_points < 2:
         raise ValueError(f"n_points must be an integer >= 2, got {n_points!r}")
-    max_wall_time = real_number("max_wall_time", max_wall_time, positive=True)
+    # no wall-clock bound unless asked for: whether a run succeeds must not
+    # depend on the machine's load (the work bound is max_rhs_evals)
+    max_wall_time = (math.inf if max_wall_time is None else
+                     real_number("max_wall_time", max_wall_time, positive=True))
     if isinstance(max_rhs_evals, bool) or not isinstance(max_rhs_evals, int) \
             or max_rhs_evals <= 0:
         raise ValueError(

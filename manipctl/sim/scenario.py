@@ -138,7 +138,7 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
                   initial_state=None, payload=0.0, arm=None,
                   model=None, reference=None, disturbance_mode="torque",
                   sample_time=1e-3, rtol=1e-8, atol=1e-10, method="RK45",
-                  t_eval=None, max_rhs_evals=2_000_000, max_wall_time=120.0,
+                  t_eval=None, max_rhs_evals=2_000_000, max_wall_time=None,
                   state_bound=1e3):
     """Validate the arguments of :func:`simulate` into a :class:`Scenario`.
 
@@ -182,7 +182,10 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
                       ManipctlWarning, stacklevel=3)
         rtol = _RTOL_FLOOR
     atol = real_number("atol", atol, positive=True)
-    max_wall_time = real_number("max_wall_time", max_wall_time, positive=True)
+    # no wall-clock bound unless asked for: whether a run succeeds must not
+    # depend on the machine's load (the work bound is max_rhs_evals)
+    max_wall_time = (math.inf if max_wall_time is None else
+                     real_number("max_wall_time", max_wall_time, positive=True))
     state_bound = real_number("state_bound", state_bound, positive=True)
     if isinstance(max_rhs_evals, bool) \
             or not isinstance(max_rhs_evals, numbers.Integral) \
