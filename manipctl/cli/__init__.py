@@ -1,6 +1,6 @@
 """The ``manipctl`` command line: a thin argparse front over the API.
 
-Each sub-command lives in its own ``cli_*`` module, which provides
+Each sub-command lives in its own module of this package, which provides
 ``add_parser(subparsers)`` and sets ``func`` on its parser.  A handler that
 meets bad input raises ``ValueError`` or ``TypeError``; :func:`main` turns it
 into one line on stderr and exit status 2, never a traceback.
@@ -19,6 +19,7 @@ __all__ = ["main", "build_parser", "CLIError"]
 #: Modules that contribute sub-commands, in the order of ``manipctl --help``.
 _COMMAND_MODULES = (
     "manipctl.cli.simulate",
+    "manipctl.cli.laws",
     "manipctl.cli.linear",
     "manipctl.cli.design",
     "manipctl.cli.reproduce",
@@ -58,7 +59,8 @@ def build_parser():
     parser = _Parser(
         prog="manipctl",
         description="Robot-arm disturbance rejection with python-control "
-                    "(three controllers for a 2-link elbow arm).")
+                    "(the paper's three controllers for a 2-link elbow arm, "
+                    "and any control law you write: see 'manipctl laws').")
     parser.add_argument("--version", action="version",
                         version=f"manipctl {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND",

@@ -2,84 +2,12 @@
 
 from __future__ import annotations
 
-import math
 import os
 
-from ..laws.paper_kernels import CONTROLLERS, DEFAULT_GAINS
+from .args import (add_controller_argument, parse_float, parse_gains,
+                   parse_law)
 
 __all__ = ["add_parser", "parse_gains", "parse_float", "run"]
-
-
-def parse_float(text, name="value"):
-    """Parse a finite real number written by a user (never evaluated).
-
-    Parameters
-    ----------
-    text : str
-        The text, e.g. ``"12"`` or ``"1e-3"``.
-    name : str
-        What the number is, for the error message.
-
-    Returns
-    -------
-    float
-
-    Raises
-    ------
-    ValueError
-        If the text is not a plain finite decimal number.
-    """
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {text!r}")
-    return value
-
-
-def parse_gains(text, controller):
-    """Parse ``k=v[,k=v...]`` into a gain dict for `controller`.
-
-    Parameters
-    ----------
-    text : str or None
-        The option's text; None or empty gives no overrides.
-    controller : str
-        Controller name, to check the gain names.
-
-    Returns
-    -------
-    dict
-
-    Raises
-    ------
-    ValueError
-        On a malformed pair, an unknown or repeated name, or a bad number.
-    """
-    if text is None:
-        return {}
-    allowed = DEFAULT_GAINS[controller]
-    gains = {}
-    for item in text.split(","):
-        item = item.strip()
-        if not item:
-            raise ValueError(
-                f"--gains has an empty entry in {text!r}; use k=v[,k=v...]")
-        name, sep, value = item.partition("=")
-        name = name.strip()
-        if not sep or not name:
-            raise ValueError(
-                f"--gains entry {item!r} is not of the form name=value")
-        if name not in allowed:
-            raise ValueError(
-                f"unknown gain {name!r} for {controller}; allowed: "
-                f"{', '.join(allowed)}")
-        if name in gains:
-            raise ValueError(f"gain {name!r} given twice in --gains")
-        gains[name] = parse_float(value.strip(), f"gain {name}")
-    return gains
 
 
 def add_parser(subparsers):
@@ -96,14 +24,19 @@ def add_parser(subparsers):
     """
     p = subparsers.add_parser(
         "simulate", help="simulate the arm under one controller",
-        description="Simulate the 2-link arm tracking eq. 22 under one of the "
-                    "paper's controllers and print a short summary.")
-    p.add_argument("--controller", choices=CONTROLLERS,
-                   default="inverse-dynamics",
-                   help="control law (default inverse-dynamics)")
+        description="Simulate the 2-link arm tracking eq. 22 under one "
+                    "control law -- the paper's, a built-in extension or "
+                    "your own (FILE.py:NAME, package.module:NAME) -- and "
+                    "print a short summary.")
+    add_controller_argument(p)
     p.add_argument("--gains", metavar="k=v[,k=v...]",
-                   help="gains: inverse-dynamics kd,kp,ki; lyapunov kd,ki,lam; "
-                        "discontinuous kd,lam,eps (eps=0: exact sampled law)")
+                   help="the law's gains by name ('manipctl laws' lists "
+                        "them with their defaults), e.g. inverse-dynamics "
+                        "kd,kp,ki; lyapunov kd,ki,lam; discontinuous "
+                        "kd,lam,eps (eps=0: exact sampled law)")
+    p.add_argument("--engine", choices=("block", "fast"), default="block",
+                   help="block: the python-control block diagram (default); "
+                        "fast: the numba-compiled engine")
     p.add_argument("--disturbance", nargs=2, metavar=("D1", "D2"),
                    default=["0", "0"], help="constant disturbance in N m")
     p.add_argument("--t-final", metavar="T", default="10",
@@ -115,9 +48,11 @@ def add_parser(subparsers):
     p.add_argument("--payload", metavar="M", default="0",
                    help="tip payload in kg on the true arm only")
     p.add_argument("--sample-time", metavar="TS", default="0.001",
-                   help="sample period of the exact discontinuous law (s)")
+                   help="sample period of a sampled law, e.g. the exact "
+                        "discontinuous law (s)")
     p.add_argument("--csv", metavar="FILE",
-                   help="write t,q1,q2,dq1,dq2,q1_des,q2_des,u1,u2,<states>")
+                   help="write t,q1,q2,dq1,dq2,q1_des,q2_des,u1,u2 then the "
+                        "law's states (z1,z2 / dhat1,dhat2 / ...)")
     p.add_argument("--plot", metavar="FILE",
                    help="write the states and inputs figure (PNG or PDF)")
     p.set_defaults(func=run)
@@ -151,7 +86,8 @@ def run(args):
         Exit status.
     """
     from ..sim.engine import simulate
-    gains = parse_gains(args.gains, args.controller)
+    law = parse_law(args.controller)
+    gains = law.validate_gains(parse_gains(args.gains, law))
     d = [parse_float(v, "disturbance") for v in args.disturbance]
     x0 = [parse_float(v, "initial state") for v in args.initial_state]
     t_final = parse_float(args.t_final, "--t-final")
@@ -161,12 +97,13 @@ def run(args):
         _check_output(args.csv, ())
     if args.plot:
         _check_output(args.plot, ("png", "pdf", "svg"))
-    res = simulate(args.controller, gains, disturbance=d, t_final=t_final,
+    res = simulate(law, gains, disturbance=d, t_final=t_final,
                    initial_state=x0, payload=payload,
-                   sample_time=sample_time)
+                   sample_time=sample_time, engine=args.engine)
     s = res.summary()
     print(f"controller {res.controller}  gains "
-          + ", ".join(f"{k}={v:g}" for k, v in res.gains.items()))
+          + (", ".join(f"{k}={v:g}" for k, v in res.gains.items())
+             or "none"))
     print(f"disturbance {d[0]:g} {d[1]:g} N m, payload {payload:g} kg, "
           f"t_final {t_final:g} s")
     if res.diverged:
@@ -176,8 +113,8 @@ def run(args):
           f"q2 {s['max_abs_error_last'][1]:.3e} rad")
     print(f"peak |u|: u1 {s['peak_abs_u'][0]:.4g} N m, "
           f"u2 {s['peak_abs_u'][1]:.4g} N m")
-    if res.dhat is not None:
-        print(f"final d_hat: {res.dhat[0, -1]:.6g} {res.dhat[1, -1]:.6g} N m")
+    for line in _final_states(res):
+        print(line)
     if args.csv:
         res.to_csv(args.csv)
         print(f"wrote {args.csv}")
@@ -187,3 +124,14 @@ def run(args):
         fig.savefig(args.plot)
         print(f"wrote {args.plot}")
     return 1 if res.diverged else 0
+
+
+def _final_states(res):
+    """One line a state vector of the law: its final values."""
+    names = res.controller_state_names
+    groups = {}
+    for i, c in enumerate(names):
+        groups.setdefault(c.rstrip("0123456789"), []).append(i)
+    for group, rows in groups.items():
+        values = " ".join(f"{res.controller_states[i, -1]:.6g}" for i in rows)
+        yield f"final {group}: {values}"
