@@ -12,6 +12,8 @@ import dataclasses
 import math
 from typing import Callable
 
+import numpy as np
+
 import manipctl as mc
 
 NAN, INF = math.nan, math.inf
@@ -126,8 +128,17 @@ API_CASES = [
     ApiCase("plot_overlay", "empty input", lambda: mc.plots.plot_overlay([]),
             ValueError, "at least one result"),
     # --- references -------------------------------------------------------
-    ApiCase("SetPoint", "wrong length", lambda: mc.SetPoint((1,)), ValueError,
-            "2 entries"),
+    ApiCase("SetPoint", "no joints", lambda: mc.SetPoint(()), ValueError,
+            "1 to 64 entries"),
+    ApiCase("Sinusoid", "lengths differ",
+            lambda: mc.Sinusoid(amplitude=(1, 1, 1)), ValueError,
+            "lengths must match"),
+    ApiCase("simulate", "reference for another number of joints",
+            _sim(reference=mc.SetPoint((1.0,))), ValueError,
+            "describes 1 joints, the arm has 2"),
+    ApiCase("Sinusoid", "complex amplitude",
+            lambda: mc.Sinusoid(amplitude=np.array([1 + 2j, 0j])), TypeError,
+            "real numbers"),
     ApiCase("Sinusoid", "negative frequency",
             lambda: mc.Sinusoid(omega=(-1, 1)), ValueError, "non-negative"),
     ApiCase("QuinticMove", "zero duration",

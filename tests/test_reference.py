@@ -55,7 +55,8 @@ def test_sample_shapes():
 
 
 @pytest.mark.parametrize("make, exc, phrase", [
-    (lambda: mc.SetPoint((1.0,)), ValueError, "2 entries"),
+    (lambda: mc.QuinticMove(start=(1.0,), end=(0.0, 0.0)), ValueError,
+     "lengths must match"),
     (lambda: mc.SetPoint((1.0, float("nan"))), ValueError, "finite"),
     (lambda: mc.Sinusoid(omega=(-1.0, 1.0)), ValueError, "non-negative"),
     (lambda: mc.QuinticMove(duration=0.0), ValueError, "positive"),
@@ -74,3 +75,32 @@ def test_vectorised_sample_equals_pointwise(ref):
     expected = [np.array([ref.evaluate(ti)[k] for ti in t]).T for k in range(3)]
     for g, e in zip(got, expected):
         np.testing.assert_allclose(g, e, rtol=1e-14, atol=1e-15)
+
+
+def test_paper_reference_extends_eq22_to_n_joints():
+    t = np.linspace(0.0, 7.0, 29)
+    for n in (1, 2, 3, 5):
+        qd, dqd, ddqd = mc.paper_reference(n).sample(t)
+        for i in range(n):
+            np.testing.assert_allclose(qd[i], 0.5 * np.sin(t + i * np.pi / 2),
+                                       atol=1e-15)
+            np.testing.assert_allclose(dqd[i], 0.5 * np.cos(t + i * np.pi / 2),
+                                       atol=1e-15)
+            np.testing.assert_allclose(ddqd[i], -qd[i], atol=1e-15)
+    two = mc.paper_reference(2).sample(t)[0]
+    np.testing.assert_allclose(two, [0.5 * np.sin(t), 0.5 * np.cos(t)], atol=1e-15)
+    assert mc.paper_reference(3).period == pytest.approx(2 * np.pi)
+
+
+def test_three_joint_references_evaluate_like_their_samples():
+    refs = [mc.SetPoint((0.1, -0.2, 0.3)),
+            mc.QuinticMove(start=(0, 0, 0), end=(1.0, -0.5, 0.25), duration=2.0),
+            mc.Sinusoid(amplitude=(0.1, 0.2, 0.3), omega=(1, 2, 3),
+                        phase=(0, 1, 2), offset=(0, 0, 0.1))]
+    t = np.array([0.0, 0.3, 1.1, 2.5])
+    for ref in refs:
+        assert ref.n == 3
+        sampled = ref.sample(t)
+        for j, tj in enumerate(t):
+            for k, part in enumerate(ref.evaluate(tj)):
+                np.testing.assert_allclose(sampled[k][:, j], part, atol=1e-14)

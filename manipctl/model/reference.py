@@ -1,9 +1,10 @@
 """Reference trajectories q_d(t) with analytic first and second derivatives.
 
 Every reference is a small immutable object with ``evaluate(t)`` returning
-``(qd, dqd, ddqd)`` as three 2-tuples of floats: analytic derivatives, so the
-controllers' feed-forward terms carry no differentiation error.  The paper's
-reference is eq. 22, :func:`paper_reference`.
+``(qd, dqd, ddqd)`` as three n-tuples of floats (one entry a joint): analytic
+derivatives, so the controllers' feed-forward terms carry no differentiation
+error.  The paper's reference is eq. 22, :func:`paper_reference`; for n
+joints it extends to ``q_d,i(t) = 0.5 sin(t + (i - 1) pi / 2)``.
 """
 
 from __future__ import annotations
@@ -29,23 +30,36 @@ __all__ = [
 _ANGLE_LIMIT = 1e3
 _OMEGA_LIMIT = 1e4
 _MIN_DURATION = 1e-6
+#: Most joints a reference may describe.
+MAX_JOINTS = 64
 
 
-def _pair(name, value, limit=_ANGLE_LIMIT):
+def _joints(name, value, limit=_ANGLE_LIMIT):
+    """One number a joint, as a tuple of floats (1 to MAX_JOINTS entries)."""
+    from .._validate import real_vector
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
+        n = len(value)
+    except TypeError:
         raise TypeError(
-            f"{name} must be 2 real numbers, got {value!r}") from None
-    if arr.shape != (2,):
+            f"{name} must be a sequence of real numbers, one a joint, got "
+            f"{value!r}") from None
+    if not 1 <= n <= MAX_JOINTS:
         raise ValueError(
-            f"{name} must have 2 entries, got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+            f"{name} must have 1 to {MAX_JOINTS} entries (one a joint), got {n}")
+    arr = real_vector(name, value, n)
     if np.max(np.abs(arr)) > limit:
         raise ValueError(
             f"{name} {arr.tolist()} is too large: at most {limit:g}")
-    return (float(arr[0]), float(arr[1]))
+    return tuple(float(v) for v in arr)
+
+
+def _same_length(ref, names):
+    lengths = {name: len(getattr(ref, name)) for name in names}
+    if len(set(lengths.values())) > 1:
+        raise ValueError(
+            "one entry a joint in each of "
+            + ", ".join(f"{k} ({v})" for k, v in lengths.items())
+            + ": the lengths must match")
 
 
 class Reference:
@@ -57,8 +71,13 @@ class Reference:
 
     period = None
 
+    @property
+    def n(self):
+        """Number of joints the reference describes (int)."""
+        return len(self.evaluate(0.0)[0])
+
     def evaluate(self, t):
-        """Return ``(qd, dqd, ddqd)`` at time `t`, each a 2-tuple of floats.
+        """Return ``(qd, dqd, ddqd)`` at time `t`, each an n-tuple of floats.
 
         Parameters
         ----------
@@ -81,12 +100,12 @@ class Reference:
 
         Returns
         -------
-        qd, dqd, ddqd : ndarray, shape (2, N)
+        qd, dqd, ddqd : ndarray, shape (n, N)
         """
         t = np.asarray(t, dtype=float).reshape(-1)
-        out = np.array([self.evaluate(ti) for ti in t])  # (N, 3, 2)
+        out = np.array([self.evaluate(ti) for ti in t])  # (N, 3, n)
         if out.size == 0:
-            out = np.zeros((0, 3, 2))
+            out = np.zeros((0, 3, self.n))
         return tuple(out[:, i, :].T.copy() for i in range(3))
 
 
@@ -96,13 +115,13 @@ class Sinusoid(Reference):
 
     Parameters
     ----------
-    amplitude : sequence of 2 floats
-        Amplitudes in rad.
-    omega : sequence of 2 floats
+    amplitude : sequence of n floats
+        Amplitudes in rad (one a joint; the default is the paper's 2 joints).
+    omega : sequence of n floats
         Angular frequencies in rad/s (non-negative).
-    phase : sequence of 2 floats
+    phase : sequence of n floats
         Phases in rad.
-    offset : sequence of 2 floats
+    offset : sequence of n floats
         Offsets in rad.
     """
 
@@ -115,19 +134,19 @@ class Sinusoid(Reference):
         for name in ("amplitude", "omega", "phase", "offset"):
             limit = _OMEGA_LIMIT if name == "omega" else _ANGLE_LIMIT
             object.__setattr__(self, name,
-                               _pair(name, getattr(self, name), limit))
+                               _joints(name, getattr(self, name), limit))
+        _same_length(self, ("amplitude", "omega", "phase", "offset"))
         if min(self.omega) < 0:
             raise ValueError(f"omega must be non-negative, got {self.omega}")
 
     @property
     def period(self):
         """Common period in s, or None if the joints' frequencies differ."""
-        w1, w2 = self.omega
         moving = [w for w, a in zip(self.omega, self.amplitude)
                   if w > 0 and a != 0]
         if not moving:
             return None
-        if len(moving) == 2 and not math.isclose(w1, w2, rel_tol=1e-12):
+        if any(not math.isclose(w, moving[0], rel_tol=1e-12) for w in moving):
             return None
         return 2 * math.pi / moving[0]
 
@@ -143,15 +162,15 @@ class Sinusoid(Reference):
         -------
         qd, dqd, ddqd : tuple of float
         """
-        a1, a2 = self.amplitude
-        w1, w2 = self.omega
-        s1 = math.sin(w1 * t + self.phase[0])
-        s2 = math.sin(w2 * t + self.phase[1])
-        c1 = math.cos(w1 * t + self.phase[0])
-        c2 = math.cos(w2 * t + self.phase[1])
-        return ((self.offset[0] + a1 * s1, self.offset[1] + a2 * s2),
-                (a1 * w1 * c1, a2 * w2 * c2),
-                (-a1 * w1 * w1 * s1, -a2 * w2 * w2 * s2))
+        qd, dqd, ddqd = [], [], []
+        for a, w, p, o in zip(self.amplitude, self.omega, self.phase,
+                              self.offset):
+            s = math.sin(w * t + p)
+            c = math.cos(w * t + p)
+            qd.append(o + a * s)
+            dqd.append(a * w * c)
+            ddqd.append(-a * w * w * s)
+        return tuple(qd), tuple(dqd), tuple(ddqd)
 
     def sample(self, t):
         """Evaluate the reference on an array of times (vectorised).
@@ -163,7 +182,7 @@ class Sinusoid(Reference):
 
         Returns
         -------
-        qd, dqd, ddqd : ndarray, shape (2, N)
+        qd, dqd, ddqd : ndarray, shape (n, N)
         """
         t = np.asarray(t, dtype=float).reshape(-1)
         a = np.array(self.amplitude)[:, None]
@@ -174,16 +193,30 @@ class Sinusoid(Reference):
                 -a * w * w * s)
 
 
-def paper_reference():
-    """The reference of eq. 22: ``q_d(t) = 0.5 [sin t, cos t]``.
+def paper_reference(n=2):
+    """The reference of eq. 22: ``q_d(t) = 0.5 [sin t, cos t]``, for n joints.
+
+    For n joints eq. 22 extends to ``q_d,i(t) = 0.5 sin(t + (i - 1) pi / 2)``
+    (joint 1: sine, joint 2: cosine, then on around the circle).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints (default 2, the paper's arm).
 
     Returns
     -------
     Sinusoid
         Period 2 pi s.
     """
-    return Sinusoid(amplitude=(0.5, 0.5), omega=(1.0, 1.0),
-                    phase=(0.0, math.pi / 2), offset=(0.0, 0.0))
+    if isinstance(n, bool) or not isinstance(n, numbers.Integral) \
+            or not 1 <= n <= MAX_JOINTS:
+        raise ValueError(
+            f"n must be an integer from 1 to {MAX_JOINTS}, got {n!r}")
+    n = int(n)
+    return Sinusoid(amplitude=(0.5,) * n, omega=(1.0,) * n,
+                    phase=tuple(i * math.pi / 2 for i in range(n)),
+                    offset=(0.0,) * n)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,14 +225,14 @@ class SetPoint(Reference):
 
     Parameters
     ----------
-    target : sequence of 2 floats
+    target : sequence of n floats
         Joint angles in rad.
     """
 
     target: tuple = (0.0, 0.0)
 
     def __post_init__(self):
-        object.__setattr__(self, "target", _pair("target", self.target))
+        object.__setattr__(self, "target", _joints("target", self.target))
 
     def evaluate(self, t):
         """Return ``(qd, dqd, ddqd)`` at time `t`.
@@ -213,7 +246,8 @@ class SetPoint(Reference):
         -------
         qd, dqd, ddqd : tuple of float
         """
-        return self.target, (0.0, 0.0), (0.0, 0.0)
+        zero = (0.0,) * len(self.target)
+        return self.target, zero, zero
 
     def sample(self, t):
         """Evaluate the reference on an array of times (vectorised).
@@ -229,7 +263,8 @@ class SetPoint(Reference):
         """
         n = np.asarray(t, dtype=float).reshape(-1).size
         qd = np.repeat(np.array(self.target)[:, None], n, axis=1)
-        return qd, np.zeros((2, n)), np.zeros((2, n))
+        m = len(self.target)
+        return qd, np.zeros((m, n)), np.zeros((m, n))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,7 +276,7 @@ class QuinticMove(Reference):
 
     Parameters
     ----------
-    start, end : sequence of 2 floats
+    start, end : sequence of n floats
         Initial and final joint angles in rad.
     duration : float
         Duration of the move in s (positive).
@@ -255,8 +290,9 @@ class QuinticMove(Reference):
     t0: float = 0.0
 
     def __post_init__(self):
-        object.__setattr__(self, "start", _pair("start", self.start))
-        object.__setattr__(self, "end", _pair("end", self.end))
+        object.__setattr__(self, "start", _joints("start", self.start))
+        object.__setattr__(self, "end", _joints("end", self.end))
+        _same_length(self, ("start", "end"))
         for name in ("duration", "t0"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
@@ -299,13 +335,15 @@ class QuinticMove(Reference):
         return tuple(out)
 
 
-def as_reference(reference):
+def as_reference(reference, n=None):
     """Return `reference`, or eq. 22 for None; refuse anything else.
 
     Parameters
     ----------
     reference : Reference or None
         A reference trajectory.
+    n : int, optional
+        Number of joints it must describe (default: any; eq. 22 for 2).
 
     Returns
     -------
@@ -315,11 +353,16 @@ def as_reference(reference):
     ------
     TypeError
         If `reference` is neither None nor a :class:`Reference`.
+    ValueError
+        If it describes a number of joints other than `n`.
     """
     if reference is None:
-        return paper_reference()
+        return paper_reference(2 if n is None else n)
     if not isinstance(reference, Reference):
         raise TypeError(
             f"reference must be a Reference, got {type(reference).__name__}")
+    if n is not None and reference.n != n:
+        raise ValueError(
+            f"the reference describes {reference.n} joints, the arm has {n}")
     return reference
 

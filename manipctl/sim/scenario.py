@@ -199,7 +199,7 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
             f"{disturbance_mode!r}")
     if not isinstance(method, str):
         raise TypeError(f"method must be a string, got {method!r}")
-    reference = as_reference(reference)
+    reference = as_reference(reference, n)
     true_arm = (arm or ArmParams())
     if payload:
         # added to whatever the given arm already carries
