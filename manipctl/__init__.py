@@ -25,7 +25,7 @@ from .model.reference import (QuinticMove, Reference, SetPoint, Sinusoid,
                         paper_reference)
 from .sim.free_motion import simulate_free
 from .errors import ManipctlWarning, SimulationError
-from .sim.result import SimulationResult
+from .sim.result import SimulationResult, load_result
 from .sim.engine import ENGINES, simulate
 from .sim.scenario import Scenario, make_scenario
 
@@ -55,7 +55,7 @@ __all__ = [
     "control_law", "ControlLaw", "available_laws", "get_law", "load_law",
     "register_law",
     "Reference", "Sinusoid", "SetPoint", "QuinticMove", "paper_reference",
-    "simulate", "make_scenario", "Scenario", "SimulationResult",
+    "simulate", "make_scenario", "Scenario", "SimulationResult", "load_result",
     "SimulationError", "ManipctlWarning", "ENGINES", "simulate_free",
     "design", "reproduce", "routh_array", "RouthArray", "parse_polynomial",
     "gains_from_poles", "poles_from_spec", "lyapunov_gains_from_poles",

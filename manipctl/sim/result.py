@@ -7,7 +7,7 @@ import dataclasses
 import control as ct
 import numpy as np
 
-__all__ = ["SimulationResult", "package_result"]
+__all__ = ["SimulationResult", "package_result", "load_result"]
 
 
 @dataclasses.dataclass(repr=False)
@@ -47,6 +47,10 @@ class SimulationResult:
         The engine that produced the result.
     message : str
         The solver's message, or why the run diverged.
+    record : dict
+        Provenance: the full scenario (:func:`manipctl.provenance.scenario_record`)
+        and the versions, commit and command line
+        (:func:`manipctl.provenance.provenance`).
     """
 
     t: np.ndarray
@@ -66,6 +70,7 @@ class SimulationResult:
     nfev: int = 0
     engine: str = "block"
     message: str = ""
+    record: dict = dataclasses.field(default_factory=dict)
 
     def __repr__(self):
         # a summary, as TimeResponseData and xarray print: the arrays are
@@ -178,6 +183,63 @@ class SimulationResult:
         np.savetxt(path, data, delimiter=",", header=",".join(header),
                    comments="", fmt="%.10g")
 
+    def save(self, path):
+        """Save the run to a ``.npz`` file that :func:`load_result` reads back.
+
+        Every array is stored exactly (binary float64), with the scalars,
+        the response's labels and the provenance record as JSON.  The file
+        is written atomically (a temporary file in the same folder, then
+        renamed), so an interrupted save never leaves a truncated result.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            Destination; ``.npz`` is appended if missing.
+
+        Returns
+        -------
+        str
+            The path written.
+        """
+        import json
+        import os
+        import tempfile
+        path = os.fspath(path)
+        if not path.endswith(".npz"):
+            path += ".npz"
+        meta = {
+            "format": "manipctl-result-1",
+            "controller": self.controller, "gains": self.gains,
+            "controller_state_names": list(self.controller_state_names),
+            "diverged": bool(self.diverged),
+            "diverged_time": self.diverged_time, "nfev": int(self.nfev),
+            "engine": self.engine, "message": self.message,
+            "record": self.record,
+            "response": {
+                "output_labels": list(self.response.output_labels),
+                "state_labels": list(self.response.state_labels),
+                "input_labels": list(self.response.input_labels),
+                "title": self.response.title,
+                "sysname": self.response.sysname},
+        }
+        arrays = {name: np.asarray(getattr(self, name)) for name in
+                  ("t", "q", "dq", "qd", "dqd", "u", "controller_states",
+                   "disturbance")}
+        arrays["response_outputs"] = np.asarray(self.response.outputs)
+        arrays["response_states"] = np.asarray(self.response.states)
+        arrays["response_inputs"] = np.asarray(self.response.inputs)
+        folder = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
     def plot(self, **kwargs):
         """Paper-style figure of states and errors (see :func:`manipctl.plots.plot_states`).
 
@@ -250,6 +312,9 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
               for i in range(n)]
     dname = "d" if scenario.disturbance_mode == "torque" else "delta"
     in_labels = [f"{dname}[{i}]" for i in range(n)]
+    from ..provenance import provenance, scenario_record
+    record = {"scenario": scenario_record(scenario, engine),
+              "provenance": provenance()}
     response = ct.TimeResponseData(
         t, outputs, x, inputs, output_labels=labels,
         state_labels=[f"{s}{i + 1}" for s in ("q", "dq") for i in range(n)]
@@ -262,4 +327,53 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
         controller=scenario.controller, gains=dict(scenario.gains),
         disturbance=d.copy(), response=response,
         diverged=diverged_time is not None, diverged_time=diverged_time,
-        nfev=nfev, engine=engine, message=message)
+        nfev=nfev, engine=engine, message=message, record=record)
+
+
+def load_result(path):
+    """Read a run written by :meth:`SimulationResult.save`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.npz`` file from :meth:`SimulationResult.save`.
+
+    Returns
+    -------
+    SimulationResult
+        Equal to the saved one, array for array.
+
+    Raises
+    ------
+    ValueError
+        If the file is not a saved manipctl result.
+    """
+    import json
+    import zipfile
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data["meta"]))
+            arrays = {k: data[k] for k in data.files if k != "meta"}
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
+        raise ValueError(
+            f"{path} is not a saved manipctl result: {exc}") from None
+    if meta.get("format") != "manipctl-result-1":
+        raise ValueError(f"{path} is not a saved manipctl result (format "
+                         f"{meta.get('format')!r})")
+    r = meta["response"]
+    response = ct.TimeResponseData(
+        arrays["t"], arrays["response_outputs"], arrays["response_states"],
+        arrays["response_inputs"], output_labels=r["output_labels"],
+        state_labels=r["state_labels"], input_labels=r["input_labels"],
+        title=r["title"], sysname=r["sysname"], success=True,
+        message=meta["message"])
+    return SimulationResult(
+        t=arrays["t"], q=arrays["q"], dq=arrays["dq"], qd=arrays["qd"],
+        dqd=arrays["dqd"], u=arrays["u"],
+        controller_states=arrays["controller_states"],
+        controller_state_names=meta["controller_state_names"],
+        controller=meta["controller"], gains=meta["gains"],
+        disturbance=arrays["disturbance"], response=response,
+        diverged=meta["diverged"], diverged_time=meta["diverged_time"],
+        nfev=meta["nfev"], engine=meta["engine"], message=meta["message"],
+        record=meta["record"])
