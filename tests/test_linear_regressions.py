@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 import manipctl.linear.checks as checks_mod
 from manipctl.cli import main
-from manipctl.laws.paper_kernels import GAIN_LIMIT
+from manipctl.laws.base import GAIN_LIMIT
 from manipctl.errors import ManipctlWarning
 from manipctl.linear import (analyze_error_tf, error_final_value, error_poles,
                              error_step_info, error_tf,

@@ -221,15 +221,16 @@ def test_cli_place_complex(capsys):
 def test_cli_place_runs_verification(capsys, monkeypatch):
     import manipctl.design.placement as placement
     calls = []
-    real = placement.verify_gains
+    real = placement.verify_law_gains
 
     def spy(*args, **kwargs):
         calls.append((args, kwargs))
         return real(*args, **kwargs)
-    monkeypatch.setattr(placement, "verify_gains", spy)
+    monkeypatch.setattr(placement, "verify_law_gains", spy)
     out = _strict_json(_place(capsys, "--poles", "-1", "-1", "-10", "--json"))
     assert any(kw.get("simulate", True) for _, kw in calls)       # a simulation ran
-    assert all(args == (12.0, 21.0, 10.0) for args, _ in calls)   # on the printed gains
+    assert calls and all(args[1] == {"kd": 12.0, "kp": 21.0, "ki": 10.0}
+                         for args, _ in calls)                    # on the printed gains
     v = out["verified"]
     assert v["routh"] == "stable" and v["simulated"] == "decays" and v["ok"] is True
     assert v["t_final"] == 10.0 and v["diverged"] is False
@@ -298,7 +299,7 @@ def test_gains_from_poles_overflow_and_underflow():
         gains_from_poles([-1e200, -1e200, -1e200])
     with pytest.raises(ValueError, match="underflows"):
         gains_from_poles([-1e-300, -1e-300, -1e-300])
-    assert mc.laws.paper_kernels.GAIN_LIMIT == 1e8
+    assert mc.laws.base.GAIN_LIMIT == 1e8
 
 
 @pytest.mark.parametrize("poles", [["-1+2j", "-1-1j", "-4"], ["1", "-1", "-1"],

@@ -14,14 +14,21 @@ as Python:
   two numbers in a row inside it (``"21 s + 1 0"``) are an error, not a
   product.
 
+``routh --controller NAME [--gains k=v,...]`` prints the Routh array of that
+law's characteristic polynomial (the denominator of the linear error model
+it declares); a law without one is refused in one line.
+
 ``place --poles P1 P2 P3 [--json] [--t-final T]`` prints the gains
 ``kd, kp, ki`` of controller (a) that put the poles of eq. 6 there
 (``-1+2j -1-2j`` for a complex pair), rounded to 12 significant digits, and
 the verdict of :func:`manipctl.design.verify_gains` on those printed gains:
 Routh on eq. 6 and a short simulation of the nonlinear closed loop under work
-bounds.  Gains that are not finite or exceed
-:data:`manipctl.controllers.GAIN_LIMIT`, or that Routh does not call stable,
-are refused.  Handlers raise ``ValueError`` on bad input;
+bounds.  ``place --controller NAME`` does the same for any law with a linear
+error model (:func:`manipctl.design.place_gains`: the closed forms of laws
+(a) and (b), coefficient matching for others), verified by Routh on its
+characteristic polynomial and a simulation.  Gains that are not finite or
+exceed :data:`manipctl.laws.base.GAIN_LIMIT`, or that Routh does not call
+stable, are refused.  Handlers raise ``ValueError`` on bad input;
 :func:`manipctl.cli.main` prints it on one line with exit status 2.
 """
 
@@ -77,10 +84,17 @@ def add_routh_parser(subparsers):
                     "of numbers and names (not s) separated by spaces, with no operator, "
                     "is a coefficient list too ('1 12 21 10'); anything else is an "
                     "expression, where two numbers in a row ('1 0') are an error: use * "
-                    "to multiply. Symbolic gains give the stability conditions.")
-    p.add_argument("poly", nargs="+", metavar="POLY",
+                    "to multiply. Symbolic gains give the stability conditions. "
+                    "With --controller NAME instead of POLY: the characteristic "
+                    "polynomial of that law's linear error model.")
+    p.add_argument("poly", nargs="*", metavar="POLY",
                    help="coefficients (separate arguments, or one string of numbers/names "
                         "separated by spaces) or one expression in s")
+    p.add_argument("--controller", metavar="NAME", default=None,
+                   help="instead of POLY: the characteristic polynomial of this law "
+                        "(a registered name, FILE.py:NAME or package.module:NAME)")
+    p.add_argument("--gains", metavar="k=v[,k=v...]",
+                   help="gains of the --controller law, by its gain names")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _allow_negative_values(p)
     p.set_defaults(func=run_routh)
@@ -109,13 +123,19 @@ def add_place_parser(subparsers):
     ['-1+2j', '-1-2j', '-4']
     """
     p = subparsers.add_parser(
-        "place", help="gains kd, kp, ki of controller (a) from desired poles of eq. 6",
+        "place", help="gains from desired poles (eq. 6, or a law's linear model)",
         description="Pole placement for eq. 6: s^3 + kd s^2 + kp s + ki = (s-p1)(s-p2)(s-p3). "
                     "Complex poles as -1+2j -1-2j; all poles need negative real parts. "
                     "The gains (12 significant digits) are verified: Routh on eq. 6 and a "
-                    "short simulation of the nonlinear loop; the verdict is printed.")
+                    "short simulation of the nonlinear loop; the verdict is printed. "
+                    "With --controller NAME: the gains of that law (lyapunov: poles "
+                    "p1 p2 -lam of its frozen model; other laws with a linear model: "
+                    "coefficient matching), verified on its characteristic polynomial.")
     p.add_argument("--poles", nargs="+", required=True, metavar="P",
                    help="three poles, e.g. -1 -1 -10 or -1+2j -1-2j -4")
+    p.add_argument("--controller", metavar="NAME", default="inverse-dynamics",
+                   help="law with a linear error model: a registered name, FILE.py:NAME "
+                        "or package.module:NAME (default inverse-dynamics)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--t-final", type=float, default=10.0, metavar="T",
                    help="simulated time of the verification run in s (default 10)")
@@ -159,13 +179,32 @@ def _round_significant(x, digits=GAIN_DIGITS):
     return float(f"{float(x):.{digits}g}")
 
 
+def _law_with_model(spec, command):
+    from ..laws import get_law
+    law = get_law(spec)
+    if not law.has_linear_model:
+        raise ValueError(
+            f"{command}: controller {law.name!r} has no linear error model (a law "
+            "declares one with @law.linear_model)")
+    return law
+
+
+def _law_polynomial(spec, gains_text):
+    """The characteristic polynomial of a law's linear model, for ``routh``."""
+    from .simulate import parse_gains
+    law = _law_with_model(spec, "routh")
+    gains = law.validate_gains(parse_gains(gains_text, law))
+    return law, gains, law.characteristic_polynomial(gains)
+
+
 def run_routh(args):
     """Handle ``manipctl routh``: print the Routh array (text or JSON).
 
     Parameters
     ----------
     args : argparse.Namespace
-        With ``poly`` (list of str) and ``json`` (bool).
+        With ``poly`` (list of str) and ``json`` (bool); optionally
+        ``controller`` (a law spec, instead of ``poly``) and ``gains``.
 
     Returns
     -------
@@ -176,7 +215,8 @@ def run_routh(args):
     ------
     ValueError
         For malformed polynomials (message says what was wrong and what is
-        allowed).
+        allowed), both or neither of POLY and ``--controller``, or a law
+        without a linear error model.
 
     Examples
     --------
@@ -189,8 +229,23 @@ def run_routh(args):
     from ..design.routh import routh_array
 
     items = list(args.poly)
-    poly = parse_polynomial(items[0] if len(items) == 1 else items)
-    r = routh_array(poly)
+    spec = getattr(args, "controller", None)
+    if spec is not None:
+        if items:
+            raise ValueError("give POLY or --controller, not both")
+        law, gains, cp = _law_polynomial(spec, getattr(args, "gains", None))
+        r = routh_array(list(cp))
+        if not args.json:
+            print(f"characteristic polynomial of {law.name} ("
+                  + ", ".join(f"{k}={v:g}" for k, v in gains.items()) + "): "
+                  + " ".join(f"{c:+.6g}" for c in cp) + " (highest power first)")
+    elif getattr(args, "gains", None) is not None:
+        raise ValueError("--gains needs --controller NAME")
+    elif not items:
+        raise ValueError("give a polynomial (POLY...) or --controller NAME")
+    else:
+        poly = parse_polynomial(items[0] if len(items) == 1 else items)
+        r = routh_array(poly)
     if args.json:
         d = r.to_dict()
         out = {k: d[k] for k in ("first_column", "sign_changes", "rhp", "jw", "lhp",
@@ -208,9 +263,11 @@ def run_routh(args):
 def run_place(args):
     """Handle ``manipctl place``: print ``kd, kp, ki`` for the given poles of eq. 6.
 
-    The gains are rounded to 12 significant digits and those printed gains
-    are verified with :func:`manipctl.design.verify_gains`: Routh on eq. 6
-    and a simulation of the nonlinear closed loop for ``t_final`` seconds
+    With ``controller`` (a law with a linear error model), the gains of that
+    law (:func:`manipctl.design.place_gains`).  The gains are rounded to 12
+    significant digits and those printed gains are verified with
+    :func:`manipctl.design.verify_law_gains`: Routh on the law's
+    characteristic polynomial (eq. 6 for the default law) and a simulation of the nonlinear closed loop for ``t_final`` seconds
     under the verification work bounds.  The verdict is printed (JSON key
     ``"verified"``: ``{"routh": ..., "simulated": "decays" | "does not
     decay" | "stopped", "t_final": ..., "final_error": ..., "peak_error":
@@ -223,7 +280,7 @@ def run_place(args):
     args : argparse.Namespace
         With ``poles`` (list of str, parsed safely: ``-1``, ``-1+2j``,
         ``-1-2i``), ``json`` (bool) and optionally ``t_final`` (float,
-        default 10).
+        default 10) and ``controller`` (default ``'inverse-dynamics'``).
 
     Returns
     -------
@@ -235,8 +292,9 @@ def run_place(args):
     ValueError
         For malformed poles, not three poles, non-conjugate pairs, poles not
         in the open left half-plane, gains that are not finite or exceed
-        :data:`manipctl.controllers.GAIN_LIMIT`, or printed gains that Routh
-        does not call stable (e.g. a gain that underflows to zero).
+        :data:`manipctl.laws.base.GAIN_LIMIT`, printed gains that the law
+        refuses or Routh does not call stable (e.g. a gain that underflows
+        to zero), or a law without a linear model or placement.
 
     Examples
     --------
@@ -245,10 +303,12 @@ def run_place(args):
     {"kd": 12, "kp": 21, "ki": 10, "verified": {"routh": "stable", "simulated": "decays", ...}}
     0
     """
-    from ..laws.paper_kernels import GAIN_LIMIT
-    from ..design.placement import gains_from_poles, verify_gains
+    from ..laws.base import GAIN_LIMIT
+    from ..design.placement import place_gains, verify_law_gains
     from ..design.polyparse import parse_complex
 
+    law = _law_with_model(getattr(args, "controller", None) or "inverse-dynamics",
+                          "place")
     items = []
     for text in args.poles:
         items.extend(t for t in re.split(r"[\s,]+", text.strip()) if t)
@@ -258,32 +318,36 @@ def run_place(args):
             poles.append(parse_complex(text))
         except ValueError as exc:
             raise ValueError(f"pole {k + 1} ({text!r}): {exc}") from None
-    exact = gains_from_poles(poles)
-    for k in ("kd", "kp", "ki"):
-        v = exact[k]
+    exact = place_gains(law, poles)
+    for k, v in exact.items():
         if not math.isfinite(v):
             raise ValueError(f"gain {k} is not finite ({v}): choose poles of smaller magnitude")
         if abs(v) > GAIN_LIMIT:
             raise ValueError(f"gain {k} = {v:.6g} exceeds manipctl's gain limit {GAIN_LIMIT:g} "
-                             "(manipctl.controllers.GAIN_LIMIT): choose poles closer to the "
+                             "(manipctl.laws.base.GAIN_LIMIT): choose poles closer to the "
                              "origin")
-    gains = {k: _round_significant(exact[k]) for k in ("kd", "kp", "ki")}
+    gains = {k: _round_significant(v) for k, v in exact.items()}
     t_final = float(getattr(args, "t_final", 10.0))
     if not (math.isfinite(t_final) and t_final > 0):
         raise ValueError(f"--t-final must be a finite positive number of seconds, got {t_final}")
-    routh = verify_gains(gains["kd"], gains["kp"], gains["ki"], simulate=False).routh
+    shown = ", ".join(f"{k}={v:.12g}" for k, v in gains.items())
+    try:
+        law.validate_gains(gains)
+    except ValueError as exc:
+        raise ValueError(f"verification failed: {exc} ({shown})") from None
+    routh = verify_law_gains(law, gains, simulate=False).routh
     if routh.classification != "stable":  # a guard: LHP poles give Routh-stable gains
         raise ValueError(f"verification failed: Routh says {routh.classification} for "
-                         f"kd={gains['kd']:.12g}, kp={gains['kp']:.12g}, ki={gains['ki']:.12g}")
-    report = verify_gains(gains["kd"], gains["kp"], gains["ki"], t_final=t_final)
+                         f"{shown}")
+    report = verify_law_gains(law, gains, t_final=t_final)
     verdict = report.verdict()
     if args.json:
         out = {k: _json_number(v) for k, v in gains.items()}
         out["verified"] = verdict
         print(json.dumps(out, allow_nan=False))
     else:
-        for k in ("kd", "kp", "ki"):
-            print(f"{k} = {gains[k]:.{GAIN_DIGITS}g}")
+        for k, v in gains.items():
+            print(f"{k} = {v:.{GAIN_DIGITS}g}")
         print(f"verified: Routh says {verdict['routh']}; " + report.message.split("; ", 1)[-1])
     if not report.ok:
         print(f"warning: verification by simulation did not confirm the design "

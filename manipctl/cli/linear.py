@@ -1,8 +1,12 @@
 """``manipctl errortf`` and ``manipctl compare``: the linear analysis from the shell.
 
 ``errortf`` prints eq. 6 for a gain set (poles, damping, step info, final
-value with its validity); ``compare`` runs the linear-vs-nonlinear checks of
-:mod:`manipctl.linear.checks` and prints predicted against simulated.
+value with its validity), or, with ``--controller NAME``, the linear error
+model that law declares (its characteristic polynomial with the exact Routh
+verdict, poles, damping, final value); ``compare`` runs the
+linear-vs-nonlinear checks that apply to the law
+(:func:`manipctl.linear.law_checks`) and prints predicted against
+simulated.  A law without a linear model gets one line saying so (exit 2).
 """
 
 from __future__ import annotations
@@ -11,7 +15,10 @@ import json
 import os
 
 from .simulate import parse_float, parse_gains
-from ..laws.paper_kernels import DEFAULT_GAINS
+from ..laws import get_law
+
+#: The law whose eq. 6 ``errortf`` analyses without ``--controller``.
+DEFAULT_LAW = "inverse-dynamics"
 
 __all__ = ["add_parser", "run_errortf", "run_compare"]
 
@@ -36,20 +43,29 @@ def add_parser(subparsers):
     tuple of argparse.ArgumentParser
         The ``errortf`` and ``compare`` parsers.
     """
-    pa = DEFAULT_GAINS["inverse-dynamics"]
+    pa = get_law(DEFAULT_LAW).default_gains
     e = subparsers.add_parser(
-        "errortf", help="eq. 6: poles, damping, step info, final value",
+        "errortf", help="eq. 6 (or a law's linear model): poles, damping, final value",
         description="Analyse the error transfer function of eq. 6, "
                     "s/(s^3 + kd s^2 + kp s + ki), of the inverse-dynamics "
                     "controller: poles, damping, step response of the error "
                     "to a unit step in delta, and the final value theorem "
-                    "(eq. 7) with its validity.")
-    e.add_argument("--kd", default=str(pa["kd"]), metavar="KD",
+                    "(eq. 7) with its validity. With --controller NAME, the "
+                    "linear error model that law declares (@law.linear_model): "
+                    "its characteristic polynomial with the exact Routh verdict, "
+                    "poles, damping and final value.")
+    e.add_argument("--kd", default=None, metavar="KD",
                    help=f"derivative gain (default {pa['kd']:g})")
-    e.add_argument("--kp", default=str(pa["kp"]), metavar="KP",
+    e.add_argument("--kp", default=None, metavar="KP",
                    help=f"proportional gain (default {pa['kp']:g})")
-    e.add_argument("--ki", default=str(pa["ki"]), metavar="KI",
+    e.add_argument("--ki", default=None, metavar="KI",
                    help=f"integral gain (default {pa['ki']:g})")
+    e.add_argument("--controller", metavar="NAME", default=None,
+                   help="analyse the linear error model of this law: a registered "
+                        "name (see 'manipctl laws'), FILE.py:NAME or "
+                        "package.module:NAME")
+    e.add_argument("--gains", metavar="k=v[,k=v...]",
+                   help="gains of the --controller law, by its gain names")
     e.add_argument("--json", action="store_true",
                    help="print one JSON object instead of text")
     e.set_defaults(func=run_errortf)
@@ -62,12 +78,16 @@ def add_parser(subparsers):
                     "predicted from eq. 6's frequency response, and the "
                     "linearized closed loop's poles. lyapunov: the frozen "
                     "linear model of eq. 10 against the loop held at q*, "
-                    "d_hat -> d on eq. 22, and the linearization's poles.")
-    c.add_argument("--controller", choices=("inverse-dynamics", "lyapunov"),
-                   default="inverse-dynamics",
-                   help="control law (default inverse-dynamics)")
+                    "d_hat -> d on eq. 22, and the linearization's poles. Any "
+                    "other law with a linear model: ct.linearize of its loop "
+                    "held at q_d(0) must have the model's poles.")
+    c.add_argument("--controller", default=DEFAULT_LAW, metavar="NAME",
+                   help="control law with a linear model: a registered name, "
+                        "FILE.py:NAME or package.module:NAME (default "
+                        f"{DEFAULT_LAW})")
     c.add_argument("--gains", metavar="k=v[,k=v...]",
-                   help="gains: inverse-dynamics kd,kp,ki; lyapunov kd,ki,lam")
+                   help="gains, by the law's names (inverse-dynamics kd,kp,ki; "
+                        "lyapunov kd,ki,lam)")
     c.add_argument("--disturbance", nargs=2, metavar=("D1", "D2"),
                    default=["1", "0.5"],
                    help="constant torque disturbance in N m (default 1 0.5)")
@@ -89,13 +109,106 @@ def _fmt_complex(re, im):
     return f"{re:.6g} {'+' if im >= 0 else '-'} {abs(im):.6g}j"
 
 
+def _law_with_model(spec, command):
+    """The law `spec` names, if it declares a linear model (else ValueError)."""
+    law = get_law(spec)
+    if not law.has_linear_model:
+        raise ValueError(
+            f"{command}: controller {law.name!r} has no linear error model (a law "
+            "declares one with @law.linear_model)")
+    return law
+
+
+def _law_gains(law, args):
+    """``--gains`` plus any of ``--kd/--kp/--ki``, as the law's gain overrides."""
+    gains = parse_gains(getattr(args, "gains", None), law)
+    for name in ("kd", "kp", "ki"):
+        text = getattr(args, name, None)
+        if text is None:
+            continue
+        if name not in law.gain_names:
+            raise ValueError(
+                f"--{name}: controller {law.name!r} has no gain {name!r}; its gains "
+                f"are {', '.join(law.gain_names)} (use --gains)")
+        if name in gains:
+            raise ValueError(f"gain {name!r} given twice (--{name} and --gains)")
+        gains[name] = parse_float(text, f"--{name}")
+    return law.validate_gains(gains)
+
+
+def _poly_text(coeffs, var="s"):
+    """``s^3 + 12 s^2 + 21 s + 10`` from coefficients, highest power first."""
+    coeffs = [float(c) for c in coeffs]
+    n = len(coeffs) - 1
+    terms = []
+    for k, c in enumerate(coeffs):
+        p = n - k
+        if c == 0 and len(coeffs) > 1:
+            continue
+        mag = abs(c)
+        body = f"{mag:.6g}" if (mag != 1 or p == 0) else ""
+        if p >= 1:
+            body = (body + " " if body else "") + (var if p == 1 else f"{var}^{p}")
+        sign = "-" if c < 0 else "+"
+        terms.append((sign, body))
+    if not terms:
+        return "0"
+    first = ("-" if terms[0][0] == "-" else "") + terms[0][1]
+    return " ".join([first] + [f"{sg} {b}" for sg, b in terms[1:]])
+
+
+def _run_law_errortf(law, args):
+    from ..linear import analyze_law_error_model
+    gains = _law_gains(law, args)
+    out = analyze_law_error_model(law, gains)
+    if args.json:
+        print(json.dumps(out, allow_nan=False))
+        return 0
+    print(f"controller {law.name}  gains "
+          + ", ".join(f"{k}={v:g}" for k, v in gains.items()))
+    print(f"linear error model: {', '.join(out['inputs'])} -> "
+          f"{', '.join(out['outputs'])}")
+    for i, row in enumerate(out["entries"]):
+        for j, entry in enumerate(row):
+            if not any(entry["numerator"]):
+                continue
+            print(f"  {out['outputs'][i]} / {out['inputs'][j]} = "
+                  f"({_poly_text(entry['numerator'])}) / "
+                  f"({_poly_text(entry['denominator'])})")
+    print(f"characteristic polynomial: {_poly_text(out['characteristic_polynomial'])}")
+    print(f"Routh (exact): {out['routh']}")
+    print("poles: " + ", ".join(_fmt_complex(*p) for p in out["poles"]))
+    if out["zeros"] is not None:
+        print("zeros: " + (", ".join(_fmt_complex(*z) for z in out["zeros"])
+                           or "none"))
+    for r in out["damping"]:
+        zeta = "n/a" if r["zeta"] is None else f"{r['zeta']:.4g}"
+        print(f"  pole {_fmt_complex(*r['pole']):>24}  wn {r['wn']:10.6g} rad/s  "
+              f"zeta {zeta}")
+    if out["final_value_valid"]:
+        dc = out["dc_gain"]
+        flat = ", ".join(f"{v:g}" for row in dc for v in row)
+        print(f"final value of a step disturbance: e(inf) = G(0) d, G(0) = [{flat}]"
+              f"  [valid: {out['final_value_reason']}]")
+    else:
+        print(f"final value: not defined  [invalid: {out['final_value_reason']}]")
+    return 0
+
+
 def run_errortf(args):
     """Run ``manipctl errortf`` with parsed `args`.
+
+    Without ``--controller`` (and ``--gains``) it analyses eq. 6 with
+    ``--kd/--kp/--ki`` (gains >= 0 allowed, to study unstable ones); with
+    ``--controller NAME`` it analyses the linear error model that law
+    declares (:func:`manipctl.linear.analyze_law_error_model`), with the
+    gains the law accepts.
 
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed arguments (``kd``, ``kp``, ``ki``, ``json``).
+        Parsed arguments (``kd``, ``kp``, ``ki``, ``json``, and optionally
+        ``controller`` and ``gains``).
 
     Returns
     -------
@@ -106,13 +219,19 @@ def run_errortf(args):
     ------
     ValueError
         If a gain is not a finite, non-negative number, or exceeds
-        :data:`manipctl.controllers.GAIN_LIMIT`.
+        :data:`manipctl.laws.base.GAIN_LIMIT`; if the law declares no
+        linear model, or refuses the gains.
     """
     from ..linear import (analyze_error_tf, damping_table, error_tf,
                          format_damping_table)
-    kd = _nonnegative(args.kd, "--kd")
-    kp = _nonnegative(args.kp, "--kp")
-    ki = _nonnegative(args.ki, "--ki")
+    spec = getattr(args, "controller", None)
+    if spec is not None or getattr(args, "gains", None) is not None:
+        return _run_law_errortf(_law_with_model(spec or DEFAULT_LAW, "errortf"),
+                                args)
+    pa = get_law(DEFAULT_LAW).default_gains
+    kd = _nonnegative(pa["kd"] if args.kd is None else args.kd, "--kd")
+    kp = _nonnegative(pa["kp"] if args.kp is None else args.kp, "--kp")
+    ki = _nonnegative(pa["ki"] if args.ki is None else args.ki, "--ki")
     out = analyze_error_tf(kd, kp, ki)
     if args.json:
         print(json.dumps(out, allow_nan=False))
@@ -122,6 +241,9 @@ def run_errortf(args):
     print("zeros: " + ", ".join(_fmt_complex(*z) for z in out["zeros"]))
     print(f"stable: {'yes' if out['stable'] else 'no'} "
           f"({out['stability_reason']})")
+    verdict = ("stable" if out["stable"] else
+               "marginal" if out["marginal"] else "unstable")
+    print(f"Routh (exact): {verdict}")
     print(format_damping_table(damping_table(error_tf(kd, kp, ki))))
     si = out["step_info"]
     if si is None:
@@ -162,6 +284,11 @@ def _check_plot(path):
 def run_compare(args):
     """Run ``manipctl compare`` with parsed `args`.
 
+    The checks are those that apply to the law
+    (:func:`manipctl.linear.law_checks`): the closed-form checks of the
+    paper's laws (a) and (b), or, for any other law with a linear model,
+    :func:`manipctl.linear.law_linearization_check`.
+
     Parameters
     ----------
     args : argparse.Namespace
@@ -176,44 +303,55 @@ def run_compare(args):
     Raises
     ------
     ValueError
-        On bad gains, disturbances or plot path.
+        On bad gains, disturbances or plot path, or a law without a linear
+        model (one line naming it).
     """
-    from ..laws.paper_kernels import validate_gains
     from ..linear import (exactness_check, harmonic_residual_check,
+                         law_checks, law_linearization_check,
                          linearization_check, lyapunov_check)
-    gains = validate_gains(args.controller,
-                           parse_gains(args.gains, args.controller))
+    law = _law_with_model(args.controller, "compare")
+    gains = law.validate_gains(parse_gains(args.gains, law))
     d = _vec(args.disturbance, "disturbance")
     delta = _vec(args.delta, "delta")
     if args.plot:
         _check_plot(args.plot)
-    lin = linearization_check(args.controller, gains, disturbance=d)
-    out = {"controller": args.controller, "gains": gains, "disturbance": d}
-    if args.controller == "inverse-dynamics":
-        ex = exactness_check(delta, gains)
+    checks = law_checks(law)
+    out = {"controller": law.name, "gains": gains, "disturbance": d}
+    fig = None
+    if "exactness" in checks:
+        out["exactness"] = exactness_check(delta, gains).as_dict()
+    if "residual" in checks:
         res = harmonic_residual_check(d, gains)
-        out["exactness"] = ex.as_dict()
         out["residual_amplitude"] = res.as_dict()
         fig = res.plot
-    else:
+    if "lyapunov" in checks:
         ly = lyapunov_check(d, gains)
         out["lyapunov"] = ly.as_dict()
         fig = ly.plot
-    out["linearization"] = lin.as_dict()
+    if "linearization" in checks:
+        out["linearization"] = linearization_check(
+            law.name, gains, disturbance=d).as_dict()
+    if "model_linearization" in checks:
+        out["model_linearization"] = law_linearization_check(law, gains).as_dict()
     if args.plot:
+        if fig is None:
+            raise ValueError(
+                f"compare --plot: no comparison figure for controller {law.name!r} "
+                "(its check is a pole comparison); drop --plot")
         fig().savefig(args.plot)
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return 0
-    print(f"controller {args.controller}  gains "
+    print(f"controller {law.name}  gains "
           + ", ".join(f"{k}={v:g}" for k, v in gains.items())
           + f"  d = {d[0]:g} {d[1]:g} N m")
-    if args.controller == "inverse-dynamics":
+    if "exactness" in out:
         e = out["exactness"]
         print(f"exactness (d = D(q) delta, delta = {delta[0]:g} {delta[1]:g}): "
               f"max |nonlinear - eq. 6 step response| = "
               f"{e['max_abs_difference']:.3e} rad (error up to "
               f"{e['max_abs_error']:.3e} rad)")
+    if "residual_amplitude" in out:
         r = out["residual_amplitude"]
         print(f"steady residual over [{r['window'][0]:.4g}, "
               f"{r['window'][1]:.4g}] s; eq. 7 (FVT) predicts "
@@ -230,7 +368,7 @@ def run_compare(args):
                          f"balance {reb:+.1e})")
             print(f"  joint {i + 1}: predicted {r['predicted'][i]:.6e} rad, "
                   f"simulated {r['simulated'][i]:.6e} rad, {tail}")
-    else:
+    if "lyapunov" in out:
         ly_ = out["lyapunov"]
         rel = ly_["relative_error_difference"]
         rel = "n/a, no error" if rel is None else f"{rel:.2%}"
@@ -243,15 +381,28 @@ def run_compare(args):
         print(f"on eq. 22: d_hat({p['t_final']:g} s) = "
               f"{p['dhat_final'][0]:.6g} {p['dhat_final'][1]:.6g} N m, "
               f"|d_hat - d| = {max(p['dhat_error']):.2e}")
-    li = out["linearization"]
-    print(f"ct.linearize at the set point: max pole error "
-          f"{li['max_pole_error']:.2e}, characteristic polynomial error "
-          f"{li['charpoly_error']:.2e}: {'match' if li['passed'] else 'MISMATCH'}")
-    print("  poles: " + ", ".join(_fmt_complex(*p)
-                                  for p in li["analytic_poles"]))
-    if args.controller == "inverse-dynamics" and any(d):
-        print("  (with d != 0, delta = D(q)^-1 d depends on q: one cubic of "
-              "eq. 6 becomes s^3 + kd s^2 + (kp - J22) s + ki)")
+    if "linearization" in out:
+        li = out["linearization"]
+        print(f"ct.linearize at the set point: max pole error "
+              f"{li['max_pole_error']:.2e}, characteristic polynomial error "
+              f"{li['charpoly_error']:.2e}: {'match' if li['passed'] else 'MISMATCH'}")
+        print("  poles: " + ", ".join(_fmt_complex(*p)
+                                      for p in li["analytic_poles"]))
+        if "exactness" in out and any(d):
+            print("  (with d != 0, delta = D(q)^-1 d depends on q: one cubic of "
+                  "eq. 6 becomes s^3 + kd s^2 + (kp - J22) s + ki)")
+    if "model_linearization" in out:
+        m = out["model_linearization"]
+        print(f"linear model vs ct.linearize of the loop held at q* = "
+              f"{m['q_star']} (d = 0): max relative pole distance "
+              f"{m['max_pole_error']:.2e}, rest-state residual "
+              f"{m['equilibrium_residual']:.2e}: "
+              f"{'match' if m['passed'] else 'MISMATCH'}")
+        print(f"  model poles (Routh: {m['routh']}): "
+              + ", ".join(_fmt_complex(*p) for p in m["model_poles"]))
+        print("  loop poles: " + ", ".join(_fmt_complex(*p) for p in m["poles"]))
+        if any(d):
+            print("  (the disturbance is not used by this check)")
     if args.plot:
         print(f"wrote {args.plot}")
     return 0

@@ -3,29 +3,34 @@
 ===================================  ==============================================
 :func:`routh_array`                  Routh array, counts, special cases, conditions
 :class:`RouthArray`                  its result object (text / LaTeX / HTML / dict)
+:func:`routh_verdict`                the one exact verdict every caller uses
 :func:`parse_polynomial`             safe parser (no eval) for text polynomials
 :func:`gains_from_poles`             eq. 6 poles -> kd, kp, ki of controller (a)
 :func:`poles_from_spec`              zeta/wn, settling time/overshoot, prototypes
 :func:`lyapunov_gains_from_poles`    kd, ki, lam of controller (b) at q*
 :func:`verify_gains`                 Routh + nonlinear simulation of a gain set
+:func:`place_gains`                  any law with a linear model: gains from poles
+:func:`verify_law_gains`             any law: Routh on its polynomial + simulation
 :func:`plot_stability_region`        Routh region in a gain plane, simulated points
 ===================================  ==============================================
 """
 
 from .placement import (GainReport, gains_from_poles, lyapunov_characteristic_polynomial,
                         lyapunov_closed_loop_poles, lyapunov_gains_from_poles,
-                        poles_from_gains, poles_from_spec, verify_gains)
+                        place_gains, poles_from_gains, poles_from_spec, verify_gains,
+                        verify_law_gains)
 from .polyparse import (parse_coefficients, parse_complex, parse_expression, parse_number,
                         parse_polynomial)
 from .region import classify_gain_points, plot_stability_region, stability_region_grid
-from .routh import EPSILON, RouthArray, routh_array
+from .routh import EPSILON, RouthArray, routh_array, routh_verdict
 
 __all__ = [
-    "routh_array", "RouthArray", "EPSILON",
+    "routh_array", "routh_verdict", "RouthArray", "EPSILON",
     "parse_polynomial", "parse_expression", "parse_number", "parse_complex",
     "parse_coefficients",
     "gains_from_poles", "poles_from_gains", "poles_from_spec",
     "lyapunov_gains_from_poles", "lyapunov_characteristic_polynomial",
     "lyapunov_closed_loop_poles", "verify_gains", "GainReport",
+    "place_gains", "verify_law_gains",
     "stability_region_grid", "classify_gain_points", "plot_stability_region",
 ]

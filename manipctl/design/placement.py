@@ -49,6 +49,8 @@ __all__ = [
     "lyapunov_characteristic_polynomial",
     "lyapunov_closed_loop_poles",
     "verify_gains",
+    "place_gains",
+    "verify_law_gains",
     "GainReport",
     "VERIFY_MAX_RHS_EVALS",
     "VERIFY_MAX_WALL_TIME",
@@ -349,26 +351,12 @@ def poles_from_spec(zeta=None, wn=None, *, third_pole_ratio=5.0, settling_time=N
 # ----------------------------------------------------------------------------
 # controller (b): frozen linear model at q*
 # ----------------------------------------------------------------------------
+# The one frozen model of (b) lives in manipctl.linear.frozen: D(q*), its
+# determinant polynomial and its pole pairs are taken from there.
 def _frozen_mass_matrix(q_star, model):
-    """D* = D(q*) from an ArmParams, or a given 2x2 matrix."""
-    if model is not None and not hasattr(model, "lumped"):
-        d = np.asarray(model, dtype=float)
-        if d.shape != (2, 2) or not np.all(np.isfinite(d)):
-            raise ValueError("model must be an ArmParams or a finite 2x2 mass matrix D(q*)")
-        if not np.allclose(d, d.T, rtol=1e-12, atol=1e-12):
-            raise ValueError("the mass matrix D(q*) must be symmetric")
-        if np.linalg.eigvalsh(d).min() <= 0:
-            raise ValueError("the mass matrix D(q*) must be positive definite")
-        if q_star is not None:
-            raise ValueError("give q_star with an ArmParams model, not with a matrix")
-        return d
-    from ..model.two_link import ArmParams, mass_matrix
-    params = ArmParams() if model is None else model
-    if q_star is None:
-        # the same default as manipctl.linear: the start of eq. 22, q_d(0)
-        from ..model.reference import paper_reference
-        q_star = paper_reference().evaluate(0.0)[0]
-    return np.asarray(mass_matrix(params, q_star), dtype=float)
+    """D* = D(q*) from an ArmParams, or a given 2x2 matrix (linear.frozen's)."""
+    from ..linear.frozen import _frozen_mass_matrix as frozen_mass_matrix
+    return frozen_mass_matrix(q_star, model)
 
 
 def lyapunov_characteristic_polynomial(kd, ki, lam, q_star=None, model=None):
@@ -407,12 +395,9 @@ def lyapunov_characteristic_polynomial(kd, ki, lam, q_star=None, model=None):
     for name, v in (("kd", kd), ("ki", ki), ("lam", lam)):
         if not math.isfinite(float(v)):
             raise ValueError(f"{name} must be finite, got {v}")
-    d = _frozen_mass_matrix(q_star, model)
-    p11 = np.array([d[0, 0], kd, ki], dtype=float)
-    p22 = np.array([d[1, 1], kd, ki], dtype=float)
-    p12 = np.array([d[0, 1], 0.0, 0.0])
-    det = np.polysub(np.polymul(p11, p22), np.polymul(p12, p12))
-    return np.polymul(det, np.polymul([1.0, lam], [1.0, lam]))
+    from ..linear.frozen import _frozen_charpoly
+    return _frozen_charpoly(_frozen_mass_matrix(q_star, model), float(kd), float(ki),
+                            float(lam))
 
 
 def lyapunov_closed_loop_poles(kd, ki, lam, q_star=None, model=None):
@@ -446,9 +431,8 @@ def lyapunov_closed_loop_poles(kd, ki, lam, q_star=None, model=None):
     >>> np.round(out["pairs"][0].real, 6)
     array([-1., -1.])
     """
-    d = _frozen_mass_matrix(q_star, model)
-    m = np.linalg.eigvalsh(d)
-    pairs = [np.sort_complex(np.roots([mj, kd, ki]).astype(complex)) for mj in m]
+    from ..linear.frozen import _frozen_pairs
+    m, pairs = _frozen_pairs(_frozen_mass_matrix(q_star, model), float(kd), float(ki))
     lam_poles = np.array([-lam, -lam], dtype=complex)
     return {"eigenvalues": m, "pairs": pairs, "lambda": lam_poles,
             "all": np.concatenate(pairs + [lam_poles])}
@@ -775,7 +759,7 @@ def verify_gains(kd, kp, ki, *, simulate=True, t_final=10.0, disturbance=(0.0, 0
     ------
     ValueError
         If a gain is not finite, or (when simulating) is refused by the
-        controller (e.g. above :data:`manipctl.controllers.GAIN_LIMIT`).
+        controller (e.g. above :data:`manipctl.laws.base.GAIN_LIMIT`).
 
     Examples
     --------
@@ -797,6 +781,220 @@ def verify_gains(kd, kp, ki, *, simulate=True, t_final=10.0, disturbance=(0.0, 0
         outcome = _simulate_and_classify(
             "inverse-dynamics", gains, disturbance=disturbance, t_final=t_final,
             engine=engine, error_tol=error_tol, max_rhs_evals=max_rhs_evals,
+            max_wall_time=max_wall_time)
+        rep.simulated = True
+        rep.t_final = float(t_final)
+        rep.final_error, rep.peak_error = outcome["final_error"], outcome["peak_error"]
+        rep.diverged, rep.sim_stable = outcome["diverged"], outcome["decays"]
+        rep.sim_error = outcome["sim_error"]
+        text += "; " + outcome["text"]
+        rep.ok = routh_ok and outcome["decays"]
+    else:
+        rep.ok = routh_ok
+    rep.message = text
+    return rep
+
+
+# ----------------------------------------------------------------------------
+# any law with a linear error model
+# ----------------------------------------------------------------------------
+def _lyapunov_rule(poles, **options):
+    return lyapunov_gains_from_poles(poles, **options)
+
+
+def _placement_rule(law):
+    """The closed-form placement of one of the paper's laws, found by the object."""
+    from ..laws import get_law
+    rules = {get_law("inverse-dynamics"): lambda poles, **o: gains_from_poles(poles),
+             get_law("lyapunov"): _lyapunov_rule}
+    return rules.get(law)
+
+
+def _affine_placement(law, poles, **options):
+    """Match a characteristic polynomial that is affine in the gains.
+
+    ``c(g) = c0 + M g`` is measured at the defaults and one step per gain,
+    checked at a second point, and solved for the monic polynomial with
+    roots `poles` (its leading coefficient must not depend on the gains,
+    and its degree must equal the number of gains).
+    """
+    names = law.gain_names
+    n = len(names)
+    p = _check_conjugate_closed(_as_complex_list(poles))
+    if len(p) != n:
+        raise ValueError(f"controller {law.name!r} has {n} gains ({', '.join(names)}): "
+                         f"give {n} poles, got {len(p)}")
+    _check_left_half_plane(p)
+    g0 = dict(law.default_gains)
+
+    def cp(g):
+        c = np.asarray(law.characteristic_polynomial(g, **options), dtype=float)
+        return c
+
+    c0 = cp(g0)
+    if c0.size - 1 != n:
+        raise ValueError(
+            f"controller {law.name!r}: its characteristic polynomial has degree "
+            f"{c0.size - 1} but the law has {n} gains, so coefficient matching cannot "
+            "place its poles (and no closed-form placement is known for it)")
+    cols = []
+    for k, name in enumerate(names):
+        g = dict(g0)
+        step = max(1.0, abs(g0[name]))
+        g[name] = g0[name] + step
+        ck = cp(g)
+        if ck.size != c0.size:
+            raise ValueError(f"controller {law.name!r}: the degree of its characteristic "
+                             "polynomial depends on the gains; cannot place its poles")
+        cols.append((ck - c0) / step)
+    M = np.column_stack(cols)
+    g1 = {k: v * 1.7 + 0.3 for k, v in g0.items()}
+    c1 = cp(g1)
+    pred = c0 + M @ np.array([g1[k] - g0[k] for k in names])
+    scale = max(1.0, float(np.max(np.abs(c1))))
+    if c1.size != c0.size or np.max(np.abs(c1 - pred)) > 1e-9 * scale \
+            or np.max(np.abs(M[0])) > 1e-12 * max(1.0, abs(c0[0])):
+        raise ValueError(
+            f"controller {law.name!r}: its characteristic polynomial is not affine in "
+            "its gains with a fixed leading coefficient, so coefficient matching "
+            "cannot place its poles (and no closed-form placement is known for it)")
+    lead = c0[0]
+    target = lead * np.real_if_close(np.poly(p), tol=1e6).real
+    A = M[1:]
+    if abs(np.linalg.det(A)) < 1e-14 * max(1.0, float(np.max(np.abs(A)))) ** n:
+        raise ValueError(f"controller {law.name!r}: its gains do not set the "
+                         "coefficients of its characteristic polynomial independently")
+    x = np.linalg.solve(A, target[1:] - c0[1:])
+    gains = {name: float(g0[name] + x[k]) for k, name in enumerate(names)}
+    for name, value in gains.items():
+        if not math.isfinite(value):
+            raise ValueError(f"gain {name} is not finite ({value}): the poles are too "
+                             "large in magnitude")
+    return gains
+
+
+def place_gains(controller, poles, **options):
+    """Gains of a law that put the poles of its linear error model at `poles`.
+
+    Parameters
+    ----------
+    controller : str or ControlLaw
+        A law with a linear error model (a name, ``FILE.py:NAME`` or
+        ``pkg.mod:NAME``, resolved by :func:`manipctl.laws.get_law`).
+    poles : sequence of complex
+        Desired poles (conjugate pairs, open left half-plane).
+    **options
+        Passed to the placement (law (b): ``q_star``, ``model``,
+        ``eigenvalue``; any other law: to its linear model).
+
+    Returns
+    -------
+    dict
+        The gains by name (not validated by the law: the caller checks
+        them, e.g. against :data:`manipctl.laws.base.GAIN_LIMIT`).
+
+    Raises
+    ------
+    ValueError
+        If the law has no linear model, the poles are malformed, or no
+        placement applies.
+
+    Notes
+    -----
+    The paper's laws use their closed forms: (a) :func:`gains_from_poles`
+    (eq. 6), (b) :func:`lyapunov_gains_from_poles` (the frozen model).  Any
+    other law is placed by matching coefficients, which needs a
+    characteristic polynomial
+    (:meth:`manipctl.laws.ControlLaw.characteristic_polynomial`) of degree
+    equal to the number of gains, affine in them, with a leading
+    coefficient that does not depend on them (as for eq. 6).
+
+    Examples
+    --------
+    >>> place_gains("inverse-dynamics", [-1, -1, -10])
+    {'kd': 12.0, 'kp': 21.0, 'ki': 10.0}
+    >>> g = place_gains("lyapunov", [-1, -1, -2], model=np.eye(2))
+    >>> g
+    {'kd': 2.0, 'ki': 1.0, 'lam': 2.0}
+    """
+    from ..laws import get_law
+    law = get_law(controller)
+    if not law.has_linear_model:
+        raise ValueError(f"controller {law.name!r} has no linear error model (a law "
+                         "declares one with @law.linear_model), so no poles to place")
+    rule = _placement_rule(law)
+    if rule is not None:
+        return rule(poles, **options)
+    return _affine_placement(law, poles, **options)
+
+
+def verify_law_gains(controller, gains, *, simulate=True, t_final=10.0,
+                     disturbance=(0.0, 0.0), error_tol=1e-3, engine="block",
+                     max_rhs_evals=VERIFY_MAX_RHS_EVALS,
+                     max_wall_time=VERIFY_MAX_WALL_TIME, **options):
+    """Check a law's gain set: Routh on its characteristic polynomial, then a simulation.
+
+    Parameters
+    ----------
+    controller : str or ControlLaw
+        A law with a linear error model.
+    gains : dict
+        Gains (overriding the law's defaults; validated by the law).
+    simulate : bool, optional
+        Also simulate the nonlinear closed loop (default True).
+    t_final : float, optional
+        Simulated time in s (default 10).
+    disturbance : sequence of 2 float, optional
+        Constant disturbance in N m (default zero).
+    error_tol : float, optional
+        Error (rad) over the last quarter below which the run counts as
+        decayed (default 1e-3).
+    engine : {'block', 'fast'}, optional
+        Simulation engine (default 'block').
+    max_rhs_evals : int, optional
+        Work bound of the simulation (default :data:`VERIFY_MAX_RHS_EVALS`).
+    max_wall_time : float, optional
+        Work bound of the simulation in s (default
+        :data:`VERIFY_MAX_WALL_TIME`).
+    **options
+        Passed to the law's linear model.
+
+    Returns
+    -------
+    GainReport
+        As :func:`verify_gains`; ``routh`` is the Routh array of the law's
+        characteristic polynomial (its classification is
+        :func:`manipctl.design.routh.routh_verdict`'s).
+
+    Raises
+    ------
+    ValueError
+        If the law has no linear model or refuses the gains.
+
+    Examples
+    --------
+    >>> verify_law_gains("lyapunov", {"kd": 2, "ki": 1, "lam": 2},
+    ...                  simulate=False).verdict()
+    {'routh': 'stable', 'simulated': 'not run', 'ok': True}
+    """
+    from ..laws import get_law
+    from .routh import routh_array
+    law = get_law(controller)
+    if not law.has_linear_model:
+        raise ValueError(f"controller {law.name!r} has no linear error model (a law "
+                         "declares one with @law.linear_model)")
+    g = law.validate_gains(gains)
+    cp = np.asarray(law.characteristic_polynomial(g, **options), dtype=float)
+    r = routh_array(list(cp))
+    roots = np.roots(cp).astype(complex) if cp.size > 1 else np.array([], complex)
+    rep = GainReport(gains=g, routh=r, poles=roots[np.lexsort((roots.imag, roots.real))])
+    routh_ok = r.classification == "stable"
+    text = (", ".join(f"{k}={v:g}" for k, v in g.items())
+            + f": Routh says {r.classification}")
+    if simulate:
+        outcome = _simulate_and_classify(
+            law, g, disturbance=disturbance, t_final=t_final, engine=engine,
+            error_tol=error_tol, max_rhs_evals=max_rhs_evals,
             max_wall_time=max_wall_time)
         rep.simulated = True
         rep.t_final = float(t_final)

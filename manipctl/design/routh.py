@@ -61,7 +61,7 @@ import sympy
 
 from .polyparse import parse_number, parse_polynomial
 
-__all__ = ["RouthArray", "routh_array", "EPSILON"]
+__all__ = ["RouthArray", "routh_array", "routh_verdict", "EPSILON"]
 
 class _Infinitesimal(sympy.Dummy):
     """The positive infinitesimal of special case 1 (prints as ``epsilon`` / ``ε``).
@@ -868,3 +868,76 @@ def routh_array(poly, var=None, *, tol=0.0):
     'unstable'
     """
     return RouthArray(poly, var, tol=tol)
+
+
+_VERDICTS = {}
+_VERDICT_CACHE_SIZE = 4096
+
+
+def routh_verdict(coeffs):
+    """The one exact Routh verdict of a numeric polynomial: every caller's.
+
+    ``errortf`` (:func:`manipctl.linear.hurwitz_stable`), ``manipctl
+    routh``, the divergence hint of a law with a linear model, pole
+    placement and the stability map of a sweep all decide stability here,
+    so a gain set gets the same verdict from every entry point.
+
+    Parameters
+    ----------
+    coeffs : sequence of real numbers or control.TransferFunction
+        Coefficients highest power first (or a SISO transfer function, whose
+        denominator is used).  Each float is read as the decimal it prints
+        as (``Fraction(repr(x))``): ``0.1`` is 1/10, so ``[1, 3, 0.1,
+        0.3]`` is exactly on the boundary ``kd kp = ki``.
+
+    Returns
+    -------
+    str
+        ``'stable'`` (every root in the open left half-plane), ``'marginal'``
+        (none in the right half-plane, simple imaginary-axis roots) or
+        ``'unstable'`` (including repeated imaginary-axis roots); the
+        :attr:`RouthArray.classification` of :func:`routh_array`.
+
+    Raises
+    ------
+    ValueError
+        For symbolic, complex or non-finite coefficients, or the zero
+        polynomial.
+    TypeError
+        For strings or unsupported types (parse text with
+        :func:`routh_array` instead).
+
+    Examples
+    --------
+    >>> routh_verdict([1, 12, 21, 10])
+    'stable'
+    >>> routh_verdict([1, 3, 0.1, 0.3])   # 3 * 1/10 = 3/10: two poles at +-j sqrt(0.1)
+    'marginal'
+    >>> routh_verdict([1, 1, 1, 2])
+    'unstable'
+    """
+    import control
+
+    if isinstance(coeffs, str) or (isinstance(coeffs, (list, tuple)) and any(
+            isinstance(c, str) for c in coeffs)):
+        raise TypeError("routh_verdict takes numbers, not text: use routh_array "
+                        "for a polynomial written as text")
+    if isinstance(coeffs, control.TransferFunction):
+        if coeffs.ninputs != 1 or coeffs.noutputs != 1:
+            raise ValueError("routh_verdict needs a SISO TransferFunction "
+                             f"(got {coeffs.noutputs}x{coeffs.ninputs})")
+        coeffs = np.atleast_1d(np.asarray(coeffs.den[0][0]))
+    exact, variable = _normalise(list(np.atleast_1d(np.asarray(coeffs, dtype=object))
+                                      .ravel()) if not isinstance(coeffs, (list, tuple))
+                                 else list(coeffs), None)
+    if any(c.free_symbols for c in exact):
+        raise ValueError("routh_verdict needs numeric coefficients; use routh_array "
+                         "for symbolic gains")
+    key = tuple(exact)
+    verdict = _VERDICTS.get(key)
+    if verdict is None:
+        verdict = RouthArray(exact, variable).classification
+        if len(_VERDICTS) >= _VERDICT_CACHE_SIZE:
+            _VERDICTS.clear()
+        _VERDICTS[key] = verdict
+    return verdict

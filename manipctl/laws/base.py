@@ -437,6 +437,55 @@ class ControlLaw:
                 "(see ControlLaw.linear_model)")
         return self.error_model(self.validate_gains(gains), **options)
 
+    def characteristic_polynomial(self, gains=None, **options):
+        """Characteristic polynomial of the law's linear error model.
+
+        Derived from the model itself (one source): the denominator of
+        :meth:`error_tf`, or, for a transfer matrix, the product of its
+        distinct entry denominators (equal up to scale counts once).
+        Nothing is cancelled, so a pole that a zero hides is kept.
+
+        Parameters
+        ----------
+        gains : dict, optional
+            Gains overriding the defaults.
+        **options
+            Passed to the law's model (e.g. ``q_star``).
+
+        Returns
+        -------
+        ndarray
+            Coefficients, highest power first, as the model gives them (not
+            rescaled, so an exact verdict reads the gains as written).
+
+        Raises
+        ------
+        ValueError
+            If the law declares no linear model, or its model is not a
+            ``control.TransferFunction``.
+        """
+        import control as ct
+
+        tf = self.error_tf(gains, **options)
+        if not isinstance(tf, ct.TransferFunction):
+            raise ValueError(
+                f"the linear model of law {self.name!r} must be a "
+                f"control.TransferFunction, got {type(tf).__name__}")
+        dens = []
+        for row in tf.den:
+            for den in row:
+                den = np.trim_zeros(np.atleast_1d(np.asarray(den, dtype=float)), "f")
+                if den.size < 2:
+                    continue  # a constant: no pole
+                if not any(d.size == den.size and np.allclose(d / d[0], den / den[0],
+                                                              rtol=1e-12, atol=0)
+                           for d in dens):
+                    dens.append(den)
+        out = np.array([1.0])
+        for den in dens:
+            out = np.polymul(out, den) if out.size > 1 else den
+        return np.asarray(out, dtype=float)
+
     # -- the block ---------------------------------------------------------
     def system(self, gains=None, model=None, n_joints=None,
                sample_time=1e-3, name="controller"):

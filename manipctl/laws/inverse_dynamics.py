@@ -36,14 +36,16 @@ def _eq6(gains, **options):
 
 @inverse_dynamics.divergence_hint
 def _routh_hint(scenario):
-    from ..design.routh import routh_array  # noqa: PLC0415
+    # the one exact verdict (manipctl.design.routh.routh_verdict) on the
+    # characteristic polynomial derived from the law's own linear model
+    from ..design.routh import routh_verdict  # noqa: PLC0415 - analysis layer
     g = scenario.gains
     kd, kp, ki = g["kd"], g["kp"], g["ki"]
-    verdict = routh_array([1.0, kd, kp, ki])
-    if verdict.classification == "stable":
+    verdict = routh_verdict(inverse_dynamics.characteristic_polynomial(g))
+    if verdict == "stable":
         return (f"Routh says s^3 + {kd:g} s^2 + {kp:g} s + {ki:g} is stable, "
                 "so the divergence is nonlinear (model mismatch or a large "
                 "disturbance).")
     return (f"Routh verdict on eq. 6, s^3 + {kd:g} s^2 + {kp:g} s + {ki:g}: "
-            f"{verdict.classification} ({verdict.rhp} right-half-plane roots; "
-            f"stability needs kd*kp > ki, here {kd * kp:g} vs {ki:g}).")
+            f"{verdict} (stability needs kd*kp > ki, here {kd * kp:g} vs "
+            f"{ki:g}).")

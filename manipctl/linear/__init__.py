@@ -1,4 +1,4 @@
-"""Linear analysis of the paper's controllers, held against the nonlinear simulation.
+"""Linear analysis of the control laws, held against the nonlinear simulation.
 
 * :mod:`.errortf` -- eq. 6 (controller (a)) as python-control objects:
   transfer functions, poles, damping, step response, frequency response and
@@ -8,6 +8,10 @@
 * :mod:`.checks` -- three linear-vs-nonlinear checks: exactness with a
   constant delta, the harmonic residual under a constant torque, and the
   frozen model of (b) with ``d_hat -> d``.
+* :mod:`.lawmodel` -- the linear error model *any* law may declare
+  (``@law.linear_model``): its analysis with the exact Routh verdict of its
+  characteristic polynomial, and ``ct.linearize`` of its nonlinear loop
+  against it.
 """
 from .errortf import *  # noqa: F401,F403
 from .errortf import __all__ as _errortf_all
@@ -15,5 +19,8 @@ from .frozen import *  # noqa: F401,F403
 from .frozen import __all__ as _frozen_all
 from .checks import *  # noqa: F401,F403
 from .checks import __all__ as _checks_all
+from .lawmodel import *  # noqa: F401,F403
+from .lawmodel import __all__ as _lawmodel_all
 
-__all__ = list(_errortf_all) + list(_frozen_all) + list(_checks_all)
+__all__ = (list(_errortf_all) + list(_frozen_all) + list(_checks_all)
+           + list(_lawmodel_all))

@@ -27,7 +27,7 @@ import control as ct
 import numpy as np
 
 from ..model.two_link import ArmParams, mass_matrix
-from ..laws.paper_kernels import validate_gains
+from ..laws import get_law
 from ..errors import ManipctlWarning
 from ..model.reference import SetPoint, as_reference
 from ..sim.engine import simulate
@@ -201,7 +201,7 @@ def exactness_check(delta=(0.2, -0.1), gains=None, reference=None,
     >>> r.difference < 1e-7
     True
     """
-    g = validate_gains("inverse-dynamics", gains)
+    g = get_law("inverse-dynamics").validate_gains(gains)
     ref = as_reference(reference)
     delta = _vec2("delta", delta)
     try:
@@ -363,7 +363,7 @@ def predict_residual(disturbance=(1.0, 0.5), gains=None, reference=None,
     >>> p.amplitude().round(6).tolist()
     [0.000666, 0.000341]
     """
-    g = validate_gains("inverse-dynamics", gains)
+    g = get_law("inverse-dynamics").validate_gains(gains)
     ref = as_reference(reference)
     arm = arm or ArmParams()
     if not isinstance(arm, ArmParams):
@@ -566,7 +566,7 @@ def residual_run_length(gains=None, period=2 * math.pi):
     >>> residual_run_length()
     (40.0, True)
     """
-    g = validate_gains("inverse-dynamics", gains)
+    g = get_law("inverse-dynamics").validate_gains(gains)
     period = _positive("period", period)
     sigma = _slowest_decay(g)
     need = period + SETTLE_TIME_CONSTANTS / sigma if sigma > 0 else math.inf
@@ -632,7 +632,7 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
     >>> bool(abs(r.difference).max() < 0.01)
     True
     """
-    g = validate_gains("inverse-dynamics", gains)
+    g = get_law("inverse-dynamics").validate_gains(gains)
     ref = as_reference(reference)
     d = _vec2("disturbance", disturbance)
     n_eval = _int("n_eval", n_eval, 3)
@@ -854,7 +854,7 @@ def lyapunov_check(disturbance=(1.0, 0.5), gains=None, q_star=None,
     >>> r.relative_difference < 0.05
     True
     """
-    g = validate_gains("lyapunov", gains)
+    g = get_law("lyapunov").validate_gains(gains)
     d = _vec2("disturbance", disturbance)
     q = _q_star(q_star)
     t_final = _positive("t_final", t_final)

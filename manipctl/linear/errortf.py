@@ -73,9 +73,9 @@ def _gain(name, value, limit=None):
 
 
 def _gains(kd, kp, ki):
-    # The core's limit (manipctl.controllers.GAIN_LIMIT): beyond it products
+    # The laws' limit (manipctl.laws.base.GAIN_LIMIT): beyond it products
     # of gains overflow and the cubic is numerically meaningless.
-    from ..laws.paper_kernels import GAIN_LIMIT
+    from ..laws.base import GAIN_LIMIT
     return (_gain("kd", kd, GAIN_LIMIT), _gain("kp", kp, GAIN_LIMIT),
             _gain("ki", ki, GAIN_LIMIT))
 
@@ -336,7 +336,7 @@ def hurwitz_stable(kd=12.0, kp=21.0, ki=10.0):
     ------
     ValueError
         If a gain is not finite or exceeds
-        :data:`manipctl.controllers.GAIN_LIMIT` in magnitude.
+        :data:`manipctl.laws.base.GAIN_LIMIT` in magnitude.
 
     Notes
     -----
@@ -345,8 +345,10 @@ def hurwitz_stable(kd=12.0, kp=21.0, ki=10.0):
     ``kd kp = ki`` two poles sit on the imaginary axis at
     ``+- j sqrt(kp)``; with ``ki = 0`` one pole sits at the origin.
 
-    The decision is exact: each gain is read as the decimal it prints as,
-    ``Fraction(repr(x))`` (the convention of :mod:`manipctl.design.routh`),
+    The decision is :func:`manipctl.design.routh.routh_verdict`'s, the
+    one exact verdict that ``manipctl routh``, the divergence hint and
+    sweeps use too: each gain is read as the decimal it prints as,
+    ``Fraction(repr(x))``,
     so ``hurwitz_stable(3, 0.1, 0.3)`` is marginal (``3 * 1/10 = 3/10``)
     although ``3 * 0.1 > 0.3`` in binary floating point.
 
@@ -365,22 +367,32 @@ def hurwitz_stable(kd=12.0, kp=21.0, ki=10.0):
 
 def _routh(kd, kp, ki):
     """``(stable, reason, marginal)``: :func:`hurwitz_stable` plus a flag
-    for the boundary ``kd kp = ki`` (poles ``+- j sqrt(kp)``)."""
+    for a marginal verdict (simple imaginary-axis poles: ``kd kp = ki``,
+    poles ``+- j sqrt(kp)``, or ``ki = 0``, a pole at the origin).
+
+    The verdict is :func:`manipctl.design.routh.routh_verdict`'s, the one
+    every caller uses; the reason names the cubic's condition that fails.
+    """
+    from ..design.routh import routh_verdict
     kd, kp, ki = _gains(kd, kp, ki)
+    verdict = routh_verdict([1.0, kd, kp, ki])
+    stable, marginal = verdict == "stable", verdict == "marginal"
     xd, xp, xi = _exact(kd), _exact(kp), _exact(ki)
-    if xd <= 0:
-        return False, f"kd = {kd:.12g} <= 0", False
-    if xi <= 0:
-        return False, f"ki = {ki:.12g} <= 0", False
     prod = xd * xp
-    if prod == xi:
-        return (False, f"kd*kp = {float(prod):.12g} = ki exactly: marginal, two "
-                f"poles on the imaginary axis at +-j sqrt(kp) = "
-                f"+-{math.sqrt(kp):.6g}j", True)
-    if prod < xi:
-        return False, f"kd*kp = {float(prod):.12g} <= ki = {ki:.12g}", False
-    return (True, f"kd = {kd:.12g} > 0, ki = {ki:.12g} > 0, kd*kp = "
-            f"{float(prod):.12g} > ki", False)
+    if stable:
+        return (True, f"kd = {kd:.12g} > 0, ki = {ki:.12g} > 0, kd*kp = "
+                f"{float(prod):.12g} > ki", False)
+    if xd <= 0:
+        why = f"kd = {kd:.12g} <= 0"
+    elif xi <= 0:
+        why = f"ki = {ki:.12g} <= 0"
+    elif prod == xi:
+        why = (f"kd*kp = {float(prod):.12g} = ki exactly: marginal, two "
+               f"poles on the imaginary axis at +-j sqrt(kp) = "
+               f"+-{math.sqrt(kp):.6g}j")
+    else:
+        why = f"kd*kp = {float(prod):.12g} <= ki = {ki:.12g}"
+    return False, why, marginal
 
 
 @dataclasses.dataclass(frozen=True)
@@ -694,7 +706,7 @@ def error_step_info(kd=12.0, kp=21.0, ki=10.0, settling_threshold=0.02,
     ------
     ValueError
         If the gains are not Hurwitz (the response does not settle), or a
-        gain exceeds :data:`manipctl.controllers.GAIN_LIMIT`.
+        gain exceeds :data:`manipctl.laws.base.GAIN_LIMIT`.
 
     Notes
     -----
@@ -1065,7 +1077,9 @@ def analyze_error_tf(kd=12.0, kp=21.0, ki=10.0):
     dict
         ``gains``, ``numerator``, ``denominator``, ``poles`` (``[[re, im],
         ...]``), ``zeros``, ``stable``, ``stability_reason``, ``marginal``
-        (True on the exact boundary ``kd kp = ki``), ``damping`` (rows of
+        (True when the one Routh verdict,
+        :func:`manipctl.design.routh.routh_verdict`, is ``'marginal'``: the
+        exact boundary ``kd kp = ki``, or ``ki = 0``), ``damping`` (rows of
         :class:`DampingRow`), ``step_info`` (None if unstable or marginal;
         otherwise :func:`error_step_info` without ``ct_step_info``, fields
         None where the bounded grid cannot resolve them), ``step_info_reason``
@@ -1076,7 +1090,7 @@ def analyze_error_tf(kd=12.0, kp=21.0, ki=10.0):
     ------
     ValueError
         If a gain is not finite or exceeds
-        :data:`manipctl.controllers.GAIN_LIMIT` in magnitude.
+        :data:`manipctl.laws.base.GAIN_LIMIT` in magnitude.
 
     Notes
     -----

@@ -31,7 +31,7 @@ from scipy.optimize import linear_sum_assignment
 
 from ..model.two_link import ArmParams, mass_matrix
 from ..sim.block import closed_loop
-from ..laws.paper_kernels import make_controller, validate_gains
+from ..laws import get_law
 from ..model.reference import SetPoint, paper_reference
 from .errortf import _polish_multiple_roots
 
@@ -103,6 +103,58 @@ def _vec2(name, value):
     return v
 
 
+# -- the one frozen model of (b): D* = D(q*), its polynomial and its poles ----
+# (manipctl.design.placement calls these too; nothing else derives them)
+
+def _frozen_mass_matrix(q_star=None, model=None):
+    """``D* = D(q*)`` from an ArmParams (default Table I), or a given 2x2 matrix.
+
+    A matrix must be finite, symmetric and positive definite, and comes
+    without `q_star`.
+    """
+    if model is not None and not isinstance(model, ArmParams):
+        try:
+            d = np.asarray(model, dtype=float)
+        except (TypeError, ValueError):
+            raise TypeError(f"model must be an ArmParams or a 2x2 mass matrix, got "
+                            f"{type(model).__name__}") from None
+        if d.shape != (2, 2) or not np.all(np.isfinite(d)):
+            raise ValueError("model must be an ArmParams or a finite 2x2 mass "
+                             "matrix D(q*)")
+        if not np.allclose(d, d.T, rtol=1e-12, atol=1e-12):
+            raise ValueError("the mass matrix D(q*) must be symmetric")
+        if np.linalg.eigvalsh(d).min() <= 0:
+            raise ValueError("the mass matrix D(q*) must be positive definite")
+        if q_star is not None:
+            raise ValueError("give q_star with an ArmParams model, not with a matrix")
+        return d
+    return np.asarray(mass_matrix(_arm(model), _q_star(q_star)), dtype=float)
+
+
+def _frozen_quartic(D, kd, ki):
+    """``det(D s^2 + kd s + ki I)``, highest power first (5 coefficients)."""
+    p11 = np.array([D[0, 0], kd, ki], dtype=float)
+    p22 = np.array([D[1, 1], kd, ki], dtype=float)
+    return np.polysub(np.polymul(p11, p22), [D[0, 1] ** 2, 0.0, 0.0, 0.0, 0.0])
+
+
+def _frozen_charpoly(D, kd, ki, lam):
+    """``det(D s^2 + kd s + ki I) (s + lam)^2``: the six poles of the frozen loop."""
+    return np.polymul(_frozen_quartic(D, kd, ki),
+                      np.polymul([1.0, lam], [1.0, lam]))
+
+
+def _frozen_pairs(D, kd, ki):
+    """Eigenvalues ``mu_1 <= mu_2`` of D and the roots of ``mu_j s^2 + kd s + ki``."""
+    mu = np.linalg.eigvalsh(D)
+    pairs = []
+    for m in mu:
+        root = np.sqrt(complex(kd ** 2 - 4 * m * ki))
+        pairs.append(np.sort_complex(np.array([(-kd + root) / (2 * m),
+                                               (-kd - root) / (2 * m)])))
+    return mu, pairs
+
+
 def lyapunov_linear_model(kd=2.0, ki=1.0, lam=2.0, q_star=None, arm=None):
     """State-space model of controller (b) frozen at ``q*`` (eq. 10 and 23).
 
@@ -140,7 +192,7 @@ def lyapunov_linear_model(kd=2.0, ki=1.0, lam=2.0, q_star=None, arm=None):
     >>> lyapunov_linear_model().nstates
     6
     """
-    g = validate_gains("lyapunov", {"kd": kd, "ki": ki, "lam": lam})
+    g = get_law("lyapunov").validate_gains({"kd": kd, "ki": ki, "lam": lam})
     D = mass_matrix(_arm(arm), _q_star(q_star))
     Di = np.linalg.inv(D)
     I2, Z = np.eye(2), np.zeros((2, 2))
@@ -185,11 +237,9 @@ def lyapunov_polynomial(kd=2.0, ki=1.0, q_star=None, arm=None):
     >>> lyapunov_polynomial().shape
     (5,)
     """
-    g = validate_gains("lyapunov", {"kd": kd, "ki": ki})
+    g = get_law("lyapunov").validate_gains({"kd": kd, "ki": ki})
     D = mass_matrix(_arm(arm), _q_star(q_star))
-    p11 = np.array([D[0, 0], g["kd"], g["ki"]])
-    p22 = np.array([D[1, 1], g["kd"], g["ki"]])
-    return np.polysub(np.polymul(p11, p22), [D[0, 1] ** 2, 0, 0, 0, 0])
+    return _frozen_quartic(D, g["kd"], g["ki"])
 
 
 def lyapunov_poles(kd=2.0, ki=1.0, lam=2.0, q_star=None, arm=None):
@@ -222,12 +272,10 @@ def lyapunov_poles(kd=2.0, ki=1.0, lam=2.0, q_star=None, arm=None):
     >>> int((abs(lyapunov_poles() + 2) < 1e-12).sum())
     2
     """
-    g = validate_gains("lyapunov", {"kd": kd, "ki": ki, "lam": lam})
-    mu = np.linalg.eigvalsh(mass_matrix(_arm(arm), _q_star(q_star)))
-    poles = []
-    for m in mu:
-        root = np.sqrt(complex(g["kd"] ** 2 - 4 * m * g["ki"]))
-        poles += [(-g["kd"] + root) / (2 * m), (-g["kd"] - root) / (2 * m)]
+    g = get_law("lyapunov").validate_gains({"kd": kd, "ki": ki, "lam": lam})
+    _, pairs = _frozen_pairs(mass_matrix(_arm(arm), _q_star(q_star)),
+                             g["kd"], g["ki"])
+    poles = [complex(p) for pair in pairs for p in pair]
     poles += [complex(-g["lam"]), complex(-g["lam"])]
     return np.array(sorted(poles, key=lambda p: (p.real, p.imag)))
 
@@ -269,7 +317,7 @@ def lyapunov_tf(kd=2.0, ki=1.0, lam=2.0, q_star=None, arm=None,
     >>> np.allclose(lyapunov_tf(output="dhat")(0), np.eye(2))
     True
     """
-    g = validate_gains("lyapunov", {"kd": kd, "ki": ki, "lam": lam})
+    g = get_law("lyapunov").validate_gains({"kd": kd, "ki": ki, "lam": lam})
     if output not in ("e", "dhat", "sigma"):
         raise ValueError(
             f"output must be 'e', 'dhat' or 'sigma', got {output!r}")
@@ -334,10 +382,10 @@ def closed_loop_equilibrium(controller="inverse-dynamics", gains=None,
     q = _q_star(q_star)
     d = _vec2("disturbance", disturbance)
     if controller == "inverse-dynamics":
-        g = validate_gains(controller, gains)
+        g = get_law(controller).validate_gains(gains)
         z = -np.linalg.solve(mass_matrix(arm, q), d) / g["ki"]
     elif controller == "lyapunov":
-        validate_gains(controller, gains)
+        get_law(controller).validate_gains(gains)
         z = d.copy()
     else:
         raise ValueError(
@@ -389,10 +437,10 @@ def linearize_closed_loop(controller="inverse-dynamics", gains=None,
     6
     """
     arm = _arm(arm)
-    g = validate_gains(controller, gains)
+    g = get_law(controller).validate_gains(gains)
     x_eq, u_eq = closed_loop_equilibrium(controller, g, q_star, disturbance,
                                          arm)
-    ctrl = make_controller(controller, g, model=arm)
+    ctrl = get_law(controller).system(g, model=arm)
     sys = closed_loop(ctrl, arm=arm, reference=SetPoint(tuple(x_eq[:2])),
                       disturbance="torque")
     lin = linearize_checked(sys, x_eq, u_eq, eps=eps)
@@ -512,7 +560,7 @@ def analytic_closed_loop_poles(controller="inverse-dynamics", gains=None,
     arm = _arm(arm)
     q = _q_star(q_star)
     d = _vec2("disturbance", disturbance)
-    g = validate_gains(controller, gains)
+    g = get_law(controller).validate_gains(gains)
     if controller == "inverse-dynamics":
         p = np.array([1.0, g["kd"], g["kp"], g["ki"]])
         a2 = arm.lumped()[1]
@@ -525,9 +573,8 @@ def analytic_closed_loop_poles(controller="inverse-dynamics", gains=None,
         poles = np.concatenate([_polish_multiple_roots(p, np.roots(p)),
                                 _polish_multiple_roots(p2, np.roots(p2))])
     elif controller == "lyapunov":
-        quartic = lyapunov_polynomial(g["kd"], g["ki"], q, arm)
-        charpoly = np.polymul(quartic, np.polymul([1, g["lam"]],
-                                                  [1, g["lam"]]))
+        charpoly = _frozen_charpoly(mass_matrix(arm, q), g["kd"], g["ki"],
+                                    g["lam"])
         charpoly = charpoly / charpoly[0]
         poles = lyapunov_poles(g["kd"], g["ki"], g["lam"], q, arm)
     else:
@@ -707,8 +754,8 @@ def linearization_check(controller="inverse-dynamics", gains=None,
     lin, x_eq = linearize_closed_loop(controller, gains, q_star, disturbance,
                                       arm, eps)
     arm_ = _arm(arm)
-    g = validate_gains(controller, gains)
-    ctrl = make_controller(controller, g, model=arm_)
+    g = get_law(controller).validate_gains(gains)
+    ctrl = get_law(controller).system(g, model=arm_)
     sys = closed_loop(ctrl, arm=arm_, reference=SetPoint(tuple(x_eq[:2])))
     resid = float(np.max(np.abs(sys.dynamics(0.0, x_eq,
                                              _vec2("d", disturbance)))))
