@@ -236,7 +236,7 @@ def test_law_without_model_one_line_exit_2(capsys, user_file, command, which):
     (("errortf", "--controller", "lyapunov", "--gains", "kd=2", "--kd", "3"), "given twice"),
     (("routh", "1", "2", "--controller", "lyapunov"), "not both"),
     (("routh", "--gains", "kd=1"), "needs --controller"),
-    (("routh",), "give a polynomial"),
+    (("routh",), "required: POLY"),
     (("place", "--controller", "lyapunov", "--poles", "-1", "-2"), "3 poles"),
     (("place", "--controller", "user-x", "--poles", "-1"), "unknown controller"),
     (("compare", "--controller", "lyapunov", "--gains", "kp=1"), "unknown gain"),

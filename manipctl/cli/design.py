@@ -184,8 +184,8 @@ def _law_with_model(spec, command):
     law = get_law(spec)
     if not law.has_linear_model:
         raise ValueError(
-            f"{command}: controller {law.name!r} has no linear error model (a law "
-            "declares one with @law.linear_model)")
+            f"{command}: invalid choice: controller {law.name!r} has no linear "
+            "error model (a law declares one with @law.linear_model)")
     return law
 
 
@@ -242,7 +242,7 @@ def run_routh(args):
     elif getattr(args, "gains", None) is not None:
         raise ValueError("--gains needs --controller NAME")
     elif not items:
-        raise ValueError("give a polynomial (POLY...) or --controller NAME")
+        raise ValueError("the following arguments are required: POLY (or --controller NAME)")
     else:
         poly = parse_polynomial(items[0] if len(items) == 1 else items)
         r = routh_array(poly)

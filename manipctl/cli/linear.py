@@ -114,8 +114,8 @@ def _law_with_model(spec, command):
     law = get_law(spec)
     if not law.has_linear_model:
         raise ValueError(
-            f"{command}: controller {law.name!r} has no linear error model (a law "
-            "declares one with @law.linear_model)")
+            f"{command}: invalid choice: controller {law.name!r} has no linear "
+            "error model (a law declares one with @law.linear_model)")
     return law
 
 
