@@ -199,3 +199,179 @@ def test_docs_entry_exists(law):
         f"{law.name} is not documented in docs/guide/controllers.md"
     for g in law.gain_names:
         assert g in text
+
+
+# -- beyond the paper: what each added law claims -----------------------------
+
+from manipctl.laws.adaptive import regressor  # noqa: E402
+
+SETPOINT = mc.SetPoint((0.8, -0.5))
+
+
+def test_pd_gravity_converges_to_a_set_point():
+    """Takegaki-Arimoto: PD + G is globally asymptotically stable at a set
+    point with d = 0, and V = q'D q'/2 + kp |q~|^2 / 2 never increases."""
+    law = mc.get_law("pd-gravity")
+    kp = law.default_gains["kp"]
+    res = mc.simulate(law, reference=SETPOINT, t_final=10.0,
+                      initial_state=(-0.5, 1.0, 0.5, -1.0), **TIGHT)
+    assert np.abs(res.error[:, -1]).max() < 1e-9
+    assert np.abs(res.dq[:, -1]).max() < 1e-8
+    arm = mc.ArmParams()
+    V = np.array([0.5 * dq @ mc.mass_matrix(arm, q) @ dq + 0.5 * kp * e @ e
+                  for q, dq, e in zip(res.q.T, res.dq.T, res.error.T)])
+    assert V[0] > 100.0
+    assert np.all(np.diff(V) <= 1e-9 * V[0])
+
+
+def test_pd_gravity_set_point_offset_is_d_over_kp():
+    law = mc.get_law("pd-gravity")
+    d = np.array([1.0, 0.5])
+    res = mc.simulate(law, reference=SETPOINT, disturbance=d, t_final=10.0,
+                      **TIGHT)
+    np.testing.assert_allclose(res.error[:, -1], d / law.default_gains["kp"],
+                               rtol=1e-7)
+
+
+def test_pid_gravity_removes_the_set_point_offset():
+    """The integral removes d / kp; its slow pole is near -ki / kp."""
+    d = np.array([1.0, 0.5])
+    res = mc.simulate("pid-gravity", reference=SETPOINT, disturbance=d,
+                      t_final=80.0)
+    offset = d / 100.0
+    # e^{-0.05 * 80} ~ 0.02 of the offset, with margin for D(q) ~ 1.5
+    assert np.all(np.abs(res.error[:, -1]) < 0.1 * offset)
+    np.testing.assert_allclose(res.state("z")[:, -1] * 5.0, -d, rtol=0.05)
+
+
+def test_regressor_identity_at_random_states(rng):
+    """D(q) v + C(q, dq) w + G(q) = Y(q, dq, w, v) a for any arm."""
+    arms = [mc.ArmParams(), mc.ArmParams().with_payload(0.5),
+            mc.ArmParams(m1=2.0, m2=0.7, I1=0.1, I2=0.05, l1=0.8, l2=0.6,
+                         lc1=0.3, lc2=0.5, g=9.0, payload=0.3)]
+    for arm in arms:
+        a = np.array(arm.lumped())
+        for _ in range(50):
+            q, dq, w, v = rng.uniform(-3, 3, size=(4, 2))
+            lhs = (mc.mass_matrix(arm, q) @ v
+                   + mc.coriolis_matrix(arm, q, dq) @ w + mc.gravity(arm, q))
+            np.testing.assert_allclose(regressor(q, dq, w, v) @ a, lhs,
+                                       rtol=1e-12, atol=1e-12)
+            # and the model interface the laws see (arm.mass, ...) agrees
+            np.testing.assert_allclose(
+                regressor(q, dq, w, v) @ a,
+                arm.mass(q) @ v + arm.coriolis(q, dq) @ w + arm.gravity(q),
+                rtol=1e-12, atol=1e-12)
+    # the columns are what the module says: b1 multiplies (cos q1, 0)
+    q = np.array([0.3, -0.7])
+    Y = regressor(q, np.zeros(2), np.zeros(2), np.zeros(2))
+    np.testing.assert_allclose(Y[:, 3], [np.cos(0.3), 0.0])
+    np.testing.assert_allclose(Y[:, 4], [np.cos(-0.4)] * 2)
+    np.testing.assert_array_equal(Y[:, :3], 0.0)
+
+
+PAYLOAD, D_TRUE = 0.5, np.array([1.0, 0.5])
+T_ADAPT = 30.0
+A_TRUE = np.array(mc.ArmParams().with_payload(PAYLOAD).lumped())
+A_MODEL = np.array(mc.ArmParams().lumped())
+PERIOD = 2 * np.pi
+
+
+def parameter_error(res):
+    """(a_model + ahat - a_true, dhat - d) over time, shape (7, N)."""
+    return np.vstack([A_MODEL[:, None] + res.state("ahat") - A_TRUE[:, None],
+                      res.dhat - D_TRUE[:, None]])
+
+
+def excitation(reference, t0=0.0, t1=PERIOD, m=2000):
+    """mean over the reference of Phi^T Phi, Phi = [Y(q_d, q_d', q_d', q_d''), -I]."""
+    M = np.zeros((7, 7))
+    for t in np.linspace(t0, t1, m, endpoint=False):
+        qd, dqd, ddqd = (np.asarray(x, dtype=float) for x in reference.evaluate(t))
+        phi = np.hstack([regressor(qd, dqd, dqd, ddqd), -np.eye(2)])
+        M += phi.T @ phi / m
+    return M
+
+
+@pytest.fixture(scope="module")
+def adaptive_payload_run():
+    return mc.simulate("slotine-li-adaptive", payload=PAYLOAD,
+                       disturbance=D_TRUE, t_final=T_ADAPT)
+
+
+def test_adaptive_tracks_an_unknown_payload_where_c_fails(adaptive_payload_run):
+    res = adaptive_payload_run
+    kw = dict(payload=PAYLOAD, disturbance=D_TRUE, t_final=T_ADAPT)
+    err = max(res.summary()["max_abs_error_last"])
+    err_b = max(mc.simulate("lyapunov", **kw).summary()["max_abs_error_last"])
+    err_c = max(mc.simulate("discontinuous", **kw)
+                .summary()["max_abs_error_last"])
+    # measured: 0.025 (adaptive), 0.065 (b), 1.12 (c)
+    assert err < 0.04
+    assert err < err_c / 20
+    assert err < err_b / 2
+    # and it converged: the last period is far below the first
+    first = np.abs(res.error[:, res.t < PERIOD]).max()
+    assert err < 0.1 * first
+
+
+def mismatch(res):
+    """The torque mismatch Y a_err - d_err along the trajectory (N m)."""
+    lam = res.gains["lam"]
+    th = parameter_error(res)
+    ref = mc.paper_reference()
+    out = np.empty_like(res.q)
+    for j, t in enumerate(res.t):
+        _, _, ddqd = ref.evaluate(t)
+        e, de = res.error[:, j], res.derror[:, j]
+        Y = regressor(res.q[:, j], res.dq[:, j], res.dqd[:, j] - lam * e,
+                      np.asarray(ddqd) - lam * de)
+        out[:, j] = Y @ th[:5, j] - th[5:, j]
+    return out
+
+
+def test_adaptive_torque_mismatch_goes_to_zero(adaptive_payload_run):
+    """What the theory guarantees: Y a_err - d_err -> 0 along the motion."""
+    res = adaptive_payload_run
+    m = mismatch(res)
+    first = np.abs(m[:, res.t < PERIOD]).max()
+    last = np.abs(m[:, res.t > res.t[-1] - PERIOD]).max()
+    assert first > 3.0            # the payload and d: several N m
+    assert last < 0.1 * first     # measured 0.24 N m vs 4.3 N m
+
+
+def test_adaptive_well_excited_parameters_converge(adaptive_payload_run):
+    """On the paper's sinusoid the estimates converge in the excited
+    subspace; the gravity constants and d trade off along the weak one."""
+    res = adaptive_payload_run
+    w, V = np.linalg.eigh(excitation(mc.paper_reference()))
+    # the documented spread: 1e-3 ... 3.1
+    assert w[0] < 2e-3 and 2.5 < w[-1] < 3.5
+    strong = V[:, w > 0.1]
+    assert strong.shape[1] == 4
+    th = parameter_error(res)
+    start, end = np.linalg.norm(strong.T @ th[:, 0]), np.linalg.norm(strong.T @ th[:, -1])
+    assert end < 0.05 * start     # measured 2.2 -> 0.04
+    # the weakest direction is b1 against d1 (gravity of link 1 vs d1)
+    weak = V[:, 0]
+    assert abs(weak[3]) > 0.6 and abs(weak[5]) > 0.6
+    # ... and along it the estimate has not converged in 30 s (the docs say
+    # so): dhat1 is far from d1 while the mismatch is small
+    assert abs(th[5, -1]) > 0.5
+
+
+def test_adaptive_parameters_converge_under_a_rich_motion():
+    """Amplitude 1.5 rad excites every parameter: all seven converge."""
+    ref = mc.Sinusoid(amplitude=(1.5, 1.5), omega=(1.0, 1.0),
+                      phase=(0.0, np.pi / 2))
+    assert np.linalg.eigvalsh(excitation(ref))[0] > 0.05   # vs 1e-3
+    qd, dqd, _ = ref.evaluate(0.0)
+    res = mc.simulate("slotine-li-adaptive", payload=PAYLOAD,
+                      disturbance=D_TRUE, t_final=120.0, reference=ref,
+                      initial_state=(*qd, *dqd), rtol=1e-7, atol=1e-9)
+    th = parameter_error(res)
+    rel = np.abs(th[:, -1]) / np.concatenate([A_TRUE, D_TRUE])
+    assert rel.max() < 0.05, rel          # measured 2.5 %
+    rel_start = np.abs(th[:, 0]) / np.concatenate([A_TRUE, D_TRUE])
+    assert rel_start.max() > 0.9          # from the nominal model, dhat = 0
+    assert max(res.summary()["max_abs_error_last"]) < 0.01   # measured 3e-3

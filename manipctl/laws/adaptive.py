@@ -1,21 +1,42 @@
 """The Slotine-Li adaptive controller with a disturbance estimate, for the 2-link arm.
 
 D, C and G of the elbow arm are linear in its lumped parameters
-``a = (a1, a2, a3, b1, b2)`` (see :mod:`manipctl.model.two_link`):
+``a = (a1, a2, a3, b1, b2)`` (see :meth:`ArmParams.lumped`):
 ``D(q) v + C(q, q') w + G(q) = Y(q, q', w, v) a`` with the regressor ``Y``
-below.  The law is (b) with the model's parameters adapted on line::
+of :func:`regressor`.  The law is (b) with the model's parameters adapted on
+line::
 
-    u      = Y (a_model + a~)  - kd sigma - d_hat
-    a~'    = -gamma Y' sigma,          a~(0) = 0
+    u      = Y (a_model + a~) - kd sigma - d_hat
+    a~'    = -gamma Y^T sigma,         a~(0) = 0
     d_hat' = ki sigma,                 d_hat(0) = 0
 
 with ``w = xi' = q_d' - lam q~``, ``v = xi''`` and ``sigma = q~' + lam q~``
 as in eq. 23.  The state ``ahat`` is the *correction* ``a~`` to the model's
-parameters, so the estimate starts at the controller's model.  With
-``V = sigma' D sigma / 2 + a~' a~ / (2 gamma) + |d~|^2 / (2 ki)``,
-``V' = -kd |sigma|^2``: sigma, hence the tracking error, goes to zero with
-an unknown payload and a constant d.  The parameters converge to the true
-ones only under persistent excitation (the paper's sinusoid provides it).
+parameters, so the estimate ``a_model + ahat`` starts at the controller's
+model.  With ``a_err = a_model + ahat - a_true``, ``d_err = d_hat - d``,
+
+    D sigma' + (C + kd) sigma = Y a_err - d_err,
+
+and ``V = sigma^T D sigma / 2 + |a_err|^2 / (2 gamma) + |d_err|^2 / (2 ki)``
+has ``V' = -kd |sigma|^2``: sigma, hence the tracking error, goes to zero
+with an unknown payload and a constant d, and so does the torque mismatch
+``Y a_err - d_err`` along the trajectory.  That is all the theory promises.
+
+The parameters themselves converge only as far as the motion excites them.
+On the paper's sinusoid (0.5 rad amplitude) ``cos q1`` varies by only 12 %,
+so the gravity constant ``b1`` of link 1 and a constant disturbance on
+joint 1 are nearly indistinguishable (likewise ``b2`` and ``d2``): the
+excitation matrix ``mean [Y, -I]^T [Y, -I]`` along the reference has
+eigenvalues from 1e-3 to 3.1.  Its four well-excited combinations converge
+within three periods (about 20 s, the error in them falls fiftyfold); the
+weak ones decay with time constants of roughly ``kd / (gamma eig)``, i.e.
+hundreds to thousands of seconds.  With a 0.5 kg payload and d = (1, 0.5)
+the tracking error settles at about 0.025 rad within 30 s, 45 times below
+(c)'s 1.1 rad and 2.6 times below (b)'s 0.065 rad, but not at zero within
+any practical horizon.  A richer motion (amplitude 1.5 rad, started on the
+reference) excites every parameter: the seven estimates reach the true
+values within 3 % in 120 s and the error keeps shrinking (3e-3 rad).  The
+tests in ``tests/test_laws.py`` check each of these numbers.
 """
 
 from __future__ import annotations
@@ -33,7 +54,11 @@ def regressor(q, dq, w, v):
 
     Parameters
     ----------
-    q, dq, w, v : ndarray, shape (2,)
+    q, dq : ndarray, shape (2,)
+        Joint angles (rad) and velocities (rad/s).
+    w, v : ndarray, shape (2,)
+        The vectors ``C`` and ``D`` multiply (in the law ``xi'`` and
+        ``xi''``).
 
     Returns
     -------

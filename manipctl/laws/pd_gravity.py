@@ -1,12 +1,24 @@
 """PD plus gravity compensation (Takegaki-Arimoto), with and without integral action.
 
-``u = G(q) + kp (q_d - q) + kd (q_d' - q')`` needs no model but gravity.  For
-a set point and ``d = 0`` it is globally asymptotically stable for any
-positive gains (Takegaki and Arimoto, 1981: the energy ``q~' D q~ / 2 +
-kp |q~|^2 / 2`` is a Lyapunov function).  Tracking a moving reference and a
-constant disturbance leave an error of order ``d / kp``; the integral version
-``+ ki z``, ``z' = q_d - q`` removes the constant part (locally, for gains
-that keep the loop stable).
+``u = G(q) + kp (q_d - q) + kd (q_d' - q')`` needs no model but gravity.
+
+* **Set point, d = 0**: globally asymptotically stable for any positive
+  gains (Takegaki and Arimoto, 1981).  With ``q~ = q - q_d`` and ``q_d``
+  constant, ``V = q'^T D(q) q' / 2 + kp |q~|^2 / 2`` has
+  ``V' = -kd |q'|^2`` (``D' - 2C`` is skew-symmetric), and LaSalle's
+  principle gives ``q -> q_d``.
+* **Set point, constant d**: the equilibrium moves to ``q~ = d / kp``
+  exactly (``kp (q_d - q) + d = 0``).
+* **Moving reference**: there is no feedforward, so the missing torque
+  ``D(q_d) q_d'' + C q_d'`` acts as a disturbance and leaves a periodic
+  error of order ``|D q_d'' + C q_d'| / kp`` (about 6e-3 rad for eq. 22 with
+  the default gains).
+
+The integral version (``pid-gravity``) adds ``+ ki z``, ``z' = q_d - q``: at
+a set point it removes the offset ``d / kp`` (locally, for gains that keep
+the loop stable; its slowest pole is near ``-ki / kp``, so with the defaults
+it takes tens of seconds); on a moving reference it removes only the mean of
+the error, not its periodic part.
 """
 
 from __future__ import annotations
@@ -20,7 +32,7 @@ __all__ = ["pd_gravity", "pid_gravity"]
              label="PD + gravity",
              description="PD plus gravity compensation (Takegaki-Arimoto)")
 def pd_gravity(t, q, dq, qd, dqd, ddqd, xc, k, arm):
-    """Torque of PD plus gravity compensation."""
+    """Torque of PD plus gravity compensation, ``G + kp (q_d - q) + kd (q_d' - q')``."""
     return arm.gravity(q) + k.kp * (qd - q) + k.kd * (dqd - dq)
 
 
@@ -28,7 +40,7 @@ def pd_gravity(t, q, dq, qd, dqd, ddqd, xc, k, arm):
              states=("z",), label="PID + gravity",
              description="PD plus gravity compensation with integral action")
 def pid_gravity(t, q, dq, qd, dqd, ddqd, xc, k, arm):
-    """Torque of PID plus gravity compensation."""
+    """Torque of PID plus gravity compensation, ``G + kp (q_d - q) + kd (q_d' - q') + ki z``."""
     return arm.gravity(q) + k.kp * (qd - q) + k.kd * (dqd - dq) + k.ki * xc
 
 
