@@ -235,7 +235,7 @@ def test_law_without_model_one_line_exit_2(capsys, user_file, command, which):
     (("errortf", "--controller", "lyapunov", "--gains", "kd=-1"), "must be positive"),
     (("errortf", "--controller", "lyapunov", "--gains", "kd=2", "--kd", "3"), "given twice"),
     (("routh", "1", "2", "--controller", "lyapunov"), "not both"),
-    (("routh", "--gains", "kd=1"), "needs --controller"),
+    (("routh", "--gains", "kd=1"), "need --controller"),
     (("routh",), "required: POLY"),
     (("place", "--controller", "lyapunov", "--poles", "-1", "-2"), "3 poles"),
     (("place", "--controller", "user-x", "--poles", "-1"), "unknown controller"),
@@ -361,3 +361,29 @@ def test_errortf_lyapunov_text(capsys):
     assert data["inputs"] == ["d[0]", "d[1]"] and len(data["poles"]) == 5
     # G(0) = 0: the integral estimate rejects a constant d (eq. 10 frozen)
     assert np.allclose(data["dc_gain"], 0.0)
+
+
+def test_q_star_reaches_the_frozen_model(capsys):
+    from manipctl.linear import lyapunov_poles, model_accepts
+    assert model_accepts("lyapunov", "q_star")
+    assert not model_accepts("inverse-dynamics", "q_star")   # **options does not count
+    status, out, err = run_main(capsys, "errortf", "--controller", "lyapunov",
+                                "--q-star", "0", "1.5", "--json")
+    assert status == 0, err
+    got = [complex(*p) for p in json.loads(out)["poles"]]
+    want = lyapunov_poles(q_star=(0.0, 1.5))           # the 6 closed-form poles
+    # the model's polynomial det(P) (s + lam) has the -lam pole once
+    assert len(got) == 5
+    for p in got:
+        assert np.min(np.abs(want - p)) < 1e-6
+    default = [complex(*p) for p in analyze_law_error_model("lyapunov")["poles"]]
+    assert not np.allclose(got, default)
+    status, out, err = run_main(capsys, "routh", "--controller", "lyapunov",
+                                "--q-star", "0", "1.5", "--json")
+    assert status == 0 and json.loads(out)["classification"] == "stable"
+    for cmd in (("errortf",), ("routh",), ("place", "--poles", "-1", "-2", "-3")):
+        status, out, err = run_main(capsys, cmd[0], "--controller", "inverse-dynamics",
+                                    "--q-star", "0", "1", *cmd[1:])
+        assert status == 2 and "does not depend on a configuration" in err
+    status, out, err = run_main(capsys, "routh", "--q-star", "0", "1")
+    assert status == 2 and "need --controller" in err

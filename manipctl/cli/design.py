@@ -95,6 +95,9 @@ def add_routh_parser(subparsers):
                         "(a registered name, FILE.py:NAME or package.module:NAME)")
     p.add_argument("--gains", metavar="k=v[,k=v...]",
                    help="gains of the --controller law, by its gain names")
+    p.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
+                   help="configuration (rad) the --controller model is frozen at "
+                        "(lyapunov; default q_d(0) = 0 0.5)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     _allow_negative_values(p)
     p.set_defaults(func=run_routh)
@@ -136,6 +139,9 @@ def add_place_parser(subparsers):
     p.add_argument("--controller", metavar="NAME", default="inverse-dynamics",
                    help="law with a linear error model: a registered name, FILE.py:NAME "
                         "or package.module:NAME (default inverse-dynamics)")
+    p.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
+                   help="configuration (rad) the model is frozen at (lyapunov; "
+                        "default q_d(0) = 0 0.5)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--t-final", type=float, default=10.0, metavar="T",
                    help="simulated time of the verification run in s (default 10)")
@@ -189,12 +195,13 @@ def _law_with_model(spec, command):
     return law
 
 
-def _law_polynomial(spec, gains_text):
+def _law_polynomial(spec, args):
     """The characteristic polynomial of a law's linear model, for ``routh``."""
+    from .linear import model_options
     from .simulate import parse_gains
     law = _law_with_model(spec, "routh")
-    gains = law.validate_gains(parse_gains(gains_text, law))
-    return law, gains, law.characteristic_polynomial(gains)
+    gains = law.validate_gains(parse_gains(getattr(args, "gains", None), law))
+    return law, gains, law.characteristic_polynomial(gains, **model_options(law, args))
 
 
 def run_routh(args):
@@ -204,7 +211,8 @@ def run_routh(args):
     ----------
     args : argparse.Namespace
         With ``poly`` (list of str) and ``json`` (bool); optionally
-        ``controller`` (a law spec, instead of ``poly``) and ``gains``.
+        ``controller`` (a law spec, instead of ``poly``), ``gains`` and
+        ``q_star``.
 
     Returns
     -------
@@ -233,14 +241,15 @@ def run_routh(args):
     if spec is not None:
         if items:
             raise ValueError("give POLY or --controller, not both")
-        law, gains, cp = _law_polynomial(spec, getattr(args, "gains", None))
+        law, gains, cp = _law_polynomial(spec, args)
         r = routh_array(list(cp))
         if not args.json:
             print(f"characteristic polynomial of {law.name} ("
                   + ", ".join(f"{k}={v:g}" for k, v in gains.items()) + "): "
                   + " ".join(f"{c:+.6g}" for c in cp) + " (highest power first)")
-    elif getattr(args, "gains", None) is not None:
-        raise ValueError("--gains needs --controller NAME")
+    elif getattr(args, "gains", None) is not None \
+            or getattr(args, "q_star", None) is not None:
+        raise ValueError("--gains and --q-star need --controller NAME")
     elif not items:
         raise ValueError("the following arguments are required: POLY (or --controller NAME)")
     else:
@@ -280,7 +289,8 @@ def run_place(args):
     args : argparse.Namespace
         With ``poles`` (list of str, parsed safely: ``-1``, ``-1+2j``,
         ``-1-2i``), ``json`` (bool) and optionally ``t_final`` (float,
-        default 10) and ``controller`` (default ``'inverse-dynamics'``).
+        default 10), ``controller`` (default ``'inverse-dynamics'``) and
+        ``q_star`` (two strings: where a law's model is frozen).
 
     Returns
     -------
@@ -307,8 +317,10 @@ def run_place(args):
     from ..design.placement import place_gains, verify_law_gains
     from ..design.polyparse import parse_complex
 
+    from .linear import model_options
     law = _law_with_model(getattr(args, "controller", None) or "inverse-dynamics",
                           "place")
+    options = model_options(law, args)
     items = []
     for text in args.poles:
         items.extend(t for t in re.split(r"[\s,]+", text.strip()) if t)
@@ -318,7 +330,7 @@ def run_place(args):
             poles.append(parse_complex(text))
         except ValueError as exc:
             raise ValueError(f"pole {k + 1} ({text!r}): {exc}") from None
-    exact = place_gains(law, poles)
+    exact = place_gains(law, poles, **options)
     for k, v in exact.items():
         if not math.isfinite(v):
             raise ValueError(f"gain {k} is not finite ({v}): choose poles of smaller magnitude")
@@ -335,11 +347,11 @@ def run_place(args):
         law.validate_gains(gains)
     except ValueError as exc:
         raise ValueError(f"verification failed: {exc} ({shown})") from None
-    routh = verify_law_gains(law, gains, simulate=False).routh
+    routh = verify_law_gains(law, gains, simulate=False, **options).routh
     if routh.classification != "stable":  # a guard: LHP poles give Routh-stable gains
         raise ValueError(f"verification failed: Routh says {routh.classification} for "
                          f"{shown}")
-    report = verify_law_gains(law, gains, t_final=t_final)
+    report = verify_law_gains(law, gains, t_final=t_final, **options)
     verdict = report.verdict()
     if args.json:
         out = {k: _json_number(v) for k, v in gains.items()}

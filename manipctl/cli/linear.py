@@ -20,7 +20,7 @@ from ..laws import get_law
 #: The law whose eq. 6 ``errortf`` analyses without ``--controller``.
 DEFAULT_LAW = "inverse-dynamics"
 
-__all__ = ["add_parser", "run_errortf", "run_compare"]
+__all__ = ["add_parser", "run_errortf", "run_compare", "model_options"]
 
 
 def _nonnegative(text, name):
@@ -66,6 +66,10 @@ def add_parser(subparsers):
                         "package.module:NAME")
     e.add_argument("--gains", metavar="k=v[,k=v...]",
                    help="gains of the --controller law, by its gain names")
+    e.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
+                   help="configuration (rad) a --controller model is frozen at, "
+                        "for a model that depends on one (lyapunov; default "
+                        "q_d(0) = 0 0.5)")
     e.add_argument("--json", action="store_true",
                    help="print one JSON object instead of text")
     e.set_defaults(func=run_errortf)
@@ -157,10 +161,42 @@ def _poly_text(coeffs, var="s"):
     return " ".join([first] + [f"{sg} {b}" for sg, b in terms[1:]])
 
 
+def model_options(law, args):
+    """Options of a law's linear model from the command line (``--q-star``).
+
+    Parameters
+    ----------
+    law : ControlLaw
+        A law with a linear model.
+    args : argparse.Namespace
+        Parsed arguments; ``q_star`` (two strings) is read if present.
+
+    Returns
+    -------
+    dict
+        ``{"q_star": [q1, q2]}`` or ``{}``.
+
+    Raises
+    ------
+    ValueError
+        If ``--q-star`` is not two finite numbers, or the law's model does
+        not depend on a configuration.
+    """
+    from ..linear import model_accepts
+    text = getattr(args, "q_star", None)
+    if text is None:
+        return {}
+    if not model_accepts(law, "q_star"):
+        raise ValueError(
+            f"--q-star: the linear model of {law.name!r} does not depend on a "
+            "configuration (its hook takes no q_star)")
+    return {"q_star": [parse_float(v, "--q-star") for v in text]}
+
+
 def _run_law_errortf(law, args):
     from ..linear import analyze_law_error_model
     gains = _law_gains(law, args)
-    out = analyze_law_error_model(law, gains)
+    out = analyze_law_error_model(law, gains, **model_options(law, args))
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return 0
@@ -208,7 +244,7 @@ def run_errortf(args):
     ----------
     args : argparse.Namespace
         Parsed arguments (``kd``, ``kp``, ``ki``, ``json``, and optionally
-        ``controller`` and ``gains``).
+        ``controller``, ``gains`` and ``q_star``).
 
     Returns
     -------
@@ -225,7 +261,8 @@ def run_errortf(args):
     from ..linear import (analyze_error_tf, damping_table, error_tf,
                          format_damping_table)
     spec = getattr(args, "controller", None)
-    if spec is not None or getattr(args, "gains", None) is not None:
+    if spec is not None or getattr(args, "gains", None) is not None \
+            or getattr(args, "q_star", None) is not None:
         return _run_law_errortf(_law_with_model(spec or DEFAULT_LAW, "errortf"),
                                 args)
     pa = get_law(DEFAULT_LAW).default_gains

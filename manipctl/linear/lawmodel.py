@@ -34,6 +34,7 @@ __all__ = [
     "LawLinearizationCheck",
     "law_linearization_check",
     "law_checks",
+    "model_accepts",
 ]
 
 
@@ -454,3 +455,45 @@ def law_checks(controller):
     closed_form = {get_law("inverse-dynamics"): ("exactness", "residual", "linearization"),
                    get_law("lyapunov"): ("lyapunov", "linearization")}
     return closed_form.get(law, ("model_linearization",))
+
+
+def model_accepts(controller, option):
+    """Whether a law's linear model names the keyword `option` (e.g. ``q_star``).
+
+    Parameters
+    ----------
+    controller : str or ControlLaw
+        A law with a linear model (see :func:`law_error_model`).
+    option : str
+        Keyword name.
+
+    Returns
+    -------
+    bool
+        True only if the model's hook has a parameter of that name (a
+        catch-all ``**options`` does not count: it would ignore it).
+
+    Raises
+    ------
+    ValueError
+        If the law declares no linear model.
+
+    Notes
+    -----
+    The command line uses it to refuse ``--q-star`` for a model that does
+    not depend on a configuration (eq. 6) rather than ignore it.
+
+    Examples
+    --------
+    >>> from manipctl.linear import model_accepts
+    >>> model_accepts("lyapunov", "q_star"), model_accepts("inverse-dynamics", "q_star")
+    (True, False)
+    """
+    import inspect
+    law = _law(controller)
+    try:
+        params = inspect.signature(law.error_model).parameters
+    except (TypeError, ValueError):  # pragma: no cover - builtins
+        return False
+    p = params.get(option)
+    return p is not None and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD)
