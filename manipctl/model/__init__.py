@@ -2,12 +2,15 @@
 
 An *arm model* is any object with ``n`` (joints), ``mass(q)``,
 ``coriolis(q, dq)``, ``gravity(q)`` and ``acceleration(q, dq, f)``;
-:class:`~manipctl.model.two_link.ArmParams` is the paper's 2-link arm.
+:class:`~manipctl.model.two_link.ArmParams` is the paper's 2-link arm,
+:func:`~manipctl.model.planar.planar_arm` builds an n-link
+:class:`~manipctl.model.planar.PlanarArm`.
 """
 
 from .two_link import ArmParams
+from .planar import PlanarArm, planar_arm
 
-__all__ = ["ArmParams", "as_arm_model"]
+__all__ = ["ArmParams", "PlanarArm", "planar_arm", "as_arm_model"]
 
 
 def as_arm_model(value, name="arm"):
