@@ -15,6 +15,7 @@ Typical use::
 from .model.two_link import (ArmParams, coriolis_matrix, forward_dynamics,
                   forward_kinematics, gravity, inverse_dynamics,
                   kinetic_energy, mass_matrix, potential_energy, total_energy)
+from .model.planar import PlanarArm, planar_arm
 from .sim.block import (LeanInterconnect, acceleration_disturbance,
                      arm_system, closed_loop, connection_table,
                      lean_interconnect, reference_system)
@@ -45,7 +46,7 @@ from .linear import (FinalValue, error_final_value, error_ss, error_tf,
 __version__ = "0.1.0"
 
 __all__ = [
-    "ArmParams", "mass_matrix", "coriolis_matrix", "gravity",
+    "ArmParams", "PlanarArm", "planar_arm", "mass_matrix", "coriolis_matrix", "gravity",
     "kinetic_energy", "potential_energy", "total_energy",
     "forward_dynamics", "inverse_dynamics", "forward_kinematics",
     "arm_system", "reference_system", "acceleration_disturbance",
