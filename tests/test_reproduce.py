@@ -598,6 +598,187 @@ def test_prepare_output_keeps_files(tmp_path):
 
 # -- documentation meta-test ----------------------------------------------------------
 
+# -- any law: reproduce --controller ----------------------------------------------
+
+USER_LAW = """
+import control as ct
+import manipctl as mc
+
+
+@mc.control_law(name="ct-pd-user", gains={"kp": 16.0, "kd": 8.0},
+                label="computed-torque PD (user)")
+def ct_pd(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+    v = ddqd + k.kd * (dqd - dq) + k.kp * (qd - q)
+    return arm.mass(q) @ v + arm.coriolis(q, dq) @ dq + arm.gravity(q)
+
+
+@ct_pd.linear_model
+def _(gains, **options):
+    # e'' + kd e' + kp e = -delta per joint
+    return ct.tf([-1.0], [1.0, gains["kd"], gains["kp"]])
+"""
+
+
+@pytest.fixture(scope="module")
+def extra_run(tmp_path_factory):
+    """reproduce --quick with a law from a file and a registered extension,
+    in two worker processes (each loads the file law by its spec)."""
+    base = tmp_path_factory.mktemp("reproduce-extra")
+    law_file = base / "userlaw.py"
+    law_file.write_text(USER_LAW)
+    out = base / "out"
+    import contextlib
+    import io
+    err, stdout = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(stdout):
+        status = main(["reproduce", "--out", str(out), "--quick",
+                       "--no-progress", "--jobs", "2", "--controller",
+                       f"{law_file}:ct_pd,pd-gravity",
+                       "--controller", "lyapunov"])
+    return {"out": out, "status": status, "stdout": stdout.getvalue(),
+            "stderr": err.getvalue(), "law_file": law_file}
+
+
+def test_extra_laws_get_rows_overlays_and_animations(extra_run):
+    assert extra_run["status"] == 0, extra_run["stderr"]
+    out = extra_run["out"]
+    rows = read_csv(out / "metrics.csv")
+    names = list(mc.CONTROLLERS) + ["ct-pd-user", "pd-gravity"]
+    assert [r["controller"] for r in rows] == \
+        [c for c in names for _ in scenarios.SCENARIOS]
+    for c in ("ct-pd-user", "pd-gravity"):
+        for q in ("error", "u"):
+            for ext in ("png", "pdf"):
+                assert (out / "figures" / f"overlay-{c}-{q}.{ext}").stat().st_size > 0
+        assert not (out / "figures" / f"overlay-{c}-dhat.png").exists()
+        gif = out / "animations" / f"arm-{c}.gif"
+        assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    text = (out / "index.md").read_text()
+    for link in re.findall(r"\]\(([^)]+)\)", text):
+        assert (out / link).is_file(), link
+    assert "computed-torque PD (user): error under the three scenarios" in text
+    md = (out / "results.md").read_text()
+    assert "| computed-torque PD (user) | constant d |" in md
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["settings"]["controllers"]["ct-pd-user"]["gains"] == \
+        {"kd": 8.0, "kp": 16.0}
+    assert extra_run["stdout"].startswith(
+        "manipctl reproduce --quick: 5 controllers x 3 scenarios")
+
+
+def test_extra_laws_leave_the_paper_output_unchanged(extra_run, quick_run):
+    """Figs 2-7, the paper's rows, checks and errata: the same bytes."""
+    a, b = quick_run["out"], extra_run["out"]
+    for stem, _ in figures.figure_stems():
+        if os.path.basename(stem).startswith("fig"):
+            for ext in (".png", ".pdf"):
+                assert (a / (stem + ext)).read_bytes() == \
+                    (b / (stem + ext)).read_bytes(), stem
+    for name in ("linear-checks.csv", "errata.md"):
+        assert (a / name).read_text() == (b / name).read_text(), name
+    rows_a, rows_b = read_csv(a / "metrics.csv"), read_csv(b / "metrics.csv")
+    assert rows_b[:len(rows_a)] == rows_a
+    stab_a, stab_b = read_csv(a / "stability.csv"), read_csv(b / "stability.csv")
+    assert stab_b[:len(stab_a)] == stab_a
+
+
+def test_extra_law_rows_equal_the_api(extra_run):
+    law = mc.get_law(f"{extra_run['law_file']}:ct_pd")
+    rows = [r for r in read_csv(extra_run["out"] / "metrics.csv")
+            if r["controller"] == "ct-pd-user"]
+    T = scenarios.QUICK_DEFAULT_HORIZON
+    d, payload = scenarios.DEFAULT_DISTURBANCE, scenarios.DEFAULT_PAYLOAD
+    for row in rows:
+        scen = row["scenario"]
+        res = mc.simulate(law, disturbance=d if scen == "disturbance" else (0, 0),
+                          payload=payload if scen == "payload" else 0.0,
+                          t_final=T, t_eval=output_times(T, 1000.0))
+        assert float(row["t_final"]) == T
+        assert float(row["peak_u1"]) == round_value(float(np.max(np.abs(res.u[0]))))
+        assert float(row["control_energy"]) == pytest.approx(
+            np.trapezoid(np.sum(res.u ** 2, axis=0), res.t), rel=6e-6)
+        assert row["dhat1_final"] == ""
+    # computed torque with the exact model and d = 0: e'' + kd e' + kp e = 0
+    # from e(0) = -q_d(0), e'(0) = -q_d'(0); check against the closed form
+    paper = next(r for r in rows if r["scenario"] == "paper")
+    t = np.linspace(T - 2, T, 2001)
+    # kd = 8, kp = 16: a double pole at -4, e = (A + B t) exp(-4 t)
+    e0 = -np.array([0.0, 0.5])      # q_d(0) = 0.5 (sin 0, cos 0)
+    de0 = -np.array([0.5, 0.0])     # q_d'(0) = 0.5 (cos 0, -sin 0)
+    A, B = e0, de0 + 4 * e0
+    e = np.abs((A[:, None] + B[:, None] * t) * np.exp(-4 * t))
+    assert float(paper["max_err_last2_q1"]) == pytest.approx(e[0].max(), rel=1e-4)
+    assert float(paper["max_err_last2_q2"]) == pytest.approx(e[1].max(), rel=1e-4)
+
+
+def test_extra_law_stability_row_is_the_exact_routh_verdict(extra_run):
+    from manipctl.design import routh_verdict
+    stab = {s["controller"]: s for s in read_csv(extra_run["out"] / "stability.csv")}
+    row = stab["ct-pd-user"]
+    assert row["coefficients"] == "1 8 16"
+    assert row["classification"] == routh_verdict([1, 8, 16]) == "stable"
+    assert row["sign_changes"] == "0"
+    assert "poles -4 -4" in row["placement"]
+    assert "no characteristic polynomial" in stab["pd-gravity"]["note"]
+
+
+def test_law_stability_marginal_and_sampled():
+    import control as ct
+
+    @mc.control_law(name="marginal-user", gains={"kd": 3.0, "kp": 0.1, "ki": 0.3})
+    def marginal(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        return arm.gravity(q)
+
+    @marginal.linear_model
+    def _(gains, **options):
+        return ct.tf([1.0, 0.0], [1.0, gains["kd"], gains["kp"], gains["ki"]])
+
+    from manipctl.design import routh_array
+    row = analysis.law_stability(marginal, routh_array)
+    # kd kp = ki exactly (0.1 read as 1/10): on the boundary, not stable
+    assert row["classification"] == "marginal"
+    row = analysis.law_stability(mc.get_law("discontinuous"), routh_array)
+    assert row["available"] is False and "sampled" in row["note"]
+    assert analysis.law_stability(marginal, None)["available"] is False
+
+
+def test_matrix_and_stems_for_any_law():
+    specs = scenarios.scenario_matrix(quick=True,
+                                      controllers=["pid-gravity", "lyapunov"])
+    assert [s.controller for s in specs[::3]] == list(mc.CONTROLLERS) + \
+        ["pid-gravity"]
+    assert specs[-1].t_final == scenarios.QUICK_DEFAULT_HORIZON
+    assert scenarios.make_spec("pid-gravity", "paper").t_final == \
+        scenarios.DEFAULT_HORIZON
+    stems = dict(figures.figure_stems(["slotine-li-adaptive"]))
+    # a law estimating d gets the dhat overlay; no paper figure
+    assert os.path.join("figures", "overlay-slotine-li-adaptive-dhat") in stems
+    assert not any("fig" in os.path.basename(s) for s in stems)
+
+
+@pytest.mark.parametrize("spec, phrase", [
+    ("pid", "invalid choice"), ("lyapunov,", "empty entry"),
+    ("/nonexistent/law.py:x", "no file"),
+])
+def test_bad_controller_exits_2_before_any_work(spec, phrase, tmp_path, capsys):
+    out = tmp_path / "o"
+    err = _one_line_exit_2(["reproduce", "--out", str(out), "--quick",
+                            "--controller", spec], capsys)
+    assert phrase in err
+    assert not out.exists()
+
+
+def test_object_law_needs_one_job(tmp_path):
+    @mc.control_law(name="object-only", gains={"kp": 1.0})
+    def obj(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        return arm.gravity(q)
+
+    with pytest.raises(ValueError, match="jobs"):
+        run.reproduce(tmp_path / "o", quick=True, jobs=2, progress=False,
+                      controllers=[obj])
+    assert not (tmp_path / "o").exists()
+
+
 MODULES = [scenarios, metrics, figures, animation, errata, analysis, report,
            run, cli_reproduce]
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .simulate import parse_float
+from .args import add_controller_argument, parse_float, parse_laws
 
 __all__ = ["add_parser", "parse_jobs", "run"]
 
@@ -36,6 +36,15 @@ def parse_jobs(text):
     return value
 
 
+def _spec(value):
+    """One ``--controller`` value as a list of specs (a comma list)."""
+    parts = [p.strip() for p in value.split(",")]
+    if not all(parts):
+        raise ValueError(f"--controller has an empty entry in {value!r}; use "
+                         "NAME[,NAME...]")
+    return parts
+
+
 def add_parser(subparsers):
     """Add the ``reproduce`` sub-command.
 
@@ -51,7 +60,8 @@ def add_parser(subparsers):
     from ..reproduce.run import DEFAULT_OUT
     p = subparsers.add_parser(
         "reproduce", help="regenerate the paper's evaluation into a folder",
-        description="Run the three controllers under the paper's case "
+        description="Run the paper's three controllers, and any law named "
+                    "with --controller, under the paper's case "
                     "(d = 0), a constant disturbance and an unknown payload; "
                     "write the paper's figures 2-7, overlay figures, "
                     "comparison tables (Markdown, CSV, JSON), the "
@@ -74,6 +84,11 @@ def add_parser(subparsers):
                         "(default 0.5)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar on stderr")
+    action = add_controller_argument(p, default=None, many=True)
+    action.help = ("a law to evaluate besides the paper's three (its table "
+                   "rows, overlay figures, animation and stability row): a "
+                   "registered name (see 'manipctl laws'), FILE.py:NAME or "
+                   "package.module:NAME; repeatable or a comma list")
     p.set_defaults(func=run)
     return p
 
@@ -99,9 +114,12 @@ def run(args):
     jobs = parse_jobs(args.jobs)
     d = [parse_float(v, "--disturbance") for v in args.disturbance]
     payload = parse_float(args.payload, "--payload")
+    controllers = [c for v in args.controller or () for c in _spec(v)]
+    parse_laws(controllers)  # every spec loads, before any work
     result = reproduce(args.out, quick=args.quick, jobs=jobs,
                        disturbance=d, payload=payload,
-                       progress=not args.no_progress)
+                       progress=not args.no_progress,
+                       controllers=controllers)
     sys.stdout.write(result.summary)
     diverged = [f"{r['controller']}/{r['scenario']}" for r in result.rows
                 if r.get("diverged")]

@@ -16,12 +16,13 @@ import importlib
 
 import numpy as np
 
-from ..laws.paper_kernels import CONTROLLERS, DEFAULT_GAINS
+from ..laws import PAPER_LAWS, get_law
 
 __all__ = [
     "missing",
     "linear_checks",
     "stability_verdicts",
+    "law_stability",
     "final_value_eq7",
     "run_analysis",
     "ANALYSIS_TASKS",
@@ -59,6 +60,11 @@ def _load(module, *names):
             return None, missing(module, n)
         out.append(getattr(mod, n))
     return out, None
+
+
+def _paper_gains(name):
+    """The default gains of one of the paper's laws (the paper's section 4)."""
+    return dict(get_law(name).default_gains)
 
 
 def _floats(x):
@@ -165,7 +171,7 @@ def _same_gains(a, b, rtol=1e-9):
     return all(abs(a[k] - b[k]) <= rtol * max(1.0, abs(b[k])) for k in b)
 
 
-def stability_verdicts():
+def stability_verdicts(extra=()):
     """Routh and pole-placement verdict of each controller's default gain set.
 
     All from :mod:`manipctl.design`.  (a): the Routh array of eq. 6's cubic
@@ -177,7 +183,15 @@ def stability_verdicts():
     round trip through ``lyapunov_gains_from_poles`` (pair placed for the
     largest eigenvalue of ``D*``).  (c) is discontinuous and has no
     characteristic polynomial: its verdict is the finite-time condition
-    ``||d|| < kd``.
+    ``||d|| < kd``.  Each law of `extra` gets the exact Routh verdict of its
+    linear error model's characteristic polynomial
+    (:meth:`~manipctl.laws.ControlLaw.characteristic_polynomial` of its
+    default gains), or a row saying it declares no model.
+
+    Parameters
+    ----------
+    extra : sequence of (str or ControlLaw)
+        Further laws (specs or objects), after the paper's three.
 
     Returns
     -------
@@ -192,11 +206,12 @@ def stability_verdicts():
                        "lyapunov_closed_loop_poles", "lyapunov_gains_from_poles")
     rows = []
     if gap:
-        rows += [dict(gap, controller=c) for c in CONTROLLERS[:2]]
+        rows += [dict(gap, controller=c) for c in PAPER_LAWS
+                 if get_law(c).has_linear_model]
     else:
         (routh_array, poles_from_gains, gains_from_poles, lyap_poly,
          lyap_poles, lyap_gains) = funcs
-        ga, gb = DEFAULT_GAINS["inverse-dynamics"], DEFAULT_GAINS["lyapunov"]
+        ga, gb = _paper_gains("inverse-dynamics"), _paper_gains("lyapunov")
         coeffs = [1.0, ga["kd"], ga["kp"], ga["ki"]]
         r = routh_array(coeffs)
         poles = poles_from_gains(ga["kd"], ga["kp"], ga["ki"])
@@ -230,7 +245,7 @@ def stability_verdicts():
                          + ", ".join(f"{k} = {v:.6g}" for k, v in back.items()),
             "placement_ok": _same_gains(back, gb, 1e-6),
         })
-    gc = DEFAULT_GAINS["discontinuous"]
+    gc = _paper_gains("discontinuous")
     rows.append({
         "available": True, "controller": "discontinuous",
         "polynomial": "none (discontinuous law)", "coefficients": None,
@@ -238,7 +253,49 @@ def stability_verdicts():
         "classification": f"finite-time if ||d|| < kd = {gc['kd']:g}",
         "poles": None, "placement": "not applicable", "placement_ok": None,
     })
+    for spec in extra:
+        rows.append(law_stability(get_law(spec),
+                                  None if gap else funcs[0]))
     return rows
+
+
+def law_stability(law, routh_array=None):
+    """The stability row of any law, from its own linear error model.
+
+    Parameters
+    ----------
+    law : ControlLaw
+        The law, at its default gains.
+    routh_array : callable, optional
+        :func:`manipctl.design.routh_array` (None: the module is missing).
+
+    Returns
+    -------
+    dict
+        The columns of :func:`stability_verdicts`; without a linear model
+        (or without :mod:`manipctl.design`) ``available`` is False and
+        ``note`` says why.
+    """
+    name = law.name
+    if not law.has_linear_model:
+        what = ("a sampled law" if law.is_sampled(law.default_gains)
+                else "no linear error model declared")
+        return {"available": False, "controller": name,
+                "note": f"no characteristic polynomial ({what})"}
+    if routh_array is None:
+        return dict(missing("manipctl.design"), controller=name)
+    coeffs = _floats(law.characteristic_polynomial(law.default_gains))
+    r = routh_array(coeffs)
+    poles = np.roots(coeffs)
+    return {
+        "available": True, "controller": name,
+        "polynomial": "characteristic polynomial of its linear error model",
+        "coefficients": coeffs,
+        "first_column": [float(x) for x in r.first_column],
+        "sign_changes": int(r.sign_changes),
+        "classification": r.classification, "poles": _pole_list(poles),
+        "placement": f"poles {_pole_text(poles)}", "placement_ok": None,
+    }
 
 
 def final_value_eq7():
@@ -252,7 +309,7 @@ def final_value_eq7():
     funcs, gap = _load("manipctl.linear", "error_final_value")
     if gap:
         return gap
-    g = DEFAULT_GAINS["inverse-dynamics"]
+    g = _paper_gains("inverse-dynamics")
     fv = funcs[0](g["kd"], g["kp"], g["ki"])
     return {"available": True, "value": fv.value, "valid": bool(fv.valid),
             "reason": fv.reason}
@@ -262,7 +319,7 @@ def final_value_eq7():
 ANALYSIS_TASKS = ("linear_checks", "stability_verdicts", "final_value_eq7")
 
 
-def run_analysis(name, disturbance=(1.0, 0.5)):
+def run_analysis(name, disturbance=(1.0, 0.5), extra=()):
     """Run one analysis section by name (a worker entry point).
 
     Parameters
@@ -271,6 +328,8 @@ def run_analysis(name, disturbance=(1.0, 0.5)):
         One of :data:`ANALYSIS_TASKS`.
     disturbance : sequence of 2 floats
         Disturbance for :func:`linear_checks`.
+    extra : sequence of (str or ControlLaw)
+        Laws besides the paper's, for :func:`stability_verdicts`.
 
     Returns
     -------
@@ -280,7 +339,7 @@ def run_analysis(name, disturbance=(1.0, 0.5)):
     if name == "linear_checks":
         return linear_checks(disturbance)
     if name == "stability_verdicts":
-        return stability_verdicts()
+        return stability_verdicts(extra)
     if name == "final_value_eq7":
         return final_value_eq7()
     raise ValueError(f"unknown analysis section {name!r}")

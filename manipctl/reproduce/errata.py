@@ -16,7 +16,7 @@ from scipy.integrate import solve_ivp
 
 from ..model.two_link import (ArmParams, coriolis_matrix, forward_dynamics, gravity,
                    inverse_dynamics, mass_matrix)
-from ..laws.paper_kernels import DEFAULT_GAINS
+from ..laws import DEFAULT_GAINS
 from ..model.reference import paper_reference
 from ..sim.scenario import output_times
 

@@ -1,5 +1,9 @@
 """The paper's figures 2-7 and the per-controller scenario overlays.
 
+Labels come from each law (:attr:`~manipctl.laws.ControlLaw.label`) and the
+overlaid quantities from its states (a law with a disturbance estimate
+``dhat`` gets a third overlay of it), so any law gets its overlays.
+
 Figures are built with :mod:`manipctl.plots` (object-oriented Matplotlib, no
 pyplot) and written as PNG and PDF with fixed metadata, so two runs write the
 same bytes.
@@ -9,9 +13,9 @@ from __future__ import annotations
 
 import os
 
-from ..laws.paper_kernels import CONTROLLERS
+from ..laws import PAPER_LAWS, get_law
 from ..plots import plot_inputs, plot_overlay, plot_states
-from .scenarios import CONTROLLER_LABELS, SCENARIO_LABELS, SCENARIOS
+from .scenarios import SCENARIO_LABELS, SCENARIOS
 
 __all__ = [
     "PAPER_FIGURES",
@@ -19,6 +23,7 @@ __all__ = [
     "paper_figures",
     "overlay_figures",
     "figure_stems",
+    "overlay_quantities",
 ]
 
 #: The paper's figure numbers: (number, controller, kind).
@@ -60,30 +65,32 @@ def save_figure(fig, stem, dpi=110):
     return [png, pdf]
 
 
-def figure_stems(controllers=CONTROLLERS):
+def figure_stems(controllers=PAPER_LAWS):
     """Relative paths (no extension) of every figure, in index order.
 
     Parameters
     ----------
-    controllers : sequence of str
-        Controllers included.
+    controllers : sequence of (str or ControlLaw)
+        Laws included (names or law objects); the paper's figures 2-7 are
+        listed for those of the paper's laws among them.
 
     Returns
     -------
     list of (str, str)
         ``(stem, caption)`` pairs, paths relative to the output folder.
     """
+    laws = [get_law(c) for c in controllers]
+    names = [law.name for law in laws]
     out = []
     for num, ctrl, kind in PAPER_FIGURES:
-        if ctrl in controllers:
+        if ctrl in names:
             out.append((_paper_stem(num, ctrl, kind),
-                        f"Fig. {num}: {kind} of {CONTROLLER_LABELS[ctrl]}, "
+                        f"Fig. {num}: {kind} of {get_law(ctrl).label}, "
                         "d = 0"))
-    for ctrl in controllers:
-        for quantity in _overlay_quantities(ctrl):
-            out.append((_overlay_stem(ctrl, quantity),
-                        f"{CONTROLLER_LABELS[ctrl]}: {quantity} under the "
-                        "three scenarios"))
+    for law in laws:
+        for quantity in overlay_quantities(law):
+            out.append((_overlay_stem(law.name, quantity),
+                        f"{law.label}: {quantity} under the three scenarios"))
     return out
 
 
@@ -95,11 +102,22 @@ def _overlay_stem(ctrl, quantity):
     return os.path.join("figures", f"overlay-{ctrl}-{quantity}")
 
 
-def _overlay_quantities(ctrl):
-    return ("error", "u", "dhat") if ctrl == "lyapunov" else ("error", "u")
+def overlay_quantities(law):
+    """The quantities overlaid for `law`: error and torque, and ``dhat`` if
+    the law estimates the disturbance (has a state named ``dhat``).
+
+    Parameters
+    ----------
+    law : ControlLaw
+
+    Returns
+    -------
+    tuple of str
+    """
+    return ("error", "u") + (("dhat",) if "dhat" in law.states else ())
 
 
-def paper_figures(result, outdir, number_states, number_inputs):
+def paper_figures(result, outdir, number_states, number_inputs, label=None):
     """The paper's states and inputs figures for one controller, d = 0.
 
     Parameters
@@ -110,6 +128,8 @@ def paper_figures(result, outdir, number_states, number_inputs):
         Output folder (figures go to ``outdir/figures``).
     number_states, number_inputs : int
         The paper's figure numbers (2 and 3, 4 and 5, or 6 and 7).
+    label : str, optional
+        The law's label (default: that of the registered law of the run).
 
     Returns
     -------
@@ -117,23 +137,24 @@ def paper_figures(result, outdir, number_states, number_inputs):
         Paths written.
     """
     ctrl = result.controller
+    label = label or get_law(ctrl).label
     gains = ", ".join(f"{k} = {v:g}" for k, v in result.gains.items())
     written = []
     fig = plot_states(result, title=(
-        f"Fig. {number_states}: states, {CONTROLLER_LABELS[ctrl]} "
+        f"Fig. {number_states}: states, {label} "
         f"({gains}), d = (0, 0)"))
     written += save_figure(fig, os.path.join(
         outdir, _paper_stem(number_states, ctrl, "states")))
     fig = plot_inputs(result, title=(
-        f"Fig. {number_inputs}: control inputs, {CONTROLLER_LABELS[ctrl]} "
+        f"Fig. {number_inputs}: control inputs, {label} "
         f"({gains}), d = (0, 0)"))
     written += save_figure(fig, os.path.join(
         outdir, _paper_stem(number_inputs, ctrl, "inputs")))
     return written
 
 
-def overlay_figures(results, outdir, disturbance, payload):
-    """Error, torque (and for (b) d_hat) of one controller under the three scenarios.
+def overlay_figures(results, outdir, disturbance, payload, law=None):
+    """Error, torque (and d_hat, if estimated) of one law under the three scenarios.
 
     Parameters
     ----------
@@ -146,6 +167,9 @@ def overlay_figures(results, outdir, disturbance, payload):
         The disturbance of the ``disturbance`` scenario, for the legend.
     payload : float
         The payload of the ``payload`` scenario, for the legend.
+    law : str or ControlLaw, optional
+        The law of the runs or its spec (``FILE.py:NAME``, ...; default: the
+        registered law of the runs' name).
 
     Returns
     -------
@@ -153,14 +177,15 @@ def overlay_figures(results, outdir, disturbance, payload):
         Paths written.
     """
     runs = [results[s] for s in SCENARIOS]
-    ctrl = runs[0].controller
+    law = get_law(law if law is not None else runs[0].controller)
+    ctrl = law.name
     labels = [SCENARIO_LABELS["paper"],
               f"d = ({disturbance[0]:g}, {disturbance[1]:g}) N m",
               f"payload {payload:g} kg (unknown)"]
     written = []
-    for quantity in _overlay_quantities(ctrl):
+    for quantity in overlay_quantities(law):
         fig = plot_overlay(runs, labels=labels, quantity=quantity,
-                           title=f"{CONTROLLER_LABELS[ctrl]}: {quantity}")
+                           title=f"{law.label}: {quantity}")
         written += save_figure(fig, os.path.join(
             outdir, _overlay_stem(ctrl, quantity)))
     return written

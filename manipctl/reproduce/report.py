@@ -304,7 +304,7 @@ def _steady_section(rows):
     return lines
 
 
-def results_markdown(rows, checks, stability, settings):
+def results_markdown(rows, checks, stability, settings, labels=None):
     """The comparison, checks and stability tables as one Markdown page.
 
     Parameters
@@ -317,11 +317,16 @@ def results_markdown(rows, checks, stability, settings):
         Routh verdicts.
     settings : dict
         The run's settings.
+    labels : dict, optional
+        Law name -> label (each law's
+        :attr:`~manipctl.laws.ControlLaw.label`); default: the paper's laws'
+        labels, the name for any other law.
 
     Returns
     -------
     str
     """
+    labels = dict(CONTROLLER_LABELS, **(labels or {}))
     d = settings["disturbance"]
     lines = ["# Results", ""]
     if settings.get("quick"):
@@ -337,15 +342,15 @@ def results_markdown(rows, checks, stability, settings):
         "Columns: max |q~_i| over the last 2 s (rad); RMS error "
         "sqrt(1/T int ||q~||^2 dt) (rad); peak |u_i| (N m); control energy "
         "int ||u||^2 dt (N^2 m^2 s); chattering = total variation of u per "
-        "second on the 1 kHz output grid (N m/s); for (b) the final d_hat "
-        "(N m) and max |d_hat - d| (not for the payload, which has no single "
-        "true d). CSV: [metrics.csv](metrics.csv); JSON: "
+        "second on the 1 kHz output grid (N m/s); for a law that estimates "
+        "the disturbance ((b)) the final d_hat (N m) and max |d_hat - d| "
+        "(not for the payload, which has no single true d). CSV: [metrics.csv](metrics.csv); JSON: "
         "[results.json](results.json).", ""]
     header = ["controller", "scenario", "T (s)", "max e1 last 2 s",
               "max e2 last 2 s", "RMS e", "peak u1", "peak u2", "energy",
               "chattering", "d_hat1(T)", "d_hat2(T)", "d_hat err", "diverged"]
     lines += _md_table(header, [
-        [CONTROLLER_LABELS[r["controller"]],
+        [labels.get(r["controller"], r["controller"]),
          SCENARIO_LABELS[r["scenario"]], r["t_final"],
          r["max_err_last2_q1"], r["max_err_last2_q2"], r["rms_error"],
          r["peak_u1"], r["peak_u2"], r["control_energy"], r["chattering"],
@@ -443,10 +448,12 @@ def summary_text(rows, checks, stability, out, n_files, settings):
     str
     """
     d = settings["disturbance"]
+    n_laws = len(dict.fromkeys(r["controller"] for r in rows))
+    w = max([18] + [len(r["controller"]) + 1 for r in rows])
     lines = [f"manipctl reproduce{' --quick' if settings.get('quick') else ''}:"
-             f" 3 controllers x 3 scenarios (d = ({d[0]:g}, {d[1]:g}) N m, "
+             f" {n_laws} controllers x 3 scenarios (d = ({d[0]:g}, {d[1]:g}) N m, "
              f"payload {settings['payload']:g} kg)",
-             f"{'controller':<18}{'scenario':<13}{'T':>4} {'max|e| last2':>12}"
+             f"{'controller':<{w}}{'scenario':<13}{'T':>4} {'max|e| last2':>12}"
              f"{'RMS e':>10}{'peak|u|':>9}{'energy':>9}{'chatter':>9}"
              f"{'|dhat-d|':>10}"]
     for r in rows:
@@ -455,7 +462,7 @@ def summary_text(rows, checks, stability, out, n_files, settings):
         dh = "" if r["dhat_error"] is None else f"{r['dhat_error']:.2e}"
         flag = "  DIVERGED" if r["diverged"] else ""
         lines.append(
-            f"{r['controller']:<18}{r['scenario']:<13}{r['t_final']:>4g} "
+            f"{r['controller']:<{w}}{r['scenario']:<13}{r['t_final']:>4g} "
             f"{e:>12.3e}{r['rms_error']:>10.3e}{u:>9.4g}"
             f"{r['control_energy']:>9.4g}{r['chattering']:>9.4g}{dh:>10}{flag}")
     lines.append("linear vs nonlinear:")

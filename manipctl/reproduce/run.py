@@ -19,7 +19,7 @@ import tempfile
 
 from tqdm import tqdm
 
-from ..laws.paper_kernels import CONTROLLERS
+from ..laws import PAPER_LAWS, ControlLaw
 from . import analysis as _analysis
 from .animation import animate_arm
 from .errata import errata_markdown, errata_numbers, simulate_printed_eq14
@@ -28,10 +28,10 @@ from .metrics import compute_metrics
 from .report import (checks_csv, index_markdown, metric_rows, metrics_csv,
                      results_json, results_markdown, stability_csv,
                      summary_text)
-from .scenarios import (CONTROLLER_LABELS, DEFAULT_DISTURBANCE,
-                        DEFAULT_PAYLOAD, HORIZONS, OUTPUT_RATE,
-                        QUICK_HORIZONS, SCENARIOS, auxiliary_specs,
-                        scenario_matrix, run_spec)
+from .scenarios import (DEFAULT_DISTURBANCE, DEFAULT_PAYLOAD, HORIZONS,
+                        OUTPUT_RATE, QUICK_HORIZONS, SCENARIOS,
+                        auxiliary_specs, resolve_laws, run_spec,
+                        scenario_matrix)
 
 __all__ = ["reproduce", "ReproduceResult", "prepare_output", "DEFAULT_OUT"]
 
@@ -123,20 +123,20 @@ def _task_simulate(spec):
     return spec.key, metrics, dataclasses.replace(result, response=None)
 
 
-def _task_analysis(name, disturbance):
-    return name, _analysis.run_analysis(name, disturbance)
+def _task_analysis(name, disturbance, extra=()):
+    return name, _analysis.run_analysis(name, disturbance, extra)
 
 
 def _task_printed_eq14(disturbance, t_final):
     return "printed_eq14", simulate_printed_eq14(disturbance, t_final)
 
 
-def _task_paper_figures(result, outdir, numbers):
-    return paper_figures(result, outdir, *numbers)
+def _task_paper_figures(result, outdir, numbers, label):
+    return paper_figures(result, outdir, *numbers, label=label)
 
 
-def _task_overlays(results, outdir, disturbance, payload):
-    return overlay_figures(results, outdir, disturbance, payload)
+def _task_overlays(results, outdir, disturbance, payload, law):
+    return overlay_figures(results, outdir, disturbance, payload, law=law)
 
 
 def _task_animation(result, path, max_frames, title):
@@ -186,7 +186,7 @@ def _write_text(path, text):
 
 def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
               disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD,
-              progress=True):
+              progress=True, controllers=None):
     """Regenerate the paper's evaluation, and its extensions, into `out`.
 
     Parameters
@@ -204,6 +204,14 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
         The tip payload of the ``payload`` scenario (kg).
     progress : bool
         Show a tqdm progress bar on stderr.
+    controllers : sequence of (str or ControlLaw), optional
+        Laws to evaluate besides the paper's three (registered names,
+        ``FILE.py:NAME``, ``package.module:NAME`` or law objects): each gets
+        its three table rows, overlay figures, animation and a stability
+        row (Routh on its linear error model's characteristic polynomial,
+        or why there is none).  The paper's figures 2-7, checks and errata
+        are the same with or without them.  A law object defined in this
+        process needs ``jobs = 1`` (worker processes find laws by spec).
 
     Returns
     -------
@@ -212,73 +220,99 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
     Raises
     ------
     ValueError
-        For a bad argument or an output folder that cannot be written.
+        For a bad argument, a law that cannot be found or an output folder
+        that cannot be written.
     """
     jobs = _check_jobs(jobs)
+    laws = resolve_laws(controllers)
+    if jobs > 1:
+        objects = [law.name for law, spec in laws
+                   if isinstance(spec, ControlLaw)]
+        if objects:
+            raise ValueError(
+                f"law {', '.join(objects)} is an object of this process: "
+                "with jobs > 1 give it as FILE.py:NAME or package.module:NAME"
+                ", or use jobs=1")
+    extra = [spec for law, spec in laws[len(PAPER_LAWS):]]
     specs = scenario_matrix(quick=quick, disturbance=disturbance,
-                            payload=payload)
+                            payload=payload, controllers=extra)
     d = specs[1].disturbance
     payload = specs[2].payload
     outdir = prepare_output(out)
     aux = auxiliary_specs(quick=quick)
     horizons = QUICK_HORIZONS if quick else HORIZONS
+    n_paper = len(PAPER_LAWS)
+    gains = {law.name: dict(s.gains)
+             for (law, _), s in zip(laws, specs[::len(SCENARIOS)])}
     settings = {
         "quick": bool(quick), "disturbance": list(d), "payload": payload,
         "horizons": dict(horizons), "output_rate": OUTPUT_RATE,
         "initial_state": [0.0, 0.0, 0.0, 0.0], "engine": "block",
-        "paper_gains": {c: dict(s.gains) for c, s in
-                        zip(CONTROLLERS, specs[::len(SCENARIOS)])},
+        "paper_gains": {law.name: gains[law.name] for law, _ in laws[:n_paper]},
     }
+    if len(laws) > n_paper:
+        settings["controllers"] = {
+            law.name: {"gains": gains[law.name], "t_final": s.t_final,
+                       "label": law.label}
+            for (law, _), s in zip(laws[n_paper:],
+                                   specs[n_paper * len(SCENARIOS)::len(SCENARIOS)])}
+    labels = {law.name: law.label for law, _ in laws}
     phase1 = [(_task_simulate, (s,)) for s in specs + aux]
-    phase1 += [(_task_analysis, (name, d))
+    phase1 += [(_task_analysis, (name, d, tuple(extra)))
                for name in _analysis.ANALYSIS_TASKS]
     phase1.append((_task_printed_eq14, (d, horizons["lyapunov"])))
-    n_render = 3 * len(CONTROLLERS)
+    n_render = 2 * len(laws) + sum(
+        1 for law, _ in laws if law.name in {c for _, c, _ in PAPER_FIGURES})
     bar = tqdm(total=len(phase1) + n_render + 1, desc="manipctl reproduce",
                unit="task", file=sys.stderr, disable=not progress,
                dynamic_ncols=True)
     runner = _Runner(jobs, bar)
     try:
         done = runner.map(phase1)
-        results, metrics, extra = {}, {}, {}
+        results, metrics, extra_out = {}, {}, {}
         for item in done:
             if len(item) == 3:
                 key, m, res = item
                 results[key], metrics[key] = res, m
             else:
-                extra[item[0]] = item[1]
-        checks = extra["linear_checks"]
+                extra_out[item[0]] = item[1]
+        checks = extra_out["linear_checks"]
         rows = metric_rows(specs, metrics, checks)
         aux_rows = metric_rows(aux, metrics)
-        stability = extra["stability_verdicts"]
+        stability = extra_out["stability_verdicts"]
         residual = next((c for c in checks if c.get("name") ==
                          "harmonic residual"), checks[0] if checks else None)
-        analysis = {"final_value": extra["final_value_eq7"],
+        analysis = {"final_value": extra_out["final_value_eq7"],
                     "residual_check": residual}
 
-        numbers = {n: (n1, n2) for n, (n1, n2) in zip(
-            CONTROLLERS, zip(PAPER_FIGURES[::2], PAPER_FIGURES[1::2]))}
+        numbers = {}
+        for (f1, c1, _), (f2, _, _) in zip(PAPER_FIGURES[::2],
+                                           PAPER_FIGURES[1::2]):
+            numbers[c1] = (f1, f2)
         render = []
-        for ctrl in CONTROLLERS:
-            (f1, _, _), (f2, _, _) = numbers[ctrl]
-            render.append((_task_paper_figures,
-                           (results[f"{ctrl}-paper"], outdir, (f1, f2))))
+        for (law, spec), s in zip(laws, specs[::len(SCENARIOS)]):
+            ctrl = law.name
+            if ctrl in numbers:
+                render.append((_task_paper_figures,
+                               (results[f"{ctrl}-paper"], outdir,
+                                numbers[ctrl], law.label)))
             render.append((_task_overlays,
-                           ({s: results[f"{ctrl}-{s}"] for s in SCENARIOS},
-                            outdir, d, payload)))
+                           ({sc: results[f"{ctrl}-{sc}"] for sc in SCENARIOS},
+                            outdir, d, payload, spec if s.law else ctrl)))
             render.append((_task_animation, (
                 results[f"{ctrl}-disturbance"],
                 os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
                 25 if quick else 100,
-                f"{CONTROLLER_LABELS[ctrl]}\nd = ({d[0]:g}, {d[1]:g}) N m")))
+                f"{law.label}\nd = ({d[0]:g}, {d[1]:g}) N m")))
         written = [p for paths in runner.map(render) for p in paths]
     finally:
         runner.close()
 
     errata = errata_numbers(results, rows + aux_rows, analysis,
-                            extra["printed_eq14"], d, payload)
+                            extra_out["printed_eq14"], d, payload)
     texts = {
-        "results.md": results_markdown(rows, checks, stability, settings),
+        "results.md": results_markdown(rows, checks, stability, settings,
+                                       labels=labels),
         "metrics.csv": metrics_csv(rows),
         "linear-checks.csv": checks_csv(checks),
         "stability.csv": stability_csv(stability),
@@ -295,11 +329,11 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
         ("results.json", "every number of the run (JSON)"),
         ("errata.md", "the paper's typos and gaps, with evidence"),
     ]
-    animations = [(os.path.join("animations", f"arm-{c}.gif"),
-                   f"{CONTROLLER_LABELS[c]}, d = ({d[0]:g}, {d[1]:g}) N m")
-                  for c in CONTROLLERS]
-    texts["index.md"] = index_markdown(pages, figure_stems(), animations,
-                                       settings)
+    animations = [(os.path.join("animations", f"arm-{law.name}.gif"),
+                   f"{law.label}, d = ({d[0]:g}, {d[1]:g}) N m")
+                  for law, _ in laws]
+    texts["index.md"] = index_markdown(
+        pages, figure_stems([law for law, _ in laws]), animations, settings)
     for name, text in texts.items():
         _write_text(os.path.join(outdir, name), text)
     bar.update(1)

@@ -1,7 +1,8 @@
 """The controller x scenario matrix of ``manipctl reproduce``.
 
-Three controllers (the paper's (a), (b), (c) with their default gains) run
-under three scenarios:
+The paper's three controllers ((a), (b), (c) with their default gains), and
+any other law asked for (``reproduce --controller NAME``: a registered name,
+``FILE.py:NAME`` or ``package.module:NAME``), run under three scenarios:
 
 ``paper``
     the paper's figures: reference eq. 22, ``d = (0, 0)``, no payload;
@@ -11,8 +12,9 @@ under three scenarios:
 ``payload``
     model mismatch: a tip payload unknown to the controllers, default 0.5 kg.
 
-Horizons are the paper's: 10 s for (a) and (c), 30 s for (b); ``quick``
-shortens them for smoke tests.  Every run starts with the arm at rest at
+Horizons are the paper's: 10 s for (a) and (c), 30 s for (b), and
+:data:`DEFAULT_HORIZON` for any other law; ``quick`` shortens them for smoke
+tests.  Every run starts with the arm at rest at
 ``q = (0, 0)`` (the paper gives no initial state) and records its output on a
 1 kHz grid, the sample rate of the exact discontinuous law, so the chattering
 measure sees every switch.
@@ -29,7 +31,7 @@ import dataclasses
 
 import numpy as np
 
-from ..laws.paper_kernels import CONTROLLERS, DEFAULT_GAINS
+from ..laws import PAPER_LAWS, ControlLaw, get_law
 from ..model.reference import paper_reference
 from ..sim.engine import simulate
 from ..sim.scenario import output_times
@@ -37,6 +39,10 @@ from ..sim.scenario import output_times
 __all__ = [
     "SCENARIOS",
     "CONTROLLER_LABELS",
+    "DEFAULT_HORIZON",
+    "QUICK_DEFAULT_HORIZON",
+    "resolve_laws",
+    "law_of",
     "SCENARIO_LABELS",
     "DEFAULT_DISTURBANCE",
     "DEFAULT_PAYLOAD",
@@ -54,12 +60,9 @@ __all__ = [
 #: Scenario names, in table order.
 SCENARIOS = ("paper", "disturbance", "payload")
 
-#: Short labels of the controllers (the paper's section letters).
-CONTROLLER_LABELS = {
-    "inverse-dynamics": "(a) inverse dynamics + integral",
-    "lyapunov": "(b) Lyapunov + integral estimate",
-    "discontinuous": "(c) discontinuous Lyapunov",
-}
+#: Labels of the paper's controllers in figures and tables (each law's own
+#: :attr:`~manipctl.laws.ControlLaw.label`; any other law uses its own too).
+CONTROLLER_LABELS = {name: get_law(name).label for name in PAPER_LAWS}
 
 #: Human-readable scenario labels.
 SCENARIO_LABELS = {
@@ -82,6 +85,10 @@ HORIZONS = {"inverse-dynamics": 10.0, "lyapunov": 30.0, "discontinuous": 10.0}
 QUICK_HORIZONS = {"inverse-dynamics": 3.0, "lyapunov": 4.0,
                   "discontinuous": 3.0}
 
+#: Horizon of a law the paper does not evaluate (s), and under ``--quick``.
+DEFAULT_HORIZON = 10.0
+QUICK_DEFAULT_HORIZON = 3.0
+
 #: Output points per second of every run.
 OUTPUT_RATE = 1000.0
 
@@ -93,7 +100,7 @@ class RunSpec:
     Attributes
     ----------
     controller : str
-        One of :data:`manipctl.controllers.CONTROLLERS`.
+        The law's name (row and file names).
     scenario : str
         ``'paper'``, ``'disturbance'``, ``'payload'`` or ``'on-reference'``.
     t_final : float
@@ -106,6 +113,11 @@ class RunSpec:
         ``(q1, q2, dq1, dq2)`` at t = 0.
     gains : tuple of (str, float)
         The complete gain set, as sorted pairs (hashable).
+    law : str or ControlLaw
+        How to find the law again, in this or a worker process: its
+        registered name, ``FILE.py:NAME`` or ``package.module:NAME``, or the
+        law object itself (then only in this process); empty means
+        `controller`.
     """
 
     controller: str
@@ -115,6 +127,7 @@ class RunSpec:
     payload: float = 0.0
     initial_state: tuple = (0.0, 0.0, 0.0, 0.0)
     gains: tuple = ()
+    law: object = ""
 
     @property
     def key(self):
@@ -136,11 +149,11 @@ class RunSpec:
         Returns
         -------
         dict
-            ``controller``, ``gains``, ``disturbance``, ``t_final``,
-            ``payload``, ``initial_state`` and ``t_eval``.
+            ``controller`` (the law's spec), ``gains``, ``disturbance``,
+            ``t_final``, ``payload``, ``initial_state`` and ``t_eval``.
         """
         return {
-            "controller": self.controller,
+            "controller": self.law or self.controller,
             "gains": self.gain_dict(),
             "disturbance": self.disturbance,
             "t_final": self.t_final,
@@ -167,14 +180,87 @@ def _check_payload(payload):
     return payload
 
 
+def law_of(controller):
+    """The law `controller` names and how to name it again (see :class:`RunSpec`).
+
+    Parameters
+    ----------
+    controller : str or ControlLaw
+        A registered name, ``FILE.py:NAME``, ``package.module:NAME`` or a
+        law.
+
+    Returns
+    -------
+    (ControlLaw, str or ControlLaw)
+        The law, and its spec: the string given, the name of a registered
+        law object, or the object itself.
+
+    Raises
+    ------
+    ValueError, TypeError
+        As :func:`manipctl.get_law`.
+    """
+    law = get_law(controller)
+    if isinstance(controller, str):
+        return law, controller
+    try:
+        registered = get_law(law.name)
+    except ValueError:
+        registered = None
+    return law, (law.name if registered is law else law)
+
+
+def resolve_laws(controllers=None):
+    """The laws of the matrix: the paper's three, then those asked for.
+
+    Parameters
+    ----------
+    controllers : sequence of (str or ControlLaw), optional
+        Laws to add (names, ``FILE.py:NAME``, ``package.module:NAME`` or
+        law objects); a paper law or a repeat is listed once.
+
+    Returns
+    -------
+    list of (ControlLaw, str or ControlLaw)
+        ``(law, spec)`` pairs, the paper's first (see :func:`law_of`).
+
+    Raises
+    ------
+    ValueError, TypeError
+        For a spec that names no law.
+    """
+    if isinstance(controllers, (str, ControlLaw)):
+        controllers = [controllers]
+    out, seen = [], set()
+    for c in list(PAPER_LAWS) + list(controllers or ()):
+        law, spec = law_of(c)
+        if law.name in seen:
+            if not any(law is other for other, _ in out):
+                raise ValueError(
+                    f"two different laws are named {law.name!r}; rename one "
+                    "(ControlLaw name)")
+            continue
+        seen.add(law.name)
+        out.append((law, spec))
+    return out
+
+
+def _horizon(name, quick):
+    if quick:
+        return QUICK_HORIZONS.get(name, QUICK_DEFAULT_HORIZON)
+    return HORIZONS.get(name, DEFAULT_HORIZON)
+
+
 def make_spec(controller, scenario, *, quick=False,
               disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD):
     """The :class:`RunSpec` of one cell of the matrix.
 
     Parameters
     ----------
-    controller : str
-        One of :data:`manipctl.controllers.CONTROLLERS`.
+    controller : str or ControlLaw
+        A registered law name (the paper's three:
+        :data:`manipctl.laws.PAPER_LAWS`), ``FILE.py:NAME``,
+        ``package.module:NAME`` or a law; it runs with its default gains.
     scenario : str
         One of :data:`SCENARIOS`, or ``'on-reference'`` (the paper's case
         started exactly on the reference, used by the errata).
@@ -194,16 +280,14 @@ def make_spec(controller, scenario, *, quick=False,
     ValueError
         For an unknown controller or scenario or a bad disturbance/payload.
     """
-    if controller not in CONTROLLERS:
-        raise ValueError(f"unknown controller {controller!r}; choose one of "
-                         f"{', '.join(CONTROLLERS)}")
+    law, spec = law_of(controller)
     if scenario not in SCENARIOS + ("on-reference",):
         raise ValueError(f"unknown scenario {scenario!r}; choose one of "
                          f"{', '.join(SCENARIOS + ('on-reference',))}")
     d = _check_disturbance(disturbance)
     payload = _check_payload(payload)
-    t_final = (QUICK_HORIZONS if quick else HORIZONS)[controller]
-    gains = tuple(sorted(DEFAULT_GAINS[controller].items()))
+    t_final = _horizon(law.name, quick)
+    gains = tuple(sorted(law.default_gains.items()))
     kw = {}
     if scenario == "disturbance":
         kw["disturbance"] = d
@@ -213,12 +297,12 @@ def make_spec(controller, scenario, *, quick=False,
         qd, dqd, _ = paper_reference().sample(np.array([0.0]))
         kw["initial_state"] = tuple(float(v) for v in
                                     np.concatenate([qd[:, 0], dqd[:, 0]]))
-    return RunSpec(controller=controller, scenario=scenario, t_final=t_final,
-                   gains=gains, **kw)
+    return RunSpec(controller=law.name, scenario=scenario, t_final=t_final,
+                   gains=gains, law="" if spec == law.name else spec, **kw)
 
 
 def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
-                    payload=DEFAULT_PAYLOAD):
+                    payload=DEFAULT_PAYLOAD, controllers=None):
     """Every controller under every scenario, in table order.
 
     Parameters
@@ -229,15 +313,18 @@ def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
         Disturbance of the ``disturbance`` scenario (N m).
     payload : float
         Payload of the ``payload`` scenario (kg).
+    controllers : sequence of (str or ControlLaw), optional
+        Laws to add after the paper's three (see :func:`resolve_laws`).
 
     Returns
     -------
     list of RunSpec
-        Nine specs, controller-major.
+        Three specs a law (nine for the paper's laws alone),
+        controller-major.
     """
-    return [make_spec(c, s, quick=quick, disturbance=disturbance,
+    return [make_spec(spec, s, quick=quick, disturbance=disturbance,
                       payload=payload)
-            for c in CONTROLLERS for s in SCENARIOS]
+            for _, spec in resolve_laws(controllers) for s in SCENARIOS]
 
 
 def auxiliary_specs(quick=False):
@@ -252,7 +339,7 @@ def auxiliary_specs(quick=False):
     -------
     list of RunSpec
     """
-    return [make_spec(c, "on-reference", quick=quick) for c in CONTROLLERS]
+    return [make_spec(c, "on-reference", quick=quick) for c in PAPER_LAWS]
 
 
 def run_spec(spec):
@@ -278,8 +365,8 @@ def run_scenario(controller, scenario, *, quick=False,
 
     Parameters
     ----------
-    controller : str
-        One of :data:`manipctl.controllers.CONTROLLERS`.
+    controller : str or ControlLaw
+        A law or its spec (see :func:`make_spec`).
     scenario : str
         One of :data:`SCENARIOS` or ``'on-reference'``.
     quick : bool
