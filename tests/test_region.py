@@ -71,3 +71,17 @@ def test_classify_points_directly():
     assert out.tolist() == [True, False]
     with pytest.raises(ValueError):
         classify_gain_points([1, 2, 3])
+
+
+def test_grid_points_on_the_boundary_get_the_exact_verdict():
+    # kd = 3: kp = 0.1, ki = 0.3 is marginal (3 * 1/10 = 3/10) -- the verdict of
+    # routh_verdict and errortf -- although 3 * 0.1 > 0.3 in binary floating point
+    from manipctl.design import routh_verdict
+    g = stability_region_grid(fixed={"kd": 3}, ranges=((0, 0.2), (0, 0.6)), resolution=3)
+    assert g["x"][1] == 0.1 and g["y"][1] == 0.3 and 3 * 0.1 > 0.3
+    assert not g["stable"][1, 1]
+    assert not g["stable"][2, 2]                 # 3 * 0.2 = 0.6: marginal too
+    assert g["stable"][1, 2]                     # kp = 0.2, ki = 0.3: stable
+    for i, ki in enumerate(g["y"]):
+        for j, kp in enumerate(g["x"]):
+            assert g["stable"][i, j] == (routh_verdict([1, 3, kp, ki]) == "stable")

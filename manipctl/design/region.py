@@ -113,6 +113,7 @@ def stability_region_grid(x="kp", y="ki", fixed=None, ranges=None, *, resolution
     ys = np.linspace(*_range_for(ranges, y, 1), int(resolution))
     xx, yy = np.meshgrid(xs, ys)
     stable = np.ones_like(xx, dtype=bool)
+    near = np.zeros_like(xx, dtype=bool)
     for c in conds:
         if c is sympy.true:
             continue
@@ -121,7 +122,34 @@ def stability_region_grid(x="kp", y="ki", fixed=None, ranges=None, *, resolution
             continue
         f = sympy.lambdify((names[x], names[y]), c, modules="numpy")
         stable &= np.broadcast_to(np.asarray(f(xx, yy), dtype=bool), xx.shape)
+        near |= _near_boundary(c, names[x], names[y], xx, yy)
+    # The conditions were evaluated in floating point; where a point sits on
+    # (or within rounding of) a boundary, the one exact verdict decides, so
+    # the grid agrees with routh_verdict / errortf (kd=3: kp=0.1, ki=0.3 is
+    # marginal, not stable, although 3 * 0.1 > 0.3 in binary).
+    if near.any():
+        from .routh import routh_verdict
+        expr = r.polynomial.as_expr().subs(fixed_subs)
+        for i, j in zip(*np.nonzero(near)):
+            coeffs = sympy.Poly(expr.subs({names[x]: sympy.Rational(repr(float(xx[i, j]))),
+                                           names[y]: sympy.Rational(repr(float(yy[i, j])))}),
+                                r.variable).all_coeffs()
+            try:
+                stable[i, j] = routh_verdict(coeffs) == "stable"
+            except ValueError:  # the zero polynomial: not stable
+                stable[i, j] = False
     return {"x": xs, "y": ys, "stable": stable, "conditions": conds, "routh": r}
+
+
+def _near_boundary(cond, sx, sy, xx, yy, rel=1e-9):
+    """Grid points where ``lhs - rhs`` of `cond` is zero to rounding."""
+    lhs, rhs = getattr(cond, "lhs", None), getattr(cond, "rhs", None)
+    if lhs is None:
+        return np.zeros(xx.shape, dtype=bool)
+    f = sympy.lambdify((sx, sy), [lhs, rhs], modules="numpy")
+    with np.errstate(all="ignore"):
+        a, b = (np.broadcast_to(np.asarray(v, dtype=float), xx.shape) for v in f(xx, yy))
+        return np.abs(a - b) <= rel * (np.abs(a) + np.abs(b))
 
 
 def classify_gain_points(points, x="kp", y="ki", fixed=None, *, t_final=10.0,
