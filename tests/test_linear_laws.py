@@ -387,3 +387,15 @@ def test_q_star_reaches_the_frozen_model(capsys):
         assert status == 2 and "does not depend on a configuration" in err
     status, out, err = run_main(capsys, "routh", "--q-star", "0", "1")
     assert status == 2 and "need --controller" in err
+
+
+def test_user_law_of_this_module_by_pkg_mod_name(capsys):
+    spec = f"{__name__}:user_ct"
+    status, out, err = run_main(capsys, "errortf", "--controller", spec, "--json")
+    assert status == 0, err
+    assert json.loads(out)["characteristic_polynomial"] == [1.0, 6.0, 11.0, 6.0]
+    status, out, err = run_main(capsys, "routh", "--controller", spec, "--gains",
+                                "kd=1,kp=1,ki=2", "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    assert data["classification"] == "unstable" and data["rhp"] == 2
