@@ -430,6 +430,26 @@ def test_unusable_cache_folder_falls_back(tmp_path, monkeypatch):
     assert folder is not None and not folder.startswith(str(blocker))
 
 
+def test_cache_folder_others_can_write_is_not_used(tmp_path, monkeypatch):
+    shared = tmp_path / "shared"
+    (shared / "planar").mkdir(parents=True)
+    os.chmod(shared / "planar", 0o777)
+    monkeypatch.setenv("MANIPCTL_CACHE_DIR", str(shared))
+    folder = _derive.cache_dir()
+    assert folder is None or not folder.startswith(str(shared))
+
+
+def test_stale_derivations_are_pruned(fresh_cache):
+    folder = fresh_cache / "planar"
+    folder.mkdir(mode=0o700)
+    stale = folder / "planar_n1_0000000000000000.py"
+    stale.write_text("# old")
+    other_n = folder / "planar_n2_0000000000000000.py"
+    other_n.write_text("# old, other n")
+    _derive.kernels(1)
+    assert not stale.exists() and other_n.exists()
+
+
 def test_numba_compiles_the_kernels():
     pytest.importorskip("numba")
     arm = planar_arm(2)

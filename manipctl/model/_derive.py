@@ -344,12 +344,30 @@ def cache_dir():
     for folder in candidates:
         folder = os.path.join(folder, "planar")
         try:
-            os.makedirs(folder, exist_ok=True)
+            os.makedirs(folder, mode=0o700, exist_ok=True)
         except OSError:
             continue
-        if os.access(folder, os.W_OK | os.X_OK):
+        if os.access(folder, os.W_OK | os.X_OK) and _private(folder):
             return folder
     return None
+
+
+def _private(folder):
+    """On POSIX: the folder is ours and nobody else may write into it.
+
+    Generated modules are executed when loaded, so a folder another user
+    could plant files in (e.g. a pre-created one in a shared temp dir) is
+    never used.
+    """
+    if not hasattr(os, "getuid"):
+        return True
+    import stat
+    try:
+        st = os.stat(folder)
+    except OSError:
+        return False
+    return st.st_uid == os.getuid() and not st.st_mode & (stat.S_IWGRP
+                                                           | stat.S_IWOTH)
 
 
 def _path(folder, n, key):
@@ -393,6 +411,21 @@ def _write_atomic(path, source):
         raise
 
 
+def _prune(folder, n, key):
+    """Remove this n's files of older derivations (best effort)."""
+    prefix, keep = f"planar_n{n}_", os.path.basename(_path(folder, n, key))
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return
+    for name in names:
+        if name.startswith(prefix) and name.endswith(".py") and name != keep:
+            try:
+                os.unlink(os.path.join(folder, name))
+            except OSError:
+                pass
+
+
 def kernels(n):
     """The kernel module for `n` links: from memory, disk, or generated."""
     module = _MEMORY.get(n)
@@ -420,6 +453,8 @@ def kernels(n):
                     filename = path
                 except OSError:
                     pass
+                else:
+                    _prune(folder, n, key)
             module = _load(source, filename, n, key)
             if module is None:   # pragma: no cover - generator bug
                 raise RuntimeError(f"generated planar kernels for n={n} "
