@@ -430,6 +430,17 @@ def test_unusable_cache_folder_falls_back(tmp_path, monkeypatch):
     assert folder is not None and not folder.startswith(str(blocker))
 
 
+def test_no_cache_folder_at_all_still_works(monkeypatch):
+    monkeypatch.setattr(_derive, "_MEMORY", {})
+    monkeypatch.setattr(_derive, "_JIT", {})
+    monkeypatch.setattr(_derive, "cache_dir", lambda: None)
+    module = _derive.kernels(1)
+    assert module.__file__.startswith("<") and module.N == 1
+    out = np.empty((1, 1))
+    module.mass_k([1.0, 0.5, 0.25, 0.25, 9.81], [0.3], out)
+    assert out[0, 0] == pytest.approx(0.25 + 0.25 ** 2)
+
+
 def test_cache_folder_others_can_write_is_not_used(tmp_path, monkeypatch):
     shared = tmp_path / "shared"
     (shared / "planar").mkdir(parents=True)

@@ -487,6 +487,8 @@ def jit_kernels(n, **options):
             source = fh.read()
     else:
         source = kernel_source(n, module.KEY)
+    if not os.path.isfile(filename):
+        options = {k: v for k, v in options.items() if k != "cache"}
     namespace = {"__name__": f"{module.__name__}_jit", "__file__": filename}
     exec(compile(source, filename, "exec"), namespace)
     for name in KERNEL_NAMES:

@@ -388,9 +388,15 @@ class PlanarArm:
         kern.mass_k(c, q, d)
         kern.coriolis_vector_k(c, q, dq, r)
         kern.gravity_k(c, q, h)
+        rhs = np.asarray(f, dtype=float) - r - h
         if n == 1:
-            return (np.asarray(f, dtype=float) - r - h) / d[0, 0]
-        return np.linalg.solve(d, np.asarray(f, dtype=float) - r - h)
+            return rhs / d[0, 0]
+        if n == 2:   # closed form, cheaper than a LAPACK call
+            d11, d12, d22 = d[0, 0], d[0, 1], d[1, 1]
+            det = d11 * d22 - d12 * d12
+            return np.array([(d22 * rhs[0] - d12 * rhs[1]) / det,
+                             (d11 * rhs[1] - d12 * rhs[0]) / det])
+        return np.linalg.solve(d, rhs)
 
     # -- validated user API -------------------------------------------------
     def kinetic_energy(self, q, dq):
