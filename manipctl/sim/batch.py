@@ -1,7 +1,7 @@
 """Batch sweeps: many closed-loop runs at once, and a stability map.
 
 :func:`sweep` simulates many gain sets, disturbances or payloads of one
-controller with the compiled engine of :mod:`manipctl.fast` -- one numba
+control law with the compiled engine of :mod:`manipctl.sim.fast` -- one numba
 kernel loops over the runs in parallel (``prange``), each run with the same
 adaptive RK45, tolerances, state bound and work bound as
 ``simulate(engine='fast')``, so a run of a sweep equals the individual
@@ -35,8 +35,10 @@ import numpy as np
 
 from . import fast as _fast
 from .._validate import LIMITS, real_number, real_vector
-from ..model.two_link import ArmParams
-from ..laws.paper_kernels import CONTROLLERS, validate_gains
+from ..errors import ManipctlWarning, SimulationError
+from ..laws.registry import get_law
+from .result import package_result
+from .scenario import make_scenario
 
 
 # Trajectories a sweep may keep in memory (bytes); beyond it, ask first.
@@ -49,6 +51,7 @@ __all__ = [
     "StabilityMap",
     "plot_stability_map",
     "routh_boundary",
+    "routh_stable",
 ]
 
 STATUS_TEXT = {_fast.DONE: "ok", _fast.DIVERGED: "diverged",
@@ -56,15 +59,11 @@ STATUS_TEXT = {_fast.DONE: "ok", _fast.DIVERGED: "diverged",
                _fast.FAIL_EVALS: "work-bound"}
 
 
-def _sim():
-    return sys.modules["manipctl.sim.engine"]
-
-
 # ---------------------------------------------------------------------------
 # Building the runs
 # ---------------------------------------------------------------------------
 
-def _gain_sets(controller, gains):
+def _gain_sets(gains):
     """A list of gain dicts (overrides only) from the `gains` argument."""
     if gains is None:
         return [{}]
@@ -97,16 +96,16 @@ def _gain_sets(controller, gains):
     return sets or [{}]
 
 
-def _pairs(name, value):
-    """A list of 2-vectors from a pair or a sequence of pairs."""
+def _pairs(name, value, n=2):
+    """A list of n-vectors from one vector or a sequence of them."""
     arr = np.asarray(value, dtype=float)
-    if arr.shape == (2,):
+    if arr.shape == (n,):
         return [arr]
-    if arr.ndim == 2 and arr.shape[1] == 2 and arr.shape[0] > 0:
+    if arr.ndim == 2 and arr.shape[1] == n and arr.shape[0] > 0:
         return list(arr)
     raise ValueError(
-        f"{name} must be a pair (d1, d2) or a sequence of pairs, "
-        f"got shape {arr.shape}")
+        f"{name} must be one vector of {n} entries (d1, d2, ...) or a "
+        f"sequence of them, got shape {arr.shape}")
 
 
 def _scalars(name, value):
@@ -142,23 +141,25 @@ class SweepResult:
     Attributes
     ----------
     controller : str
-        The law simulated.
+        The name of the law simulated.
     gains : dict of str to ndarray
-        Complete gain set of every run, shape (n,) each.
-    disturbance : ndarray, shape (n, 2)
-        Disturbance of every run.
+        Complete gain set of every run, shape (n,) each, by the law's gain
+        names.
+    disturbance : ndarray, shape (n, j)
+        Disturbance of every run (j joints).
     payload : ndarray, shape (n,)
-        Tip payload (kg) of every run.
+        Tip payload (kg) of every run, added to the ``arm``'s own payload as
+        :func:`~manipctl.simulate` adds it.
     t : ndarray, shape (N,)
         Output times.
     x : ndarray, shape (n, k, N) or None
         States (arm, then controller) on the output grid; NaN after a run
         diverged.  None if ``keep_trajectories=False``.
-    u : ndarray, shape (n, 2, N) or None
+    u : ndarray, shape (n, j, N) or None
         Torques on the output grid (NaN after divergence).
     x_event : ndarray, shape (n, k)
         State at the divergence time (NaN for runs that did not diverge).
-    u_event : ndarray, shape (n, 2)
+    u_event : ndarray, shape (n, j)
         Torque at the divergence time.
     status : ndarray of str, shape (n,)
         ``'ok'``, ``'diverged'``, ``'work-bound'`` (max_rhs_evals exceeded)
@@ -168,17 +169,19 @@ class SweepResult:
         NaN where not diverged.
     nfev : ndarray of int, shape (n,)
         Right-hand-side evaluations per run.
-    final_error : ndarray, shape (n, 2)
+    final_error : ndarray, shape (n, j)
         ``q - q_d`` at the last valid output time.
-    max_abs_error_last : ndarray, shape (n, 2)
+    max_abs_error_last : ndarray, shape (n, j)
         Max ``|q - q_d|`` over the last `last` seconds (as
         :meth:`SimulationResult.summary`); NaN unless status is ok.
-    rms_error : ndarray, shape (n, 2)
+    rms_error : ndarray, shape (n, j)
         RMS of ``q - q_d`` over the valid outputs.
-    peak_abs_u : ndarray, shape (n, 2)
+    peak_abs_u : ndarray, shape (n, j)
         Max ``|u|`` over the valid outputs.
     elapsed : float
         Wall time of the sweep in s.
+    law : ControlLaw
+        The law object simulated.
     """
 
     controller: str
@@ -199,6 +202,7 @@ class SweepResult:
     rms_error: np.ndarray
     peak_abs_u: np.ndarray
     elapsed: float = 0.0
+    law: object = dataclasses.field(default=None, repr=False)
     _scenario_kwargs: dict = dataclasses.field(default_factory=dict,
                                                repr=False)
 
@@ -211,16 +215,17 @@ class SweepResult:
         Returns
         -------
         list of dict
-            Keys: the gains, ``payload``, ``d1``, ``d2``, ``status``,
-            ``diverged_time``, ``nfev``, then per joint ``final_error1/2``,
-            ``max_abs_error_last1/2``, ``rms_error1/2``, ``peak_abs_u1/2``.
+            Keys: the gains, ``payload``, ``d1``, ``d2``, ... (one per
+            joint), ``status``, ``diverged_time``, ``nfev``, then per joint
+            ``final_error1``, ..., ``max_abs_error_last1``, ...,
+            ``rms_error1``, ..., ``peak_abs_u1``, ....
         """
         rows = []
         for i in range(len(self)):
             row = {name: float(v[i]) for name, v in self.gains.items()}
             row["payload"] = float(self.payload[i])
-            row["d1"] = float(self.disturbance[i, 0])
-            row["d2"] = float(self.disturbance[i, 1])
+            for j in range(self.disturbance.shape[1]):
+                row[f"d{j + 1}"] = float(self.disturbance[i, j])
             row["status"] = str(self.status[i])
             row["diverged_time"] = (float(self.diverged_time[i])
                                     if self.diverged[i] else None)
@@ -228,8 +233,8 @@ class SweepResult:
             for name in ("final_error", "max_abs_error_last", "rms_error",
                          "peak_abs_u"):
                 arr = getattr(self, name)
-                row[f"{name}1"] = float(arr[i, 0])
-                row[f"{name}2"] = float(arr[i, 1])
+                for j in range(arr.shape[1]):
+                    row[f"{name}{j + 1}"] = float(arr[i, j])
             rows.append(row)
         return rows
 
@@ -269,8 +274,8 @@ class SweepResult:
         kw = dict(self._scenario_kwargs)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            return _sim().make_scenario(
-                self.controller, gains, disturbance=self.disturbance[i],
+            return make_scenario(
+                self.law or self.controller, gains, disturbance=self.disturbance[i],
                 payload=float(self.payload[i]), **kw)
 
     def result(self, i):
@@ -310,7 +315,7 @@ class SweepResult:
             x = np.hstack([x, self.x_event[i][:, None]])
             u = np.hstack([u, self.u_event[i][:, None]])
         engine = "fast-sampled" if sc.sampled else "fast"
-        return _sim().package_result(sc, t, x, u, int(self.nfev[i]), engine,
+        return package_result(sc, t, x, u, int(self.nfev[i]), engine,
                                      dt, "sweep")
 
 
@@ -318,20 +323,29 @@ class SweepResult:
 # Running
 # ---------------------------------------------------------------------------
 
-def _run_chunk(ctl, rk, dmode, Pm, X0, t_final, sample_time, t_out, rtol,
-               atol, bound, max_evals, qd, jw, out=None, parallel=True):
-    """Simulate the runs of one chunk with the compiled sweep kernel.
+def _law_kernels(law):
+    """The compiled kernels of `law` (a law object or a registered name)."""
+    from .fast import _codegen  # noqa: PLC0415 - the engine's compiler
+    return _codegen.kernels(get_law(law))
 
-    Module-level (picklable) so that any Executor can run it.
+
+def _run_chunk(law, held, Pm, L, X0, t_final, sample_time, t_out, rtol,
+               atol, bound, max_evals, qd, jw, out=None, parallel=True):
+    """Simulate the runs of one chunk with the law's compiled sweep kernel.
+
+    Module-level (picklable with a registered law's name) so that any
+    Executor can run it.
 
     Parameters
     ----------
-    ctl : ndarray of int, shape (m,)
-        Controller code per run.
-    rk, dmode : int
-        Reference code and disturbance mode.
-    Pm : ndarray, shape (m, 28)
-        Packed parameters per run.
+    law : ControlLaw or str
+        The law, or its registered name (what a process pool can pickle).
+    held : ndarray of bool, shape (m,)
+        Run ``i`` is a sampled law (zero-order-hold loop).
+    Pm : ndarray, shape (m, p)
+        Packed parameters per run (:class:`manipctl.sim.fast.Layout`).
+    L : ndarray of int64
+        The layout's integer row.
     X0 : ndarray, shape (m, k)
         Initial states.
     t_final, sample_time : float
@@ -342,7 +356,7 @@ def _run_chunk(ctl, rk, dmode, Pm, X0, t_final, sample_time, t_out, rtol,
         Tolerances and state bound.
     max_evals : int
         Work bound per run.
-    qd : ndarray, shape (2, N)
+    qd : ndarray, shape (j, N)
         Reference on the output grid (for the metrics).
     jw : int
         First output index of the final-error window.
@@ -355,17 +369,20 @@ def _run_chunk(ctl, rk, dmode, Pm, X0, t_final, sample_time, t_out, rtol,
     Returns
     -------
     tuple of ndarray
-        ``X (m, k, N+1), U (m, 2, N+1), status, nfev, ncol, tev, M (m, 8)``.
+        ``X (m, k, N+1), U (m, j, N+1), status, nfev, ncol, tev, M (m, 4j)``.
     """
+    module = _law_kernels(law)
     m, n = X0.shape
+    nj = int(L[0])
     nt = t_out.size
     if out is None:
-        out = (np.empty((m, n, nt + 1)), np.empty((m, 2, nt + 1)),
+        out = (np.empty((m, n, nt + 1)), np.empty((m, nj, nt + 1)),
                np.zeros(m, np.int64), np.zeros(m, np.int64),
-               np.zeros(m, np.int64), np.full(m, np.nan), np.zeros((m, 8)))
-    kernel = _fast._sweep_kernel if parallel else _fast._sweep_serial
-    kernel(np.ascontiguousarray(ctl, dtype=np.int64), rk, dmode,
-           np.ascontiguousarray(Pm), np.ascontiguousarray(X0),
+               np.zeros(m, np.int64), np.full(m, np.nan),
+               np.zeros((m, 4 * nj)))
+    kernel = module._sweep_kernel if parallel else module._sweep_serial
+    kernel(np.ascontiguousarray(held, dtype=np.bool_), np.ascontiguousarray(Pm),
+           np.ascontiguousarray(L, dtype=np.int64), np.ascontiguousarray(X0),
            float(t_final), float(sample_time),
            np.ascontiguousarray(t_out, dtype=float), float(rtol),
            float(atol), float(bound), int(max_evals), *out[:6],
@@ -393,17 +410,21 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
 
     Parameters
     ----------
-    controller : {'inverse-dynamics', 'lyapunov', 'discontinuous'}
-        The law.
+    controller : str or ControlLaw
+        The law: a registered name, ``FILE.py:NAME``,
+        ``package.module:NAME`` or a law object (any law the fast engine
+        can compile).
     gains : dict of str to array_like, or list of dict, optional
-        Gain sets: ``{'kp': [..], 'ki': [..]}`` (equal lengths, or length 1
-        to broadcast) or a list of gain dicts.  Gains not given take the
-        defaults of :data:`~manipctl.controllers.DEFAULT_GAINS`.
-    disturbances : array_like, shape (2,) or (m, 2), optional
-        Torque disturbances (default: the ``disturbance`` keyword, else 0).
+        Gain sets by the law's gain names: ``{'kp': [..], 'ki': [..]}``
+        (equal lengths, or length 1 to broadcast) or a list of gain dicts.
+        Gains not given take the law's defaults.
+    disturbances : array_like, shape (j,) or (m, j), optional
+        Torque disturbances, one entry per joint (default: the
+        ``disturbance`` keyword, else 0).
     payloads : float or array_like, shape (m,), optional
-        Tip payloads in kg on the true arm (default: the ``payload``
-        keyword, else 0).
+        Tip payloads in kg on the true arm, *added* to the ``arm``'s own
+        payload exactly as :func:`~manipctl.simulate` adds its `payload`
+        (default: the ``payload`` keyword, else 0).
     product : bool
         False (default): gain sets, disturbances and payloads are zipped
         (length-1 entries broadcast).  True: their Cartesian product.
@@ -445,7 +466,8 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     Warns
     -----
     ManipctlWarning
-        Once, for discontinuous-law runs with ``||d|| >= kd``.
+        Once per kind of warning the law raises on its runs (e.g. the
+        discontinuous law's ``||d|| >= kd``), with the number of runs.
 
     Examples
     --------
@@ -456,25 +478,15 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     >>> res.status.tolist()
     ['ok', 'ok', 'ok', 'ok']
     """
-    S = _sim()
     start = _time.perf_counter()
-    if not isinstance(controller, str) or controller not in CONTROLLERS:
-        raise ValueError(
-            f"unknown controller {controller!r}; choose one of "
-            f"{', '.join(CONTROLLERS)}")
+    law = get_law(controller)
     for bad in ("engine", "method", "max_wall_time", "gains"):
         if bad in scenario_kwargs:
             raise TypeError(f"sweep() got an unexpected argument {bad!r}")
-    base_d = scenario_kwargs.pop("disturbance", (0.0, 0.0))
+    base_d = scenario_kwargs.pop("disturbance", None)
     base_payload = scenario_kwargs.pop("payload", 0.0)
-    sets = _gain_sets(controller, gains)
-    dists = _pairs("disturbances",
-                   base_d if disturbances is None else disturbances)
-    pays = _scalars("payloads",
-                    base_payload if payloads is None else payloads)
-    runs = _combine([sets, dists, pays], product)
-    n_run = len(runs)
-    if n_run == 0:
+    sets = _gain_sets(gains)
+    if not sets:
         raise ValueError("sweep needs at least one run; got an empty batch")
     if max_wall_time is not None:
         real_number("max_wall_time", max_wall_time, positive=True)
@@ -484,27 +496,44 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     # Validate once through make_scenario (all shared arguments) ...
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        base = S.make_scenario(controller, runs[0][0], disturbance=runs[0][1],
-                               payload=float(runs[0][2]), **kw)
-    if not _fast.supports(base.reference):
-        raise ValueError(
-            f"sweep needs a Sinusoid, SetPoint or QuinticMove reference, got "
-            f"{type(base.reference).__name__}")
-    _, rk, dmode, P0 = _fast.scenario_arrays(base)
-    order = _fast._GAIN_ORDER[controller]
-    true_arm = scenario_kwargs.get("arm") or ArmParams()
-    lumped = {}
+        base = make_scenario(law, sets[0], disturbance=base_d,
+                             payload=base_payload, **kw)
+    nj = base.n_joints
+    dists = _pairs("disturbances", base.disturbance if disturbances is None
+                   else disturbances, nj)
+    pays = _scalars("payloads",
+                    base_payload if payloads is None else payloads)
+    runs = _combine([sets, dists, pays], product)
+    n_run = len(runs)
+    if n_run == 0:
+        raise ValueError("sweep needs at least one run; got an empty batch")
+    reason = _fast.unsupported(base)
+    if reason:
+        raise ValueError(f"sweep runs on the fast engine only: {reason}")
+    module = _fast.compile_law(base)  # one-line ValueError if it cannot
+    layout = _fast.Layout(base)
+    P0 = layout.pack(base)
+    arms = {}
+
+    def true_arm(p):
+        # the payload rule is make_scenario's: added to the arm's own
+        if p not in arms:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                arms[p] = make_scenario(law, base.gains, payload=p,
+                                        **kw).arm.constants()
+        return arms[p]
 
     # ... and each run's own values cheaply.
     Pm = np.repeat(P0[None, :], n_run, axis=0)
-    ctl = np.empty(n_run, np.int64)
-    full_gains = {name: np.empty(n_run) for name in validate_gains(controller)}
-    dist = np.empty((n_run, 2))
+    held = np.zeros(n_run, np.bool_)
+    full_gains = {name: np.empty(n_run) for name in law.gain_names}
+    dist = np.empty((n_run, nj))
     pay = np.empty(n_run)
-    bad_norm = 0
+    warned = {}
     for i, (g, d, p) in enumerate(runs):
-        merged = validate_gains(controller, g)
-        d = real_vector("disturbance", d, 2)
+        merged = law.validate_gains(g)
+        d = real_vector("disturbance", d, nj)
         if np.max(np.abs(d)) > LIMITS["disturbance"]:
             raise ValueError(
                 f"disturbance {d.tolist()} of run {i} is too large: at most "
@@ -512,26 +541,23 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
         p = real_number("payload", p, nonneg=True, limit=LIMITS["payload"])
         for name, value in merged.items():
             full_gains[name][i] = value
-        Pm[i, 10:13] = [merged[name] for name in order]
-        Pm[i, 14:16] = d
-        if p not in lumped:
-            lumped[p] = (true_arm.with_payload(p) if p else true_arm).lumped()
-        Pm[i, 5:10] = lumped[p]
+        Pm[i, layout.gains] = [merged[name] for name in law.gain_names]
+        Pm[i, layout.disturbance] = d
+        Pm[i, layout.plant] = true_arm(p)
         dist[i] = d
         pay[i] = p
-        if controller == "discontinuous":
-            sampled = merged["eps"] == 0
-            if base.disturbance_mode == "torque" and \
-                    math.hypot(d[0], d[1]) >= merged["kd"]:
-                bad_norm += 1
-        else:
-            sampled = False
-        ctl[i] = _fast.CTL_SAMPLED if sampled else _fast._CTL_CODE[controller]
-    if bad_norm:
-        warnings.warn(
-            f"{bad_norm} of {n_run} discontinuous-law runs have ||d|| >= kd: "
-            "no guarantee that sigma reaches zero (eq. 21 needs ||d|| < kd)",
-            S.ManipctlWarning, stacklevel=2)
+        held[i] = law.is_sampled(merged)
+        if held[i] and law.n_states(nj):
+            raise ValueError(
+                f"law {law.name!r} is sampled for the gains of run {i} and "
+                f"has states {law.states}: a sampled law must be static")
+        run_sc = dataclasses.replace(base, gains=merged, disturbance=d)
+        for text in law.check(run_sc):
+            warned.setdefault(text.split(":")[0], [0, text])[0] += 1
+    for count, text in warned.values():
+        warnings.warn(f"{count} of {n_run} {law.name} runs: {text}",
+                      ManipctlWarning, stacklevel=2)
+    law_ref = law.name if get_law(law.name) is law else law
 
     t_out = base.t_eval
     nt = t_out.size
@@ -550,17 +576,17 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     jw = int(np.searchsorted(t_out, t_out[-1] - last - 1e-12, side="left"))
     if keep_trajectories:
         Xall = np.empty((n_run, n, nt + 1))
-        Uall = np.empty((n_run, 2, nt + 1))
+        Uall = np.empty((n_run, nj, nt + 1))
     status = np.zeros(n_run, np.int64)
     nfev = np.zeros(n_run, np.int64)
     ncol = np.zeros(n_run, np.int64)
     tev = np.full(n_run, np.nan)
-    M = np.zeros((n_run, 8))
+    M = np.zeros((n_run, 4 * nj))
     x_event = np.full((n_run, n), np.nan)
-    u_event = np.full((n_run, 2), np.nan)
+    u_event = np.full((n_run, nj), np.nan)
 
     def args(sl):
-        return (ctl[sl], rk, dmode, Pm[sl], X0[sl], base.t_final,
+        return (law_ref, held[sl], Pm[sl], layout.L, X0[sl], base.t_final,
                 base.sample_time, t_out, base.rtol, base.atol,
                 base.state_bound, base.max_rhs_evals, qd_out, jw)
 
@@ -569,7 +595,7 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
             return (Xall[sl], Uall[sl], status[sl], nfev[sl], ncol[sl],
                     tev[sl], M[sl])
         m = sl.stop - sl.start
-        return (np.empty((m, n, nt + 1)), np.empty((m, 2, nt + 1)),
+        return (np.empty((m, n, nt + 1)), np.empty((m, nj, nt + 1)),
                 status[sl], nfev[sl], ncol[sl], tev[sl], M[sl])
 
     def store(sl, out, inplace):
@@ -591,13 +617,13 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     bar = None
     if progress and len(chunks) > 1:
         from tqdm.auto import tqdm
-        bar = tqdm(total=n_run, desc=f"sweep {controller}", unit="run",
+        bar = tqdm(total=n_run, desc=f"sweep {law.name}", unit="run",
                    file=sys.stderr, leave=False)
 
     def check_time():
         if max_wall_time is not None and \
                 _time.perf_counter() - start > max_wall_time:
-            raise S.SimulationError(
+            raise SimulationError(
                 f"sweep stopped after {max_wall_time:g} s of wall time "
                 "(max_wall_time)")
 
@@ -629,17 +655,17 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
 
     X = Xall[:, :, :nt] if keep_trajectories else None
     U = Uall[:, :, :nt] if keep_trajectories else None
-    final_error, max_last, rms, peak_u = M[:, 0:2], M[:, 2:4], M[:, 4:6], \
-        M[:, 6:8]
+    final_error, max_last, rms, peak_u = (M[:, k * nj:(k + 1) * nj].copy()
+                                          for k in range(4))
     kw_keep = dict(scenario_kwargs, t_final=t_final)
     return SweepResult(
-        controller=controller, gains=full_gains, disturbance=dist,
+        controller=law.name, gains=full_gains, disturbance=dist,
         payload=pay, t=t_out.copy(), x=X, u=U, x_event=x_event,
         u_event=u_event,
         status=np.array([STATUS_TEXT.get(int(s), "failed") for s in status]),
         diverged=status == _fast.DIVERGED, diverged_time=tev, nfev=nfev,
         final_error=final_error, max_abs_error_last=max_last, rms_error=rms,
-        peak_abs_u=peak_u, elapsed=_time.perf_counter() - start,
+        peak_abs_u=peak_u, elapsed=_time.perf_counter() - start, law=law,
         _scenario_kwargs=kw_keep)
 
 
@@ -668,17 +694,45 @@ def routh_boundary(kd, kp):
     return float(kd) * np.asarray(kp, dtype=float)
 
 
+def routh_stable(kd, kp, ki):
+    """The exact Routh verdict on ``s^3 + kd s^2 + kp s + ki``, per point.
+
+    Every entry point of the package asks :func:`manipctl.design.routh_array`
+    (exact arithmetic on the decimal values), so the sweep's map, ``errortf``
+    and ``routh`` agree: ``kd kp = ki`` is *marginal*, not stable (with
+    floats, ``3 * 0.1 > 0.3``).
+
+    Parameters
+    ----------
+    kd : float
+        Derivative gain.
+    kp, ki : array_like
+        Proportional and integral gains (broadcast together).
+
+    Returns
+    -------
+    ndarray of bool
+        True where the classification is ``'stable'``.
+    """
+    from ..design.routh import routh_array  # noqa: PLC0415 - analysis layer
+    KP, KI = np.broadcast_arrays(np.asarray(kp, dtype=float),
+                                 np.asarray(ki, dtype=float))
+    out = np.empty(KP.shape, dtype=bool)
+    verdicts = {}
+    for idx in np.ndindex(KP.shape):
+        key = (float(kd), float(KP[idx]), float(KI[idx]))
+        if key not in verdicts:
+            verdicts[key] = routh_array(
+                [1.0, *key]).classification == "stable"
+        out[idx] = verdicts[key]
+    return out
+
+
 def _routh_verdict(kd, KP, KI):
-    """Closed-form Routh verdict on a grid, and the condition text if the
-    design tools are available."""
-    stable = (kd > 0) & (KI > 0) & (kd * KP > KI)
-    text = "kd > 0, ki > 0, kd*kp > ki"
-    try:  # the gain-design tools, if present, state the condition exactly
-        from ..design.routh import routh_array
-        text = str(routh_array("s^3 + kd*s^2 + kp*s + ki").conditions)
-    except Exception:  # noqa: BLE001 - optional, any failure keeps the text
-        pass
-    return stable, text
+    """The exact Routh verdict on a grid, and the condition text."""
+    from ..design.routh import routh_array  # noqa: PLC0415
+    text = str(routh_array("s^3 + kd*s^2 + kp*s + ki").conditions)
+    return routh_stable(kd, KP, KI), text
 
 
 @dataclasses.dataclass

@@ -1,0 +1,508 @@
+"""The fast engine: the same closed loop, compiled with numba, for any law.
+
+``simulate(law, engine='fast')`` and :func:`manipctl.sim.batch.sweep` run
+here.  Nothing about the physics or the control law is re-typed: the law's
+own ``torque`` and ``rate`` functions (plain numpy arithmetic on their
+arguments and on the ``arm`` methods) are compiled by numba and called from
+a compiled integrator; inside compiled code ``arm`` is a numba object whose
+methods ``mass``, ``coriolis``, ``gravity`` and ``acceleration`` are compiled
+from the scalar kernels of :mod:`manipctl.model.two_link` (see
+:mod:`._arm`).  The references (:class:`~manipctl.model.reference.Sinusoid`,
+:class:`~manipctl.model.reference.SetPoint`,
+:class:`~manipctl.model.reference.QuinticMove`) are evaluated by a compiled
+kernel from their numeric parameters; any other reference, or an arm model
+other than :class:`~manipctl.model.two_link.ArmParams`, falls back to the
+block engine with a :class:`~manipctl.errors.ManipctlWarning`.
+
+The integrator is a compiled port of SciPy's ``RK45`` (Dormand-Prince 5(4)):
+the same tableau, initial step selection, error norm (RMS of
+``err / (atol + rtol max(|y|, |y_new|))``), step-size control and quartic
+dense output at the output times, and the same terminal state-bound event.
+`rtol` and `atol` mean exactly what they mean for ``solve_ivp``, and the
+trajectory agrees with the block engine to round-off amplified by the
+tolerance (tests check 1e-8 at tight tolerances).  A sampled law
+(``law.is_sampled(gains)``, e.g. the exact discontinuous law) runs the same
+zero-order-hold loop as the block engine, one adaptive integration per
+sample.
+
+The packed parameter row of a run is laid out from the law's gain spec, the
+arm's constants and the number of joints (:class:`Layout`): no slot is
+typed by hand and no law has a code.  A law numba cannot compile makes
+``engine='fast'`` raise one :class:`ValueError` saying why; the block engine
+still runs it.
+
+Work bounds are honoured: ``max_rhs_evals`` is counted inside the kernel,
+and the kernel returns to Python every few thousand steps so that
+``max_wall_time`` is checked; either raises
+:class:`~manipctl.errors.SimulationError`, as does a step-size underflow.
+
+Compiled code of a law from an importable module is cached on disk (see
+:mod:`._codegen`), so only the first run of a law on a machine pays the
+compile time (about 10-30 s); :func:`warmup` compiles every registered law.
+Without numba the same integrator runs as plain Python (slower, correct) and
+a one-time warning says so.
+"""
+
+from __future__ import annotations
+
+import time as _time
+import warnings
+
+import numpy as np
+
+from ...errors import ManipctlWarning, SimulationError
+from ...laws.registry import SystemLaw, available_laws
+from ...model.reference import QuinticMove, SetPoint, Sinusoid
+from .._bounds import work_bound_advice
+from ..result import package_result
+from . import _codegen
+from ._arm import arm_type_name
+from ._codegen import LawCompileError
+from ._kernels import (DIVERGED, DONE, FAIL_EVALS, FAIL_STEP, HAVE_NUMBA,
+                       REF_QUINTIC, REF_SETPOINT, REF_SINUSOID, RUNNING)
+
+__all__ = [
+    "run_fast",
+    "HAVE_NUMBA",
+    "supports",
+    "unsupported",
+    "Layout",
+    "compile_law",
+    "solve_packed",
+    "LawCompileError",
+    "warmup",
+]
+
+
+def supports(reference):
+    """Whether the compiled engine can evaluate `reference`.
+
+    Parameters
+    ----------
+    reference : Reference
+        A reference trajectory.
+
+    Returns
+    -------
+    bool
+        True for :class:`Sinusoid`, :class:`SetPoint` and
+        :class:`QuinticMove` (exact classes, not subclasses that may
+        override ``evaluate``).
+    """
+    return type(reference) in (Sinusoid, SetPoint, QuinticMove)
+
+
+def unsupported(scenario):
+    """Why the compiled engine cannot run `scenario` (None if it can).
+
+    Only the reference and the arm models are asked here; whether the law
+    compiles is :func:`compile_law`'s question.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated run.
+
+    Returns
+    -------
+    str or None
+    """
+    if not supports(scenario.reference):
+        return (f"the fast engine cannot evaluate a "
+                f"{type(scenario.reference).__name__} reference (supported: "
+                "Sinusoid, SetPoint, QuinticMove)")
+    for name, arm in (("arm", scenario.arm), ("model", scenario.model)):
+        if arm_type_name(arm) is None:
+            return (f"the fast engine has no compiled form of the {name} "
+                    f"model {type(arm).__name__} (supported: ArmParams)")
+    return None
+
+
+def _reference_params(reference):
+    """Reference code and numeric parameters of a supported reference."""
+    if type(reference) is Sinusoid:
+        return REF_SINUSOID, (*reference.amplitude, *reference.omega,
+                              *reference.phase, *reference.offset)
+    if type(reference) is SetPoint:
+        return REF_SETPOINT, tuple(reference.target)
+    if type(reference) is QuinticMove:
+        return REF_QUINTIC, (*reference.start, *reference.end,
+                             float(reference.duration), float(reference.t0))
+    raise ValueError(f"unsupported reference {type(reference).__name__}")
+
+
+class Layout:
+    """Where each quantity of a run sits in its packed parameter row ``P``.
+
+    Derived from the law's gain names, the length of the arm's
+    :meth:`~manipctl.model.two_link.ArmParams.constants` and the number of
+    joints: ``P = [gains | model constants | true arm constants |
+    disturbance | held torque | held disturbance | reference parameters]``;
+    the integer row ``L`` tells the compiled code the sizes and offsets.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated run (its law, arms, reference, disturbance mode).
+
+    Attributes
+    ----------
+    gains, model, plant, disturbance, hold, hold_d, reference : slice
+        Slices of ``P``.
+    L : ndarray of int64
+        ``[n, nx, m, reference code, disturbance mode, offsets of model,
+        plant, disturbance, hold, hold_d, reference]``.
+    size : int
+        Length of ``P``.
+    """
+
+    def __init__(self, scenario):
+        law = scenario.law
+        n = scenario.n_joints
+        self.gain_names = law.gain_names
+        ng = len(self.gain_names)
+        m = len(scenario.model.constants())
+        if len(scenario.arm.constants()) != m:
+            raise ValueError(
+                "the arm and the controller's model have different numbers "
+                "of constants")
+        self.rk, rp = _reference_params(scenario.reference)
+        self.ref_params = np.asarray(rp, dtype=float)
+        sizes = (("gains", ng), ("model", m), ("plant", m),
+                 ("disturbance", n), ("hold", n), ("hold_d", n),
+                 ("reference", self.ref_params.size))
+        start = 0
+        for name, size in sizes:
+            setattr(self, name, slice(start, start + size))
+            start += size
+        self.size = start
+        dmode = 1 if scenario.disturbance_mode == "acceleration" else 0
+        self.L = np.array([n, law.n_states(n), m, self.rk, dmode,
+                           self.model.start, self.plant.start,
+                           self.disturbance.start, self.hold.start,
+                           self.hold_d.start, self.reference.start],
+                          dtype=np.int64)
+
+    def pack(self, scenario, gains=None, arm=None, disturbance=None):
+        """The packed row of `scenario`, with optional per-run overrides.
+
+        Parameters
+        ----------
+        scenario : Scenario
+            The run.
+        gains : dict, optional
+            A complete gain set (default the scenario's).
+        arm : ArmParams, optional
+            The true arm (default the scenario's).
+        disturbance : array_like, optional
+            The disturbance (default the scenario's).
+
+        Returns
+        -------
+        ndarray, shape (size,)
+        """
+        gains = scenario.gains if gains is None else gains
+        P = np.zeros(self.size)
+        P[self.gains] = [gains[g] for g in self.gain_names]
+        P[self.model] = scenario.model.constants()
+        P[self.plant] = (scenario.arm if arm is None else arm).constants()
+        P[self.disturbance] = (scenario.disturbance if disturbance is None
+                               else disturbance)
+        P[self.reference] = self.ref_params
+        return P
+
+
+def _block_only(law):
+    if isinstance(law, SystemLaw):
+        return (f"controller {law.name!r} is a hand-written python-control "
+                "system: the fast engine compiles a law's torque function "
+                "(@mc.control_law); use engine='block'")
+    if law.n_states(2) and law.rate_function is None:
+        return (f"law {law.name!r} has states {law.states} but no rate "
+                "function: add one with @law.rate")
+    return None
+
+
+def compile_law(scenario):
+    """The compiled closed loop of the scenario's law, checked on its data.
+
+    Generates and compiles the law's module on first use (or loads it from
+    the disk cache), then evaluates the law once at the initial state to
+    check that it compiles and returns a torque per joint and a rate per
+    state.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated run.
+
+    Returns
+    -------
+    module
+        The law's compiled kernels.
+
+    Raises
+    ------
+    ValueError
+        In one line, if the law is block-only or numba cannot compile it
+        (:class:`LawCompileError`), or if it returns the wrong number of
+        entries.
+    """
+    law = scenario.law
+    reason = _block_only(law)
+    if reason:
+        raise ValueError(reason)
+    layout = Layout(scenario)
+    P = layout.pack(scenario)
+    n = scenario.n_joints
+    nx = law.n_states(n)
+    tau = np.zeros(n)
+    dx = np.zeros(nx)
+    errors = _codegen.typing_errors()
+    try:
+        module = _codegen.kernels(law)
+        nu, nr = module._probe(P, layout.L, 0.0,
+                               np.array(scenario.x0, dtype=float), tau, dx)
+    except errors as exc:
+        raise LawCompileError(
+            f"law {law.name!r} cannot be compiled by numba: "
+            f"{_codegen.first_line(exc)}; use plain numpy arithmetic on the "
+            "arguments and the arm methods, or engine='block'") from None
+    if nu != n:
+        raise ValueError(
+            f"law {law.name!r}: the torque function returns {nu} entries, "
+            f"expected one per joint ({n})")
+    if nx and nr != nx:
+        raise ValueError(
+            f"law {law.name!r}: the rate function returns {nr} entries, "
+            f"expected one per state ({nx})")
+    return module
+
+
+_fallback_warned = False
+
+
+def _note_fallback():
+    global _fallback_warned
+    if not HAVE_NUMBA and not _fallback_warned:
+        warnings.warn(
+            "numba is not installed: the fast engine runs its integrator as "
+            "plain Python (correct, but much slower). Install the 'fast' "
+            "extra (pip install manipctl[fast]) for the compiled engine.",
+            ManipctlWarning, stacklevel=3)
+        _fallback_warned = True
+
+
+def _chunk_steps():
+    return 20000 if HAVE_NUMBA else 500
+
+
+def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
+                 atol, state_bound, max_rhs_evals, max_wall_time,
+                 label="closed loop", advice="raise the bound or loosen "
+                 "rtol/atol"):
+    """Run the compiled loop for one packed scenario.
+
+    Parameters
+    ----------
+    module : module
+        The law's kernels (:func:`compile_law`).
+    held : bool
+        Run the zero-order-hold loop (a sampled law).
+    P : ndarray
+        Packed parameters (:class:`Layout`; modified: the sampled loop keeps
+        its held torque in it).
+    L : ndarray of int64
+        The layout's integer row.
+    x0 : ndarray, shape (k,)
+        Initial state (arm, then controller states).
+    t_final : float
+        Final time in s.
+    sample_time : float
+        Sampling period of the sampled loop (ignored otherwise).
+    t_out : ndarray, shape (N,)
+        Output times.
+    rtol, atol : float
+        Tolerances, with ``solve_ivp``'s meaning.
+    state_bound : float
+        Divergence bound on the arm's states.
+    max_rhs_evals : int
+        Work bound on right-hand-side evaluations.
+    max_wall_time : float
+        Work bound in seconds (``inf``: none).
+    label : str
+        Name used in error messages.
+    advice : str
+        What to try, appended to a work-bound error.
+
+    Returns
+    -------
+    t : ndarray, shape (M,)
+        Output times (ending at the event time if diverged).
+    x : ndarray, shape (k, M)
+    u : ndarray, shape (n, M)
+    nfev : int
+    diverged_time : float or None
+
+    Raises
+    ------
+    SimulationError
+        On a work bound or a step-size underflow.
+    """
+    _note_fallback()
+    n = x0.size
+    nj = int(L[0])
+    nt = t_out.size
+    y = np.array(x0, dtype=float)
+    X = np.full((n, nt + 1), np.nan)
+    U = np.full((nj, nt + 1), np.nan)
+    st = np.zeros(8)
+    work = np.zeros((11, n))
+    Q = np.zeros((n, 4))
+    ist = np.zeros(4, np.int64)
+    t_out = np.ascontiguousarray(t_out, dtype=float)
+    chunk = _chunk_steps()
+    start = _time.perf_counter()
+    while True:
+        if held:
+            status = module._run_sampled(
+                P, L, y, float(t_final), float(sample_time), t_out, X, U,
+                rtol, atol, state_bound, max_rhs_evals, max(1, chunk // 8),
+                st, work, Q, ist)
+            nfev = int(ist[2])
+        else:
+            status = module._run_continuous(
+                P, L, y, float(t_final), t_out, X, U, rtol, atol,
+                state_bound, max_rhs_evals, chunk, st, work, Q)
+            nfev = int(st[6])
+        if status != RUNNING:
+            break
+        if _time.perf_counter() - start > max_wall_time:
+            raise SimulationError(
+                f"{label} simulation stopped after {max_wall_time:g} s of "
+                f"wall time (max_wall_time): {advice}")
+    if status == FAIL_EVALS:
+        raise SimulationError(
+            f"{label} simulation stopped after {max_rhs_evals} "
+            f"right-hand-side evaluations (max_rhs_evals): {advice}")
+    if status == FAIL_STEP:
+        raise SimulationError(
+            f"{label} simulation failed at t = {st[0]:.6g} s: Required step "
+            "size is less than spacing between numbers.")
+    ncol = int(ist[1]) if held else int(st[4])
+    diverged_time = None
+    if status == DIVERGED:
+        diverged_time = float(st[3])
+        t = np.append(t_out[:ncol - 1], diverged_time)
+    else:
+        t = t_out[:ncol].copy()
+    return t, X[:, :ncol].copy(), U[:, :ncol].copy(), nfev, diverged_time
+
+
+def run_fast(scenario):
+    """Simulate a :class:`~manipctl.sim.scenario.Scenario` with the compiled engine.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated run (from :func:`manipctl.make_scenario`).
+
+    Returns
+    -------
+    SimulationResult
+        Engine ``'fast'`` (``'fast-sampled'`` for a sampled law), or the
+        block engine's result, with a warning, for a reference or arm model
+        the compiled engine cannot evaluate.
+
+    Raises
+    ------
+    ValueError
+        In one line, for a law the fast engine cannot compile (see
+        :func:`compile_law`).
+    SimulationError
+        On a work bound or a solver failure.
+
+    Warns
+    -----
+    ManipctlWarning
+        For an unsupported reference or arm model (block engine used
+        instead), a `method` other than RK45 (the fast engine always uses
+        its compiled RK45), or, once, when numba is missing.
+    """
+    reason = _block_only(scenario.law)
+    if reason:
+        raise ValueError(reason)
+    reason = unsupported(scenario)
+    if reason:
+        warnings.warn(f"{reason}; using the block engine", ManipctlWarning,
+                      stacklevel=3)
+        from ..engine import run_block  # noqa: PLC0415 - the other engine
+        return run_block(scenario)
+    if scenario.method != "RK45":
+        warnings.warn(
+            f"the fast engine integrates with its compiled RK45; "
+            f"method={scenario.method!r} is ignored", ManipctlWarning,
+            stacklevel=3)
+    module = compile_law(scenario)
+    layout = Layout(scenario)
+    P = layout.pack(scenario)
+    held = scenario.sampled
+    t, x, u, nfev, diverged_time = solve_packed(
+        module, held, P, layout.L, scenario.x0, scenario.t_final,
+        scenario.sample_time, scenario.t_eval, scenario.rtol, scenario.atol,
+        scenario.state_bound, scenario.max_rhs_evals, scenario.max_wall_time,
+        label=scenario.controller, advice=work_bound_advice(scenario))
+    engine = "fast-sampled" if held else "fast"
+    if diverged_time is not None:
+        message = "A termination event occurred."
+    elif held:
+        message = "zero-order hold"
+    else:
+        message = ("The solver successfully reached the end of the "
+                   "integration interval.")
+    return package_result(scenario, t, x, u, nfev, engine, diverged_time,
+                          message)
+
+
+def warmup(laws=None, sweeps=True):
+    """Compile (or load from the on-disk cache) the kernels of every law now.
+
+    Useful at the top of a notebook; the first ever call compiles for about
+    10-30 s per law, later sessions load the cache in well under a second.
+
+    Parameters
+    ----------
+    laws : iterable of ControlLaw or str, optional
+        The laws (default: every registered law, see
+        :func:`manipctl.available_laws`).
+    sweeps : bool
+        Compile the sweep kernels too (default True).
+
+    Returns
+    -------
+    float
+        Seconds spent.
+    """
+    from ..scenario import make_scenario  # noqa: PLC0415
+    from ...laws.registry import get_law  # noqa: PLC0415
+    start = _time.perf_counter()
+    for law in (available_laws() if laws is None else laws):
+        law = get_law(law)
+        if _block_only(law):
+            continue
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            sc = make_scenario(law, t_final=0.01)
+        try:
+            module = compile_law(sc)
+        except ValueError:
+            continue
+        layout = Layout(sc)
+        for held in (False, True):
+            solve_packed(module, held, layout.pack(sc), layout.L, sc.x0,
+                         0.002, 1e-3, sc.t_eval[:1], 1e-6, 1e-8, 1e3,
+                         10_000, float("inf"))
+        if sweeps:
+            from ..batch import sweep  # noqa: PLC0415
+            sweep(law, t_final=0.01, progress=False)
+    return _time.perf_counter() - start

@@ -1,0 +1,227 @@
+"""Arm models as numba objects: what ``arm`` is inside compiled law code.
+
+A control law calls ``arm.mass(q)``, ``arm.coriolis(q, dq)``,
+``arm.gravity(q)``, ``arm.acceleration(q, dq, f)`` and reads ``arm.n``.  In
+the fast engine ``arm`` is a numba *structref* holding the arm's constants
+(:meth:`ArmParams.constants`) and its joint count; its methods are compiled
+from the very scalar kernels of :mod:`manipctl.model.two_link` (registered
+with ``numba.extending.register_jitable``: one source of the dynamics).  A
+structref type defined in an importable module caches on disk.
+
+Without numba the same method bodies run as a plain Python class.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...model import two_link as _tl
+from ...model.two_link import (accel_terms, coriolis_apply_terms,
+                               gravity_terms, mass_terms)
+from ._kernels import HAVE_NUMBA
+
+#: The scalar kernels compiled code may call (one source each).
+KERNELS = (_tl.mass_terms, _tl.coriolis_vector_terms,
+           _tl.coriolis_apply_terms, _tl.gravity_terms, _tl.accel_terms,
+           _tl.solve_mass_terms)
+
+
+# -- the method bodies (plain Python; compiled by numba unchanged) ----------
+
+def _mass(self, q):
+    d11, d12, d22 = mass_terms(self.k, q[1])
+    D = np.empty((2, 2))
+    D[0, 0] = d11
+    D[0, 1] = d12
+    D[1, 0] = d12
+    D[1, 1] = d22
+    return D
+
+
+def _coriolis(self, q, dq):
+    # the columns C e1, C e2 from the kernel that applies C to a vector
+    c11, c21 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], 1.0, 0.0)
+    c12, c22 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], 0.0, 1.0)
+    C = np.empty((2, 2))
+    C[0, 0] = c11
+    C[0, 1] = c12
+    C[1, 0] = c21
+    C[1, 1] = c22
+    return C
+
+
+def _gravity(self, q):
+    g1, g2 = gravity_terms(self.k, q[0], q[1])
+    G = np.empty(2)
+    G[0] = g1
+    G[1] = g2
+    return G
+
+
+def _acceleration(self, q, dq, f):
+    a1, a2 = accel_terms(self.k, q[0], q[1], dq[0], dq[1], f[0], f[1])
+    a = np.empty(2)
+    a[0] = a1
+    a[1] = a2
+    return a
+
+
+def _acceleration_into(self, q, dq, f, out):
+    # the integrator's own call: the same kernel, no allocation
+    a1, a2 = accel_terms(self.k, q[0], q[1], dq[0], dq[1], f[0], f[1])
+    out[0] = a1
+    out[1] = a2
+
+
+_METHODS = {"mass": _mass, "coriolis": _coriolis, "gravity": _gravity,
+            "acceleration": _acceleration,
+            "acceleration_into": _acceleration_into}
+
+
+if HAVE_NUMBA:
+    from numba.core import types
+    from numba.experimental import structref
+    from numba.extending import overload_method, register_jitable
+
+    for _f in KERNELS:
+        register_jitable(_f)
+
+    def _small_products():
+        """Matrix-vector products of small operands without a BLAS call.
+
+        numba lowers ``D @ v`` to a BLAS ``gemv`` call whose fixed cost
+        (about half a microsecond) is many times the arithmetic of the 2 x 2
+        matrices a control law multiplies, several times per evaluation.
+        Operands with at most 64 entries are multiplied by a plain loop
+        (the same sums, in the same order); larger ones still go to BLAS.
+        This replaces two lowering helpers of ``numba.np.linalg`` (private
+        API, best effort: if they are missing nothing changes).
+        """
+        from numba.core.imputils import impl_ret_new_ref
+        from numba.np import linalg
+
+        if getattr(linalg, "_manipctl_small", False) or not all(
+                hasattr(linalg, f) for f in ("dot_2_mv", "dot_2_vm")):
+            return
+
+        def dot_2_mv(context, builder, sig, args):
+            def dot_impl(a, b):
+                m, n = a.shape
+                _n, = b.shape
+                if _n != n:
+                    raise ValueError("incompatible array sizes for np.dot(a, "
+                                     "b) (matrix * vector)")
+                if n == 0:
+                    return np.zeros((m, ), a.dtype)
+                out = np.empty((m, ), a.dtype)
+                if m * n <= 64:
+                    for i in range(m):
+                        acc = a[i, 0] * b[0]
+                        for j in range(1, n):
+                            acc += a[i, j] * b[j]
+                        out[i] = acc
+                    return out
+                return np.dot(a, b, out)
+            res = context.compile_internal(builder, dot_impl, sig, args)
+            return impl_ret_new_ref(context, builder, sig.return_type, res)
+
+        def dot_2_vm(context, builder, sig, args):
+            def dot_impl(a, b):
+                m, = a.shape
+                _m, n = b.shape
+                if _m != m:
+                    raise ValueError("incompatible array sizes for np.dot(a, "
+                                     "b) (vector * matrix)")
+                if m == 0:
+                    return np.zeros((n, ), a.dtype)
+                out = np.empty((n, ), a.dtype)
+                if m * n <= 64:
+                    for j in range(n):
+                        acc = a[0] * b[0, j]
+                        for i in range(1, m):
+                            acc += a[i] * b[i, j]
+                        out[j] = acc
+                    return out
+                return np.dot(a, b, out)
+            res = context.compile_internal(builder, dot_impl, sig, args)
+            return impl_ret_new_ref(context, builder, sig.return_type, res)
+
+        linalg.dot_2_mv = dot_2_mv
+        linalg.dot_2_vm = dot_2_vm
+        linalg._manipctl_small = True
+
+    _small_products()
+
+    @structref.register
+    class TwoLinkArmType(types.StructRef):
+        """numba type of :class:`TwoLinkArm` (fields ``k``, ``n``)."""
+
+        def preprocess_fields(self, fields):
+            return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+    class TwoLinkArm(structref.StructRefProxy):
+        """The 2-link arm as a numba object: constants ``k`` and joints ``n``.
+
+        Parameters
+        ----------
+        k : ndarray
+            The lumped constants (:meth:`ArmParams.constants`).
+        n : int
+            Number of joints (2).
+        """
+
+        def __new__(cls, k, n):
+            return structref.StructRefProxy.__new__(cls, k, n)
+
+    structref.define_proxy(TwoLinkArm, TwoLinkArmType, ["k", "n"])
+
+    def _typer(fn):
+        # an overload typer with the parameters of `fn`, returning `fn`
+        import inspect
+        params = ", ".join(inspect.signature(fn).parameters)
+        ns = {"_fn": fn}
+        exec(f"def typer({params}):\n    return _fn\n", ns)  # noqa: S102
+        return ns["typer"]
+
+    for _name, _fn in _METHODS.items():
+        overload_method(TwoLinkArmType, _name)(_typer(_fn))
+else:  # pragma: no cover - without numba
+    class TwoLinkArm:
+        """The 2-link arm from its constants (pure-Python fallback).
+
+        Parameters
+        ----------
+        k : ndarray
+            The lumped constants.
+        n : int
+            Number of joints (2).
+        """
+
+        def __init__(self, k, n):
+            self.k = k
+            self.n = n
+
+        mass = _mass
+        coriolis = _coriolis
+        gravity = _gravity
+        acceleration = _acceleration
+        acceleration_into = _acceleration_into
+
+
+#: Arm classes the fast engine knows, and the numba object standing for each.
+ARM_TYPES = {_tl.ArmParams: "TwoLinkArm"}
+
+
+def arm_type_name(arm):
+    """Name (in this module) of the compiled object for `arm`, or None.
+
+    Parameters
+    ----------
+    arm : arm model
+        An arm model.
+
+    Returns
+    -------
+    str or None
+    """
+    return ARM_TYPES.get(type(arm))

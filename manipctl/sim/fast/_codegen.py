@@ -1,0 +1,303 @@
+"""Generate, compile and cache the closed loop of one control law.
+
+numba cannot cache a compiled function that receives another compiled
+function as an argument, so the integrator is not shared: for each law a
+small module is generated whose header binds the law's own ``torque`` and
+``rate`` functions (compiled by numba) and the law's gains named tuple, and
+whose body is the integrator template (:mod:`._template`).  For a law whose
+module is importable (registered laws, ``package.module:NAME``, a file
+loaded with ``FILE.py:NAME``), the module is written into a per-user cache
+folder and imported, so numba caches its compiled code on disk; its file
+name carries a hash of every source it depends on (the template, the
+kernels, the arm model, the law's files, numba's version), so an edit
+anywhere compiles afresh.  A law defined in a notebook cell or in
+``__main__`` is compiled in memory, without disk cache.
+
+Plain Python functions the law calls (helpers such as ``slotine_li_terms``)
+are registered with numba (``register_jitable``) so compiled code can call
+them; anything numba cannot type makes the law fail to compile, with the
+reason in one line (:class:`LawCompileError`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import re
+import sys
+import tempfile
+import types
+import weakref
+
+from ._kernels import HAVE_NUMBA, numba
+
+_HERE = os.path.dirname(os.path.abspath(__file__))
+_TEMPLATE = os.path.join(_HERE, "_template.py")
+_FIXED_SOURCES = (_TEMPLATE, os.path.join(_HERE, "_kernels.py"),
+                  os.path.join(_HERE, "_arm.py"),
+                  os.path.join(_HERE, "_codegen.py"))
+
+_COMPILED = weakref.WeakKeyDictionary()
+_JITABLE = set()
+
+
+class LawCompileError(ValueError):
+    """A law the fast engine cannot compile (the message says why, in one line)."""
+
+
+def cache_dir():
+    """The per-user folder of the generated law modules (created on demand).
+
+    ``MANIPCTL_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/manipctl/fast``
+    (``~/.cache/manipctl/fast``); a temporary folder if that is not
+    writable; None if nothing is.
+
+    Returns
+    -------
+    str or None
+    """
+    candidates = []
+    if os.environ.get("MANIPCTL_CACHE_DIR"):
+        candidates.append(os.environ["MANIPCTL_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(
+        os.path.expanduser("~"), ".cache")
+    candidates.append(os.path.join(base, "manipctl", "fast"))
+    uid = os.getuid() if hasattr(os, "getuid") else "user"
+    candidates.append(os.path.join(tempfile.gettempdir(),
+                                   f"manipctl-fast-{uid}"))
+    for path in candidates:
+        try:
+            os.makedirs(path, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(path, os.W_OK | os.X_OK):
+            return path
+    return None
+
+
+def _ident(name):
+    return re.sub(r"\W", "_", name)
+
+
+def _functions(fn, seen):
+    """`fn` and the plain Python functions it calls through its globals."""
+    if fn is None or id(fn) in seen:
+        return
+    seen[id(fn)] = fn
+    code = getattr(fn, "__code__", None)
+    if code is None:
+        return
+    names = set()
+    stack = [code]
+    while stack:
+        c = stack.pop()
+        names.update(c.co_names)
+        stack.extend(x for x in c.co_consts if isinstance(x, types.CodeType))
+    g = getattr(fn, "__globals__", {})
+    for name in names:
+        value = g.get(name)
+        if isinstance(value, types.FunctionType) and \
+                value.__module__ not in ("numpy", "math") and \
+                not (value.__module__ or "").startswith("numpy."):
+            _functions(value, seen)
+
+
+def _helpers(law):
+    """Every plain Python function the law's torque and rate reach."""
+    seen = {}
+    _functions(law.torque, seen)
+    if law.rate_function is not None:
+        _functions(law.rate_function, seen)
+    return [f for f in seen.values()
+            if f is not law.torque and f is not law.rate_function]
+
+
+def _where(law):
+    """``(module name, attribute)`` importing `law` again, or None."""
+    modname = getattr(law.torque, "__module__", None)
+    module = sys.modules.get(modname) if modname else None
+    if module is None or modname == "__main__" or \
+            not getattr(module, "__file__", None):
+        return None
+    gains_cls = type(law.gains_tuple(law.default_gains))
+    if getattr(module, gains_cls.__qualname__, None) is not gains_cls:
+        return None
+    for attr, value in vars(module).items():
+        if value is law:
+            return modname, attr
+    return None
+
+
+def _hash(law, helpers):
+    h = hashlib.sha256()
+    h.update(f"{sys.version}|{getattr(numba, '__version__', '-')}".encode())
+    files = set(_FIXED_SOURCES)
+    from ...model import two_link
+    files.add(two_link.__file__)
+    for fn in [law.torque, law.rate_function, *helpers]:
+        code = getattr(fn, "__code__", None)
+        if code is not None:
+            files.add(code.co_filename)
+    for path in sorted(files):
+        try:
+            with open(path, "rb") as fh:
+                h.update(fh.read())
+        except OSError:
+            h.update(path.encode())
+    h.update(repr((law.name, law.gain_names, law.states)).encode())
+    return h.hexdigest()[:20]
+
+
+def _source(law, where):
+    ng = len(law.gain_names) or 1
+    if law.gain_names:
+        fields = ", ".join(f"P[{i}]" for i in range(ng))
+    else:
+        fields = "0.0"
+    lines = [
+        f'"""Closed loop of the control law {law.name!r}: generated by '
+        'manipctl.sim.fast, do not edit."""',
+        "import math",
+        "import numpy as np",
+        "from manipctl.sim.fast._kernels import (A, B, C, E, EPS, MAX_FACTOR,"
+        " MIN_FACTOR, PD, SAFETY, bound_gap, dense, jit, prange, reference,"
+        " no_rate, rms)",
+        "from manipctl.sim.fast._arm import TwoLinkArm as _Arm",
+    ]
+    if where is not None:
+        modname, attr = where
+        lines += [
+            "import importlib as _importlib",
+            "import sys as _sys",
+            f"_module = _sys.modules.get({modname!r}) or "
+            f"_importlib.import_module({modname!r})",
+            f"_law = getattr(_module, {attr!r})",
+            "_CACHE = True",
+        ]
+    lines += [
+        "",
+        "",
+        "def _jit(parallel=False, nogil=False, inline=False):",
+        "    return jit(cache=_CACHE, parallel=parallel, nogil=nogil,"
+        " inline=inline)",
+        "",
+        "",
+        "law_torque = jit(cache=False)(_law.torque)",
+        "law_rate = jit(cache=False)(_law.rate_function) if "
+        "_law.rate_function is not None else no_rate",
+        "_Gains = type(_law.gains_tuple(_law.default_gains))",
+        "",
+        "",
+        "@_jit(inline=True)",
+        "def _gains(P):",
+        f"    return _Gains({fields})",
+        "",
+        "",
+    ]
+    with open(_TEMPLATE) as fh:
+        body = fh.read()
+    return "\n".join(lines) + body
+
+
+def _make_jitable(helpers):
+    if not HAVE_NUMBA:
+        return
+    from numba.extending import register_jitable
+    for fn in helpers:
+        if fn not in _JITABLE:
+            register_jitable(fn)
+            _JITABLE.add(fn)
+
+
+def _load(law):
+    helpers = _helpers(law)
+    _make_jitable(helpers)
+    where = _where(law)
+    folder = cache_dir() if (where is not None and HAVE_NUMBA) else None
+    if folder is not None:
+        digest = _hash(law, helpers)
+        modname = f"manipctl_law_{_ident(law.name)}_{digest}"
+        path = os.path.join(folder, modname + ".py")
+        if modname in sys.modules:
+            return sys.modules[modname]
+        src = _source(law, where)
+        try:
+            if not os.path.exists(path):
+                tmp = f"{path}.{os.getpid()}.tmp"
+                with open(tmp, "w") as fh:
+                    fh.write(src)
+                os.replace(tmp, path)
+            spec = importlib.util.spec_from_file_location(modname, path)
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[modname] = module
+            spec.loader.exec_module(module)
+            return module
+        except OSError:
+            sys.modules.pop(modname, None)
+    # in memory, no disk cache
+    module = types.ModuleType(f"manipctl_law_{_ident(law.name)}_inmemory")
+    module.__dict__.update(_law=law, _CACHE=False)
+    exec(compile(_source(law, None), f"<manipctl fast engine: {law.name}>",  # noqa: S102
+                 "exec"), module.__dict__)
+    return module
+
+
+def kernels(law):
+    """The compiled closed-loop module of `law` (generated on first use).
+
+    Parameters
+    ----------
+    law : ControlLaw
+        The law.
+
+    Returns
+    -------
+    module
+        With ``_probe``, ``_run_continuous``, ``_run_sampled``,
+        ``_sweep_kernel``, ``_sweep_serial``.
+    """
+    module = _COMPILED.get(law)
+    if module is None:
+        module = _load(law)
+        _COMPILED[law] = module
+    return module
+
+
+_ANSI = re.compile(r"\x1b\[[0-9;]*m")
+_NOISE = ("Failed in ", "During:", "File ", "Enable logging", "This error",
+          "- Resolution failure", "There are ", "Rewrite ", "No match",
+          "raised from", "<source", "^")
+
+
+def first_line(exc):
+    """The most telling line of a numba error message.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+
+    Returns
+    -------
+    str
+    """
+    text = _ANSI.sub("", str(exc))
+    for line in text.splitlines():
+        s = line.strip()
+        if s and not s.startswith(_NOISE) and not s.startswith(">>>"):
+            return s.rstrip(".:")
+    return type(exc).__name__
+
+
+def typing_errors():
+    """The exception classes meaning "numba cannot compile this code".
+
+    Returns
+    -------
+    tuple of type
+    """
+    if not HAVE_NUMBA:
+        return ()
+    from numba.core import errors
+    return (errors.NumbaError,)

@@ -1,0 +1,165 @@
+"""Law-independent compiled pieces of the fast engine.
+
+The RK45 tableau (Dormand-Prince 5(4), exactly as ``scipy.integrate.RK45``),
+the reference kernel, the error norm, the state-bound event and the dense
+output.  The generated per-law modules (see :mod:`._codegen`) import them.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+
+try:  # pragma: no cover - exercised by the environment
+    if os.environ.get("MANIPCTL_DISABLE_NUMBA"):
+        raise ImportError("disabled by MANIPCTL_DISABLE_NUMBA")
+    import numba
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+    numba = None
+    HAVE_NUMBA = False
+
+prange = numba.prange if HAVE_NUMBA else range
+
+
+def jit(cache=True, parallel=False, nogil=False, inline=False):
+    """``numba.njit`` with the engine's options, or the identity without numba.
+
+    Parameters
+    ----------
+    cache : bool
+        Cache the compiled code on disk.
+    parallel : bool
+        Compile ``prange`` loops to threads.
+    nogil : bool
+        Release the GIL.
+    inline : bool
+        Inline at numba IR level.
+
+    Returns
+    -------
+    callable
+        A decorator.
+    """
+    def deco(fn):
+        if not HAVE_NUMBA:
+            return fn
+        return numba.njit(cache=cache, parallel=parallel, nogil=nogil,
+                          error_model="numpy",
+                          inline="always" if inline else "never")(fn)
+    return deco
+
+
+# Reference codes (references are physics, not laws: a closed set of classes
+# with numeric parameters).
+REF_SINUSOID, REF_SETPOINT, REF_QUINTIC = 0, 1, 2
+
+# Status codes of the kernels.
+RUNNING, DONE, DIVERGED = 0, 1, 2
+FAIL_STEP, FAIL_EVALS = -1, -2
+
+
+@jit(inline=True)
+def reference(rk, P, r0, n, t, qd, dqd, ddqd):
+    """Reference, velocity and acceleration at `t` into `qd`, `dqd`, `ddqd`.
+
+    Parameters (packed from ``P[r0:]``): a sinusoid has amplitude, omega,
+    phase and offset (n each); a set point its target (n); a quintic move
+    its start (n), end (n), duration and start time.
+    """
+    if rk == 0:  # offset + a sin(w t + phase)
+        for i in range(n):
+            a = P[r0 + i]
+            w = P[r0 + n + i]
+            ph = P[r0 + 2 * n + i]
+            s = math.sin(w * t + ph)
+            c = math.cos(w * t + ph)
+            qd[i] = P[r0 + 3 * n + i] + a * s
+            dqd[i] = a * w * c
+            ddqd[i] = -a * w * w * s
+    elif rk == 1:
+        for i in range(n):
+            qd[i] = P[r0 + i]
+            dqd[i] = 0.0
+            ddqd[i] = 0.0
+    else:
+        T = P[r0 + 2 * n]
+        tau = min(max((t - P[r0 + 2 * n + 1]) / T, 0.0), 1.0)
+        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+        ds = 30 * tau**2 * (1 - tau) ** 2 / T
+        dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
+        for i in range(n):
+            e = P[r0 + n + i] - P[r0 + i]
+            qd[i] = P[r0 + i] + e * s
+            dqd[i] = 0.0 + e * ds
+            ddqd[i] = 0.0 + e * dds
+
+
+# Dormand-Prince 5(4) exactly as scipy.integrate.RK45.
+C = np.array([0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1])
+A = np.array([
+    [0, 0, 0, 0, 0],
+    [1 / 5, 0, 0, 0, 0],
+    [3 / 40, 9 / 40, 0, 0, 0],
+    [44 / 45, -56 / 15, 32 / 9, 0, 0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656]])
+B = np.array([35 / 384, 0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84])
+E = np.array([-71 / 57600, 0, 71 / 16695, -71 / 1920, 17253 / 339200,
+              -22 / 525, 1 / 40])
+PD = np.array([
+    [1, -8048581381 / 2820520608, 8663915743 / 2820520608,
+     -12715105075 / 11282082432],
+    [0, 0, 0, 0],
+    [0, 131558114200 / 32700410799, -68118460800 / 10900136933,
+     87487479700 / 32700410799],
+    [0, -1754552775 / 470086768, 14199869525 / 1410260304,
+     -10690763975 / 1880347072],
+    [0, 127303824393 / 49829197408, -318862633887 / 49829197408,
+     701980252875 / 199316789632],
+    [0, -282668133 / 205662961, 2019193451 / 616988883,
+     -1453857185 / 822651844],
+    [0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423]])
+SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+EPS = float(np.finfo(float).eps)
+
+
+@jit(inline=True)
+def rms(v, n):
+    """RMS of ``v[:n]``."""
+    s = 0.0
+    for i in range(n):
+        s += v[i] * v[i]
+    return math.sqrt(s / n)
+
+
+@jit(inline=True)
+def bound_gap(bound, y, na):
+    """The state-bound event ``bound - max|y[:na]|`` (the arm's states only)."""
+    m = 0.0
+    for i in range(na):
+        a = abs(y[i])
+        if a > m or a != a:
+            m = a
+    return bound - m
+
+
+@jit(inline=True)
+def dense(t, t_old, h, y_old, Q, n, out):
+    """SciPy's quartic RK45 interpolant at `t` into `out`."""
+    x = (t - t_old) / h
+    p1 = x
+    p2 = p1 * x
+    p3 = p2 * x
+    p4 = p3 * x
+    for i in range(n):
+        out[i] = y_old[i] + h * (Q[i, 0] * p1 + Q[i, 1] * p2 + Q[i, 2] * p3
+                                 + Q[i, 3] * p4)
+
+
+@jit(cache=False)
+def no_rate(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+    """The rate function of a law without states: nothing."""
+    return np.empty(0)

@@ -1,0 +1,539 @@
+# Integrator template of the fast engine: the closed loop of ONE law.
+#
+# This file is not imported: manipctl.sim.fast._codegen pastes its text into
+# a module generated for each law, after a header that defines
+#
+#   _jit                 numba.njit with the engine's options (cache on or off)
+#   law_torque, law_rate the law's own functions, compiled by numba
+#   _gains(P)            the law's gains named tuple from the packed row P
+#   _Arm                 the numba arm object (see _arm.py)
+#
+# and imports the law-independent kernels of _kernels.py.  The integrator is
+# a port of scipy.integrate.RK45 (same tableau, initial step, error norm,
+# step control and dense output), with the terminal state-bound event of the
+# block engine, a zero-order-hold loop for sampled laws, work bounds and a
+# resumable state so that Python can watch the clock between chunks.
+#
+# Layout of the packed row P and the integer row L (see Layout in
+# __init__.py): P[0:ng] gains; L = [n, nx, m, rk, dmode, model, plant,
+# dist, hold, hold_d, ref]: joints, controller states, arm constants per
+# model, reference code, disturbance mode (1: acceleration), and the offsets
+# in P of the model's constants, the true arm's constants, the disturbance,
+# the held torque and disturbance of the sampled loop, the reference
+# parameters.
+
+
+@_jit()
+def _setup(P, L):
+    """The controller's model, the true arm and the gains of one run."""
+    n = L[0]
+    m = L[2]
+    model = _Arm(P[L[5]:L[5] + m].copy(), n)
+    plant = _Arm(P[L[6]:L[6] + m].copy(), n)
+    return model, plant, _gains(P)
+
+
+@_jit()
+def _law(P, L, model, k, t, y, W, XC, with_rate, out):
+    """The law at (t, y): torque into W[5]; with_rate, d xc/dt into out."""
+    n = L[0]
+    nx = L[1]
+    qd = W[0]
+    dqd = W[1]
+    ddqd = W[2]
+    q = W[3]
+    dq = W[4]
+    tau = W[5]
+    reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
+    for i in range(n):
+        q[i] = y[i]
+        dq[i] = y[n + i]
+    for i in range(nx):
+        XC[i] = y[2 * n + i]
+    u = law_torque(t, q, dq, qd, dqd, ddqd, XC, k, model)
+    for i in range(n):
+        tau[i] = u[i]
+    if with_rate and nx > 0:
+        r = law_rate(t, q, dq, qd, dqd, ddqd, XC, k, model)
+        for i in range(nx):
+            out[2 * n + i] = r[i]
+
+
+@_jit()
+def _probe(P, L, t, y, tau, dx):
+    """Evaluate the law once (compile check): torque into tau, rate into dx.
+
+    Returns the number of torque entries and of rate entries (-1: no rate).
+    """
+    model, plant, k = _setup(P, L)
+    n = L[0]
+    nx = L[1]
+    W = np.zeros((7, n))
+    XC = np.zeros(nx)
+    for i in range(nx):
+        XC[i] = y[2 * n + i]
+    reference(L[3], P, L[10], n, t, W[0], W[1], W[2])
+    for i in range(n):
+        W[3, i] = y[i]
+        W[4, i] = y[n + i]
+    u = law_torque(t, W[3], W[4], W[0], W[1], W[2], XC, k, model)
+    nu = len(u)
+    for i in range(min(nu, tau.size)):
+        tau[i] = u[i]
+    nr = -1
+    if nx > 0:
+        r = law_rate(t, W[3], W[4], W[0], W[1], W[2], XC, k, model)
+        nr = len(r)
+        for i in range(min(nr, dx.size)):
+            dx[i] = r[i]
+    return nu, nr
+
+
+@_jit()
+def _rhs(P, L, model, plant, k, held, t, y, W, XC, out):
+    """Closed-loop right-hand side (arm, then controller states) into out."""
+    n = L[0]
+    f = W[6]
+    if held:  # sampled: torque and disturbance held
+        for i in range(n):
+            W[3, i] = y[i]
+            W[4, i] = y[n + i]
+            f[i] = P[L[8] + i] + P[L[9] + i]
+    else:
+        _law(P, L, model, k, t, y, W, XC, True, out)
+        d0 = L[7]
+        if L[4] == 1:  # acceleration mode: d = D(q) delta, true arm's D
+            D = plant.mass(W[3])
+            for i in range(n):
+                s = 0.0
+                for j in range(n):
+                    s += D[i, j] * P[d0 + j]
+                f[i] = W[5, i] + s
+        else:
+            for i in range(n):
+                f[i] = W[5, i] + P[d0 + i]
+    for i in range(n):
+        out[i] = y[n + i]
+    plant.acceleration_into(W[3], W[4], f, out[n:2 * n])
+
+
+@_jit()
+def _initial_step(P, L, model, plant, k, held, t0, y0, f0, t_bound, rtol,
+                  atol, n, tmp, f1, W, XC):
+    """``scipy.integrate._ivp.common.select_initial_step`` (order 4)."""
+    interval = abs(t_bound - t0)
+    if interval == 0.0:
+        return 0.0
+    for i in range(n):
+        tmp[i] = y0[i] / (atol + abs(y0[i]) * rtol)
+    d0 = rms(tmp, n)
+    for i in range(n):
+        tmp[i] = f0[i] / (atol + abs(y0[i]) * rtol)
+    d1 = rms(tmp, n)
+    if d0 < 1e-5 or d1 < 1e-5:
+        h0 = 1e-6
+    else:
+        h0 = 0.01 * d0 / d1
+    h0 = min(h0, interval)
+    for i in range(n):
+        tmp[i] = y0[i] + h0 * f0[i]
+    _rhs(P, L, model, plant, k, held, t0 + h0, tmp, W, XC, f1)
+    for i in range(n):
+        tmp[i] = (f1[i] - f0[i]) / (atol + abs(y0[i]) * rtol)
+    d2 = rms(tmp, n) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1 / 5)
+    return min(100 * h0, h1, interval)
+
+
+@_jit()
+def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
+               rtol, atol, bound, max_evals, nfev, max_steps, st, work, Q, W,
+               XC, end_dense):
+    """RK45 from (t0, y) to t1 (or the state bound), like ``solve_ivp``.
+
+    Fills ``X[:, j]`` for the output times ``t_out[j0:j1]`` (all in
+    ``[t0, t1]``) by dense output.  Resumable: ``st`` carries
+    ``[t, h_abs, g, t_event, j, status, nfev, initialised]`` between calls,
+    so the caller can watch the clock every `max_steps` steps.  On return
+    `y` is the state at ``st[0]`` (at the event for a diverged run); with
+    `end_dense` the final state is the last step's interpolant at `t1`, as
+    ``solve_ivp`` returns it when `t1` is an output time.  ``work`` holds
+    11 rows of scratch (stages, f, ...), ``Q`` (n, 4) the interpolant, ``W``
+    and ``XC`` the law's argument buffers.  Only the arm's 2 L[0] states are
+    bounded.  Returns RUNNING (call again), DONE, DIVERGED, FAIL_STEP or
+    FAIL_EVALS.
+    """
+    na = min(n, 2 * L[0])
+    K = work[0:7]
+    f = work[7]
+    y_new = work[8]
+    tmp = work[9]
+    y_old = work[10]
+    if st[7] == 0.0:  # initialise: f0, initial step, event value
+        _rhs(P, L, model, plant, k, held, t0, y, W, XC, f)
+        h_abs = _initial_step(P, L, model, plant, k, held, t0, y, f, t1,
+                              rtol, atol, n, tmp, y_new, W, XC)
+        nfev += 2
+        st[0] = t0
+        st[1] = h_abs
+        st[2] = bound_gap(bound, y, na)
+        st[4] = j0
+        st[7] = 1.0
+    t = st[0]
+    h_abs = st[1]
+    g = st[2]
+    j = int(st[4])
+    steps = 0
+    while t < t1:
+        if steps >= max_steps:
+            st[0] = t
+            st[1] = h_abs
+            st[2] = g
+            st[4] = j
+            st[6] = nfev
+            return 0
+        steps += 1
+        min_step = 10 * abs(np.nextafter(t, np.inf) - t)
+        if h_abs < min_step:
+            h_abs = min_step
+        accepted = False
+        rejected = False
+        h = 0.0
+        t_new = t
+        while not accepted:
+            if h_abs < min_step:
+                st[0] = t
+                st[6] = nfev
+                return -1
+            if nfev > max_evals:
+                st[0] = t
+                st[6] = nfev
+                return -2
+            h = h_abs
+            t_new = t + h
+            if t_new - t1 > 0:
+                t_new = t1
+            h = t_new - t
+            h_abs = abs(h)
+            # stages
+            for i in range(n):
+                K[0, i] = f[i]
+            for s in range(1, 6):
+                for i in range(n):
+                    acc = 0.0
+                    for r in range(s):
+                        acc += K[r, i] * A[s, r]
+                    tmp[i] = y[i] + acc * h
+                _rhs(P, L, model, plant, k, held, t + C[s] * h, tmp, W, XC,
+                     K[s])
+            for i in range(n):
+                acc = 0.0
+                for r in range(6):
+                    acc += K[r, i] * B[r]
+                y_new[i] = y[i] + h * acc
+            _rhs(P, L, model, plant, k, held, t + h, y_new, W, XC, K[6])
+            nfev += 6
+            for i in range(n):
+                acc = 0.0
+                for r in range(7):
+                    acc += K[r, i] * E[r]
+                scale = atol + max(abs(y[i]), abs(y_new[i])) * rtol
+                tmp[i] = acc * h / scale
+            err = rms(tmp, n)
+            if err < 1:
+                if err == 0:
+                    factor = MAX_FACTOR
+                else:
+                    factor = min(MAX_FACTOR, SAFETY * err ** -0.2)
+                if rejected:
+                    factor = min(1.0, factor)
+                h_abs *= factor
+                accepted = True
+            else:
+                if err == err:
+                    h_abs *= max(MIN_FACTOR, SAFETY * err ** -0.2)
+                else:
+                    h_abs *= MIN_FACTOR
+                rejected = True
+        # accepted step [t, t_new]: dense output coefficients Q = K^T P
+        for i in range(n):
+            y_old[i] = y[i]
+            for m in range(4):
+                acc = 0.0
+                for r in range(7):
+                    acc += K[r, i] * PD[r, m]
+                Q[i, m] = acc
+        t_old = t
+        t_end = t_new
+        status = 0
+        g_new = bound_gap(bound, y_new, na)
+        if (g <= 0 and g_new >= 0) or (g >= 0 and g_new <= 0):
+            # bisect the event on the interpolant (brentq-like tolerance)
+            a = t_old
+            b = t_new
+            ga = g
+            for _ in range(200):
+                if b - a <= 4 * EPS * max(abs(a), abs(b)) + 4 * EPS:
+                    break
+                mid = 0.5 * (a + b)
+                dense(mid, t_old, h, y_old, Q, n, tmp)
+                gm = bound_gap(bound, tmp, na)
+                if (ga <= 0 and gm >= 0) or (ga >= 0 and gm <= 0):
+                    b = mid
+                else:
+                    a = mid
+                    ga = gm
+            t_end = b
+            status = 2
+        while j < j1 and t_out[j] <= t_end:
+            dense(t_out[j], t_old, h, y_old, Q, n, tmp)
+            for i in range(n):
+                X[i, j] = tmp[i]
+            j += 1
+        if status == 2:
+            dense(t_end, t_old, h, y_old, Q, n, y)
+            st[0] = t_end
+            st[3] = t_end
+            st[4] = j
+            st[6] = nfev
+            return 2
+        if end_dense and t_new == t1:
+            dense(t1, t_old, h, y_old, Q, n, y)
+        else:
+            for i in range(n):
+                y[i] = y_new[i]
+        for i in range(n):
+            f[i] = K[6, i]
+        t = t_new
+        g = g_new
+    st[0] = t
+    st[1] = h_abs
+    st[2] = g
+    st[4] = j
+    st[6] = nfev
+    return 1
+
+
+@_jit()
+def _run_continuous(P, L, y, t_final, t_out, X, U, rtol, atol, bound,
+                    max_evals, max_steps, st, work, Q):
+    """Continuous closed loop on [0, t_final]; then the torque at outputs.
+
+    ``X`` and ``U`` have ``t_out.size + 1`` columns: a diverged run ends
+    with the state at the event time ``st[3]``.  On completion ``st[4]`` is
+    the number of filled columns.
+    """
+    model, plant, k = _setup(P, L)
+    n = y.size
+    nj = L[0]
+    W = np.zeros((7, nj))
+    XC = np.zeros(L[1])
+    status = _integrate(P, L, model, plant, k, False, 0.0, t_final, y, n,
+                        t_out, 0, t_out.size, X, rtol, atol, bound,
+                        max_evals, int(st[6]), max_steps, st, work, Q, W,
+                        XC, False)
+    if status == 1 or status == 2:
+        ncol = int(st[4])
+        if status == 2:
+            for i in range(n):
+                X[i, ncol] = y[i]
+            ncol += 1
+            st[4] = ncol
+        col = work[9]
+        for j in range(ncol):
+            tj = t_out[j] if j < t_out.size and (status == 1 or j < ncol - 1) \
+                else st[3]
+            for i in range(n):
+                col[i] = X[i, j]
+            _law(P, L, model, k, tj, col, W, XC, False, col)
+            for i in range(nj):
+                U[i, j] = W[5, i]
+    return status
+
+
+@_jit()
+def _run_sampled(P, L, y, t_final, T, t_out, X, U, rtol, atol, bound,
+                 max_evals, max_steps, st, work, Q, ist):
+    """The zero-order-hold loop of the block engine's ``_run_sampled``.
+
+    ``ist`` carries ``[k (next sample), j (next output), nfev, status]``
+    between calls; ``st`` is scratch for :func:`_integrate` (``st[3]``:
+    event time).  A diverged run ends with the state at the event time in
+    column ``ist[1] - 1``.
+    """
+    model, plant, kg = _setup(P, L)
+    n = y.size
+    nj = L[0]
+    W = np.zeros((7, nj))
+    XC = np.zeros(L[1])
+    h0 = L[8]
+    hd0 = L[9]
+    d0 = L[7]
+    n_samples = max(1, int(math.ceil(t_final / T - 1e-9)))
+    nt = t_out.size
+    k = ist[0]
+    j = ist[1]
+    nfev = ist[2]
+    steps = 0
+    while k < n_samples:
+        if steps >= max_steps:
+            ist[0] = k
+            ist[1] = j
+            ist[2] = nfev
+            return 0
+        tk = k * T
+        t_next = min((k + 1) * T, t_final)
+        _law(P, L, model, kg, tk, y, W, XC, False, y)
+        if L[4] == 1:
+            D = plant.mass(W[3])
+            for i in range(nj):
+                s = 0.0
+                for jj in range(nj):
+                    s += D[i, jj] * P[d0 + jj]
+                P[hd0 + i] = s
+        else:
+            for i in range(nj):
+                P[hd0 + i] = P[d0 + i]
+        for i in range(nj):
+            P[h0 + i] = W[5, i]
+        # outputs in [tk, t_next): those at tk take the state before the
+        # step, the interior ones the dense output (like solve_ivp t_eval)
+        ja = j
+        while j < nt and t_out[j] < t_next - 1e-12:
+            j += 1
+        jb = j
+        ji = ja
+        while ji < jb and t_out[ji] <= tk + 1e-12:
+            for i in range(n):
+                X[i, ji] = y[i]
+            ji += 1
+        for i in range(8):
+            st[i] = 0.0
+        status = _integrate(P, L, model, plant, kg, True, tk, t_next, y, n,
+                            t_out, ji, jb, X, rtol, atol, bound, max_evals,
+                            nfev, 1 << 60, st, work, Q, W, XC, jb > ji)
+        nfev = int(st[6])
+        steps += 1
+        if status < 0:
+            ist[0] = k
+            ist[1] = ja
+            ist[2] = nfev
+            return status
+        if status == 2:
+            # like the block engine: no interior output of this sample, then
+            # the state at the event
+            for i in range(n):
+                X[i, ji] = y[i]
+            for jx in range(ja, ji + 1):
+                for i in range(nj):
+                    U[i, jx] = P[h0 + i]
+            ist[0] = k
+            ist[1] = ji + 1
+            ist[2] = nfev
+            ist[3] = 2
+            return 2
+        for jx in range(ja, jb):
+            for i in range(nj):
+                U[i, jx] = P[h0 + i]
+        k += 1
+    while j < nt:
+        for i in range(n):
+            X[i, j] = y[i]
+        _law(P, L, model, kg, t_out[j], y, W, XC, False, y)
+        for i in range(nj):
+            U[i, j] = W[5, i]
+        j += 1
+    ist[0] = k
+    ist[1] = j
+    ist[2] = nfev
+    ist[3] = 1
+    return 1
+
+
+@_jit()
+def _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+               max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
+    """Run `r` of a sweep, then its metrics (see :func:`_sweep_kernel`)."""
+    n = X0.shape[1]
+    nj = L[0]
+    nt = t_out.size
+    y = X0[r].copy()
+    P = Pm[r].copy()
+    st = np.zeros(8)
+    work = np.zeros((11, n))
+    Q = np.zeros((n, 4))
+    X = Xall[r]
+    U = Uall[r]
+    if held[r]:
+        ist = np.zeros(4, np.int64)
+        s = _run_sampled(P, L, y, t_final, T, t_out, X, U, rtol, atol, bound,
+                         max_evals, 1 << 60, st, work, Q, ist)
+        m = ist[1] if s > 0 else 0
+        nfev[r] = ist[2]
+    else:
+        s = _run_continuous(P, L, y, t_final, t_out, X, U, rtol, atol, bound,
+                            max_evals, 1 << 60, st, work, Q)
+        m = int(st[4]) if s > 0 else 0
+        nfev[r] = int(st[6])
+    status[r] = s
+    ncol[r] = m
+    tev[r] = st[3] if s == 2 else np.nan
+    # metrics over the valid grid columns (the event column excluded)
+    mg = m - 1 if s == 2 else m
+    for i in range(n):
+        for j in range(m, nt + 1):
+            X[i, j] = np.nan
+    for i in range(nj):
+        for j in range(m, nt + 1):
+            U[i, j] = np.nan
+    for i in range(nj):
+        sq = 0.0
+        peak = 0.0
+        last = 0.0
+        for j in range(mg):
+            e = X[i, j] - qd[i, j]
+            sq += e * e
+            if abs(U[i, j]) > peak:
+                peak = abs(U[i, j])
+            if j >= jw and abs(e) > last:
+                last = abs(e)
+        if mg > 0:
+            M[r, i] = X[i, mg - 1] - qd[i, mg - 1]
+            M[r, 2 * nj + i] = math.sqrt(sq / mg)
+            M[r, 3 * nj + i] = peak
+        else:
+            M[r, i] = np.nan
+            M[r, 2 * nj + i] = np.nan
+            M[r, 3 * nj + i] = np.nan
+        M[r, nj + i] = last if s == 1 else np.nan
+
+
+@_jit(parallel=True)
+def _sweep_kernel(held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+                  max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
+    """Many runs at once: numba ``prange`` over the rows of `Pm`.
+
+    Run ``r`` uses parameters ``Pm[r]`` (sampled loop if ``held[r]``) and
+    initial state ``X0[r]``, and fills ``Xall[r]``, ``Uall[r]``
+    (``t_out.size + 1`` columns, NaN after the last valid one),
+    ``status[r]``, ``nfev[r]``, ``ncol[r]`` (filled columns, the last one at
+    the event time for a diverged run), ``tev[r]`` (event time) and the
+    metrics ``M[r]`` = final error (n), max error from output ``jw`` on
+    (n), RMS error (n) and peak torque (n), with ``qd`` the reference on the
+    output grid.
+    """
+    for r in prange(Pm.shape[0]):
+        _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+                   max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M)
+
+
+@_jit(nogil=True)
+def _sweep_serial(held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+                  max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
+    """As :func:`_sweep_kernel`, one thread, GIL released (for executors)."""
+    for r in range(Pm.shape[0]):
+        _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+                   max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M)
