@@ -342,9 +342,9 @@ def results_markdown(rows, checks, stability, settings, labels=None):
         "Columns: max |q~_i| over the last 2 s (rad); RMS error "
         "sqrt(1/T int ||q~||^2 dt) (rad); peak |u_i| (N m); control energy "
         "int ||u||^2 dt (N^2 m^2 s); chattering = total variation of u per "
-        "second on the 1 kHz output grid (N m/s); for a law that estimates "
-        "the disturbance ((b)) the final d_hat (N m) and max |d_hat - d| "
-        "(not for the payload, which has no single true d). CSV: [metrics.csv](metrics.csv); JSON: "
+        "second on the 1 kHz output grid (N m/s); for (b) the final d_hat "
+        "(N m) and max |d_hat - d| (not for the payload, which has no single "
+        "true d). CSV: [metrics.csv](metrics.csv); JSON: "
         "[results.json](results.json).", ""]
     header = ["controller", "scenario", "T (s)", "max e1 last 2 s",
               "max e2 last 2 s", "RMS e", "peak u1", "peak u2", "energy",
