@@ -258,3 +258,20 @@ def test_parse_laws_comma_and_repeat():
 def test_laws_in_help():
     p = run_cli("--help")
     assert p.returncode == 0 and "laws" in p.stdout
+
+
+@pytest.mark.parametrize("name", [law.name for law in mc.available_laws()])
+def test_every_registered_law_runs_from_the_cli(name, tmp_path, capsys):
+    law = mc.get_law(name)
+    out = tmp_path / "run.csv"
+    status = main(["simulate", "--controller", name, "--t-final", "0.2",
+                   "--csv", str(out)])
+    text = capsys.readouterr().out
+    assert status == 0
+    header, data = _read_csv(out)
+    assert header == HEADER[:9] + law.column_names(2)
+    assert data.shape == (21, 9 + law.n_states(2))
+    res = mc.simulate(name, t_final=0.2)
+    np.testing.assert_allclose(data[:, 7:9], res.u.T, rtol=1e-8, atol=1e-9)
+    for s in law.states:
+        assert f"final {s}: " in text
