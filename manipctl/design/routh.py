@@ -941,3 +941,22 @@ def routh_verdict(coeffs):
             _VERDICTS.clear()
         _VERDICTS[key] = verdict
     return verdict
+
+
+# The divergence hint of law (a): the exact verdict on its characteristic
+# polynomial (declared here so that the laws never import the design layer).
+from ..laws.inverse_dynamics import inverse_dynamics as _law_a  # noqa: E402
+
+
+@_law_a.divergence_hint
+def _routh_hint(scenario):
+    g = scenario.gains
+    kd, kp, ki = g["kd"], g["kp"], g["ki"]
+    verdict = routh_verdict(_law_a.characteristic_polynomial(g))
+    if verdict == "stable":
+        return (f"Routh says s^3 + {kd:g} s^2 + {kp:g} s + {ki:g} is stable, "
+                "so the divergence is nonlinear (model mismatch or a large "
+                "disturbance).")
+    return (f"Routh verdict on eq. 6, s^3 + {kd:g} s^2 + {kp:g} s + {ki:g}: "
+            f"{verdict} (stability needs kd*kp > ki, here {kd * kp:g} vs "
+            f"{ki:g}).")

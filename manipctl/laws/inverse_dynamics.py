@@ -5,6 +5,11 @@
 With a perfect model each joint's error obeys eq. 4; its transfer function
 from the acceleration disturbance is eq. 6, ``s / (s^3 + kd s^2 + kp s + ki)``.
 The paper's gains (12, 21, 10) put the poles at -1, -1, -10.
+
+Its linear error model (eq. 6) and the Routh explanation of a divergence
+belong to the analysis layer, which declares them on this law:
+:mod:`manipctl.linear.errortf` and :mod:`manipctl.design.routh` (physics and
+laws never import analysis).
 """
 
 from __future__ import annotations
@@ -26,26 +31,3 @@ def inverse_dynamics(t, q, dq, qd, dqd, ddqd, xc, k, arm):
 @inverse_dynamics.rate
 def _integral(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     return qd - q
-
-
-@inverse_dynamics.linear_model
-def _eq6(gains, **options):
-    from ..linear.errortf import error_tf  # noqa: PLC0415 - analysis layer
-    return error_tf(gains["kd"], gains["kp"], gains["ki"])
-
-
-@inverse_dynamics.divergence_hint
-def _routh_hint(scenario):
-    # the one exact verdict (manipctl.design.routh.routh_verdict) on the
-    # characteristic polynomial derived from the law's own linear model
-    from ..design.routh import routh_verdict  # noqa: PLC0415 - analysis layer
-    g = scenario.gains
-    kd, kp, ki = g["kd"], g["kp"], g["ki"]
-    verdict = routh_verdict(inverse_dynamics.characteristic_polynomial(g))
-    if verdict == "stable":
-        return (f"Routh says s^3 + {kd:g} s^2 + {kp:g} s + {ki:g} is stable, "
-                "so the divergence is nonlinear (model mismatch or a large "
-                "disturbance).")
-    return (f"Routh verdict on eq. 6, s^3 + {kd:g} s^2 + {kp:g} s + {ki:g}: "
-            f"{verdict} (stability needs kd*kp > ki, here {kd * kp:g} vs "
-            f"{ki:g}).")

@@ -4,6 +4,8 @@
 ``xi' = q_d' - lam q~``, ``sigma = q~' + lam q~`` and ``d_hat' = ki sigma``,
 ``d_hat(0) = 0``.  Eq. 8 as printed has ``C xi`` and eq. 14 the opposite
 sign of the estimate's rate; both are corrected here (see the errata).
+Its linear error model (the frozen model) is declared on this law by
+:mod:`manipctl.linear.frozen`.
 """
 
 from __future__ import annotations
@@ -52,13 +54,6 @@ def lyapunov(t, q, dq, qd, dqd, ddqd, xc, k, arm):
 @lyapunov.rate
 def _estimate(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     return k.ki * ((dq - dqd) + k.lam * (q - qd))
-
-
-@lyapunov.linear_model
-def _frozen(gains, q_star=None, arm=None, **options):
-    from ..linear.frozen import lyapunov_tf  # noqa: PLC0415 - analysis layer
-    return lyapunov_tf(gains["kd"], gains["ki"], gains["lam"], q_star=q_star,
-                       arm=arm)
 
 
 @lyapunov.divergence_hint

@@ -1193,3 +1193,13 @@ def bode_figure(kd=12.0, kp=21.0, ki=10.0, omega=None, harmonics=None):
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
     return fig
+
+
+# Law (a) declares eq. 6 as its linear error model.  The declaration lives
+# here, in the analysis layer, so that the laws never import upward.
+from ..laws.inverse_dynamics import inverse_dynamics as _law_a  # noqa: E402
+
+
+@_law_a.linear_model
+def _eq6(gains, **options):
+    return error_tf(gains["kd"], gains["kp"], gains["ki"])

@@ -772,3 +772,14 @@ def linearization_check(controller="inverse-dynamics", gains=None,
         pole_errors=match_poles(poles, apoles), charpoly=cp,
         analytic_charpoly=acp, charpoly_error=cp_err,
         multiplicity=_multiplicity(apoles))
+
+
+# Law (b) declares its frozen model as its linear error model (here, in the
+# analysis layer, so that the laws never import upward).
+from ..laws.lyapunov import lyapunov as _law_b  # noqa: E402
+
+
+@_law_b.linear_model
+def _frozen(gains, q_star=None, arm=None, **options):
+    return lyapunov_tf(gains["kd"], gains["ki"], gains["lam"], q_star=q_star,
+                       arm=arm)
