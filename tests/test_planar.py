@@ -171,6 +171,26 @@ def test_two_links_from_random_arm_params(rng):
         np.testing.assert_allclose(pos[:, 2], tip, atol=1e-15)
 
 
+def test_symbolic_two_link_terms_are_the_closed_form_exactly():
+    import sympy as sp
+    d = _derive.derive(2)
+    m1, m2, l1, l2, lc1, lc2, I1, I2, g = d["c"]
+    q1, q2 = d["q"]
+    dq1, dq2 = d["dq"]
+    a1 = m1 * lc1**2 + m2 * (l1**2 + lc2**2) + I1 + I2
+    a2, a3 = m2 * l1 * lc2, m2 * lc2**2 + I2
+    b1, b2 = (m1 * lc1 + m2 * l1) * g, m2 * lc2 * g
+    h = -a2 * sp.sin(q2)
+    D = sp.Matrix([[a1 + 2 * a2 * sp.cos(q2), a3 + a2 * sp.cos(q2)],
+                   [a3 + a2 * sp.cos(q2), a3]])
+    C = sp.Matrix([[h * dq2, h * (dq1 + dq2)], [-h * dq1, 0]])
+    G = sp.Matrix([b1 * sp.cos(q1) + b2 * sp.cos(q1 + q2), b2 * sp.cos(q1 + q2)])
+    w = dict(d["w"])
+    assert sp.expand(d["D"] - D) == sp.zeros(2, 2)
+    assert sp.expand(d["C"].xreplace(w) - C) == sp.zeros(2, 2)
+    assert sp.expand(d["G"] - G) == sp.zeros(2, 1)
+
+
 def test_arm_params_stays_the_two_link_arm():
     assert mc.ArmParams().n == 2 and not isinstance(mc.ArmParams(), PlanarArm)
     assert mc.planar_arm is planar_arm and mc.PlanarArm is PlanarArm
