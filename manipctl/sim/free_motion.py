@@ -84,7 +84,8 @@ def simulate_free(arm=None, initial_state=(0.5, -0.3, 0.0, 0.0), t_final=5.0,
         raise ValueError(
             f"max_rhs_evals must be a positive integer, got {max_rhs_evals!r}")
     T = np.linspace(0.0, t_final, n_points)
-    plant_rhs, _ = bound_functions(arm_system(arm))
+    plant = arm_system(arm)
+    plant_rhs, _ = bound_functions(plant)
     zero = np.zeros(4)
     budget = Budget(max_rhs_evals, max_wall_time, t_final)
 
