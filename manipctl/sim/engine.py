@@ -67,12 +67,14 @@ def simulate(controller="inverse-dynamics", gains=None, *,
     payload : float
         Tip mass in kg on the *true* arm only; the controller's model does
         not know it.
-    arm : ArmParams, optional
-        The true arm before the payload (default Table I).
-    model : ArmParams, optional
-        The controller's model of the arm (default: Table I, no payload).
+    arm : ArmParams or PlanarArm, optional
+        The true arm before the payload (default Table I); its number of
+        joints n sets the length of every vector argument.
+    model : ArmParams or PlanarArm, optional
+        The controller's model of the arm (default: the nominal arm with n
+        joints, Table I extended to every link, no payload).
     reference : Reference, optional
-        Reference trajectory (default eq. 22).
+        Reference trajectory (default eq. 22, extended to n joints).
     disturbance_mode : {'torque', 'acceleration'}
         ``'acceleration'`` treats `disturbance` as the constant delta of
         eq. 4 and applies ``d(t) = D(q(t)) delta``.

@@ -133,6 +133,13 @@ class Scenario:
         return self.law.is_sampled(self.gains)
 
 
+def _nominal_arm(n):
+    if n == 2:
+        return ArmParams()
+    from ..model.planar import planar_arm
+    return planar_arm(n)
+
+
 def make_scenario(controller="inverse-dynamics", gains=None, *,
                   disturbance=None, t_final=10.0,
                   initial_state=None, payload=0.0, arm=None,
@@ -200,11 +207,13 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
     if not isinstance(method, str):
         raise TypeError(f"method must be a string, got {method!r}")
     reference = as_reference(reference, n)
-    true_arm = (arm or ArmParams())
+    true_arm = (arm or _nominal_arm(n))
     if payload:
         # added to whatever the given arm already carries
         true_arm = true_arm.with_payload(true_arm.payload + payload)
-    model = model or ArmParams()
+    # the controller's model defaults to the nominal arm with the true arm's
+    # number of joints (Table I, extended to every link): never the payload
+    model = model or _nominal_arm(n)
     if model.n != n or true_arm.n != n:
         raise ValueError(
             f"the arm has {true_arm.n} joints and the controller's model "
