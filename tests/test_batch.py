@@ -136,3 +136,46 @@ def test_stability_map_agrees_with_routh():
     np.testing.assert_allclose(line.get_ydata(), 12.0 * line.get_xdata())
     np.testing.assert_allclose(batch.routh_boundary(12.0, [1.0, 2.0]),
                                [12.0, 24.0])
+
+
+def test_sweep_adds_payloads_to_the_arm_payload_as_simulate_does():
+    """Regression: sweep used to replace arm.payload by `payloads`."""
+    arm = mc.ArmParams(payload=0.2)
+    res = batch.sweep(arm=arm, payloads=[0.5], t_final=1.0, progress=False)
+    single = mc.simulate(arm=arm, payload=0.5, t_final=1.0, engine="fast")
+    assert res.scenario(0).arm.payload == pytest.approx(0.7)
+    np.testing.assert_array_equal(states(single), res.x[0])
+    # and differs from a run carrying only 0.5 kg
+    only = mc.simulate(payload=0.5, t_final=1.0, engine="fast")
+    assert np.max(np.abs(states(only) - res.x[0])) > 1e-6
+
+
+def test_routh_verdict_is_exact_marginal_not_stable():
+    """Regression: (3, 0.1, 0.3) has kd kp = ki exactly: marginal."""
+    assert 3.0 * 0.1 > 0.3  # what the float verdict saw
+    assert not batch.routh_stable(3.0, 0.1, 0.3)
+    from manipctl.design.routh import routh_array
+    assert routh_array([1.0, 3.0, 0.1, 0.3]).classification == "marginal"
+    np.testing.assert_array_equal(
+        batch.routh_stable(12.0, [21.0, 1.0, 1.0], [10.0, 12.0, 13.0]),
+        [True, False, False])
+    smap = batch.stability_map(kd=3.0, kp_range=(0.1, 0.2),
+                               ki_range=(0.3, 0.9), n=2, t_final=2.0,
+                               progress=False)
+    assert smap.routh_stable.tolist() == [[False, True], [False, False]]
+
+
+def test_sweep_any_registered_law_by_its_gain_names():
+    res = batch.sweep("pid-gravity", gains={"ki": [2.0, 8.0]},
+                      disturbances=(0.5, -0.3), t_final=1.0, progress=False)
+    assert set(res.gains) == {"kp", "kd", "ki"}
+    assert res.table()[0]["kp"] == 100.0
+    for i, ki in enumerate((2.0, 8.0)):
+        single = mc.simulate("pid-gravity", {"ki": ki},
+                             disturbance=(0.5, -0.3), t_final=1.0,
+                             engine="fast")
+        np.testing.assert_array_equal(states(single), res.x[i])
+        np.testing.assert_array_equal(single.u, res.u[i])
+    with pytest.raises(ValueError, match="unknown gain"):
+        batch.sweep("pid-gravity", gains={"lam": [1.0]}, t_final=0.1,
+                    progress=False)

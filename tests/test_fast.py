@@ -10,6 +10,7 @@ import pytest
 
 import manipctl as mc
 from manipctl.sim import fast
+from manipctl.sim.fast import _codegen, _kernels
 from manipctl.model.reference import QuinticMove, Reference, SetPoint, Sinusoid
 
 SimulationError = mc.SimulationError
@@ -58,12 +59,35 @@ def test_reference_kernel_equals_evaluate(rng):
                 QuinticMove((0.1, 0.2), (1.0, -1.0), 2.5, 0.5),
                 Sinusoid((0.3, 0.2), (2.0, 0.5), (0.1, 0.4), (0.2, -0.1))):
         sc = mc.make_scenario(reference=ref)
-        _, rk, _, P = fast.scenario_arrays(sc)
+        layout = fast.Layout(sc)
+        P = layout.pack(sc)
+        out = np.zeros((3, 2))
         for t in np.concatenate([rng.uniform(0, 5, 20), [0.0, 0.5, 3.0]]):
             qd, dqd, ddqd = ref.evaluate(t)
-            np.testing.assert_allclose(fast._reference(rk, P, t),
-                                       (*qd, *dqd, *ddqd), rtol=1e-13,
-                                       atol=1e-13)
+            _kernels.reference(layout.rk, P, layout.reference.start, 2, t,
+                               out[0], out[1], out[2])
+            np.testing.assert_allclose(out.ravel(), (*qd, *dqd, *ddqd),
+                                       rtol=1e-13, atol=1e-13)
+
+
+def test_layout_follows_the_gain_spec():
+    """P = [gains in the law's order | model | arm | d | hold | hold_d | ref]."""
+    law = mc.get_law("pid-gravity")
+    sc = mc.make_scenario(law, {"ki": 7.0}, disturbance=(0.3, -0.2),
+                          payload=0.5)
+    layout = fast.Layout(sc)
+    P = layout.pack(sc)
+    assert law.gain_names == ("kp", "kd", "ki")
+    assert P[layout.gains].tolist() == [100.0, 20.0, 7.0]
+    np.testing.assert_array_equal(P[layout.model], mc.ArmParams().constants())
+    np.testing.assert_array_equal(
+        P[layout.plant], mc.ArmParams(payload=0.5).constants())
+    assert P[layout.disturbance].tolist() == [0.3, -0.2]
+    m = len(mc.ArmParams().constants())
+    assert layout.size == 3 + 2 * m + 3 * 2 + 8  # sinusoid: 4 per joint
+    assert layout.L[:3].tolist() == [2, 2, m]
+    lay2 = fast.Layout(mc.make_scenario("slotine-li-adaptive"))
+    assert lay2.L[1] == 2 + 5 and lay2.gains == slice(0, 4)
 
 
 def test_sampled_discontinuous_matches_block():
@@ -140,13 +164,23 @@ def test_other_method_warns():
         mc.simulate(engine="fast", method="DOP853", t_final=0.2)
 
 
-def test_kernels_are_cached():
+def test_kernels_are_cached_across_processes():
+    """A registered law's compiled loop is loaded from disk by a new process."""
     if not fast.HAVE_NUMBA:
         pytest.skip("numba not installed")
-    for kernel in (fast._run_continuous, fast._run_sampled,
-                   fast._sweep_kernel):
-        assert kernel._cache is not None
-        assert kernel._cache._cache_file._source_stamp[1] == fast._DEPS
+    mc.simulate(engine="fast", t_final=0.05)  # compiled (or loaded) here
+    code = (
+        "import manipctl as mc\n"
+        "from manipctl.sim.fast import _codegen\n"
+        "mc.simulate(engine='fast', t_final=0.05)\n"
+        "k = _codegen.kernels(mc.get_law('inverse-dynamics'))\n"
+        "print(sum(k._run_continuous.stats.cache_hits.values()),"
+        " sum(k._run_continuous.stats.cache_misses.values()),"
+        " k.__file__.startswith(_codegen.cache_dir()))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "0", "True"]
 
 
 def test_pure_python_fallback():
@@ -169,3 +203,100 @@ def test_pure_python_fallback():
     assert out.returncode == 0, out.stderr
     diff, same = out.stdout.split()
     assert float(diff) < 1e-10 and same == "True"
+
+
+# ---------------------------------------------------------------------------
+# Any law: registered extensions, user laws, laws that cannot compile
+# ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["pd-gravity", "pid-gravity",
+                                  "slotine-li-adaptive"])
+def test_other_registered_laws_match_block(name):
+    kw = dict(disturbance=(1.0, 0.5), payload=0.5, t_final=2.0, **TIGHT)
+    a = mc.simulate(name, **kw)
+    b = mc.simulate(name, engine="fast", **kw)
+    assert b.engine == "fast"
+    assert_same(a, b)
+    assert a.nfev == b.nfev
+
+
+def test_law_defined_in_a_function_compiles_in_memory():
+    """Not importable (a notebook cell, a closure): compiled without cache."""
+    @mc.control_law(name="pd-cell", gains={"kp": 60.0, "kd": 15.0},
+                    states=("z",))
+    def pd_cell(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        e = qd - q
+        return arm.gravity(q) + arm.mass(q) @ (k.kp * e + k.kd * (dqd - dq)) \
+            + 0.5 * xc
+
+    @pd_cell.rate
+    def _(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        return -xc + (qd - q)
+
+    kw = dict(disturbance=(0.5, -0.2), t_final=1.5, **TIGHT)
+    a = mc.simulate(pd_cell, **kw)
+    b = mc.simulate(pd_cell, engine="fast", **kw)
+    assert_same(a, b)
+    assert _codegen.kernels(pd_cell).__name__.endswith("_inmemory")
+
+
+def _bad_law(body, name):
+    ns = {"mc": mc, "np": np}
+    exec(f"@mc.control_law(name={name!r}, gains={{'kp': 10.0}})\n"
+         f"def law(t, q, dq, qd, dqd, ddqd, xc, k, arm):\n    {body}\n", ns)
+    return ns["law"]
+
+
+def test_law_numba_cannot_compile_says_why_in_one_line():
+    law = _bad_law("return k.kp * np.array(q.tolist()) - qd",
+                   "uses-strings")
+    with pytest.raises(ValueError) as info:
+        mc.simulate(law, engine="fast", t_final=0.1)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith("law 'uses-strings' cannot be compiled by numba: ")
+    assert msg.endswith("use plain numpy arithmetic on the arguments and "
+                        "the arm methods, or engine='block'")
+    # the block engine still runs it
+    res = mc.simulate(law, t_final=0.1)
+    assert res.engine == "block" and np.all(np.isfinite(res.q))
+    with pytest.raises(ValueError, match="cannot be compiled by numba"):
+        mc.sweep(law, t_final=0.1, progress=False)
+
+
+def test_law_with_the_wrong_torque_length_is_refused():
+    law = _bad_law("return k.kp * (qd[:1] - q[:1])", "one-entry")
+    with pytest.raises(ValueError, match="returns 1 entries, expected one "
+                       "per joint"):
+        mc.simulate(law, engine="fast", t_final=0.1)
+
+
+def test_hand_written_system_is_block_only():
+    import control as ct
+    ins = [f"{s}[{i}]" for s in ("qd", "dqd", "ddqd", "q", "dq")
+           for i in range(2)]
+
+    def out(t, x, u, params):
+        return 50.0 * (u[0:2] - u[6:8]) - 10.0 * u[8:10]
+
+    sys_ = ct.nlsys(None, out, inputs=ins, outputs=["tau[0]", "tau[1]"],
+                    name="mine")
+    try:
+        mc.get_law(sys_)
+    except ValueError as exc:  # pragma: no cover - laws/base.py, reported
+        if "Field names" in str(exc):
+            pytest.skip("a law without gains cannot be built yet (base.py)")
+        raise
+    assert mc.simulate(sys_, t_final=0.1).engine == "block"
+    with pytest.raises(ValueError) as info:
+        mc.simulate(sys_, engine="fast", t_final=0.1)
+    assert "\n" not in str(info.value)
+    assert "hand-written python-control system" in str(info.value)
+    assert "engine='block'" in str(info.value)
+
+
+def test_first_line_of_a_numba_error():
+    exc = RuntimeError("Failed in nopython mode pipeline (step: x)\n"
+                       "\x1b[1mUnknown attribute 'foo' of type array\x1b[0m\n"
+                       "\nFile \"a.py\", line 3:\n")
+    assert _codegen.first_line(exc) == "Unknown attribute 'foo' of type array"

@@ -268,6 +268,12 @@ def compile_law(scenario):
             f"law {law.name!r} cannot be compiled by numba: "
             f"{_codegen.first_line(exc)}; use plain numpy arithmetic on the "
             "arguments and the arm methods, or engine='block'") from None
+    except Exception as exc:  # the law itself failed when evaluated
+        text = str(exc).splitlines()[0] if str(exc) else ""
+        raise LawCompileError(
+            f"law {law.name!r} failed in the fast engine at the initial "
+            f"state: {type(exc).__name__}: {text}; engine='block' shows the "
+            "plain Python error") from None
     if nu != n:
         raise ValueError(
             f"law {law.name!r}: the torque function returns {nu} entries, "
