@@ -26,7 +26,13 @@ _COMMAND_MODULES = (
 )
 
 
-_NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$")
+# Anything that starts with '-' and then neither a letter nor '-' is a value
+# (a negative number, or text the number grammar then refuses with its own
+# message: '-1e-3', '-1+2j', '-.5', '-1_2'); so are '-inf' and '-nan', which
+# the number grammar refuses as not finite.  No option of manipctl starts
+# with '-' and a digit.
+_NEGATIVE_NUMBER = re.compile(r"^-(?![A-Za-z-])|^-(inf|infinity|nan)$",
+                              re.IGNORECASE)
 
 
 class CLIError(ValueError):
@@ -36,8 +42,9 @@ class CLIError(ValueError):
 class _Parser(argparse.ArgumentParser):
     """An ArgumentParser whose errors are one line and exit status 2.
 
-    It also reads ``-1e-3`` as a negative number, not an option (argparse's
-    own pattern knows only ``-1`` and ``-1.5``).
+    It also reads ``-1e-3``, ``-1+2j`` and ``-inf`` as values, not options
+    (argparse's own pattern knows only ``-1`` and ``-1.5``), so that the
+    number grammar, not argparse, says what is wrong with them.
     """
 
     def __init__(self, *args, **kwargs):

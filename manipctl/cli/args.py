@@ -8,13 +8,30 @@ types is ever evaluated.
 from __future__ import annotations
 
 import math
+import re
 
-__all__ = ["parse_float", "parse_gains", "parse_law", "parse_laws",
+__all__ = ["parse_float", "parse_int", "NUMBER_RE", "parse_gains", "parse_law", "parse_laws",
            "add_controller_argument", "law_engines", "numba_available"]
+
+
+#: The one number grammar of every command (ASCII only): an optional sign,
+#: digits with an optional fraction, an optional decimal exponent.  No digit
+#: separators (``1_2``), no non-ASCII digits, no hex, no ``inf``/``nan``.
+NUMBER_RE = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?",
+                       re.ASCII)
+_NON_FINITE_WORDS = re.compile(r"[+-]?(?:inf|infinity|nan)", re.IGNORECASE)
+#: Largest integer option accepted by :func:`parse_int` unless told otherwise.
+INT_LIMIT = 10 ** 6
 
 
 def parse_float(text, name="value"):
     """Parse a finite real number written by a user (never evaluated).
+
+    The grammar is the same for every command and option: an optional sign,
+    ASCII digits with an optional fraction and an optional exponent
+    (``12``, ``-1.5``, ``.5``, ``1e-3``).  Digit separators (``1_2``),
+    non-ASCII digits, hexadecimal and words are refused; ``inf`` and
+    ``nan`` are refused as not finite.
 
     Parameters
     ----------
@@ -32,13 +49,58 @@ def parse_float(text, name="value"):
     ValueError
         If the text is not a plain finite decimal number.
     """
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise ValueError(
-            f"{name} must be a number, got {text!r}") from None
-    if not math.isfinite(value):
+    if isinstance(text, bool):
+        raise ValueError(f"{name} must be a number, got {text!r}")
+    if isinstance(text, (int, float)):
+        text = repr(text)
+    stripped = text.strip() if isinstance(text, str) else None
+    if stripped is not None and _NON_FINITE_WORDS.fullmatch(stripped):
         raise ValueError(f"{name} must be finite, got {text!r}")
+    if stripped is None or not NUMBER_RE.fullmatch(stripped):
+        hint = ""
+        if isinstance(text, str) and "_" in text:
+            hint = " (digit separators '_' are not allowed)"
+        elif isinstance(text, str) and any(c.isdigit() and not c.isascii()
+                                           for c in text):
+            hint = " (only the ASCII digits 0-9 are allowed)"
+        raise ValueError(
+            f"{name} must be a number, got {text!r}{hint}")
+    value = float(stripped)
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {text!r} (too large)")
+    return value
+
+
+def parse_int(text, name="value", *, minimum=1, maximum=INT_LIMIT):
+    """Parse an integer option (same grammar as :func:`parse_float`, no fraction).
+
+    Parameters
+    ----------
+    text : str
+        The text, e.g. ``"4"``.
+    name : str
+        The option, for the message (``"--jobs"``).
+    minimum, maximum : int
+        Bounds, inclusive; the message names them.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    ValueError
+        If the text is not ASCII digits (with an optional sign) or is out of
+        bounds.
+    """
+    stripped = str(text).strip()
+    if not re.fullmatch(r"[+-]?[0-9]+", stripped, re.ASCII) or len(stripped) > 30:
+        raise ValueError(f"{name} must be an integer from {minimum} to {maximum}, "
+                         f"got {text!r}")
+    value = int(stripped)
+    if not minimum <= value <= maximum:
+        raise ValueError(f"{name} must be an integer from {minimum} to {maximum}, "
+                         f"got {text!r}")
     return value
 
 

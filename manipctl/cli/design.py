@@ -41,17 +41,12 @@ import sys
 
 __all__ = ["add_parser", "add_routh_parser", "add_place_parser", "run_routh", "run_place"]
 
-# Accept arguments such as "-1+2j" or "-1e-3" as values, not as option flags:
-# argparse only treats strings matching this pattern as negative numbers.
-_NEGATIVE_VALUE = re.compile(r"^-[\d.]")
-
-
 def _allow_negative_values(parser):
-    # argparse decides "-1+2j" is an option because it is not a plain negative
-    # number; widening its (instance) pattern makes such strings values.  Safe
-    # because these sub-commands define no option that starts with a digit.
+    # The main parser's _Parser already reads '-1+2j', '-1e-3' and '-inf' as
+    # values (one rule for every command, manipctl.cli._NEGATIVE_NUMBER).
+    from . import _NEGATIVE_NUMBER
     if hasattr(parser, "_negative_number_matcher"):
-        parser._negative_number_matcher = _NEGATIVE_VALUE
+        parser._negative_number_matcher = _NEGATIVE_NUMBER
 
 
 def add_routh_parser(subparsers):
@@ -143,7 +138,7 @@ def add_place_parser(subparsers):
                    help="configuration (rad) the model is frozen at (lyapunov; "
                         "default q_d(0) = 0 0.5)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--t-final", type=float, default=10.0, metavar="T",
+    p.add_argument("--t-final", default="10", metavar="T",
                    help="simulated time of the verification run in s (default 10)")
     _allow_negative_values(p)
     p.set_defaults(func=run_place)
@@ -339,7 +334,8 @@ def run_place(args):
                              "(manipctl.laws.base.GAIN_LIMIT): choose poles closer to the "
                              "origin")
     gains = {k: _round_significant(v) for k, v in exact.items()}
-    t_final = float(getattr(args, "t_final", 10.0))
+    from .args import parse_float
+    t_final = parse_float(getattr(args, "t_final", "10"), "--t-final")
     if not (math.isfinite(t_final) and t_final > 0):
         raise ValueError(f"--t-final must be a finite positive number of seconds, got {t_final}")
     shown = ", ".join(f"{k}={v:.12g}" for k, v in gains.items())

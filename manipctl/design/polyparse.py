@@ -70,6 +70,10 @@ __all__ = [
     "MAX_LENGTH",
     "MAX_EXPONENT",
     "MAX_DEPTH",
+    "MAX_DEGREE",
+    "MAX_COEFFICIENTS",
+    "MAX_SYMBOLS",
+    "check_polynomial_size",
 ]
 
 #: Longest accepted input text (characters).
@@ -78,6 +82,13 @@ MAX_LENGTH = 2000
 MAX_EXPONENT = 64
 #: Deepest accepted nesting of parentheses / unary operators.
 MAX_DEPTH = 100
+#: Largest accepted degree of the polynomial after expansion (a nested power
+#: such as ``(s^10)^10`` counts 100), also the largest exponent.
+MAX_DEGREE = MAX_EXPONENT
+#: Most coefficients accepted (separate arguments or one list): degree + 1.
+MAX_COEFFICIENTS = MAX_DEGREE + 1
+#: Most distinct names (symbolic gains) besides the polynomial variable.
+MAX_SYMBOLS = 6
 #: Largest accepted number of monomials of the expanded expression (upper bound).
 MAX_TERMS = 5000
 #: Longest accepted name.
@@ -164,6 +175,9 @@ def _tokenize(text):
             else:
                 if j < n and text[j] == ".":
                     raise _error(text, j, "unexpected '.' after a number")
+                if j < n and text[j] == "_":
+                    raise _error(text, j, f"digit separators '_' are not allowed in a "
+                                          f"number ({text[i:j + 2]!r}...)")
                 tokens.append(_Token(_NUM, num_text, i, _to_rational(num_text, text, i)))
                 i = j
             continue
@@ -253,9 +267,12 @@ class _Parser:
     # Every grammar method returns (expr, terms, degree): upper bounds on the number of
     # monomials and on the total degree of the expanded expression, so that an input such as
     # (a+b+c+d)^60 * (e+f)^60 is refused before sympy.expand spends minutes on it.
-    def check_size(self, tok, terms):
+    def check_size(self, tok, terms, degree=0):
         if terms > MAX_TERMS:
             raise self.fail(tok, f"expression too large to expand (more than {MAX_TERMS} terms)")
+        if degree > MAX_DEGREE:
+            raise self.fail(tok, f"degree after expansion would be up to {degree}: at most "
+                                 f"{MAX_DEGREE} (manipctl.design.polyparse.MAX_DEGREE)")
         return terms
 
     def expr(self):
@@ -296,7 +313,7 @@ class _Parser:
                 value = value * rhs
             else:
                 return value, terms, deg
-            terms, deg = self.check_size(tok, terms * rterms), deg + rdeg
+            terms, deg = self.check_size(tok, terms * rterms, deg + rdeg), deg + rdeg
 
     def unary(self):
         tok = self.tok
@@ -333,7 +350,7 @@ class _Parser:
             k = len(base.free_symbols)
             bound = min(math.comb(e + terms - 1, terms - 1) if terms > 1 else 1,
                         math.comb(e * deg + k, k))
-            return base ** exponent, self.check_size(tok, bound), e * deg
+            return base ** exponent, self.check_size(tok, bound, e * deg), e * deg
         return base, terms, deg
 
     def atom(self):
@@ -555,6 +572,9 @@ def parse_coefficients(items, symbols=None):
     items = list(items)
     if not items:
         raise ValueError("empty coefficient list: expected e.g. '1 12 21 10'")
+    if len(items) > MAX_COEFFICIENTS:
+        raise ValueError(f"{len(items)} coefficients: at most {MAX_COEFFICIENTS} (degree "
+                         f"{MAX_DEGREE}, manipctl.design.polyparse.MAX_COEFFICIENTS)")
     table = _symbol_table(symbols)
     coeffs = []
     for k, item in enumerate(items):
@@ -653,4 +673,39 @@ def parse_polynomial(text, variable="s", symbols=None, *, implicit_multiplicatio
     poly = sympy.Poly(expr, var)
     if poly.is_zero:
         raise ValueError(f"{text!r} is the zero polynomial")
+    check_polynomial_size(poly.all_coeffs(), var)
     return poly
+
+
+def check_polynomial_size(coeffs, variable=None):
+    """Refuse a polynomial beyond the documented limits, naming the limit.
+
+    Parameters
+    ----------
+    coeffs : sequence of sympy.Expr
+        Coefficients, highest power first.
+    variable : sympy.Symbol, optional
+        The polynomial variable (not counted as a symbol).
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    ValueError
+        If the degree exceeds :data:`MAX_DEGREE` or the coefficients hold
+        more than :data:`MAX_SYMBOLS` names.
+    """
+    degree = len(coeffs) - 1
+    if degree > MAX_DEGREE:
+        raise ValueError(f"polynomial of degree {degree}: at most {MAX_DEGREE} "
+                         "(manipctl.design.polyparse.MAX_DEGREE)")
+    names = set()
+    for c in coeffs:
+        names |= {x.name for x in getattr(c, "free_symbols", ())}
+    if variable is not None:
+        names.discard(getattr(variable, "name", str(variable)))
+    if len(names) > MAX_SYMBOLS:
+        raise ValueError(f"{len(names)} symbols ({', '.join(sorted(names))}): at most "
+                         f"{MAX_SYMBOLS} (manipctl.design.polyparse.MAX_SYMBOLS)")

@@ -59,7 +59,31 @@ from fractions import Fraction
 import numpy as np
 import sympy
 
-from .polyparse import parse_number, parse_polynomial
+import time
+
+from .polyparse import (MAX_DEGREE, MAX_SYMBOLS, check_polynomial_size, parse_number,
+                        parse_polynomial)
+
+#: Largest degree of a polynomial with symbolic coefficients (the symbolic
+#: array and its conditions grow too fast beyond it).
+MAX_SYMBOLIC_DEGREE = 6
+#: Largest degree at which a zero first-column entry is handled by the
+#: epsilon method (exact, but its rational functions of epsilon grow fast).
+MAX_EPSILON_DEGREE = 16
+#: Most monomials (over all coefficients) of a symbolic polynomial.
+MAX_SYMBOLIC_TERMS = 24
+#: Bound on degree x total size (bits) of the exact numeric coefficients:
+#: the entries of an exact array grow about linearly in both.
+MAX_EXACT_SIZE = 1_000_000
+#: Work bound of one Routh array (wall-clock seconds of exact arithmetic),
+#: checked between operations: a backstop behind the static limits.
+MAX_WORK_SECONDS = 10.0
+
+
+def _refuse_work(what):
+    raise ValueError(f"the Routh array {what} needs more than {MAX_WORK_SECONDS:g} s of "
+                     "exact arithmetic (manipctl.design.routh.MAX_WORK_SECONDS): refused; "
+                     "use fewer symbols or a lower degree")
 
 __all__ = ["RouthArray", "routh_array", "routh_verdict", "EPSILON"]
 
@@ -346,6 +370,31 @@ class RouthArray:
             coeffs.pop(0)
         if not coeffs:
             raise ValueError("the zero polynomial has no Routh array")
+        check_polynomial_size(coeffs, variable)
+        if len(coeffs) - 1 > MAX_SYMBOLIC_DEGREE and any(c.free_symbols for c in coeffs):
+            raise ValueError(
+                f"symbolic polynomial of degree {len(coeffs) - 1}: a Routh array with "
+                f"symbolic coefficients is limited to degree {MAX_SYMBOLIC_DEGREE} "
+                "(manipctl.design.routh.MAX_SYMBOLIC_DEGREE); substitute numbers for "
+                "some gains")
+        if any(c.free_symbols for c in coeffs):
+            terms = sum(len(sympy.Add.make_args(sympy.expand(c))) for c in coeffs)
+            if terms > MAX_SYMBOLIC_TERMS:
+                raise ValueError(
+                    f"symbolic coefficients with {terms} terms in all: a symbolic Routh "
+                    f"array is limited to {MAX_SYMBOLIC_TERMS} "
+                    "(manipctl.design.routh.MAX_SYMBOLIC_TERMS); substitute numbers "
+                    "for some gains")
+        else:
+            bits = sum(max(abs(c.p).bit_length(), abs(c.q).bit_length())
+                       for c in coeffs if c.is_Rational)
+            if bits * (len(coeffs) - 1) > MAX_EXACT_SIZE:
+                raise ValueError(
+                    f"degree {len(coeffs) - 1} with {bits} bits of exact coefficients: "
+                    f"degree x bits is limited to {MAX_EXACT_SIZE} "
+                    "(manipctl.design.routh.MAX_EXACT_SIZE); give fewer digits or "
+                    "magnitudes closer to 1")
+        self._deadline = time.monotonic() + MAX_WORK_SECONDS
         self.polynomial = sympy.Poly(
             sum(c * variable ** k for k, c in enumerate(reversed(coeffs))), variable)
         self.coefficients = coeffs
@@ -360,6 +409,10 @@ class RouthArray:
         self._analyse()
 
     # -- construction ----------------------------------------------------
+    def _check_work(self):
+        if time.monotonic() > self._deadline:
+            _refuse_work(f"of this degree-{self.degree} polynomial")
+
     def _is_zero(self, x, scale):
         if _exact_is_zero(x):
             return True
@@ -384,6 +437,7 @@ class RouthArray:
                 for j in range(width - 1):
                     value = (b[0] * a[j + 1] - a[0] * b[j + 1]) / b[0]
                     rows[i][j] = value if plain else sympy.cancel(value)
+                    self._check_work()
                 parents = [abs(x) for x in a + b if x.is_number and not x.has(self.epsilon)]
                 scale = max(parents) if parents else 1
             else:
@@ -404,6 +458,14 @@ class RouthArray:
                     row[j] = rows[i - 1][j] * power if power >= 1 else zero
             elif row[0] == 0:
                 # special case 1: zero pivot in a non-zero row -> epsilon
+                if n > MAX_EPSILON_DEGREE:
+                    raise ValueError(
+                        f"the Routh array of this degree-{n} polynomial has a zero first "
+                        f"entry in row {self.variable}^{n - i}; the epsilon method is "
+                        f"limited to degree {MAX_EPSILON_DEGREE} "
+                        "(manipctl.design.routh.MAX_EPSILON_DEGREE): refused (multiplying "
+                        f"by ({self.variable} + 1) keeps the right-half-plane count and "
+                        "often avoids the zero)")
                 n_zeros = next(j for j, x in enumerate(row) if x != 0)
                 self.zero_col_infos.append((i, n_zeros))
                 row[0] = self.epsilon
@@ -433,7 +495,9 @@ class RouthArray:
         self.rhp = self.sign_changes
         # imaginary-axis roots, exactly: common real roots w of Re p(jw) and Im p(jw).
         # When a zero row occurred they are the imaginary-axis roots of A(s).
+        self._check_work()
         self.jw_roots = self._imaginary_axis_roots(self.polynomial)
+        self._check_work()
         self.split = None
         self.notes = []
         jw_from_array = 0
@@ -516,6 +580,7 @@ class RouthArray:
         known = set()  # primitive factors known to be positive
         conds = []
         for idx, x in enumerate(first):
+            self._check_work()
             e = x * lead_sign if lead_sign is not None else x * lead
             if idx == 0 and lead_sign is not None:
                 continue
@@ -794,9 +859,11 @@ class RouthArray:
         [1, 12, 20.166666666666668, 10]
         """
         def num(x):
-            if x.is_Integer:
+            # JSON has no Infinity/NaN: a value beyond a float is given as text
+            if x.is_Integer and abs(x) < 2 ** 1023:
                 return int(x)
-            return float(x)
+            value = float(x)
+            return value if math.isfinite(value) else str(x)
 
         if self.symbolic or any(x.has(self.epsilon) for x in self.first_column):
             first = [str(x) for x in self.first_column]
