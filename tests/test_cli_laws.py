@@ -233,9 +233,6 @@ def test_laws_json(capsys):
         assert ("fast" in i["engines"]) == numba_available()
 
 
-@pytest.mark.xfail(reason="SystemLaw (a law without gains) fails in "
-                   "ControlLaw._gains_class: namedtuple field '_' (laws/base.py)",
-                   raises=ValueError, strict=False)
 def test_a_hand_written_system_is_block_only():
     import control as ct
     sys_ = ct.nlsys(None, lambda t, x, u, p: u[6:8] * 0.0,

@@ -571,16 +571,12 @@ class ControlLaw:
         # type pickles by reference, so it must be importable from the
         # law's module.
         cls = collections.namedtuple(
-            f"{_identifier(self.name)}_gains", self.gain_names or ("_",))
+            f"{_identifier(self.name)}_gains", self.gain_names)
         module = getattr(torque, "__module__", None)
         if module and module in sys.modules:
             cls.__module__ = module
             cls.__qualname__ = f"_{_identifier(self.name)}_Gains"
             setattr(sys.modules[module], cls.__qualname__, cls)
-        if not self.gain_names:
-            base = cls
-            cls = lambda *a: base(0.0)  # noqa: E731 - a law without gains
-            cls._fields = ()
         return cls
 
     def __repr__(self):

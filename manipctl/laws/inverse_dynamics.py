@@ -20,7 +20,7 @@ __all__ = ["inverse_dynamics"]
 
 
 @control_law(name="inverse-dynamics", gains={"kd": 12.0, "kp": 21.0, "ki": 10.0},
-             states=("z",), label="(a) inverse dynamics",
+             states=("z",), label="(a) inverse dynamics + integral",
              description="computed torque with integral action, eq. 2-3")
 def inverse_dynamics(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """Torque of law (a), eq. 2-3."""

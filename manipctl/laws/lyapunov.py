@@ -43,7 +43,7 @@ def slotine_li_terms(q, dq, qd, dqd, ddqd, lam, arm):
 
 
 @control_law(name="lyapunov", gains={"kd": 2.0, "ki": 1.0, "lam": 2.0},
-             states=("dhat",), label="(b) Lyapunov",
+             states=("dhat",), label="(b) Lyapunov + integral estimate",
              description="Slotine-Li law with an integral disturbance estimate, eq. 23")
 def lyapunov(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """Torque of law (b), eq. 23."""
