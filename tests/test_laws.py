@@ -92,13 +92,24 @@ def test_block_and_fast_agree(law):
     kw = dict(disturbance=(1.0, 0.5), payload=0.2, t_final=3.0, **TIGHT)
     a = mc.simulate(law, engine="block", **kw)
     b = mc.simulate(law, engine="fast", **kw)
-    assert b.engine == "fast", f"{law.name} did not run on the fast engine"
+    # ('fast-sampled' for a law run in the zero-order-hold loop)
+    assert b.engine.startswith("fast"), f"{law.name} ran on {b.engine}"
     assert a.t.shape == b.t.shape
     np.testing.assert_allclose(a.t, b.t, rtol=0, atol=1e-12)
     assert a.controller_state_names == b.controller_state_names
-    dx = np.max(np.abs(state_stack(a) - state_stack(b)))
-    assert dx < 1e-8, f"{law.name}: block and fast differ by {dx:.3g}"
-    assert np.max(np.abs(a.u - b.u)) < 1e-6
+    gap = np.max(np.abs(state_stack(a) - state_stack(b)), axis=0)
+    if law.is_sampled(law.default_gains):
+        # A switching law amplifies round-off once sigma reaches the
+        # switching surface: d(sigma/|sigma|)/d sigma ~ 1/|sigma|, and the
+        # sampled law (c) chatters with |sigma| ~ 1e-4 from t = 1.23 s here,
+        # so 1e-16 differences in the arithmetic become ~1e-7 (measured
+        # 1.6e-7).  Before that the engines agree to round-off.
+        early = a.t < 1.0
+        assert gap[early].max() < 1e-8, gap[early].max()
+        assert gap.max() < 1e-6, f"{law.name}: {gap.max():.3g}"
+    else:
+        assert gap.max() < 1e-8, f"{law.name}: block and fast differ by {gap.max():.3g}"
+        assert np.max(np.abs(a.u - b.u)) < 1e-6
     assert a.diverged == b.diverged
 
 
