@@ -1,9 +1,11 @@
 """The baseline a user would write: numpy right-hand side + ``solve_ivp``.
 
-Controller (a) -- inverse dynamics with integral action, eq. 2-3 -- on the
-Table I arm, tracking eq. 22, written from the paper with plain ``np.array``
-operations and deliberately independent of the manipctl package, so the
-benchmark compares the package against code a student would write.
+The paper's controllers -- (a) inverse dynamics with integral action, eq.
+2-3, (b) Lyapunov, (c) discontinuous -- and a user's law (PID plus gravity
+compensation) on the Table I arm, tracking eq. 22, written with plain
+``np.array`` operations and deliberately independent of the manipctl
+package, so the benchmark compares the package against code a student would
+write.
 """
 
 import numpy as np
@@ -119,6 +121,38 @@ def make_rhs(kd=12.0, kp=21.0, ki=10.0, d=(0.0, 0.0)):
     return rhs
 
 
+def make_pid_gravity_rhs(kp=100.0, kd=20.0, ki=5.0, d=(0.0, 0.0)):
+    """Closed-loop right-hand side of PID plus gravity compensation.
+
+    ``u = G(q) + kp (qd - q) + kd (dqd - dq) + ki z``, ``z' = qd - q``: the
+    law of the package's contract example, written as a user would.
+
+    Parameters
+    ----------
+    kp, kd, ki : float
+        Gains.
+    d : sequence of 2 floats
+        Constant torque disturbance in N m.
+
+    Returns
+    -------
+    callable
+        ``rhs(t, x)`` with ``x = (q1, q2, dq1, dq2, z1, z2)``.
+    """
+    d = np.asarray(d, dtype=float)
+
+    def rhs(t, x):
+        q, dq, z = x[0:2], x[2:4], x[4:6]
+        qd = 0.5 * np.array([np.sin(t), np.cos(t)])
+        dqd = 0.5 * np.array([np.cos(t), -np.sin(t)])
+        D, C, G = arm_terms(q, dq)
+        u = G + kp * (qd - q) + kd * (dqd - dq) + ki * z
+        ddq = np.linalg.solve(D, u + d - C @ dq - G)
+        return np.concatenate([dq, ddq, qd - q])
+
+    return rhs
+
+
 def run_baseline(t_final=10.0, rtol=1e-8, atol=1e-10, kd=12.0, kp=21.0,
                  ki=10.0, d=(0.0, 0.0), controller="a"):
     """Simulate a controller with ``solve_ivp`` (RK45) on a 100 Hz grid.
@@ -133,9 +167,10 @@ def run_baseline(t_final=10.0, rtol=1e-8, atol=1e-10, kd=12.0, kp=21.0,
         Gains of eq. 3 (controller (a) only; (b) and (c) use the paper's).
     d : sequence of 2 floats
         Constant torque disturbance in N m.
-    controller : {'a', 'b', 'c'}
+    controller : {'a', 'b', 'c', 'pid'}
         (a) inverse dynamics, (b) Lyapunov, (c) discontinuous with the
-        boundary layer eps = 0.05.
+        boundary layer eps = 0.05, 'pid': PID plus gravity compensation
+        (kp 100, kd 20, ki 5).
 
     Returns
     -------
@@ -149,6 +184,8 @@ def run_baseline(t_final=10.0, rtol=1e-8, atol=1e-10, kd=12.0, kp=21.0,
         rhs, x0 = make_rhs(kd, kp, ki, d), np.zeros(6)
     elif controller == "b":
         rhs, x0 = make_lyapunov_rhs(d=d), np.zeros(6)
+    elif controller == "pid":
+        rhs, x0 = make_pid_gravity_rhs(d=d), np.zeros(6)
     else:
         rhs, x0 = make_lyapunov_rhs(d=d, eps=0.05), np.zeros(4)
     sol = solve_ivp(rhs, (0.0, t_final), x0,

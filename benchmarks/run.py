@@ -3,7 +3,7 @@
 Run from the repository root::
 
     python benchmarks/run.py            # full table (about 1-2 minutes)
-    python benchmarks/run.py --quick    # controller (a) only
+    python benchmarks/run.py --quick    # controller (a) and the user law
 
 In one process it times (minimum of several repeats, after a warm-up that
 loads numba's cache) the baseline of :mod:`baseline` -- a numpy right-hand
@@ -16,6 +16,13 @@ reference, 10 s, from rest, d = 0):
 * ``block``: ``simulate(engine='block')``, the lean block diagram;
 * ``fast``: ``simulate(engine='fast')``, the compiled engine;
 * ``batch``: :func:`manipctl.sim.batch.sweep` of 1000 gain sets, per simulation.
+
+The rows are the paper's three laws and a *user's law*: PID plus gravity
+compensation written in the contract form in this file (not registered, so
+the fast engine compiles it in memory on every run of the benchmark), timed
+against its own numpy + ``solve_ivp`` baseline.  Targets: the fast engine at
+most 0.01 x the baseline for the paper's laws and 0.05 x for the user law;
+a closing block prints each ratio against its target.
 
 It checks that they agree (max abs state difference on the output grid) and
 prints times and ratios to the baseline.  The last line is::
@@ -45,11 +52,29 @@ from manipctl.sim import batch  # noqa: E402
 from baseline import run_baseline  # noqa: E402
 
 TOLERANCES = {"tight": (1e-8, 1e-10), "scipy-default": (1e-3, 1e-6)}
-CASES = [  # label, controller, gains, baseline code
-    ("(a) inverse-dynamics", "inverse-dynamics", None, "a"),
-    ("(b) lyapunov", "lyapunov", None, "b"),
-    ("(c) eps=0.05", "discontinuous", {"eps": 0.05}, "c"),
+
+
+# A user's law, written in the contract form (not registered; compiled by
+# the fast engine like any other law).
+@mc.control_law(name="user-pid-gravity",
+                gains={"kp": 100.0, "kd": 20.0, "ki": 5.0}, states=("z",))
+def user_pid_gravity(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+    """PID plus gravity compensation: the contract example."""
+    return arm.gravity(q) + k.kp * (qd - q) + k.kd * (dqd - dq) + k.ki * xc
+
+
+@user_pid_gravity.rate
+def _(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+    return qd - q
+
+
+CASES = [  # label, controller, gains, baseline code, sweep gains, fast limit
+    ("(a) inverse-dynamics", "inverse-dynamics", None, "a", "kp", 0.01),
+    ("(b) lyapunov", "lyapunov", None, "b", "kd", 0.01),
+    ("(c) eps=0.05", "discontinuous", {"eps": 0.05}, "c", "kd", 0.01),
+    ("user PID + gravity", user_pid_gravity, None, "pid", "kp", 0.05),
 ]
+SWEEP_RANGES = {"kp": (18.0, 24.0), "kd": (1.5, 2.5)}
 
 
 def best_of(fn, repeats):
@@ -80,8 +105,8 @@ def run_naive(controller, gains, rtol, atol):
 
     Parameters
     ----------
-    controller : str
-        Controller name.
+    controller : str or ControlLaw
+        Controller name or law.
     gains : dict or None
         Gain overrides.
     rtol, atol : float
@@ -92,7 +117,7 @@ def run_naive(controller, gains, rtol, atol):
     t : ndarray
     x : ndarray, shape (k, N)
     """
-    ctrl = mc.make_controller(controller, gains)
+    ctrl = mc.get_law(controller).system(gains)
     sys_ = ct.interconnect(
         [mc.reference_system(), mc.arm_system(), ctrl],
         inputs=["d[0]", "d[1]"],
@@ -138,7 +163,8 @@ def main(argv=None):
     """
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true",
-                        help="controller (a) at the tight tolerance only")
+                        help="controller (a) and the user law at the tight "
+                        "tolerance only")
     parser.add_argument("--batch-size", type=int, default=1000,
                         help="gain sets in the batch sweep (default 1000)")
     args = parser.parse_args(argv)
@@ -151,11 +177,15 @@ def main(argv=None):
     batch.sweep(gains={"kp": [21.0, 22.0]}, t_final=0.05, progress=False)
     print(f"warm-up (numba cache load or first compile): "
           f"{time.perf_counter() - t0:.2f} s")
-    print(f"numba: {mc.sim.fast.HAVE_NUMBA if hasattr(mc, 'fast') else 'n/a'}, "
+    print(f"numba: {mc.sim.fast.HAVE_NUMBA}, "
           f"python-control {ct.__version__}, cores {os.cpu_count()}")
 
-    cases = CASES[:1] if quick else CASES
+    cases = CASES[:1] + CASES[-1:] if quick else CASES
     tols = {"tight": TOLERANCES["tight"]} if quick else TOLERANCES
+    t0 = time.perf_counter()
+    mc.simulate(user_pid_gravity, engine="fast", t_final=0.05)
+    print(f"user law compiled (in memory, defined in __main__): "
+          f"{time.perf_counter() - t0:.1f} s")
     header = (f"{'closed loop':22s} {'tol':14s} {'baseline':>9s} "
               f"{'naive':>7s} {'block':>7s} {'fast':>7s} {'batch':>8s}   "
               f"{'dx block':>8s} {'dx fast':>8s} {'dx batch':>8s}")
@@ -165,8 +195,13 @@ def main(argv=None):
     print("-" * len(header))
     ok = True
     headline = None
-    kp = np.linspace(18.0, 24.0, args.batch_size)
-    for label, controller, gains, code in cases:
+    fast_ratios = []
+    for label, controller, gains, code, sweep_gain, limit in cases:
+        sweep_gains = dict(gains or {})
+        lo, hi = SWEEP_RANGES[sweep_gain]
+        sweep_gains[sweep_gain] = np.linspace(lo, hi, args.batch_size)
+        if controller is user_pid_gravity:
+            sweep_gains["kp"] = np.linspace(90.0, 110.0, args.batch_size)
         for tname, (rtol, atol) in tols.items():
             tb, (tt, xb, _) = best_of(
                 lambda: run_baseline(rtol=rtol, atol=atol, controller=code),
@@ -178,13 +213,6 @@ def main(argv=None):
             tf, rf = best_of(lambda: mc.simulate(
                 controller, gains, rtol=rtol, atol=atol, engine="fast"),
                 rep_fast)
-            if gains is None and controller == "inverse-dynamics":
-                sweep_gains = {"kp": kp}
-            elif controller == "lyapunov":
-                sweep_gains = {"kd": np.linspace(1.5, 2.5, args.batch_size)}
-            else:
-                sweep_gains = {"kd": np.linspace(1.5, 2.5, args.batch_size),
-                               "eps": [0.05]}
             ts, rs = best_of(lambda: batch.sweep(
                 controller, gains=sweep_gains, rtol=rtol, atol=atol,
                 progress=False), rep_batch)
@@ -197,12 +225,14 @@ def main(argv=None):
             single = mc.simulate(controller, g_i, rtol=rtol, atol=atol,
                                  engine="fast")
             dxs = np.max(np.abs(states(single) - rs.x[i]))
-            limit = 1e-6 if tname == "tight" else 1e-2
-            if max(dxb, dxf) > limit or dxs > 1e-12:
+            tol_limit = 1e-6 if tname == "tight" else 1e-2
+            if max(dxb, dxf) > tol_limit or dxs > 1e-12:
                 ok = False
             print(f"{label:22s} {tname:14s} {1e3 * tb:9.2f} "
                   f"{tn / tb:7.2f} {tk / tb:7.3f} {tf / tb:7.4f} "
                   f"{tper / tb:8.5f}   {dxb:8.1e} {dxf:8.1e} {dxs:8.1e}")
+            if tname == "tight":
+                fast_ratios.append((label, tf / tb, limit))
             if controller == "inverse-dynamics" and tname == "tight":
                 headline = (tb, tk, tf, tper)
 
@@ -224,6 +254,11 @@ def main(argv=None):
           f"block {1e3 * tk:.1f} ms, fast {1e3 * tf:.2f} ms, "
           f"batch {1e3 * tper:.3f} ms per simulation "
           f"(fast: baseline/{tb / tf:.0f}, batch: baseline/{tb / tper:.0f})")
+    print()
+    print("fast engine / baseline at rtol 1e-8 (target in brackets):")
+    for label, ratio, limit in fast_ratios:
+        verdict = "ok" if ratio <= limit else "ABOVE TARGET"
+        print(f"  {label:22s} {ratio:.4f}  (<= {limit:g})  {verdict}")
     if not ok:
         print("WARNING: an agreement check failed (see the dx columns)")
     print(f"ratios: block={tk / tb:.3f} fast={tf / tb:.4f} "

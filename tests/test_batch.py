@@ -179,3 +179,16 @@ def test_sweep_any_registered_law_by_its_gain_names():
     with pytest.raises(ValueError, match="unknown gain"):
         batch.sweep("pid-gravity", gains={"lam": [1.0]}, t_final=0.1,
                     progress=False)
+
+
+def test_sweep_an_unregistered_user_law():
+    @mc.control_law(name="sweep-user-pd", gains={"kp": 80.0, "kd": 18.0})
+    def user_pd(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        return arm.gravity(q) + k.kp * (qd - q) + k.kd * (dqd - dq)
+
+    res = batch.sweep(user_pd, gains={"kp": [60.0, 90.0]}, t_final=0.5,
+                      progress=False)
+    assert res.controller == "sweep-user-pd" and res.law is user_pd
+    one = mc.simulate(user_pd, {"kp": 90.0}, t_final=0.5, engine="fast")
+    np.testing.assert_array_equal(states(one), res.x[1])
+    assert res.scenario(1).gains == {"kp": 90.0, "kd": 18.0}

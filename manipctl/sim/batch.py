@@ -323,6 +323,14 @@ class SweepResult:
 # Running
 # ---------------------------------------------------------------------------
 
+def _registered(law):
+    """True if `law` is the registered law of its name (picklable by name)."""
+    try:
+        return get_law(law.name) is law
+    except ValueError:
+        return False
+
+
 def _law_kernels(law):
     """The compiled kernels of `law` (a law object or a registered name)."""
     from .fast import _codegen  # noqa: PLC0415 - the engine's compiler
@@ -557,7 +565,7 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     for count, text in warned.values():
         warnings.warn(f"{count} of {n_run} {law.name} runs: {text}",
                       ManipctlWarning, stacklevel=2)
-    law_ref = law.name if get_law(law.name) is law else law
+    law_ref = law.name if _registered(law) else law
 
     t_out = base.t_eval
     nt = t_out.size
