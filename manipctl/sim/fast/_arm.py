@@ -84,7 +84,7 @@ if HAVE_NUMBA:
     from numba.extending import overload_method, register_jitable
 
     for _f in KERNELS:
-        register_jitable(_f)
+        register_jitable(inline="always")(_f)
 
     def _small_products():
         """Matrix-vector products of small operands without a BLAS call.
@@ -184,7 +184,8 @@ if HAVE_NUMBA:
         return ns["typer"]
 
     for _name, _fn in _METHODS.items():
-        overload_method(TwoLinkArmType, _name)(_typer(_fn))
+        overload_method(TwoLinkArmType, _name, inline="always")(
+            _typer(_fn))
 else:  # pragma: no cover - without numba
     class TwoLinkArm:
         """The 2-link arm from its constants (pure-Python fallback).

@@ -184,8 +184,8 @@ def _source(law, where):
         " inline=inline)",
         "",
         "",
-        "law_torque = jit(cache=False)(_law.torque)",
-        "law_rate = jit(cache=False)(_law.rate_function) if "
+        "law_torque = jit(cache=False, inline=True)(_law.torque)",
+        "law_rate = jit(cache=False, inline=True)(_law.rate_function) if "
         "_law.rate_function is not None else no_rate",
         "_Gains = type(_law.gains_tuple(_law.default_gains))",
         "",
@@ -207,7 +207,7 @@ def _make_jitable(helpers):
     from numba.extending import register_jitable
     for fn in helpers:
         if fn not in _JITABLE:
-            register_jitable(fn)
+            register_jitable(inline="always")(fn)
             _JITABLE.add(fn)
 
 

@@ -159,7 +159,7 @@ def dense(t, t_old, h, y_old, Q, n, out):
                                  + Q[i, 3] * p4)
 
 
-@jit(cache=False)
+@jit(cache=False, inline=True)
 def no_rate(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """The rate function of a law without states: nothing."""
     return np.empty(0)

@@ -33,7 +33,7 @@ def _setup(P, L):
     return model, plant, _gains(P)
 
 
-@_jit()
+@_jit(inline=True)
 def _law(P, L, model, k, t, y, W, XC, with_rate, out):
     """The law at (t, y): torque into W[5]; with_rate, d xc/dt into out."""
     n = L[0]
@@ -89,7 +89,7 @@ def _probe(P, L, t, y, tau, dx):
     return nu, nr
 
 
-@_jit()
+@_jit(inline=True)
 def _rhs(P, L, model, plant, k, held, t, y, W, XC, out):
     """Closed-loop right-hand side (arm, then controller states) into out."""
     n = L[0]
@@ -221,20 +221,26 @@ def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
             # stages
             for i in range(n):
                 K[0, i] = f[i]
-            for s in range(1, 6):
-                for i in range(n):
-                    acc = 0.0
-                    for r in range(s):
-                        acc += K[r, i] * A[s, r]
-                    tmp[i] = y[i] + acc * h
-                _rhs(P, L, model, plant, k, held, t + C[s] * h, tmp, W, XC,
-                     K[s])
-            for i in range(n):
-                acc = 0.0
-                for r in range(6):
-                    acc += K[r, i] * B[r]
-                y_new[i] = y[i] + h * acc
-            _rhs(P, L, model, plant, k, held, t + h, y_new, W, XC, K[6])
+            # stages 1-5, then the 5th-order solution and its derivative
+            # (one call site of the inlined right-hand side)
+            for s in range(1, 7):
+                if s < 6:
+                    for i in range(n):
+                        acc = 0.0
+                        for r in range(s):
+                            acc += K[r, i] * A[s, r]
+                        tmp[i] = y[i] + acc * h
+                    ts = t + C[s] * h
+                    arg = tmp
+                else:
+                    for i in range(n):
+                        acc = 0.0
+                        for r in range(6):
+                            acc += K[r, i] * B[r]
+                        y_new[i] = y[i] + h * acc
+                    ts = t + h
+                    arg = y_new
+                _rhs(P, L, model, plant, k, held, ts, arg, W, XC, K[s])
             nfev += 6
             for i in range(n):
                 acc = 0.0
