@@ -5,7 +5,7 @@ from numbers import Real
 
 import numpy as np
 
-__all__ = ["LIMITS", "real_number", "real_vector"]
+__all__ = ["LIMITS", "real_number", "real_vector", "float_array", "complex_number"]
 
 
 #: Largest magnitudes accepted: far beyond anything physical for this arm,
@@ -48,6 +48,71 @@ def real_number(name, value, *, positive=False, nonneg=False, limit=None):
     if limit is not None and abs(value) > limit:
         raise ValueError(f"{name} = {value:g} is too large: at most {limit:g}")
     return value
+
+
+def float_array(name, value, what="real numbers"):
+    """`value` as a float array of any shape, refusing what is not real.
+
+    Complex entries (even with zero imaginary part: a complex array is
+    never silently made real), booleans, strings and objects are a
+    TypeError; an integer too large for a float is a ValueError (never an
+    ``OverflowError``).  Shape and finiteness are the caller's to check.
+
+    Parameters
+    ----------
+    name : str
+        What the array is, for the message.
+    value : array_like
+        The user's value.
+    what : str
+        What the entries must be, for the message.
+
+    Returns
+    -------
+    ndarray of float
+    """
+    if isinstance(value, (str, bytes)):
+        raise TypeError(f"{name} must be {what}, got {value!r}")
+    try:
+        raw = np.asarray(value)
+    except (OverflowError, ValueError):
+        raw = np.asarray(value, dtype=object) if not isinstance(value, np.ndarray) \
+            else value
+    except TypeError:
+        raise TypeError(f"{name} must be {what}, got {value!r}") from None
+    if np.iscomplexobj(raw) or raw.dtype == bool or raw.dtype.kind in "USV" or any(
+            isinstance(v, (complex, np.complexfloating, bool, np.bool_, str, bytes))
+            for v in (raw.ravel().tolist() if raw.dtype == object else ())):
+        raise TypeError(f"{name} must be {what}, got {value!r}")
+    try:
+        return np.asarray(value, dtype=float)
+    except OverflowError:
+        raise ValueError(f"{name} has an entry too large to be a float") from None
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be {what}, got {value!r}") from None
+
+
+def complex_number(name, value):
+    """`value` as a Python complex, refusing bools, text and overflow.
+
+    Parameters
+    ----------
+    name : str
+        What the number is, for the message.
+    value : object
+        The user's value (a real or complex number).
+
+    Returns
+    -------
+    complex
+    """
+    from numbers import Number
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (Number, np.number)):
+        raise TypeError(f"{name} ({value!r}) is not a number")
+    try:
+        return complex(value)
+    except OverflowError:
+        raise ValueError(f"{name} is too large to be a float") from None
 
 
 def real_vector(name, value, n):

@@ -258,7 +258,7 @@ def run_routh(args):
             out["conditions"] = d["conditions"]
         elif r.jw:
             out["jw_roots"] = d["jw_roots"]
-        print(json.dumps(out))
+        print(json.dumps(out, allow_nan=False))
     else:
         print(r)
     return 0

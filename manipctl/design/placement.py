@@ -78,9 +78,8 @@ def _as_complex_list(poles, name="poles"):
         raise TypeError(f"{name} must be a sequence of numbers") from exc
     out = []
     for k, p in enumerate(items):
-        if isinstance(p, (bool, np.bool_)) or not isinstance(p, (numbers.Number, np.number)):
-            raise TypeError(f"pole {k + 1} ({p!r}) is not a number")
-        z = complex(p)
+        from .._validate import complex_number
+        z = complex_number(f"pole {k + 1}", p)
         if not (math.isfinite(z.real) and math.isfinite(z.imag)):
             raise ValueError(f"pole {k + 1} ({p}) is not finite")
         out.append(z)
@@ -208,7 +207,9 @@ def poles_from_gains(kd, kp, ki):
     >>> np.round(poles_from_gains(12, 21, 10).real, 6)
     array([-10.,  -1.,  -1.])
     """
-    coeffs = [1.0, float(kd), float(kp), float(ki)]
+    from .._validate import real_number
+    coeffs = [1.0] + [real_number(n, v) if not isinstance(v, float) else v
+                      for n, v in (("kd", kd), ("kp", kp), ("ki", ki))]
     if not all(math.isfinite(c) for c in coeffs):
         raise ValueError(f"gains must be finite, got kd={kd}, kp={kp}, ki={ki}")
     roots = np.roots(coeffs).astype(complex)
@@ -226,9 +227,13 @@ def _pair_from_zeta_wn(zeta, wn):
 
 
 def _positive(name, value):
+    from .._validate import real_number
     if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.floating, np.integer)):
         raise TypeError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
+    try:
+        value = real_number(name, value)
+    except ValueError:
+        value = math.nan   # not finite: the message below
     if not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a finite positive number, got {value}")
     return value
@@ -768,7 +773,11 @@ def verify_gains(kd, kp, ki, *, simulate=True, t_final=10.0, disturbance=(0.0, 0
     (True, 'stable')
     """
     from .routh import routh_array
-    vals = [float(kd), float(kp), float(ki)]
+    from .._validate import real_number
+    try:
+        vals = [real_number(n, v) for n, v in (("kd", kd), ("kp", kp), ("ki", ki))]
+    except ValueError:
+        vals = [math.nan]
     if not all(math.isfinite(v) for v in vals):
         raise ValueError(f"gains must be finite, got kd={kd}, kp={kp}, ki={ki}")
     gains = {"kd": vals[0], "kp": vals[1], "ki": vals[2]}

@@ -142,11 +142,10 @@ def _exact_number(value, index):
         if not math.isfinite(x):
             raise ValueError(f"coefficient {index} is not finite ({x})")
         return sympy.Rational(repr(x))
-    if isinstance(value, numbers.Complex):
-        if complex(value).imag != 0:
-            raise ValueError(f"coefficient {index} is complex ({value}); "
-                             "a Routh array needs real coefficients")
-        return _exact_number(complex(value).real, index)
+    if isinstance(value, (numbers.Complex, np.complexfloating)):
+        # never silently made real, even with a zero imaginary part
+        raise ValueError(f"coefficient {index} is complex ({value}); "
+                         "a Routh array needs real coefficients")
     raise TypeError(f"coefficient {index} has unsupported type {type(value).__name__}")
 
 

@@ -61,9 +61,10 @@ def _int(name, value, minimum):
 
 
 def _positive(name, value):
+    from .._validate import real_number
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise TypeError(f"{name} must be a real number, got {value!r}")
-    value = float(value)
+    value = real_number(name, value)  # huge ints: ValueError, not OverflowError
     if not (math.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be positive and finite, got {value}")
     return value
@@ -205,8 +206,9 @@ def exactness_check(delta=(0.2, -0.1), gains=None, reference=None,
     ref = as_reference(reference)
     delta = _vec2("delta", delta)
     try:
-        e0 = np.asarray(initial_error, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
+        from .._validate import float_array
+        e0 = float_array("initial_error", initial_error).reshape(-1)
+    except TypeError:
         raise TypeError(f"initial_error must be 4 numbers, got "
                         f"{initial_error!r}") from None
     if e0.shape != (4,) or not np.all(np.isfinite(e0)):

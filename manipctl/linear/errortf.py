@@ -61,9 +61,10 @@ PAPER_GAINS = {"kd": 12.0, "kp": 21.0, "ki": 10.0}
 
 
 def _gain(name, value, limit=None):
+    from .._validate import real_number
     if isinstance(value, bool) or not isinstance(value, Real):
         raise TypeError(f"gain {name} must be a real number, got {value!r}")
-    value = float(value)
+    value = real_number(f"gain {name}", value)  # huge ints: ValueError
     if not math.isfinite(value):
         raise ValueError(f"gain {name} must be finite, got {value}")
     if limit is not None and abs(value) > limit:
@@ -877,7 +878,8 @@ def error_frequency_response(kd=12.0, kp=21.0, ki=10.0, omega=None):
     """
     if omega is None:
         omega = np.logspace(-2, 2, 400)
-    omega = np.asarray(omega, dtype=float).reshape(-1)
+    from .._validate import float_array
+    omega = float_array("omega", omega).reshape(-1)
     if omega.size == 0 or not np.all(np.isfinite(omega)) or np.any(omega < 0):
         raise ValueError("omega must be a non-empty array of finite, "
                          "non-negative frequencies")

@@ -27,7 +27,10 @@ import warnings
 
 import control as ct
 import numpy as np
+
 from scipy.optimize import linear_sum_assignment
+
+from .._validate import float_array
 
 from ..model.two_link import ArmParams, mass_matrix
 from ..sim.block import closed_loop
@@ -83,8 +86,8 @@ def _q_star(q_star):
     if q_star is None:
         return default_q_star()
     try:
-        q = np.asarray(q_star, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
+        q = float_array("q_star", q_star).reshape(-1)
+    except TypeError:
         raise TypeError(f"q_star must be 2 real numbers, got {q_star!r}") \
             from None
     if q.shape != (2,) or not np.all(np.isfinite(q)):
@@ -94,8 +97,8 @@ def _q_star(q_star):
 
 def _vec2(name, value):
     try:
-        v = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
+        v = float_array(name, value).reshape(-1)
+    except TypeError:
         raise TypeError(f"{name} must be 2 real numbers, got {value!r}") \
             from None
     if v.shape != (2,) or not np.all(np.isfinite(v)):
@@ -114,8 +117,8 @@ def _frozen_mass_matrix(q_star=None, model=None):
     """
     if model is not None and not isinstance(model, ArmParams):
         try:
-            d = np.asarray(model, dtype=float)
-        except (TypeError, ValueError):
+            d = float_array("model", model)
+        except TypeError:
             raise TypeError(f"model must be an ArmParams or a 2x2 mass matrix, got "
                             f"{type(model).__name__}") from None
         if d.shape != (2, 2) or not np.all(np.isfinite(d)):

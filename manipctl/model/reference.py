@@ -297,9 +297,8 @@ class QuinticMove(Reference):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real):
                 raise TypeError(f"{name} must be a real number, got {value!r}")
-            if not math.isfinite(value):
-                raise ValueError(f"{name} must be finite, got {value}")
-            object.__setattr__(self, name, float(value))
+            from .._validate import real_number
+            object.__setattr__(self, name, real_number(name, value))
         if self.duration <= 0:
             raise ValueError(
                 f"duration must be positive, got {self.duration}")

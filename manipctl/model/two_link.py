@@ -118,7 +118,10 @@ class ArmParams:
                 raise TypeError(
                     f"arm parameter {field.name} must be a real number, "
                     f"got {type(value).__name__}")
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:   # a huge int: a clear ValueError
+                value = math.inf
             if not math.isfinite(value):
                 raise ValueError(
                     f"arm parameter {field.name} must be finite, got {value}")
@@ -338,12 +341,8 @@ def _check_params(params):
 
 
 def _vec2(name, value):
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise TypeError(
-            f"{name} must be a sequence of 2 real numbers, got {value!r}"
-        ) from None
+    from .._validate import float_array
+    arr = float_array(name, value, "a sequence of 2 real numbers")
     if arr.shape != (2,):
         raise ValueError(
             f"{name} must have shape (2,), got shape {arr.shape}")

@@ -225,7 +225,8 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
                 f"exceeds {MAX_OUTPUT_POINTS:g} points: pass a coarser t_eval")
         t_eval = output_times(t_final)
     else:
-        t_eval = np.asarray(t_eval, dtype=float).reshape(-1)
+        from .._validate import float_array
+        t_eval = float_array("t_eval", t_eval).reshape(-1)
         if t_eval.size == 0 or not np.all(np.isfinite(t_eval)) \
                 or np.any(np.diff(t_eval) <= 0) or t_eval[0] < 0 \
                 or t_eval[-1] > t_final:
