@@ -12,37 +12,6 @@ Typical use::
     res.plot()
 """
 
-from .model.two_link import (ArmParams, coriolis_matrix, forward_dynamics,
-                  forward_kinematics, gravity, inverse_dynamics,
-                  kinetic_energy, mass_matrix, potential_energy, total_energy)
-from .model.planar import PlanarArm, planar_arm
-from .sim.block import (LeanInterconnect, acceleration_disturbance,
-                     arm_system, closed_loop, connection_table,
-                     lean_interconnect, reference_system)
-from .laws import (CONTROLLERS, DEFAULT_GAINS, ControlLaw, available_laws,
-                   control_law, get_law, load_law, make_controller,
-                   register as register_law, validate_gains)
-from .model.reference import (QuinticMove, Reference, SetPoint, Sinusoid,
-                        paper_reference)
-from .sim.free_motion import simulate_free
-from .errors import ManipctlWarning, SimulationError
-from .sim.result import SimulationResult, load_result
-from .sim.engine import ENGINES, simulate
-from .sim.scenario import Scenario, make_scenario
-
-from . import design
-from . import linear
-from . import reproduce
-from .design import (RouthArray, gains_from_poles,
-                     lyapunov_gains_from_poles, parse_polynomial,
-                     plot_stability_region, poles_from_spec, routh_array,
-                     verify_gains)
-from .linear import (FinalValue, error_final_value, error_ss, error_tf,
-                     error_tf_mimo, exactness_check, final_value,
-                     harmonic_residual_check, linearization_check,
-                     lyapunov_check, lyapunov_linear_model, lyapunov_tf,
-                     predict_residual)
-
 __version__ = "0.1.0"
 
 __all__ = [
@@ -69,11 +38,54 @@ __all__ = [
 __all__ += ["sweep", "stability_map", "plot_stability_map",
             "SweepResult", "StabilityMap"]
 
-# The compiled engines import numba (about half a second): load them only
-# when first used, so `import manipctl` stays quick for teaching.
+# `import manipctl` (and so `manipctl --help`, whose module lives in this
+# package) imports nothing heavy: the public names below load on first use
+# (PEP 562).  The first name asked for loads them all at once, exactly as an
+# eager import would (the analysis layer then declares the paper laws'
+# linear models); the compiled engines (numba) load only when used.
 _LAZY = {"sweep": "batch", "stability_map": "batch",
          "plot_stability_map": "batch", "SweepResult": "batch",
          "StabilityMap": "batch"}
+_loaded = False
+
+
+def _load_all():
+    """Import every public name of the package (once)."""
+    global _loaded
+    if not _loaded:
+        _loaded = True  # a module that reads manipctl.X while loading
+        from .model.two_link import (ArmParams, coriolis_matrix, forward_dynamics,
+                          forward_kinematics, gravity, inverse_dynamics,
+                          kinetic_energy, mass_matrix, potential_energy, total_energy)
+        from .model.planar import PlanarArm, planar_arm
+        from .sim.block import (LeanInterconnect, acceleration_disturbance,
+                             arm_system, closed_loop, connection_table,
+                             lean_interconnect, reference_system)
+        from .laws import (CONTROLLERS, DEFAULT_GAINS, ControlLaw, available_laws,
+                           control_law, get_law, load_law, make_controller,
+                           register as register_law, validate_gains)
+        from .model.reference import (QuinticMove, Reference, SetPoint, Sinusoid,
+                                paper_reference)
+        from .sim.free_motion import simulate_free
+        from .errors import ManipctlWarning, SimulationError
+        from .sim.result import SimulationResult, load_result
+        from .sim.engine import ENGINES, simulate
+        from .sim.scenario import Scenario, make_scenario
+
+        from . import design
+        from . import linear
+        from . import reproduce
+        from .design import (RouthArray, gains_from_poles,
+                             lyapunov_gains_from_poles, parse_polynomial,
+                             plot_stability_region, poles_from_spec, routh_array,
+                             verify_gains)
+        from .linear import (FinalValue, error_final_value, error_ss, error_tf,
+                             error_tf_mimo, exactness_check, final_value,
+                             harmonic_residual_check, linearization_check,
+                             lyapunov_check, lyapunov_linear_model, lyapunov_tf,
+                             predict_residual)
+        globals().update({k: v for k, v in locals().items()
+                          if not k.startswith("_")})
 
 
 def __getattr__(name):
@@ -81,5 +93,18 @@ def __getattr__(name):
     if name in _LAZY:
         module = importlib.import_module(f".sim.{_LAZY[name]}", __name__)
         return getattr(module, name)
+    if name.startswith("__"):
+        raise AttributeError(f"module 'manipctl' has no attribute {name!r}")
+    _load_all()
+    if name in globals():
+        return globals()[name]
+    try:
+        return importlib.import_module(f".{name}", __name__)
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__name__}.{name}":
+            raise
     raise AttributeError(f"module 'manipctl' has no attribute {name!r}")
 
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -70,7 +70,7 @@ def _reference_run(t_final, gains):
 
 def _read_csv(path):
     with open(path) as fh:
-        rows = list(csv.reader(fh))
+        rows = [r for r in csv.reader(fh) if not r[0].startswith("#")]
     return rows[0], np.array(rows[1:], dtype=float)
 
 

@@ -25,7 +25,7 @@ def test_simulate_csv_and_plot(tmp_path):
     assert "max |error| over the last 2 s" in p.stdout
     assert "peak |u|" in p.stdout
     with open(out_csv) as fh:
-        rows = list(csv.reader(fh))
+        rows = [r for r in csv.reader(fh) if not r[0].startswith("#")]
     assert rows[0] == ["t", "q1", "q2", "dq1", "dq2", "q1_des", "q2_des",
                        "u1", "u2", "dhat1", "dhat2"]
     data = np.array(rows[1:], dtype=float)
@@ -42,7 +42,8 @@ def test_simulate_row_count_non_integer_horizon(tmp_path):
     out = tmp_path / "a.csv"
     p = run_cli("simulate", "--t-final", "0.255", "--csv", str(out))
     assert p.returncode == 0, p.stderr
-    lines = out.read_text().splitlines()
+    lines = [ln for ln in out.read_text().splitlines()
+             if not ln.startswith("#")]
     assert lines[0].endswith("z1,z2")
     assert len(lines) == 1 + 26 + 1  # header, t = 0..0.25 step 0.01, final
     assert float(lines[-1].split(",")[0]) == pytest.approx(0.255)

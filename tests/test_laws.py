@@ -174,7 +174,7 @@ def test_cli_runs_it(law, tmp_path, capsys):
     assert status == 0, captured.err
     assert law.name in captured.out
     with open(out) as fh:
-        rows = list(csv.reader(fh))
+        rows = [r for r in csv.reader(fh) if not r[0].startswith("#")]
     header, ns = rows[0], law.n_states(2)
     assert header[:9] == ["t", "q1", "q2", "dq1", "dq2", "q1_des", "q2_des",
                           "u1", "u2"]

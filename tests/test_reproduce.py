@@ -56,7 +56,21 @@ def quick_run(tmp_path_factory):
 
 def read_csv(path):
     with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
+        return list(csv.DictReader(ln for ln in fh if not ln.startswith("#")))
+
+
+def without_provenance(path):
+    """A file's bytes without what legitimately differs between runs: the
+    provenance (command line, commit) of the CSVs and results.json."""
+    data = path.read_bytes()
+    if path.suffix == ".csv":
+        return b"".join(ln for ln in data.splitlines(keepends=True)
+                        if not ln.startswith(b"#"))
+    if path.name == "results.json":
+        doc = json.loads(data)
+        doc.pop("provenance", None)
+        return json.dumps(doc, sort_keys=True).encode()
+    return data
 
 
 # -- the quick run ------------------------------------------------------------
@@ -166,7 +180,8 @@ def test_second_run_identical_in_place_and_independent_of_jobs(quick_run,
     assert (out / "figures" / "mine.png").read_bytes() == b"not a png"
     first = quick_run["out"]
     for rel in sorted(expected_files()):
-        assert (out / rel).read_bytes() == (first / rel).read_bytes(), rel
+        assert without_provenance(out / rel) == \
+            without_provenance(first / rel), rel
 
 
 # -- bad input ------------------------------------------------------------------
@@ -675,7 +690,8 @@ def test_extra_laws_leave_the_paper_output_unchanged(extra_run, quick_run):
                 assert (a / (stem + ext)).read_bytes() == \
                     (b / (stem + ext)).read_bytes(), stem
     for name in ("linear-checks.csv", "errata.md"):
-        assert (a / name).read_text() == (b / name).read_text(), name
+        assert without_provenance(a / name) == without_provenance(b / name), \
+            name
     rows_a, rows_b = read_csv(a / "metrics.csv"), read_csv(b / "metrics.csv")
     assert rows_b[:len(rows_a)] == rows_a
     stab_a, stab_b = read_csv(a / "stability.csv"), read_csv(b / "stability.csv")

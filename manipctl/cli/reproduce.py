@@ -5,6 +5,12 @@ from __future__ import annotations
 import sys
 
 from .args import add_controller_argument, parse_float, parse_laws
+from .options import (add_engine_argument, announce_compile, apply_config,
+                      parse_links, parse_vector)
+
+#: Default output folder (= manipctl.reproduce.run.DEFAULT_OUT, kept here so
+#: that ``--help`` imports nothing heavy; a test checks they agree).
+DEFAULT_OUT = "manipctl-output"
 
 __all__ = ["add_parser", "parse_jobs", "run"]
 
@@ -57,7 +63,6 @@ def add_parser(subparsers):
     -------
     argparse.ArgumentParser
     """
-    from ..reproduce.run import DEFAULT_OUT
     p = subparsers.add_parser(
         "reproduce", help="regenerate the paper's evaluation into a folder",
         description="Run the paper's three controllers, and any law named "
@@ -68,20 +73,32 @@ def add_parser(subparsers):
                     "linear-analysis checks, Routh verdicts, an errata page, "
                     "arm animations and an index.md. An existing folder is "
                     "updated in place; nothing in it is deleted.")
-    p.add_argument("--out", metavar="DIR", default=DEFAULT_OUT,
+    p.add_argument("--out", metavar="DIR", default=None,
                    help=f"output folder (default {DEFAULT_OUT}/)")
-    p.add_argument("--quick", action="store_true",
+    p.add_argument("--quick", action="store_true", default=None,
                    help="short horizons, for smoke tests")
-    p.add_argument("--jobs", metavar="N", default="1",
+    p.add_argument("--jobs", metavar="N", default=None,
                    help="parallel worker processes (default 1; the output "
                         "does not depend on it)")
-    p.add_argument("--disturbance", nargs=2, metavar=("D1", "D2"),
-                   default=["1", "0.5"],
+    add_engine_argument(p, default=None).help = (
+        "fast (default where numba is installed): the compiled engine, "
+        "every run it supports (the same numbers as block to 1e-8), "
+        "compiled once per installation; block: the python-control block "
+        "diagram for every run")
+    p.add_argument("--links", metavar="N", default=None,
+                   help="number of links of the planar arm (default 2: the "
+                        "paper's evaluation; N != 2 writes the overlay "
+                        "figures, tables and animations of the N-link arm)")
+    p.add_argument("--disturbance", nargs="+", metavar="D", default=None,
                    help="constant disturbance of the disturbance scenario "
-                        "in N m (default 1 0.5)")
-    p.add_argument("--payload", metavar="M", default="0.5",
+                        "in N m, one a joint (default 1 0.5; for N links "
+                        "1 0.5 0.2 0 ...)")
+    p.add_argument("--payload", metavar="M", default=None,
                    help="tip payload of the payload scenario in kg "
                         "(default 0.5)")
+    p.add_argument("--config", metavar="FILE.toml", default=None,
+                   help="read any of these options from a TOML file; an "
+                        "option on the command line overrides the file")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar on stderr")
     action = add_controller_argument(p, default=None, many=True)
@@ -110,16 +127,27 @@ def run(args):
         without diverging (e.g. (c) with a payload beyond what ``kd``
         tolerates) is a result, not a failure: exit 0.
     """
-    from ..reproduce.run import reproduce
+    args._many_controller = True
+    apply_config(args, "reproduce", {"out": DEFAULT_OUT, "jobs": "1",
+                                     "payload": "0.5", "quick": False})
     jobs = parse_jobs(args.jobs)
-    d = [parse_float(v, "--disturbance") for v in args.disturbance]
+    n = parse_links(args.links)
+    default_d = (["1", "0.5", "0.2"] + ["0"] * n)[:n] if n != 2 \
+        else ["1", "0.5"]
+    d = parse_vector(args.disturbance or default_d, n, "--disturbance")
     payload = parse_float(args.payload, "--payload")
     controllers = [c for v in args.controller or () for c in _spec(v)]
-    parse_laws(controllers)  # every spec loads, before any work
-    result = reproduce(args.out, quick=args.quick, jobs=jobs,
+    laws = parse_laws(controllers)  # every spec loads, before any work
+    from ..reproduce.run import reproduce
+    from ..reproduce.scenarios import default_engine
+    engine = args.engine or default_engine()
+    if engine == "fast" and n == 2:  # n-link runs: see the engine column
+        from ..laws import PAPER_LAWS, get_law
+        announce_compile([get_law(c) for c in PAPER_LAWS] + laws)
+    result = reproduce(args.out, quick=bool(args.quick), jobs=jobs,
                        disturbance=d, payload=payload,
                        progress=not args.no_progress,
-                       controllers=controllers)
+                       controllers=controllers, engine=engine, links=n)
     sys.stdout.write(result.summary)
     diverged = [f"{r['controller']}/{r['scenario']}" for r in result.rows
                 if r.get("diverged")]

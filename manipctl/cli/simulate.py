@@ -3,9 +3,14 @@
 from __future__ import annotations
 
 import os
+import sys
 
 from .args import (add_controller_argument, parse_float, parse_gains,
                    parse_law)
+from .options import (add_engine_argument, add_run_arguments, announce_compile,
+                      apply_config, build_arm, build_reference,
+                      csv_with_provenance, output_rate, parse_arm, parse_links,
+                      parse_reference, parse_vector)
 
 __all__ = ["add_parser", "parse_gains", "parse_float", "run"]
 
@@ -24,37 +29,44 @@ def add_parser(subparsers):
     """
     p = subparsers.add_parser(
         "simulate", help="simulate the arm under one controller",
-        description="Simulate the 2-link arm tracking eq. 22 under one "
+        description="Simulate the planar arm (2 links by default, --links N) "
+                    "tracking eq. 22 (or --reference) under one "
                     "control law -- the paper's, a built-in extension or "
                     "your own (FILE.py:NAME, package.module:NAME) -- and "
                     "print a short summary.")
-    add_controller_argument(p)
+    action = add_controller_argument(p, default=None)
+    action.help = action.help.replace("(default None)",
+                                      "(default inverse-dynamics)")
     p.add_argument("--gains", metavar="k=v[,k=v...]",
                    help="the law's gains by name ('manipctl laws' lists "
                         "them with their defaults), e.g. inverse-dynamics "
                         "kd,kp,ki; lyapunov kd,ki,lam; discontinuous "
                         "kd,lam,eps (eps=0: exact sampled law)")
-    p.add_argument("--engine", choices=("block", "fast"), default="block",
-                   help="block: the python-control block diagram (default); "
-                        "fast: the numba-compiled engine")
-    p.add_argument("--disturbance", nargs=2, metavar=("D1", "D2"),
-                   default=["0", "0"], help="constant disturbance in N m")
-    p.add_argument("--t-final", metavar="T", default="10",
+    add_engine_argument(p, default=None)
+    p.add_argument("--disturbance", nargs="+", metavar="D", default=None,
+                   help="constant disturbance in N m, one number a joint "
+                        "(default 0)")
+    p.add_argument("--t-final", metavar="T", default=None,
                    help="simulated time in s (default 10)")
-    p.add_argument("--initial-state", nargs=4,
-                   metavar=("q1", "q2", "dq1", "dq2"),
-                   default=["0", "0", "0", "0"],
-                   help="initial arm state (default at rest at 0 0)")
-    p.add_argument("--payload", metavar="M", default="0",
+    p.add_argument("--initial-state", nargs="+", metavar="X", default=None,
+                   help="initial arm state q1..qN dq1..dqN, 2N numbers "
+                        "(default at rest at 0)")
+    p.add_argument("--payload", metavar="M", default=None,
                    help="tip payload in kg on the true arm only")
-    p.add_argument("--sample-time", metavar="TS", default="0.001",
+    p.add_argument("--sample-time", metavar="TS", default=None,
                    help="sample period of a sampled law, e.g. the exact "
-                        "discontinuous law (s)")
+                        "discontinuous law (s, default 0.001)")
+    add_run_arguments(p)
     p.add_argument("--csv", metavar="FILE",
-                   help="write t,q1,q2,dq1,dq2,q1_des,q2_des,u1,u2 then the "
-                        "law's states (z1,z2 / dhat1,dhat2 / ...)")
+                   help="write t,q1..qN,dq1..dqN,q1_des..qN_des,u1..uN then "
+                        "the law's states (z1,z2 / dhat1,dhat2 / ...), after "
+                        "'# ' lines with the versions, command line and "
+                        "scenario")
     p.add_argument("--plot", metavar="FILE",
-                   help="write the states and inputs figure (PNG or PDF)")
+                   help="write the states and inputs figure (PNG, PDF, SVG)")
+    p.add_argument("--save", metavar="FILE.npz",
+                   help="save the whole run (manipctl.load_result reads it "
+                        "back exactly)")
     p.set_defaults(func=run)
     return p
 
@@ -85,45 +97,84 @@ def run(args):
     int
         Exit status.
     """
-    from ..sim.engine import simulate
+    apply_config(args, "simulate", _DEFAULTS)
     law = parse_law(args.controller)
     gains = law.validate_gains(parse_gains(args.gains, law))
-    d = [parse_float(v, "disturbance") for v in args.disturbance]
-    x0 = [parse_float(v, "initial state") for v in args.initial_state]
+    n = parse_links(args.links)
+    d = parse_vector(args.disturbance or ["0"] * n, n, "--disturbance")
+    x0 = parse_vector(args.initial_state or ["0"] * (2 * n), 2 * n,
+                      "--initial-state")
     t_final = parse_float(args.t_final, "--t-final")
     payload = parse_float(args.payload, "--payload")
     sample_time = parse_float(args.sample_time, "--sample-time")
-    if args.csv:
-        _check_output(args.csv, ())
-    if args.plot:
-        _check_output(args.plot, ("png", "pdf", "svg"))
+    rtol = parse_float(args.rtol, "--rtol")
+    atol = parse_float(args.atol, "--atol")
+    if not (0 < rtol < 1 and atol > 0):
+        raise ValueError(f"--rtol must be in (0, 1) and --atol positive, got "
+                         f"{args.rtol} and {args.atol}")
+    if not t_final > 0:
+        raise ValueError(f"--t-final must be positive, got {args.t_final!r}")
+    rate = output_rate(args.output_rate, law, gains, sample_time)
+    if t_final * rate > 2e7:
+        raise ValueError(f"--output-rate {rate:g} Hz for {t_final:g} s is "
+                         f"{t_final * rate:.3g} rows; at most 2e7")
+    kind, ref_params = parse_reference(args.reference, n)
+    arm_params = parse_arm(args.arm, n)
+    for path, kinds in ((args.csv, ()), (args.plot, ("png", "pdf", "svg")),
+                        (args.save, ("npz",))):
+        if path:
+            _check_output(path, kinds)
+
+    from ..sim.engine import simulate
+    from ..sim.scenario import output_times
+    import manipctl.linear  # noqa: F401 -- the laws' linear models and hints
+    arm = build_arm(arm_params, n)
+    if arm is None and n != 2:
+        from ..model.planar import planar_arm
+        arm = planar_arm(n)
+    reference = build_reference(kind, ref_params, n)
+    if args.engine == "fast":
+        announce_compile([law])
     res = simulate(law, gains, disturbance=d, t_final=t_final,
-                   initial_state=x0, payload=payload,
-                   sample_time=sample_time, engine=args.engine)
+                   initial_state=x0, payload=payload, arm=arm,
+                   reference=reference, sample_time=sample_time,
+                   engine=args.engine, rtol=rtol, atol=atol,
+                   t_eval=output_times(t_final, rate))
     s = res.summary()
     print(f"controller {res.controller}  gains "
           + (", ".join(f"{k}={v:g}" for k, v in res.gains.items())
              or "none"))
-    print(f"disturbance {d[0]:g} {d[1]:g} N m, payload {payload:g} kg, "
-          f"t_final {t_final:g} s")
+    print(f"{n} links, disturbance {' '.join(f'{v:g}' for v in d)} N m, "
+          f"payload {payload:g} kg, t_final {t_final:g} s, "
+          f"engine {res.engine}")
     if res.diverged:
         print(res.message.replace("diverged:", "DIVERGED:", 1))
-    print("max |error| over the last 2 s: "
-          f"q1 {s['max_abs_error_last'][0]:.3e} rad, "
-          f"q2 {s['max_abs_error_last'][1]:.3e} rad")
-    print(f"peak |u|: u1 {s['peak_abs_u'][0]:.4g} N m, "
-          f"u2 {s['peak_abs_u'][1]:.4g} N m")
+    print("max |error| over the last 2 s: " + ", ".join(
+        f"q{i + 1} {v:.3e} rad" for i, v in enumerate(s["max_abs_error_last"])))
+    print("peak |u|: " + ", ".join(
+        f"u{i + 1} {v:.4g} N m" for i, v in enumerate(s["peak_abs_u"])))
     for line in _final_states(res):
         print(line)
     if args.csv:
-        res.to_csv(args.csv)
+        csv_with_provenance(res.to_csv, args.csv, res.record,
+                            ["manipctl"] + sys.argv[1:])
         print(f"wrote {args.csv}")
     if args.plot:
+        import matplotlib.pyplot as plt
+
         from ..plots import plot_overview
         fig = plot_overview(res)
         fig.savefig(args.plot)
+        plt.close(fig)
         print(f"wrote {args.plot}")
+    if args.save:
+        print(f"wrote {res.save(args.save)}")
     return 1 if res.diverged else 0
+
+
+#: Defaults of the options a config file may also set.
+_DEFAULTS = {"controller": "inverse-dynamics", "engine": "block", "t_final": "10", "payload": "0",
+             "sample_time": "0.001", "rtol": "1e-8", "atol": "1e-10"}
 
 
 def _final_states(res):

@@ -293,10 +293,10 @@ def get_law(spec):
     """
     if isinstance(spec, ControlLaw):
         return spec
-    import control as ct
-    if isinstance(spec, ct.NonlinearIOSystem):
-        return SystemLaw(spec)
     if not isinstance(spec, str):
+        import control as ct  # only for a system: names stay light
+        if isinstance(spec, ct.NonlinearIOSystem):
+            return SystemLaw(spec)
         raise TypeError(
             "controller must be a law name, a ControlLaw or a "
             f"NonlinearIOSystem, got {type(spec).__name__}")

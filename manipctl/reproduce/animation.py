@@ -1,6 +1,7 @@
 """A GIF of the arm following the reference under one controller.
 
-Drawn on a pyplot-free figure and written frame by frame with
+Drawn on a pyplot-free figure (it is never shown, only written) and
+written frame by frame with
 :class:`matplotlib.animation.PillowWriter` (one draw per frame, no layout
 engine, so a frame costs a few tens of ms): about 10 frames per second,
 subsampled from the run, small enough (well under 2 MB) to embed in a page.
@@ -15,7 +16,7 @@ from matplotlib.animation import PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ..model.two_link import ArmParams, forward_kinematics
+from ..model.two_link import ArmParams
 from ..sim.result import SimulationResult
 
 __all__ = ["animate_arm", "frame_indices"]
@@ -67,8 +68,8 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
         The run to animate.
     path : str or os.PathLike
         Destination ``.gif``.
-    arm : ArmParams, optional
-        Link lengths to draw (default Table I).
+    arm : ArmParams or PlanarArm, optional
+        Link lengths to draw (default: Table I, for every joint of the run).
     max_frames : int
         Largest number of frames (the run is subsampled to fit).
     fps : float
@@ -86,17 +87,21 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
     if not isinstance(result, SimulationResult):
         raise TypeError(
             f"expected a SimulationResult, got {type(result).__name__}")
-    arm = arm or ArmParams()
+    n = result.n_joints
+    if arm is None:
+        from ..model.planar import planar_arm
+        arm = ArmParams() if n == 2 else planar_arm(n)
     idx = frame_indices(result.t, max_frames=max_frames, fps=fps)
-    elbow, tip = forward_kinematics(arm, result.q[:, idx])
-    elbow_d, tip_d = forward_kinematics(arm, result.qd[:, idx])
+    pts = _joint_positions(arm, result.q[:, idx])      # (2, n + 1, frames)
+    pts_d = _joint_positions(arm, result.qd[:, idx])
     t = result.t[idx]
     speed = (result.t[-1] - result.t[0]) / max(len(idx) - 1, 1) * fps
 
-    fig = Figure(figsize=(4.5, 4.5))
+    fig = Figure(figsize=(4.5, 4.9))
     FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.15, 0.11, 0.8, 0.8))
-    reach = arm.l1 + arm.l2
+    # room above the axes for a two-line title and below for the clock
+    ax = fig.add_axes((0.15, 0.1, 0.8, 0.74))
+    reach = float(np.sum(_lengths(arm)))
     ax.set_xlim(-1.1 * reach, 1.1 * reach)
     ax.set_ylim(-1.1 * reach, 1.1 * reach)
     ax.set_aspect("equal")
@@ -104,24 +109,26 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
     ax.set_ylabel("y (m)")
     ax.grid(True, alpha=0.3)
     d = result.disturbance
-    ax.set_title(title or f"{result.controller}, d = ({d[0]:g}, {d[1]:g}) N m",
-                 fontsize=9)
+    ax.set_title(title or f"{result.controller}, d = ("
+                 + ", ".join(f"{v:g}" for v in d) + ") N m", fontsize=9)
     ref_line, = ax.plot([], [], "k--", lw=1.5, label="reference $q_d$")
     arm_line, = ax.plot([], [], "o-", color="tab:blue", lw=3, ms=5,
                         label="arm $q$")
     trace, = ax.plot([], [], color="tab:orange", lw=1, label="tip path")
     clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top",
                     fontsize=9)
+    if abs(speed - 1) > 1e-6:
+        # say what the speed factor is, once, rather than an unexplained "3x"
+        fig.text(0.5, 0.01, f"played at {speed:.3g}x real time "
+                 f"({len(idx)} frames at {fps:g} frames/s)",
+                 ha="center", va="bottom", fontsize=8, color="0.3")
     ax.legend(loc="lower right", fontsize=8)
 
     def draw(k):
-        ref_line.set_data([0, elbow_d[0, k], tip_d[0, k]],
-                          [0, elbow_d[1, k], tip_d[1, k]])
-        arm_line.set_data([0, elbow[0, k], tip[0, k]],
-                          [0, elbow[1, k], tip[1, k]])
-        trace.set_data(tip[0, :k + 1], tip[1, :k + 1])
-        clock.set_text(f"t = {t[k]:5.1f} s" +
-                       (f"  ({speed:.3g}x)" if abs(speed - 1) > 1e-6 else ""))
+        ref_line.set_data(pts_d[0, :, k], pts_d[1, :, k])
+        arm_line.set_data(pts[0, :, k], pts[1, :, k])
+        trace.set_data(pts[0, -1, :k + 1], pts[1, -1, :k + 1])
+        clock.set_text(f"t = {t[k]:5.1f} s")
         return ref_line, arm_line, trace, clock
 
     path = os.fspath(path)
@@ -131,3 +138,25 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
             draw(k)
             writer.grab_frame()
     return path
+
+
+def _lengths(arm):
+    if hasattr(arm, "lengths"):
+        return np.asarray(arm.lengths, dtype=float)
+    return np.array([arm.l1, arm.l2])
+
+
+def _joint_positions(arm, q):
+    """Base, joints and tip, shape ``(2, n + 1, K)``, for angles ``(n, K)``."""
+    q = np.asarray(q, dtype=float)
+    if hasattr(arm, "forward_kinematics"):
+        pts = np.asarray(arm.forward_kinematics(q))
+        if pts.shape[:2] == (2, q.shape[0] + 1):
+            return pts.reshape(2, q.shape[0] + 1, -1)
+    # the same kinematics, written out (angles relative, q1 from horizontal)
+    lengths = _lengths(arm)[:, None]
+    angles = np.cumsum(q, axis=0)
+    x = np.cumsum(lengths * np.cos(angles), axis=0)
+    y = np.cumsum(lengths * np.sin(angles), axis=0)
+    zero = np.zeros((1, q.shape[1]))
+    return np.stack([np.vstack([zero, x]), np.vstack([zero, y])])

@@ -4,9 +4,9 @@ Labels come from each law (:attr:`~manipctl.laws.ControlLaw.label`) and the
 overlaid quantities from its states (a law with a disturbance estimate
 ``dhat`` gets a third overlay of it), so any law gets its overlays.
 
-Figures are built with :mod:`manipctl.plots` (object-oriented Matplotlib, no
-pyplot) and written as PNG and PDF with fixed metadata, so two runs write the
-same bytes.
+Figures are built with :mod:`manipctl.plots` (through pyplot, so that
+they display in scripts and notebooks), written as PNG and PDF with fixed
+metadata, so two runs write the same bytes, and closed once saved.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 
 from ..laws import PAPER_LAWS, get_law
-from ..plots import plot_inputs, plot_overlay, plot_states
+from ..plots import gain_text, plot_inputs, plot_overlay, plot_states
 from .scenarios import SCENARIO_LABELS, SCENARIOS
 
 __all__ = [
@@ -62,6 +62,8 @@ def save_figure(fig, stem, dpi=110):
     png, pdf = stem + ".png", stem + ".pdf"
     fig.savefig(png, dpi=dpi, metadata=_PNG_METADATA)
     fig.savefig(pdf, metadata=_PDF_METADATA)
+    import matplotlib.pyplot as plt
+    plt.close(fig)
     return [png, pdf]
 
 
@@ -138,7 +140,7 @@ def paper_figures(result, outdir, number_states, number_inputs, label=None):
     """
     ctrl = result.controller
     label = label or get_law(ctrl).label
-    gains = ", ".join(f"{k} = {v:g}" for k, v in result.gains.items())
+    gains = gain_text(result.gains)
     written = []
     fig = plot_states(result, title=(
         f"Fig. {number_states}: states, {label} "
@@ -153,6 +155,10 @@ def paper_figures(result, outdir, number_states, number_inputs, label=None):
     return written
 
 
+_QUANTITY_TITLES = {"error": "tracking error", "u": "control torque",
+                    "dhat": "disturbance estimate"}
+
+
 def overlay_figures(results, outdir, disturbance, payload, law=None):
     """Error, torque (and d_hat, if estimated) of one law under the three scenarios.
 
@@ -163,7 +169,7 @@ def overlay_figures(results, outdir, disturbance, payload, law=None):
         scenario of :data:`~manipctl.reproduce.scenarios.SCENARIOS`.
     outdir : str or os.PathLike
         Output folder (figures go to ``outdir/figures``).
-    disturbance : sequence of 2 floats
+    disturbance : sequence of n floats
         The disturbance of the ``disturbance`` scenario, for the legend.
     payload : float
         The payload of the ``payload`` scenario, for the legend.
@@ -180,12 +186,13 @@ def overlay_figures(results, outdir, disturbance, payload, law=None):
     law = get_law(law if law is not None else runs[0].controller)
     ctrl = law.name
     labels = [SCENARIO_LABELS["paper"],
-              f"d = ({disturbance[0]:g}, {disturbance[1]:g}) N m",
+              "d = (" + ", ".join(f"{v:g}" for v in disturbance) + ") N m",
               f"payload {payload:g} kg (unknown)"]
     written = []
     for quantity in overlay_quantities(law):
         fig = plot_overlay(runs, labels=labels, quantity=quantity,
-                           title=f"{law.label}: {quantity}")
+                           title=f"{law.label} ({gain_text(runs[0].gains)})"
+                                 f": {_QUANTITY_TITLES.get(quantity, quantity)}")
         written += save_figure(fig, os.path.join(
             outdir, _overlay_stem(ctrl, quantity)))
     return written

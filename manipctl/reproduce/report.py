@@ -173,8 +173,32 @@ def _cell(v, digits=SIGNIFICANT):
     return "" if r is None else f"{r:.{digits}g}"
 
 
-def _csv(header, rows):
+def provenance_lines(prov):
+    """The ``# `` comment lines that open every CSV of the reproduction.
+
+    Parameters
+    ----------
+    prov : dict or None
+        :func:`manipctl.provenance.provenance` (None: no lines).
+
+    Returns
+    -------
+    str
+        Lines ``# manipctl ...``, ``# commit: ...``, ``# command: ...``
+        (readers skip lines starting with ``#``).
+    """
+    if not prov:
+        return ""
+    pkgs = ", ".join(f"{k} {v}" for k, v in prov["packages"].items() if v)
+    return (f"# manipctl {prov['manipctl']} (python {prov['python']}; "
+            f"{pkgs})\n# commit: {prov['commit']}\n"
+            f"# command: {json.dumps(prov['command'])}\n"
+            "# every run's full scenario: results.json, key 'runs'\n")
+
+
+def _csv(header, rows, prov=None):
     buf = io.StringIO()
+    buf.write(provenance_lines(prov))
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
     for r in rows:
@@ -182,13 +206,16 @@ def _csv(header, rows):
     return buf.getvalue()
 
 
-def metrics_csv(rows):
+def metrics_csv(rows, prov=None):
     """The comparison table as CSV text.
 
     Parameters
     ----------
     rows : list of dict
         From :func:`metric_rows`.
+    prov : dict, optional
+        Provenance (:func:`manipctl.provenance.provenance`) written as
+        leading ``# `` lines.
 
     Returns
     -------
@@ -197,7 +224,7 @@ def metrics_csv(rows):
         :data:`SIGNIFICANT` significant digits, empty cells for None,
         ``yes``/``no`` for ``diverged``.
     """
-    return _csv([n for n, _ in TABLE_COLUMNS], rows)
+    return _csv([n for n, _ in TABLE_COLUMNS], rows, prov)
 
 
 _CHECK_COLUMNS = ("name", "controller", "quantity", "predicted", "simulated",
@@ -207,37 +234,42 @@ _STABILITY_COLUMNS = ("controller", "polynomial", "coefficients",
                       "placement", "placement_ok")
 
 
-def checks_csv(checks):
+def checks_csv(checks, prov=None):
     """The linear-vs-nonlinear checks as CSV text (vectors space-separated).
 
     Parameters
     ----------
     checks : list of dict
         From :func:`manipctl.reproduce.analysis.linear_checks`.
+    prov : dict, optional
+        Provenance, written as leading ``# `` lines.
 
     Returns
     -------
     str
     """
-    return _csv(list(_CHECK_COLUMNS) + ["note"], checks)
+    return _csv(list(_CHECK_COLUMNS) + ["note"], checks, prov)
 
 
-def stability_csv(stability):
+def stability_csv(stability, prov=None):
     """The Routh verdicts as CSV text.
 
     Parameters
     ----------
     stability : list of dict
         From :func:`manipctl.reproduce.analysis.stability_verdicts`.
+    prov : dict, optional
+        Provenance, written as leading ``# `` lines.
 
     Returns
     -------
     str
     """
-    return _csv(list(_STABILITY_COLUMNS) + ["note"], stability)
+    return _csv(list(_STABILITY_COLUMNS) + ["note"], stability, prov)
 
 
-def results_json(rows, checks, stability, errata, settings):
+def results_json(rows, checks, stability, errata, settings, prov=None,
+                 runs=None):
     """Everything numeric of the run as JSON text.
 
     Parameters
@@ -252,17 +284,28 @@ def results_json(rows, checks, stability, errata, settings):
         The errata page's numbers.
     settings : dict
         The run's settings (quick, disturbance, payload, horizons).
+    prov : dict, optional
+        Provenance (versions, commit, command line), key ``provenance``.
+    runs : dict, optional
+        Run key -> full scenario record (gains, reference, arm, payload,
+        initial state, engine, tolerances), key ``runs``.
 
     Returns
     -------
     str
         Indented JSON, keys sorted, numbers rounded to
-        :data:`SIGNIFICANT` digits, with a final newline.
+        :data:`SIGNIFICANT` digits (the scenario records exactly), with a
+        final newline.
     """
     doc = {"settings": settings, "metrics": rows, "linear_checks": checks,
            "stability": stability, "errata": errata,
            "units": {n: u for n, u in TABLE_COLUMNS if u}}
-    return json.dumps(round_value(doc), indent=1, sort_keys=True) + "\n"
+    doc = round_value(doc)
+    if prov is not None:
+        doc["provenance"] = prov
+    if runs is not None:
+        doc["runs"] = runs
+    return json.dumps(doc, indent=1, sort_keys=True) + "\n"
 
 
 def _md_table(header, rows, digits=4):

@@ -25,13 +25,14 @@ from .animation import animate_arm
 from .errata import errata_markdown, errata_numbers, simulate_printed_eq14
 from .figures import PAPER_FIGURES, figure_stems, overlay_figures, paper_figures
 from .metrics import compute_metrics
+from ..provenance import provenance
 from .report import (checks_csv, index_markdown, metric_rows, metrics_csv,
                      results_json, results_markdown, stability_csv,
                      summary_text)
-from .scenarios import (DEFAULT_DISTURBANCE, DEFAULT_PAYLOAD, HORIZONS,
-                        OUTPUT_RATE, QUICK_HORIZONS, SCENARIOS,
-                        auxiliary_specs, resolve_laws, run_spec,
-                        scenario_matrix)
+from .scenarios import (DEFAULT_DISTURBANCE, DEFAULT_PAYLOAD, ENGINES,
+                        HORIZONS, OUTPUT_RATE, QUICK_HORIZONS, SCENARIOS,
+                        auxiliary_specs, default_engine, resolve_laws,
+                        run_spec, scenario_matrix)
 
 __all__ = ["reproduce", "ReproduceResult", "prepare_output", "DEFAULT_OUT"]
 
@@ -186,7 +187,8 @@ def _write_text(path, text):
 
 def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
               disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD,
-              progress=True, controllers=None):
+              progress=True, controllers=None, engine=None, links=2,
+              command=None):
     """Regenerate the paper's evaluation, and its extensions, into `out`.
 
     Parameters
@@ -212,6 +214,20 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
         or why there is none).  The paper's figures 2-7, checks and errata
         are the same with or without them.  A law object defined in this
         process needs ``jobs = 1`` (worker processes find laws by spec).
+    engine : {'fast', 'block'}, optional
+        ``'fast'`` (default when numba is installed): every run the compiled
+        engine supports runs there (the same numbers as the block engine to
+        1e-8), the others on the block engine; ``'block'``: all on the
+        python-control block diagram.  Each run records its engine.
+    links : int
+        Joints of the planar arm: 2 (default) is the paper's evaluation;
+        another number writes the comparison tables, overlay figures and
+        animations of the n-link arm (:func:`manipctl.planar_arm`, the
+        reference eq. 22 extended), without the paper's figures, linear
+        checks and errata, which are about the 2-link arm.
+    command : list of str, optional
+        The command line recorded in the provenance of ``results.json`` and
+        every CSV (default ``sys.argv``).
 
     Returns
     -------
@@ -224,6 +240,12 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
         that cannot be written.
     """
     jobs = _check_jobs(jobs)
+    engine = default_engine() if engine is None else engine
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got "
+                         f"{engine!r}")
+    if isinstance(links, bool) or not isinstance(links, int) or links < 1:
+        raise ValueError(f"links must be a positive integer, got {links!r}")
     laws = resolve_laws(controllers)
     if jobs > 1:
         objects = [law.name for law, spec in laws
@@ -234,12 +256,16 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
                 "with jobs > 1 give it as FILE.py:NAME or package.module:NAME"
                 ", or use jobs=1")
     extra = [spec for law, spec in laws[len(PAPER_LAWS):]]
+    if links != 2:
+        return _reproduce_links(out, quick, jobs, disturbance, payload,
+                                progress, laws, extra, engine, links,
+                                command)
     specs = scenario_matrix(quick=quick, disturbance=disturbance,
-                            payload=payload, controllers=extra)
+                            payload=payload, controllers=extra, engine=engine)
     d = specs[1].disturbance
     payload = specs[2].payload
     outdir = prepare_output(out)
-    aux = auxiliary_specs(quick=quick)
+    aux = auxiliary_specs(quick=quick, engine=engine)
     horizons = QUICK_HORIZONS if quick else HORIZONS
     n_paper = len(PAPER_LAWS)
     gains = {law.name: dict(s.gains)
@@ -247,7 +273,7 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
     settings = {
         "quick": bool(quick), "disturbance": list(d), "payload": payload,
         "horizons": dict(horizons), "output_rate": OUTPUT_RATE,
-        "initial_state": [0.0, 0.0, 0.0, 0.0], "engine": "block",
+        "initial_state": [0.0, 0.0, 0.0, 0.0], "engine": engine,
         "paper_gains": {law.name: gains[law.name] for law, _ in laws[:n_paper]},
     }
     if len(laws) > n_paper:
@@ -310,14 +336,16 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
 
     errata = errata_numbers(results, rows + aux_rows, analysis,
                             extra_out["printed_eq14"], d, payload)
+    prov = provenance(command)
+    runs = _run_records(results)
     texts = {
         "results.md": results_markdown(rows, checks, stability, settings,
                                        labels=labels),
-        "metrics.csv": metrics_csv(rows),
-        "linear-checks.csv": checks_csv(checks),
-        "stability.csv": stability_csv(stability),
+        "metrics.csv": metrics_csv(rows, prov),
+        "linear-checks.csv": checks_csv(checks, prov),
+        "stability.csv": stability_csv(stability, prov),
         "results.json": results_json(rows, checks, stability, errata,
-                                     settings),
+                                     settings, prov, runs),
         "errata.md": errata_markdown(errata, d, payload, quick=quick),
     }
     pages = [
@@ -344,3 +372,130 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
     return ReproduceResult(out=os.fspath(out), files=files, rows=rows,
                            checks=checks, stability=stability, errata=errata,
                            summary=summary)
+
+
+def _run_records(results):
+    """Run key -> the run's full scenario record (sorted keys)."""
+    return {key: (res.record or {}).get("scenario")
+            for key, res in sorted(results.items())}
+
+
+def _links_row(spec, res):
+    """One row of the n-link comparison table."""
+    import numpy as np
+    window = res.t >= res.t[-1] - 2.0 - 1e-12
+    err = np.max(np.abs(res.error[:, window]), axis=1)
+    row = {"controller": spec.controller, "scenario": spec.scenario,
+           "t_final": spec.t_final, "engine": res.engine,
+           "diverged": bool(res.diverged),
+           "max_err_last2": float(np.max(err)),
+           "rms_error": float(np.sqrt(np.mean(res.error ** 2))),
+           "peak_u": float(np.max(np.abs(res.u))),
+           "dhat_error": None}
+    for i, v in enumerate(err):
+        row[f"max_err_last2_q{i + 1}"] = float(v)
+    if res.dhat is not None and spec.scenario != "payload":
+        row["dhat_error"] = float(np.max(np.abs(
+            res.dhat[:, -1] - np.asarray(res.disturbance, dtype=float))))
+    return row
+
+
+def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
+                     extra, engine, n, command):
+    """:func:`reproduce` for an n-link arm (n != 2): tables, overlays, GIFs."""
+    import csv
+    import io
+    import json
+
+    from .report import provenance_lines, round_value
+    specs = scenario_matrix(quick=quick, disturbance=disturbance,
+                            payload=payload, controllers=extra,
+                            engine=engine, n_links=n)
+    d = specs[1].disturbance
+    payload = specs[2].payload
+    outdir = prepare_output(out)
+    bar = tqdm(total=len(specs) + 2 * len(laws) + 1,
+               desc=f"manipctl reproduce --links {n}", unit="task",
+               file=sys.stderr, disable=not progress, dynamic_ncols=True)
+    runner = _Runner(jobs, bar)
+    try:
+        done = runner.map([(_task_simulate_only, (s,)) for s in specs])
+        results = dict(done)
+        render = []
+        for law, spec in laws:
+            ctrl = law.name
+            render.append((_task_overlays,
+                           ({sc: results[f"{ctrl}-{sc}"] for sc in SCENARIOS},
+                            outdir, d, payload, spec)))
+            render.append((_task_animation, (
+                results[f"{ctrl}-disturbance"],
+                os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
+                25 if quick else 100,
+                f"{law.label}, {n} links\nd = ("
+                + ", ".join(f"{v:g}" for v in d) + ") N m")))
+        written = [p for paths in runner.map(render) for p in paths]
+    finally:
+        runner.close()
+    rows = [_links_row(s, results[s.key]) for s in specs]
+    prov = provenance(command)
+    settings = {"quick": bool(quick), "links": n, "disturbance": list(d),
+                "payload": payload, "engine": engine,
+                "output_rate": OUTPUT_RATE,
+                "initial_state": [0.0] * (2 * n)}
+    header = list(rows[0])
+    buf = io.StringIO()
+    buf.write(provenance_lines(prov))
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    for r in rows:
+        rr = round_value(r)
+        w.writerow(["" if rr.get(h) is None else
+                    ("yes" if rr[h] is True else "no" if rr[h] is False
+                     else rr[h]) for h in header])
+    doc = {"settings": settings, "metrics": round_value(rows),
+           "provenance": prov, "runs": _run_records(results)}
+    lines = [f"# manipctl reproduce --links {n}", "",
+             f"A planar arm of {n} links (manipctl.planar_arm({n}): Table I "
+             "extended to every link), tracking eq. 22 extended "
+             "(q_d,i = 0.5 sin(t + (i - 1) pi/2)), under the paper's "
+             "scenarios: d = 0, a constant disturbance d = ("
+             + ", ".join(f"{v:g}" for v in d) + f") N m and an unknown tip "
+             f"payload of {payload:g} kg.", "",
+             "- [metrics.csv](metrics.csv): comparison table (CSV)",
+             "- [results.json](results.json): every number, provenance and "
+             "each run's full scenario", "", "## Figures", ""]
+    for stem, caption in figure_stems([law for law, _ in laws]):
+        lines += [f"### {caption}", "", f"![{caption}]({stem}.png)", ""]
+    lines += ["## Animations", ""]
+    for law, _ in laws:
+        lines += [f"![{law.label}](animations/arm-{law.name}.gif)", ""]
+    texts = {"metrics.csv": buf.getvalue(),
+             "results.json": json.dumps(doc, indent=1, sort_keys=True) + "\n",
+             "index.md": "\n".join(lines).rstrip("\n") + "\n"}
+    for name, text in texts.items():
+        _write_text(os.path.join(outdir, name), text)
+    bar.update(1)
+    bar.close()
+    files = sorted(set(texts) | {os.path.relpath(p, outdir) for p in written})
+    w_name = max([18] + [len(r["controller"]) + 1 for r in rows])
+    summary = [f"manipctl reproduce --links {n}: {len(laws)} controllers x 3 "
+               f"scenarios (engine {engine})",
+               f"{'controller':<{w_name}}{'scenario':<13}{'T':>4} "
+               f"{'max|e| last2':>12}{'peak|u|':>9}{'|dhat-d|':>10}  engine"]
+    for r in rows:
+        dh = "" if r["dhat_error"] is None else f"{r['dhat_error']:.2e}"
+        summary.append(
+            f"{r['controller']:<{w_name}}{r['scenario']:<13}"
+            f"{r['t_final']:>4g} {r['max_err_last2']:>12.3e}"
+            f"{r['peak_u']:>9.4g}{dh:>10}  {r['engine']}"
+            + ("  DIVERGED" if r["diverged"] else ""))
+    summary.append(f"wrote {len(files)} files to {os.fspath(out)} (open "
+                   f"{os.path.join(os.fspath(out), 'index.md')})")
+    return ReproduceResult(out=os.fspath(out), files=files, rows=rows,
+                           checks=[], stability=[], errata={},
+                           summary="\n".join(summary) + "\n")
+
+
+def _task_simulate_only(spec):
+    result = run_spec(spec)
+    return spec.key, dataclasses.replace(result, response=None)

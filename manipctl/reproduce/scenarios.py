@@ -55,7 +55,28 @@ __all__ = [
     "auxiliary_specs",
     "run_spec",
     "run_scenario",
+    "default_engine",
+    "ENGINES",
 ]
+
+#: Engines of the reproduction: ``fast`` runs every run the compiled engine
+#: supports there (the others fall back to ``block``, silently: each run
+#: records its engine), ``block`` runs all on the python-control diagram.
+ENGINES = ("fast", "block")
+
+
+def default_engine():
+    """``'fast'`` when numba is installed, else ``'block'``.
+
+    Returns
+    -------
+    str
+    """
+    import importlib.util
+    try:
+        return "fast" if importlib.util.find_spec("numba") else "block"
+    except (ImportError, ValueError):
+        return "block"
 
 #: Scenario names, in table order.
 SCENARIOS = ("paper", "disturbance", "payload")
@@ -118,6 +139,11 @@ class RunSpec:
         registered name, ``FILE.py:NAME`` or ``package.module:NAME``, or the
         law object itself (then only in this process); empty means
         `controller`.
+    engine : str
+        ``'block'`` or ``'fast'`` (see :data:`ENGINES`).
+    n_links : int
+        Joints of the planar arm (2: the paper's arm, Table I; otherwise
+        :func:`manipctl.planar_arm` with its defaults).
     """
 
     controller: str
@@ -128,6 +154,8 @@ class RunSpec:
     initial_state: tuple = (0.0, 0.0, 0.0, 0.0)
     gains: tuple = ()
     law: object = ""
+    engine: str = "block"
+    n_links: int = 2
 
     @property
     def key(self):
@@ -150,9 +178,15 @@ class RunSpec:
         -------
         dict
             ``controller`` (the law's spec), ``gains``, ``disturbance``,
-            ``t_final``, ``payload``, ``initial_state`` and ``t_eval``.
+            ``t_final``, ``payload``, ``initial_state``, ``t_eval``,
+            ``engine`` and (for ``n_links != 2``) ``arm``.
         """
-        return {
+        extra = {}
+        if self.n_links != 2:
+            from ..model.planar import planar_arm
+            extra["arm"] = planar_arm(self.n_links)
+        return {**extra,
+            "engine": self.engine,
             "controller": self.law or self.controller,
             "gains": self.gain_dict(),
             "disturbance": self.disturbance,
@@ -163,12 +197,13 @@ class RunSpec:
         }
 
 
-def _check_disturbance(disturbance):
+def _check_disturbance(disturbance, n=2):
     d = np.asarray(disturbance, dtype=float)
-    if d.shape != (2,) or not np.all(np.isfinite(d)):
+    if d.shape != (n,) or not np.all(np.isfinite(d)):
         raise ValueError(
-            f"disturbance must be two finite numbers, got {disturbance!r}")
-    return (float(d[0]), float(d[1]))
+            f"disturbance must be {n} finite numbers (one a joint), got "
+            f"{disturbance!r}")
+    return tuple(float(v) for v in d)
 
 
 def _check_payload(payload):
@@ -252,7 +287,8 @@ def _horizon(name, quick):
 
 
 def make_spec(controller, scenario, *, quick=False,
-              disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD):
+              disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD,
+              engine="block", n_links=2):
     """The :class:`RunSpec` of one cell of the matrix.
 
     Parameters
@@ -270,6 +306,10 @@ def make_spec(controller, scenario, *, quick=False,
         The constant disturbance of the ``disturbance`` scenario (N m).
     payload : float
         The tip payload of the ``payload`` scenario (kg).
+    engine : str
+        ``'block'`` or ``'fast'``.
+    n_links : int
+        Joints of the arm (the disturbance then has `n_links` entries).
 
     Returns
     -------
@@ -284,17 +324,25 @@ def make_spec(controller, scenario, *, quick=False,
     if scenario not in SCENARIOS + ("on-reference",):
         raise ValueError(f"unknown scenario {scenario!r}; choose one of "
                          f"{', '.join(SCENARIOS + ('on-reference',))}")
-    d = _check_disturbance(disturbance)
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got "
+                         f"{engine!r}")
+    if isinstance(n_links, bool) or not isinstance(n_links, int) \
+            or n_links < 1:
+        raise ValueError(f"n_links must be a positive integer, got {n_links!r}")
+    d = _check_disturbance(disturbance, n_links)
     payload = _check_payload(payload)
     t_final = _horizon(law.name, quick)
     gains = tuple(sorted(law.default_gains.items()))
-    kw = {}
+    kw = {"engine": engine, "n_links": n_links,
+          "initial_state": (0.0,) * (2 * n_links),
+          "disturbance": (0.0,) * n_links}
     if scenario == "disturbance":
         kw["disturbance"] = d
     elif scenario == "payload":
         kw["payload"] = payload
     elif scenario == "on-reference":
-        qd, dqd, _ = paper_reference().sample(np.array([0.0]))
+        qd, dqd, _ = paper_reference(n_links).sample(np.array([0.0]))
         kw["initial_state"] = tuple(float(v) for v in
                                     np.concatenate([qd[:, 0], dqd[:, 0]]))
     return RunSpec(controller=law.name, scenario=scenario, t_final=t_final,
@@ -302,7 +350,8 @@ def make_spec(controller, scenario, *, quick=False,
 
 
 def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
-                    payload=DEFAULT_PAYLOAD, controllers=None):
+                    payload=DEFAULT_PAYLOAD, controllers=None, engine="block",
+                    n_links=2):
     """Every controller under every scenario, in table order.
 
     Parameters
@@ -315,6 +364,10 @@ def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
         Payload of the ``payload`` scenario (kg).
     controllers : sequence of (str or ControlLaw), optional
         Laws to add after the paper's three (see :func:`resolve_laws`).
+    engine : str
+        ``'block'`` or ``'fast'``.
+    n_links : int
+        Joints of the arm.
 
     Returns
     -------
@@ -323,23 +376,26 @@ def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
         controller-major.
     """
     return [make_spec(spec, s, quick=quick, disturbance=disturbance,
-                      payload=payload)
+                      payload=payload, engine=engine, n_links=n_links)
             for _, spec in resolve_laws(controllers) for s in SCENARIOS]
 
 
-def auxiliary_specs(quick=False):
+def auxiliary_specs(quick=False, engine="block"):
     """Extra runs the errata page needs (the paper's case started on the reference).
 
     Parameters
     ----------
     quick : bool
         Shorter horizons.
+    engine : str
+        ``'block'`` or ``'fast'``.
 
     Returns
     -------
     list of RunSpec
     """
-    return [make_spec(c, "on-reference", quick=quick) for c in PAPER_LAWS]
+    return [make_spec(c, "on-reference", quick=quick, engine=engine)
+            for c in PAPER_LAWS]
 
 
 def run_spec(spec):
@@ -356,11 +412,19 @@ def run_spec(spec):
     """
     if not isinstance(spec, RunSpec):
         raise TypeError(f"spec must be a RunSpec, got {type(spec).__name__}")
-    return simulate(**spec.simulate_kwargs())
+    if spec.engine != "fast":
+        return simulate(**spec.simulate_kwargs())
+    import warnings
+    with warnings.catch_warnings():
+        # where the fast engine does not support a run it falls back to the
+        # block engine; the result's `engine` says which one ran
+        warnings.filterwarnings("ignore", message=".*fast engine.*block engine")
+        return simulate(**spec.simulate_kwargs())
 
 
 def run_scenario(controller, scenario, *, quick=False,
-                 disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD):
+                 disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD,
+                 engine="block"):
     """Simulate one cell of the matrix, exactly as ``manipctl reproduce`` does.
 
     Parameters
@@ -375,10 +439,13 @@ def run_scenario(controller, scenario, *, quick=False,
         Disturbance of the ``disturbance`` scenario (N m).
     payload : float
         Payload of the ``payload`` scenario (kg).
+    engine : str
+        ``'block'`` or ``'fast'``.
 
     Returns
     -------
     SimulationResult
     """
     return run_spec(make_spec(controller, scenario, quick=quick,
-                              disturbance=disturbance, payload=payload))
+                              disturbance=disturbance, payload=payload,
+                              engine=engine))

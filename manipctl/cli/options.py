@@ -1,0 +1,573 @@
+"""Run options shared by ``simulate``, ``compare``, ``reproduce`` and ``region``.
+
+``--engine``, ``--links``, ``--rtol``, ``--atol``, ``--output-rate``,
+``--reference``, ``--arm`` and ``--config FILE.toml``.  Parsing here is
+light (no numpy, control or matplotlib), so ``--help`` stays instant; the
+objects (arms, references) are built only when a command runs.
+
+Every parser raises :class:`ValueError` with one sentence (the command line
+prints it on one line, exit status 2).
+"""
+
+from __future__ import annotations
+
+import os
+
+from .args import parse_float, parse_int
+
+__all__ = ["add_engine_argument", "add_run_arguments", "apply_config",
+           "parse_vector", "parse_reference", "parse_arm", "build_arm",
+           "build_reference", "output_rate", "CONFIG_KEYS", "announce_compile",
+           "csv_with_provenance", "N_LINKS_MAX"]
+
+#: Largest ``--links`` accepted (the symbolic derivation's limit).
+N_LINKS_MAX = 8
+
+#: Reference kinds of ``--reference`` and their parameters (vectors are
+#: ``v1/v2/...``, one number a joint or one number for every joint).
+REFERENCE_KINDS = {
+    "paper": (),
+    "setpoint": ("target",),
+    "sinusoid": ("amplitude", "omega", "phase", "offset"),
+    "quintic": ("start", "end", "duration", "t0"),
+}
+_REFERENCE_SCALARS = {"duration", "t0"}
+
+#: Physical parameters of ``--arm``: per link (``m1``, ``l2``, ...) or for
+#: every link (``m``, ``l``, ``lc``, ``I``), and gravity ``g``.
+_ARM_VECTORS = ("m", "l", "lc", "I")
+
+
+def add_engine_argument(parser, default="block"):
+    """Add ``--engine {block,fast}``.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    default : str or None
+        The default engine (None: decided by the command).
+
+    Returns
+    -------
+    argparse.Action
+    """
+    text = ("block: the python-control block diagram; fast: the "
+            "numba-compiled engine (same numbers to 1e-8; compiled once per "
+            "installation, or ahead of time by 'make setup')")
+    if default is not None:
+        text += f" (default {default})"
+    return parser.add_argument("--engine", choices=("block", "fast"),
+                               default=default, help=text)
+
+
+def add_run_arguments(parser, *, links=True, output=True):
+    """Add the solver, reference, arm and config options (defaults None).
+
+    Every default is None so that :func:`apply_config` can tell an option
+    given on the command line (it wins) from one to take from the file.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    links : bool
+        Add ``--links N``.
+    output : bool
+        Add ``--output-rate``.
+
+    Returns
+    -------
+    None
+    """
+    if links:
+        parser.add_argument(
+            "--links", metavar="N", default=None,
+            help="number of links of the planar arm (default 2, the "
+                 f"paper's; up to {N_LINKS_MAX}); vectors then take N "
+                 "numbers, the initial state 2N")
+    parser.add_argument("--rtol", metavar="R", default=None,
+                        help="relative solver tolerance (default 1e-8)")
+    parser.add_argument("--atol", metavar="A", default=None,
+                        help="absolute solver tolerance (default 1e-10)")
+    if output:
+        parser.add_argument(
+            "--output-rate", metavar="HZ", default=None,
+            help="rows per simulated second in the CSV and the plots "
+                 "(default 100; for a sampled law its sample rate, "
+                 "1/--sample-time, so every switch is visible)")
+    parser.add_argument(
+        "--reference", metavar="KIND[:k=v,...]", default=None,
+        help="reference trajectory: 'paper' (eq. 22, default), "
+             "'setpoint:target=0.5/0.2', 'sinusoid:amplitude=0.5/0.5,"
+             "omega=1,phase=0/1.5708,offset=0', 'quintic:start=0/0,"
+             "end=1.5708/0,duration=2,t0=0'; per-joint values separated "
+             "by '/', one value for every joint")
+    parser.add_argument(
+        "--arm", metavar="k=v[,k=v...]", default=None,
+        help="physical parameters of the true arm: m, l, lc, I (every "
+             "link) or m1, l2, lc1, I2, ... (one link), and g; e.g. "
+             "'m2=1.5,g=0' (default Table I)")
+    parser.add_argument(
+        "--config", metavar="FILE.toml", default=None,
+        help="read any of these options from a TOML file (keys as the "
+             "long options, '-' or '_'); an option on the command line "
+             "overrides the file")
+
+
+# -- config files -------------------------------------------------------------
+
+#: Keys a config file may hold, per command (option dest names).
+CONFIG_KEYS = {
+    "simulate": ("controller", "gains", "engine", "links", "disturbance",
+                 "t_final", "initial_state", "payload", "sample_time",
+                 "rtol", "atol", "output_rate", "reference", "arm", "csv",
+                 "plot", "save"),
+    "reproduce": ("controller", "engine", "links", "disturbance", "payload",
+                  "out", "quick", "jobs", "rtol", "atol", "reference", "arm"),
+    "compare": ("controller", "gains", "engine", "links", "disturbance",
+                "t_final", "payload", "sample_time", "rtol", "atol",
+                "reference", "arm"),
+    "region": ("controller", "gains", "engine", "x", "y", "steps",
+               "t_final", "disturbance", "out", "csv"),
+}
+
+
+def _config_text(key, value):
+    """A TOML value as the text (or list of texts) the option parsers read."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, str):
+        return value
+    if isinstance(value, list):
+        if not all(isinstance(v, (int, float, str)) and not isinstance(v, bool)
+                   for v in value):
+            raise ValueError(f"config key {key!r}: a list must hold numbers "
+                             f"or strings, got {value!r}")
+        return [repr(v) if not isinstance(v, str) else v for v in value]
+    if isinstance(value, dict):
+        # gains = {kd = 2}, arm = {m2 = 1.5}, reference = {kind = ..., ...}
+        if key == "reference":
+            kind = value.get("kind", "paper")
+            rest = [f"{k}={'/'.join(map(str, v)) if isinstance(v, list) else v}"
+                    for k, v in value.items() if k != "kind"]
+            return f"{kind}:{','.join(rest)}" if rest else str(kind)
+        return ",".join(f"{k}={v}" for k, v in value.items())
+    raise ValueError(f"config key {key!r}: unsupported value {value!r}")
+
+
+def apply_config(args, command, defaults):
+    """Fill `args` from ``--config`` (if given), then from `defaults`.
+
+    An option given on the command line (not None) is kept; a key of the
+    file fills an option left out; `defaults` fill the rest.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments (options left out are None).
+    command : str
+        The sub-command (its allowed keys: :data:`CONFIG_KEYS`).
+    defaults : dict
+        Option dest -> default value (as the option's text).
+
+    Returns
+    -------
+    argparse.Namespace
+        `args`, filled in place.
+
+    Raises
+    ------
+    ValueError
+        For a file that cannot be read, is not valid TOML, or holds an
+        unknown key (one line naming the file and the key).
+    """
+    path = getattr(args, "config", None)
+    if path:
+        import tomllib
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError:
+            raise ValueError(f"--config: no such file {path!r}") from None
+        except OSError as exc:
+            raise ValueError(f"--config: cannot read {path!r}: "
+                             f"{exc.strerror or exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ValueError(f"--config {path}: not valid TOML: "
+                             f"{' '.join(str(exc).split())}") from None
+        except UnicodeDecodeError:
+            raise ValueError(f"--config {path}: not valid TOML (not UTF-8)") \
+                from None
+        allowed = CONFIG_KEYS[command]
+        for raw, value in data.items():
+            key = raw.replace("-", "_")
+            if key not in allowed:
+                raise ValueError(
+                    f"--config {path}: unknown key {raw!r} for {command}; "
+                    f"allowed: {', '.join(k.replace('_', '-') for k in allowed)}")
+            if getattr(args, key, None) in (None, False):
+                value = _config_text(raw, value)
+                if key == "controller" and getattr(args, "_many_controller",
+                                                   False):
+                    value = value if isinstance(value, list) else [value]
+                setattr(args, key, value)
+    for key, value in defaults.items():
+        if getattr(args, key, None) is None:
+            setattr(args, key, value)
+    return args
+
+
+# -- vectors, references, arms ------------------------------------------------
+
+def parse_vector(values, n, name):
+    """Numbers for `n` joints (or `n` entries) from a list of texts.
+
+    Parameters
+    ----------
+    values : list of str or str
+        The option's values (a single text may hold ``v1,v2`` or
+        ``v1/v2``).
+    n : int
+        How many numbers are needed.
+    name : str
+        The option, for the message (``"--disturbance"``).
+
+    Returns
+    -------
+    list of float
+
+    Raises
+    ------
+    ValueError
+        If the count is not `n` or a value is not a number.
+    """
+    if isinstance(values, str):
+        values = [values]
+    parts = []
+    for v in values:
+        parts.extend(p for p in str(v).replace("/", ",").split(",")
+                     if p.strip() != "" or len(values) == 1)
+    if len(parts) != n:
+        raise ValueError(f"{name} takes {n} number{'s' if n != 1 else ''} "
+                         f"for this arm, got {len(parts)}: "
+                         f"{' '.join(map(str, values))!r}")
+    return [parse_float(p, name) for p in parts]
+
+
+def _pairs(text, option):
+    out = {}
+    for item in str(text).split(","):
+        item = item.strip()
+        if not item:
+            raise ValueError(f"{option} has an empty entry in {text!r}; use "
+                             "k=v[,k=v...]")
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise ValueError(f"{option} entry {item!r} is not of the form "
+                             "name=value")
+        if key in out:
+            raise ValueError(f"{option}: {key!r} given twice")
+        out[key] = value.strip()
+    return out
+
+
+def parse_reference(text, n):
+    """Check a ``--reference`` text; return ``(kind, params)`` for `n` joints.
+
+    Parameters
+    ----------
+    text : str or None
+        ``paper`` (default), ``setpoint:target=...``, ``sinusoid:...`` or
+        ``quintic:...``.
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    (str, dict)
+        The kind and its parameters as floats (vectors as lists of `n`).
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind or parameter, or a vector of the wrong length.
+    """
+    if text is None:
+        return "paper", {}
+    kind, _, rest = str(text).strip().partition(":")
+    kind = kind.strip().lower().replace("-", "").replace("_", "")
+    kind = {"set point": "setpoint", "setpoint": "setpoint",
+            "sin": "sinusoid", "sine": "sinusoid"}.get(kind, kind)
+    if kind not in REFERENCE_KINDS:
+        raise ValueError(f"--reference: unknown kind {text.split(':')[0]!r}; "
+                         f"choose from {', '.join(REFERENCE_KINDS)}")
+    params = {}
+    if rest.strip():
+        allowed = REFERENCE_KINDS[kind]
+        if kind == "setpoint" and "=" not in rest:
+            rest = f"target={rest}"
+        for key, value in _pairs(rest, "--reference").items():
+            if key not in allowed:
+                raise ValueError(
+                    f"--reference {kind}: unknown parameter {key!r}; allowed: "
+                    f"{', '.join(allowed) or 'none'}")
+            if key in _REFERENCE_SCALARS:
+                params[key] = parse_float(value, f"--reference {key}")
+                continue
+            parts = value.split("/")
+            if len(parts) == 1:
+                parts = parts * n
+            params[key] = parse_vector(parts, n, f"--reference {key}")
+    return kind, params
+
+
+def build_reference(kind, params, n):
+    """The :class:`~manipctl.model.reference.Reference` of ``(kind, params)``.
+
+    Parameters
+    ----------
+    kind : str
+        As returned by :func:`parse_reference`.
+    params : dict
+        Its parameters.
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    Reference
+    """
+    import math
+
+    from ..model import reference as ref
+    if kind == "paper":
+        return ref.paper_reference(n)
+    if kind == "setpoint":
+        return ref.SetPoint(target=tuple(params.get("target", [0.0] * n)))
+    if kind == "sinusoid":
+        paper = ref.paper_reference(n)
+        return ref.Sinusoid(**{
+            k: tuple(params.get(k, getattr(paper, k)))
+            for k in ("amplitude", "omega", "phase", "offset")})
+    start = params.get("start", [0.0] * n)
+    end = params.get("end", [math.pi / 2] + [0.0] * (n - 1))
+    return ref.QuinticMove(start=tuple(start), end=tuple(end),
+                           duration=params.get("duration", 2.0),
+                           t0=params.get("t0", 0.0))
+
+
+def parse_arm(text, n):
+    """Check an ``--arm`` text for an `n`-link arm.
+
+    Parameters
+    ----------
+    text : str or None
+        ``k=v[,k=v...]`` with keys ``m``, ``l``, ``lc``, ``I`` (every link),
+        ``m1``, ``l2``, ... (one link) and ``g``.
+    n : int
+        Number of links.
+
+    Returns
+    -------
+    dict
+        ``masses``, ``lengths``, ``com``, ``inertias`` (lists of `n`, or
+        absent) and ``gravity``.
+
+    Raises
+    ------
+    ValueError
+        For an unknown key, a link index out of range or a bad number.
+    """
+    if not text:
+        return {}
+    defaults = {"m": 1.0, "l": 0.5, "lc": 0.25, "I": 0.25}
+    vectors, out = {}, {}
+    for key, value in _pairs(text, "--arm").items():
+        number = parse_float(value, f"--arm {key}")
+        if key == "g":
+            out["gravity"] = number
+            continue
+        base = key.rstrip("0123456789")
+        index = key[len(base):]
+        if base not in _ARM_VECTORS:
+            raise ValueError(
+                f"--arm: unknown parameter {key!r}; allowed: m, l, lc, I "
+                f"(every link) or m1..m{n}, l1..l{n}, lc1..lc{n}, I1..I{n}, "
+                "and g")
+        vec = vectors.setdefault(base, [None] * n)
+        if index:
+            i = int(index)
+            if not 1 <= i <= n:
+                raise ValueError(f"--arm {key}: this arm has links 1 to {n}")
+            vec[i - 1] = number
+        else:
+            vec[:] = [number if v is None else v for v in vec]
+    names = {"m": "masses", "l": "lengths", "lc": "com", "I": "inertias"}
+    for base, vec in vectors.items():
+        out[names[base]] = [defaults[base] if v is None else v for v in vec]
+    return out
+
+
+def build_arm(params, n):
+    """The true arm for `params` (:func:`parse_arm`): ArmParams for 2 links.
+
+    Parameters
+    ----------
+    params : dict
+        As returned by :func:`parse_arm`.
+    n : int
+        Number of links.
+
+    Returns
+    -------
+    ArmParams or PlanarArm or None
+        None for the default arm of 2 links (Table I).
+    """
+    if n == 2:
+        if not params:
+            return None
+        from ..model.two_link import ArmParams
+        kw = {}
+        for name, pre in (("masses", "m"), ("lengths", "l"), ("com", "lc"),
+                          ("inertias", "I")):
+            if name in params:
+                kw[f"{pre}1"], kw[f"{pre}2"] = params[name]
+        if "gravity" in params:
+            kw["g"] = params["gravity"]
+        return ArmParams(**kw)
+    from ..model.planar import planar_arm
+    return planar_arm(n, **params)
+
+
+def output_rate(text, law, gains, sample_time):
+    """Rows per simulated second: `text`, or the law's own default.
+
+    Parameters
+    ----------
+    text : str or None
+        ``--output-rate``.
+    law : ControlLaw
+        The law.
+    gains : dict
+        Its validated gains.
+    sample_time : float
+        The sample period of a sampled law.
+
+    Returns
+    -------
+    float
+        100 for a continuous law, ``1 / sample_time`` for a sampled one,
+        unless `text` says otherwise.
+    """
+    if text is None:
+        return 1.0 / sample_time if law.is_sampled(gains) else 100.0
+    rate = parse_float(text, "--output-rate")
+    if not 0 < rate <= 1e6:
+        raise ValueError(f"--output-rate must be in (0, 1e6] Hz, got {text!r}")
+    return rate
+
+
+def parse_links(text):
+    """``--links`` as an integer from 1 to :data:`N_LINKS_MAX`.
+
+    Parameters
+    ----------
+    text : str or None
+        The option's text (None: 2).
+
+    Returns
+    -------
+    int
+    """
+    if text is None:
+        return 2
+    return parse_int(text, "--links", minimum=1, maximum=N_LINKS_MAX)
+
+
+# -- the fast engine's one-time compilation -------------------------------------
+
+def announce_compile(laws, stream=None):
+    """Say once, before the work, that the fast engine compiles (if it must).
+
+    Parameters
+    ----------
+    laws : iterable of ControlLaw
+        The laws about to run on the fast engine.
+    stream : file, optional
+        Where to say it (default stderr).
+
+    Returns
+    -------
+    bool
+        True if something had to be compiled (the message was printed).
+    """
+    import sys
+    stream = sys.stderr if stream is None else stream
+    cold = [law.name for law in laws if _cold(law)]
+    if cold:
+        print("manipctl: compiling the fast engine, once per installation "
+              f"({', '.join(cold)}; 'make setup' does it ahead of time)...",
+              file=stream, flush=True)
+    return bool(cold)
+
+
+def _cold(law):
+    """Whether numba has no cached machine code for `law` yet (best guess)."""
+    try:
+        from ..sim.fast import _codegen as cg
+        folder = cg.cache_dir()
+        if folder is None or cg._where(law) is None:
+            return True
+        modname = f"manipctl_law_{cg._ident(law.name)}_" \
+                  f"{cg._hash(law, cg._helpers(law))}"
+        if not os.path.exists(os.path.join(folder, modname + ".py")):
+            return True
+        cache = os.path.join(folder, "__pycache__")
+        return not any(f.startswith(modname) and f.endswith(".nbi")
+                       for f in os.listdir(cache)) if os.path.isdir(cache) \
+            else True
+    except Exception:  # noqa: BLE001 -- only a message depends on it
+        return False
+
+
+# -- provenance in CSV files ----------------------------------------------------
+
+def csv_with_provenance(write, path, record=None, command=None):
+    """Write a CSV through `write(path)`, then prepend ``# `` provenance lines.
+
+    Parameters
+    ----------
+    write : callable
+        ``write(path)`` writes the CSV body (header row and data).
+    path : str
+        Destination.
+    record : dict, optional
+        The run's scenario record (``SimulationResult.record``).
+    command : list of str, optional
+        The command line (default ``sys.argv``).
+
+    Returns
+    -------
+    None
+    """
+    import json
+
+    from ..provenance import provenance
+    prov = provenance(command)
+    lines = [f"# manipctl {prov['manipctl']} (python {prov['python']}; "
+             + ", ".join(f"{k} {v}" for k, v in prov["packages"].items()
+                         if v) + ")",
+             f"# commit: {prov['commit']}",
+             f"# command: {json.dumps(prov['command'])}"]
+    if record:
+        scenario = record.get("scenario", record)
+        lines.append(f"# scenario: {json.dumps(scenario, sort_keys=True)}")
+    write(path)
+    with open(path, encoding="utf-8") as fh:
+        body = fh.read()
+    with open(path, "w", encoding="utf-8", newline="\n") as fh:
+        fh.write("\n".join(lines) + "\n" + body)
