@@ -22,6 +22,7 @@ _COMMAND_MODULES = (
     "manipctl.cli.laws",
     "manipctl.cli.linear",
     "manipctl.cli.design",
+    "manipctl.cli.region",
     "manipctl.cli.reproduce",
 )
 
