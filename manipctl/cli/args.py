@@ -10,7 +10,8 @@ from __future__ import annotations
 import math
 import re
 
-__all__ = ["parse_float", "parse_int", "NUMBER_RE", "parse_gains", "parse_law", "parse_laws",
+__all__ = ["parse_float", "parse_int", "NUMBER_RE", "check_output_path",
+           "check_distinct_outputs", "atomic_write", "atomic_savefig", "parse_gains", "parse_law", "parse_laws",
            "add_controller_argument", "law_engines", "numba_available"]
 
 
@@ -294,3 +295,135 @@ def law_engines(law):
     if numba_available() and not isinstance(law, SystemLaw):
         engines.append("fast")
     return engines
+
+
+def check_output_path(path, kinds=(), option="--out"):
+    """Refuse an output file path before any work, naming the path.
+
+    Parameters
+    ----------
+    path : str
+        The path the user gave.
+    kinds : sequence of str
+        Allowed extensions without the dot (empty: any).
+    option : str
+        The option, for the message (``"--csv"``).
+
+    Returns
+    -------
+    str
+        The absolute path.
+
+    Raises
+    ------
+    ValueError
+        For an empty path, ``-`` (standard output is not supported), an
+        existing directory or a path ending in a separator, a wrong
+        extension, or a folder that does not exist or is not writable.
+    """
+    import os
+    if not isinstance(path, str) or not path.strip():
+        raise ValueError(f"{option}: empty path {path!r}; give a file name")
+    if path.strip() == "-":
+        raise ValueError(f"{option} {path!r}: writing to standard output is not "
+                         "supported; give a file name")
+    if path.endswith(("/", os.sep)) or os.path.isdir(path):
+        raise ValueError(f"cannot write {option} {path!r}: it is a directory; give a "
+                         "file name")
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
+    if kinds and ext not in kinds:
+        raise ValueError(
+            f"cannot write {option} {path!r}: extension must be one of "
+            f"{', '.join('.' + k for k in kinds)}")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise ValueError(f"cannot write {option} {path!r}: folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"cannot write {option} {path!r}: folder {folder} is not writable")
+    return os.path.abspath(path)
+
+
+def check_distinct_outputs(paths):
+    """Refuse two output options that name the same file.
+
+    Parameters
+    ----------
+    paths : dict
+        ``{option: path}``; None values are skipped.
+
+    Returns
+    -------
+    None
+
+    Raises
+    ------
+    ValueError
+        If two options resolve to the same file.
+    """
+    import os
+    seen = {}
+    for option, path in paths.items():
+        if path is None:
+            continue
+        key = os.path.realpath(os.path.abspath(path))
+        if key in seen:
+            raise ValueError(f"{seen[key]} and {option} name the same file {path!r}; "
+                             "give two different files")
+        seen[key] = option
+
+
+def atomic_write(path, write, mode="w"):
+    """Write `path` atomically: a temporary file in the same folder, then rename.
+
+    An interruption leaves the old file (or none), never a truncated one;
+    a symlink at `path` is replaced, never followed.
+
+    Parameters
+    ----------
+    path : str
+        The target file.
+    write : callable
+        ``write(fileobj)`` writes the content.
+    mode : str
+        ``"w"`` (text, UTF-8) or ``"wb"``.
+
+    Returns
+    -------
+    None
+    """
+    import os
+    import tempfile
+    folder = os.path.dirname(os.path.abspath(path)) or "."
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".",
+                               suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode, **({"encoding": "utf-8", "newline": ""}
+                                    if "b" not in mode else {})) as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
+
+
+def atomic_savefig(fig, path):
+    """``fig.savefig(path)``, atomically (see :func:`atomic_write`).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+    path : str
+        PNG, PDF or SVG file; the format is taken from the extension.
+
+    Returns
+    -------
+    None
+    """
+    import os
+    fmt = os.path.splitext(path)[1].lower().lstrip(".") or None
+    atomic_write(path, lambda f: fig.savefig(f, format=fmt), mode="wb")

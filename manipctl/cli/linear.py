@@ -12,9 +12,9 @@ simulated.  A law without a linear model gets one line saying so (exit 2).
 from __future__ import annotations
 
 import json
-import os
+import sys
 
-from .simulate import parse_float, parse_gains
+from .args import atomic_savefig, check_output_path, parse_float, parse_gains
 from ..laws import get_law
 
 #: The law whose eq. 6 ``errortf`` analyses without ``--controller``.
@@ -307,17 +307,6 @@ def _vec(pair, name):
     return [parse_float(v, name) for v in pair]
 
 
-def _check_plot(path):
-    ext = os.path.splitext(path)[1].lower().lstrip(".")
-    if ext not in ("png", "pdf", "svg"):
-        raise ValueError(f"cannot write {path!r}: extension must be .png, "
-                         ".pdf or .svg")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
-        raise ValueError(f"cannot write {path!r}: folder {folder} does not "
-                         "exist or is not writable")
-
-
 def run_compare(args):
     """Run ``manipctl compare`` with parsed `args`.
 
@@ -343,52 +332,74 @@ def run_compare(args):
         On bad gains, disturbances or plot path, or a law without a linear
         model (one line naming it).
     """
-    from ..linear import (exactness_check, harmonic_residual_check,
+    from ..linear import (CheckDiverged, exactness_check, harmonic_residual_check,
                          law_checks, law_linearization_check,
                          linearization_check, lyapunov_check)
     law = _law_with_model(args.controller, "compare")
     gains = law.validate_gains(parse_gains(args.gains, law))
     d = _vec(args.disturbance, "disturbance")
     delta = _vec(args.delta, "delta")
-    if args.plot:
-        _check_plot(args.plot)
+    if args.plot is not None:
+        check_output_path(args.plot, ("png", "pdf", "svg"), "--plot")
     checks = law_checks(law)
     out = {"controller": law.name, "gains": gains, "disturbance": d}
     fig = None
+    diverged = []
+
+    def attempt(key, run):
+        # A diverged nonlinear run is a result of valid input: reported
+        # (time, Routh verdict), the other checks still run, exit status 1.
+        try:
+            return run()
+        except CheckDiverged as exc:
+            out[key] = exc.as_dict()
+            diverged.append(exc)
+            return None
+
     if "exactness" in checks:
-        out["exactness"] = exactness_check(delta, gains).as_dict()
+        ex = attempt("exactness", lambda: exactness_check(delta, gains))
+        if ex is not None:
+            out["exactness"] = ex.as_dict()
     if "residual" in checks:
-        res = harmonic_residual_check(d, gains)
-        out["residual_amplitude"] = res.as_dict()
-        fig = res.plot
+        res = attempt("residual_amplitude", lambda: harmonic_residual_check(d, gains))
+        if res is not None:
+            out["residual_amplitude"] = res.as_dict()
+            fig = res.plot
     if "lyapunov" in checks:
-        ly = lyapunov_check(d, gains)
-        out["lyapunov"] = ly.as_dict()
-        fig = ly.plot
+        ly = attempt("lyapunov", lambda: lyapunov_check(d, gains))
+        if ly is not None:
+            out["lyapunov"] = ly.as_dict()
+            fig = ly.plot
     if "linearization" in checks:
         out["linearization"] = linearization_check(
             law.name, gains, disturbance=d).as_dict()
     if "model_linearization" in checks:
         out["model_linearization"] = law_linearization_check(law, gains).as_dict()
-    if args.plot:
-        if fig is None:
+    wrote = False
+    if args.plot is not None:
+        if fig is None and not diverged:
             raise ValueError(
                 f"compare --plot: no comparison figure for controller {law.name!r} "
                 "(its check is a pole comparison); drop --plot")
-        fig().savefig(args.plot)
+        if fig is not None:
+            atomic_savefig(fig(), args.plot)
+            wrote = True
+    status = _report_divergence(diverged, args.plot if args.plot and not wrote else None)
     if args.json:
         print(json.dumps(out, allow_nan=False))
-        return 0
+        return status
     print(f"controller {law.name}  gains "
           + ", ".join(f"{k}={v:g}" for k, v in gains.items())
           + f"  d = {d[0]:g} {d[1]:g} N m")
-    if "exactness" in out:
+    for exc in diverged:
+        print(f"DIVERGED: {exc}")
+    if "exactness" in out and not out["exactness"].get("diverged"):
         e = out["exactness"]
         print(f"exactness (d = D(q) delta, delta = {delta[0]:g} {delta[1]:g}): "
               f"max |nonlinear - eq. 6 step response| = "
               f"{e['max_abs_difference']:.3e} rad (error up to "
               f"{e['max_abs_error']:.3e} rad)")
-    if "residual_amplitude" in out:
+    if "residual_amplitude" in out and not out["residual_amplitude"].get("diverged"):
         r = out["residual_amplitude"]
         print(f"steady residual over [{r['window'][0]:.4g}, "
               f"{r['window'][1]:.4g}] s; eq. 7 (FVT) predicts "
@@ -405,7 +416,7 @@ def run_compare(args):
                          f"balance {reb:+.1e})")
             print(f"  joint {i + 1}: predicted {r['predicted'][i]:.6e} rad, "
                   f"simulated {r['simulated'][i]:.6e} rad, {tail}")
-    if "lyapunov" in out:
+    if "lyapunov" in out and not out["lyapunov"].get("diverged"):
         ly_ = out["lyapunov"]
         rel = ly_["relative_error_difference"]
         rel = "n/a, no error" if rel is None else f"{rel:.2%}"
@@ -440,6 +451,18 @@ def run_compare(args):
         print("  loop poles: " + ", ".join(_fmt_complex(*p) for p in m["poles"]))
         if any(d):
             print("  (the disturbance is not used by this check)")
-    if args.plot:
+    if wrote:
         print(f"wrote {args.plot}")
-    return 0
+    return status
+
+
+def _report_divergence(diverged, unwritten_plot):
+    """One stderr line for diverged checks; the exit status (1 if any)."""
+    if not diverged:
+        return 0
+    names = ", ".join(exc.check for exc in diverged)
+    tail = (f"; {unwritten_plot} not written (its run diverged)"
+            if unwritten_plot else "")
+    print(f"manipctl compare: the nonlinear run of the {names} check diverged "
+          f"(reported above; everything else written{tail}; exit 1)", file=sys.stderr)
+    return 1

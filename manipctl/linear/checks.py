@@ -28,13 +28,14 @@ import numpy as np
 
 from ..model.two_link import ArmParams, mass_matrix
 from ..laws import get_law
-from ..errors import ManipctlWarning
+from ..errors import ManipctlWarning, SimulationError
 from ..model.reference import SetPoint, as_reference
 from ..sim.engine import simulate
 from .errortf import error_final_value, error_poles, error_ss, error_tf
 from .frozen import _q_star, _vec2, lyapunov_linear_model
 
 __all__ = [
+    "CheckDiverged",
     "ExactnessResult",
     "ResidualPrediction",
     "ResidualResult",
@@ -45,6 +46,59 @@ __all__ = [
     "residual_run_length",
     "lyapunov_check",
 ]
+
+
+class CheckDiverged(SimulationError):
+    """The nonlinear run of a linear-vs-nonlinear check diverged.
+
+    Valid input (a large disturbance, say) can make the nonlinear loop leave
+    the simulator's state bound: the check has no comparison to make, and
+    says so with the time of the divergence and the exact Routh verdict on
+    the law's characteristic polynomial (a stable verdict means the
+    divergence is nonlinear).  A :class:`~manipctl.SimulationError`, not a
+    usage error: ``manipctl compare`` reports it and exits with status 1.
+
+    Attributes
+    ----------
+    check : str
+        Which check (``'exactness'``, ``'residual'``, ``'lyapunov'``).
+    t_diverged : float
+        Time (s) at which the run left the state bound.
+    routh : str or None
+        Exact Routh verdict on the law's characteristic polynomial.
+    detail : str
+        The simulator's message.
+    """
+
+    def __init__(self, check, t_diverged, routh, detail):
+        self.check, self.t_diverged, self.routh, self.detail = (
+            check, float(t_diverged), routh, detail)
+        super().__init__(
+            f"{check} check: the nonlinear run diverged at t = {t_diverged:.4g} s "
+            f"(Routh on the linear model: {routh}); {detail}")
+
+    def as_dict(self):
+        """JSON-ready summary.
+
+        Returns
+        -------
+        dict
+        """
+        return {"diverged": True, "t_diverged": self.t_diverged,
+                "routh": self.routh, "message": " ".join(str(self.detail).split())}
+
+
+def _raise_if_diverged(check, res, law_name, gains, **options):
+    """Raise :class:`CheckDiverged` for a diverged run `res`."""
+    if not res.diverged:
+        return
+    try:
+        from ..design.routh import routh_verdict
+        routh = routh_verdict(list(get_law(law_name).characteristic_polynomial(
+            gains, **options)))
+    except (ValueError, TypeError):  # pragma: no cover - a law without a model
+        routh = None
+    raise CheckDiverged(check, res.t[-1], routh, res.message)
 
 
 def _figure(nrows, ncols, figsize):
@@ -223,6 +277,7 @@ def exactness_check(delta=(0.2, -0.1), gains=None, reference=None,
                    disturbance_mode="acceleration", reference=ref,
                    initial_state=x0, t_final=t_final, t_eval=t,
                    rtol=rtol, atol=atol, method="DOP853")
+    _raise_if_diverged("exactness", res, "inverse-dynamics", g)
     if np.any(e0):
         sys = error_ss(g["kd"], g["kp"], g["ki"])
         X0 = [0.0, e0[0], e0[2], 0.0, e0[1], e0[3]]
@@ -666,8 +721,7 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
                    initial_state=(*qd0, *dqd0), t_final=t_final,
                    t_eval=t_eval, rtol=rtol, atol=atol, method="DOP853",
                    max_rhs_evals=int(2_000_000 * max(1.0, t_final / 40.0)))
-    if res.diverged:
-        raise ValueError("the nonlinear run diverged; no steady residual")
+    _raise_if_diverged("residual", res, "inverse-dynamics", g)
     sim = res.error[:, 1:]
     pred = first.evaluate(t_win)
     ref_w = refined.evaluate(t_win)
@@ -865,6 +919,7 @@ def lyapunov_check(disturbance=(1.0, 0.5), gains=None, q_star=None,
     res = simulate("lyapunov", g, disturbance=d, reference=SetPoint(tuple(q)),
                    initial_state=(q[0], q[1], 0.0, 0.0), t_final=t_final,
                    t_eval=t, rtol=rtol, atol=atol, method="DOP853")
+    _raise_if_diverged("lyapunov", res, "lyapunov", g, q_star=list(q))
     sys = lyapunov_linear_model(g["kd"], g["ki"], g["lam"], q)
     U = np.repeat(d[:, None], t.size, axis=1)
     lin = ct.forced_response(sys, T=t, U=U)
@@ -879,5 +934,6 @@ def lyapunov_check(disturbance=(1.0, 0.5), gains=None, q_star=None,
                          int(round(paper_t_final * 20)) + 1)
         pr = simulate("lyapunov", g, disturbance=d, t_final=paper_t_final,
                       t_eval=tp, rtol=rtol, atol=atol, method="DOP853")
+        _raise_if_diverged("lyapunov", pr, "lyapunov", g)
         out.paper_t, out.paper_dhat, out.paper_error = pr.t, pr.dhat, pr.error
     return out
