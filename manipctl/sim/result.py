@@ -158,7 +158,7 @@ class SimulationResult:
         }
 
     def to_csv(self, path):
-        """Write the run as CSV.
+        """Write the run as CSV, atomically (temporary file, then rename).
 
         Columns ``t,q1..qn,dq1..dqn,q1_des..qn_des,u1..un`` then the
         law's states (``z1,z2`` or ``dhat1,dhat2``, ...).
@@ -180,8 +180,27 @@ class SimulationResult:
                   + list(self.controller_state_names))
         data = np.vstack([self.t, self.q, self.dq, self.qd, self.u,
                           self.controller_states]).T
-        np.savetxt(path, data, delimiter=",", header=",".join(header),
-                   comments="", fmt="%.10g")
+        import os
+        import tempfile
+        # Atomic: a temporary file in the same folder, then renamed over the
+        # target (an interruption never leaves a truncated CSV; a symlink at
+        # the target is replaced, not followed).
+        path = os.fspath(path)
+        folder = os.path.dirname(os.path.abspath(path))
+        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".csv", dir=folder)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savetxt(fh, data, delimiter=",", header=",".join(header),
+                           comments="", fmt="%.10g")
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+            raise
 
     def save(self, path):
         """Save the run to a ``.npz`` file that :func:`load_result` reads back.
