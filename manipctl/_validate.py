@@ -5,7 +5,8 @@ from numbers import Real
 
 import numpy as np
 
-__all__ = ["LIMITS", "real_number", "real_vector", "float_array", "complex_number"]
+__all__ = ["LIMITS", "real_number", "real_vector", "float_array", "complex_number",
+           "divergence_causes", "describe_causes"]
 
 
 #: Largest magnitudes accepted: far beyond anything physical for this arm,
@@ -153,3 +154,64 @@ def real_vector(name, value, n):
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+#: An initial arm state within this fraction of the state bound is "near" it.
+NEAR_BOUND = 0.25
+
+
+def divergence_causes(scenario):
+    """What in a scenario can explain a divergence, as short phrases.
+
+    Shared by the laws' divergence hints, so that a message names the real
+    cause: an initial state near the state bound, a model that differs from
+    the true arm (model mismatch), a large disturbance.  Only causes that
+    are present are listed (an exact model is never blamed).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The run's scenario (``x0``, ``state_bound``, ``arm``, ``model``,
+        ``disturbance``).
+
+    Returns
+    -------
+    list of str
+    """
+    causes = []
+    n = int(getattr(scenario, "n_joints", len(scenario.disturbance)))
+    x0 = np.asarray(scenario.x0, dtype=float)[:2 * n]
+    bound = float(scenario.state_bound)
+    peak = float(np.max(np.abs(x0))) if x0.size else 0.0
+    if peak >= NEAR_BOUND * bound:
+        causes.append(
+            f"an initial state at |x| = {peak:.4g}, near the state bound "
+            f"+-{bound:g} (the run has little room before it counts as diverged; "
+            "start closer to the reference or raise state_bound)")
+    if scenario.arm != scenario.model:
+        diff = getattr(scenario.arm, "payload", 0.0) - getattr(scenario.model, "payload", 0.0)
+        what = f"a payload of {diff:g} kg" if diff else "arm parameters"
+        causes.append(f"model mismatch ({what} unknown to the controller acts as an "
+                      "extra disturbance)")
+    d = float(np.linalg.norm(np.asarray(scenario.disturbance, dtype=float)))
+    if d > 0:
+        causes.append(f"the disturbance, ||d|| = {d:.4g}")
+    return causes
+
+
+def describe_causes(causes):
+    """``'a; b'`` for :func:`divergence_causes`, or a neutral sentence.
+
+    Parameters
+    ----------
+    causes : list of str
+
+    Returns
+    -------
+    str
+    """
+    if not causes:
+        return ("no initial offset near the bound, no model mismatch and no "
+                "disturbance explain it: look at the gains and the horizon")
+    return ("likely cause" + ("s" if len(causes) > 1 else "") + ": "
+            + "; ".join(causes))

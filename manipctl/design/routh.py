@@ -1020,9 +1020,10 @@ def _routh_hint(scenario):
     kd, kp, ki = g["kd"], g["kp"], g["ki"]
     verdict = routh_verdict(_law_a.characteristic_polynomial(g))
     if verdict == "stable":
+        from .._validate import describe_causes, divergence_causes
         return (f"Routh says s^3 + {kd:g} s^2 + {kp:g} s + {ki:g} is stable, "
-                "so the divergence is nonlinear (model mismatch or a large "
-                "disturbance).")
+                "so the divergence is nonlinear: "
+                + describe_causes(divergence_causes(scenario)) + ".")
     return (f"Routh verdict on eq. 6, s^3 + {kd:g} s^2 + {kp:g} s + {ki:g}: "
             f"{verdict} (stability needs kd*kp > ki, here {kd * kp:g} vs "
             f"{ki:g}).")

@@ -69,9 +69,10 @@ def _hint(scenario):
         return (f"||d|| = {dnorm:.4g} >= kd = {scenario.gains['kd']:.4g}: "
                 "the switching gain cannot dominate the disturbance "
                 "(eq. 21 needs ||d|| < kd).")
-    return ("||d|| < kd, so sigma should reach zero; look at the payload "
-            "(model mismatch acts as an extra disturbance) or the "
-            "initial state.")
+    from .._validate import describe_causes, divergence_causes
+    causes = [c for c in divergence_causes(scenario)
+              if not c.startswith("the disturbance")]  # ||d|| < kd: covered
+    return "||d|| < kd, so sigma should reach zero; " + describe_causes(causes) + "."
 
 
 @discontinuous.work_advice

@@ -58,6 +58,8 @@ def _estimate(t, q, dq, qd, dqd, ddqd, xc, k, arm):
 
 @lyapunov.divergence_hint
 def _hint(scenario):
+    from .._validate import describe_causes, divergence_causes
+    causes = [c for c in divergence_causes(scenario)
+              if not c.startswith("the disturbance")]  # a constant d is covered
     return ("The Lyapunov analysis guarantees convergence for any positive "
-            "gains of this law with a constant d; look at the payload (a "
-            "configuration-dependent disturbance) or the initial state.")
+            "gains of this law with a constant d; " + describe_causes(causes) + ".")
