@@ -337,7 +337,8 @@ class _Parser:
                 raise self.fail(tok, f"exponent must be an integer constant, got {exponent}")
             if not 0 <= int(exponent) <= MAX_EXPONENT:
                 shown = str(exponent) if len(str(exponent)) < 20 else str(exponent)[:17] + "..."
-                raise self.fail(tok, f"exponent {shown} is outside 0..{MAX_EXPONENT}")
+                raise self.fail(tok, f"exponent {shown} is outside 0..{MAX_EXPONENT} "
+                                     "(manipctl.design.polyparse.MAX_EXPONENT)")
             if base == 0 and exponent == 0:
                 raise self.fail(tok, "0^0 is undefined")
             if base.is_Rational and base != 0:
