@@ -113,6 +113,9 @@ def _run(argv):
 
     try:
         args = build_parser().parse_args(argv)
+        # the command line as typed, for the provenance of what it writes
+        args.command_line = ["manipctl"] + list(
+            sys.argv[1:] if argv is None else argv)
         status = args.func(args)
     except (CLIError, ValueError, TypeError) as exc:
         text = " ".join(str(exc).split())

@@ -147,7 +147,8 @@ def run(args):
     result = reproduce(args.out, quick=bool(args.quick), jobs=jobs,
                        disturbance=d, payload=payload,
                        progress=not args.no_progress,
-                       controllers=controllers, engine=engine, links=n)
+                       controllers=controllers, engine=engine, links=n,
+                       command=getattr(args, "command_line", None))
     sys.stdout.write(result.summary)
     diverged = [f"{r['controller']}/{r['scenario']}" for r in result.rows
                 if r.get("diverged")]

@@ -157,7 +157,7 @@ def run(args):
         print(line)
     if args.csv:
         csv_with_provenance(res.to_csv, args.csv, res.record,
-                            ["manipctl"] + sys.argv[1:])
+                            getattr(args, "command_line", None))
         print(f"wrote {args.csv}")
     if args.plot:
         import matplotlib.pyplot as plt
