@@ -1,21 +1,44 @@
 # Set-up and the two main jobs.  Needs only Python 3.10+ and make; the
 # virtual environment lives in .venv and is rebuilt when pyproject.toml changes.
+#
+#   make reproduce  installs the runtime and the fast extra (numba) only, then
+#                   compiles the fast engine once (ahead of time) and runs
+#                   `manipctl reproduce`;
+#   make test       adds the test, notebook and docs extras (jupyter, sphinx,
+#                   playwright: over 1 GB) and runs the test suite.
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
 EXTRAS ?= test,notebooks,docs,fast
 
-.PHONY: setup reproduce test docs bench clean
+.PHONY: setup setup-runtime warmup reproduce test docs bench clean
 
-setup: $(VENV)/.installed
+# The runtime (numpy, scipy, control, matplotlib, sympy, tqdm, pillow) and
+# numba, then the fast engine compiled once, so that the first fast run
+# pays no compile.
+setup-runtime: $(VENV)/.runtime
 
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.runtime: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e ".[fast]"
+	@echo "compiling the fast engine, once per installation..."
+	$(BIN)/python -c "import manipctl.sim.fast as f; print(f'compiled in {f.warmup():.0f} s')"
+	touch $@
+
+# Everything: the runtime plus the test, notebook and docs extras.
+setup: $(VENV)/.installed
+
+$(VENV)/.installed: $(VENV)/.runtime pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
 	touch $@
 
-reproduce: setup
+# Compile (or re-validate the cache of) the fast engine again, e.g. after
+# editing a law.
+warmup: setup-runtime
+	$(BIN)/python -c "import manipctl.sim.fast as f; print(f'warm-up {f.warmup():.1f} s')"
+
+reproduce: setup-runtime
 	$(BIN)/manipctl reproduce
 
 test: setup
@@ -26,6 +49,7 @@ docs: setup
 
 bench: setup
 	$(BIN)/python benchmarks/run.py
+	$(BIN)/python benchmarks/cli_bench.py
 
 clean:
 	rm -rf $(VENV) docs/_build manipctl-output

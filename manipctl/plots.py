@@ -122,11 +122,30 @@ def _emptiest_corner(t, lo, hi, size=(0.36, 0.32)):
     return box or (0.62, 0.06, size[0], size[1])
 
 
+#: Most points drawn of a smooth curve (a 1 kHz record of 30 s is thinned to
+#: this many: the same picture, a fraction of the drawing time).
+MAX_POINTS = 3000
+
+
+def _thin(t, y):
+    t, y = np.asarray(t, float), np.asarray(y, float)
+    if t.size <= MAX_POINTS:
+        return t, y
+    idx = np.unique(np.append(np.arange(0, t.size, -(-t.size // MAX_POINTS)),
+                              t.size - 1))
+    return t[idx], y[idx]
+
+
+def _line(ax, t, y, *args, **kwargs):
+    """``ax.plot`` of a smooth curve, thinned to :data:`MAX_POINTS`."""
+    return ax.plot(*_thin(t, y), *args, **kwargs)[0]
+
+
 def _plot_signal(ax, t, y, colour=None, label=None, zoom=True):
     """Plot `y(t)`; a chattering signal as envelope + mean + zoomed inset."""
     t, y = np.asarray(t, float), np.asarray(y, float)
     if not is_chattering(t, y):
-        return ax.plot(t, y, color=colour, label=label)[0]
+        return _line(ax, t, y, color=colour, label=label)
     tc, lo, hi, mean = _envelope(t, y)
     line = ax.plot(tc, mean, color=colour, lw=1.2,
                    label=(label + ": mean, band = switching range")
@@ -198,16 +217,16 @@ def plot_states(result, title=None):
     axes = fig.subplots(2, n, sharex=True, squeeze=False)
     for i in range(n):
         ax = axes[0, i]
-        ax.plot(result.t, result.q[i], color=_colour(i),
-                label=f"$q_{i + 1}$")
-        ax.plot(result.t, result.qd[i], "k--", lw=1,
-                label=f"$q_{{d,{i + 1}}}$")
+        _line(ax, result.t, result.q[i], color=_colour(i),
+              label=f"$q_{i + 1}$")
+        _line(ax, result.t, result.qd[i], "k--", lw=1,
+              label=f"$q_{{d,{i + 1}}}$")
         ax.set_ylabel(f"joint {i + 1} angle (rad)")
         _legend(ax)
         ax.grid(True, alpha=0.3)
         ax = axes[1, i]
-        ax.plot(result.t, result.error[i], color=_colour(i),
-                label=rf"$\tilde q_{i + 1} = q_{i + 1} - q_{{d,{i + 1}}}$")
+        _line(ax, result.t, result.error[i], color=_colour(i),
+              label=rf"$\tilde q_{i + 1} = q_{i + 1} - q_{{d,{i + 1}}}$")
         ax.set_ylabel(f"error {i + 1} (rad)")
         ax.set_xlabel("time (s)")
         _legend(ax)
@@ -264,12 +283,13 @@ def plot_overview(result, title=None):
     axes = fig.subplots(3, n, sharex=True, squeeze=False)
     for i in range(n):
         c = _colour(i)
-        axes[0, i].plot(result.t, result.q[i], color=c, label=f"$q_{i + 1}$")
-        axes[0, i].plot(result.t, result.qd[i], "k--", lw=1,
-                        label=f"$q_{{d,{i + 1}}}$")
+        _line(axes[0, i], result.t, result.q[i], color=c,
+              label=f"$q_{i + 1}$")
+        _line(axes[0, i], result.t, result.qd[i], "k--", lw=1,
+              label=f"$q_{{d,{i + 1}}}$")
         axes[0, i].set_ylabel("angle (rad)")
-        axes[1, i].plot(result.t, result.error[i], color=c,
-                        label=rf"$\tilde q_{i + 1}$")
+        _line(axes[1, i], result.t, result.error[i], color=c,
+              label=rf"$\tilde q_{i + 1}$")
         axes[1, i].set_ylabel("error (rad)")
         _plot_signal(axes[2, i], result.t, result.u[i], c, f"$u_{i + 1}$")
         axes[2, i].set_ylabel("torque (N m)")

@@ -1,9 +1,9 @@
 """A GIF of the arm following the reference under one controller.
 
-Drawn on a pyplot-free figure (it is never shown, only written) and
-written frame by frame with
-:class:`matplotlib.animation.PillowWriter` (one draw per frame, no layout
-engine, so a frame costs a few tens of ms): about 10 frames per second,
+Drawn on a pyplot-free figure (it is never shown, only written): the static
+parts (axes, grid, labels, legend) are rendered once and every frame only
+blits the moving artists onto that background (a few ms a frame); frames
+share one palette and are written by Pillow.  About 10 frames per second,
 subsampled from the run, small enough (well under 2 MB) to embed in a page.
 """
 
@@ -12,7 +12,6 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from matplotlib.animation import PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
@@ -97,10 +96,10 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
     t = result.t[idx]
     speed = (result.t[-1] - result.t[0]) / max(len(idx) - 1, 1) * fps
 
-    fig = Figure(figsize=(4.5, 4.9))
+    fig = Figure(figsize=(4.5, 4.9), dpi=dpi)
     FigureCanvasAgg(fig)
     # room above the axes for a two-line title and below for the clock
-    ax = fig.add_axes((0.15, 0.1, 0.8, 0.74))
+    ax = fig.add_axes((0.17, 0.15, 0.78, 0.69))
     reach = float(np.sum(_lengths(arm)))
     ax.set_xlim(-1.1 * reach, 1.1 * reach)
     ax.set_ylim(-1.1 * reach, 1.1 * reach)
@@ -132,12 +131,38 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
         return ref_line, arm_line, trace, clock
 
     path = os.fspath(path)
-    writer = PillowWriter(fps=fps)
-    with writer.saving(fig, path, dpi):
-        for k in range(len(idx)):
-            draw(k)
-            writer.grab_frame()
+    artists = (ref_line, arm_line, trace, clock)
+    for a in artists:
+        a.set_animated(True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    frames = []
+    for k in range(len(idx)):
+        canvas.restore_region(background)
+        for a in draw(k):
+            ax.draw_artist(a)
+        frames.append(_rgb(canvas))
+    _write_gif(frames, path, fps)
     return path
+
+
+def _rgb(canvas):
+    from PIL import Image
+    w, h = canvas.get_width_height()
+    return Image.frombuffer("RGBA", (w, h), bytes(canvas.buffer_rgba()),
+                            "raw", "RGBA", 0, 1).convert("RGB")
+
+
+def _write_gif(frames, path, fps):
+    """Write RGB frames as a looping GIF, all with the last frame's palette."""
+    from PIL import Image
+    palette = frames[-1].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
+    images = [f.quantize(palette=palette, dither=Image.Dither.NONE)
+              for f in frames]
+    images[0].save(path, save_all=True, append_images=images[1:],
+                   duration=int(round(1000 / fps)), loop=0, optimize=False,
+                   disposal=1)
 
 
 def _lengths(arm):

@@ -14,8 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ..model.two_link import (ArmParams, coriolis_matrix, forward_dynamics, gravity,
-                   inverse_dynamics, mass_matrix)
+from ..model.two_link import ArmParams, gravity, inverse_dynamics, mass_matrix
 from ..laws import DEFAULT_GAINS
 from ..model.reference import paper_reference
 from ..sim.scenario import output_times
@@ -124,9 +123,11 @@ def simulate_printed_eq14(disturbance=(1.0, 0.5), t_final=30.0, gains=None,
         e, de = q - qd, dq - dqd
         dxi, ddxi = dqd - lam * e, ddqd - lam * de
         s = de + lam * e
-        u = (mass_matrix(arm, q) @ ddxi + coriolis_matrix(arm, q, dq) @ dxi
-             + gravity(arm, q) - kd * s - dhat)
-        return np.concatenate([dq, forward_dynamics(arm, q, dq, u, d),
+        # the arm's unchecked kernels: the same closed form as the checked
+        # functions, without their argument validation on every call
+        u = (arm.mass(q) @ ddxi + arm.coriolis(q, dq) @ dxi
+             + arm.gravity(q) - kd * s - dhat)
+        return np.concatenate([dq, arm.acceleration(q, dq, u + d),
                                -ki * s])
 
     def event(t, x):
@@ -202,9 +203,11 @@ def simulate_eq20(disturbance=(1.0, 0.5), t_final=30.0, gains=None,
         e, de = q - qd, dq - dqd
         dxi, ddxi = dqd - lam * e, ddqd - lam * de
         s = de + lam * e
-        u = (mass_matrix(arm, q) @ ddxi + coriolis_matrix(arm, q, dq) @ dxi
-             + gravity(arm, q) - kd * s - ki * z)
-        return np.concatenate([dq, forward_dynamics(arm, q, dq, u, d), s])
+        # the arm's unchecked kernels: the same closed form as the checked
+        # functions, without their argument validation on every call
+        u = (arm.mass(q) @ ddxi + arm.coriolis(q, dq) @ dxi
+             + arm.gravity(q) - kd * s - ki * z)
+        return np.concatenate([dq, arm.acceleration(q, dq, u + d), s])
 
     t_eval = (output_times(t_final, 100.0) if t_eval is None
               else np.asarray(t_eval, dtype=float))
@@ -244,8 +247,8 @@ def eq8_extra_torque(result):
     """
     xi, dxi = _xi_and_dxi(result, result.gains["lam"])
     arm = ArmParams()
-    norms = np.array([np.linalg.norm(coriolis_matrix(arm, result.q[:, k],
-                                                     result.dq[:, k])
+    norms = np.array([np.linalg.norm(arm.coriolis(result.q[:, k],
+                                                  result.dq[:, k])
                                      @ (xi[:, k] - dxi[:, k]))
                       for k in range(result.t.size)])
     k = int(np.argmax(norms))
