@@ -103,6 +103,8 @@ def add_parser(subparsers):
                    help="write the main comparison figure (PNG, PDF or SVG)")
     c.add_argument("--json", action="store_true",
                    help="print one JSON object instead of text")
+    from .options import add_engine_argument
+    add_engine_argument(c, default="block")
     c.set_defaults(func=run_compare)
     return e, c
 
@@ -356,17 +358,20 @@ def run_compare(args):
             diverged.append(exc)
             return None
 
+    from .options import engine_kwargs
+    kw = engine_kwargs(getattr(args, "engine", "block"), exactness_check,
+                       harmonic_residual_check, lyapunov_check)
     if "exactness" in checks:
-        ex = attempt("exactness", lambda: exactness_check(delta, gains))
+        ex = attempt("exactness", lambda: exactness_check(delta, gains, **kw))
         if ex is not None:
             out["exactness"] = ex.as_dict()
     if "residual" in checks:
-        res = attempt("residual_amplitude", lambda: harmonic_residual_check(d, gains))
+        res = attempt("residual_amplitude", lambda: harmonic_residual_check(d, gains, **kw))
         if res is not None:
             out["residual_amplitude"] = res.as_dict()
             fig = res.plot
     if "lyapunov" in checks:
-        ly = attempt("lyapunov", lambda: lyapunov_check(d, gains))
+        ly = attempt("lyapunov", lambda: lyapunov_check(d, gains, **kw))
         if ly is not None:
             out["lyapunov"] = ly.as_dict()
             fig = ly.plot

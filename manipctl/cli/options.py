@@ -15,7 +15,7 @@ import os
 
 from .args import parse_float, parse_int
 
-__all__ = ["add_engine_argument", "add_run_arguments", "apply_config",
+__all__ = ["engine_kwargs", "add_engine_argument", "add_run_arguments", "apply_config",
            "parse_vector", "parse_reference", "parse_arm", "build_arm",
            "build_reference", "output_rate", "CONFIG_KEYS", "announce_compile",
            "csv_with_provenance", "N_LINKS_MAX"]
@@ -113,6 +113,35 @@ def add_run_arguments(parser, *, links=True, output=True):
         help="read any of these options from a TOML file (keys as the "
              "long options, '-' or '_'); an option on the command line "
              "overrides the file")
+
+
+def engine_kwargs(engine, *functions):
+    """``{'engine': engine}`` if every function takes ``engine``, else {}.
+
+    ``compare`` passes its ``--engine`` to the analysis checks that accept
+    one; when a check does not (yet) and ``fast`` was asked, it says so on
+    stderr and the checks run on the block engine.
+
+    Parameters
+    ----------
+    engine : str
+        ``'block'`` or ``'fast'``.
+    *functions : callable
+        The functions that would receive it.
+
+    Returns
+    -------
+    dict
+    """
+    import inspect
+    import sys
+    if engine == "block":
+        return {}
+    if all("engine" in inspect.signature(f).parameters for f in functions):
+        return {"engine": engine}
+    print("manipctl: warning: these checks run on the block engine only "
+          "(--engine fast ignored)", file=sys.stderr)
+    return {}
 
 
 # -- config files -------------------------------------------------------------
