@@ -34,15 +34,19 @@ from numbers import Real
 import numpy as np
 
 from . import fast as _fast
-from .._validate import LIMITS, real_number, real_vector
+from .._validate import LIMITS, float_array, real_number, real_vector
 from ..errors import ManipctlWarning, SimulationError
 from ..laws.registry import get_law
 from .result import package_result
 from .scenario import make_scenario
 
 
-# Trajectories a sweep may keep in memory (bytes); beyond it, ask first.
+# Memory a sweep may allocate (bytes: kept trajectories, chunk buffers,
+# per-run records and the caller's own per-run arrays); beyond it, ask first.
 _MAX_SWEEP_BYTES = 4 * 2**30
+#: Default work bound of a sweep: right-hand-side evaluations summed over
+#: its runs (each run is bounded by max_rhs_evals too), checked between chunks.
+DEFAULT_SWEEP_RHS_EVALS = 1_000_000_000
 
 __all__ = [
     "sweep",
@@ -72,8 +76,9 @@ def _gain_sets(gains):
             return [{}]
         arrays = {}
         for name, value in gains.items():
-            arr = np.asarray(value, dtype=float).reshape(-1) \
-                if not isinstance(value, Real) else np.array([float(value)])
+            arr = float_array(f"gain {name}", value).reshape(-1) \
+                if not isinstance(value, Real) else np.array(
+                    [real_number(f"gain {name}", value)])
             arrays[name] = arr
         lengths = {a.size for a in arrays.values() if a.size != 1}
         if len(lengths) > 1:
@@ -98,7 +103,7 @@ def _gain_sets(gains):
 
 def _pairs(name, value, n=2):
     """A list of n-vectors from one vector or a sequence of them."""
-    arr = np.asarray(value, dtype=float)
+    arr = float_array(name, value)
     if arr.shape == (n,):
         return [arr]
     if arr.ndim == 2 and arr.shape[1] == n and arr.shape[0] > 0:
@@ -109,7 +114,7 @@ def _pairs(name, value, n=2):
 
 
 def _scalars(name, value):
-    arr = np.asarray(value, dtype=float).reshape(-1)
+    arr = float_array(name, value).reshape(-1)
     if arr.size == 0:
         raise ValueError(f"{name} must not be empty")
     return list(arr)
@@ -413,7 +418,9 @@ def _chunk_size(n_run, executor, chunk_size):
 def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
           payloads=None, product=False, t_final=10.0, progress=True,
           executor=None, chunk_size=None, keep_trajectories=True,
-          last=2.0, max_wall_time=None, **scenario_kwargs):
+          last=2.0, max_wall_time=None,
+          max_total_rhs_evals=DEFAULT_SWEEP_RHS_EVALS, _extra_bytes_per_run=0,
+          **scenario_kwargs):
     """Simulate many runs of one controller with the compiled engine.
 
     Parameters
@@ -454,6 +461,13 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     max_wall_time : float, optional
         Work bound on the whole sweep in s, checked between chunks (each run
         is bounded by ``max_rhs_evals``).
+    max_total_rhs_evals : int or None
+        Work bound on the whole sweep: right-hand-side evaluations summed
+        over the runs, checked between chunks (default
+        :data:`DEFAULT_SWEEP_RHS_EVALS`, 1e9; None: no bound).
+    _extra_bytes_per_run : int
+        Private: bytes per run the caller will allocate on top (counted in
+        the memory bound).
     **scenario_kwargs
         Any other argument of :func:`~manipctl.simulate.simulate`
         (``rtol``, ``atol``, ``reference``, ``initial_state``, ``model``,
@@ -469,7 +483,7 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     ValueError, TypeError
         For invalid arguments (each run is validated as by ``simulate``).
     SimulationError
-        If `max_wall_time` is exceeded.
+        If `max_wall_time` or `max_total_rhs_evals` is exceeded.
 
     Warns
     -----
@@ -498,6 +512,12 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
         raise ValueError("sweep needs at least one run; got an empty batch")
     if max_wall_time is not None:
         real_number("max_wall_time", max_wall_time, positive=True)
+    if max_total_rhs_evals is not None and (
+            isinstance(max_total_rhs_evals, bool)
+            or not isinstance(max_total_rhs_evals, (int, np.integer))
+            or max_total_rhs_evals <= 0):
+        raise ValueError("max_total_rhs_evals must be a positive integer or None, "
+                         f"got {max_total_rhs_evals!r}")
     real_number("last", last, positive=True)
     kw = dict(scenario_kwargs, t_final=t_final)
 
@@ -570,15 +590,24 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     t_out = base.t_eval
     nt = t_out.size
     n = base.x0.size
-    stored = n_run * nt * (n + 2) * 8 if keep_trajectories else 0
+    size = _chunk_size(n_run, executor, chunk_size)
+    # What is really allocated: the kept trajectories (x and u, nt + 1
+    # columns each), the chunk buffers (in this process; with an executor
+    # every chunk's result comes back as a copy), the per-run records and
+    # what the caller allocates per run on top.
+    traj = (nt + 1) * (n + nj) * 8
+    kept = n_run * traj if keep_trajectories else 0
+    buffers = n_run * traj if executor is not None else (
+        0 if keep_trajectories else min(size, n_run) * traj)
+    records = n_run * (Pm.shape[1] + 2 * n + 6 * nj + len(law.gain_names) + 8) * 8
+    stored = kept + buffers + records + n_run * int(_extra_bytes_per_run)
     if stored > _MAX_SWEEP_BYTES:
         raise ValueError(
-            f"{n_run} runs x {nt} output points would store "
-            f"{stored / 2**30:.1f} GiB of trajectories (at most "
+            f"{n_run} runs x {nt} output points would allocate "
+            f"{stored / 2**30:.1f} GiB of trajectories and buffers (at most "
             f"{_MAX_SWEEP_BYTES / 2**30:.0f} GiB): pass keep_trajectories="
             "False, a coarser t_eval or fewer runs")
     X0 = np.repeat(base.x0[None, :], n_run, axis=0)
-    size = _chunk_size(n_run, executor, chunk_size)
     chunks = [slice(k, min(k + size, n_run)) for k in range(0, n_run, size)]
     qd_out = np.ascontiguousarray(base.reference.sample(t_out)[0])
     jw = int(np.searchsorted(t_out, t_out[-1] - last - 1e-12, side="left"))
@@ -634,6 +663,13 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
             raise SimulationError(
                 f"sweep stopped after {max_wall_time:g} s of wall time "
                 "(max_wall_time)")
+        used = int(nfev.sum())
+        if max_total_rhs_evals is not None and used > max_total_rhs_evals:
+            raise SimulationError(
+                f"sweep stopped after {used:.3g} right-hand-side evaluations, more "
+                f"than its work bound max_total_rhs_evals = {max_total_rhs_evals:.3g} "
+                "(default manipctl.sim.batch.DEFAULT_SWEEP_RHS_EVALS): pass a larger "
+                "max_total_rhs_evals, fewer runs or a shorter t_final")
 
     try:
         if executor is None:
@@ -832,8 +868,15 @@ def stability_map(kd=12.0, kp_range=(1.0, 40.0), ki_range=(1.0, 600.0), n=25,
     StabilityMap
     """
     n_kp, n_ki = (n, n) if isinstance(n, (int, np.integer)) else n
+    for v in (n_kp, n_ki):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise TypeError(f"n must be an int or a pair of ints, got {n!r}")
     if int(n_kp) < 2 or int(n_ki) < 2:
         raise ValueError(f"n must be at least 2 per axis, got {n!r}")
+    if int(n_kp) * int(n_ki) > 10 ** 7:
+        raise ValueError(f"n = {n!r} is more than 1e7 grid points: at most 1e7 "
+                         "(the memory bound of a stability map)")
+    kd = real_number("kd", kd)
     for name, rng in (("kp_range", kp_range), ("ki_range", ki_range)):
         if len(rng) != 2 or not 0 < rng[0] < rng[1]:
             raise ValueError(
@@ -841,13 +884,20 @@ def stability_map(kd=12.0, kp_range=(1.0, 40.0), ki_range=(1.0, 600.0), n=25,
     kp = np.linspace(kp_range[0], kp_range[1], int(n_kp))
     ki = np.linspace(ki_range[0], ki_range[1], int(n_ki))
     KP, KI = np.meshgrid(kp, ki)
+    from .scenario import output_times
+    nt_est = output_times(real_number("t_final", t_final, positive=True)).size
     res = sweep("inverse-dynamics",
                 gains={"kd": float(kd), "kp": KP.ravel(), "ki": KI.ravel()},
                 t_final=t_final, rtol=rtol, atol=atol,
                 state_bound=state_bound, progress=progress,
-                executor=executor, keep_trajectories=True)
-    err = np.max(np.abs(res.x[:, :2, :] - res.scenario(0).reference.sample(
-        res.t)[0][None]), axis=1)  # (runs, N)
+                executor=executor, keep_trajectories=True,
+                _extra_bytes_per_run=(nt_est + 1) * 8)  # err below
+    # the tracking error, a block of runs at a time (no full-size temporaries)
+    ref = res.scenario(0).reference.sample(res.t)[0][None]
+    err = np.empty((res.x.shape[0], res.t.size))
+    for k in range(0, err.shape[0], 1024):
+        blk = slice(k, k + 1024)
+        err[blk] = np.max(np.abs(res.x[blk, :2, :] - ref), axis=1)
     nt = res.t.size
     q3, q4 = slice(nt // 2, 3 * nt // 4), slice(3 * nt // 4, nt)
     with warnings.catch_warnings():
