@@ -397,6 +397,82 @@ API_CASES = [
     ApiCase("simulate_free", "energy tolerance <= 0",
             lambda: mc.simulate_free(energy_tol=0), ValueError,
             "energy_tol must be positive"),
+    # --- issue 15, class 1: bounded symbolic work ---------------------------
+    ApiCase("routh_array", "degree after expansion beyond the limit (nested powers)",
+            lambda: mc.routh_array("(s^10)^10 + 1"), ValueError,
+            "degree after expansion"),
+    ApiCase("routh_array", "more coefficients than the limit",
+            lambda: mc.routh_array([1] * 70), ValueError, "at most 64"),
+    ApiCase("routh_array", "more symbols than the limit",
+            lambda: mc.routh_array("1 a b c d e f g"), ValueError,
+            "MAX_SYMBOLS"),
+    ApiCase("routh_array", "symbolic polynomial above the symbolic degree",
+            lambda: mc.routh_array("1 a 1 1 1 1 1 1"), ValueError,
+            "MAX_SYMBOLIC_DEGREE"),
+    ApiCase("routh_array", "symbolic coefficients with too many terms",
+            lambda: mc.routh_array("(s+a)(s+b)(s+c)(s+d)(s+e)"), ValueError,
+            "MAX_SYMBOLIC_TERMS"),
+    ApiCase("routh_array", "zero pivot at a degree beyond the epsilon method",
+            lambda: mc.routh_array("s^64 + 1"), ValueError,
+            "MAX_EPSILON_DEGREE"),
+    ApiCase("routh_array", "exact coefficients too large for the work bound",
+            lambda: mc.routh_array([1] + [1.2345678901234567e-290] * 64),
+            ValueError, "MAX_EXACT_SIZE"),
+    ApiCase("parse_polynomial", "digit separator in a number",
+            lambda: mc.parse_polynomial("s + 1_2"), ValueError,
+            "digit separators"),
+    # --- issue 15, class 2: a diverged run inside an analysis -----------------
+    ApiCase("exactness_check", "delta so large the nonlinear run diverges",
+            lambda: mc.exactness_check(delta=(3e4, -3e4)),
+            mc.linear.CheckDiverged, "diverged at t ="),
+    ApiCase("harmonic_residual_check", "disturbance so large the run diverges",
+            lambda: mc.harmonic_residual_check(disturbance=(3e4, -3e4)),
+            mc.linear.CheckDiverged, "Routh on the linear model: stable"),
+    # --- issue 15, class 4: silent coercion and raw exceptions -----------------
+    ApiCase("simulate", "complex disturbance array",
+            _sim(disturbance=np.array([1 + 2j, 0j])), TypeError,
+            "real numbers"),
+    ApiCase("mass_matrix", "complex angles", lambda: mc.mass_matrix(
+        None, np.array([0.1 + 0j, 0j])), TypeError, "real numbers"),
+    ApiCase("exactness_check", "complex delta",
+            lambda: mc.exactness_check(delta=np.array([1j, 0])), TypeError,
+            "real numbers"),
+    ApiCase("error_frequency_response", "complex frequencies",
+            lambda: mc.linear.error_frequency_response(omega=np.array([1j])),
+            TypeError, "real numbers"),
+    ApiCase("routh_array", "complex array with zero imaginary parts",
+            lambda: mc.routh_array(np.array([1, 2 + 0j, 3])), ValueError,
+            "is complex"),
+    ApiCase("sweep", "complex gains",
+            lambda: mc.sweep("inverse-dynamics", gains={"kp": np.array([1j])}),
+            TypeError, "real numbers"),
+    ApiCase("ArmParams", "int too large for a float",
+            lambda: mc.ArmParams(m1=10 ** 400), ValueError, "must be finite"),
+    ApiCase("error_tf", "int too large for a float",
+            lambda: mc.error_tf(kd=10 ** 400), ValueError, "too large"),
+    ApiCase("verify_gains", "int too large for a float",
+            lambda: mc.verify_gains(10 ** 400, 1, 1), ValueError, "finite"),
+    ApiCase("QuinticMove", "int too large for a float",
+            lambda: mc.QuinticMove(duration=10 ** 400), ValueError, "too large"),
+    ApiCase("sweep", "gain int too large for a float",
+            lambda: mc.sweep("inverse-dynamics", gains={"kp": [10 ** 400]}),
+            ValueError, "too large"),
+    ApiCase("stability_map", "kd int too large for a float",
+            lambda: mc.stability_map(kd=10 ** 400), ValueError, "too large"),
+    # --- issue 15, class 5: memory and time bounds over all the work ----------
+    ApiCase("stability_map", "grid whose allocation exceeds the memory bound",
+            lambda: mc.stability_map(n=(180, 180), progress=False), ValueError,
+            "GiB of trajectories and buffers"),
+    ApiCase("stability_map", "absurd grid", lambda: mc.stability_map(
+        n=(10 ** 6, 10 ** 6)), ValueError, "at most 1e7"),
+    ApiCase("sweep", "sweep work bound exceeded",
+            lambda: mc.sweep("inverse-dynamics", gains={"kp": [21.0] * 4},
+                             t_final=1.0, progress=False, chunk_size=1,
+                             max_total_rhs_evals=10),
+            mc.SimulationError, "max_total_rhs_evals"),
+    ApiCase("sweep", "work bound not a positive integer",
+            lambda: mc.sweep("inverse-dynamics", max_total_rhs_evals=0),
+            ValueError, "max_total_rhs_evals must be a positive integer"),
 ]
 
 
@@ -496,7 +572,96 @@ CLI_CASES = [
             ("reproduce", "--jobs", "x"), "--jobs must be a positive integer"),
     CliCase("manipctl compare", "negative gain",
             ("compare", "--gains", "kd=-2"), "must be positive"),
+    # --- issue 15 ------------------------------------------------------------
+    CliCase("manipctl routh", "largest exponent with a zero pivot (class 1)",
+            ("routh", "s^64 + 1"), "MAX_EPSILON_DEGREE"),
+    CliCase("manipctl routh", "nested powers past the degree limit (class 1)",
+            ("routh", "(s^10)^10 + 1"), "degree after expansion"),
+    CliCase("manipctl routh", "eight symbolic coefficients (class 1)",
+            ("routh", "1 a b c d e f g h"), "MAX_SYMBOLS"),
+    CliCase("manipctl routh", "thousands of arguments (class 1)",
+            ("routh",) + ("1",) * 3000, "at most 65"),
+    CliCase("manipctl compare", "plot path empty (class 3)",
+            ("compare", "--plot", ""), "empty path"),
+    CliCase("manipctl compare", "plot path '-' (class 3)",
+            ("compare", "--plot", "-"), "standard output"),
+    CliCase("manipctl compare", "plot path a directory (class 3)",
+            ("compare", "--plot", "/tmp"), "is a directory"),
+    CliCase("manipctl compare", "-inf read as a value, not an option (class 6)",
+            ("compare", "--disturbance", "-inf", "0"), "must be finite"),
+    CliCase("manipctl errortf", "digit separator (class 6)",
+            ("errortf", "--kd", "1_2"), "digit separators"),
+    CliCase("manipctl errortf", "non-ASCII digits (class 6)",
+            ("errortf", "--kd", "\u0661\u0662"), "ASCII digits"),
+    CliCase("manipctl compare", "digit separator in a gain (class 6)",
+            ("compare", "--gains", "kd=1_2"), "digit separators"),
+    CliCase("manipctl place", "digit separator in --t-final (class 6)",
+            ("place", "--poles", "-1", "-2", "-3", "--t-final", "1_0"),
+            "digit separators"),
+    CliCase("manipctl routh", "digit separator in a coefficient (class 6)",
+            ("routh", "1", "1_2"), "digit separators"),
 ]
+
+
+def _classes_and_limits():
+    """The reliability classes of issue 15 and the limits, read from the code."""
+    from manipctl import _validate
+    from manipctl.cli.args import INT_LIMIT
+    from manipctl.design import polyparse as pp, routh as rt
+    from manipctl.sim import batch
+    gib = batch._MAX_SWEEP_BYTES / 2 ** 30
+    return [
+        "",
+        "## Classes of bad input and the limits",
+        "",
+        "Each class is checked at its root, by rows of the tables on this page "
+        "and by a property-based test that generates members of the class "
+        "(`tests/test_reliability.py`, each case under a pytest-timeout bound).",
+        "",
+        "1. **Bounded symbolic work** (`routh`, `routh_array`, "
+        "`parse_polynomial`): every accepted polynomial answers in seconds; "
+        "anything beyond a limit is refused in one line naming it.",
+        "",
+        "   | limit | value |",
+        "   |---|---|",
+        f"   | degree after expansion (`polyparse.MAX_DEGREE`, nested powers count) | {pp.MAX_DEGREE} |",
+        f"   | coefficients / separate arguments (`polyparse.MAX_COEFFICIENTS`) | {pp.MAX_COEFFICIENTS} |",
+        f"   | symbols besides `s` (`polyparse.MAX_SYMBOLS`) | {pp.MAX_SYMBOLS} |",
+        f"   | input length in characters (`polyparse.MAX_LENGTH`) | {pp.MAX_LENGTH} |",
+        f"   | degree of a symbolic polynomial (`routh.MAX_SYMBOLIC_DEGREE`) | {rt.MAX_SYMBOLIC_DEGREE} |",
+        f"   | monomials over all symbolic coefficients (`routh.MAX_SYMBOLIC_TERMS`) | {rt.MAX_SYMBOLIC_TERMS} |",
+        f"   | degree with a zero first-column entry, epsilon method (`routh.MAX_EPSILON_DEGREE`) | {rt.MAX_EPSILON_DEGREE} |",
+        f"   | degree x bits of exact numeric coefficients (`routh.MAX_EXACT_SIZE`) | {rt.MAX_EXACT_SIZE:,} |",
+        f"   | wall-clock backstop per array (`routh.MAX_WORK_SECONDS`) | {rt.MAX_WORK_SECONDS:g} s |",
+        "",
+        "2. **A diverged run inside an analysis** is a result, not a usage "
+        "error: the check raises `manipctl.linear.CheckDiverged` (time of the "
+        "divergence, exact Routh verdict); `manipctl compare` reports it, "
+        "runs and writes everything else and exits with status 1.",
+        "3. **Writes**: output files are written atomically (a temporary file "
+        "in the same folder, then renamed), a symlink at the target is "
+        "replaced, never followed; output paths that are empty, `-`, a "
+        "directory, of the wrong extension or in a missing folder are refused "
+        "before any work, naming the path.",
+        "4. **No silent coercion**: complex arrays (even with zero imaginary "
+        "parts) are refused, never made real; integers too large for a float "
+        "are a `ValueError`, never an `OverflowError`; JSON output never holds "
+        "`Infinity` or `NaN`.",
+        f"5. **Memory and work bounds over all the work**: a sweep (and a "
+        f"stability map) may allocate at most {gib:g} GiB, counting kept "
+        f"trajectories, chunk buffers, per-run records and the map's own "
+        f"arrays; a sweep's default work bound is "
+        f"{batch.DEFAULT_SWEEP_RHS_EVALS:.0e} right-hand-side evaluations "
+        "summed over its runs (`max_total_rhs_evals`).",
+        "6. **One number grammar, messages that name the cause**: every "
+        "command reads numbers the same way (ASCII digits, optional sign, "
+        "fraction and exponent; no `1_2`, no non-ASCII digits, no `inf`/`nan`); "
+        "a value such as `-inf` or `-1e-3` is never read as an option; "
+        f"integer options are bounded (at most {INT_LIMIT:,} unless the option "
+        "says less); a divergence message names only causes that are present "
+        f"(an initial state within {_validate.NEAR_BOUND:g} of the state "
+        "bound, model mismatch, the disturbance).",
+    ]
 
 
 def to_markdown():
@@ -517,6 +682,7 @@ def to_markdown():
     for c in API_CASES:
         lines.append(f"| `{c.entry}` | {c.what} | `{c.exc.__name__}` | "
                      f"`{c.phrase.replace('|', '/')}` |")
+    lines += _classes_and_limits()
     lines += [
         "",
         f"## Command line ({len(CLI_CASES)} cases)",

@@ -10,6 +10,12 @@ from manipctl.cli import main
 from .bad_input_cases import API_CASES, CLI_CASES, to_markdown
 
 
+# Per-case time bound: generous for a loaded 2-core machine (the first sweep
+# row compiles the fast engine); a refusal must never be slow work.
+CASE_TIMEOUT = 120
+
+
+@pytest.mark.timeout(CASE_TIMEOUT)
 @pytest.mark.parametrize("case", API_CASES,
                          ids=[f"{c.entry}-{c.what}" for c in API_CASES])
 def test_api_refuses(case):
@@ -18,6 +24,7 @@ def test_api_refuses(case):
     assert case.phrase in str(info.value)
 
 
+@pytest.mark.timeout(CASE_TIMEOUT)
 @pytest.mark.parametrize("case", CLI_CASES,
                          ids=[f"{c.entry}-{c.what}" for c in CLI_CASES])
 def test_cli_refuses(case, capsys, tmp_path, monkeypatch):

@@ -9,6 +9,7 @@ import contextlib
 import math
 import warnings
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -49,6 +50,7 @@ def no_eval_of(texts):
             setattr(builtins, name, func)
 
 
+@pytest.mark.timeout(900)
 @settings(max_examples=150, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(argv=st.lists(words, max_size=8))
@@ -71,6 +73,7 @@ def test_cli_simulate_never_crashes(argv, capsys):
 finite_or_not = st.floats(allow_nan=True, allow_infinity=True, width=64)
 
 
+@pytest.mark.timeout(900)
 @settings(max_examples=80, deadline=None)
 @given(kd=finite_or_not, kp=finite_or_not, ki=finite_or_not,
        d1=finite_or_not, d2=finite_or_not,
@@ -92,6 +95,7 @@ def test_simulate_numeric_inputs(kd, kp, ki, d1, d2, controller):
     assert all(math.isfinite(v) for v in res.gains.values())
 
 
+@pytest.mark.timeout(900)
 @settings(max_examples=60, deadline=None)
 @given(values=st.lists(finite_or_not, min_size=0, max_size=12))
 def test_arm_params_numeric_inputs(values):
@@ -117,6 +121,7 @@ poly_text = st.one_of(
 )
 
 
+@pytest.mark.timeout(900)
 @settings(max_examples=300, deadline=None)
 @given(text=poly_text)
 def test_polynomial_parser_random_text(text):
@@ -127,6 +132,7 @@ def test_polynomial_parser_random_text(text):
             pass
 
 
+@pytest.mark.timeout(900)
 @settings(max_examples=120, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(text=poly_text)
@@ -148,6 +154,7 @@ number_words = st.one_of(
 )
 
 
+@pytest.mark.timeout(900)
 @settings(max_examples=120, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(command=st.sampled_from(["errortf", "place"]),
