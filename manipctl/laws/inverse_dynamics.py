@@ -25,7 +25,8 @@ __all__ = ["inverse_dynamics"]
 def inverse_dynamics(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """Torque of law (a), eq. 2-3."""
     v = ddqd + k.kd * (dqd - dq) + k.kp * (qd - q) + k.ki * xc
-    return arm.mass(q) @ v + arm.coriolis(q, dq) @ dq + arm.gravity(q)
+    # D(q) v + C(q, q') q' + G(q), in one call of the model
+    return arm.computed_torque(q, dq, dq, v)
 
 
 @inverse_dynamics.rate

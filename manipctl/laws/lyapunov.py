@@ -34,12 +34,12 @@ def slotine_li_terms(q, dq, qd, dqd, ddqd, lam, arm):
     sigma : ndarray
         The sliding variable ``q~' + lam q~``.
     """
-    e = q - qd
-    de = dq - dqd
-    dxi = dqd - lam * e
-    ddxi = ddqd - lam * de
-    w = arm.mass(q) @ ddxi + arm.coriolis(q, dq) @ dxi + arm.gravity(q)
-    return w, de + lam * e
+    # one expression each, so that compiled code makes one array per line
+    dxi = dqd - lam * (q - qd)
+    ddxi = ddqd - lam * (dq - dqd)
+    sigma = (dq - dqd) + lam * (q - qd)
+    # D(q) xi'' + C(q, q') xi' + G(q), in one call of the model
+    return arm.computed_torque(q, dq, dxi, ddxi), sigma
 
 
 @control_law(name="lyapunov", gains={"kd": 2.0, "ki": 1.0, "lam": 2.0},

@@ -1,7 +1,8 @@
 """Physics: arm models and reference trajectories (the bottom layer).
 
 An *arm model* is any object with ``n`` (joints), ``mass(q)``,
-``coriolis(q, dq)``, ``gravity(q)`` and ``acceleration(q, dq, f)``;
+``coriolis(q, dq)``, ``gravity(q)``, ``computed_torque(q, dq, w, v)``
+(``D v + C w + G`` in one call) and ``acceleration(q, dq, f)``;
 :class:`~manipctl.model.two_link.ArmParams` is the paper's 2-link arm,
 :func:`~manipctl.model.planar.planar_arm` builds an n-link
 :class:`~manipctl.model.planar.PlanarArm`.
@@ -34,10 +35,12 @@ def as_arm_model(value, name="arm"):
     """
     if value is None:
         return ArmParams()
-    missing = [m for m in ("mass", "coriolis", "gravity", "acceleration", "n")
+    missing = [m for m in ("mass", "coriolis", "gravity", "computed_torque",
+                           "acceleration", "n")
                if not hasattr(value, m)]
     if missing:
         raise TypeError(
             f"{name} must be an ArmParams (or an arm model with n, mass, "
-            f"coriolis, gravity, acceleration), got {type(value).__name__}")
+            f"coriolis, gravity, computed_torque, acceleration), got "
+            f"{type(value).__name__}")
     return value

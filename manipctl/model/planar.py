@@ -368,6 +368,26 @@ class PlanarArm:
         self._kern.gravity_k(self._c, _floats(q), out)
         return out
 
+    def computed_torque(self, q, dq, w, v):
+        """``D(q) v + C(q, q') w + G(q)``, without checks.
+
+        Parameters
+        ----------
+        q, dq : ndarray, shape (n,)
+            Joint angles (rad) and velocities (rad/s) in D and C.
+        w : ndarray, shape (n,)
+            The vector C multiplies.
+        v : ndarray, shape (n,)
+            The vector D multiplies (an acceleration).
+
+        Returns
+        -------
+        ndarray, shape (n,)
+        """
+        return (self.mass(q) @ np.asarray(v, dtype=float)
+                + self.coriolis(q, dq) @ np.asarray(w, dtype=float)
+                + self.gravity(q))
+
     def acceleration(self, q, dq, f):
         """q'' = D^-1 (f - C q' - G) for total torque `f`, without checks.
 

@@ -242,6 +242,33 @@ class ArmParams:
         """
         return np.array(gravity_terms(self._k, q[0], q[1]))
 
+    def computed_torque(self, q, dq, w, v):
+        """``D(q) v + C(q, q') w + G(q)``, without checks (one call, no temporaries).
+
+        The model-based torque of computed-torque and Slotine-Li laws:
+        ``w = v = ...`` gives inverse dynamics (``w = q'``), ``w = xi'``,
+        ``v = xi''`` the Slotine-Li feed-forward of eq. 23.
+
+        Parameters
+        ----------
+        q, dq : ndarray, shape (2,)
+            Joint angles (rad) and velocities (rad/s) in D and C.
+        w : ndarray, shape (2,)
+            The vector C multiplies.
+        v : ndarray, shape (2,)
+            The vector D multiplies (an acceleration).
+
+        Returns
+        -------
+        ndarray, shape (2,)
+        """
+        k = self._k
+        d11, d12, d22 = mass_terms(k, q[1])
+        c1, c2 = coriolis_apply_terms(k, q[1], dq[0], dq[1], w[0], w[1])
+        g1, g2 = gravity_terms(k, q[0], q[1])
+        return np.array([d11 * v[0] + d12 * v[1] + c1 + g1,
+                         d12 * v[0] + d22 * v[1] + c2 + g2])
+
     def acceleration(self, q, dq, f):
         """q'' = D^-1 (f - C q' - G) for total torque `f`, without checks.
 

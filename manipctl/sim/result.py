@@ -47,10 +47,9 @@ class SimulationResult:
         The engine that produced the result.
     message : str
         The solver's message, or why the run diverged.
-    record : dict
-        Provenance: the full scenario (:func:`manipctl.provenance.scenario_record`)
-        and the versions, commit and command line
-        (:func:`manipctl.provenance.provenance`).
+    scenario : Scenario or None
+        The validated run (None for a result read back by
+        :func:`load_result`, whose :attr:`record` describes it).
     """
 
     t: np.ndarray
@@ -70,7 +69,32 @@ class SimulationResult:
     nfev: int = 0
     engine: str = "block"
     message: str = ""
-    record: dict = dataclasses.field(default_factory=dict)
+    scenario: object = None
+    _record: dict = None
+
+    def __getstate__(self):
+        # a result crosses process boundaries (parallel reproduce, sweeps):
+        # carry the record, not the scenario (its law holds functions)
+        state = dict(self.__dict__)
+        state["_record"] = self.record
+        state["scenario"] = None
+        return state
+
+    @property
+    def record(self):
+        """Provenance: the full scenario and versions, commit, command line (dict).
+
+        Built on first use (cheap runs stay cheap): see
+        :func:`manipctl.provenance.scenario_record` and
+        :func:`manipctl.provenance.provenance`.
+        """
+        if self._record is None:
+            from ..provenance import provenance, scenario_record
+            self._record = (
+                {"scenario": scenario_record(self.scenario, self.engine),
+                 "provenance": provenance()} if self.scenario is not None
+                else {})
+        return self._record
 
     def __repr__(self):
         # a summary, as TimeResponseData and xarray print: the arrays are
@@ -331,9 +355,6 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
               for i in range(n)]
     dname = "d" if scenario.disturbance_mode == "torque" else "delta"
     in_labels = [f"{dname}[{i}]" for i in range(n)]
-    from ..provenance import provenance, scenario_record
-    record = {"scenario": scenario_record(scenario, engine),
-              "provenance": provenance()}
     response = ct.TimeResponseData(
         t, outputs, x, inputs, output_labels=labels,
         state_labels=[f"{s}{i + 1}" for s in ("q", "dq") for i in range(n)]
@@ -346,7 +367,7 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
         controller=scenario.controller, gains=dict(scenario.gains),
         disturbance=d.copy(), response=response,
         diverged=diverged_time is not None, diverged_time=diverged_time,
-        nfev=nfev, engine=engine, message=message, record=record)
+        nfev=nfev, engine=engine, message=message, scenario=scenario)
 
 
 def load_result(path):
@@ -395,4 +416,4 @@ def load_result(path):
         disturbance=arrays["disturbance"], response=response,
         diverged=meta["diverged"], diverged_time=meta["diverged_time"],
         nfev=meta["nfev"], engine=meta["engine"], message=meta["message"],
-        record=meta["record"])
+        _record=meta["record"])

@@ -133,9 +133,12 @@ class Scenario:
         return self.law.is_sampled(self.gains)
 
 
+_TABLE_I = ArmParams()
+
+
 def _nominal_arm(n):
     if n == 2:
-        return ArmParams()
+        return _TABLE_I  # frozen, so one instance serves every run
     from ..model.planar import planar_arm
     return planar_arm(n)
 

@@ -58,6 +58,16 @@ def _gravity(self, q):
     return G
 
 
+def _computed_torque(self, q, dq, w, v):
+    d11, d12, d22 = mass_terms(self.k, q[1])
+    c1, c2 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], w[0], w[1])
+    g1, g2 = gravity_terms(self.k, q[0], q[1])
+    out = np.empty(2)
+    out[0] = d11 * v[0] + d12 * v[1] + c1 + g1
+    out[1] = d12 * v[0] + d22 * v[1] + c2 + g2
+    return out
+
+
 def _acceleration(self, q, dq, f):
     a1, a2 = accel_terms(self.k, q[0], q[1], dq[0], dq[1], f[0], f[1])
     a = np.empty(2)
@@ -74,6 +84,7 @@ def _acceleration_into(self, q, dq, f, out):
 
 
 _METHODS = {"mass": _mass, "coriolis": _coriolis, "gravity": _gravity,
+            "computed_torque": _computed_torque,
             "acceleration": _acceleration,
             "acceleration_into": _acceleration_into}
 
@@ -205,6 +216,7 @@ else:  # pragma: no cover - without numba
         mass = _mass
         coriolis = _coriolis
         gravity = _gravity
+        computed_torque = _computed_torque
         acceleration = _acceleration
         acceleration_into = _acceleration_into
 
