@@ -174,15 +174,34 @@ class _Runner:
             self.pool.shutdown(wait=True, cancel_futures=True)
 
 
+#: Most worker processes of a reproduce run.
+MAX_JOBS = 256
+
+
 def _check_jobs(jobs):
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    if jobs > MAX_JOBS:
+        raise ValueError(f"jobs = {jobs} is too many worker processes: at most "
+                         f"{MAX_JOBS} (manipctl.reproduce.run.MAX_JOBS)")
     return jobs
 
 
 def _write_text(path, text):
-    with open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(text)
+    # atomic: a temporary file in the same folder, then renamed (never a
+    # truncated file after Ctrl-C; a symlink at `path` is replaced, not followed)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".txt", dir=folder)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
+        raise
 
 
 def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
