@@ -61,6 +61,8 @@ def save_figure(fig, stem, dpi=110):
     stem = os.fspath(stem)
     png, pdf = stem + ".png", stem + ".pdf"
     fig.savefig(png, dpi=dpi, metadata=_PNG_METADATA)
+    # the layout is computed once, for the PNG; the PDF reuses it
+    fig.set_layout_engine("none")
     fig.savefig(pdf, metadata=_PDF_METADATA)
     import matplotlib.pyplot as plt
     plt.close(fig)
