@@ -1,0 +1,71 @@
+"""Laws on the 3-link arm (issue 12): tracking, disturbance estimate, CSV.
+
+The laws are written in vector form against the arm model, so the same
+functions run the n-link arm; the reference is eq. 22 extended,
+q_d,i(t) = 0.5 sin(t + (i - 1) pi / 2).
+"""
+
+import numpy as np
+import pytest
+
+import manipctl as mc
+
+D3 = (1.0, 0.5, 0.2)
+
+
+@pytest.fixture(scope="module")
+def arm3():
+    return mc.planar_arm(3)
+
+
+# (a) rejects a constant *acceleration* delta exactly; a constant torque d
+# enters as delta(t) = D(q(t))^-1 d, which moves with q: a small periodic
+# residual remains (as on the 2-link arm, see the linear checks), ~2e-3 here.
+@pytest.mark.parametrize("law, bound", [("inverse-dynamics", 5e-3),
+                                        ("lyapunov", 2e-3),
+                                        ("pd-gravity", 5e-2)])
+def test_laws_track_the_extended_reference_on_three_links(arm3, law, bound):
+    res = mc.simulate(law, arm=arm3, disturbance=D3, t_final=30.0)
+    assert res.n_joints == 3 and not res.diverged
+    err = np.max(np.abs(res.error[:, res.t >= 28.0]), axis=1)
+    assert np.all(err < bound), err
+    qd = res.qd
+    np.testing.assert_allclose(
+        qd, 0.5 * np.sin(res.t[None, :] + np.arange(3)[:, None] * np.pi / 2),
+        atol=1e-15)
+
+
+def test_pd_gravity_offset_is_d_over_kp_at_a_set_point(arm3):
+    # at a set point PD + gravity settles where kp e = d (closed form)
+    kp = 100.0
+    target = (0.3, -0.2, 0.1)
+    res = mc.simulate("pd-gravity", {"kp": kp}, arm=arm3, disturbance=D3,
+                      reference=mc.SetPoint(target), t_final=20.0)
+    np.testing.assert_allclose(res.q[:, -1] - np.array(target),
+                               np.array(D3) / kp, atol=1e-6)
+
+
+def test_lyapunov_estimate_converges_to_d_on_three_links(arm3):
+    res = mc.simulate("lyapunov", arm=arm3, disturbance=D3, t_final=40.0)
+    np.testing.assert_allclose(res.dhat[:, -1], D3, atol=5e-3)
+    assert res.controller_state_names == ["dhat1", "dhat2", "dhat3"]
+
+
+def test_three_link_csv_header(arm3, tmp_path):
+    res = mc.simulate("inverse-dynamics", arm=arm3, t_final=0.1)
+    path = tmp_path / "run.csv"
+    res.to_csv(path)
+    header = [line for line in path.read_text().splitlines()
+              if not line.startswith("#")][0]
+    assert header == ("t,q1,q2,q3,dq1,dq2,dq3,q1_des,q2_des,q3_des,"
+                      "u1,u2,u3,z1,z2,z3")
+
+
+def test_vectors_must_match_the_joints(arm3):
+    with pytest.raises(ValueError, match="disturbance must have 3 entries"):
+        mc.simulate("lyapunov", arm=arm3, disturbance=(1.0, 0.5), t_final=0.1)
+    with pytest.raises(ValueError, match="initial_state must have 6 entries"):
+        mc.simulate("lyapunov", arm=arm3, initial_state=(0, 0, 0, 0),
+                    t_final=0.1)
+    with pytest.raises(ValueError, match="joints"):
+        mc.simulate("lyapunov", arm=arm3, model=mc.ArmParams(), t_final=0.1)
