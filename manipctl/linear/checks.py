@@ -58,6 +58,17 @@ class CheckDiverged(SimulationError):
     divergence is nonlinear).  A :class:`~manipctl.SimulationError`, not a
     usage error: ``manipctl compare`` reports it and exits with status 1.
 
+    Parameters
+    ----------
+    check : str
+        Which check.
+    t_diverged : float
+        Time (s) of the divergence.
+    routh : str or None
+        Exact Routh verdict on the law's characteristic polynomial.
+    detail : str
+        The simulator's message.
+
     Attributes
     ----------
     check : str

@@ -465,9 +465,6 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
         Work bound on the whole sweep: right-hand-side evaluations summed
         over the runs, checked between chunks (default
         :data:`DEFAULT_SWEEP_RHS_EVALS`, 1e9; None: no bound).
-    _extra_bytes_per_run : int
-        Private: bytes per run the caller will allocate on top (counted in
-        the memory bound).
     **scenario_kwargs
         Any other argument of :func:`~manipctl.simulate.simulate`
         (``rtol``, ``atol``, ``reference``, ``initial_state``, ``model``,
