@@ -138,8 +138,9 @@ def run(args):
     payload = parse_float(args.payload, "--payload")
     controllers = [c for v in args.controller or () for c in _spec(v)]
     laws = parse_laws(controllers)  # every spec loads, before any work
-    from ..reproduce.run import reproduce
+    from ..reproduce.run import prepare_output, reproduce
     from ..reproduce.scenarios import default_engine
+    prepare_output(args.out)  # a folder it cannot write: say so first
     engine = args.engine or default_engine()
     if engine == "fast" and n == 2:  # n-link runs: see the engine column
         from ..laws import PAPER_LAWS, get_law
