@@ -632,7 +632,7 @@ def _classes_and_limits():
         f"   | monomials over all symbolic coefficients (`routh.MAX_SYMBOLIC_TERMS`) | {rt.MAX_SYMBOLIC_TERMS} |",
         f"   | degree with a zero first-column entry, epsilon method (`routh.MAX_EPSILON_DEGREE`) | {rt.MAX_EPSILON_DEGREE} |",
         f"   | degree x bits of exact numeric coefficients (`routh.MAX_EXACT_SIZE`) | {rt.MAX_EXACT_SIZE:,} |",
-        f"   | wall-clock backstop per array (`routh.MAX_WORK_SECONDS`) | {rt.MAX_WORK_SECONDS:g} s |",
+        f"   | operation-count backstop per array (`routh.MAX_WORK_OPS`) | {rt.MAX_WORK_OPS} |",
         "",
         "2. **A diverged run inside an analysis** is a result, not a usage "
         "error: the check raises `manipctl.linear.CheckDiverged` (time of the "

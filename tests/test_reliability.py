@@ -7,7 +7,6 @@ for a loaded 2-core machine, and each example is timed too.
 
 import json
 import os
-import time
 import warnings
 
 import numpy as np
@@ -20,8 +19,6 @@ from manipctl.cli import main
 from manipctl.cli.args import NUMBER_RE, atomic_write, parse_float
 from manipctl.design import polyparse, routh as routh_mod
 
-#: Seconds any one accepted or refused input may take (a loaded machine).
-CASE_SECONDS = 30.0
 
 FEW = settings(max_examples=25, deadline=None, derandomize=True,
                suppress_health_check=[HealthCheck.function_scoped_fixture,
@@ -29,11 +26,10 @@ FEW = settings(max_examples=25, deadline=None, derandomize=True,
 
 
 def _cli(argv, capsys):
-    t0 = time.monotonic()
+    # time is bounded by each test's pytest-timeout marker (generous, for a
+    # loaded machine), never asserted: speed belongs to the benchmarks
     status = main(list(argv))
-    elapsed = time.monotonic() - t0
     out, err = capsys.readouterr()
-    assert elapsed < CASE_SECONDS, (argv[:3], elapsed)
     return status, out, err
 
 
@@ -89,11 +85,9 @@ def test_thousands_of_arguments_are_refused_at_once(n, capsys):
 def test_degree_after_expansion_is_bounded():
     with pytest.raises(ValueError, match="degree after expansion"):
         mc.parse_polynomial("(s^10)^10 + 1")
-    # the largest accepted degree answers quickly, exactly
-    t0 = time.monotonic()
+    # the largest accepted degree answers, exactly (the marker bounds it)
     r = mc.routh_array("(s+1)^64")
     assert r.classification == "stable" and r.lhp == 64
-    assert time.monotonic() - t0 < CASE_SECONDS
 
 
 def test_api_inputs_meet_the_same_limits():
@@ -165,12 +159,11 @@ def test_compare_plot_path_refused_before_any_work(kind, tmp_path_factory,
     path = {"empty": "", "dash": "-", "dir": str(folder),
             "dir-slash": str(folder) + "/", "missing": str(folder / "no" / "x.png"),
             "ext": str(folder / "x.txt")}[kind]
-    t0 = time.monotonic()
     status, out, err = _cli(["compare", "--plot", path], capsys)
     assert status == 2
     line = _one_line(err)
     assert repr(path) in line or path in line
-    assert time.monotonic() - t0 < 10   # refused before the checks ran
+    assert "diverged" not in err and out == ""   # refused before the checks ran
     assert os.listdir(folder) == []
 
 

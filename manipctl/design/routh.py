@@ -59,7 +59,6 @@ from fractions import Fraction
 import numpy as np
 import sympy
 
-import time
 
 from .polyparse import (MAX_DEGREE, MAX_SYMBOLS, check_polynomial_size, parse_number,
                         parse_polynomial)
@@ -75,14 +74,15 @@ MAX_SYMBOLIC_TERMS = 24
 #: Bound on degree x total size (bits) of the exact numeric coefficients:
 #: the entries of an exact array grow about linearly in both.
 MAX_EXACT_SIZE = 1_000_000
-#: Work bound of one Routh array (wall-clock seconds of exact arithmetic),
-#: checked between operations: a backstop behind the static limits.
-MAX_WORK_SECONDS = 10.0
+#: Work bound of one Routh array, in exact entry operations, counted between
+#: operations: a backstop behind the static limits.  A count, not seconds,
+#: so that the answer never depends on the machine's load.
+MAX_WORK_OPS = 1_000_000
 
 
 def _refuse_work(what):
-    raise ValueError(f"the Routh array {what} needs more than {MAX_WORK_SECONDS:g} s of "
-                     "exact arithmetic (manipctl.design.routh.MAX_WORK_SECONDS): refused; "
+    raise ValueError(f"the Routh array {what} needs more than {MAX_WORK_OPS} exact "
+                     "operations (manipctl.design.routh.MAX_WORK_OPS): refused; "
                      "use fewer symbols or a lower degree")
 
 __all__ = ["RouthArray", "routh_array", "routh_verdict", "EPSILON"]
@@ -393,7 +393,7 @@ class RouthArray:
                     f"degree x bits is limited to {MAX_EXACT_SIZE} "
                     "(manipctl.design.routh.MAX_EXACT_SIZE); give fewer digits or "
                     "magnitudes closer to 1")
-        self._deadline = time.monotonic() + MAX_WORK_SECONDS
+        self._ops = 0
         self.polynomial = sympy.Poly(
             sum(c * variable ** k for k, c in enumerate(reversed(coeffs))), variable)
         self.coefficients = coeffs
@@ -409,7 +409,8 @@ class RouthArray:
 
     # -- construction ----------------------------------------------------
     def _check_work(self):
-        if time.monotonic() > self._deadline:
+        self._ops += 1
+        if self._ops > MAX_WORK_OPS:
             _refuse_work(f"of this degree-{self.degree} polynomial")
 
     def _is_zero(self, x, scale):
