@@ -261,8 +261,10 @@ def test_laws_in_help():
 def test_every_registered_law_runs_from_the_cli(name, tmp_path, capsys):
     law = mc.get_law(name)
     out = tmp_path / "run.csv"
+    # 100 rows a second, the API's default grid (a sampled law's CLI
+    # default is its sample rate: tests/test_cli_options.py)
     status = main(["simulate", "--controller", name, "--t-final", "0.2",
-                   "--csv", str(out)])
+                   "--output-rate", "100", "--csv", str(out)])
     text = capsys.readouterr().out
     assert status == 0
     header, data = _read_csv(out)

@@ -64,7 +64,7 @@ def test_simulate_discontinuous_warns_on_large_d():
     (["--gains", "kd=1,kd=2"], "twice"),
     (["--gains", "kd=-1"], "must be positive"),
     (["--gains", "kd=nan"], "finite"),
-    (["--disturbance", "1"], "expected 2 arguments"),
+    (["--disturbance", "1"], "--disturbance takes 2 numbers"),
     (["--disturbance", "1", "inf"], "finite"),
     (["--t-final", "0"], "t_final must be positive"),
     (["--t-final", "-3"], "t_final must be positive"),

@@ -112,8 +112,6 @@ def run(args):
     if not (0 < rtol < 1 and atol > 0):
         raise ValueError(f"--rtol must be in (0, 1) and --atol positive, got "
                          f"{args.rtol} and {args.atol}")
-    if not t_final > 0:
-        raise ValueError(f"--t-final must be positive, got {args.t_final!r}")
     rate = output_rate(args.output_rate, law, gains, sample_time)
     if t_final * rate > 2e7:
         raise ValueError(f"--output-rate {rate:g} Hz for {t_final:g} s is "
