@@ -43,9 +43,10 @@ __all__ += ["sweep", "stability_map", "plot_stability_map",
 # (PEP 562).  The first name asked for loads them all at once, exactly as an
 # eager import would (the analysis layer then declares the paper laws'
 # linear models); the compiled engines (numba) load only when used.
-_LAZY = {"sweep": "batch", "stability_map": "batch",
-         "plot_stability_map": "batch", "SweepResult": "batch",
-         "StabilityMap": "batch"}
+_LAZY = {"sweep": "sim.batch", "SweepResult": "sim.batch",
+         "stability_map": "design.stability_map",
+         "plot_stability_map": "design.stability_map",
+         "StabilityMap": "design.stability_map"}
 _loaded = False
 
 
@@ -91,7 +92,7 @@ def _load_all():
 def __getattr__(name):
     import importlib
     if name in _LAZY:
-        module = importlib.import_module(f".sim.{_LAZY[name]}", __name__)
+        module = importlib.import_module(f".{_LAZY[name]}", __name__)
         return getattr(module, name)
     if name.startswith("__"):
         raise AttributeError(f"module 'manipctl' has no attribute {name!r}")

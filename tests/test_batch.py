@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import manipctl as mc
+from manipctl.design import stability_map
 from manipctl.sim import batch
 
 
@@ -120,7 +121,7 @@ def test_discontinuous_norm_warning():
 
 
 def test_stability_map_agrees_with_routh():
-    smap = batch.stability_map(kd=12.0, kp_range=(1.0, 40.0),
+    smap = stability_map.stability_map(kd=12.0, kp_range=(1.0, 40.0),
                                ki_range=(10.0, 600.0), n=(5, 5),
                                t_final=15.0, progress=False)
     assert smap.stable.shape == (5, 5)
@@ -134,7 +135,7 @@ def test_stability_map_agrees_with_routh():
     assert isinstance(fig, Figure)
     line = fig.axes[0].lines[0]
     np.testing.assert_allclose(line.get_ydata(), 12.0 * line.get_xdata())
-    np.testing.assert_allclose(batch.routh_boundary(12.0, [1.0, 2.0]),
+    np.testing.assert_allclose(stability_map.routh_boundary(12.0, [1.0, 2.0]),
                                [12.0, 24.0])
 
 
@@ -153,13 +154,13 @@ def test_sweep_adds_payloads_to_the_arm_payload_as_simulate_does():
 def test_routh_verdict_is_exact_marginal_not_stable():
     """Regression: (3, 0.1, 0.3) has kd kp = ki exactly: marginal."""
     assert 3.0 * 0.1 > 0.3  # what the float verdict saw
-    assert not batch.routh_stable(3.0, 0.1, 0.3)
+    assert not stability_map.routh_stable(3.0, 0.1, 0.3)
     from manipctl.design.routh import routh_array
     assert routh_array([1.0, 3.0, 0.1, 0.3]).classification == "marginal"
     np.testing.assert_array_equal(
-        batch.routh_stable(12.0, [21.0, 1.0, 1.0], [10.0, 12.0, 13.0]),
+        stability_map.routh_stable(12.0, [21.0, 1.0, 1.0], [10.0, 12.0, 13.0]),
         [True, False, False])
-    smap = batch.stability_map(kd=3.0, kp_range=(0.1, 0.2),
+    smap = stability_map.stability_map(kd=3.0, kp_range=(0.1, 0.2),
                                ki_range=(0.3, 0.9), n=2, t_final=2.0,
                                progress=False)
     assert smap.routh_stable.tolist() == [[False, True], [False, False]]

@@ -43,7 +43,7 @@ def add_parser(subparsers):
                    help="random gain points simulated and marked (default 0)")
     p.add_argument("--grid", metavar="N", default=None,
                    help="classify an N x N grid of (kp, ki) by simulation "
-                        "instead (manipctl.sim.batch.stability_map)")
+                        "instead (manipctl.design.stability_map)")
     p.add_argument("--t-final", metavar="T", default=None,
                    help="simulated time per point in s (default 10; 20 "
                         "with --grid)")
@@ -135,7 +135,7 @@ def run(args):
                              f"{', '.join(sorted(unknown))}")
         t_final = parse_float(args.t_final or "20", "--t-final")
         from ..laws import get_law
-        from ..sim.batch import plot_stability_map, stability_map
+        from ..design.stability_map import plot_stability_map, stability_map
         announce_compile([get_law("inverse-dynamics")])
         smap = stability_map(kd=fixed.get("kd", 12.0),
                              kp_range=ranges.get("kp", (1.0, 40.0)),
