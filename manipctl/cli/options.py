@@ -566,7 +566,7 @@ def _cold(law):
 # -- provenance in CSV files ----------------------------------------------------
 
 def csv_with_provenance(write, path, record=None, command=None):
-    """Write a CSV through `write(path)`, then prepend ``# `` provenance lines.
+    """Write a CSV through `write(path)`, then prepend ``#`` provenance lines.
 
     Parameters
     ----------

@@ -174,7 +174,7 @@ def _cell(v, digits=SIGNIFICANT):
 
 
 def provenance_lines(prov):
-    """The ``# `` comment lines that open every CSV of the reproduction.
+    """The ``#`` comment lines that open every CSV of the reproduction.
 
     Parameters
     ----------
@@ -215,7 +215,7 @@ def metrics_csv(rows, prov=None):
         From :func:`metric_rows`.
     prov : dict, optional
         Provenance (:func:`manipctl.provenance.provenance`) written as
-        leading ``# `` lines.
+        leading ``#`` lines.
 
     Returns
     -------
@@ -242,7 +242,7 @@ def checks_csv(checks, prov=None):
     checks : list of dict
         From :func:`manipctl.reproduce.analysis.linear_checks`.
     prov : dict, optional
-        Provenance, written as leading ``# `` lines.
+        Provenance, written as leading ``#`` lines.
 
     Returns
     -------
@@ -259,7 +259,7 @@ def stability_csv(stability, prov=None):
     stability : list of dict
         From :func:`manipctl.reproduce.analysis.stability_verdicts`.
     prov : dict, optional
-        Provenance, written as leading ``# `` lines.
+        Provenance, written as leading ``#`` lines.
 
     Returns
     -------
