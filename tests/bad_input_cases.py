@@ -509,7 +509,7 @@ CLI_CASES = [
     CliCase("manipctl simulate", "t_final < 0", ("simulate", "--t-final", "-1"),
             "t_final must be positive"),
     CliCase("manipctl simulate", "one disturbance value",
-            ("simulate", "--disturbance", "1"), "expected 2 arguments"),
+            ("simulate", "--disturbance", "1"), "takes 2 numbers"),
     CliCase("manipctl simulate", "inf disturbance",
             ("simulate", "--disturbance", "inf", "0"), "finite"),
     CliCase("manipctl simulate", "bad initial state",

@@ -107,6 +107,13 @@ def run(args):
     t_final = parse_float(args.t_final, "--t-final")
     payload = parse_float(args.payload, "--payload")
     sample_time = parse_float(args.sample_time, "--sample-time")
+    from ..sim.scenario import MIN_SAMPLE_TIME
+    if 0 < sample_time < MIN_SAMPLE_TIME:
+        # refused here, before an output rate is derived from it, with the
+        # API's own words
+        raise ValueError(
+            f"sample_time = {sample_time:g} s is too short: at least "
+            f"{MIN_SAMPLE_TIME:g} s")
     rtol = parse_float(args.rtol, "--rtol")
     atol = parse_float(args.atol, "--atol")
     if not (0 < rtol < 1 and atol > 0):
