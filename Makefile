@@ -9,7 +9,7 @@
 PYTHON ?= python3
 VENV   ?= .venv
 BIN    := $(VENV)/bin
-EXTRAS ?= test,notebooks,docs,fast
+EXTRAS ?= test,notebooks,docs,fast,sweep
 
 .PHONY: setup setup-runtime warmup reproduce test docs bench clean
 

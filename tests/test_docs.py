@@ -295,7 +295,7 @@ def test_browser_api_page_of_simulate(browser_page):
     from manipctl.sim.engine import simulate
     page, base, problems = browser_page
     page.goto(f"{base}/api/generated/manipctl.sim.engine.html", wait_until="load")
-    entry = page.locator("dl.py.function:has(dt#manipctl\\.simulate\\.simulate)")
+    entry = page.locator("dl.py.function:has(dt#manipctl\\.sim\\.engine\\.simulate)")
     assert entry.count() == 1
     text = entry.inner_text()
     for name in inspect.signature(simulate).parameters:

@@ -180,10 +180,14 @@ def test_cli_runs_it(law, tmp_path, capsys):
                           "u1", "u2"]
     assert header[9:] == law.column_names(2)  # the law's states, z1, z2, ...
     assert len(header) == 9 + ns
-    assert len(rows) == 1 + 101
-    # the CSV holds the API's run
-    res = mc.simulate(law, t_final=1.0)
+    # a sampled law is written at its sample rate (1 kHz by default) so the
+    # switching shows; a continuous one at 100 rows per second
+    rows_per_s = 1000 if law.is_sampled(law.default_gains) else 100
+    assert len(rows) == 1 + rows_per_s + 1
     data = np.array(rows[1:], dtype=float)
+    np.testing.assert_allclose(np.diff(data[:, 0]), 1.0 / rows_per_s, rtol=1e-6)
+    # the CSV holds the API's run
+    res = mc.simulate(law, t_final=1.0, t_eval=data[:, 0])
     np.testing.assert_allclose(data[:, 1], res.q[0], rtol=1e-8, atol=1e-10)
 
 
