@@ -10,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.optimize import brentq
 
+from manipctl.errors import ManipctlWarning
 from manipctl.linear import (analyze_error_tf, bode_figure, damping_table,
                              error_final_value, error_frequency_response,
                              error_polynomial, error_poles, error_ss,
@@ -181,7 +182,7 @@ def test_damping_table():
 
 @pytest.mark.parametrize("gains, stable", [
     ((12, 21, 10), True), ((1, 1, 0.99), True), ((1, 1, 1), False),
-    ((1, 1, 2), False), ((12, 21, 0), False), ((12, 21, -1), False),
+    ((1, 1, 2), False), ((12, 21, -1), False),
     ((-1, 21, 10), False), ((2, -1, 1), False)])
 def test_hurwitz_and_final_value(gains, stable):
     ok, why = hurwitz_stable(*gains)
@@ -199,9 +200,45 @@ def test_hurwitz_and_final_value(gains, stable):
         assert max(error_poles(*gains).real) > -1e-9
 
 
-def test_final_value_names_the_origin_for_ki_zero():
-    fv = error_final_value(12, 21, 0)
-    assert "pole at 0 " in fv.reason and "ki = 0" in fv.reason
+@pytest.mark.parametrize("kd, kp, delta", [(12, 21, 0.7), (3, 2, -1.5),
+                                            (0.5, 40, 2.0)])
+def test_final_value_without_integrator_is_delta_over_kp(kd, kp, delta):
+    # ki = 0: the cubic's pole at s = 0 cancels eq. 6's zero at s = 0, so
+    # s E(s) = delta / (s^2 + kd s + kp) and e(inf) = delta / kp.
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")       # a valid value warns nothing
+        fv = error_final_value(kd, kp, 0, delta=delta)
+    assert fv.valid is True
+    assert fv.value == pytest.approx(delta / kp, rel=1e-15)
+    assert "grows without bound" in fv.reason and "ki = 0" in fv.reason
+    # An independent simulation of eq. 4 (not python-control): e'' + kd e'
+    # + kp e + ki z = delta, z' = e, with ki = 0 and zero initial state.
+    from scipy.integrate import solve_ivp
+    tau = 1.0 / min(abs(np.roots([1, kd, kp]).real))   # slowest time constant
+    t_end = 40 * tau
+    sol = solve_ivp(lambda t, x: [x[1], delta - kd * x[1] - kp * x[0], x[0]],
+                    (0, t_end), [0.0, 0.0, 0.0], rtol=1e-10, atol=1e-12)
+    e_end, z_end = sol.y[0, -1], sol.y[2, -1]
+    assert e_end == pytest.approx(fv.value, rel=1e-6)
+    # ... while the integrator state keeps growing: z(t) ~ delta t / kp
+    assert z_end == pytest.approx(delta * t_end / kp, rel=0.1)
+    # and python-control's step response of error_tf agrees
+    r = error_step_response(kd, kp, 0, T=np.linspace(0, t_end, 2001),
+                            delta=delta)
+    assert float(r.outputs[-1]) == pytest.approx(fv.value, rel=1e-6)
+
+
+@pytest.mark.parametrize("kd, kp, named", [(12, 0, "pole at 0 "),
+                                           (12, -1, "kp = -1 <= 0"),
+                                           (0, 5, "kd = 0 <= 0"),
+                                           (-1, 5, "kd = -1 <= 0")])
+def test_final_value_without_integrator_needs_pd_stable(kd, kp, named):
+    with pytest.warns(ManipctlWarning):
+        fv = error_final_value(kd, kp, 0)
+    assert fv.valid is False and fv.value is None
+    assert named in fv.reason and "ki = 0" in fv.reason
+    assert "closed right half-plane" in fv.reason
 
 
 @settings(max_examples=60, deadline=None)
@@ -237,7 +274,9 @@ def test_analyze_is_json_ready(gains):
     text = json.dumps(out, allow_nan=False)
     back = json.loads(text)
     assert len(back["poles"]) == 3
-    assert back["final_value_valid"] == hurwitz_stable(*gains)[0]
+    # valid iff Hurwitz, or ki = 0 with the PD quadratic Hurwitz (delta/kp)
+    assert back["final_value_valid"] == (hurwitz_stable(*gains)[0]
+                                         or gains == (12, 21, 0))
 
 
 @pytest.mark.parametrize("bad", [float("nan"), float("inf")])

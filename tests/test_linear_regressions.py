@@ -155,10 +155,13 @@ def test_gain_limit(gains):
 
 def test_gain_limit_boundary_and_ki_zero():
     assert analyze_error_tf(GAIN_LIMIT, GAIN_LIMIT, GAIN_LIMIT)["stable"]
-    with pytest.warns(ManipctlWarning):
-        out = analyze_error_tf(12, 21, 0)
-    assert out["final_value_valid"] is False and "ki = 0" in \
+    out = analyze_error_tf(12, 21, 0)
+    # the pole at 0 cancels eq. 6's zero: e(inf) = delta/kp, z ramps
+    assert out["final_value_valid"] is True and "ki = 0" in \
         out["final_value_reason"]
+    assert out["final_value"] == pytest.approx(1 / 21)
+    assert out["stable"] is False and out["marginal"] is True
+    assert "delta/kp" in out["step_info_reason"]
 
 
 def test_cli_errortf_absurd_gain_exit_2(capsys):

@@ -1026,18 +1026,26 @@ def error_final_value(kd=12.0, kp=21.0, ki=10.0, delta=1.0):
     -------
     FinalValue
         ``value = 0.0`` (the zero of eq. 6 at the origin) when the gains are
-        Hurwitz; otherwise ``value = None``, ``valid = False`` and a reason
-        naming the offending pole, e.g. ``"pole at 0 in the closed right
-        half-plane (ki = 0 <= 0) ..."``.
+        Hurwitz; ``value = delta / kp`` when ``ki = 0`` and ``kd, kp > 0``
+        (valid: see Notes); otherwise ``value = None``, ``valid = False``
+        and a reason naming the offending pole, e.g. ``"pole at 0 in the
+        closed right half-plane (ki = 0, kp = 0 <= 0) ..."``.
 
     Notes
     -----
     ``s E(s) = delta s / (s^3 + kd s^2 + kp s + ki)``: the theorem applies
-    iff the cubic is Hurwitz, decided exactly by :func:`hurwitz_stable`
-    (``kd > 0``, ``ki > 0``, ``kd kp > ki``) rather than from floating-point
-    roots.  With ``ki = 0`` the ``s`` cancels formally, but the integrator
-    state of eq. 4 then has a pole at the origin (it ramps), so the
-    realization is not internally stable and the theorem is not applied.
+    iff every pole of ``s E(s)`` is in the open left half-plane.  For
+    ``ki > 0`` that is the cubic being Hurwitz, decided exactly by
+    :func:`hurwitz_stable` (``kd > 0``, ``ki > 0``, ``kd kp > ki``) rather
+    than from floating-point roots, and the value is 0.
+
+    With ``ki = 0`` the cubic is ``s (s^2 + kd s + kp)``: its pole at the
+    origin cancels the zero of eq. 6 at ``s = 0``, so ``s E(s) = delta /
+    (s^2 + kd s + kp)`` and the theorem applies iff ``kd > 0`` and
+    ``kp > 0``; the error settles at ``e(inf) = delta / kp`` (the PD loop's
+    offset).  The cancelled pole belongs to the integrator state
+    ``z = integral of e``, which is no longer fed back: it grows without
+    bound, ``z(t) ~ delta t / kp``, although the error itself settles.
 
     Examples
     --------
@@ -1046,9 +1054,13 @@ def error_final_value(kd=12.0, kp=21.0, ki=10.0, delta=1.0):
     0.0
     >>> error_final_value(1, 1, 2).valid
     False
+    >>> error_final_value(12, 20, 0).value
+    0.05
     """
     kd, kp, ki = _gains(kd, kp, ki)
     delta = _gain("delta", delta)
+    if ki == 0:
+        return _final_value_pd(kd, kp, delta)
     stable, why, marginal = _routh(kd, kp, ki)
     if stable:
         return FinalValue(0.0 * delta, True,
@@ -1057,10 +1069,36 @@ def error_final_value(kd=12.0, kp=21.0, ki=10.0, delta=1.0):
                           "zero of eq. 6 at s = 0")
     poles = error_poles(kd, kp, ki)
     worst = max(poles, key=lambda p: p.real)
-    if ki == 0:
-        worst = 0j
-    elif marginal:
+    if marginal:
         worst = complex(0.0, math.sqrt(kp))  # exact: +-j sqrt(kp)
+    return _invalid(f"pole at {_fmt_pole(worst)} in the closed right "
+                    f"half-plane ({why}): the error does not settle, the "
+                    "final value theorem does not apply")
+
+
+def _final_value_pd(kd, kp, delta):
+    """Eq. 7 for ``ki = 0``: ``s E(s) = delta / (s^2 + kd s + kp)`` once the
+    integrator pole has cancelled the zero at the origin."""
+    # The quadratic is Hurwitz iff kd > 0 and kp > 0 (exact: plain signs).
+    if kd > 0 and kp > 0:
+        return FinalValue(
+            delta / kp, True,
+            f"ki = 0: the pole at s = 0 cancels the zero of eq. 6, s*E(s) = "
+            f"delta/(s^2 + kd s + kp) has both poles in the open left "
+            f"half-plane (kd = {kd:.12g} > 0, kp = {kp:.12g} > 0); "
+            f"e(inf) = delta/kp = {delta / kp:.12g}. Note: the integrator "
+            f"state z = integral of e is not fed back and grows without "
+            f"bound (z(t) ~ delta t/kp)")
+    roots = np.roots([1.0, kd, kp])
+    worst = max(roots, key=lambda p: p.real)
+    if kp == 0:
+        worst, why = 0j, f"ki = 0, kp = {kp:.12g} <= 0"
+    elif kp < 0:
+        why = f"ki = 0, kp = {kp:.12g} <= 0"
+    else:
+        why = f"ki = 0, kd = {kd:.12g} <= 0"
+        if kd == 0:
+            worst = complex(0.0, math.sqrt(kp))
     return _invalid(f"pole at {_fmt_pole(worst)} in the closed right "
                     f"half-plane ({why}): the error does not settle, the "
                     "final value theorem does not apply")
@@ -1119,6 +1157,13 @@ def analyze_error_tf(kd=12.0, kp=21.0, ki=10.0):
             info = {k: (v if v is None or isinstance(v, str) else float(v))
                     for k, v in info.items()}
             info_reason = info["reason"]
+    elif ki == 0 and kd > 0 and kp > 0:
+        # The error settles (at delta/kp, eq. 7 below) but the cubic keeps
+        # the integrator's pole at the origin, so no step info is claimed.
+        info_reason = (f"marginal ({why}): the pole at the origin is the "
+                       "integrator state's, which ramps; the error itself "
+                       "settles at delta/kp (see final_value), but step "
+                       "info is computed only for Hurwitz gains")
     else:
         info_reason = (f"{'marginal' if marginal else 'unstable'} ({why}): "
                        "the error does not settle, so there is no peak, "
