@@ -1,0 +1,111 @@
+"""``manipctl sweep``: a grid of closed loops on Dask, results as NetCDF."""
+
+from __future__ import annotations
+
+import sys
+
+from .args import parse_int
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers):
+    """Add the ``sweep`` sub-command.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-command registry of the main parser.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+    """
+    p = subparsers.add_parser(
+        "sweep", help="run a grid of closed loops on Dask (NetCDF results)",
+        description="Run every member of a grid (gains x disturbances x "
+                    "payloads x initial states x horizons of one law, read "
+                    "from a TOML file) on a Dask cluster -- a local one "
+                    "sized to this machine, or a running 'dask scheduler' "
+                    "with --scheduler -- and write the results as an "
+                    "xarray Dataset in NetCDF.  Finished chunks are kept "
+                    "next to --out until it is written, so an interrupted "
+                    "sweep resumes when run again.")
+    p.add_argument("--config", metavar="GRID.toml", required=True,
+                   help="the grid: law, [fixed] settings, [grid] lists, "
+                        "optional [output] and [run] (see docs/cli.md)")
+    p.add_argument("--out", metavar="RESULTS.nc", required=True,
+                   help="the NetCDF file to write (atomically)")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="address of a running Dask scheduler, e.g. "
+                        "tcp://127.0.0.1:8786 (default: start a local "
+                        "cluster, one worker a core)")
+    p.add_argument("--engine", choices=("auto", "fast", "block"),
+                   default=None,
+                   help="auto: the compiled engine where it can run the "
+                        "grid, else the block engine; fast: refuse a grid "
+                        "it cannot run; block: the python-control diagram "
+                        "(default: the file's, else auto)")
+    p.add_argument("--workers", metavar="N", default=None,
+                   help="workers of the local cluster (default: one a core)")
+    p.add_argument("--chunk-size", metavar="N", default=None,
+                   help="members a chunk (default: the file's, else sized to "
+                        "memory)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args):
+    """Run ``manipctl sweep`` with parsed `args`.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed arguments.
+
+    Returns
+    -------
+    int
+        Exit status (0: every member ran, even if some diverged -- that is
+        a result; 1: some member failed).
+    """
+    import os
+
+    from ..grid.config import load_config, parse_config
+    from ..grid.dataset import check_output
+    from ..grid.run import _config_dict, parts_folder, run_grid
+    workers = None if args.workers is None else parse_int(
+        args.workers, "--workers", minimum=1, maximum=256)
+    chunk = None if args.chunk_size is None else parse_int(
+        args.chunk_size, "--chunk-size", minimum=1, maximum=10**7)
+    if args.scheduler is not None and workers is not None:
+        raise ValueError("--workers sizes the local cluster: not with "
+                         "--scheduler")
+    cfg = load_config(args.config)
+    if args.engine is not None and args.engine != cfg.engine:
+        d = _config_dict(cfg)
+        d["engine"] = args.engine
+        cfg = parse_config(d, law=cfg.law, source=cfg.source)
+    check_output(args.out)
+    resumed = os.path.isdir(parts_folder(args.out))
+    print(f"sweep {cfg.law_name}: {cfg.size} members over "
+          + " x ".join(f"{k} ({len(v)})" for k, v in cfg.grid.items())
+          + (f" on {args.scheduler}" if args.scheduler else ""),
+          flush=True)
+    if resumed:
+        print(f"resuming from {parts_folder(args.out)}", flush=True)
+    ds = run_grid(cfg, args.out, scheduler=args.scheduler,
+                  n_workers=workers, chunk_size=chunk,
+                  progress=not args.no_progress and sys.stderr.isatty(),
+                  command=getattr(args, "command_line", None))
+    status = ds["status"].values.ravel()
+    counts = {s: int((status == s).sum()) for s in sorted(set(status))}
+    print(f"engine {ds.attrs['engine']}"
+          + (f" ({ds.attrs['engine_reason']})"
+             if ds.attrs["engine_reason"] else "")
+          + ": " + ", ".join(f"{v} {k}" for k, v in counts.items()))
+    print(f"wrote {args.out}")
+    failed = sum(v for k, v in counts.items() if k not in ("ok", "diverged"))
+    return 1 if failed else 0

@@ -1,0 +1,196 @@
+"""The members of a grid, the engine that runs them, and chunks sized to memory.
+
+Members are numbered in C order over the grid's shape (the last key varies
+fastest), so a member's number, its grid index and its place in the
+Dataset are one and the same whatever the chunking.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import warnings
+
+import numpy as np
+
+__all__ = ["Plan", "make_plan", "member_bytes", "MAX_CHUNK"]
+
+#: Most members in one chunk (more gives no speed, only coarser resumes).
+MAX_CHUNK = 2000
+
+
+@dataclasses.dataclass
+class Plan:
+    """What a sweep will run: the members, their engine, the chunks.
+
+    Attributes
+    ----------
+    config : GridConfig
+        The validated grid.
+    engine : {'fast', 'block'}
+        The engine of every member (the arm, model and reference are the
+        same for every member, so is the engine).
+    engine_reason : str
+        Why the block engine runs the grid ('' on the fast engine).
+    chunks : list of ndarray of int
+        Member numbers of each chunk still to run.
+    chunk_size : int
+        Members a chunk.
+    warnings : list of str
+        What the law said about the members (counted), shown once.
+    """
+
+    config: object
+    engine: str
+    engine_reason: str
+    chunks: list
+    chunk_size: int
+    warnings: list = dataclasses.field(default_factory=list)
+
+    @property
+    def size(self):
+        """Number of members of the grid (int)."""
+        return self.config.size
+
+    def index(self, member):
+        """Grid index (one entry per key) of member number `member`.
+
+        Parameters
+        ----------
+        member : int
+            Member number.
+
+        Returns
+        -------
+        tuple of int
+        """
+        return tuple(int(i) for i in np.unravel_index(member,
+                                                      self.config.shape))
+
+
+def member_bytes(config):
+    """Memory one member needs on a worker while it runs (bytes, int).
+
+    The engines keep the trajectory on the output grid (arm and controller
+    states and torques, one column an output time plus the event column),
+    about three copies of it between the kernel, the result and the
+    metrics.
+
+    Parameters
+    ----------
+    config : GridConfig
+
+    Returns
+    -------
+    int
+    """
+    from ..laws.registry import get_law
+    n = config.links
+    nx = 2 * n + get_law(config.law).n_states(n)
+    tfs = config.grid.get("t_final", (config.fixed.get("t_final", 10.0),))
+    rate = config.fixed.get("output_rate", 100.0)
+    nt = math.ceil(max(tfs) * rate) + 2
+    return 3 * nt * (nx + n) * 8 + 4096
+
+
+def _choose_engine(config, scenario):
+    """``('fast' | 'block', reason)`` for the grid's engine setting."""
+    if config.engine == "block":
+        return "block", "engine = block"
+    from ..sim import fast
+    reason = fast.unsupported(scenario)
+    if reason is None:
+        try:
+            fast.compile_law(scenario)
+        except ValueError as exc:
+            reason = " ".join(str(exc).split())
+    if reason is None:
+        return "fast", ""
+    if config.engine == "fast":
+        raise ValueError(f"{config.source}: engine = fast: {reason}")
+    return "block", reason
+
+
+def make_plan(config, *, done=(), chunk_size=None, n_workers=1):
+    """Validate every member's settings, pick the engine, cut the chunks.
+
+    Parameters
+    ----------
+    config : GridConfig
+        The validated grid.
+    done : iterable of int
+        Members already finished (on disk), left out of the chunks.
+    chunk_size : int, optional
+        Members a chunk (default the grid's ``run.chunk_size``, else sized
+        to ``run.memory_mb`` and to give every worker several chunks).
+    n_workers : int
+        Workers that will run the chunks (for the default chunk size).
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    ValueError, TypeError
+        One line, for a gain set the law refuses or a grid value the
+        scenario refuses (naming the key and the value).
+    """
+    from ..sim.scenario import make_scenario
+    cfg = config
+    gain_keys = [k for k in cfg.grid if k not in
+                 ("disturbance", "payload", "initial_state", "t_final")]
+    base_values = {k: v[0] for k, v in cfg.grid.items()}
+    messages = {}
+
+    def scenario(values, what):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            try:
+                sc = make_scenario(**cfg.scenario_kwargs(values))
+            except (TypeError, ValueError) as exc:
+                raise type(exc)(f"{cfg.source}: {what}: "
+                                f"{' '.join(str(exc).split())}") from None
+        for w in caught:
+            text = " ".join(str(w.message).split())
+            messages.setdefault(text, set()).add(what)
+        return sc
+
+    base = scenario(base_values, "the first member")
+    # every gain set (the law's own rules, sampled laws with states, ...)
+    for combo in itertools.product(*(cfg.grid[k] for k in gain_keys)):
+        values = dict(base_values, **dict(zip(gain_keys, combo)))
+        scenario(values, ", ".join(f"{k} = {v:g}"
+                                   for k, v in zip(gain_keys, combo)))
+    # every other value, each with the first of the rest
+    for key in cfg.grid:
+        if key in gain_keys:
+            continue
+        for v in cfg.grid[key][1:]:
+            scenario(dict(base_values, **{key: v}), f"grid.{key} = "
+                     f"{list(v) if isinstance(v, tuple) else v}")
+    engine, reason = _choose_engine(cfg, base)
+
+    if chunk_size is None:
+        chunk_size = cfg.chunk_size
+    if chunk_size is not None:
+        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) \
+                or chunk_size <= 0:
+            raise ValueError(
+                f"chunk_size must be a positive integer, got {chunk_size!r}")
+    done = np.zeros(cfg.size, bool) if not len(done) else \
+        np.isin(np.arange(cfg.size), np.fromiter(done, int))
+    pending = np.flatnonzero(~done)
+    if chunk_size is None:
+        by_memory = max(1, int(cfg.memory_mb * 2**20 // member_bytes(cfg)))
+        # a few chunks a worker: balance, and a resume loses little
+        by_balance = max(1, math.ceil(pending.size / (4 * max(1, n_workers))))
+        chunk_size = max(1, min(by_memory, by_balance, MAX_CHUNK))
+    chunks = [pending[k:k + chunk_size]
+              for k in range(0, pending.size, chunk_size)]
+    notes = [f"{text} ({', '.join(sorted(whats)[:3])}"
+             f"{', ...' if len(whats) > 3 else ''})"
+             for text, whats in messages.items()]
+    return Plan(config=cfg, engine=engine, engine_reason=reason,
+                chunks=chunks, chunk_size=chunk_size, warnings=notes)

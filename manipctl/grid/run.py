@@ -1,0 +1,578 @@
+"""Chunked execution of a grid on a ``dask.distributed`` client.
+
+:func:`run_grid` plans the members (:mod:`.plan`), submits one task a chunk
+to a Dask client -- a :class:`~distributed.LocalCluster` sized to the
+machine when no scheduler is named, else ``Client(address)`` of a running
+``dask scheduler`` -- and gathers the chunks as they finish.  With an output
+file, every finished chunk is first written next to it (``OUT.parts/``,
+atomically), so an interrupted sweep resumes: a rerun of the same grid
+skips the members on disk.  The Dataset depends only on the grid, never on
+the number of workers or chunks: every member is computed alone, by the
+same engine as :func:`~manipctl.simulate`, and placed by its number.
+
+A member that diverges, hits a work bound, or fails (an exception of the
+law, the solver, even of a whole task) is recorded -- status, message,
+divergence time -- and never stops the others.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+import warnings
+
+import numpy as np
+
+__all__ = ["run_grid", "run_chunk", "member_record", "parts_folder",
+           "STATUSES"]
+
+#: Status of a member: finished, diverged (state bound hit, trajectory up
+#: to there), work bound (max_rhs_evals), the solver failed (step size), or
+#: anything else failed (the message says what).
+STATUSES = ("ok", "diverged", "work-bound", "solver-failure", "failed")
+
+
+# ---------------------------------------------------------------------------
+# One member: the metrics of a trajectory
+# ---------------------------------------------------------------------------
+
+def _trajectory_grid(config):
+    """Times of the kept trajectories, or None."""
+    if config.trajectory_rate is None:
+        return None
+    tfs = config.grid.get("t_final", (config.fixed.get("t_final", 10.0),))
+    rate = config.trajectory_rate
+    k = int(np.floor(max(tfs) * rate + 1e-9))
+    return np.arange(k + 1) / rate
+
+
+def member_record(t, q, qd, u, xc, diverged, last, traj_times=None):
+    """The per-member variables of a sweep from one run's arrays.
+
+    The same function serves the compiled and the block engine, and a test
+    applies it to individual :func:`~manipctl.simulate` runs.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Output times (ending at the divergence time if the run diverged).
+    q, qd : ndarray, shape (n, N)
+        Joint angles and reference.
+    u : ndarray, shape (n, N)
+        Torques.
+    xc : ndarray, shape (k, N)
+        Controller states.
+    diverged : bool
+        The run hit the state bound (its last column is the event).
+    last : float
+        Window in s of ``max_abs_error_last``.
+    traj_times : ndarray, optional
+        Times at which to keep ``q`` and ``u`` (on the output grid); NaN
+        past the end of the run.
+
+    Returns
+    -------
+    dict
+        ``max_abs_error_last`` (max ``|q - q_d|`` over the last `last` s, as
+        :meth:`SimulationResult.summary`; NaN for a diverged run),
+        ``rms_error``, ``peak_abs_u``, ``final_error`` (per joint),
+        ``final_state`` (controller states at the end) and, with
+        `traj_times`, ``traj_q`` and ``traj_u``.
+    """
+    e = q - qd
+    n = q.shape[0]
+    if diverged:
+        max_last = np.full(n, np.nan)
+    else:
+        window = t >= t[-1] - last - 1e-12
+        max_last = np.max(np.abs(e[:, window]), axis=1)
+    rec = {
+        "max_abs_error_last": max_last,
+        "rms_error": np.sqrt(np.mean(e ** 2, axis=1)),
+        "peak_abs_u": np.max(np.abs(u), axis=1),
+        "final_error": e[:, -1].copy(),
+        "final_state": xc[:, -1].copy(),
+    }
+    if traj_times is not None:
+        tq = np.full((n, traj_times.size), np.nan)
+        tu = np.full((n, traj_times.size), np.nan)
+        grid_t = t[:-1] if diverged else t
+        cols = np.searchsorted(grid_t, traj_times - 1e-9)
+        ok = cols < grid_t.size
+        ok[ok] = np.abs(grid_t[cols[ok]] - traj_times[ok]) < 1e-9
+        tq[:, ok] = q[:, cols[ok]]
+        tu[:, ok] = u[:, cols[ok]]
+        rec["traj_q"] = tq
+        rec["traj_u"] = tu
+    return rec
+
+
+def _empty(config, m, nxc, ntraj):
+    n = config.links
+    out = {
+        "index": np.zeros(m, np.int64),
+        "max_abs_error_last": np.full((m, n), np.nan),
+        "rms_error": np.full((m, n), np.nan),
+        "peak_abs_u": np.full((m, n), np.nan),
+        "final_error": np.full((m, n), np.nan),
+        "final_state": np.full((m, nxc), np.nan),
+        "diverged": np.zeros(m, bool),
+        "diverged_time": np.full(m, np.nan),
+        "nfev": np.zeros(m, np.int64),
+        "status": np.full(m, "failed", dtype="U16"),
+        "message": np.full(m, "", dtype=object),
+    }
+    if ntraj is not None:
+        out["traj_q"] = np.full((m, n, ntraj), np.nan)
+        out["traj_u"] = np.full((m, n, ntraj), np.nan)
+    return out
+
+
+def _status_of(exc):
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    if "max_rhs_evals" in text or "work bound" in text:
+        return "work-bound", text
+    if "step size" in text:
+        return "solver-failure", text
+    return "failed", f"{type(exc).__name__}: {text}"
+
+
+# ---------------------------------------------------------------------------
+# One chunk (a task on a worker)
+# ---------------------------------------------------------------------------
+
+def run_chunk(config, engine, members, threads=1):
+    """Run the members of one chunk; a Dask task (module level: picklable).
+
+    Parameters
+    ----------
+    config : GridConfig
+        The grid.
+    engine : {'fast', 'block'}
+        The engine of the grid (:class:`~manipctl.grid.plan.Plan`).
+    members : ndarray of int
+        Member numbers.
+    threads : int
+        Threads of the compiled sweep kernel in this task (1: one a
+        worker thread, so workers do not oversubscribe the cores).
+
+    Returns
+    -------
+    dict of ndarray
+        The chunk's records, one row a member (``index`` holds the member
+        numbers): see :func:`member_record`, plus ``diverged``,
+        ``diverged_time``, ``nfev``, ``status`` and ``message``.
+    """
+    from ..laws.registry import get_law
+    members = np.asarray(members, dtype=np.int64)
+    law = get_law(config.law)
+    n = config.links
+    traj_times = _trajectory_grid(config)
+    out = _empty(config, members.size, law.n_states(n),
+                 None if traj_times is None else traj_times.size)
+    out["index"][:] = members
+    values = [config.member_values(np.unravel_index(m, config.shape))
+              for m in members]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if engine == "fast":
+            _run_fast(config, values, out, traj_times, threads)
+        else:
+            for row, vals in enumerate(values):
+                _run_block(config, vals, out, row, traj_times)
+    out["message"] = out["message"].astype(str)
+    return out
+
+
+def _store(out, row, rec):
+    for key, value in rec.items():
+        out[key][row] = value
+
+
+def _run_block(config, values, out, row, traj_times):
+    from ..errors import SimulationError
+    from ..sim.engine import run_block
+    from ..sim.scenario import make_scenario
+    try:
+        sc = make_scenario(**config.scenario_kwargs(values))
+        res = run_block(sc)
+    except (SimulationError, Exception) as exc:  # noqa: BLE001 -- recorded
+        out["status"][row], out["message"][row] = _status_of(exc)
+        return
+    _store(out, row, member_record(res.t, res.q, res.qd, res.u,
+                                   res.controller_states, res.diverged,
+                                   config.last, traj_times))
+    out["diverged"][row] = res.diverged
+    out["diverged_time"][row] = (np.nan if res.diverged_time is None
+                                 else res.diverged_time)
+    out["nfev"][row] = res.nfev
+    out["status"][row] = "diverged" if res.diverged else "ok"
+    out["message"][row] = res.message if res.diverged else ""
+
+
+@contextlib.contextmanager
+def _numba_threads(threads):
+    try:
+        import numba
+    except ImportError:
+        yield
+        return
+    old = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(int(threads),
+                                     numba.config.NUMBA_NUM_THREADS)))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)
+
+
+def _run_fast(config, values, out, traj_times, threads):
+    """Members on the compiled engine: one batch sweep per (t_final, x0)."""
+    groups = {}
+    for row, vals in enumerate(values):
+        kw = config.scenario_kwargs(vals)
+        key = (kw["t_final"], kw.get("initial_state"))
+        groups.setdefault(key, []).append((row, kw))
+    with _numba_threads(threads):
+        for rows in groups.values():
+            try:
+                _sweep_group(config, rows, out, traj_times)
+            except Exception:  # noqa: BLE001 -- isolate the failing member
+                for row, kw in rows:
+                    _run_one_fast(config, kw, out, row, traj_times)
+
+
+def _sweep_group(config, rows, out, traj_times):
+    from ..sim.batch import sweep
+    kw0 = rows[0][1]
+    common = {k: v for k, v in kw0.items()
+              if k not in ("controller", "gains", "disturbance", "payload")}
+    res = sweep(kw0["controller"], [kw["gains"] for _, kw in rows],
+                disturbances=[kw.get("disturbance",
+                                     np.zeros(config.links))
+                              for _, kw in rows],
+                payloads=[kw.get("payload", 0.0) for _, kw in rows],
+                progress=False, chunk_size=len(rows), last=config.last,
+                max_total_rhs_evals=None, **common)
+    n = config.links
+    ref = res.scenario(0).reference
+    qd_grid = ref.sample(res.t)[0]
+    for j, (row, _) in enumerate(rows):
+        status = str(res.status[j])
+        out["nfev"][row] = res.nfev[j]
+        if status not in ("ok", "diverged"):
+            out["status"][row] = status
+            out["message"][row] = (
+                "stopped after max_rhs_evals right-hand-side evaluations"
+                if status == "work-bound" else
+                "Required step size is less than spacing between numbers")
+            continue
+        valid = ~np.isnan(res.x[j, 0])
+        t = res.t[valid]
+        x = res.x[j][:, valid]
+        u = res.u[j][:, valid]
+        qd = qd_grid[:, valid]
+        if res.diverged[j]:
+            tev = float(res.diverged_time[j])
+            t = np.append(t, tev)
+            x = np.hstack([x, res.x_event[j][:, None]])
+            u = np.hstack([u, res.u_event[j][:, None]])
+            qd = ref.sample(t)[0]
+            out["diverged"][row] = True
+            out["diverged_time"][row] = tev
+            sc = res.scenario(j)
+            out["message"][row] = (
+                f"diverged: a state left +-{sc.state_bound:g} at t = "
+                f"{tev:.6g} s. {sc.law.hint(sc)}")
+        out["status"][row] = status
+        _store(out, row, member_record(t, x[:n], qd, u, x[2 * n:],
+                                       bool(res.diverged[j]), config.last,
+                                       traj_times))
+
+
+def _run_one_fast(config, kw, out, row, traj_times):
+    from ..sim.fast import run_fast
+    from ..sim.scenario import make_scenario
+    try:
+        res = run_fast(make_scenario(**kw))
+    except Exception as exc:  # noqa: BLE001 -- recorded, never stops others
+        out["status"][row], out["message"][row] = _status_of(exc)
+        return
+    _store(out, row, member_record(res.t, res.q, res.qd, res.u,
+                                   res.controller_states, res.diverged,
+                                   config.last, traj_times))
+    out["diverged"][row] = res.diverged
+    out["diverged_time"][row] = (np.nan if res.diverged_time is None
+                                 else res.diverged_time)
+    out["nfev"][row] = res.nfev
+    out["status"][row] = "diverged" if res.diverged else "ok"
+    out["message"][row] = res.message if res.diverged else ""
+
+
+# ---------------------------------------------------------------------------
+# Finished chunks on disk (resume)
+# ---------------------------------------------------------------------------
+
+def parts_folder(out):
+    """Where the finished chunks of a sweep writing `out` are kept.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The sweep's output file.
+
+    Returns
+    -------
+    str
+        ``OUT.parts`` in the same folder as `out`.
+    """
+    return os.fspath(out) + ".parts"
+
+
+def _write_part(folder, fingerprint, rec):
+    os.makedirs(folder, exist_ok=True)
+    first = int(rec["index"][0])
+    name = f"{fingerprint}-{first:09d}-{rec['index'].size}.npz"
+    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **rec)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, os.path.join(folder, name))
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def _read_parts(folder, fingerprint):
+    """The chunks of this grid on disk: list of record dicts."""
+    if not os.path.isdir(folder):
+        return []
+    parts = []
+    for name in sorted(os.listdir(folder)):
+        if not (name.startswith(fingerprint + "-") and name.endswith(".npz")):
+            continue
+        try:
+            with np.load(os.path.join(folder, name)) as data:
+                parts.append({k: data[k] for k in data.files})
+        except (OSError, ValueError, EOFError):
+            continue  # unreadable: its members are simply run again
+    return parts
+
+
+def _remove_parts(folder, fingerprint):
+    if not os.path.isdir(folder):
+        return
+    for name in os.listdir(folder):
+        if name.startswith(fingerprint + "-") and name.endswith(".npz"):
+            with contextlib.suppress(OSError):
+                os.unlink(os.path.join(folder, name))
+    with contextlib.suppress(OSError):
+        os.rmdir(folder)  # only if empty: never anything but our own files
+
+
+# ---------------------------------------------------------------------------
+# The driver
+# ---------------------------------------------------------------------------
+
+@contextlib.contextmanager
+def _client(client, scheduler, n_workers, processes):
+    if client is not None:
+        yield client
+        return
+    from dask.distributed import Client, LocalCluster
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler.strip():
+            raise ValueError(f"scheduler must be an address such as "
+                             f"'tcp://127.0.0.1:8786', got {scheduler!r}")
+        try:
+            c = Client(scheduler, timeout="30s")
+        except OSError as exc:
+            raise ValueError(f"cannot reach the Dask scheduler at "
+                             f"{scheduler}: {' '.join(str(exc).split())}") \
+                from None
+        try:
+            yield c
+        finally:
+            c.close()
+        return
+    if n_workers is None:
+        n_workers = max(1, len(os.sched_getaffinity(0))
+                        if hasattr(os, "sched_getaffinity")
+                        else os.cpu_count() or 1)
+    cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1,
+                           processes=processes, dashboard_address=None,
+                           host="127.0.0.1")
+    try:
+        c = Client(cluster)
+        try:
+            yield c
+        finally:
+            c.close()
+    finally:
+        cluster.close()
+
+
+def _workers(client):
+    try:
+        return max(1, len(client.scheduler_info().get("workers", {})))
+    except Exception:  # noqa: BLE001 -- only the default chunk size
+        return 1
+
+
+def run_grid(config, out=None, *, law=None, client=None, scheduler=None,
+             n_workers=None, processes=True, chunk_size=None, progress=False,
+             command=None):
+    """Run a grid on Dask and return (and optionally write) its Dataset.
+
+    Parameters
+    ----------
+    config : GridConfig, dict, str or os.PathLike
+        The grid: validated, a dict as read from TOML, or a TOML file.
+    out : str or os.PathLike, optional
+        NetCDF file to write (atomically).  Finished chunks are kept in
+        ``OUT.parts/`` until it is written, and a rerun of the same grid
+        skips them (resume).
+    law : str or ControlLaw, optional
+        The law, overriding the grid's ``law`` key (e.g. a law object
+        written in a notebook).
+    client : distributed.Client, optional
+        A client to run on (not closed here).
+    scheduler : str, optional
+        Address of a running Dask scheduler (``tcp://host:port``); a client
+        is connected and closed here.
+    n_workers : int, optional
+        Workers of the local cluster started when neither `client` nor
+        `scheduler` is given (default: one a core of this machine).
+    processes : bool
+        Local cluster workers as processes (default) or threads.
+    chunk_size : int, optional
+        Members a chunk (default: the grid's, else sized to memory).
+    progress : bool
+        Show a progress bar over the chunks on stderr.
+    command : list of str, optional
+        The command line, for the provenance (default ``sys.argv``).
+
+    Returns
+    -------
+    xarray.Dataset
+        See :func:`manipctl.grid.dataset.build_dataset`.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For a bad grid (one line) or an unreachable scheduler.
+    """
+    from .config import GridConfig, load_config, parse_config
+    from .dataset import build_dataset, write_dataset
+    from .plan import make_plan
+    if isinstance(config, GridConfig):
+        cfg = config if law is None else parse_config(
+            _config_dict(config), law=law, source=config.source)
+    elif isinstance(config, dict):
+        cfg = parse_config(config, law=law)
+    elif isinstance(config, (str, os.PathLike)):
+        cfg = load_config(config, law=law)
+    else:
+        raise TypeError("config must be a GridConfig, a dict or a TOML file, "
+                        f"got {type(config).__name__}")
+    if out is not None:
+        from .dataset import check_output
+        check_output(out)
+    fp = cfg.fingerprint()
+    folder = parts_folder(out) if out is not None else None
+    parts = _read_parts(folder, fp) if folder else []
+    done = set()
+    for p in parts:
+        done.update(int(i) for i in p["index"])
+
+    if len(done) == cfg.size:
+        plan = make_plan(cfg, done=done, chunk_size=chunk_size or 1)
+        return _finish(cfg, plan, parts, out, folder, fp, command)
+    with _client(client, scheduler, n_workers, processes) as c:
+        plan = make_plan(cfg, done=done, chunk_size=chunk_size,
+                         n_workers=_workers(c))
+        for note in plan.warnings:
+            warnings.warn(f"{cfg.law_name}: {note}", _warning_class(),
+                          stacklevel=2)
+        parts.extend(_execute(c, cfg, plan, folder, fp, progress))
+    return _finish(cfg, plan, parts, out, folder, fp, command)
+
+
+def _warning_class():
+    from ..errors import ManipctlWarning
+    return ManipctlWarning
+
+
+def _config_dict(cfg):
+    """A GridConfig back as a plain dict (to re-parse with another law)."""
+    fixed = {k: (list(v) if isinstance(v, tuple) else v)
+             for k, v in cfg.fixed.items()}
+    fixed["links"] = cfg.links
+    d = {"engine": cfg.engine, "fixed": fixed,
+         "grid": {k: [list(x) if isinstance(x, tuple) else x for x in v]
+                  for k, v in cfg.grid.items()},
+         "output": {"last": cfg.last}}
+    if cfg.trajectory_rate is not None:
+        d["output"]["trajectory_rate"] = cfg.trajectory_rate
+    run = {"memory_mb": cfg.memory_mb}
+    if cfg.chunk_size is not None:
+        run["chunk_size"] = cfg.chunk_size
+    d["run"] = run
+    return d
+
+
+def _execute(client, cfg, plan, folder, fp, progress):
+    """Submit the chunks, store each as it finishes; return the records."""
+    from dask.distributed import as_completed
+    from ..laws.registry import get_law
+    if not plan.chunks:
+        return []
+    # the grid goes to the workers once, not once a chunk
+    [cfg_future] = client.scatter([cfg], broadcast=False, hash=False)
+    futures = {client.submit(run_chunk, cfg_future, plan.engine, chunk,
+                             pure=False): chunk for chunk in plan.chunks}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=len(futures), desc=f"sweep {cfg.law_name}",
+                   unit="chunk", file=sys.stderr, leave=False)
+    nxc = get_law(cfg.law).n_states(cfg.links)
+    traj = _trajectory_grid(cfg)
+    records = []
+    try:
+        for fut in as_completed(futures):
+            chunk = futures.pop(fut)
+            try:
+                rec = fut.result()
+            except Exception as exc:  # noqa: BLE001 -- a task failed whole
+                rec = _empty(cfg, chunk.size, nxc,
+                             None if traj is None else traj.size)
+                rec["index"][:] = chunk
+                status, text = _status_of(exc)
+                rec["status"][:] = status
+                rec["message"] = np.full(chunk.size, f"task failed: {text}")
+            if folder is not None:
+                _write_part(folder, fp, rec)
+            records.append(rec)
+            if bar is not None:
+                bar.update(1)
+    finally:
+        for fut in futures:
+            fut.cancel()
+        if bar is not None:
+            bar.close()
+    return records
+
+
+def _finish(cfg, plan, parts, out, folder, fp, command):
+    from .dataset import build_dataset, write_dataset
+    ds = build_dataset(cfg, plan, parts, command=command)
+    if out is not None:
+        write_dataset(ds, out)
+        _remove_parts(folder, fp)
+    return ds
