@@ -24,6 +24,7 @@ _COMMAND_MODULES = (
     "manipctl.cli.design",
     "manipctl.cli.region",
     "manipctl.cli.reproduce",
+    "manipctl.cli.sweep",
 )
 
 
