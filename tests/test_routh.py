@@ -218,14 +218,16 @@ def test_bad_inputs(bad, exc):
 def test_renderings():
     r = routh_array([1, 1, 2, 2, 3])
     text = str(r)
-    assert "s^4 |" in text and "epsilon" in text and "2 sign change" in text
+    assert "s^4 |" in text and "\N{GREEK SMALL LETTER EPSILON}" in text
+    assert "2 sign change" in text and "epsilon" not in text
     assert r._repr_latex_().startswith("$$\\begin{array}")
-    assert "<table" in r._repr_html_() and "epsilon" in r._repr_html_()
+    assert "<table" in r._repr_html_()
+    assert "\N{GREEK SMALL LETTER EPSILON}" in r._repr_html_()
     d = json.loads(json.dumps(r.to_dict()))
     assert d["rhp"] == 2 and d["classification"] == "unstable"
     assert isinstance(RouthArray([1, 2]), RouthArray) and "stable" in repr(RouthArray([1, 2]))
     sym = routh_array("s^3 + kd*s^2 + kp*s + ki")
-    assert "kd*kp > ki" in str(sym) and "\\iff" in sym._repr_latex_()
+    assert "kd kp > ki" in str(sym) and "\\iff" in sym._repr_latex_()
     assert json.loads(json.dumps(sym.to_dict()))["conditions"][-1] == "kd*kp > ki"
 
 
@@ -309,7 +311,7 @@ def test_internal_epsilon_is_a_dummy_printed_as_epsilon():
     assert sympy.pretty(EPSILON) == "\N{GREEK SMALL LETTER EPSILON}"
     r = routh_array([1, 1, 2, 2, 3])            # special case 1
     assert r.first_column[2] is EPSILON and r.epsilon is EPSILON
-    assert "epsilon" in str(r) and r"\varepsilon" in r._repr_latex_()
+    assert "\N{GREEK SMALL LETTER EPSILON}" in str(r) and r"\varepsilon" in r._repr_latex_()
     assert r.to_dict()["first_column"][2] == "epsilon"
 
 
@@ -321,7 +323,7 @@ def test_user_epsilon_together_with_special_case_1():
     assert r.zero_col_infos == [(2, 1)] and r.first_column[2] is r.epsilon
     assert isinstance(r.epsilon, sympy.Dummy) and r.epsilon != eps
     # printed differently from the gain, so the table is unambiguous
-    assert str(r.epsilon) == "\N{GREEK SMALL LETTER EPSILON}" and "(-epsilon + 2*" in str(r)
+    assert str(r.epsilon) == "\N{GREEK SMALL LETTER EPSILON}" and "(-epsilon + 2 \N{GREEK SMALL LETTER EPSILON})" in str(r)
     assert all(r.epsilon not in c.free_symbols for c in r.conditions)
     assert r.conditions == [sympy.false] or not any(
         bool(sympy.And(*r.conditions).subs(eps, v)) for v in (-2, -0.5, 0.5, 3))
@@ -429,8 +431,8 @@ def test_cli_routh_coefficient_lists(capsys):
     out = json.loads(_run(capsys, "routh", "1", "2", "x", "--json"))
     assert out["conditions"] == ["x > 0"]
     assert out["first_column"] == ["1", "2", "x"]
-    assert "s**2 + 2*s + x" in _run(capsys, "routh", "1", "2", "x")
-    assert "s**2 + 2*s + x" in _run(capsys, "routh", "1 2 x")       # one string: same rule
+    assert "s^2 + 2 s + x" in _run(capsys, "routh", "1", "2", "x")
+    assert "s^2 + 2 s + x" in _run(capsys, "routh", "1 2 x")       # one string: same rule
     cubic = json.loads(_run(capsys, "routh", "1", "kd", "kp", "ki", "--json"))
     assert cubic["conditions"] == ["kd > 0", "ki > 0", "kd*kp > ki"]
     assert json.loads(_run(capsys, "routh", "1 kd kp ki", "--json")) == cubic
@@ -445,3 +447,48 @@ def test_cli_routh_two_numbers_in_a_row(argv):
     args = p.parse_args(["routh", *argv])
     with pytest.raises(ValueError, match="two numbers in a row"):
         args.func(args)
+
+
+@pytest.mark.parametrize("poly, text", [
+    ("kd*s^2 + ki + kp*s + s^3", "s^3 + kd s^2 + kp s + ki"),
+    ("s^5 + 2 s^4 + 24 s^3 + 48 s^2 - 25 s - 50",
+     "s^5 + 2 s^4 + 24 s^3 + 48 s^2 - 25 s - 50"),
+    ("-s^2 + (kd + 1) s - 2", "-s^2 + (kd + 1) s - 2"),
+    ([2, 0, -1], "2 s^2 - 1")])
+def test_polynomial_printed_in_descending_powers(poly, text):
+    r = routh_array(poly)
+    assert r.polynomial_text() == text
+    assert str(r).splitlines()[0] == f"Routh array of {text}"
+    assert text in repr(r)
+    # the same polynomial, parsed back, is the one analysed
+    assert sympy.expand(parse_polynomial(text).as_expr()
+                        - r.polynomial.as_expr()) == 0
+
+
+def test_routh_latex_html_names_gains_and_powers_in_order():
+    r = routh_array("s^3 + kd s^2 + kp s + ki")
+    assert r.polynomial_text(latex=True) == r"s^{3} + k_{d}\,s^{2} + k_{p}\,s + k_{i}"
+    latex = r._repr_latex_()
+    rows = [line.split("&")[0].strip() for line in latex.splitlines()[1:5]]
+    assert rows == ["s^{3}", "s^{2}", "s^{1}", "s^{0}"]
+    assert r"\frac{k_{d} k_{p} - k_{i}}{k_{d}}" in latex
+    page = r._repr_html_()
+    assert page.index("<sup>3</sup>") < page.index("<sup>2</sup>") < page.index("<sup>0</sup>")
+    assert "kd*kp" not in page and "**" not in page
+
+
+def test_float_coefficients_print_short_but_stay_exact():
+    # 1/3 and 2 + 2^-51 as floats are long exact rationals; printed as decimals
+    coeffs = [1, 2.0000000000000004, 0.1, 1 / 3]
+    r = routh_array(coeffs)
+    text = str(r)
+    assert "0.333333" in text and "3333333333333333" not in text
+    assert max(len(tok) for tok in text.split()) < 20
+    # the array itself keeps the exact values
+    assert r.rows[1][1] == sympy.Rational(repr(1 / 3))
+    assert r.classification == routh_array([sympy.Rational(repr(c)) for c in coeffs]).classification
+
+
+def test_imaginary_unit_printed_as_j():
+    r = routh_array([1, 2, 3, 6])          # (s + 2)(s^2 + 3)
+    assert "sqrt(3)j" in str(r) and " I" not in str(r).splitlines()[-1]

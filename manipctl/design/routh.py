@@ -749,43 +749,149 @@ class RouthArray:
         return RouthArray(sympy.Poly(expr, self.variable), self.variable, tol=self.tol)
 
     # -- rendering -------------------------------------------------------
+    # Rendered forms, in the order a front end prefers them: _repr_html_ (a
+    # table), _repr_latex_ (an array), __str__ (plain text).  All three write
+    # the polynomial in descending powers, the infinitesimal as ε, products
+    # without "*" and long exact rationals (floats given as coefficients) as
+    # short decimals; the exact values stay in :attr:`rows`.
+    def _display_expr(self, x, rename_epsilon=True):
+        """`x` with long rationals shortened and the infinitesimal named ε."""
+        x = sympy.sympify(x)
+        long = {r: sympy.Float(r, 6) for r in x.atoms(sympy.Rational)
+                if max(len(str(abs(r.p))), len(str(r.q))) > 6}
+        if long:
+            x = x.xreplace(long)
+        if rename_epsilon and x.has(self.epsilon):
+            taken = {sym.name for sym in self.free_symbols}
+            name = "\N{GREEK SMALL LETTER EPSILON}"
+            x = x.xreplace({self.epsilon: sympy.Symbol(
+                name if name not in taken else name + "\N{SUBSCRIPT ZERO}")})
+        return x
+
+    def _text(self, x):
+        """Plain text of one entry: ``kd kp - ki``, ``s^2``, ``0.333333``."""
+        x = self._display_expr(x)
+        if x.is_Float:
+            return f"{float(x):.6g}"
+        text = sympy.sstr(x)
+        text = text.replace("**", "^")
+        # "2*kd" -> "2 kd", "kd*kp" -> "kd kp": a product, not Python
+        return text.replace("*", " ")
+
+    def _latex(self, x):
+        """LaTeX of one entry, gains written ``k_d``, ``lambda``."""
+        x = self._display_expr(x, rename_epsilon=False)   # its own \varepsilon
+        if x.is_Float:
+            return f"{float(x):.6g}"
+        return sympy.latex(x, symbol_names=self._latex_names())
+
+    def _latex_names(self):
+        names = {}
+        for sym in self.free_symbols:
+            n = sym.name
+            if len(n) == 2 and n[0] == "k" and n[1].isalpha():
+                names[sym] = f"k_{{{n[1]}}}"
+            elif n in ("lam", "lambda"):
+                names[sym] = r"\lambda"
+        return names
+
+    def _poly_terms(self, latex):
+        """``[(sign, text)]`` of the polynomial, highest power first."""
+        fmt = self._latex if latex else self._text
+        v, n = self.variable.name, self.degree
+        terms = []
+        for i, c in enumerate(self.coefficients):
+            k = n - i
+            c = sympy.sympify(c)
+            if _exact_is_zero(c):
+                continue
+            neg = c.could_extract_minus_sign()
+            c = -c if neg else c
+            power = "" if k == 0 else (v if k == 1 else f"{v}^{{{k}}}" if latex
+                                       else f"{v}^{k}")
+            if c == 1 and k > 0:
+                body = power
+            else:
+                body = fmt(c)
+                if isinstance(self._display_expr(c), sympy.Add) and k > 0:
+                    body = (r"\left(" + body + r"\right)" if latex
+                            else f"({body})")
+                if k > 0:
+                    body += (r"\," if latex else " ") + power
+            terms.append(("-" if neg else "+", body))
+        return terms
+
+    def polynomial_text(self, latex=False):
+        """The polynomial in descending powers, e.g. ``s^3 + kd s^2 + kp s + ki``.
+
+        Parameters
+        ----------
+        latex : bool, optional
+            LaTeX (``s^{3} + k_{d} s^{2} + ...``) instead of plain text.
+
+        Returns
+        -------
+        str
+            The polynomial, highest power first (not sympy's own term order).
+
+        Examples
+        --------
+        >>> routh_array("kd*s^2 + ki + kp*s + s^3").polynomial_text()
+        's^3 + kd s^2 + kp s + ki'
+        """
+        terms = self._poly_terms(latex)
+        if not terms:
+            return "0"
+        out = ("-" if terms[0][0] == "-" else "") + terms[0][1]
+        for sign, body in terms[1:]:
+            out += f" {sign} {body}"
+        return out
+
     def _row_labels(self):
         s = self.variable.name
         return [f"{s}^{self.degree - i}" for i in range(self.degree + 1)]
 
     def _row_notes(self):
         notes = {}
+        eps = self._text(self.epsilon)
         for i, nz in self.zero_col_infos:
-            notes[i] = f"zero first element replaced by {self.epsilon} -> 0+"
+            notes[i] = f"zero first element replaced by {eps} -> 0+"
         for (r, m), i in zip(self._aux, self.zero_rows):
             a = self._aux_poly(r, m).as_expr()
-            notes[i] = f"row of zeros: coefficients of d/d{self.variable.name} of A = {a}"
+            notes[i] = (f"row of zeros: coefficients of d/d{self.variable.name} of "
+                        f"A = {RouthArray(a, self.variable).polynomial_text()}")
         return notes
 
     def _summary(self):
         if self.symbolic:
-            conds = ", ".join(str(c) for c in self._conditions)
+            conds = ", ".join(self._condition_text(c) for c in self._conditions)
             return f"stable if and only if: {conds}"
         text = (f"{self.sign_changes} sign change(s) in the first column: {self.classification}"
                 f" ({self.lhp} left-half-plane, {self.jw} imaginary-axis, "
                 f"{self.rhp} right-half-plane root(s))")
         if self.jw_roots:
-            text += "; imaginary-axis roots: " + ", ".join(str(r) for r in self.jw_roots)
+            text += "; imaginary-axis roots: " + ", ".join(
+                self._text(r).replace(" I", "j").replace("I", "j") for r in self.jw_roots)
         for note in getattr(self, "notes", []):
             text += f"\nnote: {note}"
         return text
 
+    def _condition_text(self, c):
+        if isinstance(c, sympy.core.relational.Relational):
+            return f"{self._text(c.lhs)} {c.rel_op} {self._text(c.rhs)}"
+        return self._text(c)
+
     def __str__(self):
         labels = self._row_labels()
         notes = self._row_notes()
-        cells = [[str(x) for x in row] for row in self.rows]
+        cells = [[self._text(x) for x in row] for row in self.rows]
         for i, row in enumerate(cells):
             active = (self.degree - i) // 2 + 1
             cells[i] = row[:active]
         ncol = max(len(r) for r in cells)
         widths = [max(len(r[j]) for r in cells if j < len(r)) for j in range(ncol)]
         lw = max(len(lab) for lab in labels)
-        lines = [f"Routh array of {self.polynomial.as_expr()}"]
+        lines = [f"Routh array of {self.polynomial_text()}"]
         for i, (lab, row) in enumerate(zip(labels, cells)):
             body = "  ".join(c.rjust(w) for c, w in zip(row, widths))
             line = f"  {lab.rjust(lw)} | {body}"
@@ -797,8 +903,8 @@ class RouthArray:
 
     def __repr__(self):
         if self.symbolic:
-            return f"<RouthArray of {self.polynomial.as_expr()}: conditional>"
-        return (f"<RouthArray of {self.polynomial.as_expr()}: {self.classification}, "
+            return f"<RouthArray of {self.polynomial_text()}: conditional>"
+        return (f"<RouthArray of {self.polynomial_text()}: {self.classification}, "
                 f"rhp={self.rhp}, jw={self.jw}, lhp={self.lhp}>")
 
     def _repr_latex_(self):
@@ -807,37 +913,48 @@ class RouthArray:
         lines = []
         for i, (lab, row) in enumerate(zip(labels, self.rows)):
             active = (self.degree - i) // 2 + 1
-            entries = [sympy.latex(x) for x in row[:active]] + [""] * (ncol - active)
+            entries = [self._latex(x) for x in row[:active]] + [""] * (ncol - active)
             base, exp = lab.split("^")
             lines.append(f"{sympy.latex(sympy.Symbol(base))}^{{{exp}}} & " + " & ".join(entries))
         body = " \\\\\n".join(lines)
-        summary = self._summary().replace("_", r"\_")
         if self.symbolic:
-            summary = r"\text{stable} \iff " + ",\\ ".join(sympy.latex(c)
-                                                           for c in self._conditions)
+            summary = r"\text{stable} \iff " + ",\\ ".join(
+                sympy.latex(c, symbol_names=self._latex_names()) for c in self._conditions)
         else:
-            summary = r"\text{" + summary + "}"
+            summary = r"\text{" + self._summary().replace("_", r"\_").replace(
+                "\N{GREEK SMALL LETTER EPSILON}", r"$\varepsilon$") + "}"
         return (f"$$\\begin{{array}}{{r|{'c' * ncol}}}\n{body}\n\\end{{array}}"
                 f"\\qquad {summary}$$")
+
+    def _html_entry(self, x):
+        """One entry as HTML: ``kd kp − ki``, powers as superscripts."""
+        import re
+        text = html.escape(self._text(x))
+        text = re.sub(r"\^(\d+)", r"<sup>\1</sup>", text)
+        return text.replace(" - ", " &minus; ").replace("-", "&minus;")
 
     def _repr_html_(self):
         labels = self._row_labels()
         notes = self._row_notes()
         ncol = max(1, (self.degree // 2) + 1)
         out = ['<table class="manipctl-routh" style="border-collapse:collapse">',
-               f"<caption>Routh array of {html.escape(str(self.polynomial.as_expr()))}"
-               "</caption>"]
+               "<caption>Routh array of "
+               f"{self._html_entry(sympy.Symbol(self.polynomial_text()))}</caption>"]
         for i, (lab, row) in enumerate(zip(labels, self.rows)):
             active = (self.degree - i) // 2 + 1
-            cells = [html.escape(str(x)) for x in row[:active]] + [""] * (ncol - active)
+            cells = [self._html_entry(x) for x in row[:active]] + [""] * (ncol - active)
             style = ' style="background:#fff3cd"' if i in notes else ""
             title = f' title="{html.escape(notes[i])}"' if i in notes else ""
             tds = "".join(f'<td style="padding:2px 8px;text-align:right">{c}</td>'
                           for c in cells)
+            base, exp = lab.split("^")
             out.append(f'<tr{style}{title}><th style="border-right:1px solid;padding:2px 8px">'
-                       f"{html.escape(lab)}</th>{tds}</tr>")
+                       f"<i>{html.escape(base)}</i><sup>{exp}</sup></th>{tds}</tr>")
         out.append("</table>")
-        out.append(f"<p>{html.escape(self._summary())}</p>")
+        summary = html.escape(self._summary())
+        for i in notes:
+            summary += f"<br>{labels[i]} row: {html.escape(notes[i])}"
+        out.append(f"<p>{summary}</p>")
         return "\n".join(out)
 
     def to_dict(self):

@@ -1200,7 +1200,9 @@ def bode_figure(kd=12.0, kp=21.0, ki=10.0, omega=None, harmonics=None):
     omega : array_like, optional
         Frequencies in rad/s (default 0.01 to 100).
     harmonics : array_like, optional
-        Frequencies to mark (e.g. the reference's harmonics ``k omega_0``).
+        Frequencies in rad/s to mark and label (e.g. the harmonics ``k
+        omega_0`` present in delta; for the default reference only the
+        even ones, ``2, 4, 6, ...``, see lesson 4).
 
     Returns
     -------
@@ -1223,19 +1225,31 @@ def bode_figure(kd=12.0, kp=21.0, ki=10.0, omega=None, harmonics=None):
     g = np.asarray(fr.complex).reshape(-1)
     fig = Figure(figsize=(6.4, 5.0))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    phase = np.degrees(np.unwrap(np.angle(g)))
     ax1.semilogx(w, 20 * np.log10(np.abs(g)))
-    ax2.semilogx(w, np.degrees(np.unwrap(np.angle(g))))
+    ax2.semilogx(w, phase)
     if harmonics is not None:
         G = error_tf(kd, kp, ki)
-        for h in np.asarray(harmonics, dtype=float).reshape(-1):
-            if h > 0:
-                gh = complex(G(1j * h))
-                ax1.plot(h, 20 * np.log10(abs(gh)), "o", color="C3")
-                ax2.plot(h, math.degrees(cmath.phase(gh)), "o", color="C3")
-    ax1.set_ylabel("|E/Delta| (dB)")
+        marked = [h for h in np.asarray(harmonics, dtype=float).reshape(-1)
+                  if h > 0]
+        for j, h in enumerate(marked):
+            gh = complex(G(1j * h))
+            mag = 20 * np.log10(abs(gh))
+            ph = math.degrees(cmath.phase(gh))
+            # on the unwrapped branch of the curve, not the principal value
+            ref = np.interp(math.log(h), np.log(w), phase)
+            ph += 360.0 * round((ref - ph) / 360.0)
+            ax1.plot(h, mag, "o", color="C3",
+                     label="marked frequencies" if j == 0 else None)
+            ax2.plot(h, ph, "o", color="C3")
+            ax1.annotate(f"{h:g}", (h, mag), textcoords="offset points",
+                         xytext=(4, 4), fontsize=8, color="C3")
+        if marked:
+            ax1.legend(loc="lower center", fontsize=8)
+    ax1.set_ylabel(r"$|\tilde Q_i / \Delta_i|$ (dB)")
     ax2.set_ylabel("phase (deg)")
-    ax2.set_xlabel("omega (rad/s)")
-    ax1.set_title(f"eq. 6: s/(s^3 + {kd:g} s^2 + {kp:g} s + {ki:g})")
+    ax2.set_xlabel(r"$\omega$ (rad/s)")
+    ax1.set_title(f"eq. 6: $s/(s^3 + {kd:g}\\,s^2 + {kp:g}\\,s + {ki:g})$")
     for ax in (ax1, ax2):
         ax.grid(True, which="both", alpha=0.3)
     fig.tight_layout()
