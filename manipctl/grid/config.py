@@ -349,16 +349,39 @@ def _reference(where, params, n):
 
 
 def _check_arm(where, key, value, n):
-    _table(where, key, value, _ARM_KEYS)
+    """An arm table: m, l, lc, I (every link, or a list), m1..mN, ..., g."""
+    if not isinstance(value, dict):
+        where.fail(key, f"must be a table, got {value!r}", TypeError)
+    defaults = {"m": 1.0, "l": 0.5, "lc": 0.25, "I": 0.25}
+    vectors = {}
     out = {}
+    per_link = {}
     for k, v in value.items():
+        name = f"{key}.{k}"
         if k == "g":
-            out[k] = _number(where, f"{key}.g", v, nonneg=True)
+            out[k] = _number(where, name, v, nonneg=True)
+            continue
+        base = k.rstrip("0123456789")
+        index = k[len(base):]
+        if base not in defaults or (index and not 1 <= int(index) <= n):
+            where.fail(name, "unknown key; allowed: m, l, lc, I (every link "
+                       f"or a list of {n}), m1..m{n}, l1..l{n}, lc1..lc{n}, "
+                       f"I1..I{n}, g")
+        if index:
+            per_link[(base, int(index) - 1)] = _number(
+                where, name, v, positive=(base != "I"), nonneg=True)
         elif isinstance(v, list):
-            out[k] = _vector(where, f"{key}.{k}", v, n, "one number a link")
+            vectors[base] = list(_vector(where, name, v, n,
+                                         "one number a link"))
         else:
-            out[k] = _number(where, f"{key}.{k}", v, positive=(k != "I"),
-                             nonneg=True)
+            vectors[base] = [_number(where, name, v, positive=(base != "I"),
+                                     nonneg=True)] * n
+    for (base, i), v in per_link.items():
+        vectors.setdefault(base, [defaults[base]] * n)[i] = v
+    for base, vec in vectors.items():
+        if base != "I" and any(x <= 0 for x in vec):
+            where.fail(f"{key}.{base}", f"must be positive, got {vec}")
+        out[base] = tuple(vec)
     return out
 
 

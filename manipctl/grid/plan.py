@@ -53,6 +53,27 @@ class Plan:
         """Number of members of the grid (int)."""
         return self.config.size
 
+    def rechunk(self, done=(), chunk_size=None, n_workers=1):
+        """Cut the members still to run into chunks, in member order.
+
+        Parameters
+        ----------
+        done : iterable of int
+            Members already finished, left out.
+        chunk_size : int, optional
+            Members a chunk (default the grid's ``run.chunk_size``, else
+            sized to ``run.memory_mb`` and to give every worker about four
+            chunks, at most :data:`MAX_CHUNK`).
+        n_workers : int
+            Workers that will run the chunks.
+
+        Returns
+        -------
+        Plan
+            This plan, its :attr:`chunks` replaced.
+        """
+        return _rechunk(self, done, chunk_size, n_workers)
+
     def index(self, member):
         """Grid index (one entry per key) of member number `member`.
 
@@ -172,25 +193,35 @@ def make_plan(config, *, done=(), chunk_size=None, n_workers=1):
                      f"{list(v) if isinstance(v, tuple) else v}")
     engine, reason = _choose_engine(cfg, base)
 
-    if chunk_size is None:
-        chunk_size = cfg.chunk_size
     if chunk_size is not None:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) \
                 or chunk_size <= 0:
             raise ValueError(
                 f"chunk_size must be a positive integer, got {chunk_size!r}")
-    done = np.zeros(cfg.size, bool) if not len(done) else \
-        np.isin(np.arange(cfg.size), np.fromiter(done, int))
-    pending = np.flatnonzero(~done)
+    notes = [f"{text} ({', '.join(sorted(whats)[:3])}"
+             f"{', ...' if len(whats) > 3 else ''})"
+             for text, whats in messages.items()]
+    plan = Plan(config=cfg, engine=engine, engine_reason=reason,
+                chunks=[], chunk_size=1, warnings=notes)
+    plan.rechunk(done=done, chunk_size=chunk_size, n_workers=n_workers)
+    return plan
+
+
+def _rechunk(plan, done=(), chunk_size=None, n_workers=1):
+    """Cut the members not in `done` into chunks (see :meth:`Plan.rechunk`)."""
+    cfg = plan.config
+    if chunk_size is None:
+        chunk_size = cfg.chunk_size
+    done = np.asarray(sorted(done), dtype=np.int64)
+    is_done = np.zeros(cfg.size, bool)
+    is_done[done] = True
+    pending = np.flatnonzero(~is_done)
     if chunk_size is None:
         by_memory = max(1, int(cfg.memory_mb * 2**20 // member_bytes(cfg)))
         # a few chunks a worker: balance, and a resume loses little
         by_balance = max(1, math.ceil(pending.size / (4 * max(1, n_workers))))
         chunk_size = max(1, min(by_memory, by_balance, MAX_CHUNK))
-    chunks = [pending[k:k + chunk_size]
-              for k in range(0, pending.size, chunk_size)]
-    notes = [f"{text} ({', '.join(sorted(whats)[:3])}"
-             f"{', ...' if len(whats) > 3 else ''})"
-             for text, whats in messages.items()]
-    return Plan(config=cfg, engine=engine, engine_reason=reason,
-                chunks=chunks, chunk_size=chunk_size, warnings=notes)
+    plan.chunk_size = chunk_size
+    plan.chunks = [pending[k:k + chunk_size]
+                   for k in range(0, pending.size, chunk_size)]
+    return plan

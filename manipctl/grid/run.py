@@ -404,9 +404,12 @@ def _client(client, scheduler, n_workers, processes):
         n_workers = max(1, len(os.sched_getaffinity(0))
                         if hasattr(os, "sched_getaffinity")
                         else os.cpu_count() or 1)
+    import logging
+    # worker processes listen on loopback only; threads talk in-process
+    where = {"host": "127.0.0.1"} if processes else {}
     cluster = LocalCluster(n_workers=n_workers, threads_per_worker=1,
                            processes=processes, dashboard_address=None,
-                           host="127.0.0.1")
+                           silence_logs=logging.ERROR, **where)
     try:
         c = Client(cluster)
         try:
@@ -490,16 +493,16 @@ def run_grid(config, out=None, *, law=None, client=None, scheduler=None,
     for p in parts:
         done.update(int(i) for i in p["index"])
 
-    if len(done) == cfg.size:
-        plan = make_plan(cfg, done=done, chunk_size=chunk_size or 1)
-        return _finish(cfg, plan, parts, out, folder, fp, command)
-    with _client(client, scheduler, n_workers, processes) as c:
-        plan = make_plan(cfg, done=done, chunk_size=chunk_size,
-                         n_workers=_workers(c))
-        for note in plan.warnings:
-            warnings.warn(f"{cfg.law_name}: {note}", _warning_class(),
-                          stacklevel=2)
-        parts.extend(_execute(c, cfg, plan, folder, fp, progress))
+    # every member's settings are checked before any cluster starts
+    plan = make_plan(cfg, done=done, chunk_size=chunk_size)
+    for note in plan.warnings:
+        warnings.warn(f"{cfg.law_name}: {note}", _warning_class(),
+                      stacklevel=2)
+    if plan.chunks:
+        with _client(client, scheduler, n_workers, processes) as c:
+            if chunk_size is None and cfg.chunk_size is None:
+                plan.rechunk(done=done, n_workers=_workers(c))
+            parts.extend(_execute(c, cfg, plan, folder, fp, progress))
     return _finish(cfg, plan, parts, out, folder, fp, command)
 
 
