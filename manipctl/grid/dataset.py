@@ -297,4 +297,8 @@ def load_dataset(path):
     for name in ("nfev", "joint"):
         if name in ds.variables and ds[name].dtype.kind in "iu":
             ds[name] = ds[name].astype(np.int64)
+    for name in list(ds.variables):
+        # text comes back as objects or bytes from some backends: str again
+        if ds[name].dtype.kind in "OS":
+            ds[name] = ds[name].astype(str)
     return ds
