@@ -114,11 +114,10 @@ def main():
           f"law (a), t_final {ARGS.t_final:g} s, metrics only")
     _warm(cfg)
     # and what the driver loads once (xarray, the provenance's git calls)
-    from manipctl.grid.plan import make_plan
-    from manipctl.grid.dataset import build_dataset
-    from manipctl.grid.run import run_chunk
-    build_dataset(cfg, make_plan(cfg), [run_chunk(cfg, "fast",
-                                                  np.arange(cfg.size))])
+    import xarray  # noqa: F401
+
+    from manipctl.provenance import provenance
+    provenance()
     rows = []
     t1, res = time_sweep(cfg, 1)
     rows.append(("mc.sweep, 1 thread", t1))
