@@ -19,7 +19,9 @@ Needs jupytext and nbformat (the ``notebooks`` extra).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -84,7 +86,20 @@ def convert(path, outdir):
     student = strip_solutions(jupytext.read(path))
     student.metadata.pop("jupytext", None)
     target = outdir / (path.stem + ".ipynb")
-    nbformat.write(student, target)
+    # written whole or not at all: a temporary file in the same folder, then
+    # renamed over the target (an interrupted run leaves no half notebook)
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp",
+                               dir=outdir)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            nbformat.write(student, fh)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)      # mkstemp's 0600 is for secrets
+        os.replace(tmp, target)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return target
 
 
