@@ -567,9 +567,9 @@ CLI_CASES = [
     CliCase("manipctl reproduce", "unwritable folder",
             ("reproduce", "--out", "/proc/manipctl"), "cannot write to"),
     CliCase("manipctl reproduce", "zero jobs", ("reproduce", "--jobs", "0"),
-            "--jobs must be a positive integer"),
+            "--jobs must be an integer from 1 to 256"),
     CliCase("manipctl reproduce", "jobs not a number",
-            ("reproduce", "--jobs", "x"), "--jobs must be a positive integer"),
+            ("reproduce", "--jobs", "x"), "--jobs must be an integer from 1 to 256"),
     CliCase("manipctl compare", "negative gain",
             ("compare", "--gains", "kd=-2"), "must be positive"),
     # --- issue 15 ------------------------------------------------------------
@@ -587,6 +587,45 @@ CLI_CASES = [
             ("compare", "--plot", "-"), "standard output"),
     CliCase("manipctl compare", "plot path a directory (class 3)",
             ("compare", "--plot", "/tmp"), "is a directory"),
+    CliCase("manipctl simulate", "CSV path empty (class 3)",
+            ("simulate", "--csv", ""), "empty path"),
+    CliCase("manipctl simulate", "CSV path '-' (class 3)",
+            ("simulate", "--csv", "-"), "standard output"),
+    CliCase("manipctl simulate", "CSV path a directory (class 3)",
+            ("simulate", "--csv", "."), "is a directory"),
+    CliCase("manipctl simulate", "plot path a directory (class 3)",
+            ("simulate", "--plot", "/tmp/"), "is a directory"),
+    CliCase("manipctl simulate", "plot path empty (class 3)",
+            ("simulate", "--plot", ""), "empty path"),
+    CliCase("manipctl simulate", "same path for --csv and --plot (class 3)",
+            ("simulate", "--csv", "run.png", "--plot", "run.png"),
+            "name the same file"),
+    CliCase("manipctl simulate", "--save onto the --csv file (class 3)",
+            ("simulate", "--csv", "run.npz", "--save", "run"),
+            "name the same file"),
+    CliCase("manipctl simulate", "--save a directory (class 3)",
+            ("simulate", "--save", "."), "is a directory"),
+    CliCase("manipctl region", "--out a directory (class 3)",
+            ("region", "--out", "."), "is a directory"),
+    CliCase("manipctl reproduce", "empty output folder (class 3)",
+            ("reproduce", "--out", ""), "must not be empty"),
+    CliCase("manipctl reproduce", "output folder is a file (class 3)",
+            ("reproduce", "--out", "/etc/hostname"), "not a folder"),
+    CliCase("manipctl reproduce", "jobs = 2**31 - 1 (class 4)",
+            ("reproduce", "--jobs", "2147483647"),
+            "--jobs must be an integer from 1 to 256"),
+    CliCase("manipctl reproduce", "jobs with 400 digits (class 4)",
+            ("reproduce", "--jobs", "9" * 400),
+            "--jobs must be an integer from 1 to 256"),
+    CliCase("manipctl reproduce", "jobs as a float (class 4)",
+            ("reproduce", "--jobs", "2.0"),
+            "--jobs must be an integer from 1 to 256"),
+    CliCase("manipctl reproduce", "links = 2**63 (class 4)",
+            ("reproduce", "--links", str(2 ** 63)), "--links must be an integer"),
+    CliCase("manipctl simulate", "arm link index with 5000 digits (class 4)",
+            ("simulate", "--arm", "m" + "1" * 5000 + "=1"), "this arm has links"),
+    CliCase("manipctl region", "huge --points (class 4)",
+            ("region", "--points", "2147483647"), "--points must be an integer"),
     CliCase("manipctl compare", "-inf read as a value, not an option (class 6)",
             ("compare", "--disturbance", "-inf", "0"), "must be finite"),
     CliCase("manipctl errortf", "digit separator (class 6)",
@@ -636,17 +675,31 @@ def _classes_and_limits():
         "",
         "2. **A diverged run inside an analysis** is a result, not a usage "
         "error: the check raises `manipctl.linear.CheckDiverged` (time of the "
-        "divergence, exact Routh verdict); `manipctl compare` reports it, "
-        "runs and writes everything else and exits with status 1.",
-        "3. **Writes**: output files are written atomically (a temporary file "
-        "in the same folder, then renamed), a symlink at the target is "
-        "replaced, never followed; output paths that are empty, `-`, a "
-        "directory, of the wrong extension or in a missing folder are refused "
-        "before any work, naming the path.",
+        "divergence, exact Routh verdict); `manipctl compare` and `manipctl "
+        "reproduce` report it (reproduce: the diverged table runs with their "
+        "times, the `t_diverged` column, the diverged checks with their Routh "
+        "verdicts), run and write everything else and exit with status 1.",
+        "3. **Writes**: every output file (figures, GIFs, CSV, JSON, Markdown "
+        "of `reproduce`; `--csv`, `--plot`, `--save` of `simulate`; `compare "
+        "--plot`; `region --out`) is written atomically through "
+        "`manipctl._io` (a temporary file in the same folder, then "
+        "`os.replace`), so an interruption leaves the old file or none, never "
+        "a truncated one.  A symlink *at* an output file is replaced by the "
+        "file (the file it pointed to is never opened); a folder that leads "
+        "out of the output folder through a symlink (`out/figures -> "
+        "/elsewhere`) is refused before any work.  `reproduce` checks its "
+        "folder (and that no output file is a folder) before creating "
+        "anything and creates it only when it writes the first file, so a "
+        "refusal leaves no empty folders.  Output paths that are empty, `-`, "
+        "a directory, of the wrong extension, in a missing folder, or the "
+        "same file for two options (`--csv`, `--plot`, `--save`) are refused "
+        "before the simulation runs, naming the path.",
         "4. **No silent coercion**: complex arrays (even with zero imaginary "
         "parts) are refused, never made real; integers too large for a float "
         "are a `ValueError`, never an `OverflowError`; JSON output never holds "
-        "`Infinity` or `NaN`.",
+        "`Infinity` or `NaN`; every integer option of the command line "
+        "(`--jobs` at most 256, `--links`, `--points`, `--grid`) is read by "
+        "the one integer parser with a bounded range and a one-line error.",
         f"5. **Memory and work bounds over all the work**: a sweep (and a "
         f"stability map) may allocate at most {gib:g} GiB, counting kept "
         f"trajectories, chunk buffers, per-run records and the map's own "

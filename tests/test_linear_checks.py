@@ -171,3 +171,46 @@ def test_plots_are_figures(residual_paper, lyap_paper):
 def test_exactness_bad_input(kwargs):
     with pytest.raises((ValueError, TypeError)):
         exactness_check(**kwargs)
+
+
+# -- the checks on the fast engine (issue 13) ------------------------------------
+
+def _max_diff(a, b):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape
+    return float(np.max(np.abs(a - b)))
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)
+def test_checks_on_the_fast_engine_equal_the_block_engine():
+    """Each check's nonlinear run on the compiled engine (RK45) gives the
+    block engine's (DOP853) numbers to 1e-8: two different integrators of
+    the same loop, each at the check's tight tolerances."""
+    pytest.importorskip("numba")
+    from manipctl.linear import harmonic_residual_check, lyapunov_check
+    runs = {}
+    for engine in ("block", "fast"):
+        runs[engine] = (
+            exactness_check((0.2, -0.1), t_final=5.0, n_points=501,
+                            engine=engine),
+            harmonic_residual_check((1.0, 0.5), t_final=20.0, engine=engine),
+            lyapunov_check((1.0, 0.5), t_final=10.0, paper_t_final=10.0,
+                           engine=engine))
+    (eb, hb, lb), (ef, hf, lf) = runs["block"], runs["fast"]
+    assert _max_diff(eb.simulated, ef.simulated) < 1e-8
+    assert _max_diff(hb.simulated_waveform, hf.simulated_waveform) < 1e-8
+    assert _max_diff(lb.simulated, lf.simulated) < 1e-8
+    assert _max_diff(lb.simulated_dhat, lf.simulated_dhat) < 1e-8
+    assert _max_diff(lb.paper_dhat, lf.paper_dhat) < 1e-8
+    # and the comparisons that the checks report agree with it
+    assert abs(eb.difference - ef.difference) < 1e-8
+    assert _max_diff(hb.simulated, hf.simulated) < 1e-8
+    # the runs are not trivially equal: each is a real nonlinear response
+    assert float(np.max(np.abs(eb.simulated))) > 1e-3
+    assert float(np.max(np.abs(lb.simulated_dhat))) > 0.1
+
+
+def test_check_engine_is_validated():
+    with pytest.raises(ValueError, match="engine must be one of"):
+        exactness_check(t_final=0.1, n_points=3, engine="warp")

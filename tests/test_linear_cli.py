@@ -133,3 +133,48 @@ def test_compare_zero_disturbance_json_is_valid(capsys):
     ra = json.loads(out)["residual_amplitude"]
     assert max(ra["simulated"]) < 1e-9 and max(ra["predicted"]) == 0.0
     assert ra["relative_difference"] == [None, None]
+
+
+def _numbers(x, prefix=""):
+    """Every number of a JSON document, by path."""
+    if isinstance(x, dict):
+        for k, v in x.items():
+            yield from _numbers(v, f"{prefix}/{k}")
+    elif isinstance(x, list):
+        for i, v in enumerate(x):
+            yield from _numbers(v, f"{prefix}/{i}")
+    elif isinstance(x, (int, float)) and not isinstance(x, bool):
+        yield prefix, float(x)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)
+@pytest.mark.parametrize("controller", ["inverse-dynamics", "lyapunov"])
+def test_compare_engine_fast_runs_the_checks_on_it(controller, capsys):
+    pytest.importorskip("numba")
+    docs = {}
+    for engine in ("block", "fast"):
+        status, out, err = run_main(capsys, "compare", "--controller",
+                                    controller, "--engine", engine, "--json")
+        assert status == 0, err
+        assert "block engine only" not in err and "ignored" not in err
+        docs[engine] = json.loads(out)
+    block, fast = dict(_numbers(docs["block"])), dict(_numbers(docs["fast"]))
+    assert block.keys() == fast.keys() and len(block) > 5
+    for key, v in block.items():
+        assert abs(fast[key] - v) <= 1e-8 * max(1.0, abs(v)), key
+
+
+@pytest.mark.parametrize("argv", [("place", "--poles", "-1", "-2", "-3"),
+                                  ("routh", "--controller", "inverse-dynamics")])
+def test_law_model_commands_work_in_a_fresh_process(argv):
+    """A fresh process has not imported the analysis layer that declares the
+    paper laws' linear models: the command must import it itself."""
+    p = run_cli(*argv)
+    assert p.returncode == 0, p.stderr
+    if argv[0] == "place":
+        # (s + 1)(s + 2)(s + 3) = s^3 + 6 s^2 + 11 s + 6
+        assert [ln.split() for ln in p.stdout.splitlines()[:3]] == \
+            [["kd", "=", "6"], ["kp", "=", "11"], ["ki", "=", "6"]]
+    else:
+        assert "stable" in p.stdout

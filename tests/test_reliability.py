@@ -226,6 +226,121 @@ def test_to_csv_is_atomic(tmp_path, monkeypatch):
     assert target.read_text().startswith("t,q1,q2")
 
 
+@pytest.mark.timeout(300)
+@FEW
+@given(kind=st.sampled_from(["csv-empty", "csv-dash", "csv-dir", "plot-dir",
+                             "plot-slash", "same", "same-save", "save-dir",
+                             "plot-ext"]))
+def test_simulate_output_paths_refused_before_the_run(kind, tmp_path_factory,
+                                                      capsys):
+    folder = tmp_path_factory.mktemp("simout")
+    f = str(folder / "run")
+    argv = {"csv-empty": ["--csv", ""], "csv-dash": ["--csv", "-"],
+            "csv-dir": ["--csv", str(folder)],
+            "plot-dir": ["--plot", str(folder)],
+            "plot-slash": ["--plot", str(folder) + "/"],
+            "same": ["--csv", f + ".png", "--plot", f + ".png"],
+            "same-save": ["--csv", f + ".npz", "--save", f],
+            "save-dir": ["--save", str(folder)],
+            "plot-ext": ["--plot", f + ".csv"]}[kind]
+    status, out, err = _cli(["simulate", "--t-final", "0.05"] + argv, capsys)
+    assert status == 2
+    line = _one_line(err)
+    named = [a for a in argv if not a.startswith("--")]
+    assert any(repr(a) in line for a in named), line
+    assert out == ""                 # refused before the simulation ran
+    assert os.listdir(folder) == []
+
+
+def test_simulate_writes_replace_a_symlink_never_follow_it(tmp_path, capsys):
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    for name in ("run.csv", "run.png", "run.npz"):
+        (outside / name).write_text("precious")
+    here = tmp_path / "here"
+    here.mkdir()
+    for name in ("run.csv", "run.png", "run.npz"):
+        (here / name).symlink_to(outside / name)
+    status, out, err = _cli(["simulate", "--t-final", "0.05",
+                             "--csv", str(here / "run.csv"),
+                             "--plot", str(here / "run.png"),
+                             "--save", str(here / "run.npz")], capsys)
+    assert status == 0, err
+    for name in ("run.csv", "run.png", "run.npz"):
+        assert (outside / name).read_text() == "precious"
+        assert not (here / name).is_symlink()
+    assert (here / "run.csv").read_text().startswith("# manipctl")
+    assert (here / "run.png").read_bytes().startswith(b"\x89PNG")
+    assert mc.load_result(str(here / "run.npz")).t[-1] == pytest.approx(0.05)
+    assert sorted(os.listdir(here)) == ["run.csv", "run.npz", "run.png"]
+
+
+def test_io_never_writes_through_a_folder_leading_outside(tmp_path):
+    from manipctl import _io
+    root = tmp_path / "out"
+    root.mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (root / "figures").symlink_to(elsewhere)
+    for write in (lambda p: _io.write_text(p, "x", root=root),
+                  lambda p: _io.atomic_write(p, lambda f: f.write(b"x"), "wb",
+                                             root=root)):
+        with pytest.raises(ValueError, match="leads outside the output folder"):
+            write(root / "figures" / "a.png")
+    assert os.listdir(elsewhere) == []
+    # inside the root (also through the root's own real path) is fine
+    _io.write_text(root / "a.txt", "ok", root=root)
+    assert (root / "a.txt").read_text() == "ok"
+    assert sorted(os.listdir(root)) == ["a.txt", "figures"]
+
+
+@pytest.mark.timeout(300)
+@pytest.mark.parametrize("sub", ["figures", "animations"])
+def test_reproduce_refuses_a_subfolder_linking_outside(sub, tmp_path, capsys):
+    out = tmp_path / "out"
+    out.mkdir()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (out / sub).symlink_to(elsewhere)
+    status, stdout, err = _cli(["reproduce", "--quick", "--no-progress",
+                                "--out", str(out)], capsys)
+    assert status == 2
+    line = _one_line(err)
+    assert str(out / sub) in line and "outside the output folder" in line
+    assert os.listdir(elsewhere) == [] and os.listdir(out) == [sub]
+
+
+@pytest.mark.timeout(300)
+@FEW
+@given(bad=st.sampled_from([
+    ["--payload", "1e300"], ["--payload", "-1"], ["--jobs", "2147483647"],
+    ["--jobs", "0"], ["--disturbance", "1e300", "0"], ["--links", "0"],
+    ["--controller", "no-such-law"], ["--engine", "warp"],
+    ["--disturbance", "1", "2", "3"]]))
+def test_reproduce_refusal_leaves_no_folder(bad, tmp_path_factory, capsys):
+    base = tmp_path_factory.mktemp("refused")
+    out = base / "a" / "b"
+    status, stdout, err = _cli(["reproduce", "--quick", "--no-progress",
+                                "--out", str(out)] + bad, capsys)
+    assert status == 2
+    _one_line(err)
+    assert os.listdir(base) == []
+
+
+def test_reproduce_output_checks_create_nothing(tmp_path):
+    from manipctl.reproduce.run import check_output
+    out = tmp_path / "new" / "out"
+    assert check_output(out) == str(out)
+    assert os.listdir(tmp_path) == []
+    (tmp_path / "dangling").symlink_to(tmp_path / "nothing")
+    with pytest.raises(ValueError, match="symlink to nothing"):
+        check_output(tmp_path / "dangling")
+    out.mkdir(parents=True)
+    (out / "results.json").mkdir()
+    with pytest.raises(ValueError, match="is a folder where the run writes"):
+        check_output(out, ["results.json"])
+
+
 # ---------------------------------------------------------------------------
 # class 4: silent coercion and raw exceptions in the API
 # ---------------------------------------------------------------------------
@@ -280,6 +395,58 @@ SCALARS = {
 def test_huge_ints_are_a_value_error_not_overflow(entry, value):
     with pytest.raises((ValueError, TypeError)):
         SCALARS[entry](value)
+
+
+int_like = st.one_of(
+    st.integers(-2 ** 70, 2 ** 70).map(str),
+    st.integers(0, 400).map(lambda k: "9" * k),
+    st.from_regex(r"\A[+-]?[0-9]{1,3}(\.[0-9]{0,2})?([eE][0-9])?\Z"),
+    st.text(alphabet="0123456789\u0661\uff11_ +-x", min_size=0, max_size=6),
+)
+
+
+@pytest.mark.timeout(300)
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(text=int_like, bounds=st.sampled_from([(1, 256), (1, 64), (0, 10_000),
+                                              (2, 200)]))
+def test_parse_int_answers_in_range_or_names_the_range(text, bounds):
+    from manipctl.cli.args import parse_int
+    lo, hi = bounds
+    try:
+        value = parse_int(text, "--n", minimum=lo, maximum=hi)
+    except ValueError as exc:
+        assert f"--n must be an integer from {lo} to {hi}" in str(exc)
+        import re
+        t = text.strip()
+        assert not (re.fullmatch(r"[+-]?[0-9]+", t, re.ASCII)
+                    and lo <= int(t) <= hi)
+    else:
+        assert isinstance(value, int) and lo <= value <= hi
+        assert value == int(text.strip())
+
+
+@pytest.mark.timeout(600)
+@FEW
+@given(option=st.sampled_from([("reproduce", "--jobs", 1, 256),
+                               ("reproduce", "--links", 1, None),
+                               ("region", "--points", 0, None),
+                               ("region", "--grid", 2, None)]),
+       value=st.one_of(st.integers(2 ** 8 + 1, 2 ** 80),
+                       st.integers(-2 ** 80, -1)))
+def test_int_options_out_of_range_are_one_line(option, value, tmp_path_factory,
+                                               capsys):
+    command, name, lo, hi = option
+    if lo <= value <= (hi or 10 ** 4):
+        value = -value - 1
+    out = tmp_path_factory.mktemp("intopt")
+    argv = [command, name, str(value)]
+    argv += (["--out", str(out / "o")] if command == "reproduce"
+             else ["--out", str(out / "o.png")])
+    status, stdout, err = _cli(argv, capsys)
+    assert status == 2
+    line = _one_line(err)
+    assert f"{name} must be an integer from {lo} to" in line
+    assert "internal error" not in line and os.listdir(out) == []
 
 
 # ---------------------------------------------------------------------------

@@ -49,11 +49,6 @@ def _run(out, **kw):
 
 
 @pytest.mark.timeout(1800)
-@pytest.mark.xfail(reason="issue 15 class 3, open: reproduce's figure writes "
-                          "(manipctl/reproduce/figures.py, animation.py) are not yet "
-                          "atomic; a SIGINT leaves truncated PNG/PDF files. Remove "
-                          "this marker once they write via a temp file + os.replace",
-                   strict=False)
 @pytest.mark.parametrize("after_files", [1, 6])
 def test_sigint_while_writing_leaves_only_complete_files(tmp_path, after_files):
     out = tmp_path / "out"

@@ -42,16 +42,43 @@ def expected_files():
     return files
 
 
+#: Files of the output folder that are symlinks to files outside it before
+#: the quick run (issue 15, class 3): the run replaces the links, never
+#: writes through them.
+LINKED = ("results.json", "index.md",
+          os.path.join("figures", "fig2-inverse-dynamics-states.png"),
+          os.path.join("animations", "arm-lyapunov.gif"))
+
+
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reproduce") / "out"
+    base = tmp_path_factory.mktemp("reproduce")
+    out = base / "out"
+    outside = base / "outside"
+    outside.mkdir()
+    for sub in ("figures", "animations"):
+        (out / sub).mkdir(parents=True)
+    for i, name in enumerate(LINKED):
+        (outside / f"{i}").write_text("precious")
+        (out / name).symlink_to(outside / f"{i}")
     import contextlib
     import io
     err, stdout = io.StringIO(), io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(stdout):
         status = main(["reproduce", "--out", str(out), "--quick"])
     return {"out": out, "status": status, "stdout": stdout.getvalue(),
-            "stderr": err.getvalue()}
+            "stderr": err.getvalue(), "outside": outside}
+
+
+def test_quick_run_replaces_symlinks_never_writes_through(quick_run):
+    outside = quick_run["outside"]
+    assert sorted(os.listdir(outside)) == [str(i) for i in range(len(LINKED))]
+    for i, name in enumerate(LINKED):
+        assert (outside / f"{i}").read_text() == "precious"
+        path = quick_run["out"] / name
+        assert not path.is_symlink() and path.stat().st_size > 100, name
+    for folder, _, names in os.walk(quick_run["out"]):
+        assert not [n for n in names if n.startswith(".tmp")], folder
 
 
 def read_csv(path):
@@ -275,6 +302,13 @@ def test_uncreatable_folder(capsys):
 def test_bad_options_exit_2(argv, tmp_path, capsys):
     _one_line_exit_2(["reproduce", "--out", str(tmp_path / "o"), "--quick"]
                      + argv, capsys)
+
+
+def test_cli_and_api_jobs_bound_agree():
+    assert cli_reproduce.MAX_JOBS == run.MAX_JOBS
+    assert cli_reproduce.parse_jobs(str(run.MAX_JOBS)) == run.MAX_JOBS
+    with pytest.raises(ValueError, match="from 1 to 256"):
+        cli_reproduce.parse_jobs(str(run.MAX_JOBS + 1))
 
 
 def test_api_rejects_bad_jobs(tmp_path):
@@ -552,6 +586,47 @@ def test_quick_run_nothing_diverged(quick_run, large_d_run):
         rows = read_csv(r["out"] / "metrics.csv")
         assert not any(row["diverged"] == "yes" for row in rows)
         assert r["status"] == 0
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1800)
+def test_large_disturbance_reports_divergence_writes_everything_exit_1(
+        tmp_path, capsys):
+    """Issue 15, class 2: valid input that makes runs diverge is a result."""
+    out = tmp_path / "out"
+    status = main(["reproduce", "--out", str(out), "--quick", "--no-progress",
+                   "--disturbance", "3e4", "-3e4"])
+    cap = capsys.readouterr()
+    assert status == 1
+    assert "Traceback" not in cap.err and "broadcast" not in cap.err
+    line = [ln for ln in cap.err.splitlines() if "diverged" in ln]
+    assert len(line) == 1, cap.err
+    assert "inverse-dynamics/disturbance at t = " in line[0]
+    assert "harmonic residual check at t = " in line[0]
+    assert "(Routh: stable)" in line[0]
+    # everything is written, and index.md's links resolve
+    assert {str(p.relative_to(out)) for p in out.rglob("*") if p.is_file()} \
+        == expected_files()
+    index = (out / "index.md").read_text()
+    for link in re.findall(r"\]\(([^)#]+)\)", index):
+        assert (out / link).exists(), link
+    rows = read_csv(out / "metrics.csv")
+    bad = {(r["controller"], r["scenario"]) for r in rows
+           if r["diverged"] == "yes"}
+    assert ("inverse-dynamics", "disturbance") in bad
+    assert all(("paper" != sc) for _, sc in bad)    # d = 0 runs are fine
+    for r in rows:
+        assert (r["t_diverged"] != "") == (r["diverged"] == "yes")
+        if r["t_diverged"]:
+            assert 0 < float(r["t_diverged"]) <= float(r["t_final"])
+    doc = json.loads((out / "results.json").read_text())
+    hr = next(c for c in doc["linear_checks"]
+              if c["name"] == "harmonic residual")
+    assert hr["diverged"] and hr["routh"] == "stable" and hr["t_diverged"] > 0
+    # the routh verdict is the exact one of (a)'s cubic (independently)
+    assert mc.routh_array([1, 12, 21, 10]).classification == "stable"
+    assert "DIVERGED" in cap.out and "no comparison" in cap.out
+    assert "diverged at t =" in (out / "errata.md").read_text()
 
 
 # -- small pieces -------------------------------------------------------------------

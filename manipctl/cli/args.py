@@ -373,7 +373,7 @@ def check_distinct_outputs(paths):
 
 
 def atomic_write(path, write, mode="w"):
-    """Write `path` atomically: a temporary file in the same folder, then rename.
+    """Write `path` atomically (see :func:`manipctl._io.atomic_write`).
 
     An interruption leaves the old file (or none), never a truncated one;
     a symlink at `path` is replaced, never followed.
@@ -391,28 +391,12 @@ def atomic_write(path, write, mode="w"):
     -------
     None
     """
-    import os
-    import tempfile
-    folder = os.path.dirname(os.path.abspath(path)) or "."
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".",
-                               suffix=".tmp")
-    try:
-        with os.fdopen(fd, mode, **({"encoding": "utf-8", "newline": ""}
-                                    if "b" not in mode else {})) as f:
-            write(f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+    from .._io import atomic_write as _atomic_write
+    _atomic_write(path, write, mode)
 
 
 def atomic_savefig(fig, path):
-    """``fig.savefig(path)``, atomically (see :func:`atomic_write`).
+    """``fig.savefig(path)``, atomically (see :func:`manipctl._io.savefig`).
 
     Parameters
     ----------
@@ -424,6 +408,5 @@ def atomic_savefig(fig, path):
     -------
     None
     """
-    import os
-    fmt = os.path.splitext(path)[1].lower().lstrip(".") or None
-    atomic_write(path, lambda f: fig.savefig(f, format=fmt), mode="wb")
+    from .._io import savefig
+    savefig(fig, path)

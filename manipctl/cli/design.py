@@ -41,12 +41,28 @@ import sys
 
 __all__ = ["add_parser", "add_routh_parser", "add_place_parser", "run_routh", "run_place"]
 
+
 def _allow_negative_values(parser):
     # The main parser's _Parser already reads '-1+2j', '-1e-3' and '-inf' as
     # values (one rule for every command, manipctl.cli._NEGATIVE_NUMBER).
     from . import _NEGATIVE_NUMBER
     if hasattr(parser, "_negative_number_matcher"):
         parser._negative_number_matcher = _NEGATIVE_NUMBER
+
+
+def _add_law_options(p, default, help, q_star_help):
+    """--controller, --q-star and --json: the options routh and place share."""
+    p.add_argument("--controller", metavar="NAME", default=default, help=help)
+    p.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
+                   help=q_star_help)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _finish(p, func):
+    """Negative numbers as values, and the handler: the end of each parser."""
+    _allow_negative_values(p)
+    p.set_defaults(func=func)
+    return p
 
 
 def add_routh_parser(subparsers):
@@ -85,18 +101,15 @@ def add_routh_parser(subparsers):
     p.add_argument("poly", nargs="*", metavar="POLY",
                    help="coefficients (separate arguments, or one string of numbers/names "
                         "separated by spaces) or one expression in s")
-    p.add_argument("--controller", metavar="NAME", default=None,
-                   help="instead of POLY: the characteristic polynomial of this law "
-                        "(a registered name, FILE.py:NAME or package.module:NAME)")
+    _add_law_options(
+        p, default=None,
+        help="instead of POLY: the characteristic polynomial of this law "
+             "(a registered name, FILE.py:NAME or package.module:NAME)",
+        q_star_help="configuration (rad) the --controller model is frozen at "
+                    "(lyapunov; default q_d(0) = 0 0.5)")
     p.add_argument("--gains", metavar="k=v[,k=v...]",
                    help="gains of the --controller law, by its gain names")
-    p.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
-                   help="configuration (rad) the --controller model is frozen at "
-                        "(lyapunov; default q_d(0) = 0 0.5)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
-    _allow_negative_values(p)
-    p.set_defaults(func=run_routh)
-    return p
+    return _finish(p, run_routh)
 
 
 def add_place_parser(subparsers):
@@ -131,18 +144,15 @@ def add_place_parser(subparsers):
                     "coefficient matching), verified on its characteristic polynomial.")
     p.add_argument("--poles", nargs="+", required=True, metavar="P",
                    help="three poles, e.g. -1 -1 -10 or -1+2j -1-2j -4")
-    p.add_argument("--controller", metavar="NAME", default="inverse-dynamics",
-                   help="law with a linear error model: a registered name, FILE.py:NAME "
-                        "or package.module:NAME (default inverse-dynamics)")
-    p.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
-                   help="configuration (rad) the model is frozen at (lyapunov; "
-                        "default q_d(0) = 0 0.5)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_law_options(
+        p, default="inverse-dynamics",
+        help="law with a linear error model: a registered name, FILE.py:NAME "
+             "or package.module:NAME (default inverse-dynamics)",
+        q_star_help="configuration (rad) the model is frozen at (lyapunov; "
+                    "default q_d(0) = 0 0.5)")
     p.add_argument("--t-final", default="10", metavar="T",
                    help="simulated time of the verification run in s (default 10)")
-    _allow_negative_values(p)
-    p.set_defaults(func=run_place)
-    return p
+    return _finish(p, run_place)
 
 
 def add_parser(subparsers):
@@ -182,6 +192,9 @@ def _round_significant(x, digits=GAIN_DIGITS):
 
 def _law_with_model(spec, command):
     from ..laws import get_law
+    # the paper laws' linear models are declared by the analysis layer: a
+    # fresh process must import it before asking a law for its model
+    from .. import linear  # noqa: F401
     law = get_law(spec)
     if not law.has_linear_model:
         raise ValueError(

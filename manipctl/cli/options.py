@@ -429,9 +429,9 @@ def parse_arm(text, n):
                 "and g")
         vec = vectors.setdefault(base, [None] * n)
         if index:
-            i = int(index)
-            if not 1 <= i <= n:
+            if len(index) > 6 or not 1 <= int(index) <= n:
                 raise ValueError(f"--arm {key}: this arm has links 1 to {n}")
+            i = int(index)
             vec[i - 1] = number
         else:
             vec[:] = [number if v is None else v for v in vec]
@@ -566,7 +566,11 @@ def _cold(law):
 # -- provenance in CSV files ----------------------------------------------------
 
 def csv_with_provenance(write, path, record=None, command=None):
-    """Write a CSV through `write(path)`, then prepend ``#`` provenance lines.
+    """Write a CSV through `write(path)`, with ``#`` provenance lines first.
+
+    Atomic (:func:`manipctl._io.atomic_path`): the body and the provenance
+    lines go to a temporary file in the same folder, renamed onto `path`
+    when complete.
 
     Parameters
     ----------
@@ -595,8 +599,10 @@ def csv_with_provenance(write, path, record=None, command=None):
     if record:
         scenario = record.get("scenario", record)
         lines.append(f"# scenario: {json.dumps(scenario, sort_keys=True)}")
-    write(path)
-    with open(path, encoding="utf-8") as fh:
-        body = fh.read()
-    with open(path, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write("\n".join(lines) + "\n" + body)
+    from .._io import atomic_path
+    with atomic_path(path, suffix=".csv") as tmp:
+        write(tmp)
+        with open(tmp, encoding="utf-8") as fh:
+            body = fh.read()
+        with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write("\n".join(lines) + "\n" + body)

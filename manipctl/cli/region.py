@@ -118,8 +118,8 @@ def run(args):
     int
         Exit status.
     """
-    from .simulate import _check_output
-    _check_output(args.out, ("png", "pdf", "svg"))
+    from .args import check_output_path
+    check_output_path(args.out, ("png", "pdf", "svg"), "--out")
     ranges = parse_ranges(args.ranges)
     fixed = _fixed(args.fixed)
     points = parse_int(args.points, "--points", minimum=0, maximum=10_000)
@@ -160,8 +160,11 @@ def run(args):
                               ax=fig.add_subplot())
         summary = f"Routh region of {args.x}-{args.y}" + (
             f", {points} simulated points" if points else "")
-    fig.savefig(args.out, dpi=110)
-    plt.close(fig)
+    from .._io import savefig
+    try:
+        savefig(fig, args.out, dpi=110)
+    finally:
+        plt.close(fig)
     print(summary)
     print(f"wrote {os.fspath(args.out)}")
     return 0

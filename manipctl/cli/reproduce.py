@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .args import add_controller_argument, parse_float, parse_laws
+from .args import add_controller_argument, parse_float, parse_int, parse_laws
 from .options import (add_engine_argument, announce_compile, apply_config,
                       parse_links, parse_vector)
 
@@ -15,8 +15,13 @@ DEFAULT_OUT = "manipctl-output"
 __all__ = ["add_parser", "parse_jobs", "run"]
 
 
+#: Most worker processes (= manipctl.reproduce.run.MAX_JOBS; a test checks
+#: they agree).
+MAX_JOBS = 256
+
+
 def parse_jobs(text):
-    """Parse the ``--jobs`` value: a positive integer.
+    """Parse the ``--jobs`` value: an integer from 1 to :data:`MAX_JOBS`.
 
     Parameters
     ----------
@@ -30,16 +35,9 @@ def parse_jobs(text):
     Raises
     ------
     ValueError
-        If the text is not a positive integer.
+        If the text is not an integer in range (one line naming the range).
     """
-    try:
-        value = int(str(text).strip())
-    except ValueError:
-        raise ValueError(
-            f"--jobs must be a positive integer, got {text!r}") from None
-    if value < 1:
-        raise ValueError(f"--jobs must be a positive integer, got {text!r}")
-    return value
+    return parse_int(text, "--jobs", minimum=1, maximum=MAX_JOBS)
 
 
 def _spec(value):
@@ -121,8 +119,9 @@ def run(args):
     Returns
     -------
     int
-        Exit status: 0, or 1 if any run of the comparison table diverged (a
-        state left the simulator's bound).  Every file is written either
+        Exit status: 0, or 1 if any run of the comparison table, or the
+        nonlinear run of a linear check, diverged (a state left the
+        simulator's bound).  Every file is written either
         way, and the diverged runs are named on stderr.  Losing track
         without diverging (e.g. (c) with a payload beyond what ``kd``
         tolerates) is a result, not a failure: exit 0.
@@ -138,9 +137,11 @@ def run(args):
     payload = parse_float(args.payload, "--payload")
     controllers = [c for v in args.controller or () for c in _spec(v)]
     laws = parse_laws(controllers)  # every spec loads, before any work
-    from ..reproduce.run import prepare_output, reproduce
+    from ..reproduce.run import check_output, reproduce
     from ..reproduce.scenarios import default_engine
-    prepare_output(args.out)  # a folder it cannot write: say so first
+    # a folder it cannot write: say so first (nothing is created until the
+    # first file is written, so a refusal leaves no empty folder)
+    check_output(args.out)
     engine = args.engine or default_engine()
     if engine == "fast" and n == 2:  # n-link runs: see the engine column
         from ..laws import PAPER_LAWS, get_law
@@ -151,8 +152,13 @@ def run(args):
                        controllers=controllers, engine=engine, links=n,
                        command=getattr(args, "command_line", None))
     sys.stdout.write(result.summary)
-    diverged = [f"{r['controller']}/{r['scenario']}" for r in result.rows
-                if r.get("diverged")]
+    diverged = [f"{r['controller']}/{r['scenario']}"
+                + (f" at t = {r['t_diverged']:.4g} s"
+                   if r.get("t_diverged") is not None else "")
+                for r in result.rows if r.get("diverged")]
+    diverged += [f"the {c['name']} check at t = {c['t_diverged']:.4g} s "
+                 f"(Routh: {c['routh']})"
+                 for c in result.checks if c.get("diverged")]
     if diverged:
         sys.stderr.write(f"manipctl reproduce: {len(diverged)} run"
                          f"{'s' if len(diverged) > 1 else ''} diverged: "

@@ -71,17 +71,21 @@ def add_parser(subparsers):
     return p
 
 
-def _check_output(path, kinds):
-    ext = os.path.splitext(path)[1].lower().lstrip(".")
-    if kinds and ext not in kinds:
-        raise ValueError(
-            f"cannot write {path!r}: extension must be one of "
-            f"{', '.join('.' + k for k in kinds)}")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise ValueError(f"cannot write {path!r}: folder {folder} does not exist")
-    if not os.access(folder, os.W_OK):
-        raise ValueError(f"cannot write {path!r}: folder {folder} is not writable")
+def _check_outputs(args):
+    """Refuse bad --csv/--plot/--save paths before the simulation runs."""
+    from .args import check_distinct_outputs, check_output_path
+    paths = {}
+    for option, path, kinds in (("--csv", args.csv, ()),
+                                ("--plot", args.plot, ("png", "pdf", "svg")),
+                                ("--save", args.save, ("npz",))):
+        if path is None:
+            continue
+        if option == "--save" and not os.path.splitext(path)[1]:
+            check_output_path(path, (), option)   # '', '-', a directory
+            path += ".npz"   # what SimulationResult.save writes
+        check_output_path(path, kinds, option)
+        paths[option] = path
+    check_distinct_outputs(paths)
 
 
 def run(args):
@@ -125,10 +129,7 @@ def run(args):
                          f"{t_final * rate:.3g} rows; at most 2e7")
     kind, ref_params = parse_reference(args.reference, n)
     arm_params = parse_arm(args.arm, n)
-    for path, kinds in ((args.csv, ()), (args.plot, ("png", "pdf", "svg")),
-                        (args.save, ("npz",))):
-        if path:
-            _check_output(path, kinds)
+    _check_outputs(args)
 
     from ..sim.engine import simulate
     from ..sim.scenario import output_times
@@ -160,19 +161,22 @@ def run(args):
         f"u{i + 1} {v:.4g} N m" for i, v in enumerate(s["peak_abs_u"])))
     for line in _final_states(res):
         print(line)
-    if args.csv:
+    if args.csv is not None:
         csv_with_provenance(res.to_csv, args.csv, res.record,
                             getattr(args, "command_line", None))
         print(f"wrote {args.csv}")
-    if args.plot:
+    if args.plot is not None:
         import matplotlib.pyplot as plt
 
         from ..plots import plot_overview
+        from .._io import savefig
         fig = plot_overview(res)
-        fig.savefig(args.plot)
-        plt.close(fig)
+        try:
+            savefig(fig, args.plot)
+        finally:
+            plt.close(fig)
         print(f"wrote {args.plot}")
-    if args.save:
+    if args.save is not None:
         print(f"wrote {res.save(args.save)}")
     return 1 if res.diverged else 0
 

@@ -112,6 +112,19 @@ def _raise_if_diverged(check, res, law_name, gains, **options):
     raise CheckDiverged(check, res.t[-1], routh, res.message)
 
 
+def _engine_kw(engine):
+    """simulate() keywords of a check's run on `engine`: the block engine
+    integrates with DOP853 (the tight tolerances of the checks); the fast
+    engine has its compiled RK45 only."""
+    from ..sim.engine import ENGINES
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got "
+                         f"{engine!r}")
+    if engine == "block":
+        return {"engine": "block", "method": "DOP853"}
+    return {"engine": engine}
+
+
 def _figure(nrows, ncols, figsize):
     from matplotlib.figure import Figure
     fig = Figure(figsize=figsize)
@@ -221,7 +234,7 @@ class ExactnessResult:
 
 def exactness_check(delta=(0.2, -0.1), gains=None, reference=None,
                     initial_error=(0.0, 0.0, 0.0, 0.0), t_final=10.0,
-                    n_points=1001, rtol=1e-10, atol=1e-12):
+                    n_points=1001, rtol=1e-10, atol=1e-12, engine="block"):
     """The nonlinear loop with constant delta obeys eq. 4 / eq. 6 exactly.
 
     Parameters
@@ -243,6 +256,10 @@ def exactness_check(delta=(0.2, -0.1), gains=None, reference=None,
         Number of output times.
     rtol, atol : float
         Solver tolerances of the nonlinear run.
+    engine : {'block', 'fast'}
+        Engine of the nonlinear run(s): the python-control block diagram
+        (integrated with DOP853) or the compiled engine (its RK45); the
+        same numbers to the tolerances.
 
     Returns
     -------
@@ -287,7 +304,7 @@ def exactness_check(delta=(0.2, -0.1), gains=None, reference=None,
     res = simulate("inverse-dynamics", g, disturbance=delta,
                    disturbance_mode="acceleration", reference=ref,
                    initial_state=x0, t_final=t_final, t_eval=t,
-                   rtol=rtol, atol=atol, method="DOP853")
+                   rtol=rtol, atol=atol, **_engine_kw(engine))
     _raise_if_diverged("exactness", res, "inverse-dynamics", g)
     if np.any(e0):
         sys = error_ss(g["kd"], g["kp"], g["ki"])
@@ -646,7 +663,7 @@ def residual_run_length(gains=None, period=2 * math.pi):
 def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
                             reference=None, t_final=None, n_samples=256,
                             n_eval=513, refine_iterations=3, rtol=1e-9,
-                            atol=1e-11):
+                            atol=1e-11, engine="block"):
     """Eq. 6's frequency response vs the nonlinear steady residual (a).
 
     Parameters
@@ -671,6 +688,10 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
         Harmonic-balance iterations for the refined prediction.
     rtol, atol : float
         Solver tolerances.
+    engine : {'block', 'fast'}
+        Engine of the nonlinear run(s): the python-control block diagram
+        (integrated with DOP853) or the compiled engine (its RK45); the
+        same numbers to the tolerances.
 
     Returns
     -------
@@ -730,7 +751,7 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
     # times over; a slow gain set runs up to 50 times longer).
     res = simulate("inverse-dynamics", g, disturbance=d, reference=ref,
                    initial_state=(*qd0, *dqd0), t_final=t_final,
-                   t_eval=t_eval, rtol=rtol, atol=atol, method="DOP853",
+                   t_eval=t_eval, rtol=rtol, atol=atol, **_engine_kw(engine),
                    max_rhs_evals=int(2_000_000 * max(1.0, t_final / 40.0)))
     _raise_if_diverged("residual", res, "inverse-dynamics", g)
     sim = res.error[:, 1:]
@@ -878,7 +899,7 @@ class LyapunovResult:
 
 def lyapunov_check(disturbance=(1.0, 0.5), gains=None, q_star=None,
                    t_final=20.0, paper_t_final=30.0, n_points=401,
-                   rtol=1e-9, atol=1e-11):
+                   rtol=1e-9, atol=1e-11, engine="block"):
     """Frozen linear model of controller (b) vs the nonlinear loop, and d_hat -> d.
 
     Parameters
@@ -898,6 +919,10 @@ def lyapunov_check(disturbance=(1.0, 0.5), gains=None, q_star=None,
         Output times of the set-point run.
     rtol, atol : float
         Solver tolerances.
+    engine : {'block', 'fast'}
+        Engine of the nonlinear run(s): the python-control block diagram
+        (integrated with DOP853) or the compiled engine (its RK45); the
+        same numbers to the tolerances.
 
     Returns
     -------
@@ -929,7 +954,7 @@ def lyapunov_check(disturbance=(1.0, 0.5), gains=None, q_star=None,
     t = np.linspace(0.0, t_final, n_points)
     res = simulate("lyapunov", g, disturbance=d, reference=SetPoint(tuple(q)),
                    initial_state=(q[0], q[1], 0.0, 0.0), t_final=t_final,
-                   t_eval=t, rtol=rtol, atol=atol, method="DOP853")
+                   t_eval=t, rtol=rtol, atol=atol, **_engine_kw(engine))
     _raise_if_diverged("lyapunov", res, "lyapunov", g, q_star=list(q))
     sys = lyapunov_linear_model(g["kd"], g["ki"], g["lam"], q)
     U = np.repeat(d[:, None], t.size, axis=1)
@@ -944,7 +969,7 @@ def lyapunov_check(disturbance=(1.0, 0.5), gains=None, q_star=None,
         tp = np.linspace(0.0, paper_t_final,
                          int(round(paper_t_final * 20)) + 1)
         pr = simulate("lyapunov", g, disturbance=d, t_final=paper_t_final,
-                      t_eval=tp, rtol=rtol, atol=atol, method="DOP853")
+                      t_eval=tp, rtol=rtol, atol=atol, **_engine_kw(engine))
         _raise_if_diverged("lyapunov", pr, "lyapunov", g)
         out.paper_t, out.paper_dhat, out.paper_error = pr.t, pr.dhat, pr.error
     return out

@@ -71,13 +71,15 @@ def _floats(x):
     return [float(v) for v in np.asarray(x, dtype=float).reshape(-1)]
 
 
-def linear_checks(disturbance=(1.0, 0.5)):
+def linear_checks(disturbance=(1.0, 0.5), engine="block"):
     """The three linear-vs-nonlinear checks of :mod:`manipctl.linear`.
 
     Parameters
     ----------
     disturbance : sequence of 2 floats
         Constant torque disturbance (N m) for the residual and (b) checks.
+    engine : {'block', 'fast'}
+        Engine of the checks' nonlinear runs (the same numbers to 1e-8).
 
     Returns
     -------
@@ -87,7 +89,10 @@ def linear_checks(disturbance=(1.0, 0.5)):
         single float), ``agreement`` (text) and ``available``; the harmonic
         residual row also has ``relative_difference``, ``final_value_eq7``
         and ``t_final`` (its run's length, s).  A missing module gives one
-        placeholder row.
+        placeholder row.  A check whose nonlinear run diverged (valid
+        input, e.g. a large disturbance) gets a row with ``diverged`` True,
+        ``t_diverged`` (s), ``routh`` (the exact verdict on the linear
+        model) and None for the numbers; the other checks still run.
     """
     funcs, gap = _load("manipctl.linear", "exactness_check",
                        "harmonic_residual_check", "lyapunov_check")
@@ -96,7 +101,46 @@ def linear_checks(disturbance=(1.0, 0.5)):
     exactness_check, harmonic_residual_check, lyapunov_check = funcs
     d = tuple(float(v) for v in disturbance)
     rows = []
-    ex = exactness_check()
+    ex = _or_diverged(lambda: exactness_check(engine=engine), rows,
+                      "exactness", "inverse-dynamics",
+                      "max |q~| with the default constant delta (rad)")
+    if ex is not None:
+        _exactness_row(ex, rows)
+    hr = _or_diverged(lambda: harmonic_residual_check(d, engine=engine), rows,
+                      "harmonic residual", "inverse-dynamics",
+                      f"steady residual amplitude, d = {list(d)} N m (rad)")
+    if hr is not None:
+        _residual_row(hr, d, rows)
+    ly = _or_diverged(lambda: lyapunov_check(d, engine=engine), rows,
+                      "frozen model of (b)", "lyapunov",
+                      "max |e| at q* under step d (rad)")
+    if ly is not None:
+        _lyapunov_rows(ly, d, rows)
+    return rows
+
+
+def _or_diverged(check, rows, name, controller, quantity):
+    """Run `check`; if its nonlinear run diverged, append a row saying so
+    (time, Routh verdict) and return None: valid input that makes a run
+    diverge is a result, and the other checks still run (issue 15, class 2)."""
+    from ..linear import CheckDiverged
+    try:
+        return check()
+    except CheckDiverged as exc:
+        rows.append({
+            "available": True, "name": name, "controller": controller,
+            "quantity": quantity, "predicted": None, "simulated": None,
+            "difference": None, "diverged": True,
+            "t_diverged": exc.t_diverged, "routh": exc.routh,
+            "agreement": f"DIVERGED: the nonlinear run left the state bound "
+                         f"at t = {exc.t_diverged:.4g} s (Routh on the "
+                         f"linear model: {exc.routh}); no comparison",
+            "note": " ".join(str(exc.detail).split()),
+        })
+        return None
+
+
+def _exactness_row(ex, rows):
     rows.append({
         "available": True, "name": "exactness", "controller": "inverse-dynamics",
         "quantity": "max |q~| with constant delta = "
@@ -105,7 +149,9 @@ def linear_checks(disturbance=(1.0, 0.5)):
         "simulated": ex.scale, "difference": ex.difference,
         "agreement": f"max |nonlinear - eq. 6| = {ex.difference:.3g} rad",
     })
-    hr = harmonic_residual_check(d)
+
+
+def _residual_row(hr, d, rows):
     rows.append({
         "available": True, "name": "harmonic residual",
         "controller": "inverse-dynamics",
@@ -119,7 +165,9 @@ def linear_checks(disturbance=(1.0, 0.5)):
                      + ", ".join(f"{v:+.2e}" for v in hr.difference)
                      + f" (eq. 7 predicts {hr.final_value.value:g})",
     })
-    ly = lyapunov_check(d)
+
+
+def _lyapunov_rows(ly, d, rows):
     rows.append({
         "available": True, "name": "frozen model of (b)",
         "controller": "lyapunov",
@@ -141,7 +189,6 @@ def linear_checks(disturbance=(1.0, 0.5)):
             "agreement": "max |d_hat - d| = "
                          f"{float(np.max(ly.paper_dhat_error)):.3g} N m",
         })
-    return rows
 
 
 def _pole_list(poles):
@@ -319,7 +366,7 @@ def final_value_eq7():
 ANALYSIS_TASKS = ("linear_checks", "stability_verdicts", "final_value_eq7")
 
 
-def run_analysis(name, disturbance=(1.0, 0.5), extra=()):
+def run_analysis(name, disturbance=(1.0, 0.5), extra=(), engine="block"):
     """Run one analysis section by name (a worker entry point).
 
     Parameters
@@ -330,6 +377,8 @@ def run_analysis(name, disturbance=(1.0, 0.5), extra=()):
         Disturbance for :func:`linear_checks`.
     extra : sequence of (str or ControlLaw)
         Laws besides the paper's, for :func:`stability_verdicts`.
+    engine : {'block', 'fast'}
+        Engine of :func:`linear_checks`' nonlinear runs.
 
     Returns
     -------
@@ -337,7 +386,7 @@ def run_analysis(name, disturbance=(1.0, 0.5), extra=()):
         The section's result.
     """
     if name == "linear_checks":
-        return linear_checks(disturbance)
+        return linear_checks(disturbance, engine)
     if name == "stability_verdicts":
         return stability_verdicts(extra)
     if name == "final_value_eq7":

@@ -55,7 +55,7 @@ def frame_indices(t, max_frames=100, fps=10.0):
 
 
 def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
-                dpi=80, title=None):
+                dpi=80, title=None, root=None):
     """Write a GIF of the arm and its reference pose under one run.
 
     The arm is drawn solid, the reference pose ``q_d(t)`` dashed, and the
@@ -77,6 +77,10 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
         Resolution (the figure is 4.5 x 4.5 in).
     title : str, optional
         Title (default: the controller and the disturbance).
+    root : str or os.PathLike, optional
+        The output folder the GIF must stay inside (a symlinked folder
+        leading out of it is refused).  The GIF is written atomically (a
+        temporary file in the same folder, then renamed).
 
     Returns
     -------
@@ -143,7 +147,7 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
         for a in draw(k):
             ax.draw_artist(a)
         frames.append(_rgb(canvas))
-    _write_gif(frames, path, fps)
+    _write_gif(frames, path, fps, root)
     return path
 
 
@@ -154,15 +158,19 @@ def _rgb(canvas):
                             "raw", "RGBA", 0, 1).convert("RGB")
 
 
-def _write_gif(frames, path, fps):
-    """Write RGB frames as a looping GIF, all with the last frame's palette."""
+def _write_gif(frames, path, fps, root=None):
+    """Write RGB frames as a looping GIF, all with the last frame's palette
+    (atomically: never a truncated GIF after an interruption)."""
     from PIL import Image
+
+    from .._io import atomic_write
     palette = frames[-1].quantize(colors=64, method=Image.Quantize.MEDIANCUT)
     images = [f.quantize(palette=palette, dither=Image.Dither.NONE)
               for f in frames]
-    images[0].save(path, save_all=True, append_images=images[1:],
-                   duration=int(round(1000 / fps)), loop=0, optimize=False,
-                   disposal=1)
+    atomic_write(path, lambda fh: images[0].save(
+        fh, format="GIF", save_all=True, append_images=images[1:],
+        duration=int(round(1000 / fps)), loop=0, optimize=False,
+        disposal=1), mode="wb", root=root)
 
 
 def _lengths(arm):

@@ -434,13 +434,15 @@ def errata_numbers(results, rows, analysis, printed_eq14, disturbance,
                                by_key["lyapunov-paper"]["peak_u2"])
     out["eq20"] = eq20_consistency(results["lyapunov-disturbance"])
     ra, r0 = results["inverse-dynamics-disturbance"], results["inverse-dynamics-paper"]
-    window = ra.t >= ra.t[-1] - 2.0 - 1e-12
+    # a diverged run stops early: compare over the time both runs cover
+    k = min(ra.t.size, r0.t.size)
+    window = ra.t[:k] >= ra.t[k - 1] - 2.0 - 1e-12
     row_a = by_key["inverse-dynamics-disturbance"]
     out["eq7"] = {
         "d_zero": not dtilde_is_d,
         "delta_range": delta_range(d),
-        "residual_last2": np.max(np.abs(ra.error - r0.error)[:, window],
-                                 axis=1).tolist(),
+        "residual_last2": np.max(np.abs(ra.error[:, :k] - r0.error[:, :k])
+                                 [:, window], axis=1).tolist(),
         "t_final": float(ra.t[-1]),
         "final_value": analysis.get("final_value"),
         "linear_check": analysis.get("residual_check"),
@@ -485,6 +487,12 @@ def _linear_check_text(check):
     if not check or not check.get("available", False):
         note = (check or {}).get("note", "not available: manipctl.linear missing")
         return f"linear-analysis check: {note}."
+    if check.get("diverged"):
+        return ("linear-analysis check (manipctl.linear."
+                "harmonic_residual_check): the nonlinear loop started on the "
+                f"reference diverged at t = {check['t_diverged']:.4g} s "
+                f"(Routh on the linear model: {check['routh']}), so there "
+                "is no steady residual to compare.")
     rel = check.get("relative_difference")
     return ("eq. 6's frequency response applied to the harmonics of delta "
             "along the reference (manipctl.linear.harmonic_residual_check) "

@@ -41,8 +41,12 @@ _PNG_METADATA = {"Software": None}
 _PDF_METADATA = {"CreationDate": None, "Producer": None, "Creator": None}
 
 
-def save_figure(fig, stem, dpi=110):
+def save_figure(fig, stem, dpi=110, *, root=None):
     """Write `fig` as ``stem.png`` and ``stem.pdf`` with fixed metadata.
+
+    Each file is written atomically (:func:`manipctl._io.savefig`: a
+    temporary file in the same folder, then renamed), so an interruption
+    never leaves a truncated image, even over one of an earlier run.
 
     Parameters
     ----------
@@ -52,20 +56,27 @@ def save_figure(fig, stem, dpi=110):
         Path without extension.
     dpi : float
         Resolution of the PNG.
+    root : str or os.PathLike, optional
+        The output folder the files must stay inside (a symlinked folder
+        leading out of it is refused).
 
     Returns
     -------
     list of str
         The two paths written.
     """
+    from .._io import savefig
     stem = os.fspath(stem)
     png, pdf = stem + ".png", stem + ".pdf"
-    fig.savefig(png, dpi=dpi, metadata=_PNG_METADATA)
-    # the layout is computed once, for the PNG; the PDF reuses it
-    fig.set_layout_engine("none")
-    fig.savefig(pdf, metadata=_PDF_METADATA)
-    import matplotlib.pyplot as plt
-    plt.close(fig)
+    try:
+        savefig(fig, png, format="png", dpi=dpi, metadata=_PNG_METADATA,
+                root=root)
+        # the layout is computed once, for the PNG; the PDF reuses it
+        fig.set_layout_engine("none")
+        savefig(fig, pdf, format="pdf", metadata=_PDF_METADATA, root=root)
+    finally:
+        import matplotlib.pyplot as plt
+        plt.close(fig)
     return [png, pdf]
 
 
@@ -148,12 +159,12 @@ def paper_figures(result, outdir, number_states, number_inputs, label=None):
         f"Fig. {number_states}: states, {label} "
         f"({gains}), d = (0, 0)"))
     written += save_figure(fig, os.path.join(
-        outdir, _paper_stem(number_states, ctrl, "states")))
+        outdir, _paper_stem(number_states, ctrl, "states")), root=outdir)
     fig = plot_inputs(result, title=(
         f"Fig. {number_inputs}: control inputs, {label} "
         f"({gains}), d = (0, 0)"))
     written += save_figure(fig, os.path.join(
-        outdir, _paper_stem(number_inputs, ctrl, "inputs")))
+        outdir, _paper_stem(number_inputs, ctrl, "inputs")), root=outdir)
     return written
 
 
@@ -196,5 +207,5 @@ def overlay_figures(results, outdir, disturbance, payload, law=None):
                            title=f"{law.label} ({gain_text(runs[0].gains)})"
                                  f": {_QUANTITY_TITLES.get(quantity, quantity)}")
         written += save_figure(fig, os.path.join(
-            outdir, _overlay_stem(ctrl, quantity)))
+            outdir, _overlay_stem(ctrl, quantity)), root=outdir)
     return written

@@ -199,7 +199,8 @@ def compute_metrics(result, window=2.0, compare_dhat=True):
         Keys of :data:`METRIC_COLUMNS` (floats; the ``dhat`` entries are
         None except for controller (b)); ``dhat_error`` is
         ``max_i |d_hat_i(T) - d_i|`` (None unless `compare_dhat`) and
-        ``diverged`` a bool.
+        ``diverged`` a bool, ``t_diverged`` the time (s) the run left the
+        state bound (None if it did not).
     """
     err = max_error_last(result, window)
     peak = peak_input(result)
@@ -223,4 +224,6 @@ def compute_metrics(result, window=2.0, compare_dhat=True):
             out["dhat_error"] = float(
                 np.max(np.abs(dhat - result.disturbance)))
     out["diverged"] = bool(result.diverged)
+    out["t_diverged"] = (float(result.diverged_time) if result.diverged
+                         and result.diverged_time is not None else None)
     return out

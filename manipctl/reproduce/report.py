@@ -58,7 +58,8 @@ STEADY_ROW = ("inverse-dynamics", "disturbance")
 #: Columns of the comparison table, in order.
 TABLE_COLUMNS = (("controller", ""), ("scenario", ""), ("t_final", "s"),
                  ("d1", "N m"), ("d2", "N m"), ("payload", "kg")) \
-    + METRIC_COLUMNS + STEADY_COLUMNS + (("diverged", ""),)
+    + METRIC_COLUMNS + STEADY_COLUMNS + (("diverged", ""),
+                                         ("t_diverged", "s"))
 
 
 def round_value(x, digits=SIGNIFICANT):
@@ -111,7 +112,7 @@ def steady_residual(checks):
     """
     out = {name: None for name, _ in STEADY_COLUMNS}
     hr = next((c for c in checks or () if c.get("name") == "harmonic residual"
-               and c.get("available", True)), None)
+               and c.get("available", True) and not c.get("diverged")), None)
     if hr is None:
         return out
     out["steady_run_t_final"] = hr.get("t_final")
@@ -397,7 +398,10 @@ def results_markdown(rows, checks, stability, settings, labels=None):
          SCENARIO_LABELS[r["scenario"]], r["t_final"],
          r["max_err_last2_q1"], r["max_err_last2_q2"], r["rms_error"],
          r["peak_u1"], r["peak_u2"], r["control_energy"], r["chattering"],
-         r["dhat1_final"], r["dhat2_final"], r["dhat_error"], r["diverged"]]
+         r["dhat1_final"], r["dhat2_final"], r["dhat_error"],
+         (f"yes, at t = {_cell(r['t_diverged'], 4)} s"
+          if r["diverged"] and r.get("t_diverged") is not None
+          else r["diverged"])]
         for r in rows])
     lines += _steady_section(rows)
     lines += ["", "## Linear analysis against the nonlinear simulation", "",
@@ -497,17 +501,20 @@ def summary_text(rows, checks, stability, out, n_files, settings):
              f" {n_laws} controllers x 3 scenarios (d = ({d[0]:g}, {d[1]:g}) N m, "
              f"payload {settings['payload']:g} kg)",
              f"{'controller':<{w}}{'scenario':<13}{'T':>4} {'max|e| last2':>12}"
-             f"{'RMS e':>10}{'peak|u|':>9}{'energy':>9}{'chatter':>9}"
-             f"{'|dhat-d|':>10}"]
+             f" {'RMS e':>9} {'peak|u|':>9} {'energy':>9} {'chatter':>9}"
+             f" {'|dhat-d|':>9}"]
     for r in rows:
         e = max(r["max_err_last2_q1"], r["max_err_last2_q2"])
         u = max(r["peak_u1"], r["peak_u2"])
         dh = "" if r["dhat_error"] is None else f"{r['dhat_error']:.2e}"
-        flag = "  DIVERGED" if r["diverged"] else ""
+        flag = ""
+        if r["diverged"]:
+            t = r.get("t_diverged")
+            flag = "  DIVERGED" + ("" if t is None else f" at t = {t:.4g} s")
         lines.append(
             f"{r['controller']:<{w}}{r['scenario']:<13}{r['t_final']:>4g} "
-            f"{e:>12.3e}{r['rms_error']:>10.3e}{u:>9.4g}"
-            f"{r['control_energy']:>9.4g}{r['chattering']:>9.4g}{dh:>10}{flag}")
+            f"{e:>12.3e} {r['rms_error']:>9.3e} {u:>9.4g}"
+            f" {r['control_energy']:>9.4g} {r['chattering']:>9.4g} {dh:>9}{flag}")
     lines.append("linear vs nonlinear:")
     for c in checks:
         if not c.get("available", True):

@@ -34,7 +34,8 @@ from .scenarios import (DEFAULT_DISTURBANCE, DEFAULT_PAYLOAD, ENGINES,
                         auxiliary_specs, default_engine, resolve_laws,
                         run_spec, scenario_matrix)
 
-__all__ = ["reproduce", "ReproduceResult", "prepare_output", "DEFAULT_OUT"]
+__all__ = ["reproduce", "ReproduceResult", "prepare_output", "check_output",
+           "DEFAULT_OUT"]
 
 #: Default output folder.
 DEFAULT_OUT = "manipctl-output"
@@ -74,14 +75,93 @@ class ReproduceResult:
     summary: str
 
 
-def prepare_output(out):
-    """Create the output folder (and its sub-folders) or explain why not.
+def check_output(out, files=()):
+    """Check that `out` can be the output folder, creating nothing.
+
+    Everything is checked before any folder is made, so a refusal leaves
+    nothing behind.
 
     Parameters
     ----------
     out : str or os.PathLike
         The folder; it may exist (it is updated in place, nothing is
         deleted).
+    files : sequence of str
+        Paths relative to `out` that the run will write: none may be an
+        existing folder.
+
+    Returns
+    -------
+    str
+        Its absolute path.
+
+    Raises
+    ------
+    ValueError
+        If `out` is empty, a file or a dangling symlink, cannot be created
+        or is not writable; if a sub-folder (``figures``, ``animations``)
+        is a file or a symlink leading outside `out`; if one of `files` is
+        a folder.
+    """
+    from .._io import is_inside
+    text = os.fspath(out)
+    if not text:
+        raise ValueError("the output folder must not be empty")
+    path = os.path.abspath(text)
+    if os.path.lexists(path) and not os.path.isdir(path):
+        what = ("a symlink to nothing" if os.path.islink(path)
+                else "it exists and is not a folder")
+        raise ValueError(f"cannot write to {text!r}: {what}")
+    for sub in _SUBDIRS:
+        p = os.path.join(path, sub)
+        if os.path.lexists(p) and not os.path.isdir(p):
+            raise ValueError(f"cannot write to {text!r}: {p} exists and is "
+                             "not a folder")
+        if os.path.isdir(p) and not is_inside(os.path.join(p, "x"), path):
+            raise ValueError(
+                f"cannot write to {text!r}: {p} is a symlink to "
+                f"{os.path.realpath(p)}, outside the output folder; remove "
+                "the link")
+    for name in files:
+        p = os.path.join(path, name)
+        if os.path.isdir(p) and not os.path.islink(p):
+            raise ValueError(f"cannot write to {text!r}: {p} is a folder "
+                             "where the run writes a file")
+    # writability, probed where the folder is or will be made (a file
+    # created and removed at once: no folder is left behind)
+    probe = path
+    while not os.path.isdir(probe):
+        if os.path.lexists(probe):   # a file (or dangling link) on the way
+            raise ValueError(f"cannot write to {text!r}: {probe} is not a "
+                             "folder")
+        parent = os.path.dirname(probe)
+        if parent == probe:
+            break
+        probe = parent
+    try:
+        with tempfile.TemporaryFile(dir=probe):
+            pass
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise ValueError(
+            f"cannot write to {text!r}: {reason}"
+            + ("" if probe == path else f" ({probe})")) from None
+    return path
+
+
+def prepare_output(out, files=()):
+    """Create the output folder (and its sub-folders) or explain why not.
+
+    :func:`check_output` first, so that a refusal creates nothing.
+
+    Parameters
+    ----------
+    out : str or os.PathLike
+        The folder; it may exist (it is updated in place, nothing is
+        deleted).
+    files : sequence of str
+        Paths relative to `out` that the run will write (see
+        :func:`check_output`).
 
     Returns
     -------
@@ -94,18 +174,11 @@ def prepare_output(out):
         If `out` is a file, cannot be created, or is not writable.
     """
     text = os.fspath(out)
-    if not text:
-        raise ValueError("the output folder must not be empty")
-    path = os.path.abspath(text)
-    if os.path.exists(path) and not os.path.isdir(path):
-        raise ValueError(
-            f"cannot write to {text!r}: it exists and is not a folder")
+    path = check_output(out, files)
     try:
         os.makedirs(path, exist_ok=True)
         for sub in _SUBDIRS:
             os.makedirs(os.path.join(path, sub), exist_ok=True)
-        with tempfile.TemporaryFile(dir=path):
-            pass
     except OSError as exc:
         reason = exc.strerror or str(exc)
         raise ValueError(
@@ -124,8 +197,8 @@ def _task_simulate(spec):
     return spec.key, metrics, dataclasses.replace(result, response=None)
 
 
-def _task_analysis(name, disturbance, extra=()):
-    return name, _analysis.run_analysis(name, disturbance, extra)
+def _task_analysis(name, disturbance, extra=(), engine="block"):
+    return name, _analysis.run_analysis(name, disturbance, extra, engine)
 
 
 def _task_printed_eq14(disturbance, t_final):
@@ -140,8 +213,9 @@ def _task_overlays(results, outdir, disturbance, payload, law):
     return overlay_figures(results, outdir, disturbance, payload, law=law)
 
 
-def _task_animation(result, path, max_frames, title):
-    return [animate_arm(result, path, max_frames=max_frames, title=title)]
+def _task_animation(result, path, max_frames, title, root=None):
+    return [animate_arm(result, path, max_frames=max_frames, title=title,
+                        root=root)]
 
 
 class _Runner:
@@ -187,21 +261,12 @@ def _check_jobs(jobs):
     return jobs
 
 
-def _write_text(path, text):
-    # atomic: a temporary file in the same folder, then renamed (never a
-    # truncated file after Ctrl-C; a symlink at `path` is replaced, not followed)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".txt", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
+def _write_text(path, text, root):
+    # atomic (a temporary file in the same folder, then renamed: never a
+    # truncated file after Ctrl-C); a symlink at `path` is replaced, not
+    # followed, and a folder leading out of `root` is refused
+    from .._io import write_text
+    write_text(path, text, root=root)
 
 
 def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
@@ -283,7 +348,10 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
                             payload=payload, controllers=extra, engine=engine)
     d = specs[1].disturbance
     payload = specs[2].payload
-    outdir = prepare_output(out)
+    expected = _expected_files(laws, _TEXTS)
+    # checked now, created only when the first file is written: a refusal
+    # or a failed run leaves no empty folders
+    outdir = check_output(out, expected)
     aux = auxiliary_specs(quick=quick, engine=engine)
     horizons = QUICK_HORIZONS if quick else HORIZONS
     n_paper = len(PAPER_LAWS)
@@ -303,7 +371,7 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
                                    specs[n_paper * len(SCENARIOS)::len(SCENARIOS)])}
     labels = {law.name: law.label for law, _ in laws}
     phase1 = [(_task_simulate, (s,)) for s in specs + aux]
-    phase1 += [(_task_analysis, (name, d, tuple(extra)))
+    phase1 += [(_task_analysis, (name, d, tuple(extra), engine))
                for name in _analysis.ANALYSIS_TASKS]
     phase1.append((_task_printed_eq14, (d, horizons["lyapunov"])))
     n_render = 2 * len(laws) + sum(
@@ -348,7 +416,8 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
                 results[f"{ctrl}-disturbance"],
                 os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
                 25 if quick else 100,
-                f"{law.label}\nd = ({d[0]:g}, {d[1]:g}) N m")))
+                f"{law.label}\nd = ({d[0]:g}, {d[1]:g}) N m", outdir)))
+        prepare_output(outdir, expected)
         written = [p for paths in runner.map(render) for p in paths]
     finally:
         runner.close()
@@ -382,7 +451,7 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
     texts["index.md"] = index_markdown(
         pages, figure_stems([law for law, _ in laws]), animations, settings)
     for name, text in texts.items():
-        _write_text(os.path.join(outdir, name), text)
+        _write_text(os.path.join(outdir, name), text, outdir)
     bar.update(1)
     bar.close()
     files = sorted(set(texts) | {os.path.relpath(p, outdir) for p in written})
@@ -391,6 +460,21 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
     return ReproduceResult(out=os.fspath(out), files=files, rows=rows,
                            checks=checks, stability=stability, errata=errata,
                            summary=summary)
+
+
+#: The text outputs of the 2-link evaluation.
+_TEXTS = ("results.md", "metrics.csv", "linear-checks.csv", "stability.csv",
+          "results.json", "errata.md", "index.md")
+
+
+def _expected_files(laws, texts):
+    """Every file a run will write, relative to the output folder."""
+    files = list(texts)
+    for stem, _ in figure_stems([law for law, _ in laws]):
+        files += [stem + ".png", stem + ".pdf"]
+    files += [os.path.join("animations", f"arm-{law.name}.gif")
+              for law, _ in laws]
+    return files
 
 
 def _run_records(results):
@@ -407,6 +491,8 @@ def _links_row(spec, res):
     row = {"controller": spec.controller, "scenario": spec.scenario,
            "t_final": spec.t_final, "engine": res.engine,
            "diverged": bool(res.diverged),
+           "t_diverged": (float(res.diverged_time) if res.diverged
+                          and res.diverged_time is not None else None),
            "max_err_last2": float(np.max(err)),
            "rms_error": float(np.sqrt(np.mean(res.error ** 2))),
            "peak_u": float(np.max(np.abs(res.u))),
@@ -432,7 +518,9 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
                             engine=engine, n_links=n)
     d = specs[1].disturbance
     payload = specs[2].payload
-    outdir = prepare_output(out)
+    expected = _expected_files(laws, ("metrics.csv", "results.json",
+                                      "index.md"))
+    outdir = check_output(out, expected)
     bar = tqdm(total=len(specs) + 2 * len(laws) + 1,
                desc=f"manipctl reproduce --links {n}", unit="task",
                file=sys.stderr, disable=not progress, dynamic_ncols=True)
@@ -451,7 +539,8 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
                 os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
                 25 if quick else 100,
                 f"{law.label}, {n} links\nd = ("
-                + ", ".join(f"{v:g}" for v in d) + ") N m")))
+                + ", ".join(f"{v:g}" for v in d) + ") N m", outdir)))
+        prepare_output(outdir, expected)
         written = [p for paths in runner.map(render) for p in paths]
     finally:
         runner.close()
@@ -492,7 +581,7 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
              "results.json": json.dumps(doc, indent=1, sort_keys=True) + "\n",
              "index.md": "\n".join(lines).rstrip("\n") + "\n"}
     for name, text in texts.items():
-        _write_text(os.path.join(outdir, name), text)
+        _write_text(os.path.join(outdir, name), text, outdir)
     bar.update(1)
     bar.close()
     files = sorted(set(texts) | {os.path.relpath(p, outdir) for p in written})
