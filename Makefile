@@ -11,7 +11,7 @@ VENV   ?= .venv
 BIN    := $(VENV)/bin
 EXTRAS ?= test,notebooks,docs,fast,sweep
 
-.PHONY: setup setup-runtime warmup reproduce test docs bench clean
+.PHONY: setup setup-runtime warmup reproduce test test-fast docs bench clean
 
 # The runtime (numpy, scipy, control, matplotlib, sympy, tqdm, pillow) and
 # numba, then the fast engine compiled once, so that the first fast run
@@ -44,6 +44,10 @@ reproduce: setup-runtime
 test: setup
 	$(BIN)/python -m pytest
 
+# The quick part of the suite (no lesson executed, no docs build): < 3 min.
+test-fast: setup
+	$(BIN)/python -m pytest -m "not slow"
+
 docs: setup
 	PYTHON=$(BIN)/python bash docs/build.sh
 
@@ -51,5 +55,11 @@ bench: setup
 	$(BIN)/python benchmarks/run.py
 	$(BIN)/python benchmarks/cli_bench.py
 
+# Every generated file: the virtual environment, the docs build and what it
+# writes into docs/ (executed lessons, editions, API pages, the bad-input
+# page, MathJax), the reproduce output, student editions, caches.
 clean:
-	rm -rf $(VENV) docs/_build manipctl-output
+	rm -rf $(VENV) docs/_build docs/notebooks docs/api/generated docs/bad-input.md \
+	       docs/_vendor docs/jupyter_execute docs/.jupyter_cache manipctl-output student \
+	       manipctl.egg-info build .pytest_cache .hypothesis
+	find . -name __pycache__ -type d -prune -exec rm -rf {} +

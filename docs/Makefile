@@ -6,4 +6,4 @@ html:
 	PYTHON=$(PYTHON) ./build.sh
 
 clean:
-	rm -rf _build notebooks jupyter_execute
+	rm -rf _build notebooks jupyter_execute api/generated bad-input.md _vendor

@@ -30,3 +30,37 @@ def general_states(n, seed=7):
 
 
 IN_CI = os.environ.get("CI", "").lower() == "true"
+
+
+# ---------------------------------------------------------------------------
+# The course notebooks, executed once per run
+# ---------------------------------------------------------------------------
+
+def _nbstore():
+    """docs/_ext/nbstore.py, the one executor of the lessons (docs build too)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "docs" / "_ext" / "nbstore.py"
+    spec = importlib.util.spec_from_file_location("_manipctl_nbstore", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def nbstore():
+    return _nbstore()
+
+
+@pytest.fixture(scope="session")
+def executed_notebooks(nbstore):
+    """``{lesson path: (executed .ipynb or None, error text)}``, one run each.
+
+    The store is the docs build's (``docs/_build/executed`` or
+    ``$MANIPCTL_NB_STORE``): a lesson already executed with the same text,
+    package code and library versions is not executed again, so the notebook
+    tests and the docs build share one execution per run.
+    """
+    jobs = int(os.environ.get("MANIPCTL_NB_JOBS", "2"))
+    return nbstore.execute_all(nbstore.lessons(), jobs=jobs)

@@ -1,15 +1,15 @@
 """Every course notebook runs top to bottom and checks its own results.
 
 The notebooks are MyST Markdown text files (``notebooks/NN-*.md``); jupytext
-reads each into a notebook, nbclient executes it in a fresh kernel with a
-per-cell timeout.  Every notebook must contain at least one code cell that
+reads each into a notebook, nbclient executes it in a fresh kernel -- through
+``docs/_ext/nbstore.py``, the executor the docs build uses too, so that one
+run of the suite executes each lesson once.  Every notebook must contain at least one code cell that
 asserts something about its results, and every notebook must show figures
 (an inherited ``MPLBACKEND=Agg`` would silently turn them into text).
 """
 
 from __future__ import annotations
 
-import os
 import re
 from pathlib import Path
 
@@ -20,16 +20,6 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.md"))
 
 jupytext = pytest.importorskip("jupytext")
 nbclient = pytest.importorskip("nbclient")
-
-CELL_TIMEOUT = 300
-
-
-def _kernel_env():
-    env = dict(os.environ)
-    env.pop("MPLBACKEND", None)
-    env["PYTHONPATH"] = os.pathsep.join(
-        [str(ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
-    return env
 
 
 def test_there_are_at_least_seven_lessons():
@@ -51,31 +41,75 @@ def test_notebook_structure(path):
         "solutions live in cells tagged 'solution'"
 
 
-@pytest.mark.timeout(900)
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_notebook_executes(path, tmp_path):
-    nb = jupytext.read(path)
-    client = nbclient.NotebookClient(
-        nb, timeout=CELL_TIMEOUT, kernel_name="python3",
-        resources={"metadata": {"path": str(tmp_path)}},
-        allow_errors=False, record_timing=True)
-    # The kernel gets this environment minus MPLBACKEND (see module doc).
-    import time as _t
-    _t0 = _t.time()
-    try:
-        client.execute(env=_kernel_env())
-    finally:
-        if os.environ.get("MANIPCTL_NB_TIMING"):
-            print(f"\n{path.name}: total {_t.time() - _t0:.1f}s")
-            for c in nb.cells:
-                ex = c.get("metadata", {}).get("execution", {})
-                if ex:
-                    print(" ", {k: v for k, v in ex.items()}, c.source[:60].replace("\n", " | "))
-    images = sum(1 for c in nb.cells if c.cell_type == "code"
-                 for o in c.get("outputs", [])
-                 if "image/png" in o.get("data", {}))
-    assert images >= 1, "no figure was rendered (MPLBACKEND leaking in?)"
+def _figures(nb):
+    return sum(1 for c in nb.cells if c.cell_type == "code"
+               for o in c.get("outputs", [])
+               if {"image/png", "image/svg+xml"} & set(o.get("data", {})))
 
+
+# Executing a lesson takes from seconds to minutes of kernel time; the
+# executions are shared with the docs build (see tests/conftest.py), so a
+# run of the whole suite pays for each once.  The first test here waits for
+# all of them (two at a time): the bound is a backstop against a kernel that
+# never returns, far beyond what a loaded machine needs (the simulations
+# bound their own work).
+@pytest.mark.slow
+@pytest.mark.timeout(3600)
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_notebook_executes(path, executed_notebooks):
+    import nbformat
+
+    stored, error = executed_notebooks[path]
+    assert not error, f"{path.name} failed to execute:\n{error}"
+    nb = nbformat.read(stored, as_version=4)
+    code = [c for c in nb.cells if c.cell_type == "code"]
+    assert code and all(c.get("execution_count") for c in code), \
+        "every code cell ran"
+    assert not any(o.get("output_type") == "error" for c in code
+                   for o in c.get("outputs", []))
+    assert _figures(nb) >= 1, "no figure was rendered (MPLBACKEND leaking in?)"
+    assert "widgets" not in nb.metadata, "widget state is not stored"
+
+
+def test_store_key_follows_the_package_code(nbstore, tmp_path, monkeypatch):
+    # Editing any package module must re-execute every lesson: the key covers
+    # manipctl/**.py, not only the lesson's own text.  On a copy of the tree.
+    import shutil
+
+    shutil.copytree(ROOT / "manipctl", tmp_path / "manipctl",
+                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    (tmp_path / "notebooks").mkdir()
+    lesson = tmp_path / "notebooks" / NOTEBOOKS[0].name
+    shutil.copy2(NOTEBOOKS[0], lesson)
+    monkeypatch.setattr(nbstore, "ROOT", tmp_path)
+    monkeypatch.setattr(nbstore, "NOTEBOOKS", tmp_path / "notebooks")
+    before = nbstore.notebook_key(lesson)
+    assert nbstore.notebook_key(lesson) == before
+    module = tmp_path / "manipctl" / "linear" / "errortf.py"
+    module.write_text(module.read_text(encoding="utf-8") + "\n# edited\n",
+                      encoding="utf-8")
+    after_code = nbstore.notebook_key(lesson)
+    assert after_code != before
+    lesson.write_text(lesson.read_text(encoding="utf-8") + "\n", encoding="utf-8")
+    assert nbstore.notebook_key(lesson) not in (before, after_code)
+    # The stored file's name carries the key: an old run is never read back.
+    assert nbstore.stored_path(lesson, tmp_path).name.startswith(lesson.stem + ".")
+
+
+@pytest.mark.slow   # a kernel of its own: ~5 s idle, far more on a loaded machine
+def test_a_failing_lesson_is_reported_and_not_stored(nbstore, tmp_path):
+    lesson = tmp_path / "99-broken.md"
+    lesson.write_text(
+        "---\njupytext:\n  text_representation:\n    extension: .md\n"
+        "    format_name: myst\nkernelspec:\n  display_name: Python 3\n"
+        "  language: python\n  name: python3\n---\n\n# Broken\n\n"
+        "```{code-cell} ipython3\nraise RuntimeError('the lesson is broken')\n```\n",
+        encoding="utf-8")
+    store = tmp_path / "store"
+    results = nbstore.execute_all([lesson], store=store, jobs=1)
+    stored, error = results[lesson]
+    assert stored is None and "the lesson is broken" in error
+    assert not list(store.glob("*.ipynb"))
 
 
 def test_student_version_drops_every_solution(tmp_path):
