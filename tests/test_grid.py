@@ -107,12 +107,14 @@ def _check_members(ds, cfg, engine, last):
 
 
 def _same(a, b):
-    """Identical Datasets, but for the command line in the provenance."""
+    """Identical Datasets, but for the command line (and commit) in the
+    provenance."""
     import xarray as xr
     a, b = a.copy(), b.copy()
     pa, pb = json.loads(a.attrs.pop("provenance")), \
         json.loads(b.attrs.pop("provenance"))
-    pa.pop("command"), pb.pop("command")
+    for key in ("command", "commit"):  # other commits may land meanwhile
+        pa.pop(key), pb.pop(key)
     assert pa == pb
     xr.testing.assert_identical(a, b)
 

@@ -110,3 +110,55 @@ def test_sweep_on_a_scheduler_with_two_worker_processes(tmp_path, capsys):
     _same(local, remote)
     assert int(remote["diverged"].sum()) > 0
     _check_members(remote, cfg, "fast", last=1.0)
+
+
+@pytest.mark.slow
+def test_ctrl_c_then_rerun_resumes(tmp_path):
+    """SIGINT to ``manipctl sweep`` after its first finished chunk: exit 130,
+    no results file, the finished chunks on disk; the same command again
+    computes only the rest and writes the Dataset of an uninterrupted run."""
+    import signal
+
+    grid = tmp_path / "grid.toml"
+    grid.write_text('law = "inverse-dynamics"\nengine = "block"\n'
+                    "[fixed]\nt_final = 1.0\n"
+                    "[grid]\nkp = [10.0, 20.0, 40.0, 80.0]\n"
+                    "payload = [0.0, 0.3, 0.6]\n")
+    out = tmp_path / "r.nc"
+    parts = tmp_path / "r.nc.parts"
+    cmd = [sys.executable, "-m", "manipctl", "sweep", "--config", str(grid),
+           "--out", str(out), "--workers", "1", "--chunk-size", "1",
+           "--no-progress"]
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(cmd, env=env, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        deadline = time.monotonic() + READY_S
+        while not (parts.is_dir() and list(parts.glob("*.npz"))):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "no chunk finished"
+            time.sleep(0.1)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        _stop(proc)
+    done = list(parts.glob("*.npz"))
+    if proc.returncode == 0:  # pragma: no cover - finished before the signal
+        pytest.fail("the sweep finished before it could be interrupted")
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert not out.exists()
+    assert 1 <= len(done) < 12
+    assert not list(parts.glob(".tmp-*"))
+
+    rerun = subprocess.run(cmd, env=env, cwd=tmp_path, capture_output=True,
+                           text=True, timeout=600)
+    assert rerun.returncode == 0, rerun.stderr
+    assert "resuming" in rerun.stdout and "12 ok" in rerun.stdout
+    assert not parts.exists()
+    from distributed import Client, LocalCluster
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as lc, Client(lc) as client:
+        whole = run_grid(str(grid), client=client, chunk_size=12)
+    _same(whole, load_dataset(out))
