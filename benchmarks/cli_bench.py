@@ -6,7 +6,9 @@ measured in the same run:
 
 * ``manipctl --help`` <= 0.2 x ``import control`` (lazy imports);
 * the full ``manipctl reproduce`` (warm: the fast engine already compiled)
-  <= 5 x one block-engine ``manipctl simulate`` of controller (a) for 10 s;
+  <= 5 x one block-engine ``manipctl simulate`` of controller (a) for 10 s
+  (the target is on wall time; the CPU-time ratio is printed too: on a
+  shared, loaded machine wall times follow the load, CPU times much less);
 * the first fast run in a new process after ``make setup`` pays no compile
   (``manipctl simulate --engine fast`` does not announce a compilation and
   takes about as long as a second one).
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -33,16 +36,33 @@ PY = sys.executable
 MANIPCTL = [PY, "-m", "manipctl"]
 
 
+#: CPU seconds (user + sys, the process and its children) of the last
+#: :func:`wall` call's runs, by command: on a shared machine the wall time
+#: depends on the load, the CPU time much less, so both are reported.
+CPU = {}
+
+
+def _children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
 def wall(cmd, repeat=1, env=None):
-    """Median wall time (s) of `cmd` over `repeat` runs, and the last stderr."""
-    times, err = [], ""
+    """Median wall time (s) of `cmd` over `repeat` runs, and the last stderr.
+
+    The median CPU time of the same runs is left in ``CPU[tuple(cmd)]``.
+    """
+    times, cpu, err = [], [], ""
     for _ in range(repeat):
+        c0 = _children_cpu()
         t0 = time.perf_counter()
         p = subprocess.run(cmd, capture_output=True, text=True, env=env)
         times.append(time.perf_counter() - t0)
+        cpu.append(_children_cpu() - c0)
         if p.returncode not in (0, 1):
             raise RuntimeError(f"{' '.join(cmd)} failed: {p.stderr[-500:]}")
         err = p.stderr
+    CPU[tuple(cmd)] = statistics.median(cpu)
     return statistics.median(times), err
 
 
@@ -61,8 +81,11 @@ def main(argv=None):
     rows["help / import control"] = t_help / t_control
     ok &= t_help <= 0.2 * t_control
 
-    t_sim, _ = wall(MANIPCTL + ["simulate", "--t-final", "10"], args.repeat)
+    sim_cmd = MANIPCTL + ["simulate", "--t-final", "10"]
+    t_sim, _ = wall(sim_cmd, args.repeat)
+    cpu_sim = CPU[tuple(sim_cmd)]
     rows["manipctl simulate (a) 10 s, block (s)"] = t_sim
+    rows["manipctl simulate (a) 10 s, block (CPU s)"] = cpu_sim
 
     # the first fast run in a fresh process, then a second one
     fast = MANIPCTL + ["simulate", "--engine", "fast", "--controller",
@@ -81,10 +104,13 @@ def main(argv=None):
             cmd = MANIPCTL + ["reproduce", "--out", out, "--no-progress"]
             _, err = wall(cmd, 1)           # warm the cache if it was cold
             t_rep, _ = wall(cmd, 1)
+            cpu_rep = CPU[tuple(cmd)]
             t_block, _ = wall(cmd + ["--engine", "block"], 1)
         rows["manipctl reproduce, warm (s)"] = t_rep
+        rows["manipctl reproduce, warm (CPU s)"] = cpu_rep
         rows["manipctl reproduce --engine block (s)"] = t_block
         rows["reproduce / simulate (a)"] = t_rep / t_sim
+        rows["reproduce / simulate (a), CPU time"] = cpu_rep / cpu_sim
         ok &= t_rep <= 5 * t_sim
 
     width = max(len(k) for k in rows)

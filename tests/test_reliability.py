@@ -11,7 +11,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
 import manipctl as mc
@@ -144,6 +144,36 @@ def test_compare_with_a_diverging_delta_exits_1_and_reports(capsys):
     # everything else is still there
     assert "residual_amplitude" in data and "linearization" in data
     assert "broadcast" not in err and "diverged" in _one_line(err)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(1200)
+@settings(max_examples=4, deadline=None, derandomize=True,
+          phases=[Phase.explicit, Phase.reuse, Phase.generate])
+# |d_2| >= 1e4 N m: joint 2's acceleration D^-1 d reaches the velocity bound
+# (1000 rad/s) long before the feedback (peak e' about delta / kd) holds it
+@given(scale=st.floats(2e4, 1e5), signs=st.tuples(st.sampled_from([-1, 1]),
+                                                   st.sampled_from([-1, 1])))
+def test_reproduce_checks_report_divergence_and_keep_the_rest(scale, signs):
+    """reproduce's linear checks with a disturbance that makes their runs
+    diverge: rows saying so (time, Routh), the other checks, no exception."""
+    from manipctl.reproduce import analysis, errata, report
+    d = (signs[0] * scale, signs[1] * scale / 2)
+    rows = analysis.linear_checks(d)
+    names = [r["name"] for r in rows]
+    assert names[:3] == ["exactness", "harmonic residual", "frozen model of (b)"]
+    # the exactness check does not depend on d: it still compares
+    assert not rows[0].get("diverged") and rows[0]["difference"] < 1e-6
+    bad = [r for r in rows if r.get("diverged")]
+    assert {r["name"] for r in bad} >= {"harmonic residual"}
+    for r in bad:
+        assert r["t_diverged"] > 0 and r["routh"] == "stable"
+        assert r["predicted"] is None and "DIVERGED" in r["agreement"]
+    assert all(v is None for v in report.steady_residual(rows).values())
+    hr = next(r for r in rows if r["name"] == "harmonic residual")
+    assert "diverged at t =" in errata._linear_check_text(hr)
+    csv_text = report.checks_csv(rows)
+    assert csv_text.count("\n") == len(rows) + 1
 
 
 # ---------------------------------------------------------------------------
