@@ -27,6 +27,9 @@ def assert_same(a, b, tol=1e-8):
     assert np.max(np.abs(states(a) - states(b))) < tol
     assert np.max(np.abs(a.u - b.u)) < 100 * tol
     assert a.diverged == b.diverged
+    # the reference as the compiled loop saw it = the reference's own values
+    np.testing.assert_allclose(b.qd, a.qd, rtol=0, atol=tol)
+    np.testing.assert_allclose(b.dqd, a.dqd, rtol=0, atol=tol)
 
 
 @pytest.mark.parametrize("controller, gains", [
@@ -88,6 +91,15 @@ def test_layout_follows_the_gain_spec():
     assert layout.L[:3].tolist() == [2, 2, m]
     lay2 = fast.Layout(mc.make_scenario("slotine-li-adaptive"))
     assert lay2.L[1] == 2 + 5 and lay2.gains == slice(0, 4)
+    assert layout.L[11] == m
+    # a planar true arm under the closed-form model: each its own constants
+    sc3 = mc.make_scenario(arm=mc.planar_arm(2), payload=0.3)
+    lay3 = fast.Layout(sc3)
+    assert fast.arm_kinds(sc3) == ("two_link", "planar2")
+    assert (lay3.L[2], lay3.L[11]) == (m, 4 * 2 + 1)
+    np.testing.assert_array_equal(lay3.pack(sc3)[lay3.plant],
+                                  sc3.arm.constants())
+    assert fast.unsupported(sc3) is None
 
 
 def test_sampled_discontinuous_matches_block():
@@ -174,8 +186,8 @@ def test_kernels_are_cached_across_processes():
         "from manipctl.sim.fast import _codegen\n"
         "mc.simulate(engine='fast', t_final=0.05)\n"
         "k = _codegen.kernels(mc.get_law('inverse-dynamics'))\n"
-        "print(sum(k._run_continuous.stats.cache_hits.values()),"
-        " sum(k._run_continuous.stats.cache_misses.values()),"
+        "print(sum(k._run.stats.cache_hits.values()),"
+        " sum(k._run.stats.cache_misses.values()),"
         " k.__file__.startswith(_codegen.cache_dir()))\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True,
                          text=True, timeout=300)
@@ -300,3 +312,74 @@ def test_first_line_of_a_numba_error():
                        "\x1b[1mUnknown attribute 'foo' of type array\x1b[0m\n"
                        "\nFile \"a.py\", line 3:\n")
     assert _codegen.first_line(exc) == "Unknown attribute 'foo' of type array"
+
+
+# ---------------------------------------------------------------------------
+# Compilation: what warm-up compiles, what compiles lazily, said once
+# ---------------------------------------------------------------------------
+
+def test_warmup_compiles_only_what_the_paper_laws_first_runs_need(monkeypatch):
+    """make setup: the paper's laws, the loop their default gains run, no sweep."""
+    calls = []
+
+    def fake_compile(sc):
+        calls.append(("compile", sc.law.name, fast.arm_kinds(sc)))
+        return sc.law.name
+
+    def fake_solve(module, held, *args, **kwargs):
+        calls.append(("run", module, bool(held)))
+
+    def no_sweep(*args, **kwargs):  # pragma: no cover - must not be called
+        raise AssertionError("warmup compiled a sweep kernel")
+
+    monkeypatch.setattr(fast, "compile_law", fake_compile)
+    monkeypatch.setattr(fast, "solve_packed", fake_solve)
+    monkeypatch.setattr(mc.sim.batch, "sweep", no_sweep)
+    fast.warmup()
+    paper = list(mc.laws.PAPER_LAWS)
+    kinds = ("two_link", "two_link")
+    assert calls[0::2] == [("compile", name, kinds) for name in paper]
+    held = {name: mc.get_law(name).is_sampled(mc.get_law(name).default_gains)
+            for name in paper}
+    assert calls[1::2] == [("run", name, held[name]) for name in paper]
+    assert held["discontinuous"] and not held["inverse-dynamics"]
+
+
+def test_one_kernel_serves_held_and_continuous_runs():
+    """A law that may be sampled: one entry point for both loops."""
+    law = mc.get_law("discontinuous")
+    module = _codegen.kernels(law)
+    assert module._CAN_HOLD and not _codegen.kernels(
+        mc.get_law("inverse-dynamics"))._CAN_HOLD
+    assert not hasattr(module, "_run_continuous")
+    assert not hasattr(module, "_run_sampled")
+    a = mc.simulate("discontinuous", {"eps": 0.05}, engine="fast",
+                    t_final=0.2)
+    b = mc.simulate("discontinuous", engine="fast", t_final=0.2)
+    assert (a.engine, b.engine) == ("fast", "fast-sampled")
+    if fast.HAVE_NUMBA:
+        assert len(module._run.signatures) == 1   # the same specialisation
+
+
+def test_a_compile_is_announced_once(monkeypatch):
+    """A cold entry point is announced (once) before it compiles."""
+    if not fast.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    said = []
+    monkeypatch.setattr(_codegen, "announce_hook", said.append)
+
+    @mc.control_law(name="announced-pd", gains={"kp": 30.0, "kd": 8.0})
+    def announced_pd(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        return arm.gravity(q) + k.kp * (qd - q) + k.kd * (dqd - dq)
+
+    module = _codegen.kernels(announced_pd)
+    assert _codegen.is_cold(module, ("_probe", "_run"))
+    mc.simulate(announced_pd, engine="fast", t_final=0.1)
+    mc.simulate(announced_pd, engine="fast", t_final=0.1)
+    assert len(said) == 1
+    assert said[0].startswith("manipctl: compiling the fast engine for law "
+                              "'announced-pd' (in memory")
+    assert not _codegen.is_cold(module, ("_probe", "_run"))
+    # the sweep kernel is a separate, lazy compile with its own message
+    assert _codegen.is_cold(module, ("_sweep_kernel",))
+    assert not _codegen.announce(module, ("_probe", "_run"), "again")

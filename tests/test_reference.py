@@ -104,3 +104,45 @@ def test_three_joint_references_evaluate_like_their_samples():
         for j, tj in enumerate(t):
             for k, part in enumerate(ref.evaluate(tj)):
                 np.testing.assert_allclose(sampled[k][:, j], part, atol=1e-14)
+
+
+def test_one_set_of_reference_formulas_for_every_engine():
+    """evaluate() and the compiled engine call the same plain-float functions."""
+    import inspect
+    import math
+
+    from manipctl.model import reference as refmod
+    from manipctl.sim.fast import _kernels
+
+    # the compiled kernel has no formula of its own: it calls the model's
+    import re
+    src = inspect.getsource(_kernels.reference)
+    assert not re.search(r"\b(sin|cos)\(|\*\*", src)
+    assert "sinusoid_terms(" in src and "quintic_terms(" in src
+    assert _kernels.sinusoid_terms is refmod.sinusoid_terms
+    assert _kernels.quintic_terms is refmod.quintic_terms
+    # the formulas themselves, against closed forms
+    a, w, ph, off, t = 0.3, 2.0, 0.4, -0.1, 0.7
+    q, dq, ddq = refmod.sinusoid_terms(a, w, ph, off, t)
+    assert q == pytest.approx(off + a * math.sin(w * t + ph), abs=1e-15)
+    assert dq == pytest.approx(a * w * math.cos(w * t + ph), abs=1e-15)
+    assert ddq == pytest.approx(-a * w * w * math.sin(w * t + ph), abs=1e-15)
+    for t, expect in ((0.0, (0.2, 0.0, 0.0)), (0.5, (0.2, 0.0, 0.0)),
+                      (1.75, (0.7, 0.75, 0.0)), (3.0, (1.2, 0.0, 0.0)),
+                      (9.0, (1.2, 0.0, 0.0))):
+        # start 0.2, end 1.2, duration 2.5, t0 0.5: mid-move at t = 1.75
+        got = refmod.quintic_terms(0.2, 1.2, 2.5, 0.5, t)
+        np.testing.assert_allclose(got, expect, atol=1e-15)
+    # and the compiled kernel gives evaluate()'s numbers
+    from manipctl.model.reference import QuinticMove, Sinusoid
+    from manipctl.sim import fast
+    for ref in (Sinusoid((0.3, 0.2, 0.1), (2.0, 0.5, 1.0), (0.1, 0.4, 0.0),
+                         (0.2, -0.1, 0.0)),
+                QuinticMove((0.1, 0.2, 0.3), (1.0, -1.0, 0.0), 2.5, 0.5)):
+        rk, params = fast._reference_params(ref)
+        P = np.asarray(params, dtype=float)
+        out = np.zeros((3, 3))
+        for t in (0.0, 0.9, 1.7, 4.0):
+            _kernels.reference(rk, P, 0, 3, t, out[0], out[1], out[2])
+            np.testing.assert_allclose(out, np.array(ref.evaluate(t)),
+                                       rtol=1e-14, atol=1e-15)

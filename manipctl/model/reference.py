@@ -16,6 +16,8 @@ import numbers
 import numpy as np
 
 __all__ = [
+    "sinusoid_terms",
+    "quintic_terms",
     "Reference",
     "Sinusoid",
     "SetPoint",
@@ -60,6 +62,68 @@ def _same_length(ref, names):
             "one entry a joint in each of "
             + ", ".join(f"{k} ({v})" for k, v in lengths.items())
             + ": the lengths must match")
+
+
+# ---------------------------------------------------------------------------
+# The formulas, once.  Plain-float arithmetic on purpose: the references'
+# ``evaluate`` calls them, and the compiled engine (manipctl.sim.fast)
+# compiles these very functions with numba, so a formula is written, and
+# fixed, in one place.
+# ---------------------------------------------------------------------------
+
+def sinusoid_terms(a, w, phase, offset, t):
+    """One joint of a sinusoid at `t`: ``(q, q', q'')`` as floats (kernel).
+
+    ``q = offset + a sin(w t + phase)``, with its analytic derivatives.
+
+    Parameters
+    ----------
+    a, w, phase, offset : float
+        Amplitude (rad), angular frequency (rad/s), phase (rad), offset
+        (rad).
+    t : float
+        Time in s.
+
+    Returns
+    -------
+    q, dq, ddq : float
+    """
+    s = math.sin(w * t + phase)
+    c = math.cos(w * t + phase)
+    return offset + a * s, a * w * c, -a * w * w * s
+
+
+def quintic_terms(start, end, duration, t0, t):
+    """One joint of a rest-to-rest quintic move at `t`: ``(q, q', q'')`` (kernel).
+
+    ``q = start + (end - start) s(tau)``, ``tau = (t - t0) / duration``
+    clipped to [0, 1], ``s = 10 tau^3 - 15 tau^4 + 6 tau^5``: zero slope and
+    curvature at both ends, so the held segments join smoothly.
+
+    Parameters
+    ----------
+    start, end : float
+        Initial and final angle in rad.
+    duration, t0 : float
+        Duration (positive) and start time of the move in s.
+    t : float
+        Time in s.
+
+    Returns
+    -------
+    q, dq, ddq : float
+    """
+    T = duration
+    tau = min(max((t - t0) / T, 0.0), 1.0)
+    s = tau**3 * (10 - 15 * tau + 6 * tau**2)
+    ds = 30 * tau**2 * (1 - tau) ** 2 / T
+    dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
+    e = end - start
+    return start + e * s, 0.0 + e * ds, 0.0 + e * dds
+
+
+#: The plain-float formulas compiled code may call (one source each).
+KERNELS = (sinusoid_terms, quintic_terms)
 
 
 class Reference:
@@ -165,11 +229,10 @@ class Sinusoid(Reference):
         qd, dqd, ddqd = [], [], []
         for a, w, p, o in zip(self.amplitude, self.omega, self.phase,
                               self.offset):
-            s = math.sin(w * t + p)
-            c = math.cos(w * t + p)
-            qd.append(o + a * s)
-            dqd.append(a * w * c)
-            ddqd.append(-a * w * w * s)
+            q, dq, ddq = sinusoid_terms(a, w, p, o, t)
+            qd.append(q)
+            dqd.append(dq)
+            ddqd.append(ddq)
         return tuple(qd), tuple(dqd), tuple(ddqd)
 
     def sample(self, t):
@@ -214,9 +277,16 @@ def paper_reference(n=2):
         raise ValueError(
             f"n must be an integer from 1 to {MAX_JOINTS}, got {n!r}")
     n = int(n)
-    return Sinusoid(amplitude=(0.5,) * n, omega=(1.0,) * n,
-                    phase=tuple(i * math.pi / 2 for i in range(n)),
-                    offset=(0.0,) * n)
+    ref = _PAPER.get(n)
+    if ref is None:   # immutable, so one instance serves every run
+        ref = _PAPER[n] = Sinusoid(
+            amplitude=(0.5,) * n, omega=(1.0,) * n,
+            phase=tuple(i * math.pi / 2 for i in range(n)),
+            offset=(0.0,) * n)
+    return ref
+
+
+_PAPER = {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -319,19 +389,9 @@ class QuinticMove(Reference):
         -------
         qd, dqd, ddqd : tuple of float
         """
-        T = self.duration
-        tau = min(max((t - self.t0) / T, 0.0), 1.0)
-        # s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 : zero slope and curvature
-        # at both ends, so the held segments join smoothly.
-        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        ds = 30 * tau**2 * (1 - tau) ** 2 / T
-        dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
-        out = []
-        for factor in (s, ds, dds):
-            out.append(tuple(
-                (a if factor is s else 0.0) + (b - a) * factor
-                for a, b in zip(self.start, self.end)))
-        return tuple(out)
+        terms = [quintic_terms(a, b, self.duration, self.t0, t)
+                 for a, b in zip(self.start, self.end)]
+        return tuple(tuple(x[i] for x in terms) for i in range(3))
 
 
 def as_reference(reference, n=None):

@@ -334,14 +334,14 @@ def _registered(law):
         return False
 
 
-def _law_kernels(law):
+def _law_kernels(law, kinds=("two_link", "two_link")):
     """The compiled kernels of `law` (a law object or a registered name)."""
     from .fast import _codegen  # noqa: PLC0415 - the engine's compiler
-    return _codegen.kernels(get_law(law))
+    return _codegen.kernels(get_law(law), kinds)
 
 
-def _run_chunk(law, held, Pm, L, X0, t_final, sample_time, t_out, rtol,
-               atol, bound, max_evals, qd, jw, out=None, parallel=True):
+def _run_chunk(law, kinds, held, Pm, L, X0, t_final, sample_time, t_out,
+               rtol, atol, bound, max_evals, qd, jw, out=None, parallel=True):
     """Simulate the runs of one chunk with the law's compiled sweep kernel.
 
     Module-level (picklable with a registered law's name) so that any
@@ -351,6 +351,9 @@ def _run_chunk(law, held, Pm, L, X0, t_final, sample_time, t_out, rtol,
     ----------
     law : ControlLaw or str
         The law, or its registered name (what a process pool can pickle).
+    kinds : tuple of str
+        Arm kinds of the controller's model and of the true arm
+        (:func:`manipctl.sim.fast.arm_kinds`).
     held : ndarray of bool, shape (m,)
         Run ``i`` is a sampled law (zero-order-hold loop).
     Pm : ndarray, shape (m, p)
@@ -382,7 +385,7 @@ def _run_chunk(law, held, Pm, L, X0, t_final, sample_time, t_out, rtol,
     tuple of ndarray
         ``X (m, k, N+1), U (m, j, N+1), status, nfev, ncol, tev, M (m, 4j)``.
     """
-    module = _law_kernels(law)
+    module = _law_kernels(law, kinds)
     m, n = X0.shape
     nj = int(L[0])
     nt = t_out.size
@@ -617,8 +620,11 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     x_event = np.full((n_run, n), np.nan)
     u_event = np.full((n_run, nj), np.nan)
 
+    kinds = _fast.arm_kinds(base)
+
     def args(sl):
-        return (law_ref, held[sl], Pm[sl], layout.L, X0[sl], base.t_final,
+        return (law_ref, kinds, held[sl], Pm[sl], layout.L, X0[sl],
+                base.t_final,
                 base.sample_time, t_out, base.rtol, base.atol,
                 base.state_bound, base.max_rhs_evals, qd_out, jw)
 
@@ -646,6 +652,12 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
             Xc[div, :, cols] = np.nan
             Uc[div, :, cols] = np.nan
 
+    # the sweep kernel compiles on its first use: say so before the bar
+    # shows (here it would sit at 0 meanwhile)
+    from .fast import _codegen  # noqa: PLC0415 - the engine's compiler
+    _codegen.announce(module, ("_sweep_kernel",) if executor is None
+                      else ("_sweep_serial",),
+                      f"sweeps of law {law.name!r}")
     bar = None
     if progress and len(chunks) > 1:
         from tqdm.auto import tqdm

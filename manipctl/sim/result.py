@@ -78,6 +78,7 @@ class SimulationResult:
         state = dict(self.__dict__)
         state["_record"] = self.record
         state["scenario"] = None
+        state["_response"] = self.response
         return state
 
     @property
@@ -314,8 +315,55 @@ class SimulationResult:
         return plot_inputs(self, **kwargs)
 
 
+class _Response:
+    """What python-control's response object of a run is built from, lazily.
+
+    ``ct.TimeResponseData`` checks and labels its arrays on construction
+    (a good part of a fast run's cost); most results are never asked for
+    it, so :attr:`SimulationResult.response` builds it on first use.
+    """
+
+    __slots__ = ("args",)
+
+    def __init__(self, *args):
+        self.args = args
+
+    def build(self):
+        t, x, u, qd, dqd, d, names, dname, controller, message = self.args
+        n = qd.shape[0]
+        inputs = np.repeat(d[:, None], t.size, axis=1)
+        outputs = np.vstack([x[:2 * n], qd, dqd, u])
+        labels = [f"{s}[{i}]" for s in ("q", "dq", "qd", "dqd", "tau")
+                  for i in range(n)]
+        return ct.TimeResponseData(
+            t, outputs, x, inputs, output_labels=labels,
+            state_labels=[f"{s}{i + 1}" for s in ("q", "dq")
+                          for i in range(n)] + list(names),
+            input_labels=[f"{dname}[{i}]" for i in range(n)],
+            title=f"{controller} closed loop", sysname=controller,
+            success=True, message=message)
+
+
+def _get_response(self):
+    value = self.__dict__.get("_response")
+    if isinstance(value, _Response):
+        value = self.__dict__["_response"] = value.build()
+    return value
+
+
+def _set_response(self, value):
+    self.__dict__["_response"] = value
+
+
+# python-control's response object, built on first use (the dataclass field
+# `response` keeps its place in __init__; the property stores it)
+SimulationResult.response = property(
+    _get_response, _set_response,
+    doc="The same run as python-control's ``control.TimeResponseData``.")
+
+
 def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
-                   message=""):
+                   message="", qd=None, dqd=None):
     """Assemble a :class:`SimulationResult` from engine arrays.
 
     Parameters
@@ -336,6 +384,9 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
         Time the state bound was hit, if it was.
     message : str
         Solver message.
+    qd, dqd : ndarray, shape (n, N), optional
+        The reference and its velocity at `t`, if the engine has them
+        (default: sampled from the scenario's reference).
 
     Returns
     -------
@@ -343,24 +394,16 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
     """
     n = scenario.n_joints
     law = scenario.law
-    qd, dqd, _ = scenario.reference.sample(t)
+    if qd is None or dqd is None:
+        qd, dqd, _ = scenario.reference.sample(t)
     names = law.column_names(n)
     if diverged_time is not None:
         message = (f"diverged: a state left +-{scenario.state_bound:g} at "
                    f"t = {diverged_time:.6g} s. {law.hint(scenario)}")
     d = scenario.disturbance
-    inputs = np.repeat(d[:, None], t.size, axis=1)
-    outputs = np.vstack([x[:2 * n], qd, dqd, u])
-    labels = [f"{s}[{i}]" for s in ("q", "dq", "qd", "dqd", "tau")
-              for i in range(n)]
     dname = "d" if scenario.disturbance_mode == "torque" else "delta"
-    in_labels = [f"{dname}[{i}]" for i in range(n)]
-    response = ct.TimeResponseData(
-        t, outputs, x, inputs, output_labels=labels,
-        state_labels=[f"{s}{i + 1}" for s in ("q", "dq") for i in range(n)]
-        + names,
-        input_labels=in_labels, title=f"{scenario.controller} closed loop",
-        sysname=scenario.controller, success=True, message=message)
+    response = _Response(t, x, u, qd, dqd, d, names, dname,
+                         scenario.controller, message)
     return SimulationResult(
         t=t, q=x[:n], dq=x[n:2 * n], qd=qd, dqd=dqd, u=u,
         controller_states=x[2 * n:], controller_state_names=names,

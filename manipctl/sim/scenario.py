@@ -50,9 +50,17 @@ def output_times(t_final, rate=100.0):
     -------
     ndarray
     """
-    n = int(math.ceil(t_final * rate - 1e-9))
-    t = np.arange(n) / rate
-    return np.append(t, t_final)
+    key = (t_final, rate)
+    grid = _GRIDS.get(key)
+    if grid is None:
+        n = int(math.ceil(t_final * rate - 1e-9))
+        grid = np.append(np.arange(n) / rate, t_final)
+        if len(_GRIDS) < 64:   # the few grids of a session, built once
+            _GRIDS[key] = grid
+    return grid.copy()
+
+
+_GRIDS = {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,7 +174,7 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
     for name, value in (("arm", arm), ("model", model)):
         if value is not None:
             as_arm_model(value, name)
-    n = (arm or model or ArmParams()).n
+    n = (arm or model or _TABLE_I).n
     d = real_vector("disturbance",
                     np.zeros(n) if disturbance is None else disturbance, n)
     if np.max(np.abs(d)) > LIMITS["disturbance"]:

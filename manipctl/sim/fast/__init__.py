@@ -11,8 +11,10 @@ from the scalar kernels of :mod:`manipctl.model.two_link` (see
 :class:`~manipctl.model.reference.SetPoint`,
 :class:`~manipctl.model.reference.QuinticMove`) are evaluated by a compiled
 kernel from their numeric parameters; any other reference, or an arm model
-other than :class:`~manipctl.model.two_link.ArmParams`, falls back to the
-block engine with a :class:`~manipctl.errors.ManipctlWarning`.
+other than :class:`~manipctl.model.two_link.ArmParams` and
+:class:`~manipctl.model.planar.PlanarArm` (whose methods in compiled code
+call the very kernels :mod:`manipctl.model._derive` generates), falls back
+to the block engine with a :class:`~manipctl.errors.ManipctlWarning`.
 
 The integrator is a compiled port of SciPy's ``RK45`` (Dormand-Prince 5(4)):
 the same tableau, initial step selection, error norm (RMS of
@@ -38,7 +40,9 @@ and the kernel returns to Python every few thousand steps so that
 
 Compiled code of a law from an importable module is cached on disk (see
 :mod:`._codegen`), so only the first run of a law on a machine pays the
-compile time (about 10-30 s); :func:`warmup` compiles every registered law.
+compile time (about 10-30 s, said once on stderr); :func:`warmup` compiles
+ahead of time what the paper's laws need (``make setup`` calls it), sweep
+kernels and other laws compile on first use.
 Without numba the same integrator runs as plain Python (slower, correct) and
 a one-time warning says so.
 """
@@ -47,6 +51,7 @@ from __future__ import annotations
 
 import time as _time
 import warnings
+import weakref
 
 import numpy as np
 
@@ -56,7 +61,7 @@ from ...model.reference import QuinticMove, SetPoint, Sinusoid
 from .._bounds import work_bound_advice
 from ..result import package_result
 from . import _codegen
-from ._arm import arm_type_name
+from ._arm import arm_kind
 from ._codegen import LawCompileError
 from ._kernels import (DIVERGED, DONE, FAIL_EVALS, FAIL_STEP, HAVE_NUMBA,
                        REF_QUINTIC, REF_SETPOINT, REF_SINUSOID, RUNNING)
@@ -71,6 +76,7 @@ __all__ = [
     "solve_packed",
     "LawCompileError",
     "warmup",
+    "arm_kinds",
 ]
 
 
@@ -112,10 +118,27 @@ def unsupported(scenario):
                 f"{type(scenario.reference).__name__} reference (supported: "
                 "Sinusoid, SetPoint, QuinticMove)")
     for name, arm in (("arm", scenario.arm), ("model", scenario.model)):
-        if arm_type_name(arm) is None:
+        if arm_kind(arm) is None:
             return (f"the fast engine has no compiled form of the {name} "
-                    f"model {type(arm).__name__} (supported: ArmParams)")
+                    f"model {type(arm).__name__} (supported: ArmParams, "
+                    "PlanarArm)")
     return None
+
+
+def arm_kinds(scenario):
+    """The compiled arm kinds ``(controller's model, true arm)`` of a run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated run the engine supports (see :func:`unsupported`).
+
+    Returns
+    -------
+    tuple of str
+        E.g. ``('two_link', 'two_link')`` or ``('planar3', 'planar3')``.
+    """
+    return arm_kind(scenario.model), arm_kind(scenario.arm)
 
 
 def _reference_params(reference):
@@ -134,9 +157,8 @@ def _reference_params(reference):
 class Layout:
     """Where each quantity of a run sits in its packed parameter row ``P``.
 
-    Derived from the law's gain names, the length of the arm's
-    :meth:`~manipctl.model.two_link.ArmParams.constants` and the number of
-    joints: ``P = [gains | model constants | true arm constants |
+    Derived from the law's gain names, the lengths of the arms'
+    ``constants()`` and the number of joints: ``P = [gains | model constants | true arm constants |
     disturbance | held torque | held disturbance | reference parameters]``;
     the integer row ``L`` tells the compiled code the sizes and offsets.
 
@@ -151,7 +173,8 @@ class Layout:
         Slices of ``P``.
     L : ndarray of int64
         ``[n, nx, m, reference code, disturbance mode, offsets of model,
-        plant, disturbance, hold, hold_d, reference]``.
+        plant, disturbance, hold, hold_d, reference, m_plant]`` (``m``,
+        ``m_plant``: the constants of the model and of the true arm).
     size : int
         Length of ``P``.
     """
@@ -162,13 +185,10 @@ class Layout:
         self.gain_names = law.gain_names
         ng = len(self.gain_names)
         m = len(scenario.model.constants())
-        if len(scenario.arm.constants()) != m:
-            raise ValueError(
-                "the arm and the controller's model have different numbers "
-                "of constants")
+        mp = len(scenario.arm.constants())
         self.rk, rp = _reference_params(scenario.reference)
         self.ref_params = np.asarray(rp, dtype=float)
-        sizes = (("gains", ng), ("model", m), ("plant", m),
+        sizes = (("gains", ng), ("model", m), ("plant", mp),
                  ("disturbance", n), ("hold", n), ("hold_d", n),
                  ("reference", self.ref_params.size))
         start = 0
@@ -180,7 +200,7 @@ class Layout:
         self.L = np.array([n, law.n_states(n), m, self.rk, dmode,
                            self.model.start, self.plant.start,
                            self.disturbance.start, self.hold.start,
-                           self.hold_d.start, self.reference.start],
+                           self.hold_d.start, self.reference.start, mp],
                           dtype=np.int64)
 
     def pack(self, scenario, gains=None, arm=None, disturbance=None):
@@ -223,13 +243,17 @@ def _block_only(law):
     return None
 
 
+_CHECKED = weakref.WeakKeyDictionary()
+
+
 def compile_law(scenario):
     """The compiled closed loop of the scenario's law, checked on its data.
 
-    Generates and compiles the law's module on first use (or loads it from
-    the disk cache), then evaluates the law once at the initial state to
-    check that it compiles and returns a torque per joint and a rate per
-    state.
+    Generates the law's module for the scenario's arm kinds on first use,
+    then evaluates the law once at the initial state (compiling it, or
+    loading it from the disk cache) to check that numba can compile it and
+    that it returns a torque per joint and a rate per state.  The check is
+    made once per law, arm kinds and number of joints in a process.
 
     Parameters
     ----------
@@ -239,7 +263,7 @@ def compile_law(scenario):
     Returns
     -------
     module
-        The law's compiled kernels.
+        The law's kernels.
 
     Raises
     ------
@@ -249,18 +273,28 @@ def compile_law(scenario):
         entries.
     """
     law = scenario.law
+    kinds = arm_kinds(scenario)
+    n = scenario.n_joints
+    checked = _CHECKED.get(law)
+    if checked is not None:
+        module = checked.get((kinds, n))
+        if module is not None:
+            return module
     reason = _block_only(law)
     if reason:
         raise ValueError(reason)
     layout = Layout(scenario)
     P = layout.pack(scenario)
-    n = scenario.n_joints
     nx = law.n_states(n)
     tau = np.zeros(n)
     dx = np.zeros(nx)
     errors = _codegen.typing_errors()
     try:
-        module = _codegen.kernels(law)
+        module = _codegen.kernels(law, kinds)
+        arms = "" if kinds == _codegen.DEFAULT_KINDS else \
+            f" on arms {kinds[0]}/{kinds[1]}"
+        _codegen.announce(module, ("_probe", "_run"),
+                          f"law {law.name!r}{arms}")
         nu, nr = module._probe(P, layout.L, 0.0,
                                np.array(scenario.x0, dtype=float), tau, dx)
     except errors as exc:
@@ -282,6 +316,7 @@ def compile_law(scenario):
         raise ValueError(
             f"law {law.name!r}: the rate function returns {nr} entries, "
             f"expected one per state ({nx})")
+    _CHECKED.setdefault(law, {})[(kinds, n)] = module
     return module
 
 
@@ -306,7 +341,7 @@ def _chunk_steps():
 def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
                  atol, state_bound, max_rhs_evals, max_wall_time,
                  label="closed loop", advice="raise the bound or loosen "
-                 "rtol/atol"):
+                 "rtol/atol", with_reference=False):
     """Run the compiled loop for one packed scenario.
 
     Parameters
@@ -340,6 +375,9 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
         Name used in error messages.
     advice : str
         What to try, appended to a work-bound error.
+    with_reference : bool
+        Also return the reference and its velocity at the output times, as
+        the law saw them (views into the engine's buffers, not copies).
 
     Returns
     -------
@@ -349,6 +387,8 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     u : ndarray, shape (n, M)
     nfev : int
     diverged_time : float or None
+    qd, dqd : ndarray, shape (n, M)
+        Only with `with_reference`.
 
     Raises
     ------
@@ -362,6 +402,7 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     y = np.array(x0, dtype=float)
     X = np.full((n, nt + 1), np.nan)
     U = np.full((nj, nt + 1), np.nan)
+    R = np.full((2 * nj, nt + 1), np.nan)
     st = np.zeros(8)
     work = np.zeros((11, n))
     Q = np.zeros((n, 4))
@@ -369,18 +410,14 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     t_out = np.ascontiguousarray(t_out, dtype=float)
     chunk = _chunk_steps()
     start = _time.perf_counter()
+    held = bool(held)
+    steps = max(1, chunk // 8) if held else chunk
+    run = module._run
     while True:
-        if held:
-            status = module._run_sampled(
-                P, L, y, float(t_final), float(sample_time), t_out, X, U,
-                rtol, atol, state_bound, max_rhs_evals, max(1, chunk // 8),
-                st, work, Q, ist)
-            nfev = int(ist[2])
-        else:
-            status = module._run_continuous(
-                P, L, y, float(t_final), t_out, X, U, rtol, atol,
-                state_bound, max_rhs_evals, chunk, st, work, Q)
-            nfev = int(st[6])
+        status = run(held, P, L, y, float(t_final), float(sample_time), t_out,
+                     X, U, R, rtol, atol, state_bound, max_rhs_evals, steps,
+                     st, work, Q, ist)
+        nfev = int(ist[2]) if held else int(st[6])
         if status != RUNNING:
             break
         if _time.perf_counter() - start > max_wall_time:
@@ -402,6 +439,9 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
         t = np.append(t_out[:ncol - 1], diverged_time)
     else:
         t = t_out[:ncol].copy()
+    if with_reference:
+        return (t, X[:, :ncol], U[:, :ncol], nfev, diverged_time,
+                R[:nj, :ncol], R[nj:, :ncol])
     return t, X[:, :ncol].copy(), U[:, :ncol].copy(), nfev, diverged_time
 
 
@@ -453,11 +493,12 @@ def run_fast(scenario):
     layout = Layout(scenario)
     P = layout.pack(scenario)
     held = scenario.sampled
-    t, x, u, nfev, diverged_time = solve_packed(
+    t, x, u, nfev, diverged_time, qd, dqd = solve_packed(
         module, held, P, layout.L, scenario.x0, scenario.t_final,
         scenario.sample_time, scenario.t_eval, scenario.rtol, scenario.atol,
         scenario.state_bound, scenario.max_rhs_evals, scenario.max_wall_time,
-        label=scenario.controller, advice=work_bound_advice(scenario))
+        label=scenario.controller, advice=_Advice(scenario),
+        with_reference=True)
     engine = "fast-sampled" if held else "fast"
     if diverged_time is not None:
         message = "A termination event occurred."
@@ -467,22 +508,40 @@ def run_fast(scenario):
         message = ("The solver successfully reached the end of the "
                    "integration interval.")
     return package_result(scenario, t, x, u, nfev, engine, diverged_time,
-                          message)
+                          message, qd=qd, dqd=dqd)
 
 
-def warmup(laws=None, sweeps=True):
-    """Compile (or load from the on-disk cache) the kernels of every law now.
+class _Advice:
+    """The work-bound advice of a run, worked out only if an error needs it."""
 
-    Useful at the top of a notebook; the first ever call compiles for about
-    10-30 s per law, later sessions load the cache in well under a second.
+    def __init__(self, scenario):
+        self.scenario = scenario
+
+    def __str__(self):
+        return work_bound_advice(self.scenario)
+
+
+def warmup(laws=None, sweeps=False, announce=False):
+    """Compile (or load from the on-disk cache) what the first fast runs need.
+
+    By default the paper's three laws, each for the loop its default gains
+    run (continuous, or the zero-order hold of the exact discontinuous
+    law, whose kernel serves both), on the 2-link arm: what the first
+    ``simulate(engine='fast')`` and ``manipctl reproduce`` call.  Sweep
+    kernels and other laws compile on their first use (announced once on
+    stderr).  The first ever call compiles for about 10-30 s per law (CPU
+    time); later sessions load the cache in well under a second.
 
     Parameters
     ----------
     laws : iterable of ControlLaw or str, optional
-        The laws (default: every registered law, see
-        :func:`manipctl.available_laws`).
+        The laws (default: the paper's three,
+        :data:`manipctl.laws.PAPER_LAWS`; ``'all'``: every registered law,
+        see :func:`manipctl.available_laws`).
     sweeps : bool
-        Compile the sweep kernels too (default True).
+        Compile the sweep kernels too (default False: on first use).
+    announce : bool
+        Say on stderr what compiles (default False).
 
     Returns
     -------
@@ -490,25 +549,35 @@ def warmup(laws=None, sweeps=True):
         Seconds spent.
     """
     from ..scenario import make_scenario  # noqa: PLC0415
+    from ...laws import PAPER_LAWS  # noqa: PLC0415
     from ...laws.registry import get_law  # noqa: PLC0415
     start = _time.perf_counter()
-    for law in (available_laws() if laws is None else laws):
-        law = get_law(law)
-        if _block_only(law):
-            continue
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            sc = make_scenario(law, t_final=0.01)
-        try:
-            module = compile_law(sc)
-        except ValueError:
-            continue
-        layout = Layout(sc)
-        for held in (False, True):
-            solve_packed(module, held, layout.pack(sc), layout.L, sc.x0,
-                         0.002, 1e-3, sc.t_eval[:1], 1e-6, 1e-8, 1e3,
+    if laws is None:
+        laws = PAPER_LAWS
+    elif isinstance(laws, str) and laws == "all":
+        laws = available_laws()
+    hook = _codegen.announce_hook
+    if not announce:
+        _codegen.announce_hook = lambda text: None
+    try:
+        for law in laws:
+            law = get_law(law)
+            if _block_only(law):
+                continue
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                sc = make_scenario(law, t_final=0.01)
+            try:
+                module = compile_law(sc)
+            except ValueError:
+                continue
+            layout = Layout(sc)
+            solve_packed(module, sc.sampled, layout.pack(sc), layout.L,
+                         sc.x0, 0.002, 1e-3, sc.t_eval[:1], 1e-6, 1e-8, 1e3,
                          10_000, float("inf"))
-        if sweeps:
-            from ..batch import sweep  # noqa: PLC0415
-            sweep(law, t_final=0.01, progress=False)
+            if sweeps:
+                from ..batch import sweep  # noqa: PLC0415
+                sweep(law, t_final=0.01, progress=False)
+    finally:
+        _codegen.announce_hook = hook
     return _time.perf_counter() - start

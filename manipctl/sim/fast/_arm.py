@@ -20,6 +20,8 @@ from ...model.two_link import (accel_terms, coriolis_apply_terms,
                                gravity_terms, mass_terms)
 from ._kernels import HAVE_NUMBA
 
+_JITABLE = set()
+
 #: The scalar kernels compiled code may call (one source each).
 KERNELS = (_tl.mass_terms, _tl.coriolis_vector_terms,
            _tl.coriolis_apply_terms, _tl.gravity_terms, _tl.accel_terms,
@@ -96,6 +98,7 @@ if HAVE_NUMBA:
 
     for _f in KERNELS:
         register_jitable(inline="always")(_f)
+        _JITABLE.add(_f)
 
     def _small_products():
         """Matrix-vector products of small operands without a BLAS call.
@@ -221,12 +224,147 @@ else:  # pragma: no cover - without numba
         acceleration_into = _acceleration_into
 
 
-#: Arm classes the fast engine knows, and the numba object standing for each.
-ARM_TYPES = {_tl.ArmParams: "TwoLinkArm"}
+# -- the planar n-link arm: methods on the generated kernels -----------------
+#
+# One numba type per number of links n: its methods call the plain-float
+# kernels that manipctl.model._derive generated for that n (the very
+# functions PlanarArm's own methods call; registered with register_jitable,
+# so the compiled engine carries no copy of D, C, G).  The types are module
+# attributes ``PlanarArm<n>Type`` created on first use (module __getattr__),
+# so numba's on-disk cache finds them again by name in a new process.
+
+def _planar_methods(K):
+    """The method bodies of the planar arm of ``K.N`` links (closures)."""
+    n = K.N
+    mass_k, coriolis_k = K.mass_k, K.coriolis_k
+    gravity_k, acceleration_k = K.gravity_k, K.acceleration_k
+
+    def _p_mass(self, q):
+        out = np.empty((n, n))
+        mass_k(self.k, q, out)
+        return out
+
+    def _p_coriolis(self, q, dq):
+        out = np.empty((n, n))
+        coriolis_k(self.k, q, dq, out)
+        return out
+
+    def _p_gravity(self, q):
+        out = np.empty(n)
+        gravity_k(self.k, q, out)
+        return out
+
+    def _p_computed_torque(self, q, dq, w, v):
+        D = np.empty((n, n))
+        C = np.empty((n, n))
+        out = np.empty(n)
+        mass_k(self.k, q, D)
+        coriolis_k(self.k, q, dq, C)
+        gravity_k(self.k, q, out)
+        for i in range(n):   # (D v + C w) + G, as the Python method sums
+            dv = 0.0
+            cw = 0.0
+            for j in range(n):
+                dv += D[i, j] * v[j]
+                cw += C[i, j] * w[j]
+            out[i] = dv + cw + out[i]
+        return out
+
+    def _p_acceleration(self, q, dq, f):
+        out = np.empty(n)
+        acceleration_k(self.k, q, dq, f, out)
+        return out
+
+    def _p_acceleration_into(self, q, dq, f, out):
+        acceleration_k(self.k, q, dq, f, out)
+
+    return {"mass": _p_mass, "coriolis": _p_coriolis, "gravity": _p_gravity,
+            "computed_torque": _p_computed_torque,
+            "acceleration": _p_acceleration,
+            "acceleration_into": _p_acceleration_into}
 
 
-def arm_type_name(arm):
-    """Name (in this module) of the compiled object for `arm`, or None.
+_PLANAR = {}
+
+
+def planar_class(n):
+    """The compiled object standing for a planar arm of `n` links.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+
+    Returns
+    -------
+    type
+        A class ``PlanarArm<n>(k, n)`` (a numba structref proxy; a plain
+        Python class without numba) whose methods run the generated
+        kernels of :mod:`manipctl.model._derive`.
+    """
+    n = int(n)
+    cls = _PLANAR.get(n)
+    if cls is not None:
+        return cls
+    from ...model import _derive
+    K = _derive.kernels(n)
+    methods = _planar_methods(K)
+    name = f"PlanarArm{n}"
+    if HAVE_NUMBA:
+        for fname in _derive.KERNEL_NAMES:
+            fn = getattr(K, fname)
+            if fn not in _JITABLE:
+                # called, not inlined at numba IR level: the generated
+                # kernels are long and every call site would re-type them
+                register_jitable(inline="never")(fn)
+                _JITABLE.add(fn)
+
+        def preprocess_fields(self, fields):
+            return tuple((f, types.unliteral(t)) for f, t in fields)
+
+        typ = type(f"{name}Type", (types.StructRef,),
+                   {"preprocess_fields": preprocess_fields,
+                    "__module__": __name__})
+        typ.__qualname__ = f"{name}Type"
+        globals()[typ.__name__] = typ
+        structref.register(typ)
+
+        def __new__(c, k, n):
+            return structref.StructRefProxy.__new__(c, k, n)
+
+        cls = type(name, (structref.StructRefProxy,),
+                   {"__new__": __new__, "__module__": __name__})
+        cls.__qualname__ = name
+        globals()[name] = cls
+        structref.define_proxy(cls, typ, ["k", "n"])
+        for mname, fn in methods.items():
+            overload_method(typ, mname, inline="always")(_typer(fn))
+    else:  # pragma: no cover - without numba
+        def __init__(self, k, n):
+            self.k = k
+            self.n = n
+        ns = {"__init__": __init__, "__module__": __name__}
+        ns.update(methods)
+        cls = type(name, (), ns)
+        globals()[name] = cls
+    _PLANAR[n] = cls
+    return cls
+
+
+def __getattr__(name):
+    # PlanarArm<n>Type / PlanarArm<n>: made on first use (numba's cache
+    # loader asks for them by name in a new process)
+    import re
+    m = re.fullmatch(r"PlanarArm(\d+)(Type)?", name)
+    if m:
+        planar_class(int(m.group(1)))
+        if name in globals():
+            return globals()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def arm_kind(arm):
+    """The compiled form of `arm`: ``'two_link'``, ``'planar<n>'``, or None.
 
     Parameters
     ----------
@@ -237,4 +375,64 @@ def arm_type_name(arm):
     -------
     str or None
     """
-    return ARM_TYPES.get(type(arm))
+    if type(arm) is _tl.ArmParams:
+        return "two_link"
+    from ...model.planar import PlanarArm
+    if type(arm) is PlanarArm:
+        return f"planar{arm.n}"
+    return None
+
+
+def arm_type_name(arm):
+    """Kept for callers of the old name: :func:`arm_kind`.
+
+    Parameters
+    ----------
+    arm : arm model
+        An arm model.
+
+    Returns
+    -------
+    str or None
+    """
+    return arm_kind(arm)
+
+
+def kind_class(kind):
+    """The compiled object of an arm kind (see :func:`arm_kind`).
+
+    Parameters
+    ----------
+    kind : str
+        ``'two_link'`` or ``'planar<n>'``.
+
+    Returns
+    -------
+    type
+    """
+    if kind == "two_link":
+        return TwoLinkArm
+    return planar_class(int(kind[len("planar"):]))
+
+
+def kind_sources(kind):
+    """What the compiled code of an arm kind depends on (for cache keys).
+
+    Parameters
+    ----------
+    kind : str
+        An arm kind.
+
+    Returns
+    -------
+    files : list of str
+        Source files.
+    key : str
+        Extra text (the generated kernels' key and n).
+    """
+    if kind == "two_link":
+        return [_tl.__file__], "two_link"
+    from ...model import _derive
+    n = int(kind[len("planar"):])
+    K = _derive.kernels(n)
+    return [_derive.__file__], f"planar n={n} key={K.KEY}"

@@ -30,6 +30,7 @@ import tempfile
 import types
 import weakref
 
+from ._arm import kind_sources
 from ._kernels import HAVE_NUMBA, numba
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
@@ -40,6 +41,9 @@ _FIXED_SOURCES = (_TEMPLATE, os.path.join(_HERE, "_kernels.py"),
 
 _COMPILED = weakref.WeakKeyDictionary()
 _JITABLE = set()
+
+#: Arm kinds (controller's model, true arm) of the paper's runs.
+DEFAULT_KINDS = ("two_link", "two_link")
 
 
 class LawCompileError(ValueError):
@@ -129,12 +133,17 @@ def _where(law):
     return None
 
 
-def _hash(law, helpers):
+def _hash(law, helpers, kinds=DEFAULT_KINDS):
     h = hashlib.sha256()
     h.update(f"{sys.version}|{getattr(numba, '__version__', '-')}".encode())
     files = set(_FIXED_SOURCES)
-    from ...model import two_link
+    from ...model import reference, two_link
     files.add(two_link.__file__)
+    files.add(reference.__file__)
+    for kind in dict.fromkeys(kinds):
+        more, key = kind_sources(kind)
+        files.update(more)
+        h.update(key.encode())
     for fn in [law.torque, law.rate_function, *helpers]:
         code = getattr(fn, "__code__", None)
         if code is not None:
@@ -149,7 +158,22 @@ def _hash(law, helpers):
     return h.hexdigest()[:20]
 
 
-def _source(law, where):
+def can_hold(law):
+    """Whether `law` may ever run sampled (it has a ``sampled`` rule).
+
+    Parameters
+    ----------
+    law : ControlLaw
+        The law.
+
+    Returns
+    -------
+    bool
+    """
+    return getattr(law, "_sampled", None) is not None
+
+
+def _source(law, where, kinds=DEFAULT_KINDS):
     ng = len(law.gain_names)
     if ng:
         fields = ", ".join(f"P[{i}]" for i in range(ng))
@@ -164,7 +188,10 @@ def _source(law, where):
         "from manipctl.sim.fast._kernels import (A, B, C, E, EPS, MAX_FACTOR,"
         " MIN_FACTOR, PD, SAFETY, bound_gap, dense, jit, prange, reference,"
         " no_rate, rms)",
-        "from manipctl.sim.fast._arm import TwoLinkArm as _Arm",
+        "from manipctl.sim.fast._arm import kind_class as _kind_class",
+        f"_Model = _kind_class({kinds[0]!r})",
+        f"_Plant = _kind_class({kinds[1]!r})",
+        f"_CAN_HOLD = {can_hold(law)!r}",
     ]
     if where is not None:
         modname, attr = where
@@ -184,8 +211,11 @@ def _source(law, where):
         " inline=inline)",
         "",
         "",
-        "law_torque = jit(cache=False, inline=True)(_law.torque)",
-        "law_rate = jit(cache=False, inline=True)(_law.rate_function) if "
+        "# compiled once and called (not inlined at numba IR level): inlined,"
+        "\n# every entry point re-typed the law's code (about 20 % more compile"
+        "\n# time) for no measurable gain at run time",
+        "law_torque = jit(cache=False, inline=False)(_law.torque)",
+        "law_rate = jit(cache=False, inline=False)(_law.rate_function) if "
         "_law.rate_function is not None else no_rate",
         "_Gains = type(_law.gains_tuple(_law.default_gains))",
         "",
@@ -211,18 +241,36 @@ def _make_jitable(helpers):
             _JITABLE.add(fn)
 
 
-def _load(law):
+def module_name(law, kinds=DEFAULT_KINDS):
+    """Name of the generated module of `law` on arms of `kinds` (with its hash).
+
+    Parameters
+    ----------
+    law : ControlLaw
+        The law.
+    kinds : tuple of str
+        Arm kinds of the controller's model and of the true arm.
+
+    Returns
+    -------
+    str
+    """
+    digest = _hash(law, _helpers(law), kinds)
+    arms = "" if tuple(kinds) == DEFAULT_KINDS else "_".join(kinds) + "_"
+    return f"manipctl_law_{_ident(law.name)}_{arms}{digest}"
+
+
+def _load(law, kinds):
     helpers = _helpers(law)
     _make_jitable(helpers)
     where = _where(law)
     folder = cache_dir() if (where is not None and HAVE_NUMBA) else None
     if folder is not None:
-        digest = _hash(law, helpers)
-        modname = f"manipctl_law_{_ident(law.name)}_{digest}"
+        modname = module_name(law, kinds)
         path = os.path.join(folder, modname + ".py")
         if modname in sys.modules:
             return sys.modules[modname]
-        src = _source(law, where)
+        src = _source(law, where, kinds)
         try:
             if not os.path.exists(path):
                 tmp = f"{path}.{os.getpid()}.tmp"
@@ -239,29 +287,37 @@ def _load(law):
     # in memory, no disk cache
     module = types.ModuleType(f"manipctl_law_{_ident(law.name)}_inmemory")
     module.__dict__.update(_law=law, _CACHE=False)
-    exec(compile(_source(law, None), f"<manipctl fast engine: {law.name}>",  # noqa: S102
-                 "exec"), module.__dict__)
+    exec(compile(_source(law, None, kinds),  # noqa: S102
+                 f"<manipctl fast engine: {law.name}>", "exec"),
+         module.__dict__)
     return module
 
 
-def kernels(law):
+def kernels(law, kinds=DEFAULT_KINDS):
     """The compiled closed-loop module of `law` (generated on first use).
 
     Parameters
     ----------
     law : ControlLaw
         The law.
+    kinds : tuple of str
+        Arm kinds (:func:`manipctl.sim.fast._arm.arm_kind`) of the
+        controller's model and of the true arm (default the 2-link arm).
 
     Returns
     -------
     module
-        With ``_probe``, ``_run_continuous``, ``_run_sampled``,
-        ``_sweep_kernel``, ``_sweep_serial``.
+        With ``_probe``, ``_run`` (one run, continuous or held),
+        ``_sweep_kernel``, ``_sweep_serial``; each compiles on its first
+        call (or loads from the disk cache).
     """
-    module = _COMPILED.get(law)
+    kinds = tuple(kinds)
+    per_law = _COMPILED.get(law)
+    if per_law is None:
+        per_law = _COMPILED[law] = {}
+    module = per_law.get(kinds)
     if module is None:
-        module = _load(law)
-        _COMPILED[law] = module
+        module = per_law[kinds] = _load(law, kinds)
     return module
 
 
@@ -302,3 +358,82 @@ def typing_errors():
         return ()
     from numba.core import errors
     return (errors.NumbaError,)
+
+
+# -- saying once that something compiles ----------------------------------------
+
+_ANNOUNCED = set()
+
+
+def _cached_on_disk(dispatcher):
+    """Whether numba has machine code of `dispatcher` on disk (best guess)."""
+    cache = getattr(dispatcher, "_cache", None)
+    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
+    return bool(index) and os.path.exists(index)
+
+
+def is_cold(module, names):
+    """Whether calling the entry points `names` of `module` will compile.
+
+    Parameters
+    ----------
+    module : module
+        A law's kernels (:func:`kernels`).
+    names : iterable of str
+        Entry points, e.g. ``('_probe', '_run')``.
+
+    Returns
+    -------
+    bool
+        False without numba; True if one of them has neither code in this
+        process nor a disk cache (a law that is not importable is never
+        cached on disk).
+    """
+    if not HAVE_NUMBA:
+        return False
+    for name in names:
+        dispatcher = getattr(module, name, None)
+        if dispatcher is None or getattr(dispatcher, "signatures", None):
+            continue
+        if not module.__dict__.get("_CACHE") or \
+                not _cached_on_disk(dispatcher):
+            return True
+    return False
+
+
+def _print_stderr(text):
+    print(text, file=sys.stderr, flush=True)
+
+
+#: Called with the one-line message when something compiles (replace it to
+#: redirect or silence the message).
+announce_hook = _print_stderr
+
+
+def announce(module, names, what):
+    """Say once, before it happens, that entry points of `module` compile.
+
+    Parameters
+    ----------
+    module : module
+        A law's kernels.
+    names : tuple of str
+        The entry points about to be called.
+    what : str
+        What compiles, for the message (e.g. ``"law 'lyapunov'"``).
+
+    Returns
+    -------
+    bool
+        True if the message was given.
+    """
+    key = (module.__name__, tuple(names))
+    if key in _ANNOUNCED or not is_cold(module, names):
+        return False
+    _ANNOUNCED.add(key)
+    where = ("once per installation, cached on disk"
+             if module.__dict__.get("_CACHE") else
+             "in memory: the law is not importable, so not cached")
+    announce_hook(f"manipctl: compiling the fast engine for {what} "
+                  f"({where})...")
+    return True

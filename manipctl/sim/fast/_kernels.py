@@ -12,6 +12,9 @@ import os
 
 import numpy as np
 
+from ...model.reference import KERNELS as _reference_kernels
+from ...model.reference import quintic_terms, sinusoid_terms
+
 try:  # pragma: no cover - exercised by the environment
     if os.environ.get("MANIPCTL_DISABLE_NUMBA"):
         raise ImportError("disabled by MANIPCTL_DISABLE_NUMBA")
@@ -61,24 +64,30 @@ RUNNING, DONE, DIVERGED = 0, 1, 2
 FAIL_STEP, FAIL_EVALS = -1, -2
 
 
-@jit(inline=True)
+if HAVE_NUMBA:  # the model's formulas, compiled where they are called
+    from numba.extending import register_jitable as _register_jitable
+    for _f in _reference_kernels:
+        _register_jitable(inline="always")(_f)
+
+
+@jit(cache=False, inline=True)
 def reference(rk, P, r0, n, t, qd, dqd, ddqd):
     """Reference, velocity and acceleration at `t` into `qd`, `dqd`, `ddqd`.
 
     Parameters (packed from ``P[r0:]``): a sinusoid has amplitude, omega,
     phase and offset (n each); a set point its target (n); a quintic move
-    its start (n), end (n), duration and start time.
+    its start (n), end (n), duration and start time.  The formulas are the
+    model's (:func:`~manipctl.model.reference.sinusoid_terms`,
+    :func:`~manipctl.model.reference.quintic_terms`), compiled.
     """
-    if rk == 0:  # offset + a sin(w t + phase)
+    if rk == 0:
         for i in range(n):
-            a = P[r0 + i]
-            w = P[r0 + n + i]
-            ph = P[r0 + 2 * n + i]
-            s = math.sin(w * t + ph)
-            c = math.cos(w * t + ph)
-            qd[i] = P[r0 + 3 * n + i] + a * s
-            dqd[i] = a * w * c
-            ddqd[i] = -a * w * w * s
+            q, dq, ddq = sinusoid_terms(P[r0 + i], P[r0 + n + i],
+                                        P[r0 + 2 * n + i], P[r0 + 3 * n + i],
+                                        t)
+            qd[i] = q
+            dqd[i] = dq
+            ddqd[i] = ddq
     elif rk == 1:
         for i in range(n):
             qd[i] = P[r0 + i]
@@ -86,15 +95,12 @@ def reference(rk, P, r0, n, t, qd, dqd, ddqd):
             ddqd[i] = 0.0
     else:
         T = P[r0 + 2 * n]
-        tau = min(max((t - P[r0 + 2 * n + 1]) / T, 0.0), 1.0)
-        s = tau**3 * (10 - 15 * tau + 6 * tau**2)
-        ds = 30 * tau**2 * (1 - tau) ** 2 / T
-        dds = 60 * tau * (1 - tau) * (1 - 2 * tau) / T**2
+        t0 = P[r0 + 2 * n + 1]
         for i in range(n):
-            e = P[r0 + n + i] - P[r0 + i]
-            qd[i] = P[r0 + i] + e * s
-            dqd[i] = 0.0 + e * ds
-            ddqd[i] = 0.0 + e * dds
+            q, dq, ddq = quintic_terms(P[r0 + i], P[r0 + n + i], T, t0, t)
+            qd[i] = q
+            dqd[i] = dq
+            ddqd[i] = ddq
 
 
 # Dormand-Prince 5(4) exactly as scipy.integrate.RK45.

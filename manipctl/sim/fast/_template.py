@@ -6,7 +6,10 @@
 #   _jit                 numba.njit with the engine's options (cache on or off)
 #   law_torque, law_rate the law's own functions, compiled by numba
 #   _gains(P)            the law's gains named tuple from the packed row P
-#   _Arm                 the numba arm object (see _arm.py)
+#   _Model, _Plant       the numba objects of the controller's model and of
+#                        the true arm (see _arm.py)
+#   _CAN_HOLD            whether the law can be sampled (else the
+#                        zero-order-hold loop is not compiled at all)
 #
 # and imports the law-independent kernels of _kernels.py.  The integrator is
 # a port of scipy.integrate.RK45 (same tableau, initial step, error norm,
@@ -16,20 +19,19 @@
 #
 # Layout of the packed row P and the integer row L (see Layout in
 # __init__.py): P[0:ng] gains; L = [n, nx, m, rk, dmode, model, plant,
-# dist, hold, hold_d, ref]: joints, controller states, arm constants per
-# model, reference code, disturbance mode (1: acceleration), and the offsets
-# in P of the model's constants, the true arm's constants, the disturbance,
-# the held torque and disturbance of the sampled loop, the reference
-# parameters.
+# dist, hold, hold_d, ref, m_plant]: joints, controller states, the model's
+# number of constants, reference code, disturbance mode (1: acceleration),
+# the offsets in P of the model's constants, the true arm's constants, the
+# disturbance, the held torque and disturbance of the sampled loop, the
+# reference parameters, and the true arm's number of constants.
 
 
 @_jit()
 def _setup(P, L):
     """The controller's model, the true arm and the gains of one run."""
     n = L[0]
-    m = L[2]
-    model = _Arm(P[L[5]:L[5] + m].copy(), n)
-    plant = _Arm(P[L[6]:L[6] + m].copy(), n)
+    model = _Model(P[L[5]:L[5] + L[2]].copy(), n)
+    plant = _Plant(P[L[6]:L[6] + L[11]].copy(), n)
     return model, plant, _gains(P)
 
 
@@ -324,11 +326,12 @@ def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
 
 
 @_jit()
-def _run_continuous(P, L, y, t_final, t_out, X, U, rtol, atol, bound,
-                    max_evals, max_steps, st, work, Q):
+def _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
+                max_evals, max_steps, st, work, Q):
     """Continuous closed loop on [0, t_final]; then the torque at outputs.
 
-    ``X`` and ``U`` have ``t_out.size + 1`` columns: a diverged run ends
+    ``X``, ``U`` and ``R`` (the reference and its velocity, ``2 n`` rows:
+    what the law saw) have ``t_out.size + 1`` columns: a diverged run ends
     with the state at the event time ``st[3]``.  On completion ``st[4]`` is
     the number of filled columns.
     """
@@ -357,12 +360,24 @@ def _run_continuous(P, L, y, t_final, t_out, X, U, rtol, atol, bound,
             _law(P, L, model, k, tj, col, W, XC, False, col)
             for i in range(nj):
                 U[i, j] = W[5, i]
+                R[i, j] = W[0, i]
+                R[nj + i, j] = W[1, i]
     return status
 
 
+@_jit(inline=True)
+def _held_column(P, L, nj, t, j, U, R, W):
+    """Column `j` of a sampled run: the held torque, the reference at `t`."""
+    reference(L[3], P, L[10], nj, t, W[0], W[1], W[2])
+    for i in range(nj):
+        U[i, j] = P[L[8] + i]
+        R[i, j] = W[0, i]
+        R[nj + i, j] = W[1, i]
+
+
 @_jit()
-def _run_sampled(P, L, y, t_final, T, t_out, X, U, rtol, atol, bound,
-                 max_evals, max_steps, st, work, Q, ist):
+def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
+             max_evals, max_steps, st, work, Q, ist):
     """The zero-order-hold loop of the block engine's ``_run_sampled``.
 
     ``ist`` carries ``[k (next sample), j (next output), nfev, status]``
@@ -433,17 +448,16 @@ def _run_sampled(P, L, y, t_final, T, t_out, X, U, rtol, atol, bound,
             # the state at the event
             for i in range(n):
                 X[i, ji] = y[i]
-            for jx in range(ja, ji + 1):
-                for i in range(nj):
-                    U[i, jx] = P[h0 + i]
+            for jx in range(ja, ji):
+                _held_column(P, L, nj, t_out[jx], jx, U, R, W)
+            _held_column(P, L, nj, st[3], ji, U, R, W)
             ist[0] = k
             ist[1] = ji + 1
             ist[2] = nfev
             ist[3] = 2
             return 2
         for jx in range(ja, jb):
-            for i in range(nj):
-                U[i, jx] = P[h0 + i]
+            _held_column(P, L, nj, t_out[jx], jx, U, R, W)
         k += 1
     while j < nt:
         for i in range(n):
@@ -451,12 +465,32 @@ def _run_sampled(P, L, y, t_final, T, t_out, X, U, rtol, atol, bound,
         _law(P, L, model, kg, t_out[j], y, W, XC, False, y)
         for i in range(nj):
             U[i, j] = W[5, i]
+            R[i, j] = W[0, i]
+            R[nj + i, j] = W[1, i]
         j += 1
     ist[0] = k
     ist[1] = j
     ist[2] = nfev
     ist[3] = 1
     return 1
+
+
+@_jit()
+def _run(held, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
+         max_evals, max_steps, st, work, Q, ist):
+    """One run, resumable: the zero-order-hold loop if `held`, else continuous.
+
+    The one entry point of a single run (one compile serves both loops; for
+    a law that is never sampled the held loop is not compiled).  See
+    :func:`_continuous` and :func:`_sampled` for the arguments.
+    """
+    if _CAN_HOLD:
+        if held:
+            return _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol,
+                            atol, bound, max_evals, max_steps, st, work, Q,
+                            ist)
+    return _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
+                       max_evals, max_steps, st, work, Q)
 
 
 @_jit()
@@ -473,15 +507,15 @@ def _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
     Q = np.zeros((n, 4))
     X = Xall[r]
     U = Uall[r]
-    if held[r]:
-        ist = np.zeros(4, np.int64)
-        s = _run_sampled(P, L, y, t_final, T, t_out, X, U, rtol, atol, bound,
-                         max_evals, 1 << 60, st, work, Q, ist)
+    ist = np.zeros(4, np.int64)
+    R = np.empty((2 * nj, nt + 1))
+    hr = _CAN_HOLD and held[r]
+    s = _run(hr, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
+             max_evals, 1 << 60, st, work, Q, ist)
+    if hr:
         m = ist[1] if s > 0 else 0
         nfev[r] = ist[2]
     else:
-        s = _run_continuous(P, L, y, t_final, t_out, X, U, rtol, atol, bound,
-                            max_evals, 1 << 60, st, work, Q)
         m = int(st[4]) if s > 0 else 0
         nfev[r] = int(st[6])
     status[r] = s
