@@ -193,3 +193,118 @@ def run_baseline(t_final=10.0, rtol=1e-8, atol=1e-10, kd=12.0, kp=21.0,
     if not sol.success:
         raise RuntimeError(sol.message)
     return sol.t, sol.y, sol.nfev
+
+
+# ---------------------------------------------------------------------------
+# The n-link planar arm (issue 12), as a robotics student would write it:
+# D(q) from the centre-of-mass Jacobians, C(q, dq) dq + G(q) by recursive
+# Newton-Euler with zero acceleration.  Table I on every link.
+# ---------------------------------------------------------------------------
+
+def planar_terms(q, dq, n):
+    """Return ``D(q)`` and ``h = C(q, dq) dq + G(q)`` of the planar n-link arm.
+
+    Parameters
+    ----------
+    q, dq : ndarray, shape (n,)
+        Joint angles (rad, joint i relative to link i - 1) and velocities.
+    n : int
+        Number of links (Table I on every link).
+
+    Returns
+    -------
+    D : ndarray, shape (n, n)
+    h : ndarray, shape (n,)
+    """
+    m, length, lc, inertia = M1, L1, LC1, I1
+    theta = np.cumsum(q)
+    w = np.cumsum(dq)
+    c, s = np.cos(theta), np.sin(theta)
+    D = np.zeros((n, n))
+    for i in range(n):
+        J = np.zeros((2, n))       # Jacobian of the centre of mass of link i
+        for j in range(i + 1):
+            r = np.full(i + 1 - j, length)
+            r[-1] = lc
+            J[0, j] = -np.sum(r * s[j:i + 1])
+            J[1, j] = np.sum(r * c[j:i + 1])
+        a = (np.arange(n) <= i).astype(float)
+        D += m * J.T @ J + inertia * np.outer(a, a)
+    # Newton-Euler, ddq = 0, gravity as an upward base acceleration
+    acc = np.array([0.0, G0])
+    a_com = np.zeros((n, 2))
+    for i in range(n):
+        e = np.array([c[i], s[i]])
+        a_com[i] = acc - lc * w[i] ** 2 * e
+        acc = acc - length * w[i] ** 2 * e
+    force = np.zeros(2)
+    moment = 0.0
+    h = np.zeros(n)
+    for i in range(n - 1, -1, -1):
+        f_com = m * a_com[i]
+        moment += (lc * (c[i] * f_com[1] - s[i] * f_com[0])
+                   + length * (c[i] * force[1] - s[i] * force[0]))
+        force = force + f_com
+        h[i] = moment
+    return D, h
+
+
+def make_planar_rhs(n=3, kd=12.0, kp=21.0, ki=10.0, d=None):
+    """Closed-loop right-hand side of controller (a) on the planar n-link arm.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    kd, kp, ki : float
+        Gains of eq. 3.
+    d : sequence of n floats, optional
+        Constant torque disturbance in N m (default zero).
+
+    Returns
+    -------
+    callable
+        ``rhs(t, x)`` with ``x = (q, dq, z)`` (3 n entries).
+    """
+    d = np.zeros(n) if d is None else np.asarray(d, dtype=float)
+    phase = np.arange(n) * np.pi / 2
+
+    def rhs(t, x):
+        q, dq, z = x[:n], x[n:2 * n], x[2 * n:]
+        qd = 0.5 * np.sin(t + phase)
+        dqd = 0.5 * np.cos(t + phase)
+        ddqd = -qd
+        D, h = planar_terms(q, dq, n)
+        v = ddqd + kd * (dqd - dq) + kp * (qd - q) + ki * z
+        u = D @ v + h
+        ddq = np.linalg.solve(D, u + d - h)
+        return np.concatenate([dq, ddq, qd - q])
+
+    return rhs
+
+
+def run_planar_baseline(n=3, t_final=10.0, rtol=1e-8, atol=1e-10):
+    """Simulate controller (a) on the planar n-link arm with ``solve_ivp``.
+
+    Parameters
+    ----------
+    n : int
+        Number of links.
+    t_final : float
+        Simulated time in s.
+    rtol, atol : float
+        Solver tolerances.
+
+    Returns
+    -------
+    t : ndarray, shape (N,)
+    x : ndarray, shape (3 n, N)
+    nfev : int
+    """
+    k = int(np.ceil(t_final * 100 - 1e-9))
+    t_eval = np.append(np.arange(k) / 100.0, t_final)
+    sol = solve_ivp(make_planar_rhs(n), (0.0, t_final), np.zeros(3 * n),
+                    method="RK45", t_eval=t_eval, rtol=rtol, atol=atol)
+    if not sol.success:
+        raise RuntimeError(sol.message)
+    return sol.t, sol.y, sol.nfev

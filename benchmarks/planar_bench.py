@@ -16,10 +16,15 @@ It times
   ``acceleration``: through the :class:`~manipctl.model.planar.PlanarArm`
   methods (array out, what the control laws call), the raw Python kernels
   with preallocated outputs, and the numba-compiled kernels
-  (``PlanarArm.jit_kernels``), in microseconds (minimum over repeats).
+  (``PlanarArm.jit_kernels``), in microseconds (minimum over repeats);
+* per n (``--fast-n``, default 2 3 4 6), one 10 s simulation of law (a) on
+  the fast engine (the compiled loop calling the same generated kernels,
+  its first compile reported separately), and for n = 3 the ratio to a
+  numpy + ``solve_ivp`` baseline written for the 3-link arm
+  (:func:`baseline.run_planar_baseline`; target at most 0.05).
 
-:func:`generation_times` and :func:`evaluation_table` are importable, so
-``benchmarks/run.py`` can print the same numbers.
+:func:`generation_times`, :func:`evaluation_table` and :func:`fast_table`
+are importable, so ``benchmarks/run.py`` can print the same numbers.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import time
 import timeit
 
 import numpy as np
@@ -37,6 +43,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
+sys.path.insert(0, HERE)
 
 from manipctl.model import planar_arm  # noqa: E402
 
@@ -145,6 +152,58 @@ def evaluation_table(ns=range(1, 7), jit=True, number=2000):
     return rows
 
 
+def _best_s(fn, repeats):
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def fast_table(ns=(2, 3, 4, 6), repeats=10, baseline_repeats=3):
+    """Fast-engine cost of a 10 s run of law (a) per number of links.
+
+    Parameters
+    ----------
+    ns : iterable of int
+        Numbers of links.
+    repeats : int
+        Timed repeats of each fast run (minimum kept).
+    baseline_repeats : int
+        Timed repeats of the 3-link baseline.
+
+    Returns
+    -------
+    list of dict
+        ``{"n", "compile_s" (first run, CPU seconds: compile or cache
+        load), "fast_ms", "nfev", "baseline_ms", "ratio", "dx"}``; the
+        baseline entries are set for n = 3 only.
+    """
+    import manipctl as mc
+    from baseline import run_planar_baseline
+    rows = []
+    for n in ns:
+        arm = planar_arm(n)
+        c0 = time.process_time()
+        mc.simulate("inverse-dynamics", arm=arm, engine="fast", t_final=0.05)
+        compile_s = time.process_time() - c0
+        res = mc.simulate("inverse-dynamics", arm=arm, engine="fast")
+        fast_s = _best_s(lambda: mc.simulate("inverse-dynamics", arm=arm,
+                                             engine="fast"), repeats)
+        row = {"n": n, "compile_s": compile_s, "fast_ms": 1e3 * fast_s,
+               "nfev": res.nfev, "baseline_ms": None, "ratio": None,
+               "dx": None}
+        if n == 3:
+            tb = _best_s(lambda: run_planar_baseline(3), baseline_repeats)
+            _, xb, _ = run_planar_baseline(3)
+            x = np.vstack([res.q, res.dq, res.controller_states])
+            row.update(baseline_ms=1e3 * tb, ratio=fast_s / tb,
+                       dx=float(np.max(np.abs(x - xb))))
+        rows.append(row)
+    return rows
+
+
 def main(argv=None):
     """Print the generation times and the per-n evaluation table.
 
@@ -162,12 +221,33 @@ def main(argv=None):
     parser.add_argument("--n-max", type=int, default=6)
     parser.add_argument("--gen-n", type=int, default=6)
     parser.add_argument("--no-jit", action="store_true")
+    parser.add_argument("--fast-n", type=int, nargs="*", default=[2, 3, 4, 6],
+                        help="links of the fast-engine runs (default 2 3 4 "
+                        "6; none: skip)")
+    parser.add_argument("--no-eval", action="store_true",
+                        help="skip the per-term evaluation table")
     args = parser.parse_args(argv)
 
     gen = generation_times(args.gen_n)
     print(f"generation n={args.gen_n}: cold {gen['cold']:.2f} s "
           f"(derivation + cse + write), warm {1e3 * gen['warm']:.1f} ms "
           "(read from the disk cache)")
+    if args.fast_n:
+        print("fast engine, law (a), 10 s, eq. 22 extended, from rest "
+              "(ms: minimum over repeats)")
+        print(f"{'n':>3} {'first run cpu s':>16} {'fast ms':>9} {'nfev':>6} "
+              f"{'baseline ms':>12} {'ratio':>7}  {'dx':>8}")
+        for row in fast_table(args.fast_n):
+            extra = (f"{row['baseline_ms']:12.1f} {row['ratio']:7.4f}  "
+                     f"{row['dx']:8.1e}" if row["ratio"] is not None else "")
+            print(f"{row['n']:3d} {row['compile_s']:16.1f} "
+                  f"{row['fast_ms']:9.3f} {row['nfev']:6d} {extra}")
+            if row["ratio"] is not None:
+                verdict = "ok" if row["ratio"] <= 0.05 else "ABOVE TARGET"
+                print(f"    n = 3: fast / numpy + solve_ivp baseline = "
+                      f"{row['ratio']:.4f} (target <= 0.05) {verdict}")
+    if args.no_eval:
+        return 0
     rows = evaluation_table(range(1, args.n_max + 1), jit=not args.no_jit)
     terms = ("mass", "coriolis", "gravity", "acceleration")
     header = "  n  " + "  ".join(f"{'py ' + t[:5]:>9}" for t in terms)

@@ -167,6 +167,10 @@ def main(argv=None):
                         "tolerance only")
     parser.add_argument("--batch-size", type=int, default=1000,
                         help="gain sets in the batch sweep (default 1000)")
+    parser.add_argument("--planar", action="store_true",
+                        help="also the n-link rows of planar_bench.py: "
+                        "generation time for n = 6, fast cost per n, n = 3 "
+                        "against its numpy + solve_ivp baseline")
     args = parser.parse_args(argv)
     quick = args.quick
     rep_slow, rep_fast = (3, 10) if quick else (5, 20)
@@ -249,6 +253,33 @@ def main(argv=None):
               f"dx {dx:.1e}")
 
     tb, tk, tf, tper = headline
+    # where the fast run's time goes: the compiled loop vs the Python around
+    # it (validation, packing, the result object)
+    sc = mc.make_scenario()
+    layout = mc.sim.fast.Layout(sc)
+    module = mc.sim.fast.compile_law(sc)
+
+    def kernel_only():
+        mc.sim.fast.solve_packed(
+            module, False, layout.pack(sc), layout.L, sc.x0, sc.t_final,
+            sc.sample_time, sc.t_eval, sc.rtol, sc.atol, sc.state_bound,
+            sc.max_rhs_evals, sc.max_wall_time)
+
+    tkern, _ = best_of(kernel_only, rep_fast)
+    print()
+    print(f"fast (a): {1e3 * tf:.3f} ms = compiled loop {1e3 * tkern:.3f} ms "
+          f"+ Python {1e3 * (tf - tkern):.3f} ms")
+    if args.planar:
+        from planar_bench import fast_table, generation_times
+        gen = generation_times(6)
+        print(f"planar n = 6 generation: cold {gen['cold']:.2f} s, warm "
+              f"{1e3 * gen['warm']:.1f} ms")
+        for row in fast_table((2, 3, 4, 6)):
+            extra = (f", baseline {row['baseline_ms']:.1f} ms, ratio "
+                     f"{row['ratio']:.4f} (<= 0.05)"
+                     if row["ratio"] is not None else "")
+            print(f"planar n = {row['n']}: fast {row['fast_ms']:.3f} ms "
+                  f"(nfev {row['nfev']}){extra}")
     print()
     print(f"controller (a), rtol 1e-8, atol 1e-10: baseline {1e3 * tb:.1f} ms, "
           f"block {1e3 * tk:.1f} ms, fast {1e3 * tf:.2f} ms, "

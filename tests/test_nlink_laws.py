@@ -69,3 +69,56 @@ def test_vectors_must_match_the_joints(arm3):
                     t_final=0.1)
     with pytest.raises(ValueError, match="joints"):
         mc.simulate("lyapunov", arm=arm3, model=mc.ArmParams(), t_final=0.1)
+
+
+# -- the fast engine on the n-link arm (issue 12) --------------------------------
+
+@pytest.mark.slow
+@pytest.mark.parametrize("law", ["inverse-dynamics", "lyapunov", "pd-gravity"])
+def test_fast_engine_matches_block_on_three_links(arm3, law):
+    """The compiled loop runs the generated kernels: the block engine's numbers."""
+    from manipctl.sim import fast
+    if not fast.HAVE_NUMBA:
+        pytest.skip("numba not installed")
+    kw = dict(arm=arm3, disturbance=D3, t_final=2.0,
+              initial_state=(0.1, -0.2, 0.3, 0.0, 0.2, -0.1),
+              rtol=1e-11, atol=1e-12)
+    a = mc.simulate(law, **kw)
+    with __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("error", mc.ManipctlWarning)
+        b = mc.simulate(law, engine="fast", **kw)   # no fallback warning
+    assert b.engine == "fast" and a.nfev == b.nfev
+    assert a.t.shape == b.t.shape
+    xa = np.vstack([a.q, a.dq, a.controller_states])
+    xb = np.vstack([b.q, b.dq, b.controller_states])
+    assert np.max(np.abs(xa - xb)) < 1e-8
+    assert np.max(np.abs(a.u - b.u)) < 1e-6
+
+
+def test_fast_engine_has_no_copy_of_the_planar_dynamics():
+    """The compiled arm calls the generated kernels, not a second derivation."""
+    from manipctl.model import _derive
+    from manipctl.sim.fast import _arm
+    cls = _arm.kind_class("planar3")
+    assert cls is _arm.planar_class(3) and cls.__name__ == "PlanarArm3"
+    assert getattr(_arm, "PlanarArm3") is cls        # found again by name
+    methods = _arm._planar_methods(_derive.kernels(3))
+    kernels = {name: getattr(_derive.kernels(3), name)
+               for name in _derive.KERNEL_NAMES}
+    for fn in methods.values():
+        called = set(fn.__code__.co_freevars)
+        cells = dict(zip(fn.__code__.co_freevars,
+                         (c.cell_contents for c in fn.__closure__)))
+        used = [cells[v] for v in called if callable(cells[v])]
+        assert used and all(f in kernels.values() for f in used)
+    # and they compute what the model computes
+    rng = np.random.default_rng(3)
+    arm = mc.planar_arm(3, masses=[1.0, 2.0, 0.5])
+    q, dq, f = (rng.uniform(-1, 1, 3) for _ in range(3))
+    obj = type("A", (), {"k": arm.constants(), "n": 3})()
+    np.testing.assert_allclose(methods["mass"](obj, q), arm.mass(q),
+                               rtol=1e-15)
+    np.testing.assert_allclose(methods["acceleration"](obj, q, dq, f),
+                               arm.acceleration(q, dq, f), rtol=1e-12)
+    np.testing.assert_allclose(methods["computed_torque"](obj, q, dq, f, q),
+                               arm.computed_torque(q, dq, f, q), rtol=1e-13)
