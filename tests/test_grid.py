@@ -178,7 +178,9 @@ def test_block_members_equal_simulate(cluster, tmp_path):
     cfg = parse_config(grid)
     ds = run_grid(cfg, tmp_path / "b.nc", client=cluster, chunk_size=1)
     assert ds.attrs["engine"] == "block"
-    assert "PlanarArm" in ds.attrs["engine_reason"]
+    # the fast engine says why: the law (numba) or the arm (no compiled form)
+    assert "numba" in ds.attrs["engine_reason"] or \
+        "PlanarArm" in ds.attrs["engine_reason"]
     bad = ds.sel(kp=13.0)
     assert (bad["status"] == "failed").all()
     assert all("kp = 13 is unlucky" in str(m) for m in bad["message"].values)
