@@ -420,3 +420,88 @@ def test_load_config_file_errors(tmp_path):
     path.write_bytes(b'law = "\xff"')
     with pytest.raises(ValueError, match="not valid TOML"):
         load_config(path)
+
+
+# ---------------------------------------------------------------------------
+# A task that fails whole, chunks sized to memory, the maps
+# ---------------------------------------------------------------------------
+
+_REAL_RUN_CHUNK = grid_run.run_chunk
+
+
+def _chunk_or_crash(config, engine, members, threads=1):
+    """run_chunk, but the chunk holding member 0 dies (as a lost worker)."""
+    if 0 in members:
+        raise RuntimeError("worker lost")
+    return _REAL_RUN_CHUNK(config, engine, members, threads)
+
+
+def test_a_failed_task_is_recorded_not_lost(cluster, monkeypatch):
+    cfg = parse_config(_small_grid())
+    monkeypatch.setattr(grid_run, "run_chunk", _chunk_or_crash)
+    ds = run_grid(cfg, client=cluster, chunk_size=2)
+    status = ds["status"].values.ravel()
+    message = ds["message"].values.ravel()
+    assert list(status[:2]) == ["failed", "failed"]
+    assert all("task failed: RuntimeError: worker lost" in m
+               for m in message[:2])
+    assert (status[2:] == "ok").all()
+    assert np.isnan(ds["rms_error"].values.reshape(cfg.size, -1)[:2]).all()
+
+
+def test_chunks_sized_to_memory():
+    from manipctl.grid.plan import member_bytes
+    grid = _small_grid()
+    cfg = parse_config(grid)
+    # a member keeps ~3 copies of (states + torques) x output points
+    n_out = 100 * 1.0 + 2
+    assert member_bytes(cfg) >= 3 * n_out * (6 + 2) * 8
+    tiny = parse_config(dict(grid, run={"memory_mb": member_bytes(cfg) * 1.5
+                                        / 2**20}))
+    plan = make_plan(tiny)
+    assert plan.chunk_size == 1 and len(plan.chunks) == cfg.size
+    # plenty of memory: about four chunks a worker, every member once
+    plan = make_plan(cfg, n_workers=1)
+    assert plan.chunk_size == 2 and len(plan.chunks) == 3
+    assert sorted(np.concatenate(plan.chunks)) == list(range(cfg.size))
+    plan.rechunk(done={0, 1, 2}, chunk_size=2)
+    assert [c.tolist() for c in plan.chunks] == [[3, 4], [5]]
+
+
+def _fake_sweep():
+    """A hand-made Dataset: payload x disturbance x kp, known values."""
+    import xarray as xr
+    rng = np.random.default_rng(3)
+    err = rng.uniform(1e-4, 1.0, size=(3, 2, 4, 2))   # payload, dist, kp, joint
+    diverged = np.zeros((3, 2, 4), bool)
+    diverged[2, 1, 3] = True
+    status = np.where(diverged, "diverged", "ok").astype("<U16")
+    status[0, 0, 0] = "work-bound"
+    return xr.Dataset(
+        {"max_abs_error_last": (("payload", "disturbance", "kp", "joint"), err),
+         "diverged": (("payload", "disturbance", "kp"), diverged),
+         "status": (("payload", "disturbance", "kp"), status)},
+        coords={"payload": [0.0, 0.5, 1.0], "disturbance": [0, 1],
+                "kp": [1.0, 2.0, 3.0, 4.0], "joint": [1, 2],
+                "disturbance_value": (("disturbance", "joint"),
+                                      [[0.0, 0.0], [3.0, 4.0]]),
+                "disturbance_norm": (("disturbance",), [0.0, 5.0])},
+        attrs={"law": "fake"}), err, diverged
+
+
+def test_map_values_is_the_worst_case():
+    from manipctl.grid.maps import map_values, robustness_map
+    ds, err, diverged = _fake_sweep()
+    worst, div, failed = map_values(ds)
+    assert worst.dims == ("disturbance", "payload")
+    np.testing.assert_array_equal(worst.values, err.max(axis=(2, 3)).T)
+    np.testing.assert_array_equal(div.values, diverged.any(axis=2).T)
+    assert failed.values.sum() == 1 and bool(failed.sel(payload=0.0,
+                                                         disturbance=0))
+    fig = robustness_map([ds, ds])
+    axes = [ax for ax in fig.axes if ax.get_title() == "fake"]
+    assert len(axes) == 2
+    with pytest.raises(ValueError, match="needs a 'payload' grid key"):
+        map_values(ds.isel(payload=0, drop=True))
+    with pytest.raises(ValueError, match="unknown metric"):
+        map_values(ds, "nope")
