@@ -40,8 +40,8 @@ def test_errortf_json_paper_gains(capsys):
     assert data["step_info"]["PeakTime"] == pytest.approx(10 / 9, abs=1e-3)
 
 
-@pytest.mark.parametrize("gains", [("1", "1", "2"), ("12", "21", "0"),
-                                   ("1", "1", "1"), ("0", "5", "1")])
+@pytest.mark.parametrize("gains", [("1", "1", "2"), ("1", "1", "1"),
+                                   ("0", "5", "1")])
 def test_errortf_json_unstable(capsys, gains):
     kd, kp, ki = gains
     status, out, err = run_main(capsys, "errortf", "--kd", kd, "--kp", kp,
@@ -61,7 +61,19 @@ def test_errortf_text(capsys):
         assert word in out
     status, out, _ = run_main(capsys, "errortf", "--ki", "0")
     assert status == 0
-    assert "not defined" in out and "pole at 0" in out
+    # ki = 0: the pole at 0 cancels the zero of eq. 6, so the error settles
+    # at delta/kp (= 1/21 for kp = 21) while the integrator state ramps
+    assert "e(inf) = delta/kp" in out and "grows without bound" in out
+
+
+def test_errortf_ki_zero_final_value_is_delta_over_kp(capsys):
+    status, out, err = run_main(capsys, "errortf", "--kd", "12", "--kp", "21",
+                                "--ki", "0", "--json")
+    assert status == 0, err
+    data = json.loads(out)
+    # s E(s) = delta / (s^2 + 12 s + 21), Hurwitz: e(inf) = 1/21 per unit delta
+    assert data["final_value"] == pytest.approx(1 / 21, rel=1e-12)
+    assert data["final_value_valid"] is True
 
 
 @pytest.mark.parametrize("args", [
