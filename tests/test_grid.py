@@ -505,3 +505,17 @@ def test_map_values_is_the_worst_case():
         map_values(ds.isel(payload=0, drop=True))
     with pytest.raises(ValueError, match="unknown metric"):
         map_values(ds, "nope")
+
+
+@pytest.mark.slow
+def test_three_link_grid_equals_simulate(cluster):
+    """An n-link arm: whichever engine the plan picks, each member is the
+    simulate run of that engine."""
+    grid = {"law": "inverse-dynamics", "fixed": {"t_final": 0.5, "links": 3},
+            "grid": {"disturbance": [[0, 0, 0], [1, 0.5, 0.2]],
+                     "payload": [0.0, 0.3]},
+            "output": {"last": 0.2}}
+    cfg = parse_config(grid)
+    ds = run_grid(cfg, client=cluster, chunk_size=2)
+    assert ds.sizes["joint"] == 3 and (ds["status"] == "ok").all()
+    _check_members(ds, cfg, ds.attrs["engine"], last=0.2)
