@@ -36,7 +36,8 @@ __all__ = [
     "lyapunov_check", "predict_residual",
 ]
 __all__ += ["sweep", "stability_map", "plot_stability_map",
-            "SweepResult", "StabilityMap"]
+            "SweepResult", "StabilityMap",
+            "run_grid", "load_sweep", "robustness_map"]
 
 # `import manipctl` (and so `manipctl --help`, whose module lives in this
 # package) imports nothing heavy: the public names below load on first use
@@ -46,7 +47,10 @@ __all__ += ["sweep", "stability_map", "plot_stability_map",
 _LAZY = {"sweep": "sim.batch", "SweepResult": "sim.batch",
          "stability_map": "design.stability_map",
          "plot_stability_map": "design.stability_map",
-         "StabilityMap": "design.stability_map"}
+         "StabilityMap": "design.stability_map",
+         # sweeps on Dask: dask and xarray load only when one runs
+         "run_grid": "grid.run", "load_sweep": ("grid.dataset", "load_dataset"),
+         "robustness_map": "grid.maps"}
 _loaded = False
 
 
@@ -92,8 +96,9 @@ def _load_all():
 def __getattr__(name):
     import importlib
     if name in _LAZY:
-        module = importlib.import_module(f".{_LAZY[name]}", __name__)
-        return getattr(module, name)
+        where = _LAZY[name]
+        where, attr = where if isinstance(where, tuple) else (where, name)
+        return getattr(importlib.import_module(f".{where}", __name__), attr)
     if name.startswith("__"):
         raise AttributeError(f"module 'manipctl' has no attribute {name!r}")
     _load_all()

@@ -15,11 +15,11 @@ import manipctl
 
 ROOT = pathlib.Path(manipctl.__file__).parent
 LAYER = {"model": 0, "laws": 1, "sim": 2, "linear": 3, "design": 3,
-         "reproduce": 4, "cli": 4}
+         "grid": 3, "reproduce": 4, "cli": 4}
 # modules outside the layers: shared utilities used from below, and the
 # top-level package (which re-exports everything) and plots (a face of sim
 # results used by SimulationResult.plot)
-SHARED = {"_validate", "errors", "_compat", "provenance"}
+SHARED = {"_validate", "errors", "_compat", "provenance", "_io"}
 
 
 def _layer(parts):
