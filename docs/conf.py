@@ -107,6 +107,10 @@ nb_merge_streams = True
 nb_ipywidgets_js = {}
 nb_mime_priority_overrides = [
     ("html", "application/vnd.jupyter.widget-view+json", None),
+    # python-control's transfer functions offer text/html (a header line and
+    # "$$...$$" that MathJax skips: notebook pages are tex2jax_ignore) and
+    # text/latex: the LaTeX one is rendered as display math.
+    ("html", "text/latex", 25),
 ]
 
 # Solutions collapsed by default: myst-nb gives every cell its tags as
@@ -137,7 +141,7 @@ html_css_files = ["manipctl.css"]
 html_theme_options = {
     "navigation_with_keys": False,
     "show_toc_level": 2,
-    "header_links_before_dropdown": 6,
+    "header_links_before_dropdown": 7,   # the errata in the bar, not under "More"
     "logo": {"text": "manipctl", "alt_text": "manipctl"},
     # An icon link, not a fetched badge: nothing on a page loads from the net.
     "icon_links": [{"name": "Source repository", "url": REPOSITORY,
@@ -147,6 +151,8 @@ html_theme_options = {
     "secondary_sidebar_items": ["page-toc"],
 }
 html_sidebars = {"index": [], "gallery": []}
+# The theme's script rejects an empty mode with a console error.
+html_context = {"default_mode": "auto"}
 html_last_updated_fmt = None
 
 # MathJax 3 from the local copy; the TeX-to-CHTML bundle loads its fonts and
@@ -370,8 +376,9 @@ def _write_api_pages(app):
             subs = [m for m in modules if m.startswith(name + ".")
                     and m.count(".") == name.count(".") + 1]
             if subs:
+                # Relative names: automodule made this the current module.
                 text += ("Modules\n-------\n\n.. autosummary::\n\n"
-                         + "".join(f"   ~{s}\n" for s in subs) + "\n")
+                         + "".join(f"   {s[len(name) + 1:]}\n" for s in subs) + "\n")
         if members:
             text += (f".. currentmodule:: {name}\n\n"
                      "Summary\n-------\n\n.. autosummary::\n\n"
@@ -390,8 +397,10 @@ def _write_api_pages(app):
                     text += f".. autodata:: {m}\n   :annotation:\n\n"
         put(f"{name}.rst", text)
 
-    # The mc.* names: what `import manipctl as mc` offers, each linking to
-    # the one entry that documents it.
+    # The mc.* names: what `import manipctl as mc` offers, each under its
+    # mc.* name and linking to the one entry that documents it (a table of
+    # our own: autosummary would show the defining name, `register` for
+    # mc.register_law).
     top = [n for n in manipctl.__all__ if not inspect.ismodule(getattr(manipctl, n))]
     top_home = homes.get("manipctl", [])
     text = ("The ``mc`` namespace\n====================\n\n"
@@ -399,14 +408,18 @@ def _write_api_pages(app):
             "``import manipctl as mc`` gives these names; each links to the one\n"
             "place it is documented (its module's page).  The sub-packages\n"
             "``mc.linear`` and ``mc.design`` hold the rest of their topics.\n\n"
-            ".. autosummary::\n\n")
+            ".. list-table::\n   :class: autosummary mc-names\n   :widths: 35 65\n\n")
     for n in top:
-        if n in top_home:
-            text += f"   manipctl.{n}\n"
-        elif id(getattr(manipctl, n)) in where:
-            text += f"   ~{where[id(getattr(manipctl, n))]}\n"
+        obj = getattr(manipctl, n)
+        target = f"manipctl.{n}" if n in top_home else where.get(id(obj))
+        if target is None:
+            continue
+        summary = _first_line(obj).replace("\n", " ") if (
+            inspect.isclass(obj) or inspect.isroutine(obj)) else ""
+        text += f"   * - :py:obj:`mc.{n} <{target}>`\n     - {summary or ' '}\n"
+    text += "\n"
     if top_home:
-        text += "\n.. currentmodule:: manipctl\n\n"
+        text += ".. currentmodule:: manipctl\n\n"
         for n in top_home:
             obj = getattr(manipctl, n)
             if inspect.isclass(obj):
@@ -425,13 +438,15 @@ def _write_api_pages(app):
             continue
         text += f"{title}\n{'-' * len(title)}\n\n{line.replace('`', '``')}\n\n"
         text += ".. autosummary::\n\n" + "".join(f"   ~{m}\n" for m in mods) + "\n"
+        # Included by api/index.md: document names relative to it.
         text += (".. toctree::\n   :hidden:\n\n"
-                 + "".join(f"   {m}\n" for m in mods) + "\n")
+                 + "".join(f"   generated/{m}\n" for m in mods) + "\n")
     rest = [m for m in modules if m != "manipctl" and _topic_of(m) is None]
     if rest:
         text += "Other modules\n-------------\n\n.. autosummary::\n\n"
         text += "".join(f"   ~{m}\n" for m in rest) + "\n"
-        text += ".. toctree::\n   :hidden:\n\n" + "".join(f"   {m}\n" for m in rest) + "\n"
+        text += (".. toctree::\n   :hidden:\n\n"
+                 + "".join(f"   generated/{m}\n" for m in rest) + "\n")
     put("topics.rst.inc", text)
 
     for old in out.glob("*"):

@@ -153,15 +153,17 @@ def test_landing_page_cards_logo_and_repository(site):
 
 def _navbar(site, page):
     html = _html(site, page)
-    start = html.index('class="navbar-header-items__center"')
-    end = html.index('class="navbar-header-items__end"', start)
-    return html[start:end]
+    start = re.search(r'class="[^"]*navbar-header-items__center"', html).start()
+    end = re.search(r'class="[^"]*navbar-header-items__end"', html[start:]).start()
+    return html[start:start + end]
 
 
 @pytest.mark.slow
 def test_errata_in_the_top_bar_bad_input_under_developer_notes(site):
     bar = _navbar(site, "index.html")
-    assert 'href="errata.html"' in bar
+    visible = bar.split("dropdown")[0]   # before the theme's "More" menu
+    assert 'href="errata.html"' in visible
+    assert 'href="api/index.html"' in visible and 'href="gallery.html"' in visible
     assert "bad-input" not in bar
     dev = _html(site, "develop/index.html")
     assert "../bad-input.html" in dev and "../changelog.html" in dev
@@ -169,7 +171,7 @@ def test_errata_in_the_top_bar_bad_input_under_developer_notes(site):
 
 @pytest.mark.slow
 def test_cite_page_has_the_full_reference(site):
-    html = re.sub(r"\s+", " ", _html(site, "cite.html"))
+    html = re.sub(r"\s+", " ", re.sub(r"<[^>]+>", "", _html(site, "cite.html")))
     paper = (ROOT.parent / "shared" / "seed" / "paper.md")
     title = ("Evaluation of Three Nonlinear Control Methods to Reject the "
              "Constant Bounded Disturbance for Robotic Manipulators")
@@ -179,7 +181,7 @@ def test_cite_page_has_the_full_reference(site):
     for author in ("A. Aminzadeh Ghavifekr", "S. Pezeshki", "A. Arjmandi"):
         assert author in html, author
     assert "University of Tabriz" in html
-    assert "@article{" in html and "@software{" in html
+    assert "@article{" in html.replace(" ", "") and "@software{" in html.replace(" ", "")
 
 
 @pytest.mark.slow
@@ -273,11 +275,13 @@ def test_every_local_link_and_anchor_resolves(site):
     pages = {p: _parse(p) for p in site.rglob("*.html")}
     broken = []
     for page, parsed in pages.items():
+        if page.parent.name == "_static" or "_static" in page.relative_to(site).parts:
+            continue   # the theme's own templates (webpack-macros.html), not pages
         for tag, attr, value in parsed.links:
             url = urlparse(value)
             if url.scheme or url.netloc or value.startswith(("mailto:", "data:", "javascript:")):
                 continue
-            path, fragment = urldefrag(value)
+            path, fragment = url.path, url.fragment
             target = page if not path else (page.parent / unquote(path)).resolve()
             if path and target.is_dir():
                 target = target / "index.html"
@@ -318,14 +322,17 @@ def test_mc_page_links_every_top_level_name(site):
 
     html = _html(site, "api/generated/mc.html")
     ids = _api_ids(site)
-    table = html[html.index('class="autosummary'):]
+    links = {}
+    for href, inner in re.findall(r'<a class="reference internal" href="([^"]*)"[^>]*>(.*?)</a>',
+                                  html, re.S):
+        text = re.sub(r"<[^>]+>", "", inner).strip()
+        if text.startswith("mc."):
+            links[text[3:]] = unquote(urldefrag(href)[1])
     for name in mc.__all__:
         if inspect.ismodule(getattr(mc, name)):
             continue
-        targets = [i for i in ids if i.split(".")[-1] == name or i == f"manipctl.{name}"]
-        assert targets, f"mc.{name} is documented nowhere"
-        assert any(f'#{t}"' in table for t in targets), \
-            f"mc.{name}: no link on the mc page"
+        assert name in links, f"mc.{name}: no entry on the mc page"
+        assert ids[links[name]] == 1, f"mc.{name} -> {links[name]}: not documented once"
 
 
 @pytest.mark.slow
@@ -527,25 +534,24 @@ def test_browser_lesson_solutions_collapsed_downloads_and_typeset_tf(browser_pag
         document.querySelectorAll('.cell.tag_solution')).map(c => ({
             wrapped: !!c.closest('details.toggle-details'),
             open: !!(c.closest('details.toggle-details') || {}).open,
-            visible: c.getClientRects().length > 0 && c.offsetHeight > 0,
+            visible: c.checkVisibility(),
         }))""")
     assert state, "no solution cell on the page"
     assert all(s["wrapped"] and not s["open"] and not s["visible"] for s in state), state
     summary = page.locator("details.toggle-details summary").first
     assert "Show solution" in summary.inner_text()
     summary.click()
-    assert page.evaluate("""() => {
-        const c = document.querySelector('.cell.tag_solution');
-        return c.offsetHeight > 0; }""")
+    assert page.evaluate("""() => document.querySelector(
+        '.cell.tag_solution').checkVisibility()""")
 
     # The downloads are there and served.
     links = page.locator("div.lesson-downloads a.download")
     assert links.count() == 2
-    hrefs = [links.nth(i).get_attribute("href") for i in range(2)]
+    hrefs = [links.nth(i).evaluate("a => a.href") for i in range(2)]
     assert any(h.endswith("-student.ipynb") for h in hrefs), hrefs
     assert any(h.endswith("-teacher.ipynb") for h in hrefs), hrefs
     for h in hrefs:
-        resp = page.request.get(f"{base}/notebooks/{h}")
+        resp = page.request.get(h)
         assert resp.ok, h
         nb = json.loads(resp.text())
         assert nb["nbformat"] == 4 and nb["cells"]
