@@ -21,13 +21,52 @@ from __future__ import annotations
 
 import contextlib
 import os
-import tempfile
 
 __all__ = ["TEMP_PREFIX", "is_inside", "check_inside", "atomic_path",
            "atomic_write", "write_text", "savefig"]
 
 #: Prefix of the temporary files (hidden, and recognisably the package's).
 TEMP_PREFIX = ".tmp-manipctl-"
+
+# The process's umask, read once (reading it means setting it): output files
+# get the usual mode 0666 & ~umask, not mkstemp's 0600.
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
+
+class _Temp:
+    """A temporary file next to a target, created so that an interruption
+    (KeyboardInterrupt between any two bytecodes) never leaves it behind:
+    its name is known to the cleanup before the file exists."""
+
+    def __init__(self, folder):
+        self.folder = folder
+        self.path = None
+        self.fd = None
+
+    def create(self, suffix=""):
+        folder = self.folder
+        flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+        for _ in range(100):
+            name = os.path.join(folder,
+                                TEMP_PREFIX + os.urandom(8).hex() + suffix)
+            self.path = name
+            try:
+                # mode 0666 & ~umask (os.open applies the umask)
+                self.fd = os.open(name, flags, 0o666)
+                return
+            except FileExistsError:
+                self.path = None     # someone else's file: never removed
+        raise FileExistsError(f"no free temporary name in {folder}")
+
+    def discard(self):
+        if self.fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(self.fd)
+            self.fd = None
+        if self.path is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.path)
 
 
 def is_inside(path, root):
@@ -111,15 +150,18 @@ def atomic_path(path, *, root=None, suffix=""):
         If `path` leads outside `root`.
     """
     path = check_inside(path, root)
-    fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, suffix=suffix,
-                               dir=os.path.dirname(path))
-    os.close(fd)
+    # the cleanup knows the temporary name before the file exists
+    temp = _Temp(os.path.dirname(path))
     try:
-        yield tmp
-        _publish(tmp, path)
+        temp.create(suffix)
+        os.close(temp.fd)
+        temp.fd = None
+        yield temp.path
+        # a writer may have replaced the file (with mkstemp's mode 0600)
+        os.chmod(temp.path, 0o666 & ~_UMASK)
+        os.replace(temp.path, path)
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        temp.discard()
         raise
 
 
@@ -151,27 +193,22 @@ def atomic_write(path, write, mode="w", *, root=None):
     if mode not in ("w", "wb"):
         raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
     path = check_inside(path, root)
-    fd, tmp = tempfile.mkstemp(prefix=TEMP_PREFIX, dir=os.path.dirname(path))
+    # the cleanup knows the temporary name before the file exists
+    temp = _Temp(os.path.dirname(path))
     try:
+        temp.create()
         kw = {} if mode == "wb" else {"encoding": "utf-8", "newline": ""}
-        with os.fdopen(fd, mode, **kw) as fh:
+        fh = os.fdopen(temp.fd, mode, **kw)
+        temp.fd = None       # the file object owns it now
+        with fh:
             write(fh)
             fh.flush()
             os.fsync(fh.fileno())
-        _publish(tmp, path)
+        os.replace(temp.path, path)
     except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        temp.discard()
         raise
     return path
-
-
-def _publish(tmp, path):
-    # mkstemp makes the file 0600; an output file gets the usual mode
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    os.replace(tmp, path)
 
 
 def write_text(path, text, *, root=None):

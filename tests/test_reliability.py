@@ -226,6 +226,40 @@ def test_atomic_write_never_leaves_a_truncated_file(old, new, cut,
     assert sorted(os.listdir(folder)) == ["out.bin"]   # no temporary left
 
 
+@pytest.mark.parametrize("where", ["open", "fdopen", "replace"])
+def test_interrupt_at_any_step_of_the_atomic_write_leaves_no_temp(
+        where, tmp_path, monkeypatch):
+    """Ctrl-C just after the temporary file is created (before its name
+    would be returned by mkstemp), after it is opened, or at the rename:
+    the target is untouched and no temporary file is left."""
+    from manipctl import _io
+    target = tmp_path / "out.png"
+    target.write_bytes(b"good old file")
+    real = {"open": os.open, "fdopen": os.fdopen, "replace": os.replace}
+
+    def interrupted(*args, **kwargs):
+        real[where](*args, **kwargs) if where == "open" else None
+        raise KeyboardInterrupt
+
+    def by_path():
+        with _io.atomic_path(target) as tmp:
+            with open(tmp, "wb") as fh:
+                fh.write(b"new")
+
+    writers = [lambda: _io.write_text(target, "new")]
+    if where != "fdopen":          # atomic_path hands out a name, no fd
+        writers.append(by_path)
+    for write in writers:
+        monkeypatch.setattr(_io.os, where, interrupted)
+        try:
+            with pytest.raises(KeyboardInterrupt):
+                write()
+        finally:
+            monkeypatch.undo()
+    assert target.read_bytes() == b"good old file"
+    assert os.listdir(tmp_path) == ["out.png"]
+
+
 def test_atomic_write_replaces_a_symlink_instead_of_following_it(tmp_path):
     outside = tmp_path / "outside.txt"
     outside.write_text("precious")

@@ -76,3 +76,35 @@ def test_sigint_while_writing_leaves_only_complete_files(tmp_path, after_files):
     for link in re.findall(r"\]\(([^)#]+)\)", index):
         if "://" not in link:
             assert (out / link).exists(), link
+
+
+@pytest.mark.timeout(1800)
+def test_sigint_over_a_complete_folder_keeps_every_file_good(tmp_path):
+    """The issue's case: Ctrl-C while a second run rewrites a good folder.
+    Every file stays complete (the old one or the new one, never a cut one)
+    and index.md's links all resolve, with no rerun."""
+    out = tmp_path / "out"
+    p = _run(out)
+    _, err = p.communicate(timeout=1500)
+    assert p.returncode in (0, 1), err
+    before = {path for path in _files(out)}
+    p = _run(out)
+    deadline = time.monotonic() + 900
+    # interrupt as soon as the second run is writing (a temporary file of
+    # the atomic write is there); if it is too quick to catch, it completes
+    while time.monotonic() < deadline and p.poll() is None:
+        if any(os.path.basename(f).startswith(".tmp") for f in _files(out)):
+            break
+        time.sleep(0.02)
+    if p.poll() is None:
+        p.send_signal(signal.SIGINT)
+    p.communicate(timeout=600)
+    after = set(_files(out))
+    assert after == before      # nothing lost, no temporary file left
+    for path in after:
+        _complete(path)
+    import re
+    index = (out / "index.md").read_text(encoding="utf-8")
+    for link in re.findall(r"\]\(([^)#]+)\)", index):
+        if "://" not in link:
+            assert (out / link).exists(), link
