@@ -107,11 +107,11 @@ nb_merge_streams = True
 nb_ipywidgets_js = {}
 nb_mime_priority_overrides = [
     ("html", "application/vnd.jupyter.widget-view+json", None),
-    # python-control's transfer functions offer text/html (a header line and
-    # "$$...$$" that MathJax skips: notebook pages are tex2jax_ignore) and
-    # text/latex: the LaTeX one is rendered as display math.
-    ("html", "text/latex", 25),
 ]
+# python-control's transfer functions display as text/html: a header line
+# and "$$...$$".  Notebook pages are tex2jax_ignore (MyST marks its own math
+# for MathJax), so HTML outputs are added to what MathJax typesets.
+myst_mathjax_classes = "tex2jax_process|mathjax_process|math|output_area|text_html"
 
 # Solutions collapsed by default: myst-nb gives every cell its tags as
 # classes (``tag_solution``), sphinx-togglebutton folds what the selector finds.
