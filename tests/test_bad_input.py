@@ -41,6 +41,7 @@ def test_cli_refuses(case, capsys, tmp_path, monkeypatch):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_cli_error_in_a_real_process_is_one_line():
     p = subprocess.run([sys.executable, "-m", "manipctl", "simulate",
                         "--t-final", "-1"], capture_output=True, text=True,

@@ -98,6 +98,7 @@ def _fast_runs_user_laws(spec):
     return True, ""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("engine", ["block", "fast"])
 def test_law_in_a_file_runs_from_the_cli(law_file, tmp_path, engine):
     spec = f"{law_file}:pid_gravity"
@@ -128,6 +129,7 @@ def test_law_in_a_file_runs_from_the_cli(law_file, tmp_path, engine):
         np.testing.assert_allclose(row[7:9], u, rtol=1e-7, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_law_in_a_package_module_runs_from_the_cli(tmp_path):
     pkg = tmp_path / "site" / "coursework"
     pkg.mkdir(parents=True)

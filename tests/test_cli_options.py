@@ -50,6 +50,7 @@ def test_help_imports_nothing_heavy(command):
     assert p.stdout.strip().splitlines()[-1] == "[]", p.stdout[-300:]
 
 
+@pytest.mark.slow
 def test_import_manipctl_is_light_and_names_still_work():
     code = ("import sys, manipctl as mc\n"
             f"light = [m for m in {HEAVY!r} if m in sys.modules]\n"
@@ -291,6 +292,7 @@ def test_chattering_detection():
     assert not is_chattering(t, np.sin(5 * t))
 
 
+@pytest.mark.slow
 def test_region_command(tmp_path, capsys):
     out = tmp_path / "region.png"
     status, stdout, err = run_main(["region", "--range", "kp=0:40,ki=0:600",

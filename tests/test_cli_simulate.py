@@ -16,6 +16,7 @@ def run_cli(*args, cwd=None):
                           capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
+@pytest.mark.slow
 def test_simulate_csv_and_plot(tmp_path):
     out_csv, out_png = tmp_path / "run.csv", tmp_path / "run.png"
     p = run_cli("simulate", "--controller", "lyapunov", "--disturbance", "1",
@@ -38,6 +39,7 @@ def test_simulate_csv_and_plot(tmp_path):
     assert out_png.read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_simulate_row_count_non_integer_horizon(tmp_path):
     out = tmp_path / "a.csv"
     p = run_cli("simulate", "--t-final", "0.255", "--csv", str(out))
@@ -49,6 +51,7 @@ def test_simulate_row_count_non_integer_horizon(tmp_path):
     assert float(lines[-1].split(",")[0]) == pytest.approx(0.255)
 
 
+@pytest.mark.slow
 def test_simulate_discontinuous_warns_on_large_d():
     p = run_cli("simulate", "--controller", "discontinuous", "--gains",
                 "eps=0.05", "--disturbance", "3", "0", "--t-final", "0.2")

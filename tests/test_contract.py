@@ -199,6 +199,7 @@ def closed_loop_by_hand(gains, d, t_final, t_eval):
     return sol.y
 
 
+@pytest.mark.slow
 def test_closed_loop_equals_an_independent_integration():
     d = (1.0, 0.5)
     res = mc.simulate(pid_gravity, gains=GAINS, disturbance=d, t_final=3.0,

@@ -67,6 +67,7 @@ def state_stack(res):
 
 # -- tracking --------------------------------------------------------------
 
+@pytest.mark.slow
 @pytest.mark.parametrize("law", LAWS, ids=IDS)
 def test_tracks_the_default_reference(law):
     res = mc.simulate(law, t_final=T_TRACK)
@@ -314,6 +315,7 @@ def adaptive_payload_run():
                        disturbance=D_TRUE, t_final=T_ADAPT)
 
 
+@pytest.mark.slow
 def test_adaptive_tracks_an_unknown_payload_where_c_fails(adaptive_payload_run):
     res = adaptive_payload_run
     kw = dict(payload=PAYLOAD, disturbance=D_TRUE, t_final=T_ADAPT)
@@ -375,6 +377,7 @@ def test_adaptive_well_excited_parameters_converge(adaptive_payload_run):
     assert abs(th[5, -1]) > 0.5
 
 
+@pytest.mark.slow
 def test_adaptive_parameters_converge_under_a_rich_motion():
     """Amplitude 1.5 rad excites every parameter: all seven converge."""
     ref = mc.Sinusoid(amplitude=(1.5, 1.5), omega=(1.0, 1.0),

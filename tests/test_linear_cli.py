@@ -98,6 +98,7 @@ def test_bad_input_exit_2_one_line(capsys, args):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_bad_input_in_a_subprocess():
     p = run_cli("errortf", "--kd", "-3")
     assert p.returncode == 2
@@ -117,6 +118,7 @@ def test_compare_inverse_dynamics_json(capsys):
     assert data["linearization"]["passed"] is True
 
 
+@pytest.mark.slow
 def test_compare_lyapunov_text_and_plot(tmp_path):
     png = tmp_path / "cmp.png"
     p = run_cli("compare", "--controller", "lyapunov", "--disturbance", "0.5",
@@ -138,6 +140,7 @@ def test_compare_lyapunov_json(capsys):
     assert "residual_amplitude" not in data
 
 
+@pytest.mark.slow
 def test_compare_zero_disturbance_json_is_valid(capsys):
     status, out, err = run_main(capsys, "compare", "--disturbance", "0", "0",
                                 "--json")

@@ -48,6 +48,7 @@ def test_lyapunov_relative_difference_without_disturbance_is_nan():
     assert 0 < r.relative_difference < 0.05
 
 
+@pytest.mark.slow
 def test_cli_compare_lyapunov_zero_disturbance(capsys):
     status, out, err = run_main(capsys, "compare", "--controller", "lyapunov",
                                 "--disturbance", "0", "0", "--json")
@@ -71,6 +72,7 @@ def test_step_info_not_settled_is_none_not_index_error():
     assert info["Peak"] == pytest.approx(expected, rel=1e-4)
 
 
+@pytest.mark.slow
 def test_cli_errortf_not_settled(capsys):
     status, out, err = run_main(capsys, "errortf", "--kd", "1", "--kp", "1e6",
                                 "--ki", "1e-6", "--json")
@@ -110,6 +112,7 @@ def test_paper_step_info_unchanged():
     assert info["IAE"] == pytest.approx(0.09999651183579714, rel=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("gains", [(50, 3, 0.1), (1, 1, 0.99)])
 def test_coarse_uniform_cases_now_resolved(gains):
     # 6001 samples under-resolved these; the new grid is never coarser
@@ -209,6 +212,7 @@ def test_default_residual_run_still_40_s():
     assert np.max(np.abs(r.difference)) < 0.01
 
 
+@pytest.mark.slow
 def test_capped_run_warns():
     with pytest.warns(ManipctlWarning, match="may not have decayed"):
         r = harmonic_residual_check((1.0, 0.5),
@@ -285,6 +289,7 @@ gain = st.one_of(
 
 @settings(max_examples=80, deadline=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
+@pytest.mark.slow
 @given(kd=gain, kp=gain, ki=gain, as_json=st.booleans())
 def test_fuzz_errortf_never_crashes(kd, kp, ki, as_json, capsys):
     argv = ["errortf", "--kd", repr(kd), "--kp", repr(kp), "--ki", repr(ki)]

@@ -206,6 +206,7 @@ def test_implicit_multiplication_can_be_switched_off():
 coef = st.integers(-20, 20)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(coef, st.integers(0, 6), st.integers(0, 2)), min_size=1, max_size=6))
 def test_round_trip_through_text(terms):

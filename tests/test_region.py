@@ -51,6 +51,7 @@ def test_plot_without_simulation():
     assert fig.stability_region["points"] is None
 
 
+@pytest.mark.slow
 def test_simulated_points_agree_with_routh():
     fig = plot_stability_region("kp", "ki", fixed={"kd": 12},
                                 ranges={"kp": (0.5, 10), "ki": (1, 150)},

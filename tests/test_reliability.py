@@ -586,6 +586,7 @@ def test_negative_non_finite_is_not_an_option(capsys):
 @settings(max_examples=8, deadline=None, derandomize=True)
 @given(q1=st.floats(0.3, 0.99), controller=st.sampled_from(
     ["inverse-dynamics", "lyapunov"]))
+@pytest.mark.slow
 def test_near_bound_initial_state_is_named_not_model_mismatch(q1, controller):
     bound = 1000.0
     with warnings.catch_warnings():

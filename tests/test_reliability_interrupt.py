@@ -15,6 +15,9 @@ import time
 
 import pytest
 
+# every test here shares module fixtures that run `reproduce` (a minute or more)
+pytestmark = pytest.mark.slow
+
 
 def _complete(path):
     ext = os.path.splitext(path)[1].lower()

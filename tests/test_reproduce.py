@@ -29,6 +29,9 @@ from manipctl.reproduce.report import TABLE_COLUMNS, round_value
 from manipctl.sim.result import SimulationResult
 from manipctl.sim.scenario import output_times
 
+# every test here shares module fixtures that run `reproduce` (a minute or more)
+pytestmark = pytest.mark.slow
+
 TABLE_FILES = ("metrics.csv", "linear-checks.csv", "stability.csv",
                "results.json", "results.md", "errata.md", "index.md")
 

@@ -112,6 +112,7 @@ def test_matches_sympy_docstring_table():
 
 
 # --- property tests against numpy.roots ---------------------------------------
+@pytest.mark.slow
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(st.integers(-6, 6), min_size=2, max_size=9).filter(lambda c: c[0] != 0))
 def test_counts_agree_with_numpy_roots_integers(coeffs):
@@ -126,6 +127,7 @@ def test_counts_agree_with_numpy_roots_integers(coeffs):
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-10, 10, allow_nan=False).map(lambda x: round(x, 3)),
                 min_size=2, max_size=9).filter(lambda c: abs(c[0]) > 1e-3))
+@pytest.mark.slow
 def test_counts_agree_with_numpy_roots_floats(coeffs):
     roots = np.roots(coeffs)
     assume(roots.size == len(coeffs) - 1 and np.min(np.abs(roots.real)) > 1e-6)

@@ -10,23 +10,23 @@ coordinates ``disturbance_value (disturbance, joint)`` and
 
 Variables:
 
-===================== =================== ===================================
-name                  dims                meaning
-===================== =================== ===================================
-max_abs_error_last    grid, joint         max ``|q - q_d|`` over the last
-                                          ``last`` s (rad; NaN if diverged)
-rms_error             grid, joint         RMS of ``q - q_d`` over the run
-peak_abs_u            grid, joint         max ``|u|`` (N m)
-final_error           grid, joint         ``q - q_d`` at the end of the run
-final_controller_state grid, controller_state  the law's states at the end
-diverged              grid                the state bound was hit
-diverged_time         grid                when (s; NaN otherwise)
-status                grid                ``ok``, ``diverged``, ``work-bound``,
-                                          ``solver-failure`` or ``failed``
-message               grid                why (empty for ``ok``)
-nfev                  grid                right-hand-side evaluations
-traj_q, traj_u        grid, joint, time   downsampled q and u (optional)
-===================== =================== ===================================
+====================== ====================== =====================================
+name                   dims                   meaning
+====================== ====================== =====================================
+max_abs_error_last     grid, joint            max ``|q - q_d|`` over the last
+                                              ``last`` s (rad; NaN if diverged)
+rms_error              grid, joint            RMS of ``q - q_d`` over the run
+peak_abs_u             grid, joint            max ``|u|`` (N m)
+final_error            grid, joint            ``q - q_d`` at the end of the run
+final_controller_state grid, controller_state the law's states at the end
+diverged               grid                   the state bound was hit
+diverged_time          grid                   when (s; NaN otherwise)
+status                 grid                   ``ok``, ``diverged``, ``work-bound``,
+                                              ``solver-failure`` or ``failed``
+message                grid                   why (empty for ``ok``)
+nfev                   grid                   right-hand-side evaluations
+traj_q, traj_u         grid, joint, time      downsampled q and u (optional)
+====================== ====================== =====================================
 
 Attributes: ``law``, ``engine`` (and ``engine_reason``), ``config`` (the
 grid as canonical JSON), ``scenario`` (the first member's full scenario
@@ -37,12 +37,12 @@ number of workers or chunks (``provenance`` records the command line).
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
 
 import numpy as np
+
+from .. import _io
 
 __all__ = ["build_dataset", "write_dataset", "load_dataset", "check_output",
            "VARIABLES", "netcdf_engine"]
@@ -232,19 +232,11 @@ def write_dataset(ds, path):
         The path written.
     """
     path = check_output(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".nc", dir=folder)
-    os.close(fd)
-    try:
-        engine = netcdf_engine()
-        if engine == "scipy":
-            ds = _netcdf3(ds)
+    engine = netcdf_engine()
+    if engine == "scipy":
+        ds = _netcdf3(ds)
+    with _io.atomic_path(path, suffix=".nc") as tmp:
         ds.to_netcdf(tmp, engine=engine)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
     return path
 
 

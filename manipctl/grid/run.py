@@ -20,10 +20,11 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-import tempfile
 import warnings
 
 import numpy as np
+
+from .. import _io
 
 __all__ = ["run_grid", "run_chunk", "member_record", "parts_folder",
            "STATUSES"]
@@ -336,17 +337,8 @@ def _write_part(folder, fingerprint, rec):
     os.makedirs(folder, exist_ok=True)
     first = int(rec["index"][0])
     name = f"{fingerprint}-{first:09d}-{rec['index'].size}.npz"
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=folder)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, **rec)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, os.path.join(folder, name))
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    _io.atomic_write(os.path.join(folder, name),
+                     lambda fh: np.savez(fh, **rec), mode="wb")
 
 
 def _read_parts(folder, fingerprint):
