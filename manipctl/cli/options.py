@@ -11,13 +11,12 @@ prints it on one line, exit status 2).
 
 from __future__ import annotations
 
-import os
 
 from .args import parse_float, parse_int
 
 __all__ = ["engine_kwargs", "add_engine_argument", "add_run_arguments", "apply_config",
            "parse_vector", "parse_reference", "parse_arm", "build_arm",
-           "build_reference", "output_rate", "CONFIG_KEYS", "announce_compile",
+           "build_reference", "output_rate", "CONFIG_KEYS",
            "csv_with_provenance", "N_LINKS_MAX"]
 
 #: Largest ``--links`` accepted (the symbolic derivation's limit).
@@ -515,52 +514,6 @@ def parse_links(text):
     if text is None:
         return 2
     return parse_int(text, "--links", minimum=1, maximum=N_LINKS_MAX)
-
-
-# -- the fast engine's one-time compilation -------------------------------------
-
-def announce_compile(laws, stream=None):
-    """Say once, before the work, that the fast engine compiles (if it must).
-
-    Parameters
-    ----------
-    laws : iterable of ControlLaw
-        The laws about to run on the fast engine.
-    stream : file, optional
-        Where to say it (default stderr).
-
-    Returns
-    -------
-    bool
-        True if something had to be compiled (the message was printed).
-    """
-    import sys
-    stream = sys.stderr if stream is None else stream
-    cold = [law.name for law in laws if _cold(law)]
-    if cold:
-        print("manipctl: compiling the fast engine, once per installation "
-              f"({', '.join(cold)}; 'make setup' does it ahead of time)...",
-              file=stream, flush=True)
-    return bool(cold)
-
-
-def _cold(law):
-    """Whether numba has no cached machine code for `law` yet (best guess)."""
-    try:
-        from ..sim.fast import _codegen as cg
-        folder = cg.cache_dir()
-        if folder is None or cg._where(law) is None:
-            return True
-        modname = f"manipctl_law_{cg._ident(law.name)}_" \
-                  f"{cg._hash(law, cg._helpers(law))}"
-        if not os.path.exists(os.path.join(folder, modname + ".py")):
-            return True
-        cache = os.path.join(folder, "__pycache__")
-        return not any(f.startswith(modname) and f.endswith(".nbi")
-                       for f in os.listdir(cache)) if os.path.isdir(cache) \
-            else True
-    except Exception:  # noqa: BLE001 -- only a message depends on it
-        return False
 
 
 # -- provenance in CSV files ----------------------------------------------------

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 
 from .args import parse_float, parse_int
-from .options import add_engine_argument, announce_compile
+from .options import add_engine_argument
 
 __all__ = ["add_parser", "run", "parse_ranges"]
 
@@ -134,9 +134,7 @@ def run(args):
             raise ValueError(f"--fixed with --grid takes only kd, got "
                              f"{', '.join(sorted(unknown))}")
         t_final = parse_float(args.t_final or "20", "--t-final")
-        from ..laws import get_law
         from ..design.stability_map import plot_stability_map, stability_map
-        announce_compile([get_law("inverse-dynamics")])
         smap = stability_map(kd=fixed.get("kd", 12.0),
                              kp_range=ranges.get("kp", (1.0, 40.0)),
                              ki_range=ranges.get("ki", (1.0, 600.0)), n=n,
@@ -150,9 +148,6 @@ def run(args):
     else:
         t_final = parse_float(args.t_final or "10", "--t-final")
         from ..design import plot_stability_region
-        if args.engine == "fast" and points:
-            from ..laws import get_law
-            announce_compile([get_law("inverse-dynamics")])
         fig = plt.figure(figsize=(6.0, 4.5), layout="constrained")
         plot_stability_region(args.x, args.y, fixed=fixed or None,
                               ranges=ranges or None, simulate_points=points,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from .args import add_controller_argument, parse_float, parse_int, parse_laws
-from .options import (add_engine_argument, announce_compile, apply_config,
+from .options import (add_engine_argument, apply_config,
                       parse_links, parse_vector)
 
 #: Default output folder (= manipctl.reproduce.run.DEFAULT_OUT, kept here so
@@ -136,16 +136,13 @@ def run(args):
     d = parse_vector(args.disturbance or default_d, n, "--disturbance")
     payload = parse_float(args.payload, "--payload")
     controllers = [c for v in args.controller or () for c in _spec(v)]
-    laws = parse_laws(controllers)  # every spec loads, before any work
+    parse_laws(controllers)  # every spec loads, before any work
     from ..reproduce.run import check_output, reproduce
     from ..reproduce.scenarios import default_engine
     # a folder it cannot write: say so first (nothing is created until the
     # first file is written, so a refusal leaves no empty folder)
     check_output(args.out)
     engine = args.engine or default_engine()
-    if engine == "fast" and n == 2:  # n-link runs: see the engine column
-        from ..laws import PAPER_LAWS, get_law
-        announce_compile([get_law(c) for c in PAPER_LAWS] + laws)
     result = reproduce(args.out, quick=bool(args.quick), jobs=jobs,
                        disturbance=d, payload=payload,
                        progress=not args.no_progress,

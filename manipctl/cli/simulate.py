@@ -7,7 +7,7 @@ import sys
 
 from .args import (add_controller_argument, parse_float, parse_gains,
                    parse_law)
-from .options import (add_engine_argument, add_run_arguments, announce_compile,
+from .options import (add_engine_argument, add_run_arguments,
                       apply_config, build_arm, build_reference,
                       csv_with_provenance, output_rate, parse_arm, parse_links,
                       parse_reference, parse_vector)
@@ -139,8 +139,6 @@ def run(args):
         from ..model.planar import planar_arm
         arm = planar_arm(n)
     reference = build_reference(kind, ref_params, n)
-    if args.engine == "fast":
-        announce_compile([law])
     res = simulate(law, gains, disturbance=d, t_final=t_final,
                    initial_state=x0, payload=payload, arm=arm,
                    reference=reference, sample_time=sample_time,
