@@ -271,3 +271,35 @@ def test_free_motion_is_work_bounded():
     from manipctl.sim.free_motion import simulate_free
     with pytest.raises(mc.SimulationError, match="max_rhs_evals"):
         simulate_free(t_final=50.0, max_rhs_evals=300)
+
+
+def test_an_arm_whose_mass_matrix_is_singular_in_some_pose_is_refused():
+    # link 1 with no inertia about its joint: det D = 0 when the arm is
+    # stretched out (q2 = 0), so D^-1 does not exist there
+    with pytest.raises(ValueError, match="singular or nearly so"):
+        mc.ArmParams(I1=0.0, I2=0.0, lc1=1e-9)
+    # the fuzzer's example: vanishing masses, no link-1 inertia
+    with pytest.raises(ValueError, match="each link needs inertia"):
+        mc.ArmParams(m1=2.1e-133, m2=2.1e-133, I1=0.0)
+    # a light but well-posed arm is accepted, and its D is well conditioned
+    arm = mc.ArmParams(m1=1e-3, I1=0.0)
+    for q2 in np.linspace(-np.pi, np.pi, 73):
+        assert np.linalg.cond(mc.mass_matrix(arm, (0.0, q2))) < 1e3
+
+
+def test_singularity_bound_uses_the_worst_pose():
+    # det D(q2) = a3 (a1 - a3) - a2^2 cos^2 q2 and the trace, scanned over
+    # q2 numerically, against the closed forms the check relies on
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        l1, l2 = rng.uniform(0.2, 1.0, 2)
+        arm = mc.ArmParams(m1=rng.uniform(0.1, 3), m2=rng.uniform(0.1, 3),
+                           l1=l1, l2=l2, lc1=l1 * rng.uniform(0.1, 1),
+                           lc2=l2 * rng.uniform(0.1, 1), I1=rng.uniform(0, .5),
+                           I2=rng.uniform(0, .5), payload=rng.uniform(0, 1))
+        a1, a2, a3, _, _ = arm.lumped()
+        Ds = [mc.mass_matrix(arm, (0.0, q2)) for q2 in np.linspace(-np.pi, np.pi, 721)]
+        assert min(np.linalg.det(D) for D in Ds) == pytest.approx(
+            a3 * (a1 - a3) - a2 * a2, rel=1e-9)
+        assert max(np.trace(D) for D in Ds) == pytest.approx(
+            a1 + 2 * abs(a2) + a3, rel=1e-12)

@@ -57,6 +57,10 @@ __all__ = [
 # overflow the dynamics.
 _PARAM_LIMIT = 1e6
 
+#: Smallest det D / (trace D)^2 accepted over all poses (about a condition
+#: number of 1e12: beyond it D^-1 loses most of its digits).
+_DET_RATIO_MIN = 1e-12
+
 _FIELDS_POSITIVE = ("m1", "m2", "l1", "l2", "lc1", "lc2")
 
 
@@ -146,6 +150,21 @@ class ArmParams:
                     f"arm parameter {lc}={getattr(self, lc)} must not exceed "
                     f"{l}={getattr(self, l)} (the centre of mass lies on the "
                     "link)")
+        # D(q) must be invertible, with room to spare, in every pose: a
+        # link with (almost) no inertia about its joint makes the forward
+        # dynamics meaningless, whatever the tolerances.  With the lumped
+        # constants, det D = a3 (a1 - a3) - a2^2 cos^2 q2 is smallest at
+        # cos q2 = +-1 and trace D largest at cos q2 = sign(a2).
+        a1, a2, a3, _, _ = self.lumped()
+        det_min = a3 * (a1 - a3) - a2 * a2
+        trace_max = a1 + 2.0 * abs(a2) + a3
+        if not det_min > _DET_RATIO_MIN * trace_max * trace_max:
+            raise ValueError(
+                "arm parameters give a mass matrix D(q) that is singular or "
+                f"nearly so in some pose (condition number above "
+                f"{1 / _DET_RATIO_MIN:.0e}): each link needs inertia about "
+                "its joint, m1*lc1^2 + I1 and m2*lc2^2 + I2 not negligible "
+                "against the whole arm's")
 
     def with_payload(self, mass):
         """Return a copy carrying a tip payload of `mass` kg.
