@@ -247,19 +247,23 @@ class SweepResult:
         Parameters
         ----------
         path : str or os.PathLike
-            Destination file.
+            Destination file (written atomically: a temporary file in the
+            same folder, then renamed).
 
         Returns
         -------
         None
         """
+        from .._io import atomic_write
         rows = self.table()
-        with open(path, "w", newline="") as fh:
+
+        def write(fh):
             writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
             writer.writeheader()
             for row in rows:
                 writer.writerow({k: ("" if v is None else v)
                                  for k, v in row.items()})
+        atomic_write(path, write)  # never a truncated file
 
     def scenario(self, i):
         """The validated :class:`~manipctl.simulate.Scenario` of run `i`.

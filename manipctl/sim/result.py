@@ -205,27 +205,12 @@ class SimulationResult:
                   + list(self.controller_state_names))
         data = np.vstack([self.t, self.q, self.dq, self.qd, self.u,
                           self.controller_states]).T
-        import os
-        import tempfile
-        # Atomic: a temporary file in the same folder, then renamed over the
-        # target (an interruption never leaves a truncated CSV; a symlink at
-        # the target is replaced, not followed).
-        path = os.fspath(path)
-        folder = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".csv", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savetxt(fh, data, delimiter=",", header=",".join(header),
-                           comments="", fmt="%.10g")
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-            raise
+        from .._io import atomic_write
+        # atomic: an interruption never leaves a truncated CSV, and a
+        # symlink at the target is replaced, not followed
+        atomic_write(path, lambda fh: np.savetxt(
+            fh, data, delimiter=",", header=",".join(header), comments="",
+            fmt="%.10g"), mode="wb")
 
     def save(self, path):
         """Save the run to a ``.npz`` file that :func:`load_result` reads back.
@@ -247,7 +232,6 @@ class SimulationResult:
         """
         import json
         import os
-        import tempfile
         path = os.fspath(path)
         if not path.endswith(".npz"):
             path += ".npz"
@@ -272,16 +256,9 @@ class SimulationResult:
         arrays["response_outputs"] = np.asarray(self.response.outputs)
         arrays["response_states"] = np.asarray(self.response.states)
         arrays["response_inputs"] = np.asarray(self.response.inputs)
-        folder = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".npz", dir=folder)
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        from .._io import atomic_write
+        atomic_write(path, lambda fh: np.savez(
+            fh, meta=np.array(json.dumps(meta)), **arrays), mode="wb")
         return path
 
     def plot(self, **kwargs):
