@@ -177,7 +177,8 @@ def test_tolerances_reference_and_arm_reach_the_run(tmp_path, capsys):
     ("paper", "Sinusoid", {"amplitude": (0.5, 0.5)}),
 ])
 def test_reference_kinds(text, cls, attrs):
-    from manipctl.cli.options import build_reference, parse_reference
+    from manipctl.cli.options import parse_reference
+    from manipctl.model.spec import build_reference
     ref = build_reference(*parse_reference(text, 2), 2)
     assert type(ref).__name__ == cls
     for k, v in attrs.items():

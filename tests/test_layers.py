@@ -19,7 +19,7 @@ LAYER = {"model": 0, "laws": 1, "sim": 2, "linear": 3, "design": 3,
 # modules outside the layers: shared utilities used from below, and the
 # top-level package (which re-exports everything) and plots (a face of sim
 # results used by SimulationResult.plot)
-SHARED = {"_validate", "errors", "_compat", "provenance", "_io"}
+SHARED = {"_validate", "errors", "_compat", "provenance", "_io", "_toml"}
 
 
 def _layer(parts):

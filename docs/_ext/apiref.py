@@ -27,6 +27,8 @@ API_TOPICS = [
      "frozen model of (b), linear-vs-nonlinear checks.", ("manipctl.linear",)),
     ("Gain design", "Routh arrays, the polynomial parser, pole placement, "
      "stability regions and maps.", ("manipctl.design",)),
+    ("Sweeps on Dask", "Grids in TOML run on a dask.distributed cluster, results as "
+     "xarray Datasets, robustness maps.", ("manipctl.grid",)),
     ("Reproducing the paper", "The evaluation behind `manipctl reproduce`.",
      ("manipctl.reproduce",)),
     ("Figures, provenance and errors", "Paper-style plots, run records, the "

@@ -15,8 +15,8 @@ from __future__ import annotations
 from .args import parse_float, parse_int
 
 __all__ = ["engine_kwargs", "add_engine_argument", "add_run_arguments", "apply_config",
-           "parse_vector", "parse_reference", "parse_arm", "build_arm",
-           "build_reference", "output_rate", "CONFIG_KEYS",
+           "parse_vector", "parse_reference", "parse_arm",
+           "output_rate", "CONFIG_KEYS",
            "csv_with_provenance", "N_LINKS_MAX"]
 
 #: Largest ``--links`` accepted (the symbolic derivation's limit).
@@ -24,17 +24,10 @@ N_LINKS_MAX = 8
 
 #: Reference kinds of ``--reference`` and their parameters (vectors are
 #: ``v1/v2/...``, one number a joint or one number for every joint).
-REFERENCE_KINDS = {
-    "paper": (),
-    "setpoint": ("target",),
-    "sinusoid": ("amplitude", "omega", "phase", "offset"),
-    "quintic": ("start", "end", "duration", "t0"),
-}
 _REFERENCE_SCALARS = {"duration", "t0"}
 
 #: Physical parameters of ``--arm``: per link (``m1``, ``l2``, ...) or for
 #: every link (``m``, ``l``, ``lc``, ``I``), and gravity ``g``.
-_ARM_VECTORS = ("m", "l", "lc", "I")
 
 
 def add_engine_argument(parser, default="block"):
@@ -214,7 +207,7 @@ def apply_config(args, command, defaults):
     """
     path = getattr(args, "config", None)
     if path:
-        import tomllib
+        from .. import _toml as tomllib  # tomllib, or tomli on Python 3.10
         try:
             with open(path, "rb") as fh:
                 data = tomllib.load(fh)
@@ -330,6 +323,7 @@ def parse_reference(text, n):
     kind = kind.strip().lower().replace("-", "").replace("_", "")
     kind = {"set point": "setpoint", "setpoint": "setpoint",
             "sin": "sinusoid", "sine": "sinusoid"}.get(kind, kind)
+    from ..model.spec import REFERENCE_KINDS  # the model layer's table
     if kind not in REFERENCE_KINDS:
         raise ValueError(f"--reference: unknown kind {text.split(':')[0]!r}; "
                          f"choose from {', '.join(REFERENCE_KINDS)}")
@@ -351,41 +345,6 @@ def parse_reference(text, n):
                 parts = parts * n
             params[key] = parse_vector(parts, n, f"--reference {key}")
     return kind, params
-
-
-def build_reference(kind, params, n):
-    """The :class:`~manipctl.model.reference.Reference` of ``(kind, params)``.
-
-    Parameters
-    ----------
-    kind : str
-        As returned by :func:`parse_reference`.
-    params : dict
-        Its parameters.
-    n : int
-        Number of joints.
-
-    Returns
-    -------
-    Reference
-    """
-    import math
-
-    from ..model import reference as ref
-    if kind == "paper":
-        return ref.paper_reference(n)
-    if kind == "setpoint":
-        return ref.SetPoint(target=tuple(params.get("target", [0.0] * n)))
-    if kind == "sinusoid":
-        paper = ref.paper_reference(n)
-        return ref.Sinusoid(**{
-            k: tuple(params.get(k, getattr(paper, k)))
-            for k in ("amplitude", "omega", "phase", "offset")})
-    start = params.get("start", [0.0] * n)
-    end = params.get("end", [math.pi / 2] + [0.0] * (n - 1))
-    return ref.QuinticMove(start=tuple(start), end=tuple(end),
-                           duration=params.get("duration", 2.0),
-                           t0=params.get("t0", 0.0))
 
 
 def parse_arm(text, n):
@@ -412,7 +371,7 @@ def parse_arm(text, n):
     """
     if not text:
         return {}
-    defaults = {"m": 1.0, "l": 0.5, "lc": 0.25, "I": 0.25}
+    from ..model.spec import ARM_KEYS, LINK_DEFAULTS as defaults
     vectors, out = {}, {}
     for key, value in _pairs(text, "--arm").items():
         number = parse_float(value, f"--arm {key}")
@@ -421,7 +380,7 @@ def parse_arm(text, n):
             continue
         base = key.rstrip("0123456789")
         index = key[len(base):]
-        if base not in _ARM_VECTORS:
+        if base not in defaults:
             raise ValueError(
                 f"--arm: unknown parameter {key!r}; allowed: m, l, lc, I "
                 f"(every link) or m1..m{n}, l1..l{n}, lc1..lc{n}, I1..I{n}, "
@@ -434,41 +393,10 @@ def parse_arm(text, n):
             vec[i - 1] = number
         else:
             vec[:] = [number if v is None else v for v in vec]
-    names = {"m": "masses", "l": "lengths", "lc": "com", "I": "inertias"}
+    names = {short: name for name, short in ARM_KEYS.items()}
     for base, vec in vectors.items():
         out[names[base]] = [defaults[base] if v is None else v for v in vec]
     return out
-
-
-def build_arm(params, n):
-    """The true arm for `params` (:func:`parse_arm`): ArmParams for 2 links.
-
-    Parameters
-    ----------
-    params : dict
-        As returned by :func:`parse_arm`.
-    n : int
-        Number of links.
-
-    Returns
-    -------
-    ArmParams or PlanarArm or None
-        None for the default arm of 2 links (Table I).
-    """
-    if n == 2:
-        if not params:
-            return None
-        from ..model.two_link import ArmParams
-        kw = {}
-        for name, pre in (("masses", "m"), ("lengths", "l"), ("com", "lc"),
-                          ("inertias", "I")):
-            if name in params:
-                kw[f"{pre}1"], kw[f"{pre}2"] = params[name]
-        if "gravity" in params:
-            kw["g"] = params["gravity"]
-        return ArmParams(**kw)
-    from ..model.planar import planar_arm
-    return planar_arm(n, **params)
 
 
 def output_rate(text, law, gains, sample_time):

@@ -8,7 +8,7 @@ import sys
 from .args import (add_controller_argument, parse_float, parse_gains,
                    parse_law)
 from .options import (add_engine_argument, add_run_arguments,
-                      apply_config, build_arm, build_reference,
+                      apply_config,
                       csv_with_provenance, output_rate, parse_arm, parse_links,
                       parse_reference, parse_vector)
 
@@ -131,6 +131,7 @@ def run(args):
     arm_params = parse_arm(args.arm, n)
     _check_outputs(args)
 
+    from ..model.spec import build_arm, build_reference
     from ..sim.engine import simulate
     from ..sim.scenario import output_times
     import manipctl.linear  # noqa: F401 -- the laws' linear models and hints

@@ -69,12 +69,7 @@ _FIXED = ("gains", "links", "arm", "model", "reference", "disturbance_mode",
 _OUTPUT = ("last", "trajectory_rate")
 _RUN = ("chunk_size", "memory_mb")
 _ARM_KEYS = ("m", "l", "lc", "I", "g")
-_REFERENCE_KEYS = {
-    "paper": (),
-    "setpoint": ("target",),
-    "sinusoid": ("amplitude", "omega", "phase", "offset"),
-    "quintic": ("start", "end", "duration", "t0"),
-}
+from ..model.spec import REFERENCE_KINDS as _REFERENCE_KEYS  # one table for every face
 # default output rate of the engines (simulate's t_eval: 100 per second)
 _OUTPUT_RATE = 100.0
 
@@ -303,56 +298,38 @@ def _objects(cfg):
 
 def _arm(where, key, params, n):
     """ArmParams (2 links) or a PlanarArm, or None for the nominal arm."""
+    from ..model.spec import ARM_KEYS, build_arm
     if params is None:
         if n == 2:
             return None
         from ..model.planar import planar_arm
         return planar_arm(n)
-    vectors = {}
-    for name in ("m", "l", "lc", "I"):
-        if name in params:
-            v = params[name]
-            vectors[name] = list(v) if isinstance(v, (list, tuple)) else [v] * n
-    g = params.get("g", 9.81)
+    settings = {}
+    for name, short in ARM_KEYS.items():
+        if short in params:
+            v = params[short]
+            settings[name] = list(v) if isinstance(v, (list, tuple)) else [v] * n
+    if "g" in params:
+        settings["gravity"] = params["g"]
     try:
-        if n == 2:
-            from ..model.two_link import ArmParams
-            kw = {"g": g}
-            for name, vec in vectors.items():
-                kw[f"{name}1"], kw[f"{name}2"] = vec
-            return ArmParams(**kw)
-        from ..model.planar import planar_arm
-        names = {"m": "masses", "l": "lengths", "lc": "com", "I": "inertias"}
-        return planar_arm(n, gravity=g,
-                          **{names[k]: v for k, v in vectors.items()})
+        return build_arm(settings, n)
     except (TypeError, ValueError) as exc:
         where.fail(key, " ".join(str(exc).split()))
 
-
 def _reference(where, params, n):
-    from ..model import reference as ref
-    if params is None or params.get("kind", "paper") == "paper":
-        return ref.paper_reference(n)
-    kind = params["kind"]
-    kw = {k: (tuple(v) if isinstance(v, (list, tuple)) else v)
-          for k, v in params.items() if k != "kind"}
-    cls = {"setpoint": ref.SetPoint, "sinusoid": ref.Sinusoid,
-           "quintic": ref.QuinticMove}[kind]
-    if kind == "sinusoid":
-        paper = ref.paper_reference(n)
-        kw = {k: kw.get(k, getattr(paper, k))
-              for k in ("amplitude", "omega", "phase", "offset")}
+    from ..model.spec import build_reference
+    params = dict(params or {})
+    kind = params.pop("kind", "paper")
     try:
-        return cls(**kw)
+        return build_reference(kind, params, n)
     except (TypeError, ValueError) as exc:
         where.fail("fixed.reference", " ".join(str(exc).split()))
-
 
 def _check_arm(where, key, value, n):
     """An arm table: m, l, lc, I (every link, or a list), m1..mN, ..., g."""
     if not isinstance(value, dict):
         where.fail(key, f"must be a table, got {value!r}", TypeError)
-    defaults = {"m": 1.0, "l": 0.5, "lc": 0.25, "I": 0.25}
+    from ..model.spec import LINK_DEFAULTS as defaults
     vectors = {}
     out = {}
     per_link = {}
@@ -451,7 +428,7 @@ def parse_config(data, *, law=None, source="grid"):
     """
     where = _Where(source)
     if isinstance(data, str):
-        import tomllib
+        from .. import _toml as tomllib  # tomllib, or tomli on Python 3.10
         try:
             data = tomllib.loads(data)
         except tomllib.TOMLDecodeError as exc:
@@ -609,7 +586,7 @@ def load_config(path, *, law=None):
         For a file that cannot be read or is not valid TOML, and for every
         mistake :func:`parse_config` finds (one line).
     """
-    import tomllib
+    from .. import _toml as tomllib  # tomllib, or tomli on Python 3.10
     path = os.fspath(path)
     name = os.path.basename(path)
     try:
