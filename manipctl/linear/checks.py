@@ -470,7 +470,9 @@ def predict_residual(disturbance=(1.0, 0.5), gains=None, reference=None,
     G = error_tf(g["kd"], g["kp"], g["ki"])
     w0 = 2 * math.pi / period
     k = np.arange(kmax + 1)
-    H = np.array([0j] + [complex(G(1j * kk * w0)) for kk in k[1:]])
+    # the mean of delta passes with eq. 7's DC gain: 0 with integral action,
+    # 1/kp without it (the integrator pole then cancels eq. 6's zero at 0)
+    H = np.array([complex(fv.value)] + [complex(G(1j * kk * w0)) for kk in k[1:]])
     t = np.arange(n_samples) * period / n_samples
     qd, _, _ = ref.sample(t)
     pred = None
