@@ -207,21 +207,8 @@ def apply_config(args, command, defaults):
     """
     path = getattr(args, "config", None)
     if path:
-        from .. import _toml as tomllib  # tomllib, or tomli on Python 3.10
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise ValueError(f"--config: no such file {path!r}") from None
-        except OSError as exc:
-            raise ValueError(f"--config: cannot read {path!r}: "
-                             f"{exc.strerror or exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ValueError(f"--config {path}: not valid TOML: "
-                             f"{' '.join(str(exc).split())}") from None
-        except UnicodeDecodeError:
-            raise ValueError(f"--config {path}: not valid TOML (not UTF-8)") \
-                from None
+        from .._toml import read_file
+        data = read_file(path, f"--config {path}")
         allowed = CONFIG_KEYS[command]
         for raw, value in data.items():
             key = raw.replace("-", "_")

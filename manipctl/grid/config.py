@@ -586,22 +586,7 @@ def load_config(path, *, law=None):
         For a file that cannot be read or is not valid TOML, and for every
         mistake :func:`parse_config` finds (one line).
     """
-    from .. import _toml as tomllib  # tomllib, or tomli on Python 3.10
-    path = os.fspath(path)
-    name = os.path.basename(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ValueError(f"--config: no such file {path!r}") from None
-    except IsADirectoryError:
-        raise ValueError(f"--config: {path!r} is a folder") from None
-    except OSError as exc:
-        raise ValueError(f"--config: cannot read {path!r}: "
-                         f"{exc.strerror or exc}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"{name}: not valid TOML: "
-                         f"{' '.join(str(exc).split())}") from None
-    except UnicodeDecodeError:
-        raise ValueError(f"{name}: not valid TOML (not UTF-8)") from None
+    from .._toml import read_file
+    name = os.path.basename(os.fspath(path))
+    data = read_file(path, name)
     return parse_config(data, law=law, source=name)
