@@ -514,6 +514,45 @@ def test_int_options_out_of_range_are_one_line(option, value, tmp_path_factory,
 
 
 # ---------------------------------------------------------------------------
+# class 5: memory bounds over everything a sweep allocates
+# ---------------------------------------------------------------------------
+@pytest.mark.timeout(900)
+@settings(max_examples=20, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(n_run=st.integers(1000, 5000), points=st.integers(100_000, 400_000),
+       executor=st.booleans())
+def test_a_sweep_larger_than_memory_is_refused_before_it_allocates(
+        n_run, points, executor):
+    import tracemalloc
+    # what the runs really need: x (4 rows) and u (2 rows) at every output
+    # point, kept for every run -- at least 1e8 x 48 bytes, over the 4 GiB
+    need = n_run * (points + 1) * 6 * 8
+    assert need > 4 * 2 ** 30
+    kwargs = {}
+    if executor:   # results come back as copies: buffers count too
+        from concurrent.futures import ThreadPoolExecutor
+        kwargs["executor"] = ThreadPoolExecutor(1)
+    tracemalloc.start()
+    try:
+        with pytest.raises(ValueError) as info:
+            mc.sweep("inverse-dynamics", gains={"kp": np.full(n_run, 21.0)},
+                     t_final=1.0, t_eval=np.linspace(0.0, 1.0, points),
+                     progress=False, **kwargs)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+        if executor:
+            kwargs["executor"].shutdown()
+    line = _one_line(str(info.value))
+    assert "GiB of trajectories and buffers" in line
+    # the refusal names at least what the trajectories need, and comes
+    # before the trajectories are allocated (a few MB of bookkeeping)
+    stated = float(line.split(" would allocate ")[1].split(" GiB")[0])
+    assert stated >= round(need / 2 ** 30, 1) - 0.05
+    assert peak < 64 * 2 ** 20, peak
+
+
+# ---------------------------------------------------------------------------
 # class 6: one number grammar, messages that name the real cause
 # ---------------------------------------------------------------------------
 number_like = st.one_of(
