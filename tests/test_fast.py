@@ -383,3 +383,22 @@ def test_a_compile_is_announced_once(monkeypatch):
     # the sweep kernel is a separate, lazy compile with its own message
     assert _codegen.is_cold(module, ("_sweep_kernel",))
     assert not _codegen.announce(module, ("_probe", "_run"), "again")
+
+
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba's specialisations")
+def test_read_only_or_strided_output_times_reuse_the_compiled_loop():
+    # a read-only t_eval (a view of someone else's array) is another numba
+    # type: without the engine's copy it compiled the whole loop again
+    law = mc.get_law("inverse-dynamics")
+    module = _codegen.kernels(law)
+    ref = mc.simulate(law, engine="fast", t_final=0.2)
+    before = len(module._run.signatures)
+    frozen = np.linspace(0.0, 0.2, 21)
+    frozen.setflags(write=False)
+    strided = np.linspace(0.0, 0.2, 41)[::2]
+    for t_eval in (frozen, strided):
+        res = mc.simulate(law, engine="fast", t_final=0.2, t_eval=t_eval)
+        np.testing.assert_array_equal(res.t, np.linspace(0.0, 0.2, 21))
+    assert len(module._run.signatures) == before
+    # the same run on the default grid, where the grids share points
+    np.testing.assert_allclose(res.q[:, -1], ref.q[:, -1], rtol=0, atol=1e-12)

@@ -407,12 +407,17 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     work = np.zeros((11, n))
     Q = np.zeros((n, 4))
     ist = np.zeros(4, np.int64)
-    t_out = np.ascontiguousarray(t_out, dtype=float)
+    # a copy: a read-only or strided t_eval would be another numba type
+    t_out = np.array(t_out, dtype=float, order="C")
     chunk = _chunk_steps()
     start = _time.perf_counter()
     held = bool(held)
     steps = max(1, chunk // 8) if held else chunk
     run = module._run
+    # one numba specialisation whatever number types the caller used (an
+    # int tolerance or bound would otherwise compile the loop again)
+    rtol, atol, state_bound = float(rtol), float(atol), float(state_bound)
+    max_rhs_evals, steps = int(max_rhs_evals), int(steps)
     while True:
         status = run(held, P, L, y, float(t_final), float(sample_time), t_out,
                      X, U, R, rtol, atol, state_bound, max_rhs_evals, steps,
