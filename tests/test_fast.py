@@ -355,10 +355,14 @@ def test_one_kernel_serves_held_and_continuous_runs():
     assert not hasattr(module, "_run_sampled")
     a = mc.simulate("discontinuous", {"eps": 0.05}, engine="fast",
                     t_final=0.2)
+    # counted from here: earlier tests of the same process may have run
+    # this law with other argument types
+    after_continuous = len(module._run.signatures)
     b = mc.simulate("discontinuous", engine="fast", t_final=0.2)
     assert (a.engine, b.engine) == ("fast", "fast-sampled")
     if fast.HAVE_NUMBA:
-        assert len(module._run.signatures) == 1   # the same specialisation
+        # the held run reuses the continuous run's specialisation
+        assert len(module._run.signatures) == after_continuous
 
 
 def test_a_compile_is_announced_once(monkeypatch):
