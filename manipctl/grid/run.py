@@ -203,15 +203,7 @@ def _run_block(config, values, out, row, traj_times):
     except (SimulationError, Exception) as exc:  # noqa: BLE001 -- recorded
         out["status"][row], out["message"][row] = _status_of(exc)
         return
-    _store(out, row, member_record(res.t, res.q, res.qd, res.u,
-                                   res.controller_states, res.diverged,
-                                   config.last, traj_times))
-    out["diverged"][row] = res.diverged
-    out["diverged_time"][row] = (np.nan if res.diverged_time is None
-                                 else res.diverged_time)
-    out["nfev"][row] = res.nfev
-    out["status"][row] = "diverged" if res.diverged else "ok"
-    out["message"][row] = res.message if res.diverged else ""
+    _record_result(out, row, res, config, traj_times)
 
 
 @contextlib.contextmanager
@@ -302,15 +294,7 @@ def _run_one_fast(config, kw, out, row, traj_times):
     except Exception as exc:  # noqa: BLE001 -- recorded, never stops others
         out["status"][row], out["message"][row] = _status_of(exc)
         return
-    _store(out, row, member_record(res.t, res.q, res.qd, res.u,
-                                   res.controller_states, res.diverged,
-                                   config.last, traj_times))
-    out["diverged"][row] = res.diverged
-    out["diverged_time"][row] = (np.nan if res.diverged_time is None
-                                 else res.diverged_time)
-    out["nfev"][row] = res.nfev
-    out["status"][row] = "diverged" if res.diverged else "ok"
-    out["message"][row] = res.message if res.diverged else ""
+    _record_result(out, row, res, config, traj_times)
 
 
 # ---------------------------------------------------------------------------
@@ -332,6 +316,19 @@ def parts_folder(out):
     """
     return os.fspath(out) + ".parts"
 
+
+
+def _record_result(out, row, res, config, traj_times):
+    """Store one member's SimulationResult in row `row` of the chunk `out`."""
+    _store(out, row, member_record(res.t, res.q, res.qd, res.u,
+                                   res.controller_states, res.diverged,
+                                   config.last, traj_times))
+    out["diverged"][row] = res.diverged
+    out["diverged_time"][row] = (np.nan if res.diverged_time is None
+                                 else res.diverged_time)
+    out["nfev"][row] = res.nfev
+    out["status"][row] = "diverged" if res.diverged else "ok"
+    out["message"][row] = res.message if res.diverged else ""
 
 def _write_part(folder, fingerprint, rec):
     os.makedirs(folder, exist_ok=True)
