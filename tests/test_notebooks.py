@@ -96,6 +96,36 @@ def test_store_key_follows_the_package_code(nbstore, tmp_path, monkeypatch):
     assert nbstore.stored_path(lesson, tmp_path).name.startswith(lesson.stem + ".")
 
 
+def test_two_runs_at_once_execute_a_lesson_once(nbstore, tmp_path, monkeypatch):
+    # Two test workers (or a docs build beside a test run) asking for the
+    # same lesson: the second waits for the first's run and reads it back.
+    import threading
+    import time
+
+    import nbformat
+
+    lesson = tmp_path / "01-tiny.md"
+    lesson.write_text("# tiny\n", encoding="utf-8")
+    runs = []
+
+    def slow_execute(path):
+        runs.append(path)
+        time.sleep(0.5)      # the other thread asks meanwhile
+        return nbformat.v4.new_notebook()
+
+    monkeypatch.setattr(nbstore, "_execute", slow_execute)
+    store = tmp_path / "store"
+    got = []
+    threads = [threading.Thread(target=lambda: got.append(nbstore.executed(lesson, store)))
+               for _ in range(2)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert len(runs) == 1
+    assert len(got) == 2 and got[0] == got[1] and got[0].is_file()
+
+
 @pytest.mark.slow   # a kernel of its own: ~5 s idle, far more on a loaded machine
 def test_a_failing_lesson_is_reported_and_not_stored(nbstore, tmp_path):
     lesson = tmp_path / "99-broken.md"

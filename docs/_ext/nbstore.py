@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures
+import contextlib
 import hashlib
 import json
 import os
@@ -239,11 +240,34 @@ def executed(path, store=None, code_digest=None):
     """
     store = Path(store) if store else default_store()
     target = stored_path(path, store, code_digest)
-    if not target.is_file():
-        nb = _execute(path)
-        _write_atomic(nb, target)
-        _prune(store, path, target)
+    if target.is_file():
+        return target
+    # Two runs at once (the test workers, a docs build beside a test run)
+    # would otherwise both execute the lesson: the second waits for the
+    # first and then finds it stored.
+    with _lesson_lock(store, path):
+        if not target.is_file():
+            nb = _execute(path)
+            _write_atomic(nb, target)
+            _prune(store, path, target)
     return target
+
+
+@contextlib.contextmanager
+def _lesson_lock(store, path):
+    """Hold an exclusive lock on the lesson `path` in `store` (POSIX only)."""
+    try:
+        import fcntl
+    except ImportError:    # no flock (Windows): at worst a lesson runs twice
+        yield
+        return
+    store.mkdir(parents=True, exist_ok=True)
+    with open(store / f".{Path(path).stem}.lock", "a") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def execute_all(paths=None, store=None, jobs=2):
