@@ -474,12 +474,99 @@ def test_errata_quick_wording_uses_the_quick_horizons(quick_run):
     assert f"over {T:g} s" in eq20
 
 
+def _reference_module():
+    """tests/data/reproduce_reference.py (not a package: loaded by path)."""
+    import importlib.util
+    path = os.path.join(os.path.dirname(__file__), "data",
+                        "reproduce_reference.py")
+    spec = importlib.util.spec_from_file_location("reproduce_reference", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.fixture(scope="module")
 def large_d_run(tmp_path_factory):
+    """``reproduce --quick --disturbance 3 3`` on the block engine, in this
+    process: the settings of the pre-redesign reference
+    (tests/data/reproduce_reference.json), whose unrounded numbers and runs
+    are recorded on the way for the issue-11 comparison."""
+    ref = _reference_module()
     out = tmp_path_factory.mktemp("reproduce-large-d") / "out"
-    status = main(["reproduce", "--out", str(out), "--quick", "--no-progress",
-                   "--disturbance", "3", "3"])
-    return {"out": out, "status": status}
+    runs, returned = {}, []
+    task, api = run._task_simulate, run.reproduce
+
+    def recording(spec):
+        key, m, res = task(spec)
+        runs[key] = res
+        return key, m, res
+
+    def recording_reproduce(*args, **kwargs):
+        returned.append(api(*args, **kwargs))
+        return returned[-1]
+
+    s = ref.SETTINGS
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(run, "_task_simulate", recording)
+        mp.setattr(run, "reproduce", recording_reproduce)
+        status = main(["reproduce", "--out", str(out), "--quick", "--no-progress",
+                       "--disturbance", *(f"{v:g}" for v in s["disturbance"]),
+                       "--payload", f"{s['payload']:g}", "--jobs", "1",
+                       "--engine", s["engine"]])
+    assert s["quick"] and len(returned) == 1
+    return {"out": out, "status": status,
+            "numbers": ref.numbers(returned[0], runs)}
+
+
+def test_block_output_equals_the_pre_redesign_code(large_d_run):
+    """Issue 11: every number of the paper's three laws is unchanged by the
+    law-contract redesign, to 1e-9 (block engine; fast = block to 1e-8 is
+    tested in tests/test_fast.py and tests/test_laws.py).
+
+    The reference was made by the code before the redesign (commit
+    2447471^) with the same settings; see tests/data/reproduce_reference.py.
+    """
+    ref_mod = _reference_module()
+    path = os.path.join(os.path.dirname(__file__), "data",
+                        "reproduce_reference.json")
+    with open(path, encoding="utf-8") as fh:
+        ref = json.load(fh)
+    assert ref["settings"] == ref_mod.SETTINGS
+    assert ref["commit"].startswith("14868db")
+    new = large_d_run["numbers"]
+    # the reference is the whole evaluation, not an empty shell
+    assert [(r["controller"], r["scenario"]) for r in ref["rows"]] == \
+        [(c, sc) for c in mc.CONTROLLERS for sc in scenarios.SCENARIOS]
+    assert {f"{c}-paper" for c in mc.CONTROLLERS} <= set(ref["runs"])
+    assert len(ref["checks"]) >= 3 and len(ref["stability"]) == 3
+    assert {"eq14", "eq20", "eq7", "payload"} <= set(ref["errata"])
+    for key, traj in ref["runs"].items():
+        assert len(traj["t"]) >= 31 and len(traj["u"]) == 2, key
+    compared = {k: ref[k] for k in ("rows", "checks", "stability",
+                                    "errata", "runs")}
+    assert ref_mod.compare(compared, new) == []
+    # the redesign added the t_diverged column, and nothing else
+    assert ref_mod.added_keys(compared, new) == {"/rows[]/t_diverged"}
+    assert all(r["t_diverged"] is None for r in new["rows"])
+
+
+def test_reference_comparison_can_fail():
+    """The comparison reports a change just above 1e-9, not one below."""
+    ref_mod = _reference_module()
+    a = {"rows": [{"x": 2.0, "s": "stable", "n": None}], "e": [0.0, 1e-3]}
+    assert ref_mod.compare(a, json.loads(json.dumps(a))) == []
+    b = json.loads(json.dumps(a))
+    b["rows"][0]["x"] = 2.0 * (1 + 2e-9) + 1e-9
+    assert ref_mod.compare(a, b) == ["/rows[0]/x: 2.0 vs " f"{b['rows'][0]['x']!r}"]
+    b["rows"][0]["x"] = 2.0 * (1 + 0.4e-9)
+    assert ref_mod.compare(a, b) == []
+    for change in ({"s": "marginal"}, {"n": 0.0}):
+        c = json.loads(json.dumps(a))
+        c["rows"][0].update(change)
+        assert len(ref_mod.compare(a, c)) == 1
+    assert ref_mod.compare(a, {"rows": a["rows"], "e": [0.0]}) != []
+    assert ref_mod.compare(a, {"rows": a["rows"]}) == ["/e: missing from the "
+                                                       "new output"]
 
 
 def test_errata_large_disturbance_wording(large_d_run):
