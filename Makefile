@@ -41,12 +41,16 @@ warmup: setup-runtime
 reproduce: setup-runtime
 	$(BIN)/manipctl reproduce
 
+# The suite's files spread over one worker process a core (at most 4; each
+# file on one worker, the longest first: see tests/conftest.py).
+PARALLEL ?= -n auto --maxprocesses 4 --dist loadgroup --no-loadscope-reorder
+
 test: setup
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PARALLEL)
 
 # The quick part of the suite (no lesson executed, no docs build): < 3 min.
 test-fast: setup
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest $(PARALLEL) -m "not slow"
 
 docs: setup
 	PYTHON=$(BIN)/python bash docs/build.sh

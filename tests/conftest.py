@@ -64,3 +64,41 @@ def executed_notebooks(nbstore):
     """
     jobs = int(os.environ.get("MANIPCTL_NB_JOBS", "2"))
     return nbstore.execute_all(nbstore.lessons(), jobs=jobs)
+
+
+# ---------------------------------------------------------------------------
+# Parallel runs (pytest-xdist, `make test`): whole files to one worker
+# ---------------------------------------------------------------------------
+
+#: Files whose tests share the executed lessons (the nbstore): one worker runs
+#: them all, so the other never waits for a lesson being executed.
+LESSON_FILES = ("test_docs.py", "test_notebooks.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Group the tests by file for ``--dist loadgroup``, the longest first.
+
+    A file's module fixtures (a ``reproduce`` run, a docs build) run once,
+    in one worker.  With ``--no-loadscope-reorder`` the workers take the
+    groups in this order: the lessons first (the longest chain: ten lessons,
+    then the site), then the files with the most slow tests, so that the
+    workers finish together instead of one waiting on a late long file.
+    """
+    if getattr(config.option, "dist", "no") != "loadgroup":
+        return
+    groups = {}
+    for item in items:
+        name = item.path.name
+        groups.setdefault("lessons" if name in LESSON_FILES else name, []).append(item)
+
+    def weight(entry):
+        name, members = entry
+        slow = sum(m.get_closest_marker("slow") is not None for m in members)
+        return (name != "lessons", -slow)
+
+    ordered = []
+    for name, members in sorted(groups.items(), key=weight):   # stable
+        for item in members:
+            item.add_marker(pytest.mark.xdist_group(name))
+        ordered.extend(members)
+    items[:] = ordered

@@ -182,6 +182,7 @@ def test_sweep_any_registered_law_by_its_gain_names():
                     progress=False)
 
 
+@pytest.mark.slow   # compiled in memory on every run: no disk cache for it
 def test_sweep_an_unregistered_user_law():
     @mc.control_law(name="sweep-user-pd", gains={"kp": 80.0, "kd": 18.0})
     def user_pd(t, q, dq, qd, dqd, ddqd, xc, k, arm):

@@ -45,7 +45,7 @@ def test_help_imports_nothing_heavy(command):
         "    pass\n"
         f"print([m for m in {HEAVY!r} if m in sys.modules])\n")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True,
-                       text=True, timeout=120)
+                       text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     assert p.stdout.strip().splitlines()[-1] == "[]", p.stdout[-300:]
 
@@ -57,7 +57,7 @@ def test_import_manipctl_is_light_and_names_still_work():
             "law = mc.get_law('lyapunov')\n"
             "print(light, law.has_linear_model, callable(mc.simulate))\n")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True,
-                       text=True, timeout=120)
+                       text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     assert p.stdout.split() == ["[]", "True", "True"]
 

@@ -28,7 +28,7 @@ pytest.importorskip("distributed")
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 # generous: the machine may be shared and the workers import numba
-READY_S = 240
+READY_S = 900
 
 
 def _stop(proc):
@@ -140,7 +140,7 @@ def test_ctrl_c_then_rerun_resumes(tmp_path):
             assert time.monotonic() < deadline, "no chunk finished"
             time.sleep(0.1)
         proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=120)
+        _, err = proc.communicate(timeout=600)
     finally:
         _stop(proc)
     done = list(parts.glob("*.npz"))
