@@ -161,3 +161,95 @@ def test_student_version_drops_every_solution(tmp_path):
         assert not any("solution" in c.metadata.get("tags", []) for c in student.cells)
         assert sum("exercise" in c.metadata.get("tags", []) for c in student.cells) == n_solutions
         assert len(student.cells) == len(teacher.cells)
+
+
+# ---------------------------------------------------------------------------
+# The student edition runs up to each exercise
+# ---------------------------------------------------------------------------
+
+def _strip_magics(source):
+    """`source` with IPython's ``%``/``!`` lines blanked (plain Python)."""
+    return "\n".join("" if line.lstrip().startswith(("%", "!")) else line
+                     for line in source.splitlines())
+
+
+def _bound_and_used(source):
+    """Names a cell binds and names it reads (any scope of the cell)."""
+    import ast
+
+    tree = ast.parse(_strip_magics(source))
+    bound, used = set(), set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Name):
+            (used if isinstance(node.ctx, ast.Load) else bound).add(node.id)
+        elif isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            bound.add(node.name)
+        elif isinstance(node, ast.arg):
+            bound.add(node.arg)
+        elif isinstance(node, ast.alias):
+            bound.add((node.asname or node.name).split(".")[0])
+        elif isinstance(node, ast.ExceptHandler) and node.name:
+            bound.add(node.name)
+    return bound, used - bound
+
+
+def names_only_solutions_give(nb, tag="solution"):
+    """Cells of the student edition that would fail before a later exercise.
+
+    The student edition is the teacher's notebook with every ``solution``
+    cell blanked.  A cell before the last exercise that reads a name which
+    only an earlier solution binds would raise ``NameError`` there: the
+    student could not run the lesson up to the next exercise.  (Cells after
+    the last exercise may use the student's answers.)
+
+    Returns
+    -------
+    list of (int, set of str)
+        Cell index and the names it lacks in the student edition.
+    """
+    cells = nb.cells
+    exercises = [i for i, c in enumerate(cells)
+                 if c.cell_type == "code" and tag in c.metadata.get("tags", [])]
+    if not exercises:
+        return []
+    given, from_solutions, missing = set(), set(), []
+    for i, cell in enumerate(cells[:exercises[-1]]):
+        if cell.cell_type != "code":
+            continue
+        bound, used = _bound_and_used(cell.source)
+        if tag in cell.metadata.get("tags", []):
+            from_solutions |= bound - given
+            continue
+        lacking = (used & from_solutions) - given
+        if lacking:
+            missing.append((i, lacking))
+        given |= bound
+        from_solutions -= bound
+    return missing
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
+def test_student_edition_runs_up_to_each_exercise(path):
+    # With the teacher's run (test_notebook_executes) this is the student
+    # edition's run: its cells are the teacher's, solutions blanked
+    # (test_student_version_drops_every_solution), so a cell before an
+    # exercise can only fail there by needing a solution's names.
+    assert names_only_solutions_give(jupytext.read(path)) == []
+
+
+def test_student_edition_check_sees_a_cell_that_needs_a_solution():
+    import nbformat
+
+    v4 = nbformat.v4
+    nb = v4.new_notebook(cells=[
+        v4.new_code_cell("import numpy as np\nx = np.ones(2)"),
+        v4.new_code_cell("law = make_law(x)", metadata={"tags": ["solution"]}),
+        v4.new_code_cell("%matplotlib inline\ny = [law(v) for v in x]"),
+        v4.new_code_cell("def f(a):\n    return a + x\nz = f(1)"),
+        v4.new_code_cell("answer = 1", metadata={"tags": ["solution"]}),
+        v4.new_code_cell("print(answer)"),       # after the last exercise
+    ])
+    assert names_only_solutions_give(nb) == [(2, {"law"})]
+    # a name the lesson itself binds again is not the solution's any more
+    nb.cells.insert(2, v4.new_code_cell("law = abs"))
+    assert names_only_solutions_give(nb) == []
