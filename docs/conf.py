@@ -47,7 +47,10 @@ ONLINE = os.environ.get("MANIPCTL_DOCS_ONLINE", "") == "1"
 
 
 def _repository():
-    """The repository URL from pyproject's ``[project.urls]``, if it names one."""
+    """The repository URL from pyproject's ``[project.urls]``, or None.
+
+    Never a guessed address: without one the site shows no repository link.
+    """
     text = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     urls = re.search(r"^\[project\.urls\]\s*$(.*?)(?=^\[|\Z)", text, re.M | re.S)
     if urls:
@@ -55,7 +58,7 @@ def _repository():
             m = re.search(rf'^\s*"?{key}"?\s*=\s*"([^"]+)"', urls.group(1), re.M | re.I)
             if m:
                 return m.group(1)
-    return "https://github.com/manipctl/manipctl"
+    return None
 
 
 REPOSITORY = _repository()
@@ -144,8 +147,9 @@ html_theme_options = {
     "header_links_before_dropdown": 7,   # the errata in the bar, not under "More"
     "logo": {"text": "manipctl", "alt_text": "manipctl"},
     # An icon link, not a fetched badge: nothing on a page loads from the net.
-    "icon_links": [{"name": "Source repository", "url": REPOSITORY,
-                    "icon": "fa-brands fa-github", "type": "fontawesome"}],
+    "icon_links": ([{"name": "Source repository", "url": REPOSITORY,
+                     "icon": "fa-brands fa-github", "type": "fontawesome"}]
+                   if REPOSITORY else []),
     "footer_start": ["copyright"],
     "footer_end": ["sphinx-version"],
     "secondary_sidebar_items": ["page-toc"],

@@ -40,12 +40,27 @@ CHROMIUM_ARGS = ["--no-sandbox", "--disable-background-networking",
                  "--disable-sync", "--no-first-run"]
 LESSONS = sorted((ROOT / "notebooks").glob("[0-9][0-9]-*.md"))
 
+
+def _repository_url():
+    """``[project.urls]`` Repository/Source/Homepage of pyproject, or None."""
+    try:
+        import tomllib
+    except ModuleNotFoundError:      # Python 3.10
+        import tomli as tomllib
+    urls = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8")).get(
+        "project", {}).get("urls", {})
+    by_key = {k.lower(): v for k, v in urls.items()}
+    return next((by_key[k] for k in ("repository", "source", "homepage") if k in by_key), None)
+
+
+REPOSITORY_URL = _repository_url()
+
 pytest.importorskip("sphinx")
 pytest.importorskip("myst_nb")
 
 # Everything that reads the built site is marked slow: the site fixture
 # builds it (minutes of Sphinx, plus the lessons when they are not in the
-# store).  The suite's 300 s per-test timeout would count that build against
+# store).  The suite's per-test timeout would count that build against
 # whichever test comes first; a loaded machine is slow, not wrong, so the
 # bound here is only a backstop against a build that never ends.
 pytestmark = pytest.mark.timeout(3600)
@@ -146,8 +161,13 @@ def test_landing_page_cards_logo_and_repository(site):
         text = _html(site, page)
         assert re.search(r'<img[^>]+src="[^"]*_static/logo\.svg"', text), page
         assert re.search(r'<link[^>]+rel="icon"[^>]+href="[^"]*favicon\.svg"', text), page
-        assert re.search(r'<a[^>]+href="https?://[^"]+"[^>]*(title|aria-label)="Source repository"',
-                         text), page
+        # the address pyproject's [project.urls] names, never a made-up one
+        link = re.search(r'<a[^>]+href="(https?://[^"]+)"[^>]*(title|aria-label)="Source repository"',
+                         text)
+        if REPOSITORY_URL:
+            assert link and link.group(1) == REPOSITORY_URL, page
+        else:
+            assert link is None and "github.com/manipctl" not in text, page
     assert (site / "_static" / "logo.svg").is_file()
 
 
