@@ -100,6 +100,38 @@ def best_of(fn, repeats):
     return best, result
 
 
+def loop_time(controller, gains, repeats, **kw):
+    """Minimum time of the fast engine's compiled loop alone for one run.
+
+    Parameters
+    ----------
+    controller : str or ControlLaw
+        Controller name or law.
+    gains : dict or None
+        Gain overrides.
+    repeats : int
+        Number of timed calls.
+    **kw
+        Scenario settings (``rtol``, ``atol``, ``t_final``, ...).
+
+    Returns
+    -------
+    float
+        Seconds.
+    """
+    sc = mc.make_scenario(controller, gains, **kw)
+    layout = mc.sim.fast.Layout(sc)
+    module = mc.sim.fast.compile_law(sc)
+
+    def kernel_only():
+        mc.sim.fast.solve_packed(
+            module, sc.sampled, layout.pack(sc), layout.L, sc.x0,
+            sc.t_final, sc.sample_time, sc.t_eval, sc.rtol, sc.atol,
+            sc.state_bound, sc.max_rhs_evals, sc.max_wall_time)
+
+    return best_of(kernel_only, repeats)[0]
+
+
 def run_naive(controller, gains, rtol, atol):
     """The same loop through python-control's generic interconnect.
 
@@ -200,6 +232,7 @@ def main(argv=None):
     ok = True
     headline = None
     fast_ratios = []
+    loops = []
     for label, controller, gains, code, sweep_gain, limit in cases:
         sweep_gains = dict(gains or {})
         lo, hi = SWEEP_RANGES[sweep_gain]
@@ -237,6 +270,8 @@ def main(argv=None):
                   f"{tper / tb:8.5f}   {dxb:8.1e} {dxf:8.1e} {dxs:8.1e}")
             if tname == "tight":
                 fast_ratios.append((label, tf / tb, limit))
+                loops.append((label, tf, loop_time(
+                    controller, gains, rep_fast, rtol=rtol, atol=atol)))
             if controller == "inverse-dynamics" and tname == "tight":
                 headline = (tb, tk, tf, tper)
 
@@ -247,28 +282,19 @@ def main(argv=None):
         tf, rf = best_of(lambda: mc.simulate("discontinuous", t_final=10.0,
                                              engine="fast"), 5)
         dx = np.max(np.abs(states(rb) - states(rf)))
+        tloop = loop_time("discontinuous", None, 5, t_final=10.0)
         print(f"{'(c) eps=0 sampled 1ms':22s} {'tight':14s} "
               f"{'block ' + format(1e3 * tk, '.0f') + ' ms':>17s}  "
-              f"fast {1e3 * tf:.1f} ms = block/{tk / tf:.0f}   "
-              f"dx {dx:.1e}")
+              f"fast {1e3 * tf:.1f} ms (loop {1e3 * tloop:.1f} ms) = "
+              f"block/{tk / tf:.0f}   dx {dx:.1e}")
 
     tb, tk, tf, tper = headline
-    # where the fast run's time goes: the compiled loop vs the Python around
+    # where each fast run's time goes: the compiled loop vs the Python around
     # it (validation, packing, the result object)
-    sc = mc.make_scenario()
-    layout = mc.sim.fast.Layout(sc)
-    module = mc.sim.fast.compile_law(sc)
-
-    def kernel_only():
-        mc.sim.fast.solve_packed(
-            module, False, layout.pack(sc), layout.L, sc.x0, sc.t_final,
-            sc.sample_time, sc.t_eval, sc.rtol, sc.atol, sc.state_bound,
-            sc.max_rhs_evals, sc.max_wall_time)
-
-    tkern, _ = best_of(kernel_only, rep_fast)
     print()
-    print(f"fast (a): {1e3 * tf:.3f} ms = compiled loop {1e3 * tkern:.3f} ms "
-          f"+ Python {1e3 * (tf - tkern):.3f} ms")
+    for label, tfl, tloop in loops:
+        print(f"fast {label}: {1e3 * tfl:.3f} ms = compiled loop "
+              f"{1e3 * tloop:.3f} ms + Python {1e3 * (tfl - tloop):.3f} ms")
     if args.planar:
         from planar_bench import fast_table, generation_times
         gen = generation_times(6)

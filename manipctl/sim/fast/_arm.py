@@ -2,16 +2,20 @@
 
 A control law calls ``arm.mass(q)``, ``arm.coriolis(q, dq)``,
 ``arm.gravity(q)``, ``arm.acceleration(q, dq, f)`` and reads ``arm.n``.  In
-the fast engine ``arm`` is a numba *structref* holding the arm's constants
-(:meth:`ArmParams.constants`) and its joint count; its methods are compiled
+the fast engine ``arm`` of the 2-link arm is a named tuple of the arm's
+constants (:meth:`ArmParams.constants`) and its joint count (passed by value:
+no reference counting in the inner loop); a planar arm's is a numba
+*structref*.  Their methods are compiled
 from the very scalar kernels of :mod:`manipctl.model.two_link` (registered
 with ``numba.extending.register_jitable``: one source of the dynamics).  A
-structref type defined in an importable module caches on disk.
+type defined in an importable module caches on disk.
 
 Without numba the same method bodies run as a plain Python class.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -91,13 +95,44 @@ _METHODS = {"mass": _mass, "coriolis": _coriolis, "gravity": _gravity,
             "acceleration_into": _acceleration_into}
 
 
+class TwoLinkArm(NamedTuple):
+    """The 2-link arm as compiled code sees it: constants ``k``, joints ``n``.
+
+    A named tuple, passed by value: numba counts no references for it or
+    for its constants (a numba structref holding an array, the earlier
+    form, cost two atomic reference counts per method call and argument
+    passed, more than the 2 x 2 arithmetic of the methods).  Its methods
+    ``mass``, ``coriolis``, ``gravity``, ``computed_torque``,
+    ``acceleration`` and ``acceleration_into`` run the scalar kernels of
+    :mod:`manipctl.model.two_link` (compiled: registered on the named tuple
+    types for this class only; plain Python without numba).
+
+    Parameters
+    ----------
+    k : tuple of float or ndarray
+        The lumped constants (:meth:`ArmParams.constants`).
+    n : int
+        Number of joints (2).
+    """
+
+    k: tuple
+    n: int
+
+    mass = _mass
+    coriolis = _coriolis
+    gravity = _gravity
+    computed_torque = _computed_torque
+    acceleration = _acceleration
+    acceleration_into = _acceleration_into
+
+
 if HAVE_NUMBA:
     from numba.core import types
     from numba.experimental import structref
     from numba.extending import overload_method, register_jitable
 
     for _f in KERNELS:
-        register_jitable(inline="always")(_f)
+        register_jitable(_f)
         _JITABLE.add(_f)
 
     def _small_products():
@@ -166,62 +201,33 @@ if HAVE_NUMBA:
 
     _small_products()
 
-    @structref.register
-    class TwoLinkArmType(types.StructRef):
-        """numba type of :class:`TwoLinkArm` (fields ``k``, ``n``)."""
-
-        def preprocess_fields(self, fields):
-            return tuple((name, types.unliteral(typ)) for name, typ in fields)
-
-    class TwoLinkArm(structref.StructRefProxy):
-        """The 2-link arm as a numba object: constants ``k`` and joints ``n``.
-
-        Parameters
-        ----------
-        k : ndarray
-            The lumped constants (:meth:`ArmParams.constants`).
-        n : int
-            Number of joints (2).
-        """
-
-        def __new__(cls, k, n):
-            return structref.StructRefProxy.__new__(cls, k, n)
-
-    structref.define_proxy(TwoLinkArm, TwoLinkArmType, ["k", "n"])
-
-    def _typer(fn):
+    def _typer(fn, cls=None):
         # an overload typer with the parameters of `fn`, returning `fn`
+        # (only for instances of `cls`, if given: named tuples share one
+        # numba type class)
         import inspect
-        params = ", ".join(inspect.signature(fn).parameters)
-        ns = {"_fn": fn}
-        exec(f"def typer({params}):\n    return _fn\n", ns)  # noqa: S102
+        names = list(inspect.signature(fn).parameters)
+        params = ", ".join(names)
+        ns = {"_fn": fn, "_cls": cls}
+        guard = "" if cls is None else (
+            f"    if getattr({names[0]}, 'instance_class', None) is not _cls:"
+            "\n        return None\n")
+        exec(f"def typer({params}):\n{guard}    return _fn\n",  # noqa: S102
+             ns)
         return ns["typer"]
 
     for _name, _fn in _METHODS.items():
-        overload_method(TwoLinkArmType, _name, inline="always")(
-            _typer(_fn))
-else:  # pragma: no cover - without numba
-    class TwoLinkArm:
-        """The 2-link arm from its constants (pure-Python fallback).
+        for _tuple_type in (types.NamedTuple, types.NamedUniTuple):
+            overload_method(_tuple_type, _name)(_typer(_fn, TwoLinkArm))
 
-        Parameters
-        ----------
-        k : ndarray
-            The lumped constants.
-        n : int
-            Number of joints (2).
-        """
 
-        def __init__(self, k, n):
-            self.k = k
-            self.n = n
+def _make_two_link(P, o, m, n):
+    # the 5 lumped constants as a tuple of floats (see TwoLinkArm)
+    return TwoLinkArm((P[o], P[o + 1], P[o + 2], P[o + 3], P[o + 4]), n)
 
-        mass = _mass
-        coriolis = _coriolis
-        gravity = _gravity
-        computed_torque = _computed_torque
-        acceleration = _acceleration
-        acceleration_into = _acceleration_into
+
+if HAVE_NUMBA:
+    register_jitable(_make_two_link)
 
 
 # -- the planar n-link arm: methods on the generated kernels -----------------
@@ -338,7 +344,7 @@ def planar_class(n):
         globals()[name] = cls
         structref.define_proxy(cls, typ, ["k", "n"])
         for mname, fn in methods.items():
-            overload_method(typ, mname, inline="always")(_typer(fn))
+            overload_method(typ, mname)(_typer(fn))
     else:  # pragma: no cover - without numba
         def __init__(self, k, n):
             self.k = k
@@ -413,6 +419,39 @@ def kind_class(kind):
     if kind == "two_link":
         return TwoLinkArm
     return planar_class(int(kind[len("planar"):]))
+
+
+_MAKERS = {}
+
+
+def kind_maker(kind):
+    """How compiled code builds the arm of a kind from the packed row.
+
+    Parameters
+    ----------
+    kind : str
+        ``'two_link'`` or ``'planar<n>'``.
+
+    Returns
+    -------
+    callable
+        ``make(P, offset, m, n)``: the arm of the ``m`` constants
+        ``P[offset:offset + m]`` and ``n`` joints (registered with numba,
+        so compiled callers call it).
+    """
+    if kind == "two_link":
+        return _make_two_link
+    make = _MAKERS.get(kind)
+    if make is None:
+        cls = kind_class(kind)
+
+        def make(P, o, m, n):
+            return cls(P[o:o + m].copy(), n)
+
+        if HAVE_NUMBA:
+            register_jitable(make)
+        _MAKERS[kind] = make
+    return make
 
 
 def kind_sources(kind):

@@ -187,10 +187,10 @@ def _source(law, where, kinds=DEFAULT_KINDS):
         "import numpy as np",
         "from manipctl.sim.fast._kernels import (A, B, C, E, EPS, MAX_FACTOR,"
         " MIN_FACTOR, PD, SAFETY, bound_gap, dense, jit, prange, reference,"
-        " no_rate, rms)",
-        "from manipctl.sim.fast._arm import kind_class as _kind_class",
-        f"_Model = _kind_class({kinds[0]!r})",
-        f"_Plant = _kind_class({kinds[1]!r})",
+        " no_rate, rms, unowned)",
+        "from manipctl.sim.fast._arm import kind_maker as _kind_maker",
+        f"_make_model = _kind_maker({kinds[0]!r})",
+        f"_make_plant = _kind_maker({kinds[1]!r})",
         f"_CAN_HOLD = {can_hold(law)!r}",
     ]
     if where is not None:
@@ -220,7 +220,7 @@ def _source(law, where, kinds=DEFAULT_KINDS):
         "_Gains = type(_law.gains_tuple(_law.default_gains))",
         "",
         "",
-        "@_jit(inline=True)",
+        "@_jit()",
         "def _gains(P):",
         f"    return _Gains({fields})",
         "",
@@ -237,7 +237,7 @@ def _make_jitable(helpers):
     from numba.extending import register_jitable
     for fn in helpers:
         if fn not in _JITABLE:
-            register_jitable(inline="always")(fn)
+            register_jitable(fn)
             _JITABLE.add(fn)
 
 

@@ -55,6 +55,42 @@ def jit(cache=True, parallel=False, nogil=False, inline=False):
     return deco
 
 
+def _unowned_python(a):
+    return a
+
+
+if HAVE_NUMBA:
+    from numba.core import types as _types
+    from numba.extending import intrinsic as _intrinsic
+
+    @_intrinsic
+    def unowned(typingctx, arr):
+        """`arr` as an array that owns no reference (null meminfo).
+
+        numba counts references of every array it binds to a variable or
+        passes on, an atomic increment and decrement on the array's memory
+        record each time; in the integrator's inner loop, on a 2-joint arm,
+        that cost more than the arithmetic.  An array without a memory
+        record skips the counting (a null check).  Only for arrays whose
+        owner outlives every use of the result (the arguments of the call
+        that makes it, buffers of an enclosing call).
+        """
+        if not isinstance(arr, _types.Array):
+            return None
+
+        def codegen(context, builder, signature, args):
+            src = context.make_array(arr)(context, builder, value=args[0])
+            dst = context.make_array(arr)(context, builder)
+            context.populate_array(dst, data=src.data, shape=src.shape,
+                                   strides=src.strides, itemsize=src.itemsize,
+                                   meminfo=None)
+            return dst._getvalue()
+
+        return arr(arr), codegen
+else:  # pragma: no cover
+    unowned = _unowned_python
+
+
 # Reference codes (references are physics, not laws: a closed set of classes
 # with numeric parameters).
 REF_SINUSOID, REF_SETPOINT, REF_QUINTIC = 0, 1, 2
@@ -70,7 +106,7 @@ if HAVE_NUMBA:  # the model's formulas, compiled where they are called
         _register_jitable(inline="always")(_f)
 
 
-@jit(cache=False, inline=True)
+@jit(cache=False)
 def reference(rk, P, r0, n, t, qd, dqd, ddqd):
     """Reference, velocity and acceleration at `t` into `qd`, `dqd`, `ddqd`.
 
@@ -132,7 +168,7 @@ SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 EPS = float(np.finfo(float).eps)
 
 
-@jit(inline=True)
+@jit()
 def rms(v, n):
     """RMS of ``v[:n]``."""
     s = 0.0
@@ -141,7 +177,7 @@ def rms(v, n):
     return math.sqrt(s / n)
 
 
-@jit(inline=True)
+@jit()
 def bound_gap(bound, y, na):
     """The state-bound event ``bound - max|y[:na]|`` (the arm's states only)."""
     m = 0.0
@@ -152,7 +188,7 @@ def bound_gap(bound, y, na):
     return bound - m
 
 
-@jit(inline=True)
+@jit()
 def dense(t, t_old, h, y_old, Q, n, out):
     """SciPy's quartic RK45 interpolant at `t` into `out`."""
     x = (t - t_old) / h
@@ -165,7 +201,7 @@ def dense(t, t_old, h, y_old, Q, n, out):
                                  + Q[i, 3] * p4)
 
 
-@jit(cache=False, inline=True)
+@jit(cache=False)
 def no_rate(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """The rate function of a law without states: nothing."""
     return np.empty(0)

@@ -6,8 +6,8 @@
 #   _jit                 numba.njit with the engine's options (cache on or off)
 #   law_torque, law_rate the law's own functions, compiled by numba
 #   _gains(P)            the law's gains named tuple from the packed row P
-#   _Model, _Plant       the numba objects of the controller's model and of
-#                        the true arm (see _arm.py)
+#   _make_model,         build the controller's model and the true arm from
+#   _make_plant          the packed row (see _arm.kind_maker)
 #   _CAN_HOLD            whether the law can be sampled (else the
 #                        zero-order-hold loop is not compiled at all)
 #
@@ -24,41 +24,60 @@
 # the offsets in P of the model's constants, the true arm's constants, the
 # disturbance, the held torque and disturbance of the sampled loop, the
 # reference parameters, and the true arm's number of constants.
+#
+# The law's argument buffers are separate 1-D arrays (see _buffers), passed
+# down as plain arguments: a row view of one 2-D array (W[3]) made inside
+# the loop costs a reference count increment and decrement on every use,
+# which on a 2-joint arm was more than the law's own arithmetic.
 
 
 @_jit()
 def _setup(P, L):
     """The controller's model, the true arm and the gains of one run."""
     n = L[0]
-    model = _Model(P[L[5]:L[5] + L[2]].copy(), n)
-    plant = _Plant(P[L[6]:L[6] + L[11]].copy(), n)
+    model = _make_model(P, L[5], L[2], n)
+    plant = _make_plant(P, L[6], L[11], n)
     return model, plant, _gains(P)
 
 
-@_jit(inline=True)
-def _law(P, L, model, k, t, y, W, XC, with_rate, out):
-    """The law at (t, y): torque into W[5]; with_rate, d xc/dt into out."""
+@_jit()
+def _lend(W):
+    """The buffers `W` as arrays that count no references (see unowned)."""
+    return (unowned(W[0]), unowned(W[1]), unowned(W[2]), unowned(W[3]),
+            unowned(W[4]), unowned(W[5]), unowned(W[6]), unowned(W[7]),
+            unowned(W[8]))
+
+
+@_jit()
+def _buffers(nj, nx):
+    """The law's argument buffers ``(qd, dqd, ddqd, q, dq, tau, f, accel, xc)``.
+
+    ``f`` is the total torque on the true arm, ``accel`` its acceleration.
+    """
+    return (np.zeros(nj), np.zeros(nj), np.zeros(nj), np.zeros(nj),
+            np.zeros(nj), np.zeros(nj), np.zeros(nj), np.zeros(nj),
+            np.zeros(nx))
+
+
+@_jit()
+def _law(P, L, model, k, t, y, qd, dqd, ddqd, q, dq, tau, xc, with_rate,
+         out, row):
+    """The law at (t, y): torque into tau; with_rate, d xc/dt into out[row]."""
     n = L[0]
     nx = L[1]
-    qd = W[0]
-    dqd = W[1]
-    ddqd = W[2]
-    q = W[3]
-    dq = W[4]
-    tau = W[5]
     reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
     for i in range(n):
         q[i] = y[i]
         dq[i] = y[n + i]
     for i in range(nx):
-        XC[i] = y[2 * n + i]
-    u = law_torque(t, q, dq, qd, dqd, ddqd, XC, k, model)
+        xc[i] = y[2 * n + i]
+    u = law_torque(t, q, dq, qd, dqd, ddqd, xc, k, model)
     for i in range(n):
         tau[i] = u[i]
     if with_rate and nx > 0:
-        r = law_rate(t, q, dq, qd, dqd, ddqd, XC, k, model)
+        r = law_rate(t, q, dq, qd, dqd, ddqd, xc, k, model)
         for i in range(nx):
-            out[2 * n + i] = r[i]
+            out[row, 2 * n + i] = r[i]
 
 
 @_jit()
@@ -91,38 +110,45 @@ def _probe(P, L, t, y, tau, dx):
     return nu, nr
 
 
-@_jit(inline=True)
-def _rhs(P, L, model, plant, k, held, t, y, W, XC, out):
-    """Closed-loop right-hand side (arm, then controller states) into out."""
+@_jit()
+def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
+         accel, xc, out, row):
+    """Closed-loop right-hand side (arm, then controller states) into out[row]."""
     n = L[0]
-    f = W[6]
     if held:  # sampled: torque and disturbance held
         for i in range(n):
-            W[3, i] = y[i]
-            W[4, i] = y[n + i]
+            q[i] = y[i]
+            dq[i] = y[n + i]
             f[i] = P[L[8] + i] + P[L[9] + i]
     else:
-        _law(P, L, model, k, t, y, W, XC, True, out)
+        _law(P, L, model, k, t, y, qd, dqd, ddqd, q, dq, tau, xc, True, out,
+             row)
         d0 = L[7]
         if L[4] == 1:  # acceleration mode: d = D(q) delta, true arm's D
-            D = plant.mass(W[3])
+            D = plant.mass(q)
             for i in range(n):
                 s = 0.0
                 for j in range(n):
                     s += D[i, j] * P[d0 + j]
-                f[i] = W[5, i] + s
+                f[i] = tau[i] + s
         else:
             for i in range(n):
-                f[i] = W[5, i] + P[d0 + i]
+                f[i] = tau[i] + P[d0 + i]
+    plant.acceleration_into(q, dq, f, accel)
     for i in range(n):
-        out[i] = y[n + i]
-    plant.acceleration_into(W[3], W[4], f, out[n:2 * n])
+        out[row, i] = y[n + i]
+        out[row, n + i] = accel[i]
 
 
 @_jit()
 def _initial_step(P, L, model, plant, k, held, t0, y0, f0, t_bound, rtol,
-                  atol, n, tmp, f1, W, XC):
-    """``scipy.integrate._ivp.common.select_initial_step`` (order 4)."""
+                  atol, n, tmp, work, row, W):
+    """``scipy.integrate._ivp.common.select_initial_step`` (order 4).
+
+    ``work[row]`` is scratch (the derivative at the trial step).
+    """
+    qd, dqd, ddqd, q, dq, tau, fj, accel, xc = W
+    f1 = work[row]
     interval = abs(t_bound - t0)
     if interval == 0.0:
         return 0.0
@@ -139,7 +165,8 @@ def _initial_step(P, L, model, plant, k, held, t0, y0, f0, t_bound, rtol,
     h0 = min(h0, interval)
     for i in range(n):
         tmp[i] = y0[i] + h0 * f0[i]
-    _rhs(P, L, model, plant, k, held, t0 + h0, tmp, W, XC, f1)
+    _rhs(P, L, model, plant, k, held, t0 + h0, tmp, qd, dqd, ddqd, q, dq,
+         tau, fj, accel, xc, work, row)
     for i in range(n):
         tmp[i] = (f1[i] - f0[i]) / (atol + abs(y0[i]) * rtol)
     d2 = rms(tmp, n) / h0
@@ -153,7 +180,7 @@ def _initial_step(P, L, model, plant, k, held, t0, y0, f0, t_bound, rtol,
 @_jit()
 def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
                rtol, atol, bound, max_evals, nfev, max_steps, st, work, Q, W,
-               XC, end_dense):
+               end_dense):
     """RK45 from (t0, y) to t1 (or the state bound), like ``solve_ivp``.
 
     Fills ``X[:, j]`` for the output times ``t_out[j0:j1]`` (all in
@@ -164,20 +191,33 @@ def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
     `end_dense` the final state is the last step's interpolant at `t1`, as
     ``solve_ivp`` returns it when `t1` is an output time.  ``work`` holds
     11 rows of scratch (stages, f, ...), ``Q`` (n, 4) the interpolant, ``W``
-    and ``XC`` the law's argument buffers.  Only the arm's 2 L[0] states are
+    the law's argument buffers (:func:`_buffers`).  Only the arm's 2 L[0] states are
     bounded.  Returns RUNNING (call again), DONE, DIVERGED, FAIL_STEP or
     FAIL_EVALS.
     """
     na = min(n, 2 * L[0])
+    # the loop's arrays count no references (see unowned): the caller owns
+    # them for the whole call
+    P = unowned(P)
+    L = unowned(L)
+    y = unowned(y)
+    t_out = unowned(t_out)
+    X = unowned(X)
+    st = unowned(st)
+    work = unowned(work)
+    Q = unowned(Q)
+    W = _lend(W)
+    qd, dqd, ddqd, q, dq, tau, fj, accel, xc = W
     K = work[0:7]
     f = work[7]
     y_new = work[8]
     tmp = work[9]
     y_old = work[10]
     if st[7] == 0.0:  # initialise: f0, initial step, event value
-        _rhs(P, L, model, plant, k, held, t0, y, W, XC, f)
+        _rhs(P, L, model, plant, k, held, t0, y, qd, dqd, ddqd, q, dq, tau,
+             fj, accel, xc, work, 7)
         h_abs = _initial_step(P, L, model, plant, k, held, t0, y, f, t1,
-                              rtol, atol, n, tmp, y_new, W, XC)
+                              rtol, atol, n, tmp, work, 8, W)
         nfev += 2
         st[0] = t0
         st[1] = h_abs
@@ -242,7 +282,9 @@ def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
                         y_new[i] = y[i] + h * acc
                     ts = t + h
                     arg = y_new
-                _rhs(P, L, model, plant, k, held, ts, arg, W, XC, K[s])
+                # into work[s] = K[s] (a row index, not a view: see above)
+                _rhs(P, L, model, plant, k, held, ts, arg, qd, dqd, ddqd, q,
+                     dq, tau, fj, accel, xc, work, s)
             nfev += 6
             for i in range(n):
                 acc = 0.0
@@ -337,42 +379,57 @@ def _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
     """
     model, plant, k = _setup(P, L)
     n = y.size
-    nj = L[0]
-    W = np.zeros((7, nj))
-    XC = np.zeros(L[1])
+    W = _buffers(L[0], L[1])
     status = _integrate(P, L, model, plant, k, False, 0.0, t_final, y, n,
                         t_out, 0, t_out.size, X, rtol, atol, bound,
                         max_evals, int(st[6]), max_steps, st, work, Q, W,
-                        XC, False)
+                        False)
     if status == 1 or status == 2:
-        ncol = int(st[4])
         if status == 2:
+            ncol = int(st[4])
             for i in range(n):
                 X[i, ncol] = y[i]
-            ncol += 1
-            st[4] = ncol
-        col = work[9]
-        for j in range(ncol):
-            tj = t_out[j] if j < t_out.size and (status == 1 or j < ncol - 1) \
-                else st[3]
-            for i in range(n):
-                col[i] = X[i, j]
-            _law(P, L, model, k, tj, col, W, XC, False, col)
-            for i in range(nj):
-                U[i, j] = W[5, i]
-                R[i, j] = W[0, i]
-                R[nj + i, j] = W[1, i]
+            st[4] = ncol + 1
+        _output_columns(P, L, model, k, status, st, t_out, X, U, R, work, W)
     return status
 
 
-@_jit(inline=True)
-def _held_column(P, L, nj, t, j, U, R, W):
+@_jit()
+def _output_columns(P, L, model, k, status, st, t_out, X, U, R, work, W):
+    """The torque and the reference at the ``st[4]`` filled output columns."""
+    # lent here, not in the caller: the caller's W stays alive for the call
+    # (numba frees a variable after its last use)
+    qd, dqd, ddqd, q, dq, tau, f, accel, xc = _lend(W)
+    P = unowned(P)
+    X = unowned(X)
+    U = unowned(U)
+    R = unowned(R)
+    work = unowned(work)
+    n = X.shape[0]
+    nj = L[0]
+    ncol = int(st[4])
+    col = work[9]
+    for j in range(ncol):
+        tj = t_out[j] if j < t_out.size and (status == 1 or j < ncol - 1) \
+            else st[3]
+        for i in range(n):
+            col[i] = X[i, j]
+        _law(P, L, model, k, tj, col, qd, dqd, ddqd, q, dq, tau, xc,
+             False, work, 0)
+        for i in range(nj):
+            U[i, j] = tau[i]
+            R[i, j] = qd[i]
+            R[nj + i, j] = dqd[i]
+
+
+@_jit()
+def _held_column(P, L, nj, t, j, U, R, qd, dqd, ddqd):
     """Column `j` of a sampled run: the held torque, the reference at `t`."""
-    reference(L[3], P, L[10], nj, t, W[0], W[1], W[2])
+    reference(L[3], P, L[10], nj, t, qd, dqd, ddqd)
     for i in range(nj):
         U[i, j] = P[L[8] + i]
-        R[i, j] = W[0, i]
-        R[nj + i, j] = W[1, i]
+        R[i, j] = qd[i]
+        R[nj + i, j] = dqd[i]
 
 
 @_jit()
@@ -388,8 +445,8 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
     model, plant, kg = _setup(P, L)
     n = y.size
     nj = L[0]
-    W = np.zeros((7, nj))
-    XC = np.zeros(L[1])
+    W = _buffers(nj, L[1])
+    qd, dqd, ddqd, q, dq, tau, f, accel, xc = W
     h0 = L[8]
     hd0 = L[9]
     d0 = L[7]
@@ -407,9 +464,10 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             return 0
         tk = k * T
         t_next = min((k + 1) * T, t_final)
-        _law(P, L, model, kg, tk, y, W, XC, False, y)
+        _law(P, L, model, kg, tk, y, qd, dqd, ddqd, q, dq, tau, xc, False,
+             work, 0)
         if L[4] == 1:
-            D = plant.mass(W[3])
+            D = plant.mass(q)
             for i in range(nj):
                 s = 0.0
                 for jj in range(nj):
@@ -419,7 +477,7 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             for i in range(nj):
                 P[hd0 + i] = P[d0 + i]
         for i in range(nj):
-            P[h0 + i] = W[5, i]
+            P[h0 + i] = tau[i]
         # outputs in [tk, t_next): those at tk take the state before the
         # step, the interior ones the dense output (like solve_ivp t_eval)
         ja = j
@@ -435,7 +493,7 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             st[i] = 0.0
         status = _integrate(P, L, model, plant, kg, True, tk, t_next, y, n,
                             t_out, ji, jb, X, rtol, atol, bound, max_evals,
-                            nfev, 1 << 60, st, work, Q, W, XC, jb > ji)
+                            nfev, 1 << 60, st, work, Q, W, jb > ji)
         nfev = int(st[6])
         steps += 1
         if status < 0:
@@ -449,24 +507,25 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             for i in range(n):
                 X[i, ji] = y[i]
             for jx in range(ja, ji):
-                _held_column(P, L, nj, t_out[jx], jx, U, R, W)
-            _held_column(P, L, nj, st[3], ji, U, R, W)
+                _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd)
+            _held_column(P, L, nj, st[3], ji, U, R, qd, dqd, ddqd)
             ist[0] = k
             ist[1] = ji + 1
             ist[2] = nfev
             ist[3] = 2
             return 2
         for jx in range(ja, jb):
-            _held_column(P, L, nj, t_out[jx], jx, U, R, W)
+            _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd)
         k += 1
     while j < nt:
         for i in range(n):
             X[i, j] = y[i]
-        _law(P, L, model, kg, t_out[j], y, W, XC, False, y)
+        _law(P, L, model, kg, t_out[j], y, qd, dqd, ddqd, q, dq, tau, xc,
+             False, work, 0)
         for i in range(nj):
-            U[i, j] = W[5, i]
-            R[i, j] = W[0, i]
-            R[nj + i, j] = W[1, i]
+            U[i, j] = tau[i]
+            R[i, j] = qd[i]
+            R[nj + i, j] = dqd[i]
         j += 1
     ist[0] = k
     ist[1] = j
