@@ -2,13 +2,16 @@
 
 Every number is the wall time of a fresh process (what a user waits for),
 the median of ``--repeat`` runs, against ``python -c "import control"``
-measured in the same run:
+measured in the same run (the simulate and reproduce runs alternate, so
+that both meet the same load):
 
 * ``manipctl --help`` <= 0.2 x ``import control`` (lazy imports);
-* the full ``manipctl reproduce`` (warm: the fast engine already compiled)
-  <= 5 x one block-engine ``manipctl simulate`` of controller (a) for 10 s
-  (the target is on wall time; the CPU-time ratio is printed too: on a
-  shared, loaded machine wall times follow the load, CPU times much less);
+* the full ``manipctl reproduce`` (warm: the fast engine already compiled;
+  PNG figures, its default) <= 5 x one block-engine ``manipctl simulate``
+  of controller (a) for 10 s (the target is on wall time; the CPU-time
+  ratio is printed too: on a shared, loaded machine wall times follow the
+  load, CPU times much less).  ``reproduce --pdf`` and ``--engine block``
+  are timed once each, for information;
 * the first fast run in a new process after ``make setup`` pays no compile
   (``manipctl simulate --engine fast`` does not announce a compilation and
   takes about as long as a second one).
@@ -82,8 +85,19 @@ def main(argv=None):
     ok &= t_help <= 0.2 * t_control
 
     sim_cmd = MANIPCTL + ["simulate", "--t-final", "10"]
-    t_sim, _ = wall(sim_cmd, args.repeat)
-    cpu_sim = CPU[tuple(sim_cmd)]
+    tmp = tempfile.TemporaryDirectory()
+    rep_cmd = MANIPCTL + ["reproduce", "--out", os.path.join(tmp.name, "out"),
+                          "--no-progress"]
+    if not args.skip_reproduce:
+        wall(rep_cmd, 1)                    # warm the cache if it was cold
+    # simulate and reproduce alternate, so that both meet the same load
+    sims, reps = [], []
+    for _ in range(args.repeat):
+        sims.append((wall(sim_cmd, 1)[0], CPU[tuple(sim_cmd)]))
+        if not args.skip_reproduce:
+            reps.append((wall(rep_cmd, 1)[0], CPU[tuple(rep_cmd)]))
+    t_sim = statistics.median(t for t, _ in sims)
+    cpu_sim = statistics.median(c for _, c in sims)
     rows["manipctl simulate (a) 10 s, block (s)"] = t_sim
     rows["manipctl simulate (a) 10 s, block (CPU s)"] = cpu_sim
 
@@ -99,19 +113,22 @@ def main(argv=None):
     ok &= not compiled
 
     if not args.skip_reproduce:
-        with tempfile.TemporaryDirectory() as tmp:
-            out = os.path.join(tmp, "out")
-            cmd = MANIPCTL + ["reproduce", "--out", out, "--no-progress"]
-            _, err = wall(cmd, 1)           # warm the cache if it was cold
-            t_rep, _ = wall(cmd, 1)
-            cpu_rep = CPU[tuple(cmd)]
-            t_block, _ = wall(cmd + ["--engine", "block"], 1)
+        t_rep = statistics.median(t for t, _ in reps)
+        cpu_rep = statistics.median(c for _, c in reps)
+        t_pdf, _ = wall(rep_cmd + ["--pdf"], 1)
+        cpu_pdf = CPU[tuple(rep_cmd + ["--pdf"])]
+        t_block, _ = wall(rep_cmd + ["--engine", "block"], 1)
+        cpu_block = CPU[tuple(rep_cmd + ["--engine", "block"])]
         rows["manipctl reproduce, warm (s)"] = t_rep
         rows["manipctl reproduce, warm (CPU s)"] = cpu_rep
+        rows["manipctl reproduce --pdf, warm (s)"] = t_pdf
+        rows["manipctl reproduce --pdf, warm (CPU s)"] = cpu_pdf
         rows["manipctl reproduce --engine block (s)"] = t_block
+        rows["manipctl reproduce --engine block (CPU s)"] = cpu_block
         rows["reproduce / simulate (a)"] = t_rep / t_sim
         rows["reproduce / simulate (a), CPU time"] = cpu_rep / cpu_sim
         ok &= t_rep <= 5 * t_sim
+    tmp.cleanup()
 
     width = max(len(k) for k in rows)
     for k, v in rows.items():

@@ -36,10 +36,11 @@ TABLE_FILES = ("metrics.csv", "linear-checks.csv", "stability.csv",
                "results.json", "results.md", "errata.md", "index.md")
 
 
-def expected_files():
+def expected_files(pdf=False):
+    """Every file of a run: PNG figures, and PDFs with ``--pdf`` only."""
     files = set(TABLE_FILES)
     for stem, _ in figures.figure_stems():
-        files |= {stem + ".png", stem + ".pdf"}
+        files |= {stem + ".png"} | ({stem + ".pdf"} if pdf else set())
     files |= {os.path.join("animations", f"arm-{c}.gif")
               for c in mc.CONTROLLERS}
     return files
@@ -127,6 +128,77 @@ def test_index_links_resolve(quick_run):
     for link in links:
         assert (out / link).is_file(), link
     assert set(links) >= expected_files() - {"index.md"}
+
+
+def test_pdfs_only_on_request(quick_run, extra_run):
+    """PNG always; PDFs (and their index links) with --pdf only."""
+    quick, extra = quick_run["out"], extra_run["out"]
+    assert not list(quick.rglob("*.pdf"))
+    assert "PDF" not in (quick / "index.md").read_text().replace(
+        "writes a PDF of each", "")
+    doc = json.loads((quick / "results.json").read_text())
+    assert doc["settings"]["pdf"] is False
+    text = (extra / "index.md").read_text()
+    for stem, _ in figures.figure_stems():
+        pdf = extra / (stem + ".pdf")
+        data = pdf.read_bytes()
+        assert data.startswith(b"%PDF") and b"%%EOF" in data[-1024:], stem
+        assert f"[PDF]({stem}.pdf)" in text
+    assert json.loads((extra / "results.json").read_text())["settings"]["pdf"]
+
+
+def test_fixed_layout_keeps_every_text_inside_and_apart():
+    """The paper's figures and the overlays are laid out without the
+    constrained-layout engine: no text leaves the figure or overlaps
+    another text or another panel."""
+    import matplotlib.pyplot as plt
+
+    from manipctl import plots
+    res = {sc: scenarios.run_spec(scenarios.make_spec(
+        "discontinuous", sc, quick=True, engine="block"))
+        for sc in scenarios.SCENARIOS}
+    labels = ["paper (d = 0)", "d = (1, 0.5) N m", "payload 0.5 kg (unknown)"]
+    made = [plots.plot_states(res["paper"], title="Fig. 6: states, a title "
+                              "as long as the paper's (kd = 2, λ = 2)"),
+            plots.plot_inputs(res["disturbance"], title="Fig. 7"),
+            plots.plot_overlay(list(res.values()), labels=labels,
+                               quantity="u", title="overlay")]
+    try:
+        for fig in made:
+            figures.fixed_layout(fig)
+            assert fig.get_layout_engine() is None
+            fig.canvas.draw()
+            r = fig.canvas.get_renderer()
+            boxes = [("suptitle", -1, fig._suptitle.get_window_extent(r))]
+            grid = [a for a in fig.axes if a.get_subplotspec() is not None]
+            for i, ax in enumerate(grid):
+                boxes.append(("axes", i, ax.bbox))
+                boxes.append(("legend", i, ax.get_legend().get_window_extent(r)))
+                for lab in (ax.xaxis.label, ax.yaxis.label):
+                    if lab.get_text():
+                        boxes.append(("label", i, lab.get_window_extent(r)))
+                for axis in (ax.xaxis, ax.yaxis):
+                    lo, hi = sorted(axis.get_view_interval())
+                    for loc, t in zip(axis.get_majorticklocs(),
+                                      axis.get_ticklabels()):
+                        if t.get_visible() and t.get_text() and \
+                                lo - 1e-9 * (hi - lo) <= loc <= hi + 1e-9 * (hi - lo):
+                            boxes.append(("tick", i, t.get_window_extent(r)))
+            W, H = fig.bbox.width, fig.bbox.height
+            for name, i, b in boxes:
+                assert b.x0 >= -0.5 and b.y0 >= -0.5, (name, i)
+                assert b.x1 <= W + 0.5 and b.y1 <= H + 0.5, (name, i)
+            for j, (n1, i1, b1) in enumerate(boxes):
+                for n2, i2, b2 in boxes[j + 1:]:
+                    if (n1 == n2 == "axes" or (i1 == i2 and (
+                            "axes" in (n1, n2) or n1 == n2 == "tick"))):
+                        continue   # a panel's own decorations touch it
+                    dx = min(b1.x1, b2.x1) - max(b1.x0, b2.x0)
+                    dy = min(b1.y1, b2.y1) - max(b1.y0, b2.y0)
+                    assert not (dx > 0.5 and dy > 0.5), (n1, i1, n2, i2)
+    finally:
+        for fig in made:
+            plt.close(fig)
 
 
 def test_progress_on_stderr_summary_on_stdout(quick_run):
@@ -814,7 +886,7 @@ def extra_run(tmp_path_factory):
         status = main(["reproduce", "--out", str(out), "--quick",
                        "--no-progress", "--jobs", "2", "--controller",
                        f"{law_file}:ct_pd,pd-gravity",
-                       "--controller", "lyapunov"])
+                       "--controller", "lyapunov", "--pdf"])
     return {"out": out, "status": status, "stdout": stdout.getvalue(),
             "stderr": err.getvalue(), "law_file": law_file}
 
@@ -847,13 +919,13 @@ def test_extra_laws_get_rows_overlays_and_animations(extra_run):
 
 
 def test_extra_laws_leave_the_paper_output_unchanged(extra_run, quick_run):
-    """Figs 2-7, the paper's rows, checks and errata: the same bytes."""
+    """Figs 2-7, the paper's rows, checks and errata: the same bytes (and
+    --pdf changes no PNG)."""
     a, b = quick_run["out"], extra_run["out"]
     for stem, _ in figures.figure_stems():
         if os.path.basename(stem).startswith("fig"):
-            for ext in (".png", ".pdf"):
-                assert (a / (stem + ext)).read_bytes() == \
-                    (b / (stem + ext)).read_bytes(), stem
+            assert (a / (stem + ".png")).read_bytes() == \
+                (b / (stem + ".png")).read_bytes(), stem
     for name in ("linear-checks.csv", "errata.md"):
         assert without_provenance(a / name) == without_provenance(b / name), \
             name

@@ -66,10 +66,11 @@ def add_parser(subparsers):
         description="Run the paper's three controllers, and any law named "
                     "with --controller, under the paper's case "
                     "(d = 0), a constant disturbance and an unknown payload; "
-                    "write the paper's figures 2-7, overlay figures, "
-                    "comparison tables (Markdown, CSV, JSON), the "
-                    "linear-analysis checks, Routh verdicts, an errata page, "
-                    "arm animations and an index.md. An existing folder is "
+                    "write the paper's figures 2-7 and overlay figures "
+                    "(PNG; --pdf adds PDFs), comparison tables (Markdown, "
+                    "CSV, JSON), the linear-analysis checks, Routh "
+                    "verdicts, an errata page, arm animations and an "
+                    "index.md. An existing folder is "
                     "updated in place; nothing in it is deleted.")
     p.add_argument("--out", metavar="DIR", default=None,
                    help=f"output folder (default {DEFAULT_OUT}/)")
@@ -97,6 +98,9 @@ def add_parser(subparsers):
     p.add_argument("--config", metavar="FILE.toml", default=None,
                    help="read any of these options from a TOML file; an "
                         "option on the command line overrides the file")
+    p.add_argument("--pdf", action="store_true",
+                   help="write every figure as PDF too (PNG always; the "
+                        "PDFs add about a fifth to the run time)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar on stderr")
     action = add_controller_argument(p, default=None, many=True)
@@ -147,7 +151,8 @@ def run(args):
                        disturbance=d, payload=payload,
                        progress=not args.no_progress,
                        controllers=controllers, engine=engine, links=n,
-                       command=getattr(args, "command_line", None))
+                       command=getattr(args, "command_line", None),
+                       pdf=bool(args.pdf))
     sys.stdout.write(result.summary)
     diverged = [f"{r['controller']}/{r['scenario']}"
                 + (f" at t = {r['t_diverged']:.4g} s"

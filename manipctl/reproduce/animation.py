@@ -2,8 +2,10 @@
 
 Drawn on a pyplot-free figure (it is never shown, only written): the static
 parts (axes, grid, labels, legend) are rendered once and every frame only
-blits the moving artists onto that background (a few ms a frame); frames
-share one palette and are written by Pillow.  About 10 frames per second,
+blits the moving artists onto that background (a few ms a frame); the clock
+is written on each frame by Pillow in Matplotlib's font (a Matplotlib text
+costs more to lay out than the rest of the frame to draw); frames share one
+palette and are written by Pillow.  About 10 frames per second,
 subsampled from the run, small enough (well under 2 MB) to embed in a page.
 """
 
@@ -118,8 +120,6 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
     arm_line, = ax.plot([], [], "o-", color="tab:blue", lw=3, ms=5,
                         label="arm $q$")
     trace, = ax.plot([], [], color="tab:orange", lw=1, label="tip path")
-    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top",
-                    fontsize=9)
     if abs(speed - 1) > 1e-6:
         # say what the speed factor is, once, rather than an unexplained "3x"
         fig.text(0.5, 0.01, f"played at {speed:.3g}x real time "
@@ -131,24 +131,50 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
         ref_line.set_data(pts_d[0, :, k], pts_d[1, :, k])
         arm_line.set_data(pts[0, :, k], pts[1, :, k])
         trace.set_data(pts[0, -1, :k + 1], pts[1, -1, :k + 1])
-        clock.set_text(f"t = {t[k]:5.1f} s")
-        return ref_line, arm_line, trace, clock
+        return ref_line, arm_line, trace
 
     path = os.fspath(path)
-    artists = (ref_line, arm_line, trace, clock)
+    artists = (ref_line, arm_line, trace)
     for a in artists:
         a.set_animated(True)
     canvas = fig.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
+    clock = _Clock(fig, ax, (0.02, 0.97), fontsize=9)
     frames = []
     for k in range(len(idx)):
         canvas.restore_region(background)
         for a in draw(k):
             ax.draw_artist(a)
-        frames.append(_rgb(canvas))
+        frames.append(clock.write(_rgb(canvas), f"t = {t[k]:5.1f} s"))
     _write_gif(frames, path, fps, root)
     return path
+
+
+class _Clock:
+    """A text at axes position `xy` (top-left anchored), written on frames by
+    Pillow in the font, size and colour Matplotlib would use (the figure is
+    drawn: the axes' position, set by its equal aspect, is final)."""
+
+    def __init__(self, fig, ax, xy, fontsize):
+        from matplotlib import font_manager
+        from PIL import ImageFont
+        import matplotlib
+        path = font_manager.findfont(font_manager.FontProperties(
+            size=fontsize))
+        self.font = ImageFont.truetype(path, max(1, round(
+            fontsize * fig.dpi / 72.0)))
+        x0, y0, w, h = ax.bbox.bounds
+        # Pillow's y runs down from the top of the image
+        self.xy = (x0 + xy[0] * w, fig.bbox.height - (y0 + xy[1] * h))
+        rgb = matplotlib.colors.to_rgb(matplotlib.rcParams["text.color"])
+        self.fill = tuple(int(round(255 * c)) for c in rgb)
+
+    def write(self, image, text):
+        from PIL import ImageDraw
+        ImageDraw.Draw(image).text(self.xy, text, font=self.font,
+                                   fill=self.fill, anchor="la")
+        return image
 
 
 def _rgb(canvas):

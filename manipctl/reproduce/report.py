@@ -439,7 +439,8 @@ def index_markdown(files, figures, animations, settings):
     files : list of (str, str)
         ``(relative path, description)`` of the tables and pages.
     figures : list of (str, str)
-        ``(relative stem, caption)`` of each figure (PNG and PDF exist).
+        ``(relative stem, caption)`` of each figure (its PNG exists, and
+        its PDF if ``settings["pdf"]``).
     animations : list of (str, str)
         ``(relative path, caption)`` of each GIF.
     settings : dict
@@ -461,11 +462,14 @@ def index_markdown(files, figures, animations, settings):
              "## Tables and pages", ""]
     lines += [f"- [{p}]({p}): {desc}" for p, desc in files]
     lines += ["", "## Figures", ""]
+    if not settings.get("pdf"):
+        lines += ["Each figure is a PNG; `manipctl reproduce --pdf` also "
+                  "writes a PDF of each.", ""]
     for stem, caption in figures:
         png, pdf = stem + ".png", stem + ".pdf"
-        lines += [f"### {caption}", "",
-                  f"![{caption}]({png})", "",
-                  f"[PNG]({png}) | [PDF]({pdf})", ""]
+        lines += [f"### {caption}", "", f"![{caption}]({png})", ""]
+        if settings.get("pdf"):
+            lines += [f"[PNG]({png}) | [PDF]({pdf})", ""]
     lines += ["## Animations", ""]
     for path, caption in animations:
         lines += [f"### {caption}", "", f"![{caption}]({path})", ""]

@@ -205,12 +205,13 @@ def _task_printed_eq14(disturbance, t_final):
     return "printed_eq14", simulate_printed_eq14(disturbance, t_final)
 
 
-def _task_paper_figures(result, outdir, numbers, label):
-    return paper_figures(result, outdir, *numbers, label=label)
+def _task_paper_figures(result, outdir, numbers, label, pdf):
+    return paper_figures(result, outdir, *numbers, label=label, pdf=pdf)
 
 
-def _task_overlays(results, outdir, disturbance, payload, law):
-    return overlay_figures(results, outdir, disturbance, payload, law=law)
+def _task_overlays(results, outdir, disturbance, payload, law, pdf):
+    return overlay_figures(results, outdir, disturbance, payload, law=law,
+                           pdf=pdf)
 
 
 def _task_animation(result, path, max_frames, title, root=None):
@@ -272,7 +273,7 @@ def _write_text(path, text, root):
 def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
               disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD,
               progress=True, controllers=None, engine=None, links=2,
-              command=None):
+              command=None, pdf=False):
     """Regenerate the paper's evaluation, and its extensions, into `out`.
 
     Parameters
@@ -312,6 +313,10 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
     command : list of str, optional
         The command line recorded in the provenance of ``results.json`` and
         every CSV (default ``sys.argv``).
+    pdf : bool
+        Write every figure as PDF too (``manipctl reproduce --pdf``); PNG
+        always.  Off by default: the PDFs add about a fifth to the run
+        and index.md shows the PNGs.
 
     Returns
     -------
@@ -343,12 +348,13 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
     if links != 2:
         return _reproduce_links(out, quick, jobs, disturbance, payload,
                                 progress, laws, extra, engine, links,
-                                command)
+                                command, pdf)
     specs = scenario_matrix(quick=quick, disturbance=disturbance,
                             payload=payload, controllers=extra, engine=engine)
     d = specs[1].disturbance
     payload = specs[2].payload
-    expected = _expected_files(laws, _TEXTS)
+    pdf = bool(pdf)
+    expected = _expected_files(laws, _TEXTS, pdf)
     # checked now, created only when the first file is written: a refusal
     # or a failed run leaves no empty folders
     outdir = check_output(out, expected)
@@ -361,6 +367,7 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
         "quick": bool(quick), "disturbance": list(d), "payload": payload,
         "horizons": dict(horizons), "output_rate": OUTPUT_RATE,
         "initial_state": [0.0, 0.0, 0.0, 0.0], "engine": engine,
+        "pdf": pdf,
         "paper_gains": {law.name: gains[law.name] for law, _ in laws[:n_paper]},
     }
     if len(laws) > n_paper:
@@ -408,10 +415,10 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
             if ctrl in numbers:
                 render.append((_task_paper_figures,
                                (results[f"{ctrl}-paper"], outdir,
-                                numbers[ctrl], law.label)))
+                                numbers[ctrl], law.label, pdf)))
             render.append((_task_overlays,
                            ({sc: results[f"{ctrl}-{sc}"] for sc in SCENARIOS},
-                            outdir, d, payload, spec if s.law else ctrl)))
+                            outdir, d, payload, spec if s.law else ctrl, pdf)))
             render.append((_task_animation, (
                 results[f"{ctrl}-disturbance"],
                 os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
@@ -467,11 +474,11 @@ _TEXTS = ("results.md", "metrics.csv", "linear-checks.csv", "stability.csv",
           "results.json", "errata.md", "index.md")
 
 
-def _expected_files(laws, texts):
+def _expected_files(laws, texts, pdf=False):
     """Every file a run will write, relative to the output folder."""
     files = list(texts)
     for stem, _ in figure_stems([law for law, _ in laws]):
-        files += [stem + ".png", stem + ".pdf"]
+        files += [stem + ".png"] + ([stem + ".pdf"] if pdf else [])
     files += [os.path.join("animations", f"arm-{law.name}.gif")
               for law, _ in laws]
     return files
@@ -506,7 +513,7 @@ def _links_row(spec, res):
 
 
 def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
-                     extra, engine, n, command):
+                     extra, engine, n, command, pdf=False):
     """:func:`reproduce` for an n-link arm (n != 2): tables, overlays, GIFs."""
     import csv
     import io
@@ -518,8 +525,9 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
                             engine=engine, n_links=n)
     d = specs[1].disturbance
     payload = specs[2].payload
+    pdf = bool(pdf)
     expected = _expected_files(laws, ("metrics.csv", "results.json",
-                                      "index.md"))
+                                      "index.md"), pdf)
     outdir = check_output(out, expected)
     bar = tqdm(total=len(specs) + 2 * len(laws) + 1,
                desc=f"manipctl reproduce --links {n}", unit="task",
@@ -533,7 +541,7 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
             ctrl = law.name
             render.append((_task_overlays,
                            ({sc: results[f"{ctrl}-{sc}"] for sc in SCENARIOS},
-                            outdir, d, payload, spec)))
+                            outdir, d, payload, spec, pdf)))
             render.append((_task_animation, (
                 results[f"{ctrl}-disturbance"],
                 os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
@@ -548,7 +556,7 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
     prov = provenance(command)
     settings = {"quick": bool(quick), "links": n, "disturbance": list(d),
                 "payload": payload, "engine": engine,
-                "output_rate": OUTPUT_RATE,
+                "output_rate": OUTPUT_RATE, "pdf": pdf,
                 "initial_state": [0.0] * (2 * n)}
     header = list(rows[0])
     buf = io.StringIO()
@@ -574,6 +582,8 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
              "each run's full scenario", "", "## Figures", ""]
     for stem, caption in figure_stems([law for law, _ in laws]):
         lines += [f"### {caption}", "", f"![{caption}]({stem}.png)", ""]
+        if pdf:
+            lines += [f"[PNG]({stem}.png) | [PDF]({stem}.pdf)", ""]
     lines += ["## Animations", ""]
     for law, _ in laws:
         lines += [f"![{law.label}](animations/arm-{law.name}.gif)", ""]
