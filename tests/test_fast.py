@@ -111,6 +111,38 @@ def test_sampled_discontinuous_matches_block():
     assert a.nfev == b.nfev
 
 
+def test_sampled_switching_amplifies_round_off_by_itself():
+    """Why the sampled law (c) agrees block vs fast only to ~1e-7 once sigma reaches 0.
+
+    The zero-order-hold map of the unit-vector law (eq. 21) has, per sample,
+    a sensitivity of about T kd / (m |sigma|) to its state: far above 1
+    when sigma passes near 0, where sigma / |sigma| is discontinuous.  On
+    the first arrival at the surface (t = 1.24 s here; the smallest
+    |sigma| at a sample is about 1e-4) a difference of one rounding in the
+    state grows to ~1e-7 within a few samples, then decays as the sliding
+    contracts.  The fast engine alone shows it: its own run from an
+    initial state changed by 1e-16 opens the same gap that the block
+    engine's different rounding (scipy's RK45 sums its stages with BLAS)
+    opens (tests/test_laws.py::test_block_and_fast_agree: < 1e-8 before
+    t = 1 s, < 1e-6 overall, on this scenario).
+    """
+    kw = dict(payload=0.2, disturbance=(1.0, 0.5), t_final=3.0, rtol=1e-11,
+              atol=1e-12, engine="fast")
+    a = mc.simulate("discontinuous", **kw)
+    b = mc.simulate("discontinuous", initial_state=(0.0, 0.0, 1e-16, 0.0),
+                    **kw)
+    assert a.engine == b.engine == "fast-sampled"
+    gap = np.max(np.abs(states(a) - states(b)), axis=0)
+    lam = a.gains["lam"]
+    sigma = np.linalg.norm((a.dq - a.dqd) + lam * (a.q - a.qd), axis=0)
+    arrival = a.t[np.argmax(sigma < 0.05)]      # first approach to sigma = 0
+    assert 0.5 < arrival < 2.5
+    assert gap[a.t < arrival].max() < 1e-14     # not amplified on the way
+    assert 1e-9 < gap.max() < 1e-6              # amplified there, bounded
+    assert a.t[np.argmax(gap)] >= arrival
+    assert gap[-1] < 1e-2 * gap.max()           # then damped by the sliding
+
+
 def test_sampled_acceleration_mode_and_output_grid():
     kw = dict(disturbance=(0.5, 0.2), disturbance_mode="acceleration",
               t_final=0.3, sample_time=0.0025,

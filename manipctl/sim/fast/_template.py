@@ -121,8 +121,22 @@ def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
             dq[i] = y[n + i]
             f[i] = P[L[8] + i] + P[L[9] + i]
     else:
-        _law(P, L, model, k, t, y, qd, dqd, ddqd, q, dq, tau, xc, True, out,
-             row)
+        # the body of _law with_rate, not a call of it: one call level (a
+        # dozen array arguments) fewer per evaluation, about 5 % of a run
+        nx = L[1]
+        reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
+        for i in range(n):
+            q[i] = y[i]
+            dq[i] = y[n + i]
+        for i in range(nx):
+            xc[i] = y[2 * n + i]
+        u = law_torque(t, q, dq, qd, dqd, ddqd, xc, k, model)
+        for i in range(n):
+            tau[i] = u[i]
+        if nx > 0:
+            r = law_rate(t, q, dq, qd, dqd, ddqd, xc, k, model)
+            for i in range(nx):
+                out[row, 2 * n + i] = r[i]
         d0 = L[7]
         if L[4] == 1:  # acceleration mode: d = D(q) delta, true arm's D
             D = plant.mass(q)
