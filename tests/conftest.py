@@ -84,7 +84,9 @@ def pytest_collection_modifyitems(config, items):
     then the site), then the files with the most slow tests, so that the
     workers finish together instead of one waiting on a late long file.
     """
-    if getattr(config.option, "dist", "no") != "loadgroup":
+    # xdist's workers (who collect) see dist = "no" and loadgroup = True
+    if not (getattr(config.option, "loadgroup", False)
+            or getattr(config.option, "dist", "no") == "loadgroup"):
         return
     groups = {}
     for item in items:
