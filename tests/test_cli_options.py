@@ -303,3 +303,18 @@ def test_region_command(tmp_path, capsys):
     status, _, err = run_main(["region", "--range", "kp=5:1", "--out",
                                str(out)], capsys)
     assert status == 2 and "LO < HI" in err
+
+
+def test_reproduce_config_file_can_ask_for_pdfs(tmp_path):
+    # a flag of the command line is a key of the file too (here --pdf)
+    from manipctl.cli import build_parser
+    from manipctl.cli.options import apply_config
+
+    cfg = tmp_path / "r.toml"
+    cfg.write_text("pdf = true\nquick = true\n", encoding="utf-8")
+    args = build_parser().parse_args(["reproduce", "--config", str(cfg)])
+    assert args.pdf is False
+    apply_config(args, "reproduce", {})
+    assert args.pdf is True and args.quick is True
+    plain = build_parser().parse_args(["reproduce"])
+    assert apply_config(plain, "reproduce", {}).pdf is False
