@@ -264,6 +264,7 @@ def test_other_registered_laws_match_block(name):
     assert a.nfev == b.nfev
 
 
+@pytest.mark.slow   # compiled in memory on every run: no disk cache for it
 def test_law_defined_in_a_function_compiles_in_memory():
     """Not importable (a notebook cell, a closure): compiled without cache."""
     @mc.control_law(name="pd-cell", gains={"kp": 60.0, "kd": 15.0},
@@ -397,6 +398,7 @@ def test_one_kernel_serves_held_and_continuous_runs():
         assert len(module._run.signatures) == after_continuous
 
 
+@pytest.mark.slow   # compiled in memory on every run: no disk cache for it
 def test_a_compile_is_announced_once(monkeypatch):
     """A cold entry point is announced (once) before it compiles."""
     if not fast.HAVE_NUMBA:
