@@ -8,7 +8,7 @@ import pytest
 
 import manipctl as mc
 from manipctl.design import stability_map
-from manipctl.sim import batch
+from manipctl.sim import batch, fast
 
 
 def states(res):
@@ -193,4 +193,9 @@ def test_sweep_an_unregistered_user_law():
     assert res.controller == "sweep-user-pd" and res.law is user_pd
     one = mc.simulate(user_pd, {"kp": 90.0}, t_final=0.5, engine="fast")
     np.testing.assert_array_equal(states(one), res.x[1])
+    # the sweep's runs and the single run share one compiled loop (a bare
+    # constant argument inside the sweep was a literal type: a second one)
+    from manipctl.sim.fast import _codegen
+    if fast.HAVE_NUMBA:
+        assert len(_codegen.kernels(user_pd)._run.signatures) == 1
     assert res.scenario(1).gains == {"kp": 90.0, "kd": 18.0}

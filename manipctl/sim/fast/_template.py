@@ -507,7 +507,7 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             st[i] = 0.0
         status = _integrate(P, L, model, plant, kg, True, tk, t_next, y, n,
                             t_out, ji, jb, X, rtol, atol, bound, max_evals,
-                            nfev, 1 << 60, st, work, Q, W, jb > ji)
+                            nfev, np.int64(1 << 60), st, work, Q, W, jb > ji)
         nfev = int(st[6])
         steps += 1
         if status < 0:
@@ -582,9 +582,13 @@ def _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
     U = Uall[r]
     ist = np.zeros(4, np.int64)
     R = np.empty((2 * nj, nt + 1))
-    hr = _CAN_HOLD and held[r]
+    # held[r] first: `False and ...` would type as a literal, and the
+    # loop would compile a second time for it
+    hr = held[r] and _CAN_HOLD
+    # np.int64, not the bare constant: numba types a constant as a literal
+    # and would compile the whole loop again for it (a second signature)
     s = _run(hr, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-             max_evals, 1 << 60, st, work, Q, ist)
+             max_evals, np.int64(1 << 60), st, work, Q, ist)
     if hr:
         m = ist[1] if s > 0 else 0
         nfev[r] = ist[2]
