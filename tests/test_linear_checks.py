@@ -162,6 +162,9 @@ def test_plots_are_figures(residual_paper, lyap_paper):
         fig = res.plot()
         assert isinstance(fig, Figure)
         assert len(fig.axes) == n_axes
+        fig.canvas.draw()   # the labels' mathtext is parsed only when drawn
+        labels = [a.get_ylabel() for a in fig.axes]
+        assert "dhat" not in " ".join(labels)
 
 
 @pytest.mark.parametrize("kwargs", [{"delta": (1.0,)},

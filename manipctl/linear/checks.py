@@ -226,7 +226,7 @@ class ExactnessResult:
             ax[1, i].set_title("nonlinear - linear (rad)")
             ax[1, i].set_xlabel("t (s)")
         ax[0, 0].legend()
-        fig.suptitle(f"exactness check, delta = {self.delta.tolist()}: "
+        fig.suptitle(f"exactness check, δ = {self.delta.tolist()}: "
                      f"max diff {self.difference:.2e} rad")
         fig.tight_layout()
         return fig
@@ -600,7 +600,7 @@ class ResidualResult:
             a.set_title(f"joint {i + 1}: amplitude {self.simulated[i]:.3e} "
                         f"(pred. {self.difference[i]:+.2%})", fontsize=9)
             a.set_xlabel("t (s)")
-            a.set_ylabel("q - q_d (rad)")
+            a.set_ylabel(r"$q - q_d$ (rad)")
         ax[0, 0].legend(fontsize=8)
         fig.suptitle(f"steady residual under d = {self.disturbance.tolist()} N m")
         fig.tight_layout()
@@ -880,16 +880,16 @@ class LyapunovResult:
         for i in range(2):
             ax[i, 0].plot(self.t, self.simulated[i], label="nonlinear")
             ax[i, 0].plot(self.t, self.predicted[i], "--", label="frozen linear")
-            ax[i, 0].set_ylabel(f"e{i + 1} (rad)")
+            ax[i, 0].set_ylabel(rf"$e_{{{i + 1}}}$ (rad)")
             ax[i, 1].plot(self.t, self.simulated_dhat[i], label="nonlinear")
             ax[i, 1].plot(self.t, self.predicted_dhat[i], "--",
                           label="frozen linear")
             ax[i, 1].axhline(self.disturbance[i], color="k", lw=0.6)
-            ax[i, 1].set_ylabel(f"dhat{i + 1} (N m)")
+            ax[i, 1].set_ylabel(rf"$\hat d_{{{i + 1}}}$ (N m)")
             if ncols == 3:
                 ax[i, 2].plot(self.paper_t, self.paper_dhat[i])
                 ax[i, 2].axhline(self.disturbance[i], color="k", lw=0.6)
-                ax[i, 2].set_ylabel(f"dhat{i + 1} on eq. 22 (N m)")
+                ax[i, 2].set_ylabel(rf"$\hat d_{{{i + 1}}}$ on eq. 22 (N m)")
         for a in ax[1]:
             a.set_xlabel("t (s)")
         ax[0, 0].legend(fontsize=8)
