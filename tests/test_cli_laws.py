@@ -211,8 +211,10 @@ def test_laws_lists_every_law(capsys):
     out = capsys.readouterr().out
     for law in mc.available_laws():
         assert out.count(f"\n{law.name}") + out.startswith(law.name) == 1
-        gains = ", ".join(f"{k}={v:g}" for k, v in law.default_gains.items())
+        gains = ", ".join(f"{k}={v:g}" + (f" {law.units[k]}" if k in law.units else "")
+                          for k, v in law.default_gains.items())
         assert f"gains    {gains or 'none'}" in out
+    assert "gains    kd=12 1/s, kp=21 1/s², ki=10 1/s³" in out
     assert "states   z (columns z1,z2)" in out
     assert "states   dhat, ahat (columns dhat1,dhat2,ahat1" in out
 
@@ -230,6 +232,8 @@ def test_laws_json(capsys):
     assert by["discontinuous"]["states"] == []
     assert by["discontinuous"]["sampled_by_default"] is True
     assert by["slotine-li-adaptive"]["columns"][-1] == "ahat5"
+    assert by["lyapunov"]["units"] == mc.get_law("lyapunov").units
+    assert by["lyapunov"]["units"]["kd"] == "N m s/rad"
     for i in infos:
         assert i["engines"][0] == "block"
         assert ("fast" in i["engines"]) == numba_available()

@@ -393,3 +393,38 @@ def test_adaptive_parameters_converge_under_a_rich_motion():
     rel_start = np.abs(th[:, 0]) / np.concatenate([A_TRUE, D_TRUE])
     assert rel_start.max() > 0.9          # from the nominal model, dhat = 0
     assert max(res.summary()["max_abs_error_last"]) < 0.01   # measured 3e-3
+
+
+# --- gain units ---------------------------------------------------------------
+
+def _inverse_seconds(unit):
+    """The power k of a unit written ``1/s``, ``1/s²``, ``1/s³``."""
+    powers = {"1/s": 1, "1/s²": 2, "1/s³": 3}
+    assert unit in powers, unit
+    return powers[unit]
+
+
+def test_units_of_law_a_scale_its_error_poles_with_time():
+    # Eq. 6's poles are rates: measuring time in units c times longer
+    # multiplies each pole by c, which a gain of unit 1/s^k must follow as
+    # c^k.  So the declared units are checked against the error dynamics.
+    law = mc.get_law("inverse-dynamics")
+    assert set(law.units) == set(law.gain_names)
+    c = 3.0
+    base = {"kd": 6.0, "kp": 11.0, "ki": 6.0}     # poles -1, -2, -3: simple
+    scaled = {g: v * c ** _inverse_seconds(law.units[g]) for g, v in base.items()}
+    p0 = np.sort_complex(law.error_tf(base).poles())
+    p1 = np.sort_complex(law.error_tf(scaled).poles())
+    np.testing.assert_allclose(p1, c * p0, rtol=1e-10)
+
+
+def test_gain_label_names_the_unit_or_only_the_gain():
+    adaptive = mc.get_law("slotine-li-adaptive")
+    assert mc.get_law("inverse-dynamics").gain_label("kp") == "kp (1/s²)"
+    assert adaptive.gain_label("gamma") == "gamma"          # no single unit
+    assert adaptive.gain_label("kd") == "kd (N m s/rad)"
+    with pytest.raises(ValueError, match="not a gain of law 'inverse-dynamics'"):
+        mc.get_law("inverse-dynamics").gain_label("lam")
+    # every registered law's units name only its gains
+    for law in mc.available_laws():
+        assert set(law.units) <= set(law.gain_names), law.name

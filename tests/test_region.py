@@ -46,7 +46,7 @@ def test_plot_without_simulation():
     fig = plot_stability_region("kp", "ki", fixed={"kd": 12}, resolution=51)
     assert isinstance(fig, matplotlib.figure.Figure)
     ax = fig.axes[0]
-    assert ax.get_xlabel() == "kp" and ax.get_ylabel() == "ki"
+    assert ax.get_xlabel() == "kp (1/s²)" and ax.get_ylabel() == "ki (1/s³)"
     assert "kd*kp > ki" in ax.get_title()
     assert fig.stability_region["points"] is None
 
@@ -86,3 +86,18 @@ def test_grid_points_on_the_boundary_get_the_exact_verdict():
     for i, ki in enumerate(g["y"]):
         for j, kp in enumerate(g["x"]):
             assert g["stable"][i, j] == (routh_verdict([1, 3, kp, ki]) == "stable")
+
+
+def test_region_axes_carry_the_units_of_law_a_gains():
+    # eq. 6 is law (a)'s polynomial: its gains' units label the axes; a
+    # polynomial of the user's has names only
+    import matplotlib.pyplot as plt
+
+    fig = plot_stability_region(resolution=21)
+    ax = fig.axes[0]
+    assert (ax.get_xlabel(), ax.get_ylabel()) == ("kp (1/s²)", "ki (1/s³)")
+    plt.close(fig)
+    fig = plot_stability_region("a", "b", polynomial="s^2 + a*s + b",
+                                ranges={"a": (0.1, 5), "b": (0.1, 5)}, resolution=21)
+    assert (fig.axes[0].get_xlabel(), fig.axes[0].get_ylabel()) == ("a", "b")
+    plt.close(fig)

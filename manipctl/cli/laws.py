@@ -22,6 +22,7 @@ def law_info(law):
     -------
     dict
         ``name``, ``label``, ``description``, ``gains`` (name -> default),
+        ``units`` (gain name -> unit, for the gains that have one),
         ``nonnegative`` (gains that may be zero), ``states`` (state vector
         names), ``columns`` (CSV columns on the 2-link arm),
         ``linear_model`` (bool), ``sampled_by_default`` (bool) and
@@ -33,6 +34,7 @@ def law_info(law):
         "label": law.label,
         "description": law.description or "",
         "gains": dict(law.default_gains),
+        "units": dict(law.units),
         "nonnegative": list(law.nonnegative),
         "states": list(law.states),
         "columns": list(law.column_names(n)),
@@ -69,7 +71,9 @@ def add_parser(subparsers):
 
 
 def _text(info):
-    gains = ", ".join(f"{k}={v:g}" for k, v in info["gains"].items())
+    units = info.get("units", {})
+    gains = ", ".join(f"{k}={v:g}" + (f" {units[k]}" if k in units else "")
+                      for k, v in info["gains"].items())
     states = info["states"]
     lines = [f"{info['name']}" + (f"  ({info['label']})"
                                   if info["label"] != info["name"] else ""),

@@ -312,8 +312,14 @@ def plot_stability_region(x="kp", y="ki", fixed=None, ranges=None, simulate_poin
                            label=f"simulated {t_final:g} s: error does not decay")]
     fixed_txt = ", ".join(f"{k} = {v:g}" for k, v in (fixed or {}).items())
     conds = ", ".join(str(c) for c in grid["routh"].conditions)
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
+    if polynomial is None:      # eq. 6: the gains of law (a), with their units
+        from ..laws import get_law
+        law = get_law("inverse-dynamics")
+        ax.set_xlabel(law.gain_label(x))
+        ax.set_ylabel(law.gain_label(y))
+    else:                       # a polynomial of the user's: names only
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
     ax.set_xlim(xs[0], xs[-1])
     ax.set_ylim(ys[0], ys[-1])
     ax.set_title(f"Stability region ({conds})" + (f"\n{fixed_txt}" if fixed_txt else ""),

@@ -92,7 +92,9 @@ def _signals(q, dq, qd, dqd, ddqd, lam):
              gains={"kd": 2.0, "lam": 2.0, "ki": 1.0, "gamma": 1.0},
              states=("dhat", ("ahat", 5)), label="Slotine-Li adaptive",
              description="Slotine-Li adaptive law (2-link regressor) with a "
-                         "disturbance estimate")
+                         "disturbance estimate",
+             # gamma scales estimates of unlike units (masses, lengths): none
+             units={"kd": "N m s/rad", "lam": "1/s", "ki": "N m/rad"})
 def slotine_li_adaptive(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """Torque of the adaptive Slotine-Li law."""
     n = q.shape[0]

@@ -92,6 +92,9 @@ class ControlLaw:
         it for discontinuous laws, which adaptive solvers cannot integrate.
     label : str, optional
         Short label for figures (default: `name`).
+    units : dict of str to str, optional
+        The physical unit of each gain that has one (``{'kp': '1/s²'}``),
+        for axis labels (:meth:`gain_label`) and ``manipctl laws``.
 
     Attributes
     ----------
@@ -102,7 +105,7 @@ class ControlLaw:
     """
 
     def __init__(self, name, torque, gains, states=(), *, description="",
-                 nonnegative=(), sampled=None, label=None):
+                 nonnegative=(), sampled=None, label=None, units=None):
         if not isinstance(name, str) or not _NAME.match(name):
             raise ValueError(
                 f"law name must be lower-case words joined by '-', like "
@@ -129,8 +132,18 @@ class ControlLaw:
             if g not in gains:
                 raise ValueError(
                     f"nonnegative names {g!r}, which is not a gain of {name!r}")
+        units = {} if units is None else units
+        if not isinstance(units, dict) or not all(
+                isinstance(u, str) and u for u in units.values()):
+            raise TypeError(f"units of law {name!r} must be a dict of gain "
+                            f"name -> unit text, got {units!r}")
+        for g in units:
+            if g not in gains:
+                raise ValueError(f"units names {g!r}, which is not a gain of "
+                                 f"{name!r} (gains: {', '.join(gains)})")
         self.name = name
         self.torque = torque
+        self.units = dict(units)
         self.states = states
         self._sizes = sizes
         self.description = description
@@ -146,6 +159,30 @@ class ControlLaw:
         self.default_gains = {}
         self.default_gains = self.validate_gains(dict(gains), merge=False)
         self.Gains = self._gains_class(torque)
+
+    def gain_label(self, gain):
+        """Axis label of `gain`: its name, with its unit when it has one.
+
+        Parameters
+        ----------
+        gain : str
+            A gain name of this law.
+
+        Returns
+        -------
+        str
+            ``'kp (1/s²)'``, or ``'gamma'`` for a gain without a unit.
+
+        Raises
+        ------
+        ValueError
+            For a name that is not a gain of this law.
+        """
+        if gain not in self.default_gains:
+            raise ValueError(f"{gain!r} is not a gain of law {self.name!r}; "
+                             f"its gains: {', '.join(self.default_gains)}")
+        unit = self.units.get(gain)
+        return f"{gain} ({unit})" if unit else gain
 
     # -- the contract ------------------------------------------------------
     def rate(self, fn):
@@ -630,7 +667,7 @@ def control_law(name, gains, states=(), **options):
     states : tuple of str
         Names of the law's state vectors (each has one entry per joint).
     **options
-        `description`, `nonnegative`, `sampled`, `label`: see
+        `description`, `nonnegative`, `sampled`, `label`, `units`: see
         :class:`ControlLaw`.
 
     Returns

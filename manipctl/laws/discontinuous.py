@@ -42,7 +42,8 @@ def unit_vector(s, eps):
 @control_law(name="discontinuous", gains={"kd": 2.0, "lam": 2.0, "eps": 0.0},
              nonnegative=("eps",), sampled=lambda k: k.eps == 0.0,
              label="(c) discontinuous Lyapunov",
-             description="unit-vector Lyapunov law, eq. 21 (eps = 0: sampled)")
+             description="unit-vector Lyapunov law, eq. 21 (eps = 0: sampled)",
+             units={"kd": "N m", "lam": "1/s", "eps": "rad/s"})
 def discontinuous(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """Torque of law (c), eq. 21 (boundary layer eps)."""
     w, sigma = slotine_li_terms(q, dq, qd, dqd, ddqd, k.lam, arm)

@@ -21,7 +21,8 @@ __all__ = ["inverse_dynamics"]
 
 @control_law(name="inverse-dynamics", gains={"kd": 12.0, "kp": 21.0, "ki": 10.0},
              states=("z",), label="(a) inverse dynamics + integral",
-             description="computed torque with integral action, eq. 2-3")
+             description="computed torque with integral action, eq. 2-3",
+             units={"kd": "1/s", "kp": "1/s²", "ki": "1/s³"})
 def inverse_dynamics(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """Torque of law (a), eq. 2-3."""
     v = ddqd + k.kd * (dqd - dq) + k.kp * (qd - q) + k.ki * xc

@@ -44,7 +44,8 @@ def slotine_li_terms(q, dq, qd, dqd, ddqd, lam, arm):
 
 @control_law(name="lyapunov", gains={"kd": 2.0, "ki": 1.0, "lam": 2.0},
              states=("dhat",), label="(b) Lyapunov + integral estimate",
-             description="Slotine-Li law with an integral disturbance estimate, eq. 23")
+             description="Slotine-Li law with an integral disturbance estimate, eq. 23",
+             units={"kd": "N m s/rad", "ki": "N m/rad", "lam": "1/s"})
 def lyapunov(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """Torque of law (b), eq. 23."""
     w, sigma = slotine_li_terms(q, dq, qd, dqd, ddqd, k.lam, arm)
