@@ -45,7 +45,7 @@ _PNG_METADATA = {"Software": None}
 _PDF_METADATA = {"CreationDate": None, "Producer": None, "Creator": None}
 
 
-def save_figure(fig, stem, dpi=110, *, root=None, pdf=True):
+def save_figure(fig, stem, dpi=110, *, root=None, pdf=False):
     """Write `fig` as ``stem.png`` (and ``stem.pdf``) with fixed metadata.
 
     Each file is written atomically (:func:`manipctl._io.savefig`: a
@@ -64,7 +64,7 @@ def save_figure(fig, stem, dpi=110, *, root=None, pdf=True):
         The output folder the files must stay inside (a symlinked folder
         leading out of it is refused).
     pdf : bool
-        Write the PDF too.
+        Write the PDF too (default False: PNG only, as ``reproduce``).
 
     Returns
     -------
@@ -222,7 +222,7 @@ def overlay_quantities(law):
 
 
 def paper_figures(result, outdir, number_states, number_inputs, label=None,
-                  *, pdf=True):
+                  *, pdf=False):
     """The paper's states and inputs figures for one controller, d = 0.
 
     Parameters
@@ -267,7 +267,7 @@ _QUANTITY_TITLES = {"error": "tracking error", "u": "control torque",
 
 
 def overlay_figures(results, outdir, disturbance, payload, law=None, *,
-                    pdf=True):
+                    pdf=False):
     """Error, torque (and d_hat, if estimated) of one law under the three scenarios.
 
     Parameters
