@@ -51,14 +51,13 @@ def _repository():
 
     Never a guessed address: without one the site shows no repository link.
     """
-    text = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
-    urls = re.search(r"^\[project\.urls\]\s*$(.*?)(?=^\[|\Z)", text, re.M | re.S)
-    if urls:
-        for key in ("Repository", "Source", "Homepage"):
-            m = re.search(rf'^\s*"?{key}"?\s*=\s*"([^"]+)"', urls.group(1), re.M | re.I)
-            if m:
-                return m.group(1)
-    return None
+    from manipctl._toml import read_file
+
+    urls = read_file(ROOT / "pyproject.toml", "pyproject.toml").get(
+        "project", {}).get("urls", {})
+    by_key = {k.lower(): v for k, v in urls.items()}
+    return next((by_key[k] for k in ("repository", "source", "homepage")
+                 if k in by_key), None)
 
 
 REPOSITORY = _repository()
