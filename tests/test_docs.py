@@ -490,8 +490,12 @@ def browser_page(server):
 
         context.route("**/*", route)
         page = context.new_page()
-        page.on("requestfailed",
-                lambda r: problems.append(f"failed: {r.url} ({r.failure})"))
+        # ERR_ABORTED is the browser cancelling a request itself, e.g. the
+        # favicon of a page it is leaving (how far it got depends on the
+        # machine's load); a missing file is an HTTP 404, caught below, and
+        # an external request is aborted by the route above and named there
+        page.on("requestfailed", lambda r: "ERR_ABORTED" not in (r.failure or "")
+                and problems.append(f"failed: {r.url} ({r.failure})"))
         page.on("response", lambda r: r.status >= 400 and problems.append(
             f"HTTP {r.status}: {r.url}"))
         page.on("pageerror", lambda e: problems.append(f"page error: {e}"))
