@@ -318,3 +318,15 @@ def test_reproduce_config_file_can_ask_for_pdfs(tmp_path):
     assert args.pdf is True and args.quick is True
     plain = build_parser().parse_args(["reproduce"])
     assert apply_config(plain, "reproduce", {}).pdf is False
+
+
+@pytest.mark.parametrize("text", ['pdf = "yes"', "pdf = 1", "quick = 0"])
+def test_reproduce_config_flag_must_be_true_or_false(tmp_path, text):
+    from manipctl.cli import build_parser
+    from manipctl.cli.options import apply_config
+
+    cfg = tmp_path / "r.toml"
+    cfg.write_text(text + "\n", encoding="utf-8")
+    args = build_parser().parse_args(["reproduce", "--config", str(cfg)])
+    with pytest.raises(ValueError, match="is a flag of reproduce: true or false"):
+        apply_config(args, "reproduce", {})

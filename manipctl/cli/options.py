@@ -154,6 +154,10 @@ CONFIG_KEYS = {
                "t_final", "disturbance", "out", "csv"),
 }
 
+#: Keys of :data:`CONFIG_KEYS` that are flags (``store_true`` options): a
+#: config file gives them ``true`` or ``false``.
+FLAG_KEYS = frozenset({"quick", "pdf"})
+
 
 def _config_text(key, value):
     """A TOML value as the text (or list of texts) the option parsers read."""
@@ -217,7 +221,12 @@ def apply_config(args, command, defaults):
                 raise ValueError(
                     f"--config {path}: unknown key {raw!r} for {command}; "
                     f"allowed: {', '.join(k.replace('_', '-') for k in allowed)}")
-            if getattr(args, key, None) in (None, False):
+            current = getattr(args, key, None)
+            if key in FLAG_KEYS and not isinstance(value, bool):
+                raise ValueError(
+                    f"--config {path}: key {raw!r} is a flag of {command}: "
+                    f"true or false, got {value!r}")
+            if current in (None, False):
                 value = _config_text(raw, value)
                 if key == "controller" and getattr(args, "_many_controller",
                                                    False):
