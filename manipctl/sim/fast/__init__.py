@@ -77,6 +77,7 @@ __all__ = [
     "LawCompileError",
     "warmup",
     "arm_kinds",
+    "scalar_form",
 ]
 
 
@@ -289,6 +290,7 @@ def compile_law(scenario):
     tau = np.zeros(n)
     dx = np.zeros(nx)
     errors = _codegen.typing_errors()
+    module = None
     try:
         module = _codegen.kernels(law, kinds)
         arms = "" if kinds == _codegen.DEFAULT_KINDS else \
@@ -298,6 +300,11 @@ def compile_law(scenario):
         nu, nr = module._probe(P, layout.L, 0.0,
                                np.array(scenario.x0, dtype=float), tau, dx)
     except errors as exc:
+        if module is not None and \
+                module.__dict__.get("_SCALAR_REASON", "") is None:
+            # numba refused the scalar form: the law's own code decides
+            _codegen.use_plain(law, kinds)
+            return compile_law(scenario)
         raise LawCompileError(
             f"law {law.name!r} cannot be compiled by numba: "
             f"{_codegen.first_line(exc)}; use plain numpy arithmetic on the "
@@ -318,6 +325,33 @@ def compile_law(scenario):
             f"expected one per state ({nx})")
     _CHECKED.setdefault(law, {})[(kinds, n)] = module
     return module
+
+
+def scalar_form(law):
+    """Whether the fast engine runs `law` rewritten on scalars, and why not.
+
+    On the 2-link arm the engine rewrites a law's torque and rate functions
+    (and the helpers and arm methods they call) into straight-line code on
+    numbers, joint vectors unrolled, returning tuples: no array is made in
+    the inner loop.  The rewrite keeps every operation and its order, so it
+    computes the law's own floats.  A law using something the rewrite does
+    not cover is compiled as it is (see the speed guide).
+
+    Parameters
+    ----------
+    law : str or ControlLaw
+        A law or the name of a registered one.
+
+    Returns
+    -------
+    form : object or None
+        The rewritten law (its ``source`` is the generated Python code), or
+        None.
+    reason : str or None
+        None if the law is rewritten, else why not (one line).
+    """
+    from ...laws.registry import get_law
+    return _codegen.scalar_form(get_law(law))
 
 
 _fallback_warned = False

@@ -454,6 +454,29 @@ def kind_maker(kind):
     return make
 
 
+def scalar_model(kind):
+    """The controller's model of a kind as the scalar rewrite needs it, or None.
+
+    Parameters
+    ----------
+    kind : str
+        An arm kind.
+
+    Returns
+    -------
+    tuple or None
+        ``(n, methods, arm)``: the joints, fixed for the kind; the plain
+        Python method bodies (``self`` first); the default arm as plain
+        Python, for checking the rewrite.  None for a kind whose compiled
+        methods serve any number of joints (the planar arms).
+    """
+    if kind != "two_link":
+        return None
+    arm = TwoLinkArm(k=tuple(float(c) for c in _tl.ArmParams().constants()),
+                     n=2)
+    return 2, dict(_METHODS), arm
+
+
 def kind_sources(kind):
     """What the compiled code of an arm kind depends on (for cache keys).
 

@@ -30,17 +30,22 @@ import tempfile
 import types
 import weakref
 
-from ._arm import kind_sources
+from . import _scalarize
+from ._arm import kind_sources, scalar_model
 from ._kernels import HAVE_NUMBA, numba
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 _TEMPLATE = os.path.join(_HERE, "_template.py")
 _FIXED_SOURCES = (_TEMPLATE, os.path.join(_HERE, "_kernels.py"),
                   os.path.join(_HERE, "_arm.py"),
-                  os.path.join(_HERE, "_codegen.py"))
+                  os.path.join(_HERE, "_codegen.py"),
+                  os.path.join(_HERE, "_scalarize.py"))
 
 _COMPILED = weakref.WeakKeyDictionary()
 _JITABLE = set()
+#: Laws whose scalar form numba could not compile, per arm kinds: their own
+#: code is compiled instead (see :func:`use_plain`).
+_PLAIN = weakref.WeakKeyDictionary()
 
 #: Arm kinds (controller's model, true arm) of the paper's runs.
 DEFAULT_KINDS = ("two_link", "two_link")
@@ -133,8 +138,9 @@ def _where(law):
     return None
 
 
-def _hash(law, helpers, kinds=DEFAULT_KINDS):
+def _hash(law, helpers, kinds=DEFAULT_KINDS, scalar=True):
     h = hashlib.sha256()
+    h.update(b"scalar" if scalar else b"plain")
     h.update(f"{sys.version}|{getattr(numba, '__version__', '-')}".encode())
     files = set(_FIXED_SOURCES)
     from ...model import reference, two_link
@@ -173,7 +179,88 @@ def can_hold(law):
     return getattr(law, "_sampled", None) is not None
 
 
-def _source(law, where, kinds=DEFAULT_KINDS):
+def _importable(fn):
+    """Whether `fn` can be imported again by module and name (from a file)."""
+    name = getattr(fn, "__module__", None) or ""
+    module = sys.modules.get(name)
+    return name != "__main__" and bool(getattr(module, "__file__", None)) \
+        and getattr(module, fn.__name__, None) is fn
+
+
+def scalar_form(law, kinds=DEFAULT_KINDS, importable=False):
+    """The law rewritten on scalars (:mod:`._scalarize`), or why not.
+
+    Parameters
+    ----------
+    law : ControlLaw
+        The law.
+    kinds : tuple of str
+        Arm kinds of the controller's model and of the true arm.
+    importable : bool
+        The generated module is cached on disk, so every function the
+        rewritten law calls must be importable by name.
+
+    Returns
+    -------
+    scalar : ScalarLaw or None
+        None if the law keeps its own code.
+    reason : str or None
+        Why it does (one line), None if it is rewritten.
+    """
+    if not HAVE_NUMBA:
+        return None, "numba is not installed"
+    model = scalar_model(kinds[0])
+    if model is None:
+        return None, (f"the controller's model ({kinds[0]}) is compiled "
+                      "for any number of joints")
+    n, methods, arm = model
+    try:
+        scalar = _scalarize.scalarize(law, n, methods)
+    except _scalarize.Unsupported as exc:
+        return None, str(exc)
+    except (RecursionError, SyntaxError, ValueError) as exc:
+        return None, f"{type(exc).__name__} while rewriting: {exc}"
+    reason = _scalarize.check(scalar, law, arm)
+    if reason:
+        return None, reason
+    if importable:
+        for fn in scalar.globals.values():
+            if not _importable(fn):
+                return None, (f"{fn.__name__} is not importable, so the "
+                              "cached module could not call it")
+    return scalar, None
+
+
+def _scalar_lines(scalar, importable):
+    lines = []
+    if importable:
+        for alias, fn in scalar.globals.items():
+            lines.append(f"{alias} = getattr(_importlib.import_module("
+                         f"{fn.__module__!r}), {fn.__name__!r})")
+    lines += ["", "", "# the law rewritten on scalars by "
+              "manipctl.sim.fast._scalarize (same", "# operations, same "
+              "order; tuples instead of arrays)", scalar.source]
+    lines += [f"{name} = jit(cache=False, inline=False)({name})"
+              for name in scalar.names]
+    lines += [
+        "law_torque = _scalar_torque",
+        "law_rate = _scalar_rate" if scalar.has_rate else "law_rate = no_rate",
+        "_SCALAR_REASON = None",
+    ]
+    return lines
+
+
+def _source(law, where, kinds=DEFAULT_KINDS, scalar=True):
+    """The generated module's text and the objects it needs bound (in memory).
+
+    Returns
+    -------
+    text : str
+    called : dict
+        ``{alias: function}`` of the plain functions the scalar form calls
+        as they are (to register with numba; a module compiled in memory
+        binds them before executing `text`, one on disk imports them).
+    """
     ng = len(law.gain_names)
     if ng:
         fields = ", ".join(f"P[{i}]" for i in range(ng))
@@ -214,9 +301,21 @@ def _source(law, where, kinds=DEFAULT_KINDS):
         "# compiled once and called (not inlined at numba IR level): inlined,"
         "\n# every entry point re-typed the law's code (about 20 % more compile"
         "\n# time) for no measurable gain at run time",
-        "law_torque = jit(cache=False, inline=False)(_law.torque)",
-        "law_rate = jit(cache=False, inline=False)(_law.rate_function) if "
-        "_law.rate_function is not None else no_rate",
+    ]
+    form, reason = scalar_form(law, kinds, where is not None) if scalar \
+        else (None, "its scalar form did not compile")
+    called = {}
+    if form is not None:
+        lines += _scalar_lines(form, where is not None)
+        called = dict(form.globals)
+    else:
+        lines += [
+            "law_torque = jit(cache=False, inline=False)(_law.torque)",
+            "law_rate = jit(cache=False, inline=False)(_law.rate_function) "
+            "if _law.rate_function is not None else no_rate",
+            f"_SCALAR_REASON = {reason!r}",
+        ]
+    lines += [
         "_Gains = type(_law.gains_tuple(_law.default_gains))",
         "",
         "",
@@ -228,20 +327,22 @@ def _source(law, where, kinds=DEFAULT_KINDS):
     ]
     with open(_TEMPLATE) as fh:
         body = fh.read()
-    return "\n".join(lines) + body
+    return "\n".join(lines) + body, called
 
 
 def _make_jitable(helpers):
     if not HAVE_NUMBA:
         return
     from numba.extending import register_jitable
+
+    from ._arm import _JITABLE as _ARM_JITABLE
     for fn in helpers:
-        if fn not in _JITABLE:
+        if fn not in _JITABLE and fn not in _ARM_JITABLE:
             register_jitable(fn)
             _JITABLE.add(fn)
 
 
-def module_name(law, kinds=DEFAULT_KINDS):
+def module_name(law, kinds=DEFAULT_KINDS, scalar=True):
     """Name of the generated module of `law` on arms of `kinds` (with its hash).
 
     Parameters
@@ -250,27 +351,30 @@ def module_name(law, kinds=DEFAULT_KINDS):
         The law.
     kinds : tuple of str
         Arm kinds of the controller's model and of the true arm.
+    scalar : bool
+        The module that may hold the law's scalar form (else its own code).
 
     Returns
     -------
     str
     """
-    digest = _hash(law, _helpers(law), kinds)
+    digest = _hash(law, _helpers(law), kinds, scalar)
     arms = "" if tuple(kinds) == DEFAULT_KINDS else "_".join(kinds) + "_"
     return f"manipctl_law_{_ident(law.name)}_{arms}{digest}"
 
 
-def _load(law, kinds):
+def _load(law, kinds, scalar=True):
     helpers = _helpers(law)
     _make_jitable(helpers)
     where = _where(law)
     folder = cache_dir() if (where is not None and HAVE_NUMBA) else None
     if folder is not None:
-        modname = module_name(law, kinds)
+        modname = module_name(law, kinds, scalar)
         path = os.path.join(folder, modname + ".py")
         if modname in sys.modules:
             return sys.modules[modname]
-        src = _source(law, where, kinds)
+        src, called = _source(law, where, kinds, scalar)
+        _make_jitable(called.values())
         try:
             if not os.path.exists(path):
                 tmp = f"{path}.{os.getpid()}.tmp"
@@ -286,11 +390,26 @@ def _load(law, kinds):
             sys.modules.pop(modname, None)
     # in memory, no disk cache
     module = types.ModuleType(f"manipctl_law_{_ident(law.name)}_inmemory")
-    module.__dict__.update(_law=law, _CACHE=False)
-    exec(compile(_source(law, None, kinds),  # noqa: S102
+    src, called = _source(law, None, kinds, scalar)
+    _make_jitable(called.values())
+    module.__dict__.update(_law=law, _CACHE=False, **called)
+    exec(compile(src,  # noqa: S102
                  f"<manipctl fast engine: {law.name}>", "exec"),
          module.__dict__)
     return module
+
+
+def use_plain(law, kinds=DEFAULT_KINDS):
+    """Compile the law's own code from now on (its scalar form did not compile).
+
+    Parameters
+    ----------
+    law : ControlLaw
+        The law.
+    kinds : tuple of str
+        Arm kinds.
+    """
+    _PLAIN.setdefault(law, set()).add(tuple(kinds))
 
 
 def kernels(law, kinds=DEFAULT_KINDS):
@@ -309,15 +428,18 @@ def kernels(law, kinds=DEFAULT_KINDS):
     module
         With ``_probe``, ``_run`` (one run, continuous or held),
         ``_sweep_kernel``, ``_sweep_serial``; each compiles on its first
-        call (or loads from the disk cache).
+        call (or loads from the disk cache).  ``_SCALAR_REASON`` is None
+        if the law runs in its scalar form (:func:`scalar_form`), else why
+        it runs its own code.
     """
     kinds = tuple(kinds)
+    scalar = kinds not in _PLAIN.get(law, ())
     per_law = _COMPILED.get(law)
     if per_law is None:
         per_law = _COMPILED[law] = {}
-    module = per_law.get(kinds)
+    module = per_law.get((kinds, scalar))
     if module is None:
-        module = per_law[kinds] = _load(law, kinds)
+        module = per_law[(kinds, scalar)] = _load(law, kinds, scalar)
     return module
 
 

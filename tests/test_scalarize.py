@@ -1,0 +1,236 @@
+"""The fast engine's scalar rewrite of a law computes the law's own floats.
+
+Two levels: the rewriter itself in plain Python (what it accepts, what it
+refuses and why, numpy's reference semantics), and the compiled forms of
+every registered law compared bit for bit with the law's own code compiled
+by numba (no integrator, so cheap to compile).
+"""
+
+import textwrap
+
+import numpy as np
+import pytest
+
+import manipctl as mc
+from manipctl.sim.fast import _arm, _codegen, _scalarize
+from manipctl.sim.fast._kernels import HAVE_NUMBA
+
+N = 2
+
+
+def python_arm():
+    return _arm.scalar_model("two_link")[2]
+
+
+def make_law(src, name, gains=None, states=(), rate_src=None):
+    """A law from source text, in a fresh namespace (like a notebook cell)."""
+    ns = {"np": np, "math": __import__("math"), "mc": mc}
+    code = textwrap.dedent(src)
+    # inspect.getsource needs a file: linecache holds the text, as IPython does
+    import linecache
+    filename = f"<law {name}>"
+    linecache.cache[filename] = (len(code), None, code.splitlines(True),
+                                 filename)
+    exec(compile(code, filename, "exec"), ns)
+    fn = ns["torque"]
+    law = mc.control_law(name=name, gains=gains or {"kp": 3.0, "kd": 2.0},
+                         states=states)(fn)
+    if "rate" in ns:
+        law.rate(ns["rate"])
+    return law
+
+
+def rewrite(law):
+    return _scalarize.scalarize(law, N, _arm._METHODS)
+
+
+def run_both(law, rng, k=None):
+    """The law's torque and its scalar form's, in plain Python."""
+    ns = rewrite(law).namespace()
+    k = k or law.gains_tuple(law.default_gains)
+    args = [rng.normal(size=N) for _ in range(5)]
+    xc = rng.normal(size=law.n_states(N))
+    arm = python_arm()
+    own = np.asarray(law.torque(0.3, *args, xc, k, arm))
+    scalar = np.asarray(ns["_scalar_torque"](0.3, *args, xc, k, arm))
+    return own, scalar
+
+
+# -- the rewriter in plain Python ---------------------------------------------
+
+@pytest.mark.parametrize("name", ["inverse-dynamics", "lyapunov",
+                                  "discontinuous", "pd-gravity",
+                                  "pid-gravity", "slotine-li-adaptive"])
+def test_every_builtin_law_is_rewritten(name):
+    # the speed of the fast engine rests on this: a law that falls back to
+    # its own code makes arrays on every evaluation
+    form, reason = _codegen.scalar_form(mc.get_law(name))
+    if not HAVE_NUMBA:
+        assert form is None
+        return
+    assert reason is None and form is not None
+    assert "np.empty" not in form.source and "np.zeros" not in form.source
+
+
+def test_rewrite_keeps_numpy_reference_semantics(rng):
+    # b is a, so writing b[0] changes a; c is a copy made by arithmetic
+    law = make_law("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            a = np.zeros(2)
+            b = a
+            c = a * 1.0
+            b[0] = k.kp * q[0]
+            a[1] += 2.0
+            return a + c + b
+        """, "alias")
+    own, scalar = run_both(law, rng)
+    np.testing.assert_array_equal(own, scalar)
+    assert own[1] == 4.0   # a[1] and b[1] are one entry: 2 + 0 + 2
+
+
+def test_rewrite_control_flow(rng):
+    law = make_law("""
+        def helper(s, eps):
+            n2 = np.sum(s * s)
+            if n2 > 1.0:
+                return s / np.sqrt(n2)
+            return s * (1.0 + eps)
+
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            out = np.empty(arm.n)
+            for i in range(arm.n):
+                out[i] = k.kp * (qd[i] - q[i])
+            if t > 0.1:
+                g = arm.gravity(q)
+            else:
+                g = np.zeros(2)
+            v = helper(dq - dqd, k.kd) if q[0] > 0 else -dq
+            return out + g + v + xc[:2]
+        """, "flow", states=("z",))
+    for _ in range(20):
+        own, scalar = run_both(law, rng)
+        np.testing.assert_array_equal(own, scalar)
+
+
+def test_rewrite_matrix_products(rng):
+    # numpy's @ may sum with a fused multiply-add, so plain Python agrees to
+    # an ulp; compiled, the rewrite uses the engine's own order and agrees
+    # bit for bit (the adaptive law, below)
+    law = make_law("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            D = arm.mass(q)
+            return D @ ddqd + arm.coriolis(q, dq) @ dq + (dq @ D.T) * k.kp
+        """, "products")
+    for _ in range(20):
+        own, scalar = run_both(law, rng)
+        np.testing.assert_allclose(scalar, own, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("body, why", [
+    ("x = q.copy()\n    return x", "the attribute .copy"),
+    ("q[0] = 1.0\n    return q", "writing into an array the law did not"),
+    ("while t > 1:\n        t = t - 1\n    return q", "While"),
+    ("return q / np.linalg.norm(q)", "np.linalg"),
+    ("return q @ q * q", "@ other than matrix times vector"),
+    ("n = int(t)\n    for i in range(n):\n        pass\n    return q",
+     "the name int"),
+    ("return q ** 2", "** on arrays"),
+    ("a = np.zeros(2)\n    b = a[:1]\n    a[0] = 1.0\n    return a + b[0]",
+     "writing into an array"),
+])
+def test_rewrite_refuses_with_a_reason(body, why):
+    law = make_law("def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):\n"
+                   f"    {body}\n", "refused")
+    with pytest.raises(_scalarize.Unsupported, match=why.replace(
+            "(", r"\(").replace("*", r"\*")):
+        rewrite(law)
+
+
+def test_check_catches_a_wrong_rewrite():
+    law = mc.get_law("lyapunov")
+    form = rewrite(law)
+    assert _scalarize.check(form, law, python_arm()) is None
+    # one operator changed: the check must see it
+    bad = _scalarize.ScalarLaw(form.source.replace(" - ", " + ", 1),
+                               form.globals, form.n, form.nx)
+    assert "differs" in _scalarize.check(bad, law, python_arm())
+
+
+def test_a_law_the_rewrite_refuses_still_runs_fast():
+    law = make_law("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            e = qd - q
+            return arm.gravity(q) + k.kp * e / max(np.linalg.norm(e), 1.0) \\
+                + k.kd * (dqd - dq)
+        """, "norm-law")
+    form, reason = _codegen.scalar_form(law)
+    assert form is None and "np.linalg" in reason
+    if not HAVE_NUMBA:
+        return
+    kw = dict(t_final=0.5, rtol=1e-9, atol=1e-11)
+    a = mc.simulate(law, engine="block", **kw)
+    b = mc.simulate(law, engine="fast", **kw)
+    assert _codegen.kernels(law)._SCALAR_REASON == reason
+    assert np.max(np.abs(a.q - b.q)) < 1e-9
+
+
+# -- compiled: the scalar form equals the law's own code, bit for bit ---------
+
+CASES = [  # law, gains (None: defaults)
+    ("inverse-dynamics", None), ("lyapunov", None),
+    ("discontinuous", None), ("discontinuous", {"eps": 0.05}),
+    ("pd-gravity", None), ("pid-gravity", None),
+    ("slotine-li-adaptive", None)]
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
+@pytest.mark.parametrize("name, gains", CASES)
+def test_compiled_scalar_form_equals_the_law_bit_for_bit(name, gains, rng):
+    import numba
+    law = mc.get_law(name)
+    module = _codegen.kernels(law)
+    assert module._SCALAR_REASON is None
+    _codegen._make_jitable(_codegen._helpers(law))
+    own_torque = numba.njit(error_model="numpy")(law.torque)
+    own_rate = numba.njit(error_model="numpy")(law.rate_function) \
+        if law.rate_function is not None else None
+    values = dict(law.default_gains, **(gains or {}))
+    k = law.gains_tuple(values)
+    arm = _arm.TwoLinkArm(k=tuple(float(c) for c in
+                                  mc.ArmParams(payload=0.3).constants()), n=2)
+    nx = law.n_states(N)
+    for trial in range(300):
+        t = float(rng.uniform(0, 10))
+        q, dq, qd, dqd, ddqd = (rng.normal(size=N) * 2 for _ in range(5))
+        if trial % 10 == 0:  # on the switching surface: sigma = 0
+            q, dq = qd.copy(), dqd.copy()
+        xc = rng.normal(size=nx)
+        args = (t, q, dq, qd, dqd, ddqd, xc, k, arm)
+        want = own_torque(*args)
+        got = np.array(module.law_torque(*args))
+        assert np.array_equal(want, got), (trial, want - got)
+        if own_rate is not None:
+            want = own_rate(*args)
+            got = np.array(module.law_rate(*args))
+            assert np.array_equal(want, got), (trial, want - got)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
+def test_scalar_form_refused_by_numba_falls_back_to_the_law(monkeypatch):
+    # a rewrite numba cannot type (here made so on purpose) must not cost
+    # the user the fast engine: the law's own code is compiled instead
+    law = make_law("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            return k.kp * (qd - q) + k.kd * (dqd - dq) + arm.gravity(q)
+        """, "fallback-law")
+    real = _codegen._scalar_lines
+
+    def broken(scalar, importable):
+        lines = real(scalar, importable)
+        return lines[:-3] + ["law_torque = jit(cache=False)(lambda *a: "
+                             "a[99])"] + lines[-2:]
+
+    monkeypatch.setattr(_codegen, "_scalar_lines", broken)
+    res = mc.simulate(law, engine="fast", t_final=0.2)
+    assert res.engine == "fast"
+    assert _codegen.kernels(law)._SCALAR_REASON is not None
