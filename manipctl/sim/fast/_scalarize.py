@@ -781,19 +781,8 @@ class _Function:
                 out.append(acc)
             return _V(out)
         if isinstance(a, _V) and isinstance(b, _M):
-            m, n = len(b.r), len(b.r[0])
-            if m != len(a.e):
-                raise Unsupported("vector and matrix sizes differ")
-            if m * n > _SMALL or m == 0:
-                raise Unsupported("a large matrix product (BLAS sums)")
-            out = []
-            for j in range(n):
-                acc = self.let(f"{a.e[0]} * {b.r[0][j]}", indent)
-                for i in range(1, m):
-                    prod = self.let(f"{a.e[i]} * {b.r[i][j]}", indent)
-                    acc = self.let(f"{acc} + {prod}", indent)
-                out.append(acc)
-            return _V(out)
+            # v @ B sums v[i] B[i, j] over i, as B.T @ v does (x * y == y * x)
+            return self.matmul(_M([list(c) for c in zip(*b.r)]), a, indent)
         raise Unsupported("@ other than matrix times vector (BLAS sums)")
 
     def x_Compare(self, node, env, indent, scope):
