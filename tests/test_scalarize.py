@@ -135,6 +135,8 @@ def test_rewrite_matrix_products(rng):
     ("n = int(t)\n    for i in range(n):\n        pass\n    return q",
      "the name int"),
     ("return q ** 2", "** on arrays"),
+    ("return np.sum(arm.mass(q)) * q", "np.sum of something else"),
+    ("return q[0], q[1]", "does not return a vector"),
     ("a = np.zeros(2)\n    b = a[:1]\n    a[0] = 1.0\n    return a + b[0]",
      "writing into an array"),
 ])

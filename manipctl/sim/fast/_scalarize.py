@@ -920,9 +920,10 @@ class _Function:
             v = args[0]
             if isinstance(v, _S):
                 return v
-            flat = _flatten(v) if isinstance(v, (_V, _M)) else None
-            if flat is None:
-                raise Unsupported("np.sum of this value")
+            if not isinstance(v, _V):
+                # a matrix view (D.T) is summed in memory order by numba
+                raise Unsupported("np.sum of something else than a vector")
+            flat = v.e
             acc = "0.0"  # numba's np.sum: from zero, entry by entry
             for x in flat:
                 acc = self.let(f"{acc} + {x}", indent)
