@@ -120,8 +120,10 @@ def test_ctrl_c_then_rerun_resumes(tmp_path):
     import signal
 
     grid = tmp_path / "grid.toml"
+    # members long enough (about 0.3 s each) that the other 11 cannot all
+    # finish in the moment between seeing the first chunk and the signal
     grid.write_text('law = "inverse-dynamics"\nengine = "block"\n'
-                    "[fixed]\nt_final = 1.0\n"
+                    "[fixed]\nt_final = 30.0\n"
                     "[grid]\nkp = [10.0, 20.0, 40.0, 80.0]\n"
                     "payload = [0.0, 0.3, 0.6]\n")
     out = tmp_path / "r.nc"
@@ -138,8 +140,13 @@ def test_ctrl_c_then_rerun_resumes(tmp_path):
         while not (parts.is_dir() and list(parts.glob("*.npz"))):
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "no chunk finished"
-            time.sleep(0.1)
+            time.sleep(0.02)
+        # frozen first, so that however loaded the machine, no chunk is
+        # stored between the check above and the interrupt; SIGINT is then
+        # the first thing it handles when it runs again
+        proc.send_signal(signal.SIGSTOP)
         proc.send_signal(signal.SIGINT)
+        proc.send_signal(signal.SIGCONT)
         _, err = proc.communicate(timeout=600)
     finally:
         _stop(proc)

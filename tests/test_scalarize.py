@@ -158,6 +158,7 @@ def test_check_catches_a_wrong_rewrite():
     assert "differs" in _scalarize.check(bad, law, python_arm())
 
 
+@pytest.mark.slow  # compiles a law in memory (not cached): every run
 def test_a_law_the_rewrite_refuses_still_runs_fast():
     law = make_law("""
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
@@ -217,6 +218,7 @@ def test_compiled_scalar_form_equals_the_law_bit_for_bit(name, gains, rng):
             assert np.array_equal(want, got), (trial, want - got)
 
 
+@pytest.mark.slow  # compiles a law in memory twice (not cached): every run
 @pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
 def test_scalar_form_refused_by_numba_falls_back_to_the_law(monkeypatch):
     # a rewrite numba cannot type (here made so on purpose) must not cost
