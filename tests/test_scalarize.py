@@ -152,10 +152,19 @@ def test_check_catches_a_wrong_rewrite():
     law = mc.get_law("lyapunov")
     form = rewrite(law)
     assert _scalarize.check(form, law, python_arm()) is None
+    assert form.exact  # no matrix product: plain Python must be exact
     # one operator changed: the check must see it
     bad = _scalarize.ScalarLaw(form.source.replace(" - ", " + ", 1),
                                form.globals, form.n, form.nx)
+    bad.exact = True
     assert "differs" in _scalarize.check(bad, law, python_arm())
+    # a change of one ulp in the torque is seen too (the check is exact here)
+    nudged = form.source.replace("return (float(", "return (float(np.nextafter(",
+                                 1).replace("), float(", ", np.inf)), float(", 1)
+    assert nudged != form.source
+    tiny = _scalarize.ScalarLaw(nudged, form.globals, form.n, form.nx)
+    tiny.exact = True
+    assert "differs" in _scalarize.check(tiny, law, python_arm())
 
 
 @pytest.mark.slow  # compiles a law in memory (not cached): every run

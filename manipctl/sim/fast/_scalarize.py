@@ -194,6 +194,7 @@ class _Generator:
         self._busy = set()
         self._count = itertools.count(1)
         self.lines = 0
+        self.products = False      # a matrix product was written out
 
     def alias(self, obj):
         key = id(obj)
@@ -206,7 +207,7 @@ class _Generator:
     def temp(self):
         return f"_t{next(self._count)}"
 
-    def specialise(self, fn, args, self_value=None):
+    def specialise(self, fn, args):
         """The generated function of helper `fn` for the shapes of `args`."""
         shapes = tuple(_shape(a) for a in args)
         key = (fn, shapes)
@@ -766,6 +767,7 @@ class _Function:
         return a, b
 
     def matmul(self, a, b, indent):
+        self.gen.products = True
         if isinstance(a, _M) and isinstance(b, _V):
             m, n = len(a.r), len(a.r[0])
             if n != len(b.e):
@@ -983,6 +985,9 @@ class ScalarLaw:
         The generated functions, helpers first.
     has_rate : bool
         Whether the law has a rate function.
+    exact : bool
+        Whether plain Python must reproduce the law exactly (no matrix
+        product, whose numpy sums may differ by an ulp).
     """
 
     def __init__(self, source, globals_, n, nx):
@@ -993,6 +998,7 @@ class ScalarLaw:
         self.names = [line[4:line.index("(")] for line in source.splitlines()
                       if line.startswith("def ")]
         self.has_rate = "_scalar_rate" in self.names
+        self.exact = False
 
     def namespace(self):
         """Execute the source in plain Python: ``{'_scalar_torque': ...}``."""
@@ -1056,15 +1062,17 @@ def scalarize(law, n, methods, nx=None):
     _top(gen, law.torque, "_scalar_torque", n, nx, n)
     if law.rate_function is not None:
         _top(gen, law.rate_function, "_scalar_rate", n, nx, nx)
-    return ScalarLaw("\n\n\n".join(gen.functions) + "\n", dict(gen.globals),
+    form = ScalarLaw("\n\n\n".join(gen.functions) + "\n", dict(gen.globals),
                      n, nx)
+    form.exact = not gen.products
+    return form
 
 
 def check(scalar, law, arm, samples=4, seed=0):
     """Whether the scalar form computes the law's floats (in plain Python).
 
-    Equal entries, or within ``_CHECK_RTOL`` where numpy's own ``@`` sums
-    differently from compiled code.
+    Equal entries; within ``_CHECK_RTOL`` only for a law with a matrix
+    product, which numpy's ``@`` may sum differently from compiled code.
 
     Parameters
     ----------
@@ -1104,9 +1112,10 @@ def check(scalar, law, arm, samples=4, seed=0):
                 except Exception as exc:  # noqa: BLE001 - any failure: no
                     return (f"{own.__name__} or its scalar form failed: "
                             f"{type(exc).__name__}: {exc}")
+                rtol = 0.0 if scalar.exact else _CHECK_RTOL
                 scale = np.maximum(np.abs(want), 1.0)
                 if want.shape != got.shape or not np.all(
-                        (np.abs(want - got) <= _CHECK_RTOL * scale)
+                        (np.abs(want - got) <= rtol * scale)
                         | (want == got) | (np.isnan(want) & np.isnan(got))):
                     return (f"{own.__name__} differs from its scalar form "
                             f"at t = {t:.3g}")
