@@ -247,3 +247,71 @@ def test_scalar_form_refused_by_numba_falls_back_to_the_law(monkeypatch):
     res = mc.simulate(law, engine="fast", t_final=0.2)
     assert res.engine == "fast"
     assert _codegen.kernels(law)._SCALAR_REASON is not None
+
+
+USER_STYLES = {
+    "loops-and-branches": ("""
+        def helper(s, eps):
+            n2 = np.sum(s * s)
+            if n2 > 1.0:
+                return s / np.sqrt(n2)
+            return s * (1.0 + eps)
+
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            out = np.empty(arm.n)
+            for i in range(arm.n):
+                out[i] = k.kp * (qd[i] - q[i])
+            if t > 5.0:
+                g = arm.gravity(q)
+            else:
+                g = 0.5 * arm.gravity(q)
+            v = helper(dq - dqd, k.kd) if q[0] > 0 else -np.tanh(dq)
+            return out + g + v + arm.mass(q) @ ddqd + xc[2:] - xc[:2]
+
+        def rate(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            r = np.zeros(2 * arm.n)
+            r[:2] = qd - q
+            r[2:] = -k.kd * xc[2:] + abs(t - 3.0)
+            return r
+        """, ("z", "w")),
+    "vector-style": ("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            e, de = qd - q, dqd - dq
+            D = arm.mass(q)
+            tau = D @ (ddqd + k.kd * de + k.kp * e) + arm.coriolis(q, dq) @ dq
+            tau += arm.gravity(q)
+            return tau + np.array([math.sin(t), 0.0]) * 0.1
+        """, ()),
+}
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
+@pytest.mark.parametrize("style", sorted(USER_STYLES))
+def test_compiled_rewrite_of_user_styles_bit_for_bit(style, rng):
+    import numba
+    src, states = USER_STYLES[style]
+    law = make_law(src, f"style-{style}", states=states)
+    form, reason = _codegen.scalar_form(law)
+    assert reason is None, reason
+    assert form.exact is False  # both use @: only compiled is bit for bit
+    _codegen._make_jitable(list(form.globals.values())
+                           + _codegen._helpers(law))
+    ns = form.namespace()
+    for name in form.names:  # helpers first, so callers see dispatchers
+        ns[name] = numba.njit(error_model="numpy")(ns[name])
+    pairs = [(numba.njit(error_model="numpy")(law.torque),
+              ns["_scalar_torque"])]
+    if law.rate_function is not None:
+        pairs.append((numba.njit(error_model="numpy")(law.rate_function),
+                      ns["_scalar_rate"]))
+    k = law.gains_tuple(law.default_gains)
+    arm = _arm.TwoLinkArm(k=tuple(float(c) for c in
+                                  mc.ArmParams().constants()), n=2)
+    for _ in range(200):
+        t = float(rng.uniform(0, 10))
+        vecs = [rng.normal(size=N) for _ in range(5)]
+        xc = rng.normal(size=law.n_states(N))
+        for own, scalar in pairs:
+            want = own(t, *vecs, xc, k, arm)
+            got = np.array(scalar(t, *vecs, xc, k, arm))
+            assert np.array_equal(want, got), want - got
