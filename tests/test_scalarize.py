@@ -56,6 +56,16 @@ def run_both(law, rng, k=None):
     return own, scalar
 
 
+# a helper with an early return, used by two laws below (indented as they are)
+HELPER = textwrap.indent("""
+def helper(s, eps):
+    n2 = np.sum(s * s)
+    if n2 > 1.0:
+        return s / np.sqrt(n2)
+    return s * (1.0 + eps)
+""", " " * 8)
+
+
 # -- the rewriter in plain Python ---------------------------------------------
 
 @pytest.mark.parametrize("name", ["inverse-dynamics", "lyapunov",
@@ -89,12 +99,7 @@ def test_rewrite_keeps_numpy_reference_semantics(rng):
 
 
 def test_rewrite_control_flow(rng):
-    law = make_law("""
-        def helper(s, eps):
-            n2 = np.sum(s * s)
-            if n2 > 1.0:
-                return s / np.sqrt(n2)
-            return s * (1.0 + eps)
+    law = make_law(HELPER + """
 
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
             out = np.empty(arm.n)
@@ -250,12 +255,7 @@ def test_scalar_form_refused_by_numba_falls_back_to_the_law(monkeypatch):
 
 
 USER_STYLES = {
-    "loops-and-branches": ("""
-        def helper(s, eps):
-            n2 = np.sum(s * s)
-            if n2 > 1.0:
-                return s / np.sqrt(n2)
-            return s * (1.0 + eps)
+    "loops-and-branches": (HELPER + """
 
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
             out = np.empty(arm.n)
