@@ -315,3 +315,14 @@ def test_compiled_rewrite_of_user_styles_bit_for_bit(style, rng):
             want = own(t, *vecs, xc, k, arm)
             got = np.array(scalar(t, *vecs, xc, k, arm))
             assert np.array_equal(want, got), want - got
+
+
+def test_a_failing_rewrite_never_blocks_the_law(monkeypatch):
+    # a bug in the rewriter (any exception) means: the law's own code
+    def boom(*args, **kwargs):
+        raise KeyError("bug")
+
+    monkeypatch.setattr(_scalarize, "scalarize", boom)
+    form, reason = _codegen.scalar_form(mc.get_law("lyapunov"))
+    if HAVE_NUMBA:
+        assert form is None and reason.startswith("KeyError while rewriting")

@@ -218,7 +218,8 @@ def scalar_form(law, kinds=DEFAULT_KINDS, importable=False):
         scalar = _scalarize.scalarize(law, n, methods)
     except _scalarize.Unsupported as exc:
         return None, str(exc)
-    except (RecursionError, SyntaxError, ValueError) as exc:
+    except Exception as exc:  # noqa: BLE001 - the rewrite must never block
+        # the law: whatever went wrong, its own code is compiled instead
         return None, f"{type(exc).__name__} while rewriting: {exc}"
     reason = _scalarize.check(scalar, law, arm)
     if reason:
