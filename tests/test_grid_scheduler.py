@@ -22,6 +22,7 @@ from manipctl.grid.config import parse_config
 from manipctl.grid.dataset import load_dataset
 from manipctl.grid.run import run_grid
 
+from .interruptible import manipctl_command
 from .test_grid import GRID_A, _check_members, _same
 
 pytest.importorskip("distributed")
@@ -132,7 +133,8 @@ def test_ctrl_c_then_rerun_resumes(tmp_path):
            "--out", str(out), "--workers", "1", "--chunk-size", "1",
            "--no-progress"]
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    proc = subprocess.Popen(cmd, env=env, cwd=tmp_path,
+    # SIGINT must interrupt it even if this test run ignores SIGINT
+    proc = subprocess.Popen(manipctl_command(*cmd[3:]), env=env, cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
     try:

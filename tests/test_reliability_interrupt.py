@@ -15,6 +15,8 @@ import time
 
 import pytest
 
+from .interruptible import manipctl_command
+
 # every test here shares module fixtures that run `reproduce` (a minute or more)
 pytestmark = pytest.mark.slow
 
@@ -45,9 +47,10 @@ def _files(root):
 
 
 def _run(out, **kw):
+    # SIGINT must interrupt it even if this test run ignores SIGINT
     return subprocess.Popen(
-        [sys.executable, "-m", "manipctl", "reproduce", "--quick",
-         "--no-progress", "--out", str(out)],
+        manipctl_command("reproduce", "--quick", "--no-progress", "--out",
+                         out),
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, **kw)
 
 
