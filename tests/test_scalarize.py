@@ -142,6 +142,11 @@ def test_rewrite_matrix_products(rng):
     ("return q ** 2", "** on arrays"),
     ("return np.sum(arm.mass(q)) * q", "np.sum of something else"),
     ("return q[0], q[1]", "does not return a vector"),
+    # bounded work: a loop that would unroll forever is refused at once
+    ("for i in range(1000000000):\n        pass\n    return q",
+     "unrolled loops would be too long"),
+    ("for i in range(200):\n        for j in range(200):\n"
+     "            pass\n    return q", "unrolled loops would be too long"),
     ("a = np.zeros(2)\n    b = a[:1]\n    a[0] = 1.0\n    return a + b[0]",
      "writing into an array"),
 ])

@@ -62,8 +62,10 @@ _SMALL = 64
 #: rewrite is wrong by far more.  (Compiled forms are compared bit for bit
 #: in the test suite.)
 _CHECK_RTOL = 1e-13
-#: Bound on the generated code, so that a long unrolled loop gives up.
+#: Bounds on the generated code and on the loop iterations unrolled (a loop
+#: whose body writes nothing counts too), so that a long loop gives up.
 _MAX_LINES = 20000
+_MAX_ITERATIONS = 10000
 
 
 class Unsupported(Exception):
@@ -194,6 +196,7 @@ class _Generator:
         self._busy = set()
         self._count = itertools.count(1)
         self.lines = 0
+        self.iterations = 0
         self.products = False      # a matrix product was written out
 
     def alias(self, obj):
@@ -527,7 +530,11 @@ class _Function:
         for walk in ast.walk(ast.Module(body=st.body, type_ignores=[])):
             if isinstance(walk, (ast.Break, ast.Continue, ast.Return)):
                 raise Unsupported("break, continue or return in a loop")
-        for i in range(*bounds):
+        steps = range(*bounds)
+        self.gen.iterations += len(steps)
+        if self.gen.iterations > _MAX_ITERATIONS:
+            raise Unsupported("the unrolled loops would be too long")
+        for i in steps:
             env[st.target.id] = _S(str(i), const=i)
             self.block(st.body, env, indent, scope)
 
