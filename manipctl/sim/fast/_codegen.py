@@ -31,7 +31,7 @@ import types
 import weakref
 
 from . import _scalarize
-from ._arm import kind_sources, scalar_model
+from ._arm import _JITABLE, kind_sources, scalar_model
 from ._kernels import HAVE_NUMBA, numba
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
@@ -42,7 +42,6 @@ _FIXED_SOURCES = (_TEMPLATE, os.path.join(_HERE, "_kernels.py"),
                   os.path.join(_HERE, "_scalarize.py"))
 
 _COMPILED = weakref.WeakKeyDictionary()
-_JITABLE = set()
 #: Laws whose scalar form numba could not compile, per arm kinds: their own
 #: code is compiled instead (see :func:`use_plain`).
 _PLAIN = weakref.WeakKeyDictionary()
@@ -238,6 +237,9 @@ def _scalar_lines(scalar, importable):
         for alias, fn in scalar.globals.items():
             lines.append(f"{alias} = getattr(_importlib.import_module("
                          f"{fn.__module__!r}), {fn.__name__!r})")
+    if scalar.globals:  # called as they are: numba must know them
+        lines += ["from manipctl.sim.fast._codegen import _make_jitable",
+                  f"_make_jitable([{', '.join(scalar.globals)}])"]
     lines += ["", "", "# the law rewritten on scalars by "
               "manipctl.sim.fast._scalarize (same", "# operations, same "
               "order; tuples instead of arrays)", scalar.source]
@@ -259,8 +261,8 @@ def _source(law, where, kinds=DEFAULT_KINDS, scalar=True):
     text : str
     called : dict
         ``{alias: function}`` of the plain functions the scalar form calls
-        as they are (to register with numba; a module compiled in memory
-        binds them before executing `text`, one on disk imports them).
+        as they are: a module compiled in memory binds them before executing
+        `text`, one on disk imports them (either registers them with numba).
     """
     ng = len(law.gain_names)
     if ng:
@@ -335,10 +337,8 @@ def _make_jitable(helpers):
     if not HAVE_NUMBA:
         return
     from numba.extending import register_jitable
-
-    from ._arm import _JITABLE as _ARM_JITABLE
     for fn in helpers:
-        if fn not in _JITABLE and fn not in _ARM_JITABLE:
+        if fn not in _JITABLE:  # one registry with the arm kernels
             register_jitable(fn)
             _JITABLE.add(fn)
 
@@ -374,10 +374,9 @@ def _load(law, kinds, scalar=True):
         path = os.path.join(folder, modname + ".py")
         if modname in sys.modules:
             return sys.modules[modname]
-        src, called = _source(law, where, kinds, scalar)
-        _make_jitable(called.values())
         try:
-            if not os.path.exists(path):
+            if not os.path.exists(path):  # else nothing to generate again
+                src, _ = _source(law, where, kinds, scalar)
                 tmp = f"{path}.{os.getpid()}.tmp"
                 with open(tmp, "w") as fh:
                     fh.write(src)
@@ -392,7 +391,6 @@ def _load(law, kinds, scalar=True):
     # in memory, no disk cache
     module = types.ModuleType(f"manipctl_law_{_ident(law.name)}_inmemory")
     src, called = _source(law, None, kinds, scalar)
-    _make_jitable(called.values())
     module.__dict__.update(_law=law, _CACHE=False, **called)
     exec(compile(src,  # noqa: S102
                  f"<manipctl fast engine: {law.name}>", "exec"),
