@@ -122,7 +122,8 @@ def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
             f[i] = P[L[8] + i] + P[L[9] + i]
     else:
         # the body of _law with_rate, not a call of it: one call level (a
-        # dozen array arguments) fewer per evaluation, about 5 % of a run
+        # dozen array arguments) fewer per evaluation, 15-20 % of a run of
+        # a law in scalar form (laws (b), (c): 0.79 -> 0.68, 3.7 -> 3.1 ms)
         nx = L[1]
         reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
         for i in range(n):
