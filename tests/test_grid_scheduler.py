@@ -121,10 +121,10 @@ def test_ctrl_c_then_rerun_resumes(tmp_path):
     import signal
 
     grid = tmp_path / "grid.toml"
-    # members long enough (about 0.3 s each) that the other 11 cannot all
+    # members long enough (about 0.1 s each) that the other 11 cannot all
     # finish in the moment between seeing the first chunk and the signal
     grid.write_text('law = "inverse-dynamics"\nengine = "block"\n'
-                    "[fixed]\nt_final = 30.0\n"
+                    "[fixed]\nt_final = 10.0\n"
                     "[grid]\nkp = [10.0, 20.0, 40.0, 80.0]\n"
                     "payload = [0.0, 0.3, 0.6]\n")
     out = tmp_path / "r.nc"

@@ -177,8 +177,7 @@ def test_check_catches_a_wrong_rewrite():
     assert "differs" in _scalarize.check(tiny, law, python_arm())
 
 
-@pytest.mark.slow  # compiles a law in memory (not cached): every run
-def test_a_law_the_rewrite_refuses_still_runs_fast():
+def test_a_law_the_rewrite_refuses_keeps_its_own_code():
     law = make_law("""
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
             e = qd - q
@@ -189,11 +188,10 @@ def test_a_law_the_rewrite_refuses_still_runs_fast():
     assert form is None and "np.linalg" in reason
     if not HAVE_NUMBA:
         return
-    kw = dict(t_final=0.5, rtol=1e-9, atol=1e-11)
-    a = mc.simulate(law, engine="block", **kw)
-    b = mc.simulate(law, engine="fast", **kw)
+    # the generated module (compiled on first call) says why, and compiles
+    # the law's own code; that such a module runs, and agrees with the
+    # block engine, is the fallback test's below
     assert _codegen.kernels(law)._SCALAR_REASON == reason
-    assert np.max(np.abs(a.q - b.q)) < 1e-9
 
 
 # -- compiled: the scalar form equals the law's own code, bit for bit ---------
@@ -241,7 +239,8 @@ def test_compiled_scalar_form_equals_the_law_bit_for_bit(name, gains, rng):
 @pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
 def test_scalar_form_refused_by_numba_falls_back_to_the_law(monkeypatch):
     # a rewrite numba cannot type (here made so on purpose) must not cost
-    # the user the fast engine: the law's own code is compiled instead
+    # the user the fast engine: the law's own code is compiled instead (the
+    # path of every law the rewrite refuses)
     law = make_law("""
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
             return k.kp * (qd - q) + k.kd * (dqd - dq) + arm.gravity(q)
@@ -254,9 +253,13 @@ def test_scalar_form_refused_by_numba_falls_back_to_the_law(monkeypatch):
                              "a[99])"] + lines[-2:]
 
     monkeypatch.setattr(_codegen, "_scalar_lines", broken)
-    res = mc.simulate(law, engine="fast", t_final=0.2)
+    kw = dict(t_final=0.5, rtol=1e-9, atol=1e-11)
+    res = mc.simulate(law, engine="fast", **kw)
     assert res.engine == "fast"
     assert _codegen.kernels(law)._SCALAR_REASON is not None
+    # the law's own code, compiled, runs the same loop as the block engine
+    block = mc.simulate(law, engine="block", **kw)
+    assert np.max(np.abs(block.q - res.q)) < 1e-9
 
 
 USER_STYLES = {
