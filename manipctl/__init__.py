@@ -37,7 +37,7 @@ __all__ = [
 ]
 __all__ += ["ArmModel", "SerialArm", "serial_arm", "arm_from_urdf", "arm"]
 __all__ += ["draw_diagram", "draw_error_loop"]
-__all__ += ["Actuator", "Friction", "AntiWindup"]
+__all__ += ["Actuator", "Friction", "AntiWindup", "Sensors"]
 __all__ += ["sweep", "stability_map", "plot_stability_map",
             "SweepResult", "StabilityMap",
             "run_grid", "load_sweep", "robustness_map"]
@@ -49,7 +49,7 @@ __all__ += ["margins", "MarginsResult", "tune", "TuneResult"]
 # eager import would; the compiled engines (numba) load only when used.
 _LAZY = {"sweep": "sim.batch", "SweepResult": "sim.batch",
          "Actuator": "sim.effects", "Friction": "sim.effects",
-         "AntiWindup": "sim.effects",
+         "AntiWindup": "sim.effects", "Sensors": "sim.sensors",
          "stability_map": "design.stability_map",
          "plot_stability_map": "design.stability_map",
          "StabilityMap": "design.stability_map",

@@ -140,7 +140,7 @@ def scenario_record(scenario, engine=None):
     }
     # the effects of issue 25, only when asked (a default run's record is
     # unchanged)
-    for key in ("delay", "actuator", "friction", "anti_windup"):
+    for key in ("delay", "actuator", "friction", "anti_windup", "sensors"):
         value = getattr(scenario, key, None)
         if value:
             rec[key] = _plain(value)

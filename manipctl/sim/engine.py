@@ -43,7 +43,7 @@ def simulate(controller="inverse-dynamics", gains=None, *,
              sample_time=None, engine="block", rtol=1e-8, atol=1e-10,
              method="RK45", t_eval=None, max_rhs_evals=2_000_000,
              max_wall_time=None, state_bound=1e3, delay=False,
-             actuator=None, friction=None, anti_windup=None):
+             actuator=None, friction=None, anti_windup=None, sensors=None):
     """Simulate the arm under one of the paper's controllers.
 
     Parameters
@@ -118,6 +118,11 @@ def simulate(controller="inverse-dynamics", gains=None, *,
         Anti-windup of the law's declared integral states under the
         actuator's torque limit (:class:`manipctl.AntiWindup`; default none,
         the paper's laws unchanged).
+    sensors : Sensors, optional
+        What the law reads of the arm (:class:`manipctl.Sensors`): encoder
+        quantisation, measurement noise with a seed, an estimated velocity.
+        Needs a sample time (the noise is drawn once per sample and held).
+        Default: the exact q and q'.
 
     Returns
     -------
@@ -154,7 +159,8 @@ def simulate(controller="inverse-dynamics", gains=None, *,
         sample_time=sample_time, rtol=rtol, atol=atol, method=method,
         t_eval=t_eval, max_rhs_evals=max_rhs_evals,
         max_wall_time=max_wall_time, state_bound=state_bound, delay=delay,
-        actuator=actuator, friction=friction, anti_windup=anti_windup)
+        actuator=actuator, friction=friction, anti_windup=anti_windup,
+        sensors=sensors)
     if engine not in ENGINES:
         raise ValueError(
             f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")

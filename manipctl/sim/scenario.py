@@ -141,6 +141,9 @@ class Scenario:
         Joint friction of the true arm (:mod:`.effects`).
     anti_windup : AntiWindup or None
         Anti-windup of the law's declared integral states (:mod:`.effects`).
+    sensors : Sensors or None
+        What the law reads of the arm: quantisation, noise, an estimated
+        velocity (:mod:`.sensors`; None: the exact q and q').
     """
 
     law: object
@@ -165,6 +168,7 @@ class Scenario:
     actuator: object = None
     friction: object = None
     anti_windup: object = None
+    sensors: object = None
 
     @property
     def controller(self):
@@ -250,12 +254,12 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
                   sample_time=None, rtol=1e-8, atol=1e-10, method="RK45",
                   t_eval=None, max_rhs_evals=2_000_000, max_wall_time=None,
                   state_bound=1e3, delay=False, actuator=None, friction=None,
-                  anti_windup=None):
+                  anti_windup=None, sensors=None):
     """Validate the arguments of :func:`simulate` into a :class:`Scenario`.
 
     Parameters
     ----------
-    controller, gains, disturbance, t_final, initial_state, payload, arm, model, reference, disturbance_mode, sample_time, rtol, atol, method, t_eval, max_rhs_evals, max_wall_time, state_bound, delay, actuator, friction, anti_windup
+    controller, gains, disturbance, t_final, initial_state, payload, arm, model, reference, disturbance_mode, sample_time, rtol, atol, method, t_eval, max_rhs_evals, max_wall_time, state_bound, delay, actuator, friction, anti_windup, sensors
         As for :func:`simulate`.
 
     Returns
@@ -384,6 +388,19 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
             raise ValueError("anti_windup needs a torque limit to act on: give "
                              "actuator=Actuator(torque_limit=...)")
         integral_slots(law, n)  # the law declares its integral states
+    from .sensors import Sensors
+    if sensors is not None:
+        if not isinstance(sensors, Sensors):
+            raise TypeError(f"sensors must be a manipctl.Sensors or None, got "
+                            f"{type(sensors).__name__}")
+        sensors.check(n)
+        if sensors.ideal:
+            sensors = None   # nothing placed: the run is the ideal one
+        elif not sampled:
+            # noise drawn once per sample and held (manipctl.sim.sensors)
+            raise ValueError(
+                "sensors (quantization, noise, an estimated velocity) are read "
+                "by a digital controller: give a sample_time")
     x0 = np.concatenate([x_arm, np.zeros(law.n_states(n))])
     scenario = Scenario(law=law, gains=gains, arm=true_arm,
                     model=model, reference=reference, disturbance=d,
@@ -393,7 +410,8 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
                     max_rhs_evals=max_rhs_evals,
                     max_wall_time=max_wall_time, state_bound=state_bound,
                     digital=digital, delay=delay, actuator=actuator,
-                    friction=friction, anti_windup=anti_windup)
+                    friction=friction, anti_windup=anti_windup,
+                    sensors=sensors)
     for text in law.check(scenario):
         warnings.warn(text, ManipctlWarning, stacklevel=3)
     return scenario

@@ -13,6 +13,9 @@ samples.  The same loop runs any law as a digital controller
   its rate, ``x_k+1 = x_k + T f(t_k, x_k, ...)`` -- the usual digital
   implementation of an integrator (and what :mod:`manipctl.linear.sampled`
   analyses);
+* with sensors (:mod:`.sensors`) the law reads the arm through them: the
+  encoder's quantised, noisy q and the measured or estimated q', once per
+  sample;
 * the torque is held on ``[t_k, t_k+1)``; with ``delay=True`` the torque
   computed at ``t_k`` is applied on ``[t_k+1, t_k+2)`` (a one-sample
   computation delay; the register starts at zero torque).
@@ -143,9 +146,17 @@ def run_sampled(scenario):
     budget = Budget(scenario.max_rhs_evals, scenario.max_wall_time,
                      scenario.t_final)
 
+    # the sensors between the arm and the law (manipctl.sim.sensors): read
+    # once per sample, in order, so the noise is drawn once and held
+    reader = (scenario.sensors.reader(n, T) if scenario.sensors is not None
+              else None)
+
     def inputs(t, x):
         # the controller's inputs in its order: qd, dqd, ddqd, q, dq
-        return np.concatenate([ref_out(t, (), ()), x[:2 * n]])
+        if reader is None:
+            return np.concatenate([ref_out(t, (), ()), x[:2 * n]])
+        return np.concatenate([ref_out(t, (), ()), *reader.read(x[:n],
+                                                               x[n:2 * n])])
 
     def control(t, x, y):
         return np.asarray(ctrl_out(t, x[2 * n:], y), dtype=float)

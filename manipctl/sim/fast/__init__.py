@@ -130,6 +130,9 @@ def unsupported(scenario):
     -------
     str or None
     """
+    if getattr(scenario, "sensors", None) is not None:
+        return ("the fast engine has no sensor model (quantization, noise, "
+                "velocity estimate) yet; a run with one runs on the block engine")
     if scenario.actuator is not None or scenario.friction is not None:
         return ("the fast engine has no actuator or friction model yet; a run "
                 "with one runs on the block engine")

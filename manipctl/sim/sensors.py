@@ -1,0 +1,300 @@
+"""Sensors between the arm and the law: encoder quantisation, noise, velocity.
+
+The law of an ideal loop reads the exact ``q`` and ``q'``.  A real one reads
+an encoder and, mostly, estimates the velocity from it.  :class:`Sensors`
+describes that, once, as plain data in the
+:class:`~manipctl.sim.scenario.Scenario` (``simulate(..., sensors=...)``);
+the zero-order-hold loop of :mod:`manipctl.sim.zoh` reads the arm through
+it at every controller sample::
+
+    arm --q,dq--> sensors --qm,dqm--> digital controller --tau--> hold --> arm
+
+At the sample ``t_k`` the law receives
+
+* ``qm_k = Delta round(q(t_k) / Delta) + n_k``: the encoder's reading,
+  ``Delta = 2 pi / counts`` (round to the nearest count, so the
+  quantisation error is at most half a count), plus the noise ``n_k``
+  (independent normal draws of standard deviation ``noise`` per joint,
+  drawn once per sample from ``numpy.random.default_rng(seed)`` and held
+  until the next one);
+* ``dqm_k = q'(t_k)`` with ``velocity='measured'`` (a tachometer, exact),
+  or with ``velocity='estimated'`` the backward difference of the readings
+  through a first-order filter of time constant ``tau``
+  (``velocity_filter``)::
+
+      v_k  = (qm_k - qm_k-1) / T                    (qm_-1 = qm_0)
+      dqm_k = a dqm_k-1 + (1 - a) v_k,   a = exp(-T / tau)   (dqm_-1 = 0)
+
+  (``tau = 0``: no filter, ``dqm_k = v_k``), i.e. the transfer function
+  ``(1 - a)(1 - z^-1) / (T (1 - a z^-1))`` from the readings; the estimate
+  starts at zero, as an estimator switched on at t = 0 does.
+
+**Why the sensors need a sample time.**  Noise drawn inside the right-hand
+side of an adaptive solver would be drawn again at every trial step: a
+random, state-independent jump the step-size control cannot converge on,
+and a result that depends on how many steps the solver happened to try.
+Drawn once per controller sample and held, it is well posed and the same
+seed gives the same run bit for bit.  So every sensor effect belongs to a
+digital controller: :func:`~manipctl.sim.scenario.make_scenario` refuses
+sensors without a sample time (a law sampled by its own rule, the exact
+discontinuous law, has one).  Ideal sensors (the defaults) place nothing:
+the run is today's, bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+
+import numpy as np
+
+from .._validate import quote, real_number
+
+__all__ = ["Sensors", "SensorReader", "VELOCITY_MODES", "MAX_COUNTS"]
+
+#: How the law gets the joint velocity.
+VELOCITY_MODES = ("measured", "estimated")
+
+#: Most counts per revolution accepted (a 40-bit encoder is far beyond any).
+MAX_COUNTS = 2 ** 40
+
+#: Largest noise standard deviation accepted (rad): beyond a revolution the
+#: reading carries no information.
+MAX_NOISE = 2 * math.pi
+
+
+def _per_joint(name, value, check):
+    """`value` as a tuple of checked entries (one, or one per joint)."""
+    if isinstance(value, (list, tuple, np.ndarray)):
+        values = list(np.asarray(value, dtype=object).ravel())
+        if not values:
+            raise ValueError(f"{name} must be one number or one per joint, "
+                             "got an empty list")
+    else:
+        values = [value]
+    return tuple(check(v) for v in values)
+
+
+def _count(v):
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+        raise TypeError(f"quantization must be whole counts per revolution, "
+                        f"got {quote(v)}")
+    if not 0 < v <= MAX_COUNTS:
+        raise ValueError(f"quantization must be positive counts per revolution "
+                         f"(at most {MAX_COUNTS:g}), got {int(v)}")
+    return int(v)
+
+
+def _std(v):
+    return real_number("noise (standard deviation, rad)", v, nonneg=True,
+                       limit=MAX_NOISE)
+
+
+def _expand(values, n, name):
+    if len(values) not in (1, n):
+        raise ValueError(f"{name} must be one number or {n} (one per joint), "
+                         f"got {len(values)}")
+    return np.full(n, values[0], dtype=float) if len(values) == 1 \
+        else np.array(values, dtype=float)
+
+
+@dataclasses.dataclass(frozen=True)
+class Sensors:
+    """What the law reads of the arm: encoder, noise and velocity.
+
+    Parameters
+    ----------
+    quantization : int or sequence of int, optional
+        Encoder counts per revolution of each joint (positive integers; one
+        for every joint or one per joint).  None: q is read exactly.
+    noise : float or sequence of float
+        Standard deviation in rad of the additive noise on each joint's
+        reading (non-negative, finite; default 0: none).
+    seed : int
+        Seed of the noise generator (``numpy.random.default_rng``; default
+        0).  The same seed gives the same run bit for bit.
+    velocity : {'measured', 'estimated'}
+        ``'measured'`` (default): the law reads the exact q'.
+        ``'estimated'``: the backward difference of the readings at the
+        controller samples, through a first-order filter.
+    velocity_filter : float
+        Time constant ``tau`` in s of that filter (non-negative; 0, the
+        default: no filter).  Only with ``velocity='estimated'``.
+
+    Notes
+    -----
+    The formulas are in :mod:`manipctl.sim.sensors`.  Every sensor effect
+    needs a sample time (``simulate(..., sample_time=T)``).
+
+    Examples
+    --------
+    >>> import manipctl as mc
+    >>> s = mc.Sensors(quantization=4096, noise=1e-4, seed=1)
+    >>> res = mc.simulate("inverse-dynamics", t_final=0.5, sample_time=0.002,
+    ...                   sensors=s)
+    >>> res.engine
+    'block-sampled'
+    """
+
+    quantization: object = None
+    noise: object = 0.0
+    seed: int = 0
+    velocity: str = "measured"
+    velocity_filter: float = 0.0
+
+    def __post_init__(self):
+        if self.quantization is not None:
+            _per_joint("quantization", self.quantization, _count)
+        _per_joint("noise", self.noise, _std)
+        if isinstance(self.seed, bool) or not isinstance(self.seed,
+                                                         numbers.Integral):
+            raise TypeError(f"seed must be a whole number, got {quote(self.seed)}")
+        if not 0 <= self.seed < 2 ** 63:
+            raise ValueError(f"seed must be from 0 to 2**63 - 1, got {int(self.seed)}")
+        if self.velocity not in VELOCITY_MODES:
+            raise ValueError(f"velocity must be one of "
+                             f"{', '.join(VELOCITY_MODES)}, got "
+                             f"{quote(self.velocity)}")
+        tau = real_number("velocity_filter (s)", self.velocity_filter,
+                          nonneg=True)
+        if tau and self.velocity != "estimated":
+            raise ValueError("velocity_filter filters an estimated velocity: "
+                             "give velocity='estimated' (or no filter)")
+
+    @property
+    def ideal(self):
+        """True if the law reads the exact q and q' (bool)."""
+        return (self.quantization is None
+                and not any(_per_joint("noise", self.noise, _std))
+                and self.velocity == "measured")
+
+    def resolution(self, n):
+        """The encoder step ``2 pi / counts`` of each of `n` joints (rad).
+
+        Parameters
+        ----------
+        n : int
+
+        Returns
+        -------
+        ndarray
+            0 for a joint read exactly (no quantisation).
+        """
+        if self.quantization is None:
+            return np.zeros(n)
+        counts = _expand(_per_joint("quantization", self.quantization,
+                                    _count), n, "quantization")
+        return 2 * math.pi / counts
+
+    def stds(self, n):
+        """The noise standard deviation of each of `n` joints (rad).
+
+        Parameters
+        ----------
+        n : int
+
+        Returns
+        -------
+        ndarray
+        """
+        return _expand(_per_joint("noise", self.noise, _std), n, "noise")
+
+    def check(self, n):
+        """Refuse a per-joint setting of the wrong length for `n` joints.
+
+        Parameters
+        ----------
+        n : int
+
+        Raises
+        ------
+        ValueError
+        """
+        self.resolution(n)
+        self.stds(n)
+
+    def reader(self, n, sample_time):
+        """A fresh :class:`SensorReader` for one run.
+
+        Parameters
+        ----------
+        n : int
+            Joints.
+        sample_time : float
+            Controller sample time ``T`` in s.
+
+        Returns
+        -------
+        SensorReader
+        """
+        return SensorReader(self, n, sample_time)
+
+
+class SensorReader:
+    """The sensors' running state over one run: read once per sample, in order.
+
+    Parameters
+    ----------
+    sensors : Sensors
+    n : int
+        Joints.
+    sample_time : float
+        Controller sample time ``T`` in s.
+    """
+
+    def __init__(self, sensors, n, sample_time):
+        self.n = n
+        self.T = float(sample_time)
+        self.delta = sensors.resolution(n)
+        self.std = sensors.stds(n)
+        self.noisy = bool(np.any(self.std > 0))
+        self.rng = np.random.default_rng(int(sensors.seed))
+        self.estimated = sensors.velocity == "estimated"
+        tau = float(sensors.velocity_filter)
+        self.a = math.exp(-self.T / tau) if tau > 0 else 0.0
+        self.previous = None   # the last reading (the backward difference's)
+        self.estimate = np.zeros(n)
+
+    def position(self, q):
+        """The reading of `q` at one sample: quantised, then the noise added.
+
+        Draws the sample's noise (so it is called once per sample).
+
+        Parameters
+        ----------
+        q : ndarray, shape (n,)
+
+        Returns
+        -------
+        ndarray
+        """
+        q = np.asarray(q, dtype=float)
+        quantised = self.delta > 0
+        qm = np.where(quantised,
+                      self.delta * np.round(q / np.where(quantised, self.delta,
+                                                         1.0)), q)
+        if self.noisy:
+            qm = qm + self.std * self.rng.standard_normal(self.n)
+        return qm
+
+    def read(self, q, dq):
+        """What the law receives at the next sample: ``(qm, dqm)``.
+
+        Parameters
+        ----------
+        q, dq : ndarray, shape (n,)
+            The true joint positions and velocities at the sample.
+
+        Returns
+        -------
+        tuple of ndarray
+        """
+        qm = self.position(q)
+        if not self.estimated:
+            return qm, np.asarray(dq, dtype=float).copy()
+        previous = qm if self.previous is None else self.previous
+        raw = (qm - previous) / self.T
+        self.estimate = self.a * self.estimate + (1.0 - self.a) * raw
+        self.previous = qm
+        return qm, self.estimate.copy()
