@@ -143,7 +143,10 @@ CONFIG_KEYS = {
     "simulate": ("controller", "gains", "engine", "links", "disturbance",
                  "t_final", "initial_state", "payload", "sample_time",
                  "rtol", "atol", "output_rate", "reference", "arm", "csv",
-                 "plot", "save"),
+                 "plot", "save",
+                 # the effects (manipctl.sim.effectkeys), as the options take them
+                 "delay", "torque_limit", "friction", "anti_windup", "noise",
+                 "seed", "quantization", "velocity"),
     "reproduce": ("controller", "engine", "links", "disturbance", "payload",
                   "out", "quick", "pdf", "jobs", "rtol", "atol", "reference",
                   "arm"),
@@ -156,7 +159,7 @@ CONFIG_KEYS = {
 
 #: Keys of :data:`CONFIG_KEYS` that are flags (``store_true`` options): a
 #: config file gives them ``true`` or ``false``.
-FLAG_KEYS = frozenset({"quick", "pdf"})
+FLAG_KEYS = frozenset({"quick", "pdf", "delay"})
 
 
 def _config_text(key, value):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from .args import (add_controller_argument, parse_float, parse_gains,
-                   parse_law)
+                   parse_int, parse_law)
 from .options import (add_engine_argument, add_run_arguments,
                       apply_config,
                       csv_with_provenance, output_rate, parse_arm, parse_links,
@@ -70,6 +70,19 @@ def add_parser(subparsers):
                    help="anti-windup of the law's integral states under "
                         "--torque-limit: back-calculation (default) or "
                         "conditional")
+    p.add_argument("--noise", nargs="+", metavar="STD", default=None,
+                   help="encoder noise std in rad, one value or one per "
+                        "joint, drawn once per sample (needs --sample-time)")
+    p.add_argument("--seed", metavar="N", default=None,
+                   help="seed of the noise (default 0: the same run every time)")
+    p.add_argument("--quantization", nargs="+", metavar="COUNTS", default=None,
+                   help="encoder counts per revolution, one value or one per "
+                        "joint (needs --sample-time)")
+    p.add_argument("--velocity", metavar="MODE", default=None,
+                   help="velocity the law reads: measured (default), "
+                        "estimated (backward difference of the readings) or "
+                        "estimated:TAU (through a first-order filter, TAU in "
+                        "s; needs --sample-time)")
     add_run_arguments(p)
     p.add_argument("--csv", metavar="FILE",
                    help="write t,q1..qN,dq1..dqN,q1_des..qN_des,u1..uN then "
@@ -109,7 +122,8 @@ _FRICTION_KEYS = ("viscous", "coulomb", "width", "stribeck", "stribeck_velocity"
 
 
 def _effects(args):
-    """The effect keywords of ``simulate`` from --delay, --torque-limit, --friction, --anti-windup.
+    """The effect keywords of ``simulate``: --delay, --torque-limit, --friction,
+    --anti-windup and the sensors (--noise, --seed, --quantization, --velocity).
 
     Only the text is read here; every rule on the values is the API's.
     """
@@ -138,6 +152,22 @@ def _effects(args):
             raise ValueError(f"--anti-windup takes {' or '.join(ANTI_WINDUP_METHODS)}, "
                              f"got {method[:40]!r}")
         out["anti_windup"] = AntiWindup(method)
+    sensors = {}
+    if getattr(args, "noise", None) is not None:
+        sensors["noise"] = [parse_float(v, "--noise") for v in args.noise]
+    if getattr(args, "seed", None) is not None:
+        sensors["seed"] = parse_int(args.seed, "--seed", minimum=0,
+                                    maximum=2 ** 63 - 1)
+    if getattr(args, "quantization", None) is not None:
+        from ..sim.sensors import MAX_COUNTS
+        sensors["quantization"] = [
+            parse_int(v, "--quantization", minimum=1, maximum=MAX_COUNTS)
+            for v in args.quantization]
+    if getattr(args, "velocity", None) is not None:
+        sensors["velocity"] = args.velocity
+    if sensors:
+        from ..sim.effectkeys import effect_kwargs
+        out.update(effect_kwargs(sensors))
     return out
 
 

@@ -46,12 +46,14 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import re
 
 import numpy as np
 
 from .._validate import quote, real_number
 
-__all__ = ["Sensors", "SensorReader", "VELOCITY_MODES", "MAX_COUNTS"]
+__all__ = ["Sensors", "SensorReader", "parse_velocity", "VELOCITY_MODES",
+           "MAX_COUNTS"]
 
 #: How the law gets the joint velocity.
 VELOCITY_MODES = ("measured", "estimated")
@@ -298,3 +300,40 @@ class SensorReader:
         self.estimate = self.a * self.estimate + (1.0 - self.a) * raw
         self.previous = qm
         return qm, self.estimate.copy()
+
+
+# a non-negative decimal number, as typed (never evaluated)
+_TAU = re.compile(r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
+def parse_velocity(text):
+    """The velocity setting written as text: the one spelling of every face.
+
+    ``'measured'``, ``'estimated'`` (no filter) or ``'estimated:TAU'`` (a
+    first-order filter of time constant TAU in s), as the command line's
+    ``--velocity`` and the ``velocity`` key of a config file take it.
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    dict
+        ``velocity`` and ``velocity_filter``, the :class:`Sensors` fields.
+
+    Raises
+    ------
+    ValueError, TypeError
+        For any other text.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"velocity must be text (measured, estimated or "
+                        f"estimated:TAU), got {quote(text)}")
+    mode, sep, tau = text.strip().partition(":")
+    if mode not in VELOCITY_MODES or (sep and mode != "estimated") \
+            or (sep and not _TAU.fullmatch(tau.strip())):
+        raise ValueError(f"velocity takes measured, estimated or "
+                         f"estimated:TAU (TAU >= 0 in s), got {quote(text)}")
+    return {"velocity": mode,
+            "velocity_filter": float(tau) if sep else 0.0}
