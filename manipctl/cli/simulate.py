@@ -121,6 +121,11 @@ def _check_outputs(args):
 _FRICTION_KEYS = ("viscous", "coulomb", "width", "stribeck", "stribeck_velocity")
 
 
+def _many(value):
+    """The texts of a one-or-per-joint option (a config file may give one)."""
+    return [value] if isinstance(value, str) else value
+
+
 def _effects(args):
     """The effect keywords of ``simulate``: --delay, --torque-limit, --friction,
     --anti-windup and the sensors (--noise, --seed, --quantization, --velocity).
@@ -133,7 +138,7 @@ def _effects(args):
         out["delay"] = True
     if getattr(args, "torque_limit", None) is not None:
         out["actuator"] = Actuator(torque_limit=[
-            parse_float(v, "--torque-limit") for v in args.torque_limit])
+            parse_float(v, "--torque-limit") for v in _many(args.torque_limit)])
     text = getattr(args, "friction", None)
     if text is not None:
         kw = {}
@@ -154,7 +159,8 @@ def _effects(args):
         out["anti_windup"] = AntiWindup(method)
     sensors = {}
     if getattr(args, "noise", None) is not None:
-        sensors["noise"] = [parse_float(v, "--noise") for v in args.noise]
+        sensors["noise"] = [parse_float(v, "--noise")
+                             for v in _many(args.noise)]
     if getattr(args, "seed", None) is not None:
         sensors["seed"] = parse_int(args.seed, "--seed", minimum=0,
                                     maximum=2 ** 63 - 1)
@@ -162,7 +168,7 @@ def _effects(args):
         from ..sim.sensors import MAX_COUNTS
         sensors["quantization"] = [
             parse_int(v, "--quantization", minimum=1, maximum=MAX_COUNTS)
-            for v in args.quantization]
+            for v in _many(args.quantization)]
     if getattr(args, "velocity", None) is not None:
         sensors["velocity"] = args.velocity
     if sensors:

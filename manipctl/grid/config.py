@@ -86,6 +86,10 @@ _TOP = ("law", "engine", "fixed", "grid", "output", "run")
 _FIXED = ("gains", "links", "arm", "model", "reference", "disturbance_mode",
           "sample_time", "rtol", "atol", "max_rhs_evals", "state_bound",
           "output_rate") + SCENARIO_KEYS
+# the effects (issue 25): the one table of manipctl.sim.effectkeys
+from ..sim.effectkeys import EFFECT_KEYS as _EFFECTS  # noqa: E402
+from ..sim.effectkeys import GRID_EFFECT_KEYS  # noqa: E402
+_FIXED += tuple(_EFFECTS)
 _OUTPUT = ("last", "trajectory_rate")
 _RUN = ("chunk_size", "memory_mb")
 _ARM_KEYS = ("m", "l", "lc", "I", "g")
@@ -340,18 +344,26 @@ class GridConfig:
         fx = self.fixed
         gains = dict(fx.get("gains", {}))
         kw = {}
+        law = self.law_object()
+        effects = {k: fx[k] for k in _EFFECTS if k in fx}
+        if "sample_time" in fx:
+            effects["sample_time"] = fx["sample_time"]
         for key, value in values.items():
             if key in SCENARIO_KEYS:
                 kw[key] = value
+            elif key in GRID_EFFECT_KEYS and key not in law.gain_names:
+                effects[key] = value
             else:
                 gains[key] = value
         for key in SCENARIO_KEYS:
             if key not in kw and key in fx:
                 kw[key] = fx[key]
-        for key in ("disturbance_mode", "sample_time", "rtol", "atol",
+        for key in ("disturbance_mode", "rtol", "atol",
                     "max_rhs_evals", "state_bound"):
             if key in fx:
                 kw[key] = fx[key]
+        from ..sim.effectkeys import effect_kwargs
+        kw.update(effect_kwargs(effects))
         arm, model, reference = _objects(self)
         kw["arm"] = arm
         kw["model"] = model
@@ -359,7 +371,7 @@ class GridConfig:
         tf = kw.get("t_final", 10.0)
         kw["t_final"] = tf
         kw["t_eval"] = _output_times(tf, fx.get("output_rate", _OUTPUT_RATE))
-        return dict(controller=self.law_object(), gains=gains, **kw)
+        return dict(controller=law, gains=gains, **kw)
 
 
 # The laws of the grids this process made or checked: (spec, law_hash) -> law
@@ -515,6 +527,40 @@ def _scenario_value(where, key, value, n):
     return _number(where, key, value, positive=True, limit=LIMITS["t_final"])
 
 
+def _effect_value(where, key, name, value, n):
+    """One value of an effect key (manipctl.sim.effectkeys), validated.
+
+    Kept plain (numbers, lists, strings, a table of numbers): the grid's
+    canonical text; the objects are built per member by
+    :meth:`GridConfig.scenario_kwargs`, so the API's rules decide.
+    """
+    from ..sim.effectkeys import effect_kwargs
+    if name in ("seed", "quantization") and not isinstance(value, list):
+        value = _number(where, key, value, integer=True)
+    elif name in ("sample_time", "torque_limit", "noise") \
+            and not isinstance(value, list):
+        value = _number(where, key, value, positive=name == "sample_time")
+    elif isinstance(value, list):
+        value = [_number(where, key, v, integer=name == "quantization")
+                 for v in value]
+    elif name == "friction" and isinstance(value, dict):
+        value = {k: (v if isinstance(v, str) else
+                     [_number(where, f"{key}.{k}", x) for x in v]
+                     if isinstance(v, list) else
+                     _number(where, f"{key}.{k}", v))
+                 for k, v in value.items()}
+    try:
+        built = effect_kwargs({name: value})
+        for obj in built.values():
+            check = getattr(obj, "check", None) or getattr(obj, "limits", None) \
+                or getattr(obj, "coefficients", None)
+            if check is not None:
+                check(n)   # one value or one per joint
+    except (TypeError, ValueError) as exc:
+        where.fail(key, " ".join(str(exc).split()), type(exc))
+    return value
+
+
 def parse_config(data, *, law=None, source="grid", base=None):
     """Validate a grid (a dict as read from TOML, or TOML text).
 
@@ -600,7 +646,8 @@ def parse_config(data, *, law=None, source="grid", base=None):
     if "grid" not in data:
         where.fail("grid", "missing: a sweep needs a [grid] table with at "
                    "least one key")
-    grid_in = _table(where, "grid", data["grid"], gain_names + SCENARIO_KEYS)
+    grid_in = _table(where, "grid", data["grid"],
+                     gain_names + SCENARIO_KEYS + GRID_EFFECT_KEYS)
     if not grid_in:
         where.fail("grid", "the grid is empty: give at least one key (a gain "
                    f"of {law_obj.name}: {', '.join(gain_names) or 'none'}; or "
@@ -610,6 +657,9 @@ def parse_config(data, *, law=None, source="grid", base=None):
         values = _list(where, f"grid.{key}", values)
         if key in SCENARIO_KEYS:
             vals = tuple(_scenario_value(where, f"grid.{key}", v, links)
+                         for v in values)
+        elif key in GRID_EFFECT_KEYS and key not in gain_names:
+            vals = tuple(_effect_value(where, f"grid.{key}", key, v, links)
                          for v in values)
         else:
             vals = tuple(_number(where, f"grid.{key}", v) for v in values)
@@ -621,7 +671,7 @@ def parse_config(data, *, law=None, source="grid", base=None):
     fixed = {}
     for key, value in fixed_in.items():
         name = f"fixed.{key}"
-        if key in grid and key in SCENARIO_KEYS:
+        if key in grid and key in SCENARIO_KEYS + GRID_EFFECT_KEYS:
             where.fail(name, "is also a grid key: give it in one place")
         if key == "links":
             continue
@@ -650,6 +700,8 @@ def parse_config(data, *, law=None, source="grid", base=None):
         elif key == "output_rate":
             fixed[key] = _number(where, name, value, positive=True,
                                  limit=1e6)
+        elif key in _EFFECTS:
+            fixed[key] = _effect_value(where, name, key, value, links)
         else:
             fixed[key] = _number(where, name, value, positive=True)
 

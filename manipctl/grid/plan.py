@@ -177,8 +177,10 @@ def make_plan(config, *, done=(), chunk_size=None, n_workers=1,
     """
     from ..sim.scenario import make_scenario
     cfg = config
-    gain_keys = [k for k in cfg.grid if k not in
-                 ("disturbance", "payload", "initial_state", "t_final")]
+    from .config import GRID_EFFECT_KEYS, SCENARIO_KEYS
+    gain_names = cfg.law_object().gain_names
+    gain_keys = [k for k in cfg.grid if k in gain_names
+                 or k not in SCENARIO_KEYS + GRID_EFFECT_KEYS]
     base_values = {k: v[0] for k, v in cfg.grid.items()}
     messages = {}
 
