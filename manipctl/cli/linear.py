@@ -99,6 +99,18 @@ def add_parser(subparsers):
                    default=["0.2", "-0.1"],
                    help="constant acceleration disturbance of the exactness "
                         "check in rad/s^2 (inverse-dynamics; default 0.2 -0.1)")
+    c.add_argument("--sample-time", metavar="TS", default=None,
+                   help="also the sampling check (inverse-dynamics): the "
+                        "discrete error loop's poles at TS, its Jury verdict "
+                        "and largest stable sample time, next to the "
+                        "nonlinear arm run digitally at TS (300 samples)")
+    c.add_argument("--delay", action="store_true", default=None,
+                   help="with a one-sample computation delay (needs "
+                        "--sample-time)")
+    c.add_argument("--onset", action="store_true", default=None,
+                   help="with --sample-time: also find the simulated onset of "
+                        "instability by bisection on T (a dozen nonlinear "
+                        "runs) against the predicted largest stable T")
     c.add_argument("--plot", metavar="FILE",
                    help="write the main comparison figure (PNG, PDF or SVG)")
     c.add_argument("--json", action="store_true",
@@ -344,6 +356,7 @@ def run_compare(args):
     if args.plot is not None:
         check_output_path(args.plot, ("png", "pdf", "svg"), "--plot")
     checks = law_checks(law)
+    sample_time = _sampling_options(args, law)
     out = {"controller": law.name, "gains": gains, "disturbance": d}
     fig = None
     diverged = []
@@ -380,6 +393,8 @@ def run_compare(args):
             law.name, gains, disturbance=d).as_dict()
     if "model_linearization" in checks:
         out["model_linearization"] = law_linearization_check(law, gains).as_dict()
+    if sample_time is not None:
+        out["sampling"] = _sampling(law, gains, sample_time, args, kw)
     wrote = False
     if args.plot is not None:
         if fig is None and not diverged:
@@ -456,9 +471,63 @@ def run_compare(args):
         print("  loop poles: " + ", ".join(_fmt_complex(*p) for p in m["poles"]))
         if any(d):
             print("  (the disturbance is not used by this check)")
+    if "sampling" in out:
+        for line in _sampling_lines(out["sampling"]):
+            print(line)
     if wrote:
         print(f"wrote {args.plot}")
     return status
+
+
+def _sampling_options(args, law):
+    """The --sample-time of compare (None without), its companions checked."""
+    from ..linear.sampled import has_sampled_model
+    text = getattr(args, "sample_time", None)
+    if text is None:
+        for flag in ("delay", "onset"):
+            if getattr(args, flag, None):
+                raise ValueError(f"compare --{flag} needs --sample-time (the "
+                                 "sampling check)")
+        return None
+    if not has_sampled_model(law):
+        raise ValueError(f"compare --sample-time: law {law.name!r} has no "
+                         "discrete-time error model (the sampling check is "
+                         "inverse-dynamics')")
+    from ..sim.scenario import sample_period
+    return sample_period(law, law.validate_gains(parse_gains(args.gains, law)),
+                         parse_float(text, "--sample-time"))
+
+
+def _sampling(law, gains, sample_time, args, kw):
+    """The sampling check of compare: prediction at T, the run, the onset."""
+    from ..linear.sampled import sampled_prediction, sampling_check
+    delay = bool(getattr(args, "delay", None))
+    out = sampled_prediction(law, gains, sample_time=sample_time, delay=delay,
+                             **kw).as_dict()
+    if getattr(args, "onset", None):
+        out["onset"] = sampling_check(gains["kd"], gains["kp"], gains["ki"],
+                                      delay=delay, **kw).as_dict()
+    return out
+
+
+def _sampling_lines(s):
+    """Text lines of the sampling check."""
+    verdict = "stable" if s["predicted_stable"] else "UNSTABLE"
+    run = ("diverged" if s["diverged"] else
+           "grows" if s["simulated_grows"] else "decays")
+    yield (f"sampling at T = {s['sample_time']:g} s"
+           f"{' with a one-sample delay' if s['delay'] else ''}: discrete "
+           f"error loop {verdict} (Jury; max |z| = {s['max_abs_pole']:.6g}), "
+           f"largest stable T = {s['max_stable_sample_time']:.6g} s; "
+           f"nonlinear run ({s['samples']} samples) {run}: "
+           f"{'match' if s['agree'] else 'MISMATCH'}")
+    yield "  poles: " + ", ".join(_fmt_complex(*p) for p in s["poles"])
+    if "onset" in s:
+        o = s["onset"]
+        yield (f"  simulated onset of instability {o['simulated_onset']:.6g} s "
+               f"(bracket {o['bracket'][0]:.6g} .. {o['bracket'][1]:.6g}) vs "
+               f"predicted {o['predicted_max_sample_time']:.6g} s: "
+               f"{o['relative_error']:+.2%}")
 
 
 def _report_divergence(diverged, unwritten_plot):

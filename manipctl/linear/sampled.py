@@ -62,6 +62,9 @@ __all__ = [
     "max_stable_sample_time",
     "SamplingCheck",
     "sampling_check",
+    "has_sampled_model",
+    "SampledPrediction",
+    "sampled_prediction",
 ]
 
 
@@ -390,6 +393,11 @@ def _grows(kd, kp, ki, T, delay, samples, reference, engine):
                    t_final=samples * T, sample_time=T, delay=delay,
                    reference=reference, t_eval=np.arange(samples) * T,
                    engine=engine)
+    return _unstable(res, samples)
+
+
+def _unstable(res, samples):
+    """The rule of :func:`_grows` on a run of `samples` samples."""
     if res.diverged:
         return True
     env = np.max(np.abs(res.error), axis=0)
@@ -454,3 +462,145 @@ def sampling_check(kd=12.0, kp=21.0, ki=10.0, *, delay=False, samples=300,
             lo = mid
     return SamplingCheck(predicted, lo, hi, bool(delay),
                          {"kd": kd, "kp": kp, "ki": ki}, samples)
+
+
+def has_sampled_model(controller):
+    """Whether a law has the discrete-time error model of this module.
+
+    Asked of the law *object* (the registered law (a)), as
+    :func:`~manipctl.linear.law_checks` does: a user law named like it does
+    not inherit the model.
+
+    Parameters
+    ----------
+    controller : str or ControlLaw
+
+    Returns
+    -------
+    bool
+    """
+    from ..laws import get_law
+    return get_law(controller) is get_law("inverse-dynamics")
+
+
+@dataclasses.dataclass
+class SampledPrediction:
+    """The sampled loop's predicted poles and limit next to the nonlinear run.
+
+    Attributes
+    ----------
+    sample_time : float
+        The run's ``T`` (s).
+    delay : bool
+        With the one-sample computation delay.
+    gains : dict
+        Gains of law (a).
+    poles : ndarray of complex
+        Predicted poles in z at ``T`` (:func:`sampled_poles`).
+    predicted_stable : bool
+        The exact Jury verdict at ``T`` (:func:`sampled_stable`).
+    max_stable_sample_time : float
+        ``T*`` (:func:`max_stable_sample_time`).
+    simulated_grows : bool
+        The nonlinear run at ``T`` is unstable (diverged, or its error
+        envelope grows over the run: the rule of :func:`sampling_check`).
+    diverged : bool
+        The nonlinear run left the state bound.
+    samples : int
+        Samples of the nonlinear run.
+    """
+
+    sample_time: float
+    delay: bool
+    gains: dict
+    poles: np.ndarray
+    predicted_stable: bool
+    max_stable_sample_time: float
+    simulated_grows: bool
+    diverged: bool
+    samples: int
+
+    @property
+    def agree(self):
+        """The prediction and the nonlinear run agree on stability (bool)."""
+        return self.predicted_stable != self.simulated_grows
+
+    def as_dict(self):
+        """JSON-ready summary.
+
+        Returns
+        -------
+        dict
+        """
+        return {"sample_time": self.sample_time, "delay": self.delay,
+                "gains": dict(self.gains),
+                "poles": [[float(p.real), float(p.imag)] for p in self.poles],
+                "max_abs_pole": float(np.max(np.abs(self.poles))),
+                "predicted_stable": self.predicted_stable,
+                "max_stable_sample_time": self.max_stable_sample_time,
+                "simulated_grows": self.simulated_grows,
+                "diverged": self.diverged, "agree": self.agree,
+                "samples": self.samples}
+
+
+def sampled_prediction(controller="inverse-dynamics", gains=None, *,
+                       sample_time, delay=False, samples=300, reference=None,
+                       engine="block"):
+    """Predict the sampled loop at `sample_time` and hold it against the arm.
+
+    The discrete-time error model of this module at ``T`` (its poles, the
+    exact Jury verdict, the largest stable ``T*``) next to the nonlinear
+    arm run digitally at ``T`` for `samples` samples (the run and the
+    stability rule of :func:`sampling_check`, without the bisection).
+
+    Parameters
+    ----------
+    controller : str or ControlLaw
+        A law with this module's model (:func:`has_sampled_model`: law (a)).
+    gains : dict, optional
+        Its gains (default the paper's).
+    sample_time : float
+        ``T`` in s.
+    delay : bool
+        With the one-sample computation delay.
+    samples : int
+        Samples of the nonlinear run (at least 50).
+    reference : Reference, optional
+        Default eq. 22.
+    engine : str
+        Simulation engine.
+
+    Returns
+    -------
+    SampledPrediction
+
+    Raises
+    ------
+    ValueError
+        For a law without the model, bad gains or a bad sample time.
+    """
+    from ..laws import get_law
+    law = get_law(controller)
+    if not has_sampled_model(law):
+        raise ValueError(f"law {law.name!r} has no discrete-time error model "
+                         "(the sampled analysis is law (a)'s, "
+                         "inverse-dynamics)")
+    g = law.validate_gains(gains)
+    kd, kp, ki = _gains(g["kd"], g["kp"], g["ki"])
+    T = _period(sample_time)
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 50:
+        raise ValueError(f"samples must be an integer of at least 50, got {samples!r:.40}")
+    if not isinstance(delay, (bool, np.bool_)):
+        raise TypeError(f"delay must be True or False, got {delay!r:.40}")
+    res = simulate(law, g, t_final=samples * T, sample_time=T,
+                   delay=bool(delay), reference=reference,
+                   t_eval=np.arange(samples) * T, engine=engine)
+    grows = _unstable(res, samples)
+    return SampledPrediction(
+        sample_time=T, delay=bool(delay), gains=g,
+        poles=sampled_poles(kd, kp, ki, sample_time=T, delay=bool(delay)),
+        predicted_stable=sampled_stable(kd, kp, ki, sample_time=T,
+                                        delay=bool(delay)),
+        max_stable_sample_time=max_stable_sample_time(kd, kp, ki,
+                                                      delay=bool(delay)),
+        simulated_grows=grows, diverged=bool(res.diverged), samples=samples)
