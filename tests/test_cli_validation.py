@@ -12,6 +12,7 @@ that no option accepts.
 
 import argparse
 import csv
+import math
 import warnings
 
 import numpy as np
@@ -26,6 +27,11 @@ from manipctl.sim.scenario import output_times
 EDGES = ("0", "-0", "-1", "nan", "inf", "-inf", "1e400", "1e-300", "1e300")
 
 T = 0.05   # the horizon of every run the walk starts (s)
+
+
+def _whole(x):
+    """A whole float as the int the command line's integer grammar reads."""
+    return int(x) if math.isfinite(x) and x == int(x) else x
 
 
 def _scenario(**kw):
@@ -57,6 +63,24 @@ NUMERIC = {
     "--torque-limit": (lambda v: ["--torque-limit", v],
                        lambda x: lambda: _scenario(
                            actuator=mc.Actuator(torque_limit=x))()),
+    # the sensors (they need a sample time, given here)
+    "--noise": (lambda v: ["--sample-time", "0.01", "--noise", v],
+                lambda x: lambda: _scenario(sample_time=0.01,
+                                            sensors=mc.Sensors(noise=x))()),
+    "--seed": (lambda v: ["--sample-time", "0.01", "--noise", "1e-3",
+                          "--seed", v],
+               lambda x: lambda: _scenario(sample_time=0.01, sensors=mc.Sensors(
+                   noise=1e-3, seed=_whole(x)))()),
+    "--quantization": (lambda v: ["--sample-time", "0.01",
+                                  "--quantization", v],
+                       lambda x: lambda: _scenario(
+                           sample_time=0.01,
+                           sensors=mc.Sensors(quantization=_whole(x)))()),
+    "--velocity": (lambda v: ["--sample-time", "0.01", "--velocity",
+                              f"estimated:{v}"],
+                   lambda x: lambda: _scenario(
+                       sample_time=0.01, sensors=mc.Sensors(
+                           velocity="estimated", velocity_filter=x))()),
 }
 for _k in ("viscous", "coulomb", "width", "stribeck", "stribeck_velocity"):
     NUMERIC[f"--friction {_k}"] = (

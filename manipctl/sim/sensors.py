@@ -302,8 +302,8 @@ class SensorReader:
         return qm, self.estimate.copy()
 
 
-# a non-negative decimal number, as typed (never evaluated)
-_TAU = re.compile(r"(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+# a decimal number, as typed (never evaluated; its sign is Sensors' rule)
+_TAU = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 
 
 def parse_velocity(text):
