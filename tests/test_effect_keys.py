@@ -102,6 +102,7 @@ def test_a_grid_member_with_effects_is_the_api_run():
     ("[fixed]\ndelay = 1\n[grid]\nkd = [12.0]", "delay must be true or false"),
     ("[grid]\nsample_time = [0.01, -0.01]", "must be positive"),
     ("[grid]\nquantization = [100, 0]", "positive counts"),
+    ("[grid]\ntorque_limit = [[1.0, 2.0]]", "give per-joint values in"),
     ("[fixed]\nnoise = 1e-3\n[grid]\nnoise = [0.0]", "is also a grid key"),
     ("[fixed]\nnoise = 1e-3\n[grid]\nkd = [12.0]", "give a sample_time"),
 ])

@@ -659,6 +659,10 @@ def parse_config(data, *, law=None, source="grid", base=None):
             vals = tuple(_scenario_value(where, f"grid.{key}", v, links)
                          for v in values)
         elif key in GRID_EFFECT_KEYS and key not in gain_names:
+            if any(isinstance(v, list) for v in values):
+                where.fail(f"grid.{key}", "a grid value of an effect is one "
+                           "number (for every joint); give per-joint values "
+                           "in [fixed]", TypeError)
             vals = tuple(_effect_value(where, f"grid.{key}", key, v, links)
                          for v in values)
         else:

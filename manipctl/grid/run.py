@@ -130,12 +130,21 @@ def _numba_threads(threads):
         numba.set_num_threads(old)
 
 
+#: The simulate keywords of the effects (manipctl.sim.effectkeys).
+_EFFECT_KWARGS = ("sample_time", "delay", "actuator", "friction",
+                  "anti_windup", "sensors")
+
+
 def _run_fast(config, values, out, traj_times, threads):
     """Members on the compiled engine: one batch sweep per (t_final, x0)."""
     groups = {}
     for row, vals in enumerate(values):
         kw = config.scenario_kwargs(vals)
-        key = (kw["t_final"], kw.get("initial_state"))
+        # a batch sweep shares everything but gains, disturbance and payload:
+        # members whose effects differ (a grid over torque_limit, ...) are
+        # in different groups
+        key = (kw["t_final"], kw.get("initial_state"),
+               tuple(repr(kw.get(k)) for k in _EFFECT_KWARGS))
         groups.setdefault(key, []).append((row, kw))
     with _numba_threads(threads):
         for rows in groups.values():

@@ -38,6 +38,11 @@ GRID_EFFECT_KEYS = ("sample_time", "torque_limit", "noise", "seed",
 _SENSOR_KEYS = ("noise", "seed", "quantization", "velocity")
 
 
+def _plain(value):
+    """A list as a tuple: the effect objects are frozen (hashable) data."""
+    return tuple(value) if isinstance(value, list) else value
+
+
 def effect_kwargs(values):
     """The :func:`~manipctl.simulate` keywords of plain effect values.
 
@@ -75,7 +80,7 @@ def effect_kwargs(values):
                             f"{quote(values['delay'])}")
         out["delay"] = values["delay"]
     if "torque_limit" in values:
-        out["actuator"] = Actuator(torque_limit=values["torque_limit"])
+        out["actuator"] = Actuator(torque_limit=_plain(values["torque_limit"]))
     if "anti_windup" in values:
         out["anti_windup"] = AntiWindup(values["anti_windup"])
     if "friction" in values:
@@ -89,14 +94,11 @@ def effect_kwargs(values):
             if key not in fields:
                 raise ValueError(f"friction: unknown key {quote(key)}; "
                                  f"allowed: {', '.join(fields)}")
-        out["friction"] = Friction(**table)
+        out["friction"] = Friction(**{k: _plain(v) for k, v in table.items()})
     if any(k in values for k in _SENSOR_KEYS):
         kw = {k: values[k] for k in ("noise", "seed", "quantization")
               if k in values}
-        if isinstance(kw.get("noise"), list):
-            kw["noise"] = tuple(kw["noise"])
-        if isinstance(kw.get("quantization"), list):
-            kw["quantization"] = tuple(kw["quantization"])
+        kw = {k: _plain(v) for k, v in kw.items()}
         if "velocity" in values:
             kw.update(parse_velocity(values["velocity"]))
         out["sensors"] = Sensors(**kw)
