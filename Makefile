@@ -23,7 +23,7 @@ $(VENV)/.runtime: pyproject.toml
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[fast]"
 	@echo "compiling the fast engine, once per installation..."
-	$(BIN)/python -c "import manipctl.sim.fast as f; print(f'compiled in {f.warmup():.0f} s')"
+	$(BIN)/python -c "from manipctl.sim.warmup import warmup; print(f'compiled in {warmup():.0f} s')"
 	touch $@
 
 # Everything: the runtime plus the test, notebook and docs extras.
@@ -36,7 +36,7 @@ $(VENV)/.installed: $(VENV)/.runtime pyproject.toml
 # Compile (or re-validate the cache of) the fast engine again, e.g. after
 # editing a law.
 warmup: setup-runtime
-	$(BIN)/python -c "import manipctl.sim.fast as f; print(f'warm-up {f.warmup():.1f} s')"
+	$(BIN)/python -c "from manipctl.sim.warmup import warmup; print(f'warm-up {warmup():.1f} s')"
 
 reproduce: setup-runtime
 	$(BIN)/manipctl reproduce

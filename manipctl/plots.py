@@ -181,11 +181,21 @@ def _vector(v):
     return "(" + ", ".join(f"{x:g}" for x in np.asarray(v).ravel()) + ")"
 
 
+#: What the figures read of a run.  A :class:`~manipctl.sim.result.SimulationResult`
+#: has all of it; the check is by these names, not by the class, so the
+#: figures never import the simulator (which imports them for its ``plot``).
+_RESULT_FIELDS = ("t", "q", "qd", "u", "error", "n_joints", "controller",
+                 "gains", "disturbance")
+
+
 def _check_result(result):
-    from .sim.result import SimulationResult
-    if not isinstance(result, SimulationResult):
+    missing = [f for f in _RESULT_FIELDS if not hasattr(result, f)]
+    if missing:
+        shown = ", ".join(missing[:3]) + (", ..." if len(missing) > 3 else "")
         raise TypeError(
-            f"expected a SimulationResult, got {type(result).__name__}")
+            f"expected a SimulationResult (or an object with its fields "
+            f"{', '.join(_RESULT_FIELDS)}), got {type(result).__name__} "
+            f"without {shown}")
 
 
 def _title(result):
@@ -338,7 +348,8 @@ def plot_overlay(results, labels=None, quantity="error", title=None):
     fig = _figure(figsize=(_width(n), 3.5), layout="constrained")
     axes = fig.subplots(1, n, sharex=True, squeeze=False)[0]
     for r, lab in zip(results, labels):
-        data = r.dhat if quantity == "dhat" else getattr(r, quantity)
+        data = getattr(r, "dhat", None) if quantity == "dhat" \
+            else getattr(r, quantity)
         if data is None:
             raise ValueError(f"{r.controller} has no {quantity}")
         for i, ax in enumerate(axes):

@@ -366,7 +366,8 @@ def test_warmup_compiles_only_what_the_paper_laws_first_runs_need(monkeypatch):
     monkeypatch.setattr(fast, "compile_law", fake_compile)
     monkeypatch.setattr(fast, "solve_packed", fake_solve)
     monkeypatch.setattr(mc.sim.batch, "sweep", no_sweep)
-    fast.warmup()
+    from manipctl.sim.warmup import warmup
+    warmup()
     paper = list(mc.laws.PAPER_LAWS)
     kinds = ("two_link", "two_link")
     assert calls[0::2] == [("compile", name, kinds) for name in paper]

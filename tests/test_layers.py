@@ -38,19 +38,14 @@ SHARED = {"_validate", "errors", "_compat", "provenance", "_io", "_toml",
           "_cachedir"}
 
 #: Cycles known to remain, each the set of modules of one strongly connected
-#: component (issue 23: "Three import cycles remain, hidden by imports inside
-#: functions").  Other helpers own these files and untie them; a cycle that
-#: is no longer there is fine, one that grows or a new one fails.
-KNOWN_CYCLES = [
-    {"plots", "sim.result"},                                # issue 23: duck-typed plotting
-    {"sim.batch", "sim.fast", "sim.engine"},                # issue 23: warm-up, fallback
-]
+#: component: none (issue 23 untied the last ones -- plots <-> sim.result by
+#: duck-typed plotting, sim.batch/sim.fast/sim.engine by the engine owning
+#: the fallback and the warm-up sitting above both).  The parameter stays
+#: so that a future exception is listed here, in the open.
+KNOWN_CYCLES = []
 #: Private cross-package imports known to remain, ``(importing module,
-#: private name)``, in files other helpers own (issue 23); a new one fails.
-KNOWN_PRIVATE = {
-    ("cli.sweep", "_config_dict"),   # issue 23: grid.run's config as a dict
-    ("sim.fast._arm", "_derive"),    # issue 23: the arm kernels' symbolic source
-}
+#: private name)``: none.
+KNOWN_PRIVATE = set()
 
 
 def module_key(path, root):
@@ -274,3 +269,16 @@ def test_absolute_imports_are_read(tmp_path, text):
     files["low/b.py"] = text
     bad = violations(_package(tmp_path, files), "pkg", TEST_LAYERS, set())
     assert bad == ["low/b.py line 1: layer 0 imports pkg.top of layer 1"]
+
+
+def test_a_cycle_through_a_subpackage_behind_a_function_fails(tmp_path):
+    # the shape of the cycles issue 23 untied: a subpackage's __init__
+    # (sim/fast) reaching back, inside a function, to a sibling module of
+    # its parent (sim/engine) that imports the subpackage
+    files = dict(CLEAN)
+    files["low/sub/__init__.py"] = ("def g():\n    from ..a import f\n"
+                                    "    return f()\n")
+    files["low/a.py"] = ("def f():\n    return 1\n\n\ndef h():\n"
+                         "    from .sub import g\n    return g()\n")
+    bad = violations(_package(tmp_path, files), "pkg", TEST_LAYERS, set())
+    assert bad == ["import cycle: low.a -> low.sub"]

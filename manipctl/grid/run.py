@@ -195,7 +195,7 @@ def _sweep_group(config, rows, out, traj_times):
 
 
 def _run_one_fast(config, kw, out, row, traj_times):
-    from ..sim.fast import run_fast
+    from ..sim.engine import run_fast
     from ..sim.scenario import make_scenario
     try:
         res = run_fast(make_scenario(**kw))

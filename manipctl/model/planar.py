@@ -53,6 +53,30 @@ __all__ = ["PlanarArm", "planar_arm", "N_MAX"]
 #: Most links accepted (the symbolic work grows like n^3; up to this bound a
 #: first generation takes seconds, later ones read the cache).
 N_MAX = _derive.N_MAX
+#: Names of the generated kernels (attributes of :func:`generated_kernels`).
+KERNEL_NAMES = _derive.KERNEL_NAMES
+#: The file that generates the kernels: compiled code calling them depends
+#: on its text (the fast engine's cache key includes it).
+KERNELS_SOURCE = _derive.__file__
+
+
+def generated_kernels(n):
+    """The generated kernel module of a planar arm of `n` links.
+
+    What :attr:`PlanarArm.kernels` returns, by number of links: the
+    plain-float functions ``mass_k``, ``coriolis_k``, ... (see
+    :data:`KERNEL_NAMES`) and ``KEY``, the hash of their text.
+
+    Parameters
+    ----------
+    n : int
+        Number of links (1 to :data:`N_MAX`).
+
+    Returns
+    -------
+    module
+    """
+    return _derive.kernels(n)
 
 #: Table I, for every link.
 DEFAULTS = {"masses": 1.0, "lengths": 0.5, "com": 0.25, "inertias": 0.25}

@@ -30,8 +30,9 @@ from .block import closed_loop
 from .result import package_result
 from .scenario import make_scenario
 from .._compat import bound_functions
+from ..errors import LawError, ManipctlWarning, SimulationError
 
-__all__ = ["simulate", "run_block", "ENGINES"]
+__all__ = ["simulate", "run_block", "run_fast", "ENGINES"]
 
 #: Simulation engines selectable by ``simulate(engine=...)``.
 ENGINES = ("block", "fast")
@@ -160,12 +161,10 @@ def simulate(controller="inverse-dynamics", gains=None, *,
             f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
     try:
         if engine == "fast":
-            from .fast import run_fast
             return run_fast(scenario)
         return run_block(scenario)
     except (Exception, SystemExit) as exc:
         # the law's own code raised: the user's error, named as such
-        from ..errors import LawError, SimulationError
         err = None if isinstance(exc, LawError) else \
             LawError.find(scenario.law, exc)
         if err is None and engine == "fast" and not isinstance(
@@ -181,12 +180,65 @@ def simulate(controller="inverse-dynamics", gains=None, *,
 
 def _law_error_on_block(scenario):
     """The law's error when `scenario` runs on the block engine, or None."""
-    from ..errors import LawError
     try:
         run_block(scenario)
     except (Exception, SystemExit) as exc:
         return LawError.find(scenario.law, exc)
     return None
+
+
+def run_fast(scenario):
+    """Simulate a :class:`~manipctl.sim.scenario.Scenario` on the fast engine.
+
+    The dispatch of ``engine='fast'``: the compiled engine
+    (:func:`manipctl.sim.fast.run_compiled`) runs what it can evaluate;
+    a scenario it cannot (:func:`manipctl.sim.fast.unsupported`: a
+    reference or an arm model without a compiled form, an effect it does
+    not model) runs on the block engine, with a warning saying why.  The
+    fallback lives here, in the module that owns both engines, so neither
+    engine imports the other.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated run.
+
+    Returns
+    -------
+    SimulationResult
+        Engine ``'fast'`` or ``'fast-sampled'``, or the block engine's result
+        for a scenario the compiled engine cannot evaluate.
+
+    Raises
+    ------
+    ValueError
+        In one line, for a law the fast engine cannot compile (a
+        hand-written python-control system, a law numba cannot type).
+    SimulationError
+        On a work bound or a solver failure.
+
+    Warns
+    -----
+    ManipctlWarning
+        For a scenario run on the block engine instead, a `method` other
+        than RK45 (the fast engine always uses its compiled RK45), or, once,
+        when numba is missing.
+    """
+    from . import fast  # noqa: PLC0415 - numba loads only for a fast run
+    reason = fast.block_only(scenario.law)
+    if reason:
+        raise ValueError(reason)
+    reason = fast.unsupported(scenario)
+    if reason:
+        warnings.warn(f"{reason}; using the block engine", ManipctlWarning,
+                      stacklevel=3)
+        return run_block(scenario)
+    if scenario.method != "RK45":
+        warnings.warn(
+            f"the fast engine integrates with its compiled RK45; "
+            f"method={scenario.method!r} is ignored", ManipctlWarning,
+            stacklevel=3)
+    return fast.run_compiled(scenario)
 
 
 def run_block(scenario):

@@ -13,8 +13,10 @@ from the scalar kernels of :mod:`manipctl.model.two_link` (see
 kernel from their numeric parameters; any other reference, or an arm model
 other than :class:`~manipctl.model.two_link.ArmParams` and
 :class:`~manipctl.model.planar.PlanarArm` (whose methods in compiled code
-call the very kernels :mod:`manipctl.model._derive` generates), falls back
-to the block engine with a :class:`~manipctl.errors.ManipctlWarning`.
+call the very kernels :mod:`manipctl.model._derive` generates), is not
+the compiled engine's (:func:`unsupported` says why): the dispatch,
+:func:`manipctl.sim.engine.run_fast`, runs it on the block engine with a
+:class:`~manipctl.errors.ManipctlWarning`.
 
 The integrator is a compiled port of SciPy's ``RK45`` (Dormand-Prince 5(4)):
 the same tableau, initial step selection, error norm (RMS of
@@ -53,9 +55,10 @@ even on a law that never returns, and Ctrl-C during a compile is a
 Compiled code of a law from an importable module is cached on disk, in a
 private per-user folder, under a hash of everything the code depends on
 (see :mod:`._codegen` for the rules), so only the first run of a law on a
-machine pays the compile time (about 10-30 s, said once on stderr); :func:`warmup` compiles
-ahead of time what the paper's laws need (``make setup`` calls it), sweep
-kernels and other laws compile on first use.
+machine pays the compile time (about 10-30 s, said once on stderr);
+:func:`manipctl.sim.warmup.warmup` compiles ahead of time what the paper's
+laws need (``make setup`` calls it), sweep kernels and other laws compile
+on first use.
 Without numba the same integrator runs as plain Python (slower, correct) and
 a one-time warning says so.
 """
@@ -72,7 +75,7 @@ import numpy as np
 
 from ...errors import ManipctlWarning, SimulationError
 from ...laws.base import check_output, evaluate, readonly, write_error
-from ...laws.registry import SystemLaw, available_laws
+from ...laws.registry import SystemLaw
 from ...model.reference import QuinticMove, SetPoint, Sinusoid
 from .._bounds import in_worker, work_bound_advice
 from ..result import package_result
@@ -83,7 +86,8 @@ from ._kernels import (DIVERGED, DONE, FAIL_EVALS, FAIL_STEP, HAVE_NUMBA,
                        REF_QUINTIC, REF_SETPOINT, REF_SINUSOID, RUNNING)
 
 __all__ = [
-    "run_fast",
+    "run_compiled",
+    "block_only",
     "HAVE_NUMBA",
     "supports",
     "unsupported",
@@ -91,7 +95,6 @@ __all__ = [
     "compile_law",
     "solve_packed",
     "LawCompileError",
-    "warmup",
     "arm_kinds",
     "scalar_form",
 ]
@@ -259,7 +262,19 @@ class Layout:
         return P
 
 
-def _block_only(law):
+def block_only(law):
+    """Why `law` runs on the block engine only (None if it can compile).
+
+    Parameters
+    ----------
+    law : ControlLaw or SystemLaw
+        A resolved law.
+
+    Returns
+    -------
+    str or None
+        One line saying what to do, or None.
+    """
     if isinstance(law, SystemLaw):
         return (f"controller {law.name!r} is a hand-written python-control "
                 "system: the fast engine compiles a law's torque function "
@@ -316,7 +331,7 @@ def compile_law(scenario):
         module = checked.get((kinds, n))
         if module is not None:
             return module
-    reason = _block_only(law)
+    reason = block_only(law)
     if reason:
         raise ValueError(reason)
     _python_probe(scenario)
@@ -596,50 +611,40 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     return t, X[:, :ncol].copy(), U[:, :ncol].copy(), nfev, diverged_time
 
 
-def run_fast(scenario):
+def run_compiled(scenario):
     """Simulate a :class:`~manipctl.sim.scenario.Scenario` with the compiled engine.
+
+    The engine's own run, without a fallback: the dispatch (which engine
+    runs a scenario, and the block engine for what this one cannot
+    evaluate) is :func:`manipctl.sim.engine.run_fast`'s.
 
     Parameters
     ----------
     scenario : Scenario
-        A validated run (from :func:`manipctl.make_scenario`).
+        A validated run (from :func:`manipctl.make_scenario`) the engine
+        supports (:func:`unsupported` is None).
 
     Returns
     -------
     SimulationResult
-        Engine ``'fast'`` (``'fast-sampled'`` for a sampled law), or the
-        block engine's result, with a warning, for a reference or arm model
-        the compiled engine cannot evaluate.
+        Engine ``'fast'`` (``'fast-sampled'`` for a sampled law).
 
     Raises
     ------
     ValueError
         In one line, for a law the fast engine cannot compile (see
-        :func:`compile_law`).
+        :func:`compile_law`) or a scenario it cannot evaluate.
     SimulationError
         On a work bound or a solver failure.
 
     Warns
     -----
     ManipctlWarning
-        For an unsupported reference or arm model (block engine used
-        instead), a `method` other than RK45 (the fast engine always uses
-        its compiled RK45), or, once, when numba is missing.
+        Once, when numba is missing.
     """
-    reason = _block_only(scenario.law)
+    reason = block_only(scenario.law) or unsupported(scenario)
     if reason:
         raise ValueError(reason)
-    reason = unsupported(scenario)
-    if reason:
-        warnings.warn(f"{reason}; using the block engine", ManipctlWarning,
-                      stacklevel=3)
-        from ..engine import run_block  # noqa: PLC0415 - the other engine
-        return run_block(scenario)
-    if scenario.method != "RK45":
-        warnings.warn(
-            f"the fast engine integrates with its compiled RK45; "
-            f"method={scenario.method!r} is ignored", ManipctlWarning,
-            stacklevel=3)
     module = compile_law(scenario)
     layout = Layout(scenario)
     P = layout.pack(scenario)
@@ -670,65 +675,3 @@ class _Advice:
 
     def __str__(self):
         return work_bound_advice(self.scenario)
-
-
-def warmup(laws=None, sweeps=False, announce=False):
-    """Compile (or load from the on-disk cache) what the first fast runs need.
-
-    By default the paper's three laws, each for the loop its default gains
-    run (continuous, or the zero-order hold of the exact discontinuous
-    law, whose kernel serves both), on the 2-link arm: what the first
-    ``simulate(engine='fast')`` and ``manipctl reproduce`` call.  Sweep
-    kernels and other laws compile on their first use (announced once on
-    stderr).  The first ever call compiles for about 10-30 s per law (CPU
-    time); later sessions load the cache in well under a second.
-
-    Parameters
-    ----------
-    laws : iterable of ControlLaw or str, optional
-        The laws (default: the paper's three,
-        :data:`manipctl.laws.PAPER_LAWS`; ``'all'``: every registered law,
-        see :func:`manipctl.available_laws`).
-    sweeps : bool
-        Compile the sweep kernels too (default False: on first use).
-    announce : bool
-        Say on stderr what compiles (default False).
-
-    Returns
-    -------
-    float
-        Seconds spent.
-    """
-    from ..scenario import make_scenario  # noqa: PLC0415
-    from ...laws import PAPER_LAWS  # noqa: PLC0415
-    from ...laws.registry import get_law  # noqa: PLC0415
-    start = _time.perf_counter()
-    if laws is None:
-        laws = PAPER_LAWS
-    elif isinstance(laws, str) and laws == "all":
-        laws = available_laws()
-    hook = _codegen.announce_hook
-    if not announce:
-        _codegen.announce_hook = lambda text: None
-    try:
-        for law in laws:
-            law = get_law(law)
-            if _block_only(law):
-                continue
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                sc = make_scenario(law, t_final=0.01)
-            try:
-                module = compile_law(sc)
-            except ValueError:
-                continue
-            layout = Layout(sc)
-            solve_packed(module, sc.sampled, layout.pack(sc), layout.L,
-                         sc.x0, 0.002, 1e-3, sc.t_eval[:1], 1e-6, 1e-8, 1e3,
-                         10_000, float("inf"))
-            if sweeps:
-                from ..batch import sweep  # noqa: PLC0415
-                sweep(law, t_final=0.01, progress=False)
-    finally:
-        _codegen.announce_hook = hook
-    return _time.perf_counter() - start

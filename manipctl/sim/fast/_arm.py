@@ -312,12 +312,12 @@ def planar_class(n):
     cls = _PLANAR.get(n)
     if cls is not None:
         return cls
-    from ...model import _derive
-    K = _derive.kernels(n)
+    from ...model import planar
+    K = planar.generated_kernels(n)
     methods = _planar_methods(K)
     name = f"PlanarArm{n}"
     if HAVE_NUMBA:
-        for fname in _derive.KERNEL_NAMES:
+        for fname in planar.KERNEL_NAMES:
             fn = getattr(K, fname)
             if fn not in _JITABLE:
                 # called, not inlined at numba IR level: the generated
@@ -494,7 +494,7 @@ def kind_sources(kind):
     """
     if kind == "two_link":
         return [_tl.__file__], "two_link"
-    from ...model import _derive
+    from ...model import planar
     n = int(kind[len("planar"):])
-    K = _derive.kernels(n)
-    return [_derive.__file__], f"planar n={n} key={K.KEY}"
+    K = planar.generated_kernels(n)
+    return [planar.KERNELS_SOURCE], f"planar n={n} key={K.KEY}"
