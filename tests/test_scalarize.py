@@ -13,7 +13,11 @@ import pytest
 
 import manipctl as mc
 from manipctl.sim.fast import _arm, _codegen, _scalarize
-from manipctl.sim.fast._kernels import HAVE_NUMBA
+from manipctl.sim.fast._kernels import HAVE_NUMBA, jit
+
+#: The law's own code compiled as the engine compiles it (its pipeline sums
+#: a small ``@`` in the order the scalar form writes out).
+engine_jit = jit(cache=False)
 
 N = 2
 
@@ -206,13 +210,12 @@ CASES = [  # law, gains (None: defaults)
 @pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
 @pytest.mark.parametrize("name, gains", CASES)
 def test_compiled_scalar_form_equals_the_law_bit_for_bit(name, gains, rng):
-    import numba
     law = mc.get_law(name)
     module = _codegen.kernels(law)
     assert module._SCALAR_REASON is None
     _codegen._make_jitable(_codegen._helpers(law))
-    own_torque = numba.njit(error_model="numpy")(law.torque)
-    own_rate = numba.njit(error_model="numpy")(law.rate_function) \
+    own_torque = engine_jit(law.torque)
+    own_rate = engine_jit(law.rate_function) \
         if law.rate_function is not None else None
     values = dict(law.default_gains, **(gains or {}))
     k = law.gains_tuple(values)
@@ -296,7 +299,6 @@ USER_STYLES = {
 @pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
 @pytest.mark.parametrize("style", sorted(USER_STYLES))
 def test_compiled_rewrite_of_user_styles_bit_for_bit(style, rng):
-    import numba
     src, states = USER_STYLES[style]
     law = make_law(src, f"style-{style}", states=states)
     form, reason = _codegen.scalar_form(law)
@@ -306,11 +308,11 @@ def test_compiled_rewrite_of_user_styles_bit_for_bit(style, rng):
                            + _codegen._helpers(law))
     ns = form.namespace()
     for name in form.names:  # helpers first, so callers see dispatchers
-        ns[name] = numba.njit(error_model="numpy")(ns[name])
-    pairs = [(numba.njit(error_model="numpy")(law.torque),
+        ns[name] = engine_jit(ns[name])
+    pairs = [(engine_jit(law.torque),
               ns["_scalar_torque"])]
     if law.rate_function is not None:
-        pairs.append((numba.njit(error_model="numpy")(law.rate_function),
+        pairs.append((engine_jit(law.rate_function),
                       ns["_scalar_rate"]))
     k = law.gains_tuple(law.default_gains)
     arm = _arm.TwoLinkArm(k=tuple(float(c) for c in

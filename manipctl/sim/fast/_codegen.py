@@ -63,6 +63,10 @@ import manipctl.laws.fingerprint as _fingerprint
 from . import _scalarize
 from ._arm import _JITABLE, kind_sources, scalar_model
 from ._kernels import HAVE_NUMBA, numba
+# numba's internals (its error text, its cache files, the small products of
+# helpers): the adapter's; first_line and typing_errors re-exported
+from ._numba_compat import (cached_on_disk, first_line, register_jitable,
+                            typing_errors)
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 _TEMPLATE = os.path.join(_HERE, "_template.py")
@@ -355,9 +359,9 @@ def _source(law, kinds=DEFAULT_KINDS, scalar=True):
 def _make_jitable(helpers):
     if not HAVE_NUMBA:
         return
-    from numba.extending import register_jitable
     for fn in helpers:
         if fn not in _JITABLE:  # one registry with the arm kernels
+            # with the package's pipeline: a helper's @ sums as the law's
             register_jitable(fn)
             _JITABLE.add(fn)
 
@@ -604,55 +608,9 @@ def kernels(law, kinds=DEFAULT_KINDS):
     return module
 
 
-_ANSI = re.compile(r"\x1b\[[0-9;]*m")
-_NOISE = ("Failed in ", "During:", "File ", "Enable logging", "This error",
-          "- Resolution failure", "There are ", "Rewrite ", "No match",
-          "raised from", "<source", "^")
-
-
-def first_line(exc):
-    """The most telling line of a numba error message.
-
-    Parameters
-    ----------
-    exc : BaseException
-        The error.
-
-    Returns
-    -------
-    str
-    """
-    text = _ANSI.sub("", str(exc))
-    for line in text.splitlines():
-        s = line.strip()
-        if s and not s.startswith(_NOISE) and not s.startswith(">>>"):
-            return s.rstrip(".:")
-    return type(exc).__name__
-
-
-def typing_errors():
-    """The exception classes meaning "numba cannot compile this code".
-
-    Returns
-    -------
-    tuple of type
-    """
-    if not HAVE_NUMBA:
-        return ()
-    from numba.core import errors
-    return (errors.NumbaError,)
-
-
 # -- saying once that something compiles ----------------------------------------
 
 _ANNOUNCED = set()
-
-
-def _cached_on_disk(dispatcher):
-    """Whether numba has machine code of `dispatcher` on disk (best guess)."""
-    cache = getattr(dispatcher, "_cache", None)
-    index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
-    return bool(index) and os.path.exists(index)
 
 
 def is_cold(module, names):
@@ -679,7 +637,7 @@ def is_cold(module, names):
         if dispatcher is None or getattr(dispatcher, "signatures", None):
             continue
         if not module.__dict__.get("_CACHE") or \
-                not _cached_on_disk(dispatcher):
+                not cached_on_disk(dispatcher):
             return True
     return False
 

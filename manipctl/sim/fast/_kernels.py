@@ -8,111 +8,17 @@ output.  The generated per-law modules (see :mod:`._codegen`) import them.
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
 from ...model.reference import KERNELS as _reference_kernels
 from ...model.reference import quintic_terms, sinusoid_terms
 
-try:  # pragma: no cover - exercised by the environment
-    if os.environ.get("MANIPCTL_DISABLE_NUMBA"):
-        raise ImportError("disabled by MANIPCTL_DISABLE_NUMBA")
-    import numba
-    HAVE_NUMBA = True
-except ImportError:  # pragma: no cover
-    numba = None
-    HAVE_NUMBA = False
+# numba itself, the engine's jit and the intrinsics over numba's lowering
+# API: the one adapter (re-exported here for the generated modules)
+from ._numba_compat import HAVE_NUMBA, jit, numba, readonly, unowned
 
 prange = numba.prange if HAVE_NUMBA else range
-
-
-def jit(cache=True, parallel=False, nogil=False, inline=False):
-    """``numba.njit`` with the engine's options, or the identity without numba.
-
-    Parameters
-    ----------
-    cache : bool
-        Cache the compiled code on disk.
-    parallel : bool
-        Compile ``prange`` loops to threads.
-    nogil : bool
-        Release the GIL.
-    inline : bool
-        Inline at numba IR level.
-
-    Returns
-    -------
-    callable
-        A decorator.
-    """
-    def deco(fn):
-        if not HAVE_NUMBA:
-            return fn
-        return numba.njit(cache=cache, parallel=parallel, nogil=nogil,
-                          error_model="numpy",
-                          inline="always" if inline else "never")(fn)
-    return deco
-
-
-def _unowned_python(a):
-    return a
-
-
-if HAVE_NUMBA:
-    from numba.core import types as _types
-    from numba.extending import intrinsic as _intrinsic
-
-    @_intrinsic
-    def unowned(typingctx, arr):
-        """`arr` as an array that owns no reference (null meminfo).
-
-        numba counts references of every array it binds to a variable or
-        passes on, an atomic increment and decrement on the array's memory
-        record each time; in the integrator's inner loop, on a 2-joint arm,
-        that cost more than the arithmetic.  An array without a memory
-        record skips the counting (a null check).  Only for arrays whose
-        owner outlives every use of the result (the arguments of the call
-        that makes it, buffers of an enclosing call).
-        """
-        if not isinstance(arr, _types.Array):
-            return None
-
-        def codegen(context, builder, signature, args):
-            src = context.make_array(arr)(context, builder, value=args[0])
-            dst = context.make_array(arr)(context, builder)
-            context.populate_array(dst, data=src.data, shape=src.shape,
-                                   strides=src.strides, itemsize=src.itemsize,
-                                   meminfo=None)
-            return dst._getvalue()
-
-        return arr(arr), codegen
-
-    @_intrinsic
-    def readonly(typingctx, arr):
-        """`arr` typed as a read-only array (same data, no copy).
-
-        The law's arguments are passed through it: numba refuses to compile
-        a write into a read-only array, so a law that writes into the
-        reference, the measurement or its states (which would change the
-        saved reference or the solver's state) fails to compile, on every
-        path of its code, not only the ones a test run takes.  A type
-        change only: the machine code of the law's arithmetic is the same.
-        """
-        if not isinstance(arr, _types.Array):
-            return None
-        frozen = arr.copy(readonly=True)
-
-        def codegen(context, builder, signature, args):
-            # same data model; the result is a new reference to the data
-            if context.enable_nrt:
-                context.nrt.incref(builder, arr, args[0])
-            return args[0]
-
-        return frozen(arr), codegen
-else:  # pragma: no cover
-    unowned = _unowned_python
-    readonly = _unowned_python
 
 
 # Reference codes (references are physics, not laws: a closed set of classes

@@ -15,7 +15,7 @@ entry.
 Every operation is kept, in its order, on the same operands, so the
 rewritten law computes the same floats as the law itself (numpy element by
 element, numba's sums from zero, the small matrix-vector products of
-``_arm._small_products``).  The test suite compares the two compiled forms
+:func:`._numba_compat.small_matmul`).  The test suite compares the two compiled forms
 of every registered law bit for bit, and each rewrite is checked here, in
 plain Python, against the law at random arguments before it is used.
 
@@ -42,6 +42,8 @@ import types
 
 import numpy as np
 
+from ._numba_compat import SMALL
+
 __all__ = ["Unsupported", "scalarize", "ScalarLaw"]
 
 #: Element-wise functions (numpy ones also act on arrays, entry by entry).
@@ -55,8 +57,9 @@ _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 _SCALAR_ONLY_BINOPS = {ast.Pow: "**", ast.FloorDiv: "//", ast.Mod: "%"}
 _CMPOPS = {ast.Eq: "==", ast.NotEq: "!=", ast.Lt: "<", ast.LtE: "<=",
            ast.Gt: ">", ast.GtE: ">="}
-#: Largest matrix-vector product written out (as ``_arm._small_products``).
-_SMALL = 64
+#: Largest matrix-vector product written out (as
+#: :func:`._numba_compat.small_matmul` sums it).
+_SMALL = SMALL
 #: Agreement the plain-Python check asks for: numpy's ``@`` may sum with a
 #: fused multiply-add where compiled code does not, an ulp apart; a wrong
 #: rewrite is wrong by far more.  (Compiled forms are compared bit for bit
@@ -782,7 +785,7 @@ class _Function:
             if m * n > _SMALL or n == 0:
                 raise Unsupported("a large matrix product (BLAS sums)")
             out = []
-            for i in range(m):  # _arm._small_products' order
+            for i in range(m):  # _numba_compat.small_matmul's order
                 acc = self.let(f"{a.r[i][0]} * {b.e[0]}", indent)
                 for j in range(1, n):
                     prod = self.let(f"{a.r[i][j]} * {b.e[j]}", indent)

@@ -1,0 +1,229 @@
+"""The numba adapter: each internal it uses, checked on numba's public behaviour.
+
+:mod:`manipctl.sim.fast._numba_compat` holds every numba internal the
+package touches (issue 23).  A test a item: if a numba release changes what
+the item relies on, the test says which.  And nothing of numba is changed
+for code outside the package: a user's numba function compiled in a process
+that ran the fast engine computes the same floats as in a fresh one.
+"""
+
+import importlib
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from manipctl.sim.fast import _numba_compat as nc
+
+pytestmark = pytest.mark.skipif(not nc.HAVE_NUMBA, reason="needs numba "
+                                "(the adapter's numba half)")
+
+
+def _loop_mv(D, v):
+    """``D @ v`` summed from left to right, in Python floats (the oracle)."""
+    out = []
+    for i in range(D.shape[0]):
+        acc = float(D[i, 0]) * float(v[0])
+        for j in range(1, D.shape[1]):
+            acc = acc + float(D[i, j]) * float(v[j])
+        out.append(acc)
+    return np.array(out)
+
+
+# -- the package's small products ------------------------------------------------
+
+@pytest.fixture(scope="module")
+def products():
+    def f(D, v, w):
+        return D @ v, w @ D, np.dot(D, v), np.dot(w, D)
+    return nc.jit(cache=False)(f)
+
+
+@pytest.mark.parametrize("shape", [(2, 2), (3, 3), (2, 5), (8, 8)])
+def test_small_products_sum_left_to_right(products, shape, rng):
+    # the order the scalar rewrite writes out: bit for bit, for @ and
+    # np.dot on either side (w @ D is D.T @ w, summed the same way)
+    for _ in range(50):
+        D = rng.normal(size=shape)
+        v, w = rng.normal(size=shape[1]), rng.normal(size=shape[0])
+        mv, vm, dmv, dvm = products(D, v, w)
+        for got, want in ((mv, _loop_mv(D, v)), (dmv, _loop_mv(D, v)),
+                          (vm, _loop_mv(D.T, w)), (dvm, _loop_mv(D.T, w))):
+            assert np.array_equal(got, want), got - want
+
+
+def test_read_only_and_strided_operands_sum_the_same(rng):
+    # the law's arguments are read-only views (readonly), D.T is strided
+    f = nc.jit(cache=False)(lambda D, v: nc.readonly(D).T @ nc.readonly(v))
+    D, v = rng.normal(size=(3, 3)), rng.normal(size=3)
+    assert np.array_equal(f(D, v), _loop_mv(D.T, v))
+
+
+def test_large_products_and_other_operands_are_numba_s_own(rng):
+    # above SMALL entries BLAS sums (its order, so only to round-off);
+    # matrix @ matrix and vector @ vector are not rewritten into loops
+    f = nc.jit(cache=False)(lambda A, B, v: (A @ v, A @ B, v @ v))
+    n = 9   # 81 entries > SMALL
+    assert n * n > nc.SMALL
+    A, B, v = rng.normal(size=(n, n)), rng.normal(size=(n, n)), \
+        rng.normal(size=n)
+    Av, AB, vv = f(A, B, v)
+    # a dot product of 9 terms of size ~1: a few ulps of ~10
+    np.testing.assert_allclose(Av, A @ v, rtol=0, atol=1e-13)
+    np.testing.assert_allclose(AB, A @ B, rtol=0, atol=1e-13)
+    assert abs(vv - v @ v) < 1e-13
+
+
+def test_a_size_mismatch_is_numba_s_error(products):
+    with pytest.raises(ValueError, match="incompatible array sizes"):
+        products(np.ones((2, 3)), np.ones(2), np.ones(2))
+
+
+def test_a_helper_registered_by_the_package_sums_the_same(rng):
+    # a law's helper is compiled with the package's pipeline too
+    def helper(D, v):
+        return D @ v
+
+    nc.register_jitable(helper)
+    f = nc.jit(cache=False)(lambda D, v: helper(D, v) + 0.0)
+    for _ in range(50):
+        D, v = rng.normal(size=(2, 2)), rng.normal(size=2)
+        assert np.array_equal(f(D, v), _loop_mv(D, v))
+
+
+def test_plain_python_is_numpy():
+    D, v = np.arange(4.0).reshape(2, 2), np.array([1.0, -2.0])
+    assert np.array_equal(nc.small_matmul(D, v), D @ v)
+    assert np.array_equal(nc.small_dot(v, D), np.dot(v, D))
+
+
+# -- nothing changes for a user's own numba code ---------------------------------
+
+_USER = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    if sys.argv[1] == "after-fast":
+        import warnings
+        import manipctl as mc
+        from manipctl.sim.fast import _numba_compat as nc
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = mc.simulate("lyapunov", engine="fast", t_final=0.05)
+        assert res.engine == "fast", res.engine
+        # and the package's products compiled in this process
+        D = np.array([[1.0, 2.0], [3.0, 4.0]])
+        nc.jit(cache=False)(lambda D, v: D @ v)(D, np.ones(2))
+    import numba
+
+    @numba.njit
+    def user(D, v):
+        return np.dot(D, v), D @ v, v @ D
+
+    rng = np.random.default_rng(20261218)
+    out = []
+    for _ in range(200):
+        D, v = rng.normal(size=(2, 2)), rng.normal(size=2)
+        out.append([a.tobytes().hex() for a in user(D, v)])
+    print(json.dumps(out))
+""")
+
+
+def _user_run(mode):
+    env = dict(os.environ)
+    proc = subprocess.run([sys.executable, "-c", _USER, mode], env=env,
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def test_a_user_numba_function_is_unchanged_by_the_fast_engine():
+    # issue 23: the engine once replaced numba's np.dot lowering for the
+    # whole process; on this machine's BLAS that changed the last bit of
+    # about 40 % of these 2 x 2 products.  Bit for bit now, every one.
+    fresh = _user_run("fresh")
+    after = _user_run("after-fast")
+    assert len(fresh) == len(after) == 200
+    assert fresh == after
+
+
+# -- the intrinsics ---------------------------------------------------------------
+
+def test_unowned_is_the_same_memory(rng):
+    # no copy: a write through the unowned view is the caller's array
+    @nc.jit(cache=False)
+    def f(a):
+        b = nc.unowned(a)
+        b[0] = 5.0
+        return b.sum()
+
+    a = rng.normal(size=4)
+    total = f(a)
+    assert a[0] == 5.0
+    assert total == np.sum(a)   # both sum from the first entry on
+
+
+def test_readonly_refuses_a_write_at_compile_time(rng):
+    @nc.jit(cache=False)
+    def reads(a):
+        return nc.readonly(a)[1] * 2.0
+
+    a = rng.normal(size=3)
+    assert reads(a) == a[1] * 2.0
+
+    @nc.jit(cache=False)
+    def writes(a):
+        b = nc.readonly(a)
+        b[0] = 1.0
+        return b[0]
+
+    with pytest.raises(nc.typing_errors()) as info:
+        writes(a)
+    assert "readonly array" in str(info.value)
+    assert a[0] != 1.0
+
+
+# -- numba's errors and cache -----------------------------------------------------
+
+def test_first_line_of_a_real_typing_error():
+    @nc.jit(cache=False)
+    def bad(a):
+        return a.no_such_attribute
+
+    with pytest.raises(nc.typing_errors()) as info:
+        bad(np.ones(2))
+    line = nc.first_line(info.value)
+    assert "Unknown attribute 'no_such_attribute'" in line, line
+    assert "\n" not in line and "\x1b" not in line
+
+
+def test_typing_errors_are_numba_s():
+    import numba.core.errors as errors
+    assert issubclass(errors.TypingError, nc.typing_errors())
+
+
+def test_cached_on_disk_sees_numba_s_index(tmp_path, monkeypatch):
+    # a function with cache=True gets an index file once it has compiled
+    (tmp_path / "nc_cached_mod.py").write_text(textwrap.dedent("""
+        import numba
+
+        @numba.njit(cache=True)
+        def f(x):
+            return x + 1.0
+
+        @numba.njit
+        def g(x):
+            return x + 2.0
+        """))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    mod = importlib.import_module("nc_cached_mod")
+    try:
+        assert not nc.cached_on_disk(mod.f)
+        assert mod.f(1.0) == 2.0 and mod.g(1.0) == 3.0
+        assert nc.cached_on_disk(mod.f)
+        assert not nc.cached_on_disk(mod.g)   # compiled in memory only
+    finally:
+        sys.modules.pop("nc_cached_mod", None)
