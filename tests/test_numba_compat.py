@@ -182,8 +182,18 @@ def test_readonly_refuses_a_write_at_compile_time(rng):
 
     with pytest.raises(nc.typing_errors()) as info:
         writes(a)
-    assert "readonly array" in str(info.value)
+    assert nc.readonly_write(info.value) == "setitem"
     assert a[0] != 1.0
+
+    @nc.jit(cache=False)
+    def fills(a):
+        nc.readonly(a).fill(0.0)
+
+    with pytest.raises(nc.typing_errors()) as info:
+        fills(a)
+    assert nc.readonly_write(info.value) is not None
+    # any other typing error is not a write
+    assert nc.readonly_write(ValueError("x")) is None
 
 
 # -- numba's errors and cache -----------------------------------------------------

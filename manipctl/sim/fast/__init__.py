@@ -65,7 +65,6 @@ a one-time warning says so.
 
 from __future__ import annotations
 
-import re
 import threading
 import time as _time
 import warnings
@@ -82,6 +81,7 @@ from ..result import package_result
 from . import _codegen
 from ._arm import arm_kind
 from ._codegen import LawCompileError
+from ._numba_compat import readonly_write
 from ._kernels import (DIVERGED, DONE, FAIL_EVALS, FAIL_STEP, HAVE_NUMBA,
                        REF_QUINTIC, REF_SETPOINT, REF_SINUSOID, RUNNING)
 
@@ -287,11 +287,6 @@ def block_only(law):
 
 _CHECKED = weakref.WeakKeyDictionary()
 
-#: A numba typing error of a function that writes into its first argument,
-#: a read-only array (``setitem(readonly array(float64, 1d, C), ...)``).
-_WRITE = re.compile(r">>> ([\w.]+)\(readonly array")
-
-
 def compile_law(scenario):
     """The compiled closed loop of the scenario's law, checked on its data.
 
@@ -365,12 +360,12 @@ def compile_law(scenario):
             # numba refused the scalar form: the law's own code decides
             _codegen.use_plain(law, kinds)
             return compile_law(scenario)
-        write = _WRITE.search(str(exc))
+        write = readonly_write(exc)
         if write:
             # the arguments are typed read-only (see _template): numba found
             # no setitem (fill, sort, ...) for one, a write on a path the
             # probe at the initial state did not take
-            raise ValueError(f"{write_error(law)} (numba: no {write[1]} for "
+            raise ValueError(f"{write_error(law)} (numba: no {write} for "
                              "a read-only array)") from None
         raise LawCompileError(
             f"law {law.name!r} cannot be compiled by numba: "

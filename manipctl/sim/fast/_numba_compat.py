@@ -17,7 +17,8 @@ numba to the range those tests ran on:
   used only for code the package compiles (:func:`jit`,
   :func:`register_jitable`): a numba function of the user's, in the same
   process, compiles exactly as it would without manipctl;
-* :func:`typing_errors` and :func:`first_line`, which read numba's errors;
+* :func:`typing_errors`, :func:`first_line` and :func:`readonly_write`,
+  which read numba's errors;
 * :func:`cached_on_disk`, which looks into a dispatcher's cache object.
 
 Without numba (not installed, or ``MANIPCTL_DISABLE_NUMBA`` set)
@@ -43,7 +44,7 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["HAVE_NUMBA", "numba", "unowned", "readonly", "small_matmul",
            "small_dot", "SMALL", "PIPELINE", "jit", "register_jitable",
-           "typing_errors", "first_line", "cached_on_disk"]
+           "typing_errors", "first_line", "readonly_write", "cached_on_disk"]
 
 #: Largest matrix-vector product (entries of the matrix) summed by a loop;
 #: larger ones go to BLAS as numba does.  The scalar rewrite
@@ -399,6 +400,32 @@ def first_line(exc):
         if s and not s.startswith(_NOISE) and not s.startswith(">>>"):
             return s.rstrip(".:")
     return type(exc).__name__
+
+
+#: numba's typing error of a call whose first argument is a read-only array
+#: (``>>> setitem(readonly array(float64, 1d, C), ...)``).
+_READONLY_CALL = re.compile(r">>> ([\w.]+)\(readonly array")
+
+
+def readonly_write(exc):
+    """The operation a numba typing error found no read-only form of, or None.
+
+    A write into an array typed by :func:`readonly` fails to type: numba
+    finds no ``setitem`` (``fill``, ``sort``, ...) taking a read-only array,
+    and names the call in its message.
+
+    Parameters
+    ----------
+    exc : BaseException
+        The error.
+
+    Returns
+    -------
+    str or None
+        E.g. ``'setitem'``; None for any other error.
+    """
+    found = _READONLY_CALL.search(str(exc))
+    return found[1] if found else None
 
 
 # -- numba's disk cache ----------------------------------------------------------
