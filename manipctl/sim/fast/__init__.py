@@ -287,6 +287,7 @@ def block_only(law):
 
 _CHECKED = weakref.WeakKeyDictionary()
 
+
 def compile_law(scenario):
     """The compiled closed loop of the scenario's law, checked on its data.
 
