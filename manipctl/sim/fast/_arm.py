@@ -135,72 +135,6 @@ if HAVE_NUMBA:
         register_jitable(_f)
         _JITABLE.add(_f)
 
-    def _small_products():
-        """Matrix-vector products of small operands without a BLAS call.
-
-        numba lowers ``D @ v`` to a BLAS ``gemv`` call whose fixed cost
-        (about half a microsecond) is many times the arithmetic of the 2 x 2
-        matrices a control law multiplies, several times per evaluation.
-        Operands with at most 64 entries are multiplied by a plain loop
-        (the same sums, in the same order); larger ones still go to BLAS.
-        This replaces two lowering helpers of ``numba.np.linalg`` (private
-        API, best effort: if they are missing nothing changes).
-        """
-        from numba.core.imputils import impl_ret_new_ref
-        from numba.np import linalg
-
-        if getattr(linalg, "_manipctl_small", False) or not all(
-                hasattr(linalg, f) for f in ("dot_2_mv", "dot_2_vm")):
-            return
-
-        def dot_2_mv(context, builder, sig, args):
-            def dot_impl(a, b):
-                m, n = a.shape
-                _n, = b.shape
-                if _n != n:
-                    raise ValueError("incompatible array sizes for np.dot(a, "
-                                     "b) (matrix * vector)")
-                if n == 0:
-                    return np.zeros((m, ), a.dtype)
-                out = np.empty((m, ), a.dtype)
-                if m * n <= 64:
-                    for i in range(m):
-                        acc = a[i, 0] * b[0]
-                        for j in range(1, n):
-                            acc += a[i, j] * b[j]
-                        out[i] = acc
-                    return out
-                return np.dot(a, b, out)
-            res = context.compile_internal(builder, dot_impl, sig, args)
-            return impl_ret_new_ref(context, builder, sig.return_type, res)
-
-        def dot_2_vm(context, builder, sig, args):
-            def dot_impl(a, b):
-                m, = a.shape
-                _m, n = b.shape
-                if _m != m:
-                    raise ValueError("incompatible array sizes for np.dot(a, "
-                                     "b) (vector * matrix)")
-                if m == 0:
-                    return np.zeros((n, ), a.dtype)
-                out = np.empty((n, ), a.dtype)
-                if m * n <= 64:
-                    for j in range(n):
-                        acc = a[0] * b[0, j]
-                        for i in range(1, m):
-                            acc += a[i] * b[i, j]
-                        out[j] = acc
-                    return out
-                return np.dot(a, b, out)
-            res = context.compile_internal(builder, dot_impl, sig, args)
-            return impl_ret_new_ref(context, builder, sig.return_type, res)
-
-        linalg.dot_2_mv = dot_2_mv
-        linalg.dot_2_vm = dot_2_vm
-        linalg._manipctl_small = True
-
-    _small_products()
-
     def _typer(fn, cls=None):
         # an overload typer with the parameters of `fn`, returning `fn`
         # (only for instances of `cls`, if given: named tuples share one
@@ -312,12 +246,12 @@ def planar_class(n):
     cls = _PLANAR.get(n)
     if cls is not None:
         return cls
-    from ...model import _derive
-    K = _derive.kernels(n)
+    from ...model import planar
+    K = planar.generated_kernels(n)
     methods = _planar_methods(K)
     name = f"PlanarArm{n}"
     if HAVE_NUMBA:
-        for fname in _derive.KERNEL_NAMES:
+        for fname in planar.KERNEL_NAMES:
             fn = getattr(K, fname)
             if fn not in _JITABLE:
                 # called, not inlined at numba IR level: the generated
@@ -494,7 +428,7 @@ def kind_sources(kind):
     """
     if kind == "two_link":
         return [_tl.__file__], "two_link"
-    from ...model import _derive
+    from ...model import planar
     n = int(kind[len("planar"):])
-    K = _derive.kernels(n)
-    return [_derive.__file__], f"planar n={n} key={K.KEY}"
+    K = planar.generated_kernels(n)
+    return [planar.KERNELS_SOURCE], f"planar n={n} key={K.KEY}"
