@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from .args import check_distinct_outputs, check_output_path
+from .args import check_distinct_outputs, check_output_path, parse_int
 
 __all__ = ["add_parser", "run"]
 
@@ -45,6 +45,18 @@ def add_parser(subparsers):
                    help="write the search history, the per-scenario costs and "
                         "the responses of the start and tuned gains in the "
                         "worst scenario (PNG, PDF or SVG)")
+    p.add_argument("--scheduler", metavar="ADDRESS|processes|threads|synchronous",
+                   default=None,
+                   help="evaluate each generation on Dask, split into tasks, "
+                        "as 'manipctl sweep' runs a grid: the address of a "
+                        "running scheduler (tcp://host:port), a local cluster "
+                        "of processes or threads, or Dask's synchronous "
+                        "scheduler (debugging); the gains are the same as "
+                        "without it (default: one batch in this process)")
+    p.add_argument("--workers", metavar="N", default=None,
+                   help="workers of a local cluster (processes, threads) and "
+                        "tasks a generation is split into (default one a "
+                        "core; 1 for synchronous)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress line per generation on stderr")
     p.set_defaults(func=run)
@@ -69,8 +81,22 @@ def run(args):
         if outputs[option] is not None:
             check_output_path(outputs[option], kinds, option)
     check_distinct_outputs(outputs)
-    from ..design.tune import tune_config
-    result = tune_config(args.config, progress=not args.no_progress)
+    from ..design.tune import SCHEDULERS, tune_config
+    dask = {}
+    if args.scheduler is not None:
+        from ..grid.run import MissingExtra, require_extra
+        try:  # first: before the file is read or any law compiled
+            require_extra()
+        except MissingExtra as exc:
+            raise ValueError(str(exc)) from None
+        dask["scheduler"] = args.scheduler
+    if args.workers is not None:
+        if args.scheduler not in SCHEDULERS:
+            raise ValueError("--workers sizes a local cluster: give it with "
+                             "--scheduler processes, threads or synchronous")
+        dask["n_workers"] = parse_int(args.workers, "--workers", minimum=1,
+                                      maximum=256)
+    result = tune_config(args.config, progress=not args.no_progress, **dask)
     print(result.table())
     from .._io import savefig, write_text
     if args.out:

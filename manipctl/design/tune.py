@@ -44,6 +44,7 @@ from .._validate import quote
 from ..laws import get_law
 
 __all__ = ["tune", "tune_config", "parse_tune", "TuneResult", "load_tune",
+           "settling_time", "SCHEDULERS",
            "OBJECTIVES", "TUNE_KEYS"]
 
 #: Built-in cost of a run, each per joint (then the largest over the joints).
@@ -53,12 +54,15 @@ OBJECTIVES = {
     "peak_abs_u": "max |u| (N m)",
     "itae": "integral of t |q - q_d| dt (rad s^2)",
     "integral_u2": "integral of u^2 dt (N^2 m^2 s)",
+    "settling_time": "time after which |q - q_d| stays within `band` (s)",
 }
-_TRAJECTORY = {"itae", "integral_u2"}
+_TRAJECTORY = {"itae", "integral_u2", "settling_time"}
+#: Values of `scheduler` besides a Dask scheduler's address.
+SCHEDULERS = ("synchronous", "threads", "processes")
 #: Keys of a tuning file's ``[tune]`` table.
 TUNE_KEYS = ("gains", "objective", "aggregate", "peak_u", "seed", "maxiter",
              "popsize", "max_evaluations", "polish", "polish_evaluations",
-             "scale")
+             "scale", "band")
 _SCENARIO_KEYS = ("disturbance", "payload", "initial_state", "t_final")
 #: Penalties the search sees (never reported as costs): above every real
 #: cost, ordered rejected > diverged > over the torque limit.
@@ -67,6 +71,44 @@ _REJECTED, _DIVERGED, _OVER = 1e30, 1e25, 1e20
 
 class _Stop(Exception):
     """The evaluation budget is spent."""
+
+
+class _Abort(Exception):
+    """An error of an evaluation, carried past scipy (which turns a
+    ValueError or TypeError of the objective into a RuntimeError)."""
+
+
+def _positive_number(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) \
+            or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive number, got {quote(value)}")
+    return float(value)
+
+
+def _pool(scheduler, n_workers, connect_timeout):
+    """A :class:`_Pool` for `tune`'s arguments, checked (not yet started)."""
+    from ..grid.run import CONNECT_TIMEOUT
+    if scheduler is not None:
+        if not isinstance(scheduler, str) or not scheduler.strip() or (
+                scheduler not in SCHEDULERS and ":" not in scheduler):
+            raise ValueError(
+                "scheduler must be one of " + ", ".join(SCHEDULERS)
+                + f" or a scheduler address such as 'tcp://127.0.0.1:8786', "
+                f"got {quote(scheduler)}")
+    if n_workers is not None:
+        n_workers = _positive_int("n_workers", n_workers, 256)
+        if scheduler is None or scheduler not in SCHEDULERS:
+            raise ValueError("n_workers sizes a local Dask cluster: give "
+                             "scheduler = 'synchronous', 'threads' or "
+                             "'processes' with it")
+    if connect_timeout is None:
+        connect_timeout = CONNECT_TIMEOUT
+    else:
+        if scheduler is None or scheduler in SCHEDULERS:
+            raise ValueError("connect_timeout bounds connecting to a "
+                             "scheduler address: not without one")
+        connect_timeout = _positive_number("connect_timeout", connect_timeout)
+    return _Pool(scheduler, n_workers, connect_timeout)
 
 
 def _positive_int(name, value, limit=10**7):
@@ -127,15 +169,241 @@ def _objective(objective):
     return out
 
 
+def settling_time(t, err, band):
+    """Time after which ``|err|`` stays within `band`, per row.
+
+    The last crossing out of the band, interpolated linearly between the
+    samples around it: ``0`` when ``|err| <= band`` throughout, ``t[-1]``
+    when it is still outside at the end (the run is too short to tell).
+
+    Parameters
+    ----------
+    t : array_like, shape (nt,)
+        Sample times (s), increasing.
+    err : array_like, shape (..., nt)
+        Errors at those times.
+    band : float
+        Half-width of the band (the units of `err`), positive.
+
+    Returns
+    -------
+    ndarray, shape (...)
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 5.0, 5001)
+    >>> float(np.round(settling_time(t, np.exp(-t), 0.05), 4))   # ln 20
+    2.9957
+    """
+    t = np.asarray(t, dtype=float)
+    a = np.abs(np.asarray(err, dtype=float))
+    out = a > band
+    # index of the last sample outside the band (-1: none)
+    k = np.where(out.any(axis=-1),
+                 a.shape[-1] - 1 - np.argmax(out[..., ::-1], axis=-1), -1)
+    ts = np.zeros(a.shape[:-1])
+    inside = k < 0
+    at_end = k == a.shape[-1] - 1
+    mid = ~inside & ~at_end
+    ts[at_end] = t[-1]
+    if np.any(mid):
+        kk = k[mid]
+        a0 = np.take_along_axis(a[mid], kk[:, None], -1)[:, 0]
+        a1 = np.take_along_axis(a[mid], kk[:, None] + 1, -1)[:, 0]
+        # a0 > band >= a1: the crossing lies between t[k] and t[k + 1]
+        ts[mid] = t[kk] + (a0 - band) / (a0 - a1) * (t[kk + 1] - t[kk])
+    return ts
+
+
+def _population_costs(law, groups, n_scen, objective, last, band,
+                      fixed_gains, candidates):
+    """Per candidate and scenario: (cost, peak ``|u|``); inf where a run failed.
+
+    Each group of scenarios (those differing only in disturbance and
+    payload) is one :func:`~manipctl.sim.batch.sweep` of the candidates
+    times its scenarios.  Every run is computed alone, so a candidate's
+    costs do not depend on which others share its batch (the population
+    can be split across Dask tasks without changing the search).
+    """
+    from ..sim.batch import sweep
+    m = len(candidates)
+    cost = np.full((m, n_scen), np.inf)
+    peak = np.full((m, n_scen), np.inf)
+    traj = callable(objective) or bool(_TRAJECTORY & set(objective))
+    for kw, members in groups:
+        idx = [i for i, _, _ in members]
+        gains = [{**fixed_gains, **c} for c in candidates for _ in members]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = sweep(law, gains=gains,
+                        disturbances=[d for _ in candidates for _, d, _ in members],
+                        payloads=[p for _ in candidates for _, _, p in members],
+                        progress=False, keep_trajectories=traj, last=last,
+                        max_total_rhs_evals=None, **kw)
+        ok = (res.status == "ok").reshape(m, len(members))
+        pk = res.peak_abs_u.max(axis=1).reshape(m, len(members))
+        c = _run_costs(res, objective, band).reshape(m, len(members))
+        cost[:, idx] = np.where(ok, c, np.inf)
+        peak[:, idx] = np.where(ok, pk, np.inf)
+    return cost, peak
+
+
+def _run_costs(res, objective, band):
+    if callable(objective):
+        out = np.full(len(res), np.inf)
+        for i in range(len(res)):
+            if res.status[i] == "ok":
+                value = float(objective(res.result(i)))
+                out[i] = value if math.isfinite(value) else np.inf
+        return out
+    total = np.zeros(len(res))
+    for name, w in objective.items():
+        total += w * _metric(res, name, band)
+    return total
+
+
+def _metric(res, name, band):
+    """Metric `name` of every run of a sweep, the largest over the joints."""
+    if name in ("max_abs_error_last", "rms_error", "peak_abs_u"):
+        return getattr(res, name).max(axis=1)
+    t = res.t
+    if name == "integral_u2":
+        return np.trapezoid(res.u ** 2, t, axis=2).sum(axis=1)
+    qd = res.scenario(0).reference.sample(t)[0]
+    nj = qd.shape[0]
+    err = np.abs(res.x[:, :nj, :] - qd[None])
+    if name == "settling_time":
+        return settling_time(t, err, band).max(axis=1)
+    return np.trapezoid(t * err, t, axis=2).max(axis=1)
+
+
+def _population_task(task, candidates):
+    """A Dask task: :func:`_population_costs` of a chunk of the population.
+
+    `task` holds the law as a :class:`~manipctl.grid.config.GridConfig`
+    does: a worker loads it once and checks its dependency fingerprint
+    (:meth:`GridConfig.law_object`), so a law edited during the search
+    stops it (:class:`~manipctl.grid.config.LawChanged`) instead of mixing
+    two laws into one population.
+    """
+    from ..grid.run import _numba_threads
+    law_cfg, rest = task
+    law = law_cfg.law_object()
+    with _numba_threads(1):  # one thread a task: workers do not oversubscribe
+        return _population_costs(law, *rest, candidates)
+
+
+def _law_config(law, n_joints, spec=None):
+    """The law as a grid holds it: a spec that travels, and its fingerprint.
+
+    A law file (`spec` ``FILE.py:NAME``) travels as its absolute path (a
+    worker loads the file once and checks it), a registered law by name,
+    any other as the object.
+    """
+    import os
+
+    from ..grid.config import GridConfig
+    from ..laws.fingerprint import law_fingerprint
+    if isinstance(spec, str) and ".py:" in spec:
+        path, _, name = spec.rpartition(":")
+        spec = f"{os.path.abspath(path)}:{name}"
+    else:
+        spec = law
+        try:
+            if get_law(law.name) is law:
+                spec = law.name
+        except ValueError:
+            pass
+    fp = law_fingerprint(law)
+    return GridConfig(law=spec, law_name=law.name, engine="fast",
+                      links=n_joints, fixed={}, grid={}, source="tune",
+                      law_hash=fp.digest,
+                      law_parts=tuple(sorted(fp.parts.items())))
+
+
+class _Pool:
+    """Where a population is evaluated: here, or in chunks on Dask.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        None: in this process, one batch; ``'synchronous'``: Dask's
+        synchronous scheduler (in this process, task by task: for
+        debugging); ``'threads'`` / ``'processes'``: a local
+        ``dask.distributed`` cluster of `n_workers` threads / processes;
+        else the address of a running Dask scheduler -- the clients of
+        ``manipctl sweep`` (:mod:`manipctl.grid.run`).
+    n_workers : int or None
+        Workers of a local cluster (default one a core) and the chunks a
+        population is split into (default: the cluster's workers; 1 for
+        ``'synchronous'``).
+    connect_timeout : float
+        Seconds connecting to an address may take.
+    """
+
+    def __init__(self, scheduler, n_workers, connect_timeout):
+        self.scheduler, self.n_workers = scheduler, n_workers
+        self.connect_timeout = connect_timeout
+        self.client, self.chunks = None, n_workers or 1
+        self._task = self._future = None
+        self._stack = None
+
+    def __enter__(self):
+        import contextlib
+        self._stack = contextlib.ExitStack()
+        if self.scheduler not in (None, "synchronous"):
+            from ..grid.run import _client, _workers, require_extra
+            require_extra()
+            local = self.scheduler in ("threads", "processes")
+            self.client = self._stack.enter_context(_client(
+                None, None if local else self.scheduler, self.n_workers,
+                self.scheduler == "processes", self.connect_timeout))
+            self.chunks = self.n_workers or _workers(self.client)
+        return self
+
+    def __exit__(self, *exc):
+        self._stack.close()
+        return False
+
+    def costs(self, law_cfg, law, rest, candidates):
+        """``(cost, peak)`` of `candidates` (see :func:`_population_costs`)."""
+        if self.scheduler is None:
+            return _population_costs(law, *rest, candidates)
+        n = max(1, min(self.chunks, len(candidates)))
+        parts = [list(p) for p in np.array_split(np.arange(len(candidates)), n)]
+        chunks = [[candidates[i] for i in p] for p in parts if p]
+        task = (law_cfg, rest)
+        if self.client is None:
+            import dask
+            out = dask.compute(*[dask.delayed(_population_task, pure=False)(task, c)
+                                 for c in chunks], scheduler="synchronous")
+        else:
+            if self._future is None:  # the problem goes to the workers once
+                [self._future] = self.client.scatter([task], broadcast=False,
+                                                     hash=False)
+            futures = [self.client.submit(_population_task, self._future, c,
+                                          pure=False) for c in chunks]
+            try:
+                out = self.client.gather(futures)
+            finally:
+                for f in futures:
+                    f.cancel()
+        return (np.concatenate([c for c, _ in out]),
+                np.concatenate([p for _, p in out]))
+
+
 class _Problem:
     """The scenarios grouped into batches, the law, the cost of gain sets."""
 
     def __init__(self, law, groups, labels, objective, aggregate, peak_u,
-                 last, fixed_gains):
+                 last, fixed_gains, band=0.01, pool=None):
         self.law, self.groups, self.labels = law, groups, labels
         self.objective, self.aggregate = objective, aggregate
         self.peak_u, self.last, self.fixed_gains = peak_u, last, fixed_gains
+        self.band = band
         self.n_scen = len(labels)
+        self.pool = pool or _Pool(None, None, None)
+        self.law_cfg = self.spec = None
         self.simulated = []          # every gain set simulated, in order
         self.routh_rejected = 0
         self.diverged = 0            # gain sets with a diverged scenario
@@ -153,51 +421,12 @@ class _Problem:
 
     def scenario_costs(self, candidates):
         """Per candidate and scenario: (cost, peak ``|u|``); inf where a run failed."""
-        from ..sim.batch import sweep
-        m = len(candidates)
-        cost = np.full((m, self.n_scen), np.inf)
-        peak = np.full((m, self.n_scen), np.inf)
-        traj = callable(self.objective) or bool(_TRAJECTORY & set(self.objective))
-        for kw, members in self.groups:
-            idx = [i for i, _, _ in members]
-            gains = [{**self.fixed_gains, **c} for c in candidates for _ in members]
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                res = sweep(self.law, gains=gains,
-                            disturbances=[d for _ in candidates for _, d, _ in members],
-                            payloads=[p for _ in candidates for _, _, p in members],
-                            progress=False, keep_trajectories=traj, last=self.last,
-                            max_total_rhs_evals=None, **kw)
-            ok = (res.status == "ok").reshape(m, len(members))
-            pk = res.peak_abs_u.max(axis=1).reshape(m, len(members))
-            c = self._run_costs(res).reshape(m, len(members))
-            cost[:, idx] = np.where(ok, c, np.inf)
-            peak[:, idx] = np.where(ok, pk, np.inf)
-        return cost, peak
-
-    def _run_costs(self, res):
-        if callable(self.objective):
-            out = np.full(len(res), np.inf)
-            for i in range(len(res)):
-                if res.status[i] == "ok":
-                    value = float(self.objective(res.result(i)))
-                    out[i] = value if math.isfinite(value) else np.inf
-            return out
-        total = np.zeros(len(res))
-        for name, w in self.objective.items():
-            total += w * self._metric(res, name)
-        return total
-
-    def _metric(self, res, name):
-        if name in ("max_abs_error_last", "rms_error", "peak_abs_u"):
-            return getattr(res, name).max(axis=1)
-        t = res.t
-        if name == "integral_u2":
-            return np.trapezoid(res.u ** 2, t, axis=2).sum(axis=1)
-        qd = res.scenario(0).reference.sample(t)[0]
-        nj = qd.shape[0]
-        err = np.abs(res.x[:, :nj, :] - qd[None])
-        return np.trapezoid(t * err, t, axis=2).max(axis=1)
+        if self.pool.scheduler is not None and self.law_cfg is None:
+            nj = len(self.groups[0][1][0][1])
+            self.law_cfg = _law_config(self.law, nj, self.spec)
+        rest = (self.groups, self.n_scen, self.objective, self.last,
+                self.band, self.fixed_gains)
+        return self.pool.costs(self.law_cfg, self.law, rest, candidates)
 
     def aggregate_cost(self, cost):
         with np.errstate(invalid="ignore"):
@@ -256,9 +485,9 @@ def _validate_scenarios(scenarios):
 def tune(law, bounds, *, objective="max_abs_error_last", aggregate="max",
          scenarios=None, peak_u=None, seed=None, maxiter=30, popsize=8,
          max_evaluations=5000, polish=True, polish_evaluations=200,
-         scale="log", last=2.0, gains=None, progress=False, _groups=None,
-         _labels=None,
-         _source=None, **fixed):
+         scale="log", last=2.0, band=0.01, gains=None, progress=False,
+         scheduler=None, n_workers=None, connect_timeout=None, _groups=None,
+         _labels=None, _source=None, _law_cfg=None, **fixed):
     """Tune a law's gains against nonlinear simulations (see the module docstring).
 
     Parameters
@@ -295,10 +524,30 @@ def tune(law, bounds, *, objective="max_abs_error_last", aggregate="max",
         in the gains.
     last : float
         Window (s) of ``max_abs_error_last``.
+    band : float
+        Half-width (rad) of the band of ``settling_time``: the time after
+        which every joint's ``|q - q_d|`` stays within it
+        (:func:`settling_time`).
     gains : dict, optional
         Values of the gains not tuned.
     progress : bool
         One line per batch on stderr (gain sets simulated, best cost).
+    scheduler : str, optional
+        Evaluate each population on Dask, split into chunks (one task
+        each), as ``manipctl sweep`` runs a grid: ``'synchronous'`` (Dask's
+        in-process scheduler, for debugging), ``'threads'`` or
+        ``'processes'`` (a local cluster of `n_workers`), or the address
+        of a running scheduler (``'tcp://host:port'``).  Every worker
+        checks the law's dependency fingerprint.  The gains do not depend
+        on it: each run is computed alone, so the same seed gives the same
+        gains with and without Dask.  Default: one batch in this process.
+    n_workers : int, optional
+        Workers of a local cluster (default one a core) and chunks a
+        population is split into (default the cluster's workers; 1 for
+        ``'synchronous'``).
+    connect_timeout : float, optional
+        Seconds connecting to a scheduler address may take (default
+        :data:`manipctl.grid.run.CONNECT_TIMEOUT`); never bounds the work.
     **fixed
         Arguments of :func:`~manipctl.simulate` common to every scenario
         (``t_final``, ``disturbance``, ``arm``, ``model``, ``reference``,
@@ -314,9 +563,7 @@ def tune(law, bounds, *, objective="max_abs_error_last", aggregate="max",
         For empty or inverted bounds, an unknown gain or objective, a zero
         budget, bad scenarios.
     """
-    from scipy.optimize import differential_evolution, minimize
-
-    law = get_law(law)
+    spec, law = law, get_law(law)
     if scale not in ("log", "linear"):
         raise ValueError(f"scale must be 'log' or 'linear', got {quote(scale)}")
     if aggregate not in ("max", "mean"):
@@ -332,6 +579,8 @@ def tune(law, bounds, *, objective="max_abs_error_last", aggregate="max",
                 or not math.isfinite(peak_u) or peak_u <= 0:
             raise ValueError(f"peak_u must be a positive number, got {quote(peak_u)}")
         peak_u = float(peak_u)
+    band = _positive_number("band", band)
+    pool = _pool(scheduler, n_workers, connect_timeout)
     fixed_gains = dict(gains or {})
     clash = sorted(set(fixed_gains) & set(box))
     if clash:
@@ -348,7 +597,23 @@ def tune(law, bounds, *, objective="max_abs_error_last", aggregate="max",
         labels = [_scenario_label(s) for s in scen]
     else:
         groups, labels = _groups, _labels
-    prob = _Problem(law, groups, labels, obj, aggregate, peak_u, last, fixed_gains)
+    prob = _Problem(law, groups, labels, obj, aggregate, peak_u, last,
+                    fixed_gains, band=band, pool=pool)
+    prob.law_cfg, prob.spec = _law_cfg, spec
+    with pool:
+        return _search(prob, box, scale, start_gains, fixed_gains, seed,
+                       maxiter, popsize, max_evaluations, polish,
+                       polish_evaluations, progress, _source)
+
+
+def _search(prob, box, scale, start_gains, fixed_gains, seed, maxiter,
+            popsize, max_evaluations, polish, polish_evaluations, progress,
+            source):
+    """Differential evolution, then the polish, on `prob` (see :func:`tune`)."""
+    from scipy.optimize import differential_evolution, minimize
+
+    law, aggregate, peak_u = prob.law, prob.aggregate, prob.peak_u
+    groups, labels, obj = prob.groups, prob.labels, prob.objective
     names = list(box)
     lo = np.array([box[n][0] for n in names])
     hi = np.array([box[n][1] for n in names])
@@ -379,7 +644,10 @@ def tune(law, bounds, *, objective="max_abs_error_last", aggregate="max",
             ok = ok[:budget["left"]]
             budget["left"] -= len(ok)
             sims = [cands[k] for k in ok]
-            cost, peak = prob.scenario_costs(sims)
+            try:
+                cost, peak = prob.scenario_costs(sims)
+            except (ValueError, TypeError) as exc:  # e.g. LawChanged
+                raise _Abort(exc) from exc
             agg = prob.aggregate_cost(cost)
             for j, k in enumerate(ok):
                 prob.simulated.append({**start_gains, **sims[j]})
@@ -436,6 +704,8 @@ def tune(law, bounds, *, objective="max_abs_error_last", aggregate="max",
         stopped, message = "budget", f"max_evaluations = {max_evaluations} spent"
     except KeyboardInterrupt:
         stopped, message = "interrupted", "interrupted: the best gains so far"
+    except _Abort as exc:
+        raise exc.args[0] from None
     elapsed = time.perf_counter() - t0
     if stopped == "interrupted" and best["x"] is None:
         raise KeyboardInterrupt  # nothing to return yet: an ordinary Ctrl-C
@@ -457,7 +727,7 @@ def tune(law, bounds, *, objective="max_abs_error_last", aggregate="max",
         history=history, evaluated=[dict(g) for g in prob.simulated],
         routh_rejected=prob.routh_rejected, diverged=prob.diverged,
         over_limit=prob.over_limit, seed=seed, stopped=stopped, message=message,
-        elapsed=elapsed, source=_source,
+        elapsed=elapsed, source=source, band=prob.band,
         runs=_scenario_runs(groups, len(labels)))
 
 
@@ -487,7 +757,7 @@ class TuneResult:
     start : dict
         The gains the search started from (the law's defaults).
     bounds : dict
-    objective, aggregate, peak_u, seed
+    objective, aggregate, peak_u, seed, band
         The problem as posed.
     scenarios : list of str
         Each scenario, as text.
@@ -570,6 +840,7 @@ class TuneResult:
                 "history": [[n, num(f)] for n, f in self.history],
                 "evaluated": self.evaluated, "routh_rejected": self.routh_rejected,
                 "diverged": self.diverged, "over_limit": self.over_limit,
+                "band": getattr(self, "band", None),
                 "seed": self.seed, "stopped": self.stopped,
                 "message": self.message, "elapsed": self.elapsed}
 
@@ -710,7 +981,7 @@ def load_tune(path):
         evaluated=d["evaluated"], routh_rejected=d["routh_rejected"],
         diverged=d["diverged"], over_limit=d["over_limit"], seed=d["seed"],
         stopped=d["stopped"], message=d["message"], elapsed=d["elapsed"],
-        source=None, provenance=data.get("provenance"))
+        band=d.get("band"), source=None, provenance=data.get("provenance"))
 
 
 def parse_tune(data, *, source="tune"):
@@ -782,6 +1053,8 @@ def parse_tune(data, *, source="tune"):
                                or not isinstance(opts["seed"], int)
                                or opts["seed"] < 0):
             raise ValueError(f"seed must be a whole number >= 0, got {quote(opts['seed'])}")
+        if "band" in opts:
+            _positive_number("band", opts["band"])
         if "polish" in opts and not isinstance(opts["polish"], bool):
             raise TypeError(f"polish must be true or false, got {quote(opts['polish'])}")
     except (ValueError, TypeError) as exc:
@@ -835,4 +1108,5 @@ def tune_config(data, *, source="tune", **overrides):
     fixed_gains = next(iter(groups.values()))[4]
     return tune(cfg.law_object(), opts.pop("bounds"), gains=fixed_gains,
                 _groups=[(kw, m) for kw, m, *_ in groups.values()],
-                _labels=labels, _source=source, last=cfg.last, **opts)
+                _labels=labels, _source=source, _law_cfg=cfg, last=cfg.last,
+                **opts)
