@@ -42,6 +42,7 @@ __all__ += ["sweep", "stability_map", "plot_stability_map",
             "SweepResult", "StabilityMap",
             "run_grid", "load_sweep", "robustness_map"]
 __all__ += ["margins", "MarginsResult", "tune", "TuneResult"]
+__all__ += ["margin_map", "MarginMap"]
 
 # `import manipctl` (and so `manipctl --help`, whose module lives in this
 # package) imports nothing heavy: the public names below load on first use
@@ -57,7 +58,8 @@ _LAZY = {"sweep": "sim.batch", "SweepResult": "sim.batch",
          "run_grid": "grid.run", "load_sweep": ("grid.dataset", "load_dataset"),
          "robustness_map": "grid.maps",
          "margins": "design.margins", "MarginsResult": "design.margins",
-         "tune": "design.tune", "TuneResult": "design.tune"}
+         "tune": "design.tune", "TuneResult": "design.tune",
+         "margin_map": "design.margin_map", "MarginMap": "design.margin_map"}
 _loaded = False
 
 

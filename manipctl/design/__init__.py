@@ -16,11 +16,14 @@
 :func:`plot_stability_region`        Routh region in a gain plane, simulated points
 :func:`joint_loop`                   a joint's loop broken at the arm's input
 :class:`MarginsResult`               margins per joint (``manipctl.margins``)
+:func:`margin_map`                   MIMO disk margin, S and T over operating points
+:class:`MarginMap`                   its result (``manipctl.margin_map``)
 :class:`TuneResult`                  gains tuned by simulation (``manipctl.tune``)
 :func:`tune_config`                  the same from a tuning file
 ===================================  ==============================================
 """
 
+from .margin_map import MarginMap, margin_map, operating_loop
 from .margins import MarginsResult, joint_loop, loop_transfer, mimo_disk_margin
 from .placement import (GainReport, gains_from_poles, lyapunov_characteristic_polynomial,
                         lyapunov_closed_loop_poles, lyapunov_gains_from_poles,
@@ -29,7 +32,7 @@ from .placement import (GainReport, gains_from_poles, lyapunov_characteristic_po
 from .polyparse import (parse_coefficients, parse_complex, parse_expression, parse_number,
                         parse_polynomial)
 from .region import classify_gain_points, plot_stability_region, stability_region_grid
-from .tune import TuneResult, load_tune, parse_tune, tune_config
+from .tune import TuneResult, load_tune, parse_tune, settling_time, tune_config
 from .routh import (EPSILON, RouthArray, declared_stability_check, law_routh_array,
                     routh_array, routh_verdict)
 
@@ -44,5 +47,6 @@ __all__ = [
     "place_gains", "verify_law_gains",
     "stability_region_grid", "classify_gain_points", "plot_stability_region",
     "MarginsResult", "joint_loop", "loop_transfer", "mimo_disk_margin",
-    "TuneResult", "tune_config", "parse_tune", "load_tune",
+    "margin_map", "MarginMap", "operating_loop",
+    "TuneResult", "tune_config", "parse_tune", "load_tune", "settling_time",
 ]
