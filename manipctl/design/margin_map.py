@@ -449,6 +449,7 @@ class MarginMap:
                      label="singular values of T" if j == 0 else None)
         b.set_xlabel("frequency (rad/s)")
         b.set_title(f"worst point: {self._label(i)}, payload "
-                    f"{self.payloads[k]:g} kg", fontsize=9)
+                    f"{self.payloads[k]:g} kg"
+                    + ("" if self.stable[i, k] else " (unstable)"), fontsize=9)
         b.legend(fontsize=8)
         return fig
