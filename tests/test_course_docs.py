@@ -348,8 +348,8 @@ def test_syllabus_lists_every_lesson_once_in_order():
 def test_syllabus_core_and_optional_parts_and_their_totals():
     rows = syllabus_rows()
     # lessons 8-10 are the software topics (issue 27), 11 the real robot
-    # (issue 24): optional
-    assert {r[0] for r in rows if r[3] == "optional"} == {8, 9, 10, 11}
+    # (issue 24), 13 tuning (issue 26): optional
+    assert {r[0] for r in rows if r[3] == "optional"} == {8, 9, 10, 11, 13}
     text = SYLLABUS.read_text(encoding="utf-8")
     m = re.search(r"core part takes about ([\d.]+) hours, the optional part ([\d.]+) hours",
                   text)
