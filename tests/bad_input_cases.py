@@ -742,6 +742,26 @@ API_CASES = [
             lambda: mc.tune("inverse-dynamics", {"kp": [1.0, 2.0]},
                             scenarios=[{"mass": 1.0}]),
             ValueError, "unknown scenario key 'mass'"),
+    ApiCase("tune", "an unknown Dask scheduler",
+            lambda: mc.tune("inverse-dynamics", {"kp": [1.0, 2.0]}, scheduler="thread"),
+            ValueError, "scheduler must be one of synchronous, threads, processes"),
+    ApiCase("tune", "workers without a local Dask cluster",
+            lambda: mc.tune("inverse-dynamics", {"kp": [1.0, 2.0]}, n_workers=2),
+            ValueError, "n_workers sizes a local Dask cluster"),
+    ApiCase("tune", "a settling band of zero",
+            lambda: mc.tune("inverse-dynamics", {"kp": [1.0, 2.0]}, band=0.0),
+            ValueError, "band must be a positive number"),
+    ApiCase("margin_map", "times and configurations both",
+            lambda: mc.margin_map("inverse-dynamics", times=[0.0],
+                                  configurations=[[0.0, 0.0]]),
+            ValueError, "not both"),
+    ApiCase("margin_map", "a negative payload",
+            lambda: mc.margin_map("inverse-dynamics", payloads=[-1.0]),
+            ValueError, "payloads must be finite masses >= 0"),
+    ApiCase("margin_map", "a law that cannot hold the arm there",
+            lambda: mc.margin_map("pd-gravity", configurations=[[0.0, 0.5]],
+                                  payloads=[1.0]),
+            ValueError, "cannot hold the arm on the reference"),
 ]
 
 
@@ -1024,6 +1044,12 @@ CLI_CASES = [
     CliCase("manipctl tune", "--out not a TOML file",
             ("tune", "--config", _TUNE_DATA + "tune_zero_budget.toml",
              "--out", "tuned.txt"), "extension must be one of .toml"),
+    CliCase("manipctl tune", "an unknown --scheduler",
+            ("tune", "--config", _TUNE_DATA + "tune_zero_budget.toml",
+             "--scheduler", "thread"), "scheduler must be one of"),
+    CliCase("manipctl tune", "--workers without a local --scheduler",
+            ("tune", "--config", _TUNE_DATA + "tune_zero_budget.toml",
+             "--workers", "2"), "--workers sizes a local cluster"),
 ]
 
 

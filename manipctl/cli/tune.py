@@ -81,7 +81,7 @@ def run(args):
         if outputs[option] is not None:
             check_output_path(outputs[option], kinds, option)
     check_distinct_outputs(outputs)
-    from ..design.tune import SCHEDULERS, tune_config
+    from ..design.tune import SCHEDULERS, check_scheduler, tune_config
     dask = {}
     if args.scheduler is not None:
         from ..grid.run import MissingExtra, require_extra
@@ -96,6 +96,7 @@ def run(args):
                              "--scheduler processes, threads or synchronous")
         dask["n_workers"] = parse_int(args.workers, "--workers", minimum=1,
                                       maximum=256)
+    check_scheduler(**dask)  # before the file is read or any law compiled
     result = tune_config(args.config, progress=not args.no_progress, **dask)
     print(result.table())
     from .._io import savefig, write_text

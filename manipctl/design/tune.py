@@ -44,7 +44,7 @@ from .._validate import quote
 from ..laws import get_law
 
 __all__ = ["tune", "tune_config", "parse_tune", "TuneResult", "load_tune",
-           "settling_time", "SCHEDULERS",
+           "settling_time", "SCHEDULERS", "check_scheduler",
            "OBJECTIVES", "TUNE_KEYS"]
 
 #: Built-in cost of a run, each per joint (then the largest over the joints).
@@ -83,6 +83,22 @@ def _positive_number(name, value):
             or not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a positive number, got {quote(value)}")
     return float(value)
+
+
+def check_scheduler(scheduler=None, n_workers=None, connect_timeout=None):
+    """Check :func:`tune`'s Dask arguments without starting anything.
+
+    Parameters
+    ----------
+    scheduler, n_workers, connect_timeout
+        As for :func:`tune`.
+
+    Raises
+    ------
+    ValueError, TypeError
+        One line naming the argument and what is allowed.
+    """
+    _pool(scheduler, n_workers, connect_timeout)
 
 
 def _pool(scheduler, n_workers, connect_timeout):
