@@ -302,10 +302,10 @@ def _population_task(task, candidates):
     stops it (:class:`~manipctl.grid.config.LawChanged`) instead of mixing
     two laws into one population.
     """
-    from ..grid.run import _numba_threads
+    from ..grid.run import numba_threads
     law_cfg, rest = task
     law = law_cfg.law_object()
-    with _numba_threads(1):  # one thread a task: workers do not oversubscribe
+    with numba_threads(1):  # one thread a task: workers do not oversubscribe
         return _population_costs(law, *rest, candidates)
 
 
@@ -367,14 +367,19 @@ class _Pool:
     def __enter__(self):
         import contextlib
         self._stack = contextlib.ExitStack()
+        if self.scheduler is not None:
+            from ..grid.run import MissingExtra, require_extra
+            try:  # the sweep's extra: dask, distributed (xarray unused here)
+                require_extra()
+            except MissingExtra as exc:
+                raise ValueError(str(exc)) from None
         if self.scheduler not in (None, "synchronous"):
-            from ..grid.run import _client, _workers, require_extra
-            require_extra()
+            from ..grid.run import dask_client, worker_count
             local = self.scheduler in ("threads", "processes")
-            self.client = self._stack.enter_context(_client(
+            self.client = self._stack.enter_context(dask_client(
                 None, None if local else self.scheduler, self.n_workers,
                 self.scheduler == "processes", self.connect_timeout))
-            self.chunks = self.n_workers or _workers(self.client)
+            self.chunks = self.n_workers or worker_count(self.client)
         return self
 
     def __exit__(self, *exc):

@@ -36,6 +36,7 @@ from .records import (STATUSES, empty_records, member_record,
                       trajectory_times)
 
 __all__ = ["run_grid", "run_chunk", "member_record", "parts_folder",
+           "dask_client", "worker_count", "numba_threads",
            "require_extra", "MissingExtra", "CONNECT_TIMEOUT", "STATUSES"]
 
 
@@ -115,7 +116,15 @@ def _run_block(config, values, out, row, traj_times):
 
 
 @contextlib.contextmanager
-def _numba_threads(threads):
+def numba_threads(threads):
+    """Run the compiled kernels with `threads` threads inside the block.
+
+    Parameters
+    ----------
+    threads : int
+        Threads (at least 1, at most numba's ``NUMBA_NUM_THREADS``); the
+        previous count is put back on exit.  Without numba: nothing.
+    """
     try:
         import numba
     except ImportError:
@@ -137,7 +146,7 @@ def _run_fast(config, values, out, traj_times, threads):
         kw = config.scenario_kwargs(vals)
         key = (kw["t_final"], kw.get("initial_state"))
         groups.setdefault(key, []).append((row, kw))
-    with _numba_threads(threads):
+    with numba_threads(threads):
         for rows in groups.values():
             try:
                 _sweep_group(config, rows, out, traj_times)
@@ -300,8 +309,30 @@ def _connect(address, timeout):
 
 
 @contextlib.contextmanager
-def _client(client, scheduler, n_workers, processes,
-            connect_timeout=CONNECT_TIMEOUT):
+def dask_client(client, scheduler, n_workers, processes,
+                connect_timeout=CONNECT_TIMEOUT):
+    """A ``dask.distributed`` client for the time of the block.
+
+    The one rule of where a sweep (and a tuner's population) runs: the
+    given `client` (not closed here), else ``Client(scheduler)`` connected
+    within `connect_timeout`, else a local cluster of `n_workers` (default
+    one a core) single-threaded workers, processes or threads on loopback.
+
+    Parameters
+    ----------
+    client : distributed.Client or None
+    scheduler : str or None
+        Address of a running scheduler.
+    n_workers : int or None
+    processes : bool
+        Local workers as processes (True) or threads.
+    connect_timeout : float
+        Seconds connecting to `scheduler` may take.
+
+    Yields
+    ------
+    distributed.Client
+    """
     if client is not None:
         yield client
         return
@@ -336,7 +367,17 @@ def _client(client, scheduler, n_workers, processes,
         cluster.close()
 
 
-def _workers(client):
+def worker_count(client):
+    """Workers the client's scheduler knows (at least 1).
+
+    Parameters
+    ----------
+    client : distributed.Client
+
+    Returns
+    -------
+    int
+    """
     try:
         return max(1, len(client.scheduler_info().get("workers", {})))
     except Exception:  # noqa: BLE001 -- only the default chunk size
@@ -439,10 +480,10 @@ def run_grid(config, out=None, *, law=None, client=None, scheduler=None,
                f"{cfg.size} members done")
     plan.rechunk(done=done, chunk_size=chunk_size)
     if plan.chunks:
-        with _client(client, scheduler, n_workers, processes,
+        with dask_client(client, scheduler, n_workers, processes,
                      connect_timeout) as c:
             if chunk_size is None and cfg.chunk_size is None:
-                plan.rechunk(done=done, n_workers=_workers(c))
+                plan.rechunk(done=done, n_workers=worker_count(c))
             parts.extend(_execute(c, cfg, plan, store, progress))
     return _finish(cfg, plan, parts, out, store, command)
 
