@@ -1019,6 +1019,8 @@ CLI_CASES = [
             ("margins", "--controller", "pd-gravity"), "no linear error model"),
     CliCase("manipctl margins", "an unknown gain",
             ("margins", "--gains", "kq=1"), "unknown gain 'kq'"),
+    CliCase("manipctl margins", "--times without --map",
+            ("margins", "--times", "0,1"), "--times is an option of --map"),
     # --- issue 26: `manipctl tune` (files in tests/data) ------------------------
     CliCase("manipctl tune", "empty bounds",
             ("tune", "--config", _TUNE_DATA + "tune_empty_bounds.toml"),

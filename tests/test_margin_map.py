@@ -178,3 +178,27 @@ def test_a_law_that_cannot_hold_the_arm_is_refused_naming_the_point():
         margin_map("pd-gravity", configurations=[[0.0, 0.5]], payloads=[1.0])
     m = margin_map("pd-gravity", configurations=[[0.0, 0.5]])
     assert m.stable.all() and ct.ss(m.loops[0, 0]).ninputs == 2
+
+
+def test_cli_map_json_is_the_api_map(capsys, tmp_path):
+    from manipctl.cli import main
+    fig = tmp_path / "map.png"
+    assert main(["margins", "--controller", "lyapunov", "--map", "--times", "0,2",
+                 "--payloads", "0,1", "--json", "--figure", str(fig)]) == 0
+    out = json.loads(capsys.readouterr().out)
+    ref = margin_map("lyapunov", times=[0.0, 2.0], payloads=[0.0, 1.0]).to_dict()
+    assert out == json.loads(json.dumps(ref))
+    assert fig.stat().st_size > 0
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["margins", "--times", "0,1"], "--times is an option of --map"),
+    (["margins", "--map", "--times", "0,x"], "--times must be a number"),
+    (["margins", "--map", "--controller", "pd-gravity", "--payloads", "1"],
+     "cannot hold the arm"),
+])
+def test_cli_map_refusals_are_one_line(argv, says, capsys):
+    from manipctl.cli import main
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err
