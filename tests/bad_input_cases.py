@@ -758,6 +758,26 @@ API_CASES = [
             lambda: mc.tune("inverse-dynamics", {"kp": [1.0, 2.0]},
                             scenarios=[{"mass": 1.0}]),
             ValueError, "unknown scenario key 'mass'"),
+    ApiCase("tune", "an unknown Dask scheduler",
+            lambda: mc.tune("inverse-dynamics", {"kp": [1.0, 2.0]}, scheduler="thread"),
+            ValueError, "scheduler must be one of synchronous, threads, processes"),
+    ApiCase("tune", "workers without a local Dask cluster",
+            lambda: mc.tune("inverse-dynamics", {"kp": [1.0, 2.0]}, n_workers=2),
+            ValueError, "n_workers sizes a local Dask cluster"),
+    ApiCase("tune", "a settling band of zero",
+            lambda: mc.tune("inverse-dynamics", {"kp": [1.0, 2.0]}, band=0.0),
+            ValueError, "band must be a positive number"),
+    ApiCase("margin_map", "times and configurations both",
+            lambda: mc.margin_map("inverse-dynamics", times=[0.0],
+                                  configurations=[[0.0, 0.0]]),
+            ValueError, "not both"),
+    ApiCase("margin_map", "a negative payload",
+            lambda: mc.margin_map("inverse-dynamics", payloads=[-1.0]),
+            ValueError, "payloads must be finite masses >= 0"),
+    ApiCase("margin_map", "a law that cannot hold the arm there",
+            lambda: mc.margin_map("pd-gravity", configurations=[[0.0, 0.5]],
+                                  payloads=[1.0]),
+            ValueError, "cannot hold the arm on the reference"),
 ]
 
 
@@ -1038,6 +1058,8 @@ CLI_CASES = [
             ("margins", "--controller", "pd-gravity"), "no linear error model"),
     CliCase("manipctl margins", "an unknown gain",
             ("margins", "--gains", "kq=1"), "unknown gain 'kq'"),
+    CliCase("manipctl margins", "--times without --map",
+            ("margins", "--times", "0,1"), "--times is an option of --map"),
     # --- issue 26: `manipctl tune` (files in tests/data) ------------------------
     CliCase("manipctl tune", "empty bounds",
             ("tune", "--config", _TUNE_DATA + "tune_empty_bounds.toml"),
@@ -1063,6 +1085,12 @@ CLI_CASES = [
     CliCase("manipctl tune", "--out not a TOML file",
             ("tune", "--config", _TUNE_DATA + "tune_zero_budget.toml",
              "--out", "tuned.txt"), "extension must be one of .toml"),
+    CliCase("manipctl tune", "an unknown --scheduler",
+            ("tune", "--config", _TUNE_DATA + "tune_zero_budget.toml",
+             "--scheduler", "thread"), "scheduler must be one of"),
+    CliCase("manipctl tune", "--workers without a local --scheduler",
+            ("tune", "--config", _TUNE_DATA + "tune_zero_budget.toml",
+             "--workers", "2"), "--workers sizes a local cluster"),
 ]
 
 
