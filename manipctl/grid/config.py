@@ -58,6 +58,7 @@ from numbers import Integral, Real
 from .._validate import quote
 
 __all__ = ["GridConfig", "parse_config", "load_config", "SCENARIO_KEYS",
+           "SCHEMA", "COMMANDS", "schema_keys",
            "ENGINES", "N_LINKS_MAX", "MAX_MEMBERS", "LawChanged"]
 
 #: Engines of a grid: ``auto`` runs each member on the compiled engine
@@ -82,12 +83,101 @@ MAX_LAW_SPEC = 4096
 class LawChanged(ValueError):
     """The law a worker loads is not the law the sweep started with."""
 
-_TOP = ("law", "engine", "fixed", "grid", "output", "run")
-_FIXED = ("gains", "links", "arm", "model", "reference", "disturbance_mode",
-          "sample_time", "rtol", "atol", "max_rhs_evals", "state_bound",
-          "output_rate") + SCENARIO_KEYS
-_OUTPUT = ("last", "trajectory_rate")
-_RUN = ("chunk_size", "memory_mb")
+#: Commands that read the schema (``simulate --config``, ``sweep --config``,
+#: ``reproduce --config``, ``tune --config``).
+COMMANDS = ("simulate", "sweep", "reproduce", "tune")
+_SWEEPS = ("sweep", "tune")
+_RUNS = ("simulate", "sweep", "tune")
+
+#: THE schema of every TOML file the package reads: ``(table, key)`` ->
+#: ``(commands that accept it, what it is)``; table ``""`` is the top level.
+#: One row a key -- a new setting is one new row here (and its check in
+#: :func:`parse_config` if it is not a positive number); every message
+#: naming the allowed keys, the docs page (docs/cli.md) and the vocabulary
+#: table (:mod:`manipctl.vocabulary`) are read from it.  ``[tune]`` is the
+#: tuning table of :mod:`manipctl.design.tune` (its keys: ``TUNE_KEYS``).
+SCHEMA = {
+    ("", "law"): (COMMANDS, "the law: a registered name, FILE.py:NAME or "
+                  "package.module:NAME (reproduce: a list, laws besides the "
+                  "paper's three)"),
+    ("", "engine"): (COMMANDS, "auto | fast | block"),
+    ("fixed", "gains"): (_RUNS, "the law's gains by name, a table"),
+    ("fixed", "links"): (COMMANDS, "joints of the planar arm (default 2)"),
+    ("fixed", "arm"): (COMMANDS, "the true arm: a name (puma560, panda, ur5, "
+                       "planar:N, FILE.urdf) or a table of planar "
+                       "parameters m, l, lc, I, g"),
+    ("fixed", "model"): (_RUNS, "the controller's arm model (a table as arm; "
+                         "default: the true arm's nominal model)"),
+    ("fixed", "reference"): (_RUNS, "the reference: a table, kind = paper | "
+                             "setpoint | sinusoid | quintic and its "
+                             "parameters"),
+    ("fixed", "disturbance_mode"): (_RUNS, "torque | acceleration"),
+    ("fixed", "sample_time"): (_RUNS, "sample period of a digital law, s"),
+    ("fixed", "rtol"): (COMMANDS, "relative solver tolerance"),
+    ("fixed", "atol"): (COMMANDS, "absolute solver tolerance"),
+    ("fixed", "max_rhs_evals"): (_RUNS, "right-hand-side evaluations a run "
+                                 "may spend"),
+    ("fixed", "state_bound"): (_RUNS, "|state| at which a run diverged"),
+    ("fixed", "output_rate"): (_RUNS, "output points per simulated second"),
+    ("fixed", "disturbance"): (COMMANDS, "constant disturbance, one number a "
+                               "joint (N m)"),
+    ("fixed", "payload"): (COMMANDS, "tip payload of the true arm, kg"),
+    ("fixed", "initial_state"): (_RUNS, "q1..qN dq1..dqN"),
+    ("fixed", "t_final"): (_RUNS, "simulated time, s"),
+    ("grid", "disturbance"): (_SWEEPS, "a list of disturbance vectors"),
+    ("grid", "payload"): (_SWEEPS, "a list of payloads"),
+    ("grid", "initial_state"): (_SWEEPS, "a list of initial states"),
+    ("grid", "t_final"): (_SWEEPS, "a list of horizons"),
+    ("grid", "arm"): (("sweep",), "a list of arm names (same joint count)"),
+    ("grid", "<gain>"): (("sweep",), "a list of values of any gain of the "
+                         "law"),
+    ("output", "last"): (("sweep",), "window (s) of max |error| over the "
+                         "last seconds"),
+    ("output", "trajectory_rate"): (("sweep",), "Hz of the kept downsampled "
+                                    "q and u (default none)"),
+    ("output", "csv"): (("simulate",), "the CSV file to write"),
+    ("output", "plot"): (("simulate",), "the figure to write"),
+    ("output", "save"): (("simulate",), "the .npz result to write"),
+    ("output", "out"): (("reproduce",), "the output folder"),
+    ("output", "pdf"): (("reproduce",), "PDFs of every figure too (true or "
+                        "false)"),
+    ("run", "chunk_size"): (("sweep",), "members a chunk"),
+    ("run", "memory_mb"): (("sweep",), "memory a chunk may use on a worker"),
+    ("run", "jobs"): (("reproduce",), "worker processes"),
+    ("run", "quick"): (("reproduce",), "short horizons (true or false)"),
+    ("tune", "<tune>"): (("tune",), "the tuning table (see manipctl tune)"),
+}
+
+
+def schema_keys(table, command):
+    """The keys `command` accepts in `table` of :data:`SCHEMA` (tuple).
+
+    Parameters
+    ----------
+    table : str
+        ``""`` (the top level), ``"fixed"``, ``"grid"``, ``"output"``,
+        ``"run"`` or ``"tune"``.
+    command : str
+        One of :data:`COMMANDS`.
+
+    Returns
+    -------
+    tuple of str
+        Table ``""`` also lists the tables `command` accepts.
+    """
+    keys = tuple(k for (t, k), (cmds, _) in SCHEMA.items()
+                 if t == table and command in cmds)
+    if table == "":
+        keys += tuple(dict.fromkeys(
+            t for (t, _k), (cmds, _) in SCHEMA.items()
+            if t and command in cmds))
+    return keys
+
+
+_TOP = schema_keys("", "sweep")
+_FIXED = schema_keys("fixed", "sweep")
+_OUTPUT = schema_keys("output", "sweep")
+_RUN = schema_keys("run", "sweep")
 _ARM_KEYS = ("m", "l", "lc", "I", "g")
 from ..model.spec import REFERENCE_KINDS as _REFERENCE_KEYS  # one table for every face
 # default output rate of the engines (simulate's t_eval: 100 per second)
