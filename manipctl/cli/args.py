@@ -14,7 +14,7 @@ from .._validate import quote
 
 __all__ = ["parse_float", "parse_int", "NUMBER_RE", "check_output_path",
            "check_distinct_outputs", "atomic_write", "atomic_savefig", "parse_gains", "parse_law", "parse_laws",
-           "add_controller_argument", "law_engines", "numba_available"]
+           "add_law_argument", "add_controller_argument", "law_engines", "numba_available"]
 
 
 #: The one number grammar of every command (ASCII only): an optional sign,
@@ -132,20 +132,20 @@ def parse_law(spec):
         return spec
     text = str(spec).strip()
     if not text:
-        raise ValueError("argument --controller: expected a law name, "
+        raise ValueError("argument --law: expected a law name, "
                          "FILE.py:NAME or package.module:NAME, got ''")
     if ":" not in text:
         names = [law.name for law in available_laws()]
         if text not in names:
             raise ValueError(
-                f"argument --controller: invalid choice: {text!r} (choose "
+                f"argument --law: invalid choice: {text!r} (choose "
                 f"from {', '.join(names)}; or give FILE.py:NAME or "
                 "package.module:NAME)")
     return get_law(text)
 
 
 def parse_laws(values, default=None):
-    """Laws from a repeatable, comma-separated ``--controller`` option.
+    """Laws from a repeatable, comma-separated ``--law`` option.
 
     Parameters
     ----------
@@ -173,7 +173,7 @@ def parse_laws(values, default=None):
         for part in parts:
             if isinstance(part, str) and not part.strip():
                 raise ValueError(
-                    f"--controller has an empty entry in {value!r}; use "
+                    f"--law has an empty entry in {value!r}; use "
                     "NAME[,NAME...]")
             law = parse_law(part)
             if law.name not in seen:
@@ -234,8 +234,13 @@ def parse_gains(text, controller):
     return gains
 
 
-def add_controller_argument(parser, default="inverse-dynamics", many=False):
-    """Add ``--controller`` (a law name, ``FILE.py:NAME`` or ``pkg.mod:NAME``).
+def add_law_argument(parser, default="inverse-dynamics", many=False):
+    """Add ``--law`` (a law name, ``FILE.py:NAME`` or ``pkg.mod:NAME``).
+
+    ``--controller``, its old spelling, stays an alias for one release: it
+    sets the same value, is left out of ``--help`` and warns
+    (:class:`~manipctl.vocabulary.ManipctlDeprecationWarning`).  The value
+    is ``args.law``.
 
     Parameters
     ----------
@@ -249,16 +254,51 @@ def add_controller_argument(parser, default="inverse-dynamics", many=False):
     Returns
     -------
     argparse.Action
+        The ``--law`` action (its help can be edited).
     """
+    import argparse
     what = ("a registered law (see 'manipctl laws'), FILE.py:NAME or "
             "package.module:NAME")
+    kw = dict(dest="law", default=default)
     if many:
-        return parser.add_argument(
-            "--controller", action="append", metavar="NAME[,NAME...]",
-            default=None, help=f"control law(s): {what}; repeatable")
-    return parser.add_argument(
-        "--controller", metavar="NAME", default=default,
-        help=f"control law: {what} (default {default})")
+        kw.update(action="append", metavar="NAME[,NAME...]")
+        help_text = f"control law(s): {what}; repeatable"
+    else:
+        kw.update(metavar="NAME")
+        help_text = f"control law: {what} (default {default})"
+    action = parser.add_argument("--law", help=help_text, **kw)
+    old = _DeprecatedAppend if many else _DeprecatedStore
+    parser.add_argument("--controller", dest="law", default=default,
+                        action=old, help=argparse.SUPPRESS)
+    return action
+
+
+#: The old name of :func:`add_law_argument` (one release).
+add_controller_argument = add_law_argument
+
+
+def _warn_alias(option_string, new):
+    from ..vocabulary import deprecated
+    deprecated(option_string, new, stacklevel=4)
+
+
+def _deprecated_actions():
+    import argparse
+
+    class Store(argparse._StoreAction):
+        def __call__(self, parser, namespace, values, option_string=None):
+            _warn_alias(option_string, "--law")
+            super().__call__(parser, namespace, values, option_string)
+
+    class Append(argparse._AppendAction):
+        def __call__(self, parser, namespace, values, option_string=None):
+            _warn_alias(option_string, "--law")
+            super().__call__(parser, namespace, values, option_string)
+
+    return Store, Append
+
+
+_DeprecatedStore, _DeprecatedAppend = _deprecated_actions()
 
 
 def numba_available():

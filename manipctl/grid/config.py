@@ -501,6 +501,8 @@ def _objects(cfg):
 def _arm(where, key, params, n):
     """ArmParams (2 links) or a PlanarArm, or None for the nominal arm."""
     from ..model.spec import ARM_KEYS, build_arm
+    if isinstance(params, str):
+        return _named_arm(where, key, params)
     if params is None:
         if n == 2:
             return None
@@ -517,6 +519,29 @@ def _arm(where, key, params, n):
         return build_arm(settings, n)
     except (TypeError, ValueError) as exc:
         where.fail(key, " ".join(str(exc).split()))
+
+def _arm_spec(where, key, spec, base):
+    """A named arm as the grid keeps it: a URDF path made absolute (found
+    next to the grid file, as a law file is)."""
+    if len(spec) > MAX_LAW_SPEC:
+        where.fail(key, f"{quote(spec)} is {len(spec)} characters long: at "
+                   f"most {MAX_LAW_SPEC}")
+    if spec.strip().lower().endswith(".urdf"):
+        path = spec.strip()
+        if base is not None and not os.path.isabs(path):
+            path = os.path.join(base, path)
+        return os.path.abspath(path)
+    return spec.strip()
+
+
+def _named_arm(where, key, spec):
+    """The arm :func:`manipctl.arm` makes of `spec`, or one line naming `key`."""
+    from ..model.robots import arm
+    try:
+        return arm(spec)
+    except (TypeError, ValueError, OSError) as exc:
+        where.fail(key, " ".join(str(exc).split()))
+
 
 def _reference(where, params, n):
     from ..model.spec import build_reference
@@ -605,7 +630,8 @@ def _scenario_value(where, key, value, n):
     return _number(where, key, value, positive=True, limit=LIMITS["t_final"])
 
 
-def parse_config(data, *, law=None, source="grid", base=None):
+def parse_config(data, *, law=None, source="grid", base=None,
+                 command="sweep"):
     """Validate a grid (a dict as read from TOML, or TOML text).
 
     Parameters
@@ -621,6 +647,10 @@ def parse_config(data, *, law=None, source="grid", base=None):
         Folder against which a relative ``law = "FILE.py:NAME"`` of `data`
         is found (:func:`load_config` passes the grid file's folder;
         default the current folder).
+    command : {'sweep', 'tune', 'simulate'}
+        The command reading it: the keys it accepts are its rows of
+        :data:`SCHEMA`; ``simulate`` reads one member (no ``[grid]``; the
+        result has an empty :attr:`GridConfig.grid` and size 1).
 
     Returns
     -------
@@ -644,7 +674,7 @@ def parse_config(data, *, law=None, source="grid", base=None):
     if not isinstance(data, dict):
         raise TypeError(f"{source}: a grid must be a table, got "
                         f"{type(data).__name__}")
-    _table(where, "", data, _TOP)
+    _table(where, "", data, schema_keys("", command))
     spec = law if law is not None else data.get("law", None)
     if spec is None:
         where.fail("law", "missing: name the law (law = \"inverse-dynamics\", "
@@ -674,24 +704,35 @@ def parse_config(data, *, law=None, source="grid", base=None):
         except ValueError:
             pass
     law_fp = law_fingerprint(law_obj)
-    engine = data.get("engine", "auto")
+    engine = data.get("engine", "auto" if command != "simulate" else "block")
     if engine not in ENGINES:
         where.fail("engine", f"must be one of {', '.join(ENGINES)}, got "
                    f"{quote(engine)}")
 
-    fixed_in = _table(where, "fixed", data.get("fixed", {}), _FIXED)
+    fixed_in = _table(where, "fixed", data.get("fixed", {}),
+                      schema_keys("fixed", command))
     links = _number(where, "fixed.links", fixed_in.get("links", 2),
                     integer=True)
     if not 1 <= links <= N_LINKS_MAX:
         where.fail("fixed.links", f"must be from 1 to {N_LINKS_MAX}, got "
                    f"{links}")
+    arm_spec = fixed_in.get("arm")
+    if isinstance(arm_spec, str):
+        # a named arm decides the joint count
+        arm_spec = _arm_spec(where, "fixed.arm", arm_spec, base)
+        n_arm = _named_arm(where, "fixed.arm", arm_spec).n
+        if "links" in fixed_in and n_arm != links:
+            where.fail("fixed.links", f"is {links} but arm {quote(arm_spec)} "
+                       f"has {n_arm} joints: give one of them")
+        links = n_arm
     gain_names = tuple(law_obj.gain_names)
 
-    if "grid" not in data:
+    if "grid" not in data and command in _SWEEPS:
         where.fail("grid", "missing: a sweep needs a [grid] table with at "
                    "least one key")
-    grid_in = _table(where, "grid", data["grid"], gain_names + SCENARIO_KEYS)
-    if not grid_in:
+    grid_in = _table(where, "grid", data.get("grid", {}),
+                     gain_names + SCENARIO_KEYS)
+    if not grid_in and command in _SWEEPS:
         where.fail("grid", "the grid is empty: give at least one key (a gain "
                    f"of {law_obj.name}: {', '.join(gain_names) or 'none'}; or "
                    f"{', '.join(SCENARIO_KEYS)})")
@@ -723,6 +764,8 @@ def parse_config(data, *, law=None, source="grid", base=None):
                                "in one place")
             fixed[key] = {g: _number(where, f"{name}.{g}", v)
                           for g, v in value.items()}
+        elif key == "arm" and isinstance(value, str):
+            fixed[key] = arm_spec
         elif key in ("arm", "model"):
             fixed[key] = _check_arm(where, name, value, links)
         elif key == "reference":
@@ -743,7 +786,8 @@ def parse_config(data, *, law=None, source="grid", base=None):
         else:
             fixed[key] = _number(where, name, value, positive=True)
 
-    out_in = _table(where, "output", data.get("output", {}), _OUTPUT)
+    out_in = _table(where, "output", data.get("output", {}),
+                    schema_keys("output", command))
     last = _number(where, "output.last", out_in.get("last", 2.0),
                    positive=True)
     rate = out_in.get("trajectory_rate")
@@ -755,7 +799,8 @@ def parse_config(data, *, law=None, source="grid", base=None):
             where.fail("output.trajectory_rate",
                        f"{rate:g} Hz must divide the output rate "
                        f"({base:g} Hz) into whole steps")
-    run_in = _table(where, "run", data.get("run", {}), _RUN)
+    run_in = _table(where, "run", data.get("run", {}),
+                    schema_keys("run", command))
     chunk = run_in.get("chunk_size")
     if chunk is not None:
         chunk = _number(where, "run.chunk_size", chunk, integer=True,

@@ -200,8 +200,9 @@ class SimulationResult:
     def to_csv(self, path):
         """Write the run as CSV, atomically (temporary file, then rename).
 
-        Columns ``t,q1..qn,dq1..dqn,q1_des..qn_des,u1..un`` then the
-        law's states (``z1,z2`` or ``dhat1,dhat2``, ...).
+        Columns ``t,q1..qn,dq1..dqn,qd1..qdn,dqd1..dqdn,u1..un`` then
+        the law's states (``z1,z2`` or ``dhat1,dhat2``, ...): the names of
+        :mod:`manipctl.vocabulary`.
 
         Parameters
         ----------
@@ -215,10 +216,11 @@ class SimulationResult:
         n = self.n_joints
         header = (["t"] + [f"q{i + 1}" for i in range(n)]
                   + [f"dq{i + 1}" for i in range(n)]
-                  + [f"q{i + 1}_des" for i in range(n)]
+                  + [f"qd{i + 1}" for i in range(n)]
+                  + [f"dqd{i + 1}" for i in range(n)]
                   + [f"u{i + 1}" for i in range(n)]
                   + list(self.controller_state_names))
-        data = np.vstack([self.t, self.q, self.dq, self.qd, self.u,
+        data = np.vstack([self.t, self.q, self.dq, self.qd, self.dqd, self.u,
                           self.controller_states]).T
         from .._io import atomic_write
         # atomic: an interruption never leaves a truncated CSV, and a
