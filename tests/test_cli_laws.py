@@ -34,8 +34,8 @@ CONTRACT_LAW = textwrap.dedent('''
         return qd - q
 ''')
 
-HEADER = ["t", "q1", "q2", "dq1", "dq2", "q1_des", "q2_des", "u1", "u2",
-          "z1", "z2"]
+HEADER = ["t", "q1", "q2", "dq1", "dq2", "qd1", "qd2", "dqd1", "dqd2", "u1",
+          "u2", "z1", "z2"]
 
 
 def run_cli(*args, cwd=None, env=None):
@@ -108,7 +108,7 @@ def test_law_in_a_file_runs_from_the_cli(law_file, tmp_path, engine):
     np.testing.assert_allclose(data[:, 0], t, atol=1e-12)
     # q and z against the independent integration (CSV holds 10 digits)
     np.testing.assert_allclose(data[:, 1:3], y[:2].T, rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(data[:, 9:11], y[4:].T, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(data[:, 11:13], y[4:].T, rtol=1e-6, atol=1e-7)
     # u is the law's torque on the recorded state
     arm = mc.ArmParams()
     for row in data[::50]:
@@ -133,9 +133,9 @@ def test_law_in_a_package_module_runs_from_the_cli(tmp_path):
                 cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     header, data = _read_csv(out)
-    assert header == HEADER and data.shape == (51, 11)
+    assert header == HEADER and data.shape == (51, 13)
     t, y = _reference_run(0.5, {"kp": 100.0, "kd": 20.0, "ki": 5.0})
-    np.testing.assert_allclose(data[:, 9:11], y[4:].T, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(data[:, 11:13], y[4:].T, rtol=1e-6, atol=1e-8)
 
 
 BAD_SPECS = [
@@ -263,9 +263,9 @@ def test_every_registered_law_runs_from_the_cli(name, tmp_path, capsys):
     text = capsys.readouterr().out
     assert status == 0
     header, data = _read_csv(out)
-    assert header == HEADER[:9] + law.column_names(2)
-    assert data.shape == (21, 9 + law.n_states(2))
+    assert header == HEADER[:11] + law.column_names(2)
+    assert data.shape == (21, 11 + law.n_states(2))
     res = mc.simulate(name, t_final=0.2)
-    np.testing.assert_allclose(data[:, 7:9], res.u.T, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(data[:, 9:11], res.u.T, rtol=1e-8, atol=1e-9)
     for s in law.states:
         assert f"final {s}: " in text

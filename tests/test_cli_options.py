@@ -161,8 +161,8 @@ def test_tolerances_reference_and_arm_reach_the_run(tmp_path, capsys):
         "# scenario: "))[len("# scenario: "):])
     assert scen["rtol"] == 1e-6 and scen["atol"] == 1e-9
     assert scen["arm"]["m2"] == 1.5 and scen["arm"]["g"] == 9.8
-    assert np.allclose(data[:, header.index("q1_des")], 0.3)
-    assert np.allclose(data[:, header.index("q2_des")], -0.2)
+    assert np.allclose(data[:, header.index("qd1")], 0.3)
+    assert np.allclose(data[:, header.index("qd2")], -0.2)
     res = mc.simulate("pd-gravity", t_final=1.0, rtol=1e-6, atol=1e-9,
                       reference=mc.SetPoint(target=(0.3, -0.2)),
                       arm=mc.ArmParams(m2=1.5, g=9.8))
@@ -258,8 +258,8 @@ def test_three_link_csv(tmp_path, capsys):
          "0", "0", "0", "0", "--t-final", "1", "--csv", str(out)], capsys)
     assert status == 0, err
     header, data, _ = read_csv(out)
-    assert header == ["t", "q1", "q2", "q3", "dq1", "dq2", "dq3", "q1_des",
-                      "q2_des", "q3_des", "u1", "u2", "u3", "dhat1", "dhat2",
+    assert header == ["t", "q1", "q2", "q3", "dq1", "dq2", "dq3", "qd1",
+                      "qd2", "qd3", "dqd1", "dqd2", "dqd3", "u1", "u2", "u3", "dhat1", "dhat2",
                       "dhat3"]
     assert data[0, 1] == pytest.approx(0.1)
     res = mc.simulate("lyapunov", arm=mc.planar_arm(3),

@@ -27,10 +27,10 @@ def test_simulate_csv_and_plot(tmp_path):
     assert "peak |u|" in p.stdout
     with open(out_csv) as fh:
         rows = [r for r in csv.reader(fh) if not r[0].startswith("#")]
-    assert rows[0] == ["t", "q1", "q2", "dq1", "dq2", "q1_des", "q2_des",
-                       "u1", "u2", "dhat1", "dhat2"]
+    assert rows[0] == ["t", "q1", "q2", "dq1", "dq2", "qd1", "qd2",
+                       "dqd1", "dqd2", "u1", "u2", "dhat1", "dhat2"]
     data = np.array(rows[1:], dtype=float)
-    assert data.shape == (3 * 100 + 1, 11)
+    assert data.shape == (3 * 100 + 1, 13)
     # the CSV holds the API's numbers for the same scenario
     res = mc.simulate("lyapunov", disturbance=(1, 0.5), t_final=3.0,
                       payload=0.2)

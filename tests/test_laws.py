@@ -177,10 +177,10 @@ def test_cli_runs_it(law, tmp_path, capsys):
     with open(out) as fh:
         rows = [r for r in csv.reader(fh) if not r[0].startswith("#")]
     header, ns = rows[0], law.n_states(2)
-    assert header[:9] == ["t", "q1", "q2", "dq1", "dq2", "q1_des", "q2_des",
-                          "u1", "u2"]
-    assert header[9:] == law.column_names(2)  # the law's states, z1, z2, ...
-    assert len(header) == 9 + ns
+    assert header[:11] == ["t", "q1", "q2", "dq1", "dq2", "qd1", "qd2",
+                           "dqd1", "dqd2", "u1", "u2"]
+    assert header[11:] == law.column_names(2)  # the law's states, z1, z2, ...
+    assert len(header) == 11 + ns
     # a sampled law is written at its sample rate (1 kHz by default) so the
     # switching shows; a continuous one at 100 rows per second
     rows_per_s = 1000 if law.is_sampled(law.default_gains) else 100

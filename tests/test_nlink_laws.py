@@ -57,7 +57,7 @@ def test_three_link_csv_header(arm3, tmp_path):
     res.to_csv(path)
     header = [line for line in path.read_text().splitlines()
               if not line.startswith("#")][0]
-    assert header == ("t,q1,q2,q3,dq1,dq2,dq3,q1_des,q2_des,q3_des,"
+    assert header == ("t,q1,q2,q3,dq1,dq2,dq3,qd1,qd2,qd3,dqd1,dqd2,dqd3,"
                       "u1,u2,u3,z1,z2,z3")
 
 

@@ -101,6 +101,7 @@ def main(argv=None):
         a traceback).
     """
     from ..errors import ManipctlWarning
+    from ..vocabulary import ManipctlDeprecationWarning
 
     def show_warning(message, category, filename, lineno, file=None,
                      line=None):
@@ -111,6 +112,8 @@ def main(argv=None):
     with warnings.catch_warnings():
         warnings.showwarning = show_warning
         warnings.simplefilter("always", ManipctlWarning)
+        # an old spelling (--controller, a flat simulate config) says so
+        warnings.simplefilter("always", ManipctlDeprecationWarning)
         return _run(argv)
 
 

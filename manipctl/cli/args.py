@@ -234,7 +234,8 @@ def parse_gains(text, controller):
     return gains
 
 
-def add_law_argument(parser, default="inverse-dynamics", many=False):
+def add_law_argument(parser, default="inverse-dynamics", many=False,
+                     dest="law"):
     """Add ``--law`` (a law name, ``FILE.py:NAME`` or ``pkg.mod:NAME``).
 
     ``--controller``, its old spelling, stays an alias for one release: it
@@ -250,6 +251,8 @@ def add_law_argument(parser, default="inverse-dynamics", many=False):
         Default law (for ``many``: None, resolved by the caller).
     many : bool
         Repeatable, each value a comma list (read with :func:`parse_laws`).
+    dest : str
+        The attribute of the parsed arguments.
 
     Returns
     -------
@@ -259,7 +262,7 @@ def add_law_argument(parser, default="inverse-dynamics", many=False):
     import argparse
     what = ("a registered law (see 'manipctl laws'), FILE.py:NAME or "
             "package.module:NAME")
-    kw = dict(dest="law", default=default)
+    kw = dict(dest=dest, default=default)
     if many:
         kw.update(action="append", metavar="NAME[,NAME...]")
         help_text = f"control law(s): {what}; repeatable"
@@ -268,13 +271,15 @@ def add_law_argument(parser, default="inverse-dynamics", many=False):
         help_text = f"control law: {what} (default {default})"
     action = parser.add_argument("--law", help=help_text, **kw)
     old = _DeprecatedAppend if many else _DeprecatedStore
-    parser.add_argument("--controller", dest="law", default=default,
+    parser.add_argument("--controller", dest=dest, default=default,
                         action=old, help=argparse.SUPPRESS)
     return action
 
 
-#: The old name of :func:`add_law_argument` (one release).
-add_controller_argument = add_law_argument
+def add_controller_argument(parser, default="inverse-dynamics", many=False):
+    """:func:`add_law_argument` with the value in ``args.controller`` (the
+    commands not yet moved to ``args.law``)."""
+    return add_law_argument(parser, default, many, dest="controller")
 
 
 def _warn_alias(option_string, new):

@@ -15,7 +15,8 @@ from __future__ import annotations
 from .args import parse_float, parse_int
 
 __all__ = ["engine_kwargs", "add_engine_argument", "add_run_arguments", "apply_config",
-           "parse_vector", "parse_reference", "parse_arm",
+           "parse_vector", "parse_reference", "parse_arm", "resolve_arm",
+           "is_named_arm",
            "output_rate", "CONFIG_KEYS",
            "csv_with_provenance", "N_LINKS_MAX"]
 
@@ -95,16 +96,31 @@ def add_run_arguments(parser, *, links=True, output=True):
              "omega=1,phase=0/1.5708,offset=0', 'quintic:start=0/0,"
              "end=1.5708/0,duration=2,t0=0'; per-joint values separated "
              "by '/', one value for every joint")
-    parser.add_argument(
-        "--arm", metavar="k=v[,k=v...]", default=None,
-        help="physical parameters of the true arm: m, l, lc, I (every "
-             "link) or m1, l2, lc1, I2, ... (one link), and g; e.g. "
-             "'m2=1.5,g=0' (default Table I)")
+    add_arm_argument(parser)
     parser.add_argument(
         "--config", metavar="FILE.toml", default=None,
         help="read any of these options from a TOML file (keys as the "
              "long options, '-' or '_'); an option on the command line "
              "overrides the file")
+
+
+def add_arm_argument(parser):
+    """Add ``--arm NAME|k=v[,k=v...]`` (the true arm).
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+
+    Returns
+    -------
+    argparse.Action
+    """
+    return parser.add_argument(
+        "--arm", metavar="NAME|k=v,...", default=None,
+        help="the true arm: puma560, panda, ur5 ('manipctl arms'), "
+             "planar:N or FILE.urdf; or physical parameters of the planar "
+             "arm: m, l, lc, I (every link) or m1, l2, lc1, I2, ... (one "
+             "link), and g, e.g. 'm2=1.5,g=0' (default Table I)")
 
 
 def engine_kwargs(engine, *functions):
@@ -175,6 +191,11 @@ def _config_text(key, value):
         return [repr(v) if not isinstance(v, str) else v for v in value]
     if isinstance(value, dict):
         # gains = {kd = 2}, arm = {m2 = 1.5}, reference = {kind = ..., ...}
+        if key == "arm":   # a list a key is one number a link: m = [1, 2]
+            return ",".join(
+                ",".join(f"{k}{i + 1}={x}" for i, x in enumerate(v))
+                if isinstance(v, list) else f"{k}={v}"
+                for k, v in value.items())
         if key == "reference":
             kind = value.get("kind", "paper")
             rest = [f"{k}={'/'.join(map(str, v)) if isinstance(v, list) else v}"
@@ -188,14 +209,21 @@ def apply_config(args, command, defaults):
     """Fill `args` from ``--config`` (if given), then from `defaults`.
 
     An option given on the command line (not None) is kept; a key of the
-    file fills an option left out; `defaults` fill the rest.
+    file fills an option left out; `defaults` fill the rest.  The file is
+    read in the one schema of every command (``law``, ``[fixed]``,
+    ``[output]``, ``[run]``: :data:`manipctl.grid.config.SCHEMA`, read and
+    checked by :func:`manipctl.grid.config.read_settings`); the old flat
+    dialect (``controller = ...``, ``t-final = ...``) still works for one
+    release and warns, naming the new spelling of each key.
 
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed arguments (options left out are None).
+        Parsed arguments (options left out are None).  Settings of the
+        file that no option sets go to ``args.config_extra`` (keyword
+        arguments of :func:`manipctl.simulate`).
     command : str
-        The sub-command (its allowed keys: :data:`CONFIG_KEYS`).
+        The sub-command (``simulate`` or ``reproduce``).
     defaults : dict
         Option dest -> default value (as the option's text).
 
@@ -210,32 +238,61 @@ def apply_config(args, command, defaults):
         For a file that cannot be read, is not valid TOML, or holds an
         unknown key (one line naming the file and the key).
     """
+    import os
+    args.config_extra = {}
     path = getattr(args, "config", None)
     if path:
         from .._toml import read_file
+        from ..grid.config import is_schema, read_settings
         data = read_file(path, f"--config {path}")
-        allowed = CONFIG_KEYS[command]
-        for raw, value in data.items():
-            key = raw.replace("-", "_")
-            if key not in allowed:
-                raise ValueError(
-                    f"--config {path}: unknown key {raw!r} for {command}; "
-                    f"allowed: {', '.join(k.replace('_', '-') for k in allowed)}")
+        if is_schema(data, command):
+            settings, args.config_extra = read_settings(
+                data, command, source=f"--config {path}",
+                base=os.path.dirname(os.path.abspath(os.fspath(path))),
+                law=getattr(args, "law", None))
+        else:
+            settings = _flat_settings(data, path, command)
+        for key, value in settings.items():
             current = getattr(args, key, None)
             if key in FLAG_KEYS and not isinstance(value, bool):
                 raise ValueError(
-                    f"--config {path}: key {raw!r} is a flag of {command}: "
+                    f"--config {path}: key {key!r} is a flag of {command}: "
                     f"true or false, got {value!r}")
             if current in (None, False):
-                value = _config_text(raw, value)
-                if key == "controller" and getattr(args, "_many_controller",
-                                                   False):
+                value = _config_text(key, value)
+                if key == "law" and getattr(args, "_many_controller",
+                                            False):
                     value = value if isinstance(value, list) else [value]
                 setattr(args, key, value)
     for key, value in defaults.items():
         if getattr(args, key, None) is None:
             setattr(args, key, value)
     return args
+
+
+def _flat_settings(data, path, command):
+    """The settings of a file in the old flat dialect, with one warning
+    naming the schema's spelling of each of its keys."""
+    from ..grid.config import FLAT_KEYS
+    from ..vocabulary import deprecated
+    allowed = CONFIG_KEYS[command]
+    settings, moved = {}, []
+    for raw, value in data.items():
+        key = raw.replace("-", "_")
+        if key not in allowed:
+            raise ValueError(
+                f"--config {path}: unknown key {raw!r} for {command}; "
+                f"allowed: law, engine, [fixed], [output], [run] (see "
+                f"docs/cli.md), or in the old flat dialect "
+                f"{', '.join(k.replace('_', '-') for k in allowed)}")
+        new = FLAT_KEYS.get(key, f"fixed.{key}")
+        moved.append(f"{raw} -> {new}")
+        settings["law" if key == "controller" else key] = value
+    if moved:
+        shown = "; ".join(moved[:6]) + ("; ..." if len(moved) > 6 else "")
+        deprecated(f"--config {path}: the flat {command} dialect",
+                   f"the schema of docs/cli.md ({shown})", stacklevel=4)
+    return settings
 
 
 # -- vectors, references, arms ------------------------------------------------
@@ -394,6 +451,68 @@ def parse_arm(text, n):
     for base, vec in vectors.items():
         out[names[base]] = [defaults[base] if v is None else v for v in vec]
     return out
+
+
+def is_named_arm(text):
+    """Whether an ``--arm`` text names an arm (``panda``, ``planar:3``,
+    ``FILE.urdf``) rather than listing planar parameters (``m2=1.5``).
+
+    Parameters
+    ----------
+    text : str or None
+
+    Returns
+    -------
+    bool
+    """
+    return isinstance(text, str) and "=" not in text and bool(text.strip())
+
+
+def resolve_arm(arm_text, links_text):
+    """The true arm and its joint count from ``--arm`` and ``--links``.
+
+    Parameters
+    ----------
+    arm_text : str or None
+        A name (:func:`manipctl.arm`: ``puma560``, ``panda``, ``ur5``,
+        ``planar:N``, ``FILE.urdf``) or planar parameters ``k=v[,k=v...]``
+        (:func:`parse_arm`).
+    links_text : str or None
+        ``--links``.
+
+    Returns
+    -------
+    arm : arm model or None
+        None for the paper's 2-link arm (Table I).
+    n : int
+        Number of joints.
+
+    Raises
+    ------
+    ValueError
+        For an arm :func:`manipctl.arm` refuses, bad parameters, or a
+        ``--links`` that is not the named arm's joint count (one line).
+    """
+    if is_named_arm(arm_text):
+        from ..model.robots import arm as make_arm
+        try:
+            arm = make_arm(arm_text)
+        except TypeError as exc:
+            raise ValueError(f"--arm: {exc}") from None
+        except ValueError as exc:
+            raise ValueError(f"--arm: {' '.join(str(exc).split())}") from None
+        if links_text is not None and parse_links(links_text) != arm.n:
+            raise ValueError(f"--links {links_text} but --arm "
+                             f"{arm_text[:40]!r} has {arm.n} joints: give "
+                             "one of them")
+        return arm, arm.n
+    n = parse_links(links_text)
+    from ..model.spec import build_arm
+    arm = build_arm(parse_arm(arm_text, n), n)
+    if arm is None and n != 2:
+        from ..model.planar import planar_arm
+        arm = planar_arm(n)
+    return arm, n
 
 
 def output_rate(text, law, gains, sample_time):

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import sys
 
-from .args import (add_controller_argument, parse_float, parse_gains,
-                   parse_law)
+from .args import add_law_argument, parse_float, parse_gains, parse_law
 from .options import (add_engine_argument, add_run_arguments,
                       apply_config,
-                      csv_with_provenance, output_rate, parse_arm, parse_links,
-                      parse_reference, parse_vector)
+                      csv_with_provenance, output_rate,
+                      parse_reference, parse_vector, resolve_arm)
 
 __all__ = ["add_parser", "parse_gains", "parse_float", "run"]
 
@@ -33,7 +32,7 @@ def add_parser(subparsers):
                     "control law -- the paper's, a built-in extension or "
                     "your own (FILE.py:NAME, package.module:NAME) -- and "
                     "print a short summary.")
-    action = add_controller_argument(p, default=None)
+    action = add_law_argument(p, default=None)
     action.help = action.help.replace("(default None)",
                                       "(default inverse-dynamics)")
     p.add_argument("--gains", metavar="k=v[,k=v...]",
@@ -49,7 +48,9 @@ def add_parser(subparsers):
                    help="simulated time in s (default 10)")
     p.add_argument("--initial-state", nargs="+", metavar="X", default=None,
                    help="initial arm state q1..qN dq1..dqN, 2N numbers "
-                        "(default at rest at 0)")
+                        "(default the arm's own: at rest at 0 for a planar "
+                        "arm, its nominal pose inside the joint limits for a "
+                        "spatial one)")
     p.add_argument("--payload", metavar="M", default=None,
                    help="tip payload in kg on the true arm only")
     p.add_argument("--sample-time", metavar="TS", default=None,
@@ -155,12 +156,13 @@ def run(args):
         Exit status.
     """
     apply_config(args, "simulate", _DEFAULTS)
-    law = parse_law(args.controller)
+    law = parse_law(args.law)
     gains = law.validate_gains(parse_gains(args.gains, law))
-    n = parse_links(args.links)
+    arm, n = resolve_arm(args.arm, args.links)
     d = parse_vector(args.disturbance or ["0"] * n, n, "--disturbance")
-    x0 = parse_vector(args.initial_state or ["0"] * (2 * n), 2 * n,
-                      "--initial-state")
+    # None: the arm's own initial state (a spatial arm's is inside its limits)
+    x0 = None if args.initial_state is None else parse_vector(
+        args.initial_state, 2 * n, "--initial-state")
     t_final = parse_float(args.t_final, "--t-final")
     payload = parse_float(args.payload, "--payload")
     sample_time = (None if args.sample_time is None
@@ -177,25 +179,21 @@ def run(args):
     rate = output_rate(args.output_rate, law, gains, period)
     t_eval = output_times(t_final, rate)
     kind, ref_params = parse_reference(args.reference, n)
-    arm_params = parse_arm(args.arm, n)
     _check_outputs(args)
 
-    from ..model.spec import build_arm, build_reference
+    from ..model.spec import build_reference
     from ..sim.engine import simulate
-    arm = build_arm(arm_params, n)
-    if arm is None and n != 2:
-        from ..model.planar import planar_arm
-        arm = planar_arm(n)
     reference = build_reference(kind, ref_params, n)
     res = simulate(law, gains, disturbance=d, t_final=t_final,
                    initial_state=x0, payload=payload, arm=arm,
                    reference=reference, sample_time=sample_time, **effects,
-                   engine=args.engine, rtol=rtol, atol=atol, t_eval=t_eval)
+                   engine=args.engine, rtol=rtol, atol=atol, t_eval=t_eval,
+                   **args.config_extra)
     s = res.summary()
     print(f"controller {res.controller}  gains "
           + (", ".join(f"{k}={v:g}" for k, v in res.gains.items())
              or "none"))
-    print(f"{n} links, disturbance {' '.join(f'{v:g}' for v in d)} N m, "
+    print(f"{_arm_name(arm, n)}, disturbance {' '.join(f'{v:g}' for v in d)} N m, "
           f"payload {payload:g} kg, t_final {t_final:g} s, "
           f"engine {res.engine}")
     if res.diverged:
@@ -226,8 +224,15 @@ def run(args):
     return 1 if res.diverged else 0
 
 
+def _arm_name(arm, n):
+    """How the summary names the arm: ``2 links`` (planar) or ``panda, 7
+    joints``."""
+    name = getattr(arm, "name", None)
+    return f"{name}, {n} joints" if name else f"{n} links"
+
+
 #: Defaults of the options a config file may also set.
-_DEFAULTS = {"controller": "inverse-dynamics", "engine": "block", "t_final": "10", "payload": "0",
+_DEFAULTS = {"law": "inverse-dynamics", "engine": "block", "t_final": "10", "payload": "0",
              "rtol": "1e-8", "atol": "1e-10"}
 
 

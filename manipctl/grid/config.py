@@ -894,3 +894,113 @@ def load_config(path, *, law=None):
     data = read_file(path, name)
     return parse_config(data, law=law, source=name,
                         base=os.path.dirname(os.path.abspath(os.fspath(path))))
+
+
+#: Where each option of the flat ``simulate``/``reproduce`` dialect lives in
+#: the schema (option dest -> ``table.key``); the rest are ``fixed.key``.
+FLAT_KEYS = {"controller": "law", "engine": "engine", "csv": "output.csv",
+             "plot": "output.plot", "save": "output.save",
+             "out": "output.out", "pdf": "output.pdf", "jobs": "run.jobs",
+             "quick": "run.quick"}
+
+
+def is_schema(data, command):
+    """Whether a TOML document is written in the schema (not the flat dialect).
+
+    Parameters
+    ----------
+    data : dict
+    command : str
+
+    Returns
+    -------
+    bool
+        True when every top-level key is a key or table of the schema (an
+        empty file too).
+    """
+    return set(data) <= set(schema_keys("", command)) | {"grid"}
+
+
+def read_settings(data, command, *, source, base=None, law=None):
+    """The settings of a one-run command from a document of the schema.
+
+    The document is checked against `command`'s rows of :data:`SCHEMA`
+    (an unknown table or key is one line naming the allowed ones); for
+    ``simulate`` every value is validated by :func:`parse_config` (the
+    sweep's own rules, for one member).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document.
+    command : {'simulate', 'reproduce'}
+    source : str
+        Name in messages.
+    base : str, optional
+        Folder of the file (relative law and URDF files are found there).
+    law : str, optional
+        The law the command line names, standing in for a missing ``law``
+        key when the gains are checked.
+
+    Returns
+    -------
+    settings : dict
+        Option name (``law``, ``gains``, ``t_final``, ``csv``, ...) -> the
+        file's value (TOML types).
+    extra : dict
+        Arguments of :func:`manipctl.simulate` that no option sets
+        (``model``, ``disturbance_mode``, ``max_rhs_evals``,
+        ``state_bound``), validated.
+
+    Raises
+    ------
+    ValueError, TypeError
+        One line naming `source` and the key.
+    """
+    where = _Where(source)
+    top = schema_keys("", command)
+    _table(where, "", data, top)
+    for table in top:
+        if table in ("fixed", "output", "run", "grid", "tune"):
+            _table(where, table, data.get(table, {}),
+                   schema_keys(table, command))
+    settings = {}
+    extra = {}
+    if command == "simulate":
+        doc = {k: v for k, v in data.items() if k in ("law", "engine",
+                                                      "fixed")}
+        if "law" not in doc:
+            doc["law"] = law or "inverse-dynamics"
+        engine = doc.get("engine", "block")
+        if engine not in ("block", "fast"):
+            where.fail("engine", f"must be block or fast for one run, got "
+                       f"{quote(engine)}")
+        cfg = parse_config(doc, source=source, base=base, command=command)
+        if "law" in data:
+            settings["law"] = cfg.law
+        if "model" in cfg.fixed:
+            extra["model"] = _objects(cfg)[1]
+        for key in ("disturbance_mode", "max_rhs_evals", "state_bound"):
+            if key in cfg.fixed:
+                extra[key] = cfg.fixed[key]
+        fixed = data.get("fixed", {})
+        for key, value in fixed.items():
+            if key not in extra:
+                settings[key] = cfg.fixed.get(key, value) \
+                    if key == "arm" else value
+    else:
+        spec = data.get("law")
+        if spec is not None:
+            specs = spec if isinstance(spec, list) else [spec]
+            if not specs or not all(isinstance(s, str) for s in specs):
+                where.fail("law", "must be a law or a list of laws (strings), "
+                           f"got {quote(spec)}", TypeError)
+            settings["law"] = specs
+        for key, value in data.get("fixed", {}).items():
+            settings[key] = value
+    if "engine" in data:
+        settings["engine"] = data["engine"]
+    for table in ("output", "run"):
+        for key, value in data.get(table, {}).items():
+            settings[key] = value
+    return settings, extra
