@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from .args import add_controller_argument, parse_float, parse_int, parse_laws
-from .options import (add_engine_argument, apply_config,
-                      parse_links, parse_vector)
+from .args import add_law_argument, parse_float, parse_int, parse_laws
+from .options import (add_arm_argument, add_engine_argument, apply_config,
+                      is_named_arm, parse_links, parse_vector)
 
 #: Default output folder (= manipctl.reproduce.run.DEFAULT_OUT, kept here so
 #: that ``--help`` imports nothing heavy; a test checks they agree).
@@ -41,12 +41,37 @@ def parse_jobs(text):
 
 
 def _spec(value):
-    """One ``--controller`` value as a list of specs (a comma list)."""
+    """One ``--law`` value as a list of specs (a comma list)."""
     parts = [p.strip() for p in value.split(",")]
     if not all(parts):
-        raise ValueError(f"--controller has an empty entry in {value!r}; use "
+        raise ValueError(f"--law has an empty entry in {value!r}; use "
                          "NAME[,NAME...]")
     return parts
+
+
+def _links(args):
+    """The joint count from ``--links`` or ``--arm planar:N``."""
+    text = getattr(args, "arm", None)
+    if text is None:
+        return parse_links(args.links)
+    if not is_named_arm(text):
+        raise ValueError("reproduce --arm takes planar:N (the paper's "
+                         f"parameters on every link), got {text[:40]!r}")
+    from ..model.robots import arm
+    try:
+        model = arm(text)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"--arm: {' '.join(str(exc).split())}") from None
+    from ..model.planar import PlanarArm
+    from ..model.two_link import ArmParams
+    if not isinstance(model, (PlanarArm, ArmParams)):
+        raise ValueError(f"reproduce --arm {text[:40]!r}: the evaluation "
+                         "runs on planar arms only (planar:N); run a spatial "
+                         "arm with simulate --arm or a sweep")
+    if args.links is not None and parse_links(args.links) != model.n:
+        raise ValueError(f"--links {args.links} but --arm {text!r} has "
+                         f"{model.n} joints: give one of them")
+    return model.n
 
 
 def add_parser(subparsers):
@@ -64,7 +89,7 @@ def add_parser(subparsers):
     p = subparsers.add_parser(
         "reproduce", help="regenerate the paper's evaluation into a folder",
         description="Run the paper's three controllers, and any law named "
-                    "with --controller, under the paper's case "
+                    "with --law, under the paper's case "
                     "(d = 0), a constant disturbance and an unknown payload; "
                     "write the paper's figures 2-7 and overlay figures "
                     "(PNG; --pdf adds PDFs), comparison tables (Markdown, "
@@ -103,7 +128,11 @@ def add_parser(subparsers):
                         "PDFs add about a fifth to the run time)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar on stderr")
-    action = add_controller_argument(p, default=None, many=True)
+    add_arm_argument(p).help = (
+        "the arm: planar:N, the same as --links N (the evaluation of a "
+        "spatial arm -- puma560, panda, ur5, FILE.urdf -- is not part of "
+        "reproduce yet: simulate and sweep run them)")
+    action = add_law_argument(p, default=None, many=True)
     action.help = ("a law to evaluate besides the paper's three (its table "
                    "rows, overlay figures, animation and stability row): a "
                    "registered name (see 'manipctl laws'), FILE.py:NAME or "
@@ -134,12 +163,12 @@ def run(args):
     apply_config(args, "reproduce", {"out": DEFAULT_OUT, "jobs": "1",
                                      "payload": "0.5", "quick": False})
     jobs = parse_jobs(args.jobs)
-    n = parse_links(args.links)
+    n = _links(args)
     default_d = (["1", "0.5", "0.2"] + ["0"] * n)[:n] if n != 2 \
         else ["1", "0.5"]
     d = parse_vector(args.disturbance or default_d, n, "--disturbance")
     payload = parse_float(args.payload, "--payload")
-    controllers = [c for v in args.controller or () for c in _spec(v)]
+    controllers = [c for v in args.law or () for c in _spec(v)]
     parse_laws(controllers)  # every spec loads, before any work
     from ..reproduce.run import check_output, reproduce
     from ..reproduce.scenarios import default_engine

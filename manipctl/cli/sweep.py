@@ -47,6 +47,10 @@ def add_parser(subparsers):
                         "grid, else the block engine; fast: refuse a grid "
                         "it cannot run; block: the python-control diagram "
                         "(default: the file's, else auto)")
+    p.add_argument("--arm", metavar="NAME", default=None,
+                   help="the true arm of every member: puma560, panda, ur5, "
+                        "planar:N or FILE.urdf (default: the file's "
+                        "fixed.arm, else the paper's 2-link arm)")
     p.add_argument("--workers", metavar="N", default=None,
                    help="workers of the local cluster (default: one a core)")
     p.add_argument("--chunk-size", metavar="N", default=None,
@@ -101,7 +105,11 @@ def run(args):
         if not 0 < timeout <= 86400:
             raise ValueError(f"--connect-timeout must be in (0, 86400] s, "
                              f"got {args.connect_timeout}")
-    cfg = load_config(args.config)
+    if args.arm is not None and "=" in args.arm:
+        raise ValueError("sweep --arm takes an arm name (puma560, panda, ur5, "
+                         "planar:N, FILE.urdf); planar parameters go in the "
+                         "file's [fixed] arm table")
+    cfg = load_config(args.config, arm=args.arm)
     if args.engine is not None and args.engine != cfg.engine:
         cfg = cfg.replace(engine=args.engine)
     check_output(args.out)

@@ -113,8 +113,8 @@ SCHEMA = {
                              "parameters"),
     ("fixed", "disturbance_mode"): (_RUNS, "torque | acceleration"),
     ("fixed", "sample_time"): (_RUNS, "sample period of a digital law, s"),
-    ("fixed", "rtol"): (COMMANDS, "relative solver tolerance"),
-    ("fixed", "atol"): (COMMANDS, "absolute solver tolerance"),
+    ("fixed", "rtol"): (_RUNS, "relative solver tolerance"),
+    ("fixed", "atol"): (_RUNS, "absolute solver tolerance"),
     ("fixed", "max_rhs_evals"): (_RUNS, "right-hand-side evaluations a run "
                                  "may spend"),
     ("fixed", "state_bound"): (_RUNS, "|state| at which a run diverged"),
@@ -128,7 +128,6 @@ SCHEMA = {
     ("grid", "payload"): (_SWEEPS, "a list of payloads"),
     ("grid", "initial_state"): (_SWEEPS, "a list of initial states"),
     ("grid", "t_final"): (_SWEEPS, "a list of horizons"),
-    ("grid", "arm"): (("sweep",), "a list of arm names (same joint count)"),
     ("grid", "<gain>"): (("sweep",), "a list of values of any gain of the "
                          "law"),
     ("output", "last"): (("sweep",), "window (s) of max |error| over the "
@@ -869,7 +868,7 @@ def _check_sizes(where, grid, fixed, traj_rate, size, links, n_states):
                    "lower output.trajectory_rate)")
 
 
-def load_config(path, *, law=None):
+def load_config(path, *, law=None, arm=None):
     """Read and validate a grid file.
 
     Parameters
@@ -878,6 +877,9 @@ def load_config(path, *, law=None):
         The TOML file.
     law : str or ControlLaw, optional
         The law, overriding the file's ``law`` key.
+    arm : str, optional
+        An arm name (``sweep --arm``: ``puma560``, ``planar:3``, ...),
+        overriding the file's ``fixed.arm`` (and ``fixed.links``).
 
     Returns
     -------
@@ -892,6 +894,10 @@ def load_config(path, *, law=None):
     from .._toml import read_file
     name = os.path.basename(os.fspath(path))
     data = read_file(path, name)
+    if arm is not None and isinstance(data.get("fixed", {}), dict):
+        fixed = {k: v for k, v in data.get("fixed", {}).items()
+                 if k not in ("arm", "links")}
+        data = {**data, "fixed": {**fixed, "arm": arm}}
     return parse_config(data, law=law, source=name,
                         base=os.path.dirname(os.path.abspath(os.fspath(path))))
 
@@ -986,8 +992,10 @@ def read_settings(data, command, *, source, base=None, law=None):
         fixed = data.get("fixed", {})
         for key, value in fixed.items():
             if key not in extra:
-                settings[key] = cfg.fixed.get(key, value) \
-                    if key == "arm" else value
+                # a named arm as parse_config found it (a URDF next to
+                # the file); the rest as written
+                settings[key] = cfg.fixed[key] \
+                    if key == "arm" and isinstance(value, str) else value
     else:
         spec = data.get("law")
         if spec is not None:
