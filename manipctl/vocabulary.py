@@ -109,6 +109,12 @@ VOCABULARY = {
     "scenario": ("result", "the validated run (Scenario)", ()),
     "status": ("result", "ok, diverged, work-bound, solver-failure, failed",
                ()),
+    "x": ("result", "SweepResult: the closed loop's states over time, "
+          "(runs, states, time); its first axis counts runs", ()),
+    "x_event": ("result", "SweepResult: the states at the end or at "
+                "divergence", ()),
+    "u_event": ("result", "SweepResult: u there", ()),
+    "elapsed": ("result", "SweepResult: wall time spent (s)", ()),
     # CSV columns (t, then the vectors above, then the law's states)
     "q{i}": ("csv", "q of joint i (python-control's response labels the "
              "interconnect's state arm_q1)", ()),
@@ -153,6 +159,12 @@ VOCABULARY = {
     "--initial-state": ("option", "q1..qN dq1..dqN; config initial_state",
                         ()),
     "--config": ("option", "a TOML file of the schema", ()),
+    "--delay": ("option", "one-sample computation delay", ()),
+    "--torque-limit": ("option", "actuator torque limit (u is the torque "
+                       "after it)", ()),
+    "--friction": ("option", "joint friction of the true arm", ()),
+    "--anti-windup": ("option", "anti-windup of the law's integral states",
+                      ()),
 }
 
 #: Config keys are the rows of the schema (manipctl.grid.config.SCHEMA),
@@ -192,6 +204,8 @@ def names(kind=None):
     out = {n for n, row in table.items() if kind in (None, row[0])}
     if kind in (None, "config"):
         out |= {n.partition(":")[2] for n in _config_rows()}
+    if kind is None:   # a schema key is also its bare name (t_final)
+        out |= {n.rpartition(".")[2] for n in _config_rows()}
     return out
 
 

@@ -73,7 +73,7 @@ def add_parser(subparsers):
                         "conditional")
     add_run_arguments(p)
     p.add_argument("--csv", metavar="FILE",
-                   help="write t,q1..qN,dq1..dqN,q1_des..qN_des,u1..uN then "
+                   help="write t,q1..qN,dq1..dqN,qd1..qdN,dqd1..dqdN,u1..uN then "
                         "the law's states (z1,z2 / dhat1,dhat2 / ...), after "
                         "'# ' lines with the versions, command line and "
                         "scenario")

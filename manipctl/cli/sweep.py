@@ -109,7 +109,11 @@ def run(args):
         raise ValueError("sweep --arm takes an arm name (puma560, panda, ur5, "
                          "planar:N, FILE.urdf); planar parameters go in the "
                          "file's [fixed] arm table")
-    cfg = load_config(args.config, arm=args.arm)
+    arm = args.arm
+    if arm is not None and arm.strip().lower().endswith(".urdf"):
+        import os
+        arm = os.path.abspath(arm.strip())   # the shell's folder, not the file's
+    cfg = load_config(args.config, arm=arm)
     if args.engine is not None and args.engine != cfg.engine:
         cfg = cfg.replace(engine=args.engine)
     check_output(args.out)

@@ -1,0 +1,333 @@
+"""One vocabulary, one TOML schema, --arm on the command line (issues 23, 24).
+
+The vocabulary's one source is :data:`manipctl.vocabulary.VOCABULARY` (and
+the schema rows of :data:`manipctl.grid.config.SCHEMA`); the docs page is
+generated from it.  These tests hold the faces of the package -- the CLI
+help, the CSV header, the Dataset's variables, the result fields -- to it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib.util
+import os
+import re
+
+import numpy as np
+import pytest
+
+from manipctl import vocabulary as voc
+from manipctl.cli import build_parser, main
+from manipctl.grid.config import SCHEMA, parse_config, schema_keys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _csv(path):
+    lines = [ln for ln in open(path, encoding="utf-8")
+             if not ln.startswith("#")]
+    header = lines[0].strip().split(",")
+    return header, np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+
+
+def _subparser(name):
+    parser = build_parser()
+    sub = next(a for a in parser._actions
+               if isinstance(a, argparse._SubParsersAction))
+    return sub.choices[name]
+
+
+# -- the table and its page -----------------------------------------------------
+
+def test_docs_page_is_the_generated_table():
+    with open(os.path.join(ROOT, "docs", "guide", "vocabulary.md"),
+              encoding="utf-8") as fh:
+        page = fh.read()
+    assert voc.markdown() in page, (
+        "docs/guide/vocabulary.md is out of date: paste the output of "
+        "'python -m manipctl.vocabulary'")
+    with open(os.path.join(ROOT, "docs", "guide", "index.md"),
+              encoding="utf-8") as fh:
+        assert "vocabulary" in fh.read()
+
+
+def test_one_name_per_thing():
+    # an old spelling is never also a current name
+    olds = voc.old_spellings()
+    current = voc.names()
+    assert olds, "the table records the renamed spellings"
+    assert not (set(olds) & current) - _NOT_YET, set(olds) & current
+
+
+#: Names still used for two things: SimulationResult.controller (and
+#: SweepResult.controller) is the law's name; renaming the field is the
+#: next step (the engines and reproduce build it).  Strict xfail below: the
+#: day it is renamed, that test fails and this set empties.
+_NOT_YET = {"controller"}
+
+
+@pytest.mark.xfail(strict=True, reason="result field 'controller' is still "
+                   "the law's name (to become 'law')")
+def test_result_field_controller_is_renamed():
+    assert "controller" not in voc.names("result")
+    # and every config key is a row of the schema
+    assert {n for n in voc.names("config")} == {
+        f"{t}.{k}" if t else k for t, k in SCHEMA}
+
+
+@pytest.mark.parametrize("command", ["simulate", "sweep", "reproduce"])
+def test_cli_help_uses_only_the_vocabulary(command):
+    """Every long option of the command is a name of the table: an option
+    row (``--law``) or a schema key (``--t-final`` is ``fixed.t_final``);
+    no old spelling appears in the help."""
+    p = _subparser(command)
+    schema = {k for (_t, k) in SCHEMA}
+    options = voc.names("option")
+    shown = [o for a in p._actions if a.help != argparse.SUPPRESS
+             for o in a.option_strings if o.startswith("--")]
+    own = {"--help", "--config", "--no-progress", "--scheduler", "--workers",
+           "--connect-timeout", "--out", "--quick", "--pdf", "--jobs",
+           "--chunk-size"}   # run controls of the command itself (--help)
+    for opt in shown:
+        key = opt[2:].replace("-", "_")
+        assert (opt in options or key in schema or opt in own), (
+            f"{command} {opt}: not in the vocabulary")
+    text = p.format_help()
+    for old in voc.old_spellings():
+        if old.startswith("--"):
+            assert re.search(re.escape(old) + r"\b", text) is None, old
+    assert "_des" not in text
+
+
+def test_old_option_spelling_warns_and_means_the_same(tmp_path, capsys):
+    new, old = tmp_path / "new.csv", tmp_path / "old.csv"
+    assert main(["simulate", "--law", "lyapunov", "--t-final", "0.2",
+                 "--csv", str(new)]) == 0
+    assert "deprecated" not in capsys.readouterr().err
+    assert main(["simulate", "--controller", "lyapunov", "--t-final", "0.2",
+                 "--csv", str(old)]) == 0
+    err = capsys.readouterr().err
+    assert "--controller is deprecated" in err and "--law" in err
+    h1, d1 = _csv(new)
+    h2, d2 = _csv(old)
+    assert h1 == h2 and np.array_equal(d1, d2)
+
+
+def test_deprecated_warns_with_the_package_category():
+    with pytest.warns(voc.ManipctlDeprecationWarning, match="write --law"):
+        voc.deprecated("--controller", "--law")
+
+
+# -- the CSV header, the result fields, the Dataset ----------------------------
+
+def test_csv_header_uses_only_the_vocabulary(tmp_path):
+    """The 3-joint header: t, then q, dq, qd, dqd, u and the law's states,
+    every column a flat name of the table -- and qd/dqd hold the reference."""
+    out = tmp_path / "run.csv"
+    assert main(["simulate", "--law", "lyapunov", "--arm", "planar:3",
+                 "--t-final", "0.3", "--csv", str(out)]) == 0
+    header, data = _csv(out)
+    pattern = voc.flat_name_pattern("csv")
+    assert header[0] == "t"
+    for col in header[1:]:
+        assert pattern.fullmatch(col), col
+    n = 3
+    assert header[1:1 + 5 * n] == [f"{s}{i}" for s in
+                                   ("q", "dq", "qd", "dqd", "u")
+                                   for i in range(1, n + 1)]
+    # the reference columns against the paper's reference itself
+    import manipctl as mc
+    ref = mc.model.reference.paper_reference(n)
+    t = data[:, 0]
+    qd, dqd = header.index("qd1"), header.index("dqd1")
+    expect = np.array([ref.evaluate(ti)[0] for ti in t])
+    expect_d = np.array([ref.evaluate(ti)[1] for ti in t])
+    np.testing.assert_allclose(data[:, qd:qd + n], expect, atol=1e-9)
+    np.testing.assert_allclose(data[:, dqd:dqd + n], expect_d, atol=1e-9)
+
+
+def test_result_fields_use_only_the_vocabulary():
+    from manipctl.sim.batch import SweepResult
+    from manipctl.sim.result import SimulationResult
+    names = voc.names()
+    for cls in (SimulationResult, SweepResult):
+        for f in dataclasses.fields(cls):
+            if f.name.startswith("_"):
+                continue
+            assert f.name in names, f"{cls.__name__}.{f.name}"
+
+
+def test_dataset_variables_use_only_the_vocabulary():
+    from manipctl.grid import dataset
+    names = voc.names()
+    for key, dims in dataset.VARIABLES.items():
+        assert key in names, key
+        for d in dims:
+            assert d in names, d
+    for key in dataset._UNITS:
+        assert key in names, key
+
+
+# -- one TOML schema ------------------------------------------------------------
+
+def _write(path, text):
+    path.write_text(text, encoding="utf-8")
+    return str(path)
+
+
+def test_schema_and_flat_dialect_give_the_same_run(tmp_path, capsys):
+    new = _write(tmp_path / "new.toml", f'''
+law = "lyapunov"
+[fixed]
+gains = {{kd = 3.0}}
+t_final = 0.4
+disturbance = [1.0, 0.5]
+arm = {{m = [1.0, 1.5]}}
+reference = {{kind = "setpoint", target = [0.3, -0.2]}}
+[output]
+csv = "{tmp_path / 'new.csv'}"
+''')
+    old = _write(tmp_path / "old.toml", f'''
+controller = "lyapunov"
+gains = {{kd = 3.0}}
+t-final = 0.4
+disturbance = [1.0, 0.5]
+arm = {{m = [1.0, 1.5]}}
+reference = {{kind = "setpoint", target = [0.3, -0.2]}}
+csv = "{tmp_path / 'old.csv'}"
+''')
+    assert main(["simulate", "--config", new]) == 0
+    assert "deprecated" not in capsys.readouterr().err
+    assert main(["simulate", "--config", old]) == 0
+    err = capsys.readouterr().err
+    # the warning names the schema's spelling of each key
+    assert "flat simulate dialect is deprecated" in err
+    assert "controller -> law" in err and "t-final -> fixed.t_final" in err
+    h1, d1 = _csv(tmp_path / "new.csv")
+    h2, d2 = _csv(tmp_path / "old.csv")
+    assert h1 == h2 and np.array_equal(d1, d2)
+    # the file's arm and reference took effect: the set point is reached
+    # differently from the paper's default run
+    assert np.allclose(d1[0, h1.index("qd1")], 0.3)
+
+
+def test_schema_settings_without_an_option_reach_the_run(tmp_path, capsys):
+    """fixed.disturbance_mode has no simulate option: the file still sets it
+    (a run with the acceleration mode differs from the torque mode)."""
+    outs = []
+    for mode in ("torque", "acceleration"):
+        out = tmp_path / f"{mode}.csv"
+        cfg = _write(tmp_path / f"{mode}.toml", f'''
+law = "inverse-dynamics"
+[fixed]
+t_final = 0.3
+disturbance = [2.0, 1.0]
+disturbance_mode = "{mode}"
+[output]
+csv = "{out}"
+''')
+        assert main(["simulate", "--config", cfg]) == 0
+        outs.append(_csv(out)[1])
+    assert not np.allclose(outs[0], outs[1])
+
+
+def test_command_line_overrides_the_schema_file(tmp_path, capsys):
+    cfg = _write(tmp_path / "c.toml", 'law = "lyapunov"\n[fixed]\n'
+                 't_final = 5.0\n')
+    assert main(["simulate", "--config", cfg, "--t-final", "0.2"]) == 0
+    assert "t_final 0.2 s" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("text, phrase", [
+    ('law = "lyapunov"\n[fixed]\nt-final = 1\n',
+     "fixed.t-final: unknown key; allowed: gains, links, arm"),
+    ('law = "lyapunov"\n[grid]\nkd = [1.0]\n',
+     "grid: unknown key; allowed: law, engine, fixed, output"),
+    ('law = "lyapunov"\n[output]\nlast = 2\n',
+     "output.last: unknown key; allowed: csv, plot, save"),
+    ('law = "lyapunov"\nengine = "auto"\n', "must be block or fast"),
+    ('law = "lyapunov"\n[fixed]\ngains = {kp = 1}\n', "unknown key"),
+    ('controler = "lyapunov"\n', "unknown key 'controler'"),
+])
+def test_schema_refusals_are_one_line(tmp_path, capsys, text, phrase):
+    cfg = _write(tmp_path / "bad.toml", text)
+    assert main(["simulate", "--config", cfg]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and phrase in err[0], err
+
+
+def test_schema_keys_are_one_table():
+    # the sweep's tables are derived from the table, and simulate's differ
+    # exactly where the table says
+    assert schema_keys("", "sweep") == ("law", "engine", "fixed", "grid",
+                                        "output", "run")
+    assert "grid" not in schema_keys("", "simulate")
+    assert "csv" in schema_keys("output", "simulate")
+    assert "csv" not in schema_keys("output", "sweep")
+
+
+# -- --arm and the grid key arm -------------------------------------------------
+
+def test_grid_fixed_arm_name_sets_the_joints():
+    cfg = parse_config({"law": "inverse-dynamics",
+                        "fixed": {"arm": "planar:3", "t_final": 1.0},
+                        "grid": {"kp": [10.0]}})
+    assert cfg.links == 3
+    kw = cfg.scenario_kwargs(cfg.member_values((0,)))
+    assert kw["arm"].n == 3
+    with pytest.raises(ValueError, match="has 3 joints"):
+        parse_config({"law": "inverse-dynamics",
+                      "fixed": {"arm": "planar:3", "links": 2},
+                      "grid": {"kp": [10.0]}})
+    with pytest.raises(ValueError, match="fixed.arm: unknown arm"):
+        parse_config({"law": "inverse-dynamics", "fixed": {"arm": "nope"},
+                      "grid": {"kp": [10.0]}})
+
+
+def test_simulate_planar3_equals_the_api(tmp_path):
+    """--arm planar:3 is mc.arm('planar:3') with its own initial state."""
+    import manipctl as mc
+    out = tmp_path / "p3.csv"
+    assert main(["simulate", "--arm", "planar:3", "--t-final", "0.3",
+                 "--csv", str(out)]) == 0
+    header, data = _csv(out)
+    res = mc.simulate("inverse-dynamics", arm=mc.arm("planar:3"),
+                      t_final=0.3, t_eval=data[:, 0])
+    np.testing.assert_allclose(data[:, 1:4], res.q.T, rtol=1e-8, atol=1e-9)
+    np.testing.assert_allclose(data[:, header.index("u1"):
+                                    header.index("u1") + 3],
+                               res.u.T, rtol=1e-8, atol=1e-8)
+
+
+def _spatial_arm():
+    """panda when example-robot-data is installed, else the built-in Puma
+    560 (no extra needed): never a skip."""
+    if importlib.util.find_spec("example_robot_data") is not None:
+        return "panda"
+    try:
+        from manipctl.model.robots import robots_dir
+        robots_dir()
+        return "panda"
+    except Exception:  # noqa: BLE001 -- the extra is missing
+        return "puma560"
+
+
+def test_simulate_spatial_arm_starts_inside_its_limits(tmp_path, capsys):
+    import manipctl as mc
+    name = _spatial_arm()
+    arm = mc.arm(name)
+    out = tmp_path / "s.csv"
+    assert main(["simulate", "--arm", name, "--law", "pd-gravity",
+                 "--t-final", "0.05", "--csv", str(out)]) == 0
+    assert f"{name}, {arm.n} joints" in capsys.readouterr().out
+    header, data = _csv(out)
+    assert header[1:arm.n + 1] == [f"q{i}" for i in range(1, arm.n + 1)]
+    assert f"u{arm.n}" in header and f"u{arm.n + 1}" not in header
+    q0 = data[0, 1:arm.n + 1]
+    lo, hi = (np.asarray(v) for v in arm.position_limits)
+    assert np.all(q0 >= lo) and np.all(q0 <= hi), (q0, lo, hi)
+    # the arm's own default state, not zeros (the old CLI passed zeros)
+    from manipctl.model.limits import rest_state
+    np.testing.assert_allclose(q0, np.asarray(rest_state(arm))[:arm.n],
+                               atol=1e-9)
