@@ -596,7 +596,7 @@ class TuneResult:
         return write_text(path, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
     def to_toml(self):
-        """A file ``simulate --config`` reads: the law and a ``[gains]`` table.
+        """A file ``simulate --config`` reads: the law and ``[fixed.gains]``.
 
         Returns
         -------
@@ -604,7 +604,7 @@ class TuneResult:
         """
         lines = [f"# gains tuned by manipctl tune ({self.aggregate} over "
                  f"{len(self.scenarios)} scenario(s))",
-                 f"controller = {json.dumps(self.law.name)}", "", "[gains]"]
+                 f"law = {json.dumps(self.law.name)}", "", "[fixed.gains]"]
         lines += [f"{k} = {float(v)!r}" for k, v in self.gains.items()]
         return "\n".join(lines) + "\n"
 
