@@ -97,7 +97,7 @@ def test_law_in_a_file_runs_from_the_cli(law_file, tmp_path, engine):
         pytest.skip("numba not installed")
     _check_reference_references()
     out = tmp_path / "run.csv"
-    p = run_cli("simulate", "--controller", spec, "--t-final", "2",
+    p = run_cli("simulate", "--law", spec, "--t-final", "2",
                 "--gains", "kp=80", "--engine", engine, "--csv", str(out))
     assert p.returncode == 0, p.stderr
     assert "controller pid-gravity-user  gains kp=80, kd=20, ki=5" in p.stdout
@@ -128,7 +128,7 @@ def test_law_in_a_package_module_runs_from_the_cli(tmp_path):
     import os
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(tmp_path / "site")] + [p for p in sys.path if p]))
-    p = run_cli("simulate", "--controller", "coursework.laws:pid_gravity",
+    p = run_cli("simulate", "--law", "coursework.laws:pid_gravity",
                 "--t-final", "0.5", "--csv", str(out), env=env,
                 cwd=tmp_path)
     assert p.returncode == 0, p.stderr
@@ -158,7 +158,7 @@ def test_bad_controller_spec_is_one_line(what, spec, phrase, tmp_path,
     law_file.write_text(CONTRACT_LAW + "\nimport numpy as np\n")
     spec = spec.format(tmp=tmp_path, file=law_file,
                        raises=tmp_path / "boom.py")
-    status = main(["simulate", "--controller", spec, "--t-final", "0.05"])
+    status = main(["simulate", "--law", spec, "--t-final", "0.05"])
     err = capsys.readouterr().err
     assert status == 2, err
     lines = err.strip().splitlines()
@@ -168,7 +168,7 @@ def test_bad_controller_spec_is_one_line(what, spec, phrase, tmp_path,
 
 
 def test_unknown_gain_names_the_laws_gains(law_file, capsys):
-    status = main(["simulate", "--controller", f"{law_file}:pid_gravity",
+    status = main(["simulate", "--law", f"{law_file}:pid_gravity",
                    "--gains", "lam=1", "--t-final", "0.05"])
     err = capsys.readouterr().err.strip()
     assert status == 2
@@ -178,7 +178,7 @@ def test_unknown_gain_names_the_laws_gains(law_file, capsys):
 
 def test_gain_refused_by_the_law(capsys):
     # the law's own validation: slotine-li's gamma must be positive
-    status = main(["simulate", "--controller", "slotine-li-adaptive",
+    status = main(["simulate", "--law", "slotine-li-adaptive",
                    "--gains", "gamma=0", "--t-final", "0.05"])
     err = capsys.readouterr().err.strip().splitlines()
     assert status == 2 and len(err) == 1 and "gamma" in err[0] \
@@ -186,7 +186,7 @@ def test_gain_refused_by_the_law(capsys):
 
 
 def test_summary_works_for_a_law_without_states(capsys):
-    status = main(["simulate", "--controller", "pd-gravity", "--t-final",
+    status = main(["simulate", "--law", "pd-gravity", "--t-final",
                    "0.2"])
     out = capsys.readouterr().out
     assert status == 0
@@ -258,7 +258,7 @@ def test_every_registered_law_runs_from_the_cli(name, tmp_path, capsys):
     out = tmp_path / "run.csv"
     # 100 rows a second, the API's default grid (a sampled law's CLI
     # default is its sample rate: tests/test_cli_options.py)
-    status = main(["simulate", "--controller", name, "--t-final", "0.2",
+    status = main(["simulate", "--law", name, "--t-final", "0.2",
                    "--output-rate", "100", "--csv", str(out)])
     text = capsys.readouterr().out
     assert status == 0

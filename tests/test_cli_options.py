@@ -77,7 +77,7 @@ def test_fast_engine_csv_equals_block(law, tmp_path, capsys):
     for engine in ("block", "fast"):
         paths[engine] = tmp_path / f"{engine}.csv"
         status, out, err = run_main(
-            ["simulate", "--controller", law, "--disturbance", "1", "0.5",
+            ["simulate", "--law", law, "--disturbance", "1", "0.5",
              "--t-final", "2", "--engine", engine, "--csv",
              str(paths[engine])], capsys)
         assert status == 0, err
@@ -99,7 +99,7 @@ def test_sampled_law_csv_shows_the_switching(tmp_path, capsys):
     every switch: the total variation of u is ~ kd per sample, thousands of
     N m/s at 1 ms; at 100 Hz (the old default) it is hundreds of times less."""
     fine, coarse = tmp_path / "fine.csv", tmp_path / "coarse.csv"
-    base = ["simulate", "--controller", "discontinuous", "--disturbance", "1",
+    base = ["simulate", "--law", "discontinuous", "--disturbance", "1",
             "0.5", "--t-final", "2", "--engine", "block"]
     assert run_main(base + ["--csv", str(fine)], capsys)[0] == 0
     assert run_main(base + ["--output-rate", "100", "--csv", str(coarse)],
@@ -119,7 +119,7 @@ def test_sampled_law_csv_shows_the_switching(tmp_path, capsys):
 
 def test_csv_provenance_lines(tmp_path, capsys):
     out = tmp_path / "p.csv"
-    status, _, err = run_main(["simulate", "--controller", "lyapunov",
+    status, _, err = run_main(["simulate", "--law", "lyapunov",
                                "--t-final", "1", "--gains", "kd=3",
                                "--payload", "0.1", "--csv", str(out)], capsys)
     assert status == 0, err
@@ -137,7 +137,7 @@ def test_csv_provenance_lines(tmp_path, capsys):
 
 def test_save_round_trip(tmp_path, capsys):
     path = tmp_path / "run.npz"
-    status, out, err = run_main(["simulate", "--controller", "lyapunov",
+    status, out, err = run_main(["simulate", "--law", "lyapunov",
                                  "--t-final", "1", "--disturbance", "1", "0.5",
                                  "--save", str(path)], capsys)
     assert status == 0, err
@@ -151,7 +151,7 @@ def test_save_round_trip(tmp_path, capsys):
 def test_tolerances_reference_and_arm_reach_the_run(tmp_path, capsys):
     out = tmp_path / "r.csv"
     status, _, err = run_main(
-        ["simulate", "--controller", "pd-gravity", "--t-final", "1",
+        ["simulate", "--law", "pd-gravity", "--t-final", "1",
          "--rtol", "1e-6", "--atol", "1e-9", "--reference",
          "setpoint:target=0.3/-0.2", "--arm", "m2=1.5,g=9.8", "--csv",
          str(out)], capsys)
@@ -207,7 +207,7 @@ def test_config_file_and_command_line_override(tmp_path, capsys):
 @pytest.mark.parametrize("text, phrase", [
     ("t-final = [1\n", "not valid TOML"),
     ("colour = 'red'\n", "unknown key 'colour'"),
-    ("t-final = 'soon'\n", "--t-final must be a number"),
+    ("[fixed]\nt_final = 'soon'\n", "fixed.t_final: must be a number"),
 ])
 def test_bad_config_one_line_exit_2(text, phrase, tmp_path, capsys):
     cfg = tmp_path / "bad.toml"
@@ -253,7 +253,7 @@ def test_bad_options_one_line_exit_2(args, phrase, capsys):
 def test_three_link_csv(tmp_path, capsys):
     out = tmp_path / "n3.csv"
     status, stdout, err = run_main(
-        ["simulate", "--links", "3", "--controller", "lyapunov",
+        ["simulate", "--links", "3", "--law", "lyapunov",
          "--disturbance", "1", "0.5", "0.2", "--initial-state", "0.1", "0",
          "0", "0", "0", "0", "--t-final", "1", "--csv", str(out)], capsys)
     assert status == 0, err

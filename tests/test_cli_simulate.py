@@ -19,7 +19,7 @@ def run_cli(*args, cwd=None):
 @pytest.mark.slow
 def test_simulate_csv_and_plot(tmp_path):
     out_csv, out_png = tmp_path / "run.csv", tmp_path / "run.png"
-    p = run_cli("simulate", "--controller", "lyapunov", "--disturbance", "1",
+    p = run_cli("simulate", "--law", "lyapunov", "--disturbance", "1",
                 "0.5", "--t-final", "3", "--payload", "0.2",
                 "--csv", str(out_csv), "--plot", str(out_png))
     assert p.returncode == 0, p.stderr
@@ -53,14 +53,14 @@ def test_simulate_row_count_non_integer_horizon(tmp_path):
 
 @pytest.mark.slow
 def test_simulate_discontinuous_warns_on_large_d():
-    p = run_cli("simulate", "--controller", "discontinuous", "--gains",
+    p = run_cli("simulate", "--law", "discontinuous", "--gains",
                 "eps=0.05", "--disturbance", "3", "0", "--t-final", "0.2")
     assert p.returncode == 0
     assert "warning" in p.stderr and "kd" in p.stderr
 
 
 @pytest.mark.parametrize("args, phrase", [
-    (["--controller", "pid"], "invalid choice"),
+    (["--law", "pid"], "invalid choice"),
     (["--gains", "kd=abc"], "must be a number"),
     (["--gains", "kx=1"], "unknown gain"),
     (["--gains", "kd"], "name=value"),
@@ -192,7 +192,7 @@ def law_file(tmp_path):
 def test_a_user_law_that_fails_is_a_user_error(law_file, name, phrase, capsys):
     # was "internal error ... please report it" (exit 1), and sys.exit(0)
     # made simulate exit 0 with no output
-    status = main(["simulate", "--controller", f"{law_file}:{name}",
+    status = main(["simulate", "--law", f"{law_file}:{name}",
                    "--t-final", "0.2"])
     out, err = capsys.readouterr()
     lines = err.strip().splitlines()
@@ -204,7 +204,7 @@ def test_a_user_law_that_fails_is_a_user_error(law_file, name, phrase, capsys):
 def test_a_law_file_that_exits_on_import_is_refused(tmp_path, capsys):
     path = tmp_path / "quits.py"
     path.write_text("import sys\nsys.exit(0)\n")
-    status = main(["simulate", "--controller", f"{path}:law"])
+    status = main(["simulate", "--law", f"{path}:law"])
     err = capsys.readouterr().err
     assert status == 2
     assert "quits.py failed to run: SystemExit: 0" in err
@@ -232,7 +232,7 @@ def test_a_law_that_raises_in_the_fast_engine_is_named(law_file, tmp_path,
     # tells that (and when) the law raised
     pytest.importorskip("numba")
     monkeypatch.setenv("MANIPCTL_CACHE_DIR", str(tmp_path / "cache"))
-    status = main(["simulate", "--controller", f"{law_file}:breaks_later",
+    status = main(["simulate", "--law", f"{law_file}:breaks_later",
                    "--engine", "fast", "--t-final", "0.2"])
     err = capsys.readouterr().err
     assert status == 2, err

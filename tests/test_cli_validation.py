@@ -135,7 +135,7 @@ def test_simulate_refuses_exactly_what_the_api_refuses(option, value, capsys):
 def test_sample_time_zero_was_a_zero_division(capsys):
     # issue 21: '--controller discontinuous --sample-time 0' ended in
     # "internal error (ZeroDivisionError)"; it is the API's refusal now
-    status = main(["simulate", "--controller", "discontinuous",
+    status = main(["simulate", "--law", "discontinuous",
                    "--sample-time", "0", "--t-final", str(T)])
     err = capsys.readouterr().err
     assert status == 2
@@ -277,7 +277,7 @@ def test_the_law_object_decides_not_its_name():
 
 def test_a_sampled_law_runs_at_the_period_the_cli_gives(tmp_path, capsys):
     out = tmp_path / "run.csv"
-    status = main(["simulate", "--controller", "discontinuous", "--sample-time",
+    status = main(["simulate", "--law", "discontinuous", "--sample-time",
                    "0.02", "--t-final", "0.1", "--csv", str(out)])
     assert status == 0, capsys.readouterr().err
     rows = [ln.split(",") for ln in out.read_text().splitlines()

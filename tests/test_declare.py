@@ -279,7 +279,7 @@ def test_unsupported_arm_refused_before_any_run():
 
 
 def test_cli_adaptive_on_three_links_and_laws_listing():
-    res = _cli("simulate", "--controller", "slotine-li-adaptive", "--links", "3",
+    res = _cli("simulate", "--law", "slotine-li-adaptive", "--links", "3",
                "--t-final", "0.1")
     assert res.returncode == 2
     assert res.stderr.strip().splitlines() == [

@@ -212,7 +212,7 @@ def test_a_law_hanging_at_the_initial_state_is_bounded_by_max_wall_time(laws):
 def test_ctrl_c_stops_a_law_hanging_at_the_initial_state(laws):
     path, cache, env = laws
     proc = subprocess.Popen(
-        manipctl_command("simulate", "--engine", "fast", "--controller",
+        manipctl_command("simulate", "--engine", "fast", "--law",
                          f"{path}:hangs_at_once", "--t-final", "1"),
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     _wait_for_line(proc, "hanging")  # the law runs: its loop comes next
@@ -238,7 +238,7 @@ def test_a_compiled_law_that_never_returns_is_bounded_and_interruptible(laws):
             print("bounded", time.perf_counter() - start, flush=True)
         # compiled and cached now: this run is in the law's loop at once
         print("ready", file=sys.stderr, flush=True)
-        sys.exit(main(["simulate", "--engine", "fast", "--controller",
+        sys.exit(main(["simulate", "--engine", "fast", "--law",
                        {str(path) + ":hangs_later"!r}, "--t-final", "1"]))
     '''
     proc = subprocess.Popen(_script(code), stdout=subprocess.PIPE,
@@ -257,7 +257,7 @@ def test_a_compiled_law_that_never_returns_is_bounded_and_interruptible(laws):
 @pytest.mark.slow  # compiles the law twice (20-120 s)
 def test_ctrl_c_during_the_compile_exits_130_and_leaves_a_usable_cache(laws):
     path, cache, env = laws
-    argv = manipctl_command("simulate", "--engine", "fast", "--controller",
+    argv = manipctl_command("simulate", "--engine", "fast", "--law",
                             f"{path}:pd_compiles", "--t-final", "1")
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)

@@ -144,12 +144,12 @@ def test_bad_gains_are_refused(law, gains, phrase):
 def test_bad_gains_on_the_command_line(law, capsys):
     g = law.gain_names[0]
     for value in ("-1", "nan"):
-        status = main(["simulate", "--controller", law.name, "--gains",
+        status = main(["simulate", "--law", law.name, "--gains",
                        f"{g}={value}", "--t-final", "0.1"])
         err = capsys.readouterr().err.strip()
         assert status == 2, err
         assert len(err.splitlines()) == 1 and g in err, err
-    status = main(["simulate", "--controller", law.name, "--gains",
+    status = main(["simulate", "--law", law.name, "--gains",
                    "no_such_gain=1", "--t-final", "0.1"])
     err = capsys.readouterr().err.strip()
     assert status == 2 and len(err.splitlines()) == 1
@@ -169,7 +169,7 @@ def test_default_gains_are_valid_and_complete(law):
 @pytest.mark.parametrize("law", LAWS, ids=IDS)
 def test_cli_runs_it(law, tmp_path, capsys):
     out = tmp_path / "run.csv"
-    status = main(["simulate", "--controller", law.name, "--t-final", "1",
+    status = main(["simulate", "--law", law.name, "--t-final", "1",
                    "--csv", str(out)])
     captured = capsys.readouterr()
     assert status == 0, captured.err

@@ -122,7 +122,7 @@ def test_plot_and_repr():
 
 
 def test_cli_json_keys(capsys):
-    assert main(["margins", "--controller", "inverse-dynamics", "--gains",
+    assert main(["margins", "--law", "inverse-dynamics", "--gains",
                  "kd=7.5,kp=40,ki=90", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert set(out["joints"][0]) == set(KEYS) | {"closed_loop_stable"}
@@ -131,7 +131,7 @@ def test_cli_json_keys(capsys):
 
 
 def test_cli_refuses_law_without_model(capsys):
-    assert main(["margins", "--controller", "pd-gravity"]) == 2
+    assert main(["margins", "--law", "pd-gravity"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no linear error model" in err[0]
 

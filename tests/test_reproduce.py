@@ -900,9 +900,9 @@ def extra_run(tmp_path_factory):
     err, stdout = io.StringIO(), io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(stdout):
         status = main(["reproduce", "--out", str(out), "--quick",
-                       "--no-progress", "--jobs", "2", "--controller",
+                       "--no-progress", "--jobs", "2", "--law",
                        f"{law_file}:ct_pd,pd-gravity",
-                       "--controller", "lyapunov", "--pdf"])
+                       "--law", "lyapunov", "--pdf"])
     return {"out": out, "status": status, "stdout": stdout.getvalue(),
             "stderr": err.getvalue(), "law_file": law_file}
 
@@ -1032,7 +1032,7 @@ def test_matrix_and_stems_for_any_law():
 def test_bad_controller_exits_2_before_any_work(spec, phrase, tmp_path, capsys):
     out = tmp_path / "o"
     err = _one_line_exit_2(["reproduce", "--out", str(out), "--quick",
-                            "--controller", spec], capsys)
+                            "--law", spec], capsys)
     assert phrase in err
     assert not out.exists()
 
