@@ -331,3 +331,70 @@ def test_simulate_spatial_arm_starts_inside_its_limits(tmp_path, capsys):
     from manipctl.model.limits import rest_state
     np.testing.assert_allclose(q0, np.asarray(rest_state(arm))[:arm.n],
                                atol=1e-9)
+
+
+def _three_joint_urdf(path):
+    """A 3-joint chain (z axes, links 0.4 m apart along x): a second 3-joint
+    arm besides planar:3, written here so the test needs no extra."""
+    links = "".join(
+        f'<link name="{n}"><inertial><origin xyz="0.2 0 0"/><mass '
+        f'value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" '
+        'izz="0.02"/></inertial></link>' for n in ("base", "a", "b", "c"))
+    joints = "".join(
+        f'<joint name="j{i}" type="revolute"><parent link="{p}"/><child '
+        f'link="{c}"/><origin xyz="{0 if i == 1 else 0.4} 0 0"/>'
+        '<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="100" '
+        'velocity="10"/></joint>'
+        for i, (p, c) in enumerate((("base", "a"), ("a", "b"), ("b", "c")), 1))
+    path.write_text(f'<robot name="three">{links}{joints}</robot>',
+                    encoding="utf-8")
+    return str(path)
+
+
+def test_grid_arm_list_checks_one_joint_count(tmp_path):
+    urdf = _three_joint_urdf(tmp_path / "three.urdf")
+    cfg = parse_config({"law": "inverse-dynamics",
+                        "grid": {"arm": ["planar:3", "three.urdf"],
+                                 "kp": [21.0]}}, base=str(tmp_path))
+    assert cfg.links == 3 and cfg.grid["arm"] == ("planar:3", urdf)
+    with pytest.raises(ValueError, match="grid.arm: the arms of one grid "
+                       "have one joint count"):
+        parse_config({"law": "inverse-dynamics",
+                      "grid": {"arm": ["planar:2", "planar:3"]}})
+    with pytest.raises(ValueError, match="fixed.arm: is also a grid key"):
+        parse_config({"law": "inverse-dynamics",
+                      "fixed": {"arm": "planar:3"},
+                      "grid": {"arm": ["planar:3"]}})
+    with pytest.raises(ValueError, match="grid.arm: unknown key"):
+        parse_config({"law": "inverse-dynamics",
+                      "grid": {"arm": ["planar:3"]}}, command="tune")
+
+
+def test_sweep_over_arms_matches_simulate(tmp_path):
+    """A grid over two 3-joint arms: every member equals its own simulate
+    run on that arm (same engine: the same computation), and the Dataset's
+    arm coordinate names them."""
+    pytest.importorskip("distributed")   # the sweep's own extra
+    import manipctl as mc
+    from distributed import Client, LocalCluster
+    from manipctl.grid.run import run_grid
+    urdf = _three_joint_urdf(tmp_path / "three.urdf")
+    cfg = parse_config({"law": "inverse-dynamics", "engine": "block",
+                        "fixed": {"t_final": 0.5},
+                        "grid": {"arm": ["planar:3", urdf],
+                                 "kp": [21.0, 30.0]}})
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as lc, Client(lc) as client:
+        ds = run_grid(cfg, client=client, chunk_size=2)
+    assert list(ds["arm"].values) == ["planar:3", urdf]
+    assert set(ds["status"].values.ravel()) == {"ok"}
+    for i, spec in enumerate(("planar:3", urdf)):
+        for j, kp in enumerate((21.0, 30.0)):
+            res = mc.simulate("inverse-dynamics", {"kp": kp},
+                              arm=mc.arm(spec), t_final=0.5)
+            np.testing.assert_allclose(
+                ds["max_abs_error_last"].values[i, j],
+                res.summary()["max_abs_error_last"], rtol=1e-9, atol=1e-12)
+    # the two arms are different plants: their results differ
+    assert not np.allclose(ds["peak_abs_u"].values[0],
+                           ds["peak_abs_u"].values[1])

@@ -128,6 +128,8 @@ SCHEMA = {
     ("grid", "payload"): (_SWEEPS, "a list of payloads"),
     ("grid", "initial_state"): (_SWEEPS, "a list of initial states"),
     ("grid", "t_final"): (_SWEEPS, "a list of horizons"),
+    ("grid", "arm"): (("sweep",), "a list of arm names, one joint count "
+                      "(a coordinate of the results)"),
     ("grid", "<gain>"): (("sweep",), "a list of values of any gain of the "
                          "law"),
     ("output", "last"): (("sweep",), "window (s) of max |error| over the "
@@ -429,9 +431,12 @@ class GridConfig:
         fx = self.fixed
         gains = dict(fx.get("gains", {}))
         kw = {}
+        grid_arm = None
         for key, value in values.items():
             if key in SCENARIO_KEYS:
                 kw[key] = value
+            elif key == "arm":
+                grid_arm = value
             else:
                 gains[key] = value
         for key in SCENARIO_KEYS:
@@ -442,7 +447,8 @@ class GridConfig:
             if key in fx:
                 kw[key] = fx[key]
         arm, model, reference = _objects(self)
-        kw["arm"] = arm
+        kw["arm"] = arm if grid_arm is None else \
+            _named_arm(_Where(self.source), "grid.arm", grid_arm)
         kw["model"] = model
         kw["reference"] = reference
         tf = kw.get("t_final", 10.0)
@@ -534,12 +540,19 @@ def _arm_spec(where, key, spec, base):
 
 
 def _named_arm(where, key, spec):
-    """The arm :func:`manipctl.arm` makes of `spec`, or one line naming `key`."""
+    """The arm :func:`manipctl.arm` makes of `spec`, or one line naming `key`
+    (built once a process: arms are immutable, and one object a name lets
+    the fast engine batch the members of one arm together)."""
     from ..model.robots import arm
-    try:
-        return arm(spec)
-    except (TypeError, ValueError, OSError) as exc:
-        where.fail(key, " ".join(str(exc).split()))
+    if spec not in _ARMS:
+        try:
+            _ARMS[spec] = arm(spec)
+        except (TypeError, ValueError, OSError) as exc:
+            where.fail(key, " ".join(str(exc).split()))
+    return _ARMS[spec]
+
+
+_ARMS = {}
 
 
 def _reference(where, params, n):
@@ -729,8 +742,29 @@ def parse_config(data, *, law=None, source="grid", base=None,
     if "grid" not in data and command in _SWEEPS:
         where.fail("grid", "missing: a sweep needs a [grid] table with at "
                    "least one key")
-    grid_in = _table(where, "grid", data.get("grid", {}),
-                     gain_names + SCENARIO_KEYS)
+    grid_keys = gain_names + tuple(k for k in schema_keys("grid", command)
+                                   if k != "<gain>")
+    grid_in = _table(where, "grid", data.get("grid", {}), grid_keys)
+    if "arm" in grid_in:
+        # the arms decide the joint count before any vector is checked
+        specs, counts = [], {}
+        for v in _list(where, "grid.arm", grid_in["arm"]):
+            if not isinstance(v, str):
+                where.fail("grid.arm", f"a list of arm names (puma560, "
+                           f"planar:3, FILE.urdf, ...), got {quote(v)}",
+                           TypeError)
+            spec = _arm_spec(where, "grid.arm", v, base)
+            specs.append(spec)
+            counts[spec] = _named_arm(where, "grid.arm", spec).n
+        if len(set(counts.values())) > 1:
+            where.fail("grid.arm", "the arms of one grid have one joint count "
+                       "(every vector has one number a joint), got "
+                       + ", ".join(f"{k[-30:]} {n}" for k, n in counts.items()))
+        n_arm = next(iter(counts.values()))
+        if "links" in fixed_in and n_arm != links:
+            where.fail("fixed.links", f"is {links} but the grid's arms have "
+                       f"{n_arm} joints: give one of them")
+        links = n_arm
     if not grid_in and command in _SWEEPS:
         where.fail("grid", "the grid is empty: give at least one key (a gain "
                    f"of {law_obj.name}: {', '.join(gain_names) or 'none'}; or "
@@ -738,7 +772,9 @@ def parse_config(data, *, law=None, source="grid", base=None,
     grid = {}
     for key, values in grid_in.items():
         values = _list(where, f"grid.{key}", values)
-        if key in SCENARIO_KEYS:
+        if key == "arm":
+            vals = tuple(specs)
+        elif key in SCENARIO_KEYS:
             vals = tuple(_scenario_value(where, f"grid.{key}", v, links)
                          for v in values)
         else:
@@ -751,7 +787,7 @@ def parse_config(data, *, law=None, source="grid", base=None,
     fixed = {}
     for key, value in fixed_in.items():
         name = f"fixed.{key}"
-        if key in grid and key in SCENARIO_KEYS:
+        if key in grid and key in SCENARIO_KEYS + ("arm",):
             where.fail(name, "is also a grid key: give it in one place")
         if key == "links":
             continue

@@ -143,6 +143,8 @@ def build_dataset(config, plan, parts, command=None):
                                for i in range(n)]
             coords["initial_state_value"] = ((key, "state"),
                                              np.array(values, dtype=float))
+        elif key == "arm":   # names (a URDF by its path)
+            coords[key] = np.array(values, dtype=str)
         else:
             coords[key] = np.array(values, dtype=float)
     states = law.column_names(n)

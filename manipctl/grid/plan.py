@@ -177,8 +177,8 @@ def make_plan(config, *, done=(), chunk_size=None, n_workers=1,
     """
     from ..sim.scenario import make_scenario
     cfg = config
-    gain_keys = [k for k in cfg.grid if k not in
-                 ("disturbance", "payload", "initial_state", "t_final")]
+    from .config import SCENARIO_KEYS
+    gain_keys = [k for k in cfg.grid if k not in SCENARIO_KEYS + ("arm",)]
     base_values = {k: v[0] for k, v in cfg.grid.items()}
     messages = {}
 
@@ -224,6 +224,12 @@ def make_plan(config, *, done=(), chunk_size=None, n_workers=1,
             scenario(dict(base_values, **{key: v}), f"grid.{key} = "
                      f"{list(v) if isinstance(v, tuple) else v}")
     engine, reason = _choose_engine(cfg, base)
+    for v in cfg.grid.get("arm", ())[1:]:
+        # each arm of the grid can decide the engine (a spatial arm the
+        # fast engine cannot run sends the grid to the block engine)
+        if engine == "fast":
+            engine, reason = _choose_engine(
+                cfg, scenario(dict(base_values, arm=v), f"grid.arm = {v}"))
 
     if chunk_size is not None:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) \

@@ -135,7 +135,7 @@ def _run_fast(config, values, out, traj_times, threads):
     groups = {}
     for row, vals in enumerate(values):
         kw = config.scenario_kwargs(vals)
-        key = (kw["t_final"], kw.get("initial_state"))
+        key = (kw["t_final"], kw.get("initial_state"), vals.get("arm"))
         groups.setdefault(key, []).append((row, kw))
     with _numba_threads(threads):
         for rows in groups.values():
