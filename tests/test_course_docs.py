@@ -361,9 +361,9 @@ def test_syllabus_core_and_optional_parts_and_their_totals():
 
 def test_readme_controller_list_and_gains_are_the_registry():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    m = re.search(r"`--controller NAME`, one of the registered laws (.*?), or `FILE\.py:NAME`",
+    m = re.search(r"`--law NAME`, one of the registered laws (.*?), or `FILE\.py:NAME`",
                   text, re.S)
-    assert m, "the README lists the laws --controller takes"
+    assert m, "the README lists the laws --law takes"
     listed = re.findall(r"`([a-z-]+)`", m.group(1))
     assert listed == [law.name for law in builtin_laws()]
     g = re.search(r"`--gains k=v\[,k=v\.\.\.\]`\s*\((.*?)\), `--engine", text, re.S)
