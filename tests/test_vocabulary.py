@@ -398,3 +398,22 @@ def test_sweep_over_arms_matches_simulate(tmp_path):
     # the two arms are different plants: their results differ
     assert not np.allclose(ds["peak_abs_u"].values[0],
                            ds["peak_abs_u"].values[1])
+
+
+def test_reproduce_reads_the_schema(tmp_path, capsys):
+    """reproduce --config in the schema: its [fixed] arm reaches --arm (a
+    spatial arm is refused before any work, one line), its [run] flags are
+    checked as flags."""
+    cfg = _write(tmp_path / "r.toml", 'law = ["pid-gravity"]\n[fixed]\n'
+                 'arm = "puma560"\n[output]\nout = "o"\n')
+    assert main(["reproduce", "--config", cfg]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "planar arms only" in err[0], err
+    assert not (tmp_path / "o").exists()
+    cfg = _write(tmp_path / "q.toml", '[run]\nquick = "yes"\n')
+    assert main(["reproduce", "--config", cfg]) == 2
+    assert "is a flag of reproduce" in capsys.readouterr().err
+    cfg = _write(tmp_path / "g.toml", '[fixed]\nt_final = 3\n')
+    assert main(["reproduce", "--config", cfg]) == 2
+    assert "fixed.t_final: unknown key; allowed: links, arm" in \
+        capsys.readouterr().err
