@@ -116,11 +116,17 @@ def test_config_cli_writes_gains_simulate_reads(tmp_path, capsys):
     assert "payload=1" in text and "mean over scenarios" in text
     back = load_tune(saved)
     assert back.provenance["law"]["name"] == "inverse-dynamics"
-    # the written file: simulate --config reads its [gains]
+    # the written file (the schema: law, [fixed.gains]): simulate --config
+    # reads it, without a deprecation warning, and runs the tuned gains
+    capsys.readouterr()
     assert main(["simulate", "--config", str(out), "--t-final", "0.5"]) == 0
+    run = capsys.readouterr()
+    assert "deprecated" not in run.err
+    assert f"kp={back.gains['kp']:g}" in run.out
     from manipctl import _toml
     data = _toml.loads(out.read_text())
-    assert data["gains"] == pytest.approx(back.gains)
+    assert data["law"] == "inverse-dynamics"
+    assert data["fixed"]["gains"] == pytest.approx(back.gains)
     # the API on the same file: the same seed, the same gains
     assert tune_config(str(cfg)).gains == back.gains
     assert json.loads(saved.read_text())["tune"]["aggregate"] == "mean"
