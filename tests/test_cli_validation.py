@@ -42,7 +42,7 @@ NUMERIC = {
                   lambda x: _scenario(t_final=x)),
     "--payload": (lambda v: ["--payload", v], lambda x: _scenario(payload=x)),
     "--sample-time": (
-        lambda v: ["--controller", "discontinuous", "--sample-time", v],
+        lambda v: ["--law", "discontinuous", "--sample-time", v],
         lambda x: _scenario(controller="discontinuous", sample_time=x)),
     "--rtol": (lambda v: ["--rtol", v], lambda x: _scenario(rtol=x)),
     "--atol": (lambda v: ["--atol", v], lambda x: _scenario(atol=x)),
@@ -82,7 +82,7 @@ for _kind, _p, _vector in (("setpoint", "target", True),
             reference=build_reference(kind, {p: [x, x] if vec else x}, 2))())
 
 #: simulate's options that take no number (each checked elsewhere).
-NOT_NUMERIC = {"--controller", "--engine", "--links", "--config", "--csv",
+NOT_NUMERIC = {"--law", "--controller", "--engine", "--links", "--config", "--csv",
                "--plot", "--save", "--help", "--delay", "--anti-windup"}
 
 
@@ -217,8 +217,8 @@ def test_region_t_final_without_simulation_has_no_effect(capsys, tmp_path,
 # law as a digital controller (zero-order hold at that period).
 
 @pytest.mark.parametrize("argv", [
-    ["--controller", "inverse-dynamics", "--sample-time", "0.025"],
-    ["--controller", "discontinuous", "--gains", "eps=0.1",
+    ["--law", "inverse-dynamics", "--sample-time", "0.025"],
+    ["--law", "discontinuous", "--gains", "eps=0.1",
      "--sample-time", "0.01"],
 ])
 def test_cli_runs_any_law_at_the_sample_time_given(argv, capsys, tmp_path):

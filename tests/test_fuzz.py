@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 import manipctl as mc
 from manipctl.cli import main
 
-OPTIONS = ["--controller", "--gains", "--disturbance", "--t-final",
+OPTIONS = ["--law", "--gains", "--disturbance", "--t-final",
            "--initial-state", "--payload", "--sample-time"]
 words = st.one_of(
     st.text(min_size=0, max_size=12),

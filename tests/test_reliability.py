@@ -379,7 +379,7 @@ def test_reproduce_refuses_a_subfolder_linking_outside(sub, tmp_path, capsys):
 @given(bad=st.sampled_from([
     ["--payload", "1e300"], ["--payload", "-1"], ["--jobs", "2147483647"],
     ["--jobs", "0"], ["--disturbance", "1e300", "0"], ["--links", "0"],
-    ["--controller", "no-such-law"], ["--engine", "warp"],
+    ["--law", "no-such-law"], ["--engine", "warp"],
     ["--disturbance", "1", "2", "3"]]))
 def test_reproduce_refusal_leaves_no_folder(bad, tmp_path_factory, capsys):
     base = tmp_path_factory.mktemp("refused")
