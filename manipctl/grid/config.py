@@ -1,4 +1,9 @@
-"""The grid file of ``manipctl sweep``: TOML, validated in one pass.
+"""The one TOML schema of every command, and the grid file of ``manipctl sweep``.
+
+Every TOML file the package reads (``simulate``, ``reproduce``, ``sweep``
+and ``tune --config``) has this schema; :data:`SCHEMA` lists each key with
+the commands that read it.  ``simulate`` reads a grid file without a
+``[grid]`` (:func:`read_settings`): the one member it runs.
 
 A grid file names the law, its fixed settings and a grid whose every key is
 a list; the members of the sweep are the Cartesian product of the grid's
@@ -11,7 +16,8 @@ lists, in the order the keys are written::
     gains = {kd = 20.0}           # gains not in the grid (the rest: defaults)
     t_final = 5.0
     links = 2                     # planar arm of N links (default 2, Table I)
-    arm = {m2 = 1.5}              # true arm: m, l, lc, I (every link or a list), g
+    arm = {m2 = 1.5}              # true arm: m, l, lc, I (every link or a list), g;
+                                  # or a name: "puma560", "panda", "planar:3", "FILE.urdf"
     reference = {kind = "setpoint", target = [0.5, 0.2]}
     rtol = 1e-8
 
@@ -21,6 +27,7 @@ lists, in the order the keys are written::
     payload = [0.0, 0.5]          # kg, added to the arm's own (as simulate)
     initial_state = [[0, 0, 0, 0]]
     t_final = [5.0]
+    # arm = ["planar:3", "my3.urdf"]  # named arms of one joint count
 
     [output]                      # optional
     last = 2.0                    # window (s) of max |error| over the last seconds
@@ -175,10 +182,6 @@ def schema_keys(table, command):
     return keys
 
 
-_TOP = schema_keys("", "sweep")
-_FIXED = schema_keys("fixed", "sweep")
-_OUTPUT = schema_keys("output", "sweep")
-_RUN = schema_keys("run", "sweep")
 _ARM_KEYS = ("m", "l", "lc", "I", "g")
 from ..model.spec import REFERENCE_KINDS as _REFERENCE_KEYS  # one table for every face
 # default output rate of the engines (simulate's t_eval: 100 per second)
