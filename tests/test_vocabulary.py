@@ -276,6 +276,9 @@ def test_grid_fixed_arm_name_sets_the_joints():
     assert cfg.links == 3
     kw = cfg.scenario_kwargs(cfg.member_values((0,)))
     assert kw["arm"].n == 3
+    # the controller's model of a named arm is that arm (model=None), not
+    # the planar arm of as many links (which the grid built before)
+    assert kw["model"] is None
     with pytest.raises(ValueError, match="has 3 joints"):
         parse_config({"law": "inverse-dynamics",
                       "fixed": {"arm": "planar:3", "links": 2},

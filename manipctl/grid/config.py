@@ -452,7 +452,10 @@ class GridConfig:
         arm, model, reference = _objects(self)
         kw["arm"] = arm if grid_arm is None else \
             _named_arm(_Where(self.source), "grid.arm", grid_arm)
-        kw["model"] = model
+        named = grid_arm is not None or isinstance(fx.get("arm"), str)
+        # a named arm's controller model is that arm (simulate's default,
+        # model=None), never the planar arm of as many links
+        kw["model"] = None if named and "model" not in fx else model
         kw["reference"] = reference
         tf = kw.get("t_final", 10.0)
         kw["t_final"] = tf
