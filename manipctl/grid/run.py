@@ -150,9 +150,9 @@ def _run_fast(config, values, out, traj_times, threads):
     for row, vals in enumerate(values):
         kw = config.scenario_kwargs(vals)
         # a batch sweep shares everything but gains, disturbance and payload:
-        # members whose effects differ (a grid over torque_limit, ...) are
-        # in different groups
-        key = (kw["t_final"], kw.get("initial_state"),
+        # members whose effects or arms differ (a grid over torque_limit,
+        # arm, ...) are in different groups
+        key = (kw["t_final"], kw.get("initial_state"), vals.get("arm"),
                tuple(repr(kw.get(k)) for k in _EFFECT_KWARGS))
         groups.setdefault(key, []).append((row, kw))
     with numba_threads(threads):
