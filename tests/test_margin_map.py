@@ -183,7 +183,7 @@ def test_a_law_that_cannot_hold_the_arm_is_refused_naming_the_point():
 def test_cli_map_json_is_the_api_map(capsys, tmp_path):
     from manipctl.cli import main
     fig = tmp_path / "map.png"
-    assert main(["margins", "--controller", "lyapunov", "--map", "--times", "0,2",
+    assert main(["margins", "--law", "lyapunov", "--map", "--times", "0,2",
                  "--payloads", "0,1", "--json", "--figure", str(fig)]) == 0
     out = json.loads(capsys.readouterr().out)
     ref = margin_map("lyapunov", times=[0.0, 2.0], payloads=[0.0, 1.0]).to_dict()
@@ -194,7 +194,7 @@ def test_cli_map_json_is_the_api_map(capsys, tmp_path):
 @pytest.mark.parametrize("argv, says", [
     (["margins", "--times", "0,1"], "--times is an option of --map"),
     (["margins", "--map", "--times", "0,x"], "--times must be a number"),
-    (["margins", "--map", "--controller", "pd-gravity", "--payloads", "1"],
+    (["margins", "--map", "--law", "pd-gravity", "--payloads", "1"],
      "cannot hold the arm"),
 ])
 def test_cli_map_refusals_are_one_line(argv, says, capsys):
