@@ -41,6 +41,11 @@ compiles them unchanged (the arm does that itself when numba is installed;
   links' poses in the base frame.
 
 All are O(n) per pass (``D`` and ``C`` O(n^2)); nothing is symbolic.
+Each of :func:`rnea_k`, :func:`crba_k`, :func:`coriolis_k` and
+:func:`acceleration_k` allocates its scratch arrays (:func:`workspace`) and
+calls its ``_w`` form (:func:`rnea_w` ...), the algorithm itself: the
+block engine's arm calls the former, the fast engine's compiled arm
+(:mod:`manipctl.sim.fast._arm`) the latter with scratch kept per arm.
 """
 
 from __future__ import annotations
@@ -52,6 +57,7 @@ import numpy as np
 
 __all__ = ["SerialArm", "LAYOUT", "REVOLUTE", "PRISMATIC", "rnea_k",
            "crba_k", "coriolis_k", "acceleration_k", "potential_k",
+           "workspace", "rnea_w", "crba_w", "coriolis_w", "acceleration_w",
            "link_poses_k", "joint_frames_k", "combine_inertia", "JITABLE",
            "register_jitable"]
 
@@ -130,8 +136,35 @@ def _cross(x0, x1, x2, y0, y1, y2):
     return x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0
 
 
+def workspace(n):
+    """Scratch arrays for the ``*_w`` kernels of an arm of `n` joints.
+
+    The kernels that end in ``_k`` allocate this tuple on every call; the
+    fast engine keeps one per arm object and calls the ``_w`` forms, so its
+    inner loop allocates nothing for the arm's own scratch.  Its entries
+    ``(R, p, F, N, M, H, J, T, h, D, e, z, col)`` are documented where they
+    are used; ``e`` and ``z`` are zero between calls (a kernel that sets an
+    entry of ``e`` resets it; none writes ``z``).
+
+    Parameters
+    ----------
+    n : int
+        Number of joints.
+
+    Returns
+    -------
+    tuple of ndarray
+    """
+    return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3)),
+            np.empty((n, 3)), np.empty(n), np.empty((n, 3)),
+            np.empty((n, 3, 3)), np.empty((3, 3)), np.empty(3),
+            np.empty((n, n)), np.zeros(n), np.zeros(n), np.empty(n))
+
+
 def rnea_k(c, q, u, w, acc, s, out):
     """``out <- D(q) acc + C(q, u) w + s G(q)`` (bilinear Newton--Euler).
+
+    Allocates its scratch; :func:`rnea_w` is the algorithm.
 
     With ``u = w = dq`` this is the ordinary recursive Newton--Euler
     algorithm (inverse dynamics for ``s = 1``); with different ``u`` and
@@ -149,12 +182,18 @@ def rnea_k(c, q, u, w, acc, s, out):
     out : ndarray, shape (n,)
         Output torques (forces for prismatic joints).
     """
+    rnea_w(c, q, u, w, acc, s, out, workspace(int(c[0])))
+
+
+def rnea_w(c, q, u, w, acc, s, out, ws):
+    """:func:`rnea_k` with the scratch arrays `ws` (:func:`workspace`).
+
+    Uses ``ws[0:4]``: the joint frames ``R``, ``p`` and each link's force
+    ``F`` and moment ``N``.
+    """
     n = int(c[0])
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
+    R, p, F, N = ws[0], ws[1], ws[2], ws[3]
     joint_frames_k(c, q, R, p)
-    F = np.empty((n, 3))
-    N = np.empty((n, 3))
     # parent quantities (base: at rest, accelerating upwards against gravity)
     wu0 = wu1 = wu2 = 0.0
     ww0 = ww1 = ww2 = 0.0
@@ -282,13 +321,20 @@ def crba_k(c, q, out):
     out : ndarray, shape (n, n)
         Output mass matrix.
     """
+    crba_w(c, q, out, workspace(int(c[0])))
+
+
+def crba_w(c, q, out, ws):
+    """:func:`crba_k` with the scratch arrays `ws` (:func:`workspace`).
+
+    Uses ``ws[0:2]`` (the joint frames) and ``ws[4:9]``: each composite's
+    mass ``M``, first moment ``H`` and inertia ``J``, and scratch ``T``,
+    ``h``.
+    """
     n = int(c[0])
-    R = np.empty((n, 3, 3))
-    p = np.empty((n, 3))
+    R, p = ws[0], ws[1]
     joint_frames_k(c, q, R, p)
-    M = np.empty(n)
-    H = np.empty((n, 3))
-    J = np.empty((n, 3, 3))
+    M, H, J, T, h = ws[4], ws[5], ws[6], ws[7], ws[8]
     for i in range(n):
         b = _HEAD + _STRIDE * i
         m = c[b + _M]
@@ -303,9 +349,7 @@ def crba_k(c, q, out):
                 J[i, r, s] = (c[b + _I + 3 * r + s]
                               + m * ((kk if r == s else 0.0) - kr * ks))
     # fold each composite into its parent (parallel-axis theorem)
-    T = np.empty((3, 3))
     for i in range(n - 1, 0, -1):
-        h = np.empty(3)
         for r in range(3):
             h[r] = R[i, r, 0] * H[i, 0] + R[i, r, 1] * H[i, 1] + R[i, r, 2] * H[i, 2]
         for r in range(3):
@@ -376,13 +420,20 @@ def coriolis_k(c, q, dq, out):
     out : ndarray, shape (n, n)
         Output matrix.
     """
+    coriolis_w(c, q, dq, out, workspace(int(c[0])))
+
+
+def coriolis_w(c, q, dq, out, ws):
+    """:func:`coriolis_k` with the scratch arrays `ws` (:func:`workspace`).
+
+    Uses those of :func:`rnea_w` and ``ws[10:13]``: the unit vector ``e``,
+    the zero vector ``z`` and a column.
+    """
     n = int(c[0])
-    e = np.zeros(n)
-    zero = np.zeros(n)
-    col = np.empty(n)
+    e, zero, col = ws[10], ws[11], ws[12]
     for j in range(n):
         e[j] = 1.0
-        rnea_k(c, q, dq, e, zero, 0.0, col)
+        rnea_w(c, q, dq, e, zero, 0.0, col, ws)
         for i in range(n):
             out[i, j] = col[i]
         e[j] = 0.0
@@ -437,11 +488,19 @@ def acceleration_k(c, q, dq, f, out):
     bool
         False if ``D(q)`` was not numerically positive definite.
     """
+    return acceleration_w(c, q, dq, f, out, workspace(int(c[0])))
+
+
+def acceleration_w(c, q, dq, f, out, ws):
+    """:func:`acceleration_k` with the scratch arrays `ws` (:func:`workspace`).
+
+    Uses those of :func:`crba_w` and :func:`rnea_w`, ``ws[9]`` for ``D``
+    (factorised in place) and the zero vector ``ws[11]``.
+    """
     n = int(c[0])
-    D = np.empty((n, n))
-    crba_k(c, q, D)
-    zero = np.zeros(n)
-    rnea_k(c, q, dq, dq, zero, 1.0, out)
+    D, zero = ws[9], ws[11]
+    crba_w(c, q, D, ws)
+    rnea_w(c, q, dq, dq, zero, 1.0, out, ws)
     for i in range(n):
         out[i] = f[i] - out[i]
     if not _cholesky_solve(D, out):
@@ -517,8 +576,9 @@ def potential_k(c, q):
 
 
 #: Every kernel, helpers included (what compiled code may call).
-JITABLE = (joint_frames_k, _cross, rnea_k, crba_k, coriolis_k,
-           _cholesky_solve, acceleration_k, link_poses_k, potential_k)
+JITABLE = (joint_frames_k, _cross, workspace, rnea_w, rnea_k, crba_w,
+           crba_k, coriolis_w, coriolis_k, _cholesky_solve, acceleration_w,
+           acceleration_k, link_poses_k, potential_k)
 
 #: The kernels :class:`SerialArm` calls (compiled as entry points).
 ENTRY_POINTS = ("rnea_k", "crba_k", "coriolis_k", "acceleration_k",

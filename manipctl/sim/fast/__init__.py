@@ -148,7 +148,7 @@ def unsupported(scenario):
         if arm_kind(arm) is None:
             return (f"the fast engine has no compiled form of the {name} "
                     f"model {type(arm).__name__} (supported: ArmParams, "
-                    "PlanarArm)")
+                    "PlanarArm, SerialArm)")
     return None
 
 

@@ -19,6 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ...model import serial as _sr
 from ...model import two_link as _tl
 from ...model.two_link import (accel_terms, coriolis_apply_terms,
                                gravity_terms, mass_terms)
@@ -369,8 +370,131 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+# -- the spatial serial arm: methods on the Newton--Euler / CRBA kernels ------
+#
+# One numba type for every serial chain (any n, any mix of revolute and
+# prismatic joints): the kernels of manipctl.model.serial loop over the
+# joints that the constants themselves describe (n, each joint's type, axis,
+# placement and inertia), so the compiled code does not depend on the arm.
+# The constants travel in the packed row P (the Layout's model and plant
+# slots), copied into the object when a run starts: a warm cache can never
+# hold a stale arm.  The object also keeps the kernels' scratch arrays
+# (serial.workspace), so the inner loop allocates only what a method
+# returns.  The type is a module attribute, found again by numba's on-disk
+# cache in a new process.
+
+#: The arm kind of every :class:`~manipctl.model.serial.SerialArm`.
+SERIAL = "serial"
+
+
+def _serial_methods():
+    """The method bodies of the compiled serial arm (``self.k``, ``.n``, ``.ws``)."""
+    rnea_w, crba_w = _sr.rnea_w, _sr.crba_w
+    coriolis_w, acceleration_w = _sr.coriolis_w, _sr.acceleration_w
+
+    def _s_mass(self, q):
+        out = np.empty((self.n, self.n))
+        crba_w(self.k, q, out, self.ws)
+        return out
+
+    def _s_coriolis(self, q, dq):
+        out = np.empty((self.n, self.n))
+        coriolis_w(self.k, q, dq, out, self.ws)
+        return out
+
+    def _s_gravity(self, q):
+        ws = self.ws
+        z = ws[11]   # the workspace's zero vector: no velocity, no acceleration
+        out = np.empty(self.n)
+        rnea_w(self.k, q, z, z, z, 1.0, out, ws)
+        return out
+
+    def _s_computed_torque(self, q, dq, w, v):
+        # D v + C(q, dq) w + G in one Newton--Euler pass, as SerialArm does
+        out = np.empty(self.n)
+        rnea_w(self.k, q, dq, w, v, 1.0, out, self.ws)
+        return out
+
+    def _s_acceleration(self, q, dq, f):
+        out = np.empty(self.n)
+        acceleration_w(self.k, q, dq, f, out, self.ws)
+        return out
+
+    def _s_acceleration_into(self, q, dq, f, out):
+        # the integrator's own call: nothing allocated
+        acceleration_w(self.k, q, dq, f, out, self.ws)
+
+    return {"mass": _s_mass, "coriolis": _s_coriolis, "gravity": _s_gravity,
+            "computed_torque": _s_computed_torque,
+            "acceleration": _s_acceleration,
+            "acceleration_into": _s_acceleration_into}
+
+
+_SERIAL_METHODS = _serial_methods()
+
+
+def _serial_class():
+    """The compiled serial arm class ``SerialChain(k, n, ws)``."""
+    if not HAVE_NUMBA:
+        def __init__(self, k, n, ws):
+            self.k = k
+            self.n = n
+            self.ws = ws
+        ns = {"__init__": __init__, "__module__": __name__,
+              "__qualname__": "SerialChain"}
+        ns.update(_SERIAL_METHODS)
+        return type("SerialChain", (), ns)
+    if _sr.register_jitable():
+        # the kernels numba may call, registered once by their own module
+        _JITABLE.update(_sr.JITABLE)
+
+    def __new__(cls, k, n, ws):
+        return structref.StructRefProxy.__new__(cls, k, n, ws)
+
+    cls = type("SerialChain", (structref.StructRefProxy,),
+               {"__new__": __new__, "__module__": __name__})
+    structref.define_proxy(cls, SerialChainType, ["k", "n", "ws"])
+    for mname, fn in _SERIAL_METHODS.items():
+        overload_method(SerialChainType, mname)(_typer(fn))
+    return cls
+
+
+if HAVE_NUMBA:
+    @structref.register
+    class SerialChainType(types.StructRef):
+        """numba type of :data:`SerialChain` (fields ``k``, ``n``, ``ws``)."""
+
+        def preprocess_fields(self, fields):
+            return tuple((f, types.unliteral(t)) for f, t in fields)
+
+
+#: The serial arm as compiled code sees it: the arm's constants ``k``
+#: (:meth:`SerialArm.constants`), its joints ``n`` and the kernels' scratch
+#: ``ws`` (:func:`manipctl.model.serial.workspace`); its methods call the
+#: ``_w`` kernels of :mod:`manipctl.model.serial` (a numba structref; a
+#: plain class without numba).
+SerialChain = _serial_class()
+
+
+def _make_serial(P, o, m, n):
+    # a copy of the arm's constants (the row P may be a sweep's shared
+    # matrix) and a fresh workspace: one per run, so prange runs share none
+    return SerialChain(P[o:o + m].copy(), n, _workspace(n))
+
+
+_workspace = _sr.workspace
+
+if HAVE_NUMBA:
+    register_jitable(_make_serial)
+
+
+def _serial_kind(arm):
+    """``'serial'`` for a :class:`~manipctl.model.serial.SerialArm`, else None."""
+    return SERIAL if type(arm) is _sr.SerialArm else None
+
+
 def arm_kind(arm):
-    """The compiled form of `arm`: ``'two_link'``, ``'planar<n>'``, or None.
+    """The compiled form of `arm`: ``'two_link'``, ``'planar<n>'``, ``'serial'`` or None.
 
     Parameters
     ----------
@@ -386,7 +510,7 @@ def arm_kind(arm):
     from ...model.planar import PlanarArm
     if type(arm) is PlanarArm:
         return f"planar{arm.n}"
-    return None
+    return _serial_kind(arm)
 
 
 def arm_type_name(arm):
@@ -410,7 +534,7 @@ def kind_class(kind):
     Parameters
     ----------
     kind : str
-        ``'two_link'`` or ``'planar<n>'``.
+        ``'two_link'``, ``'planar<n>'`` or ``'serial'``.
 
     Returns
     -------
@@ -418,6 +542,8 @@ def kind_class(kind):
     """
     if kind == "two_link":
         return TwoLinkArm
+    if kind == SERIAL:
+        return SerialChain
     return planar_class(int(kind[len("planar"):]))
 
 
@@ -430,7 +556,7 @@ def kind_maker(kind):
     Parameters
     ----------
     kind : str
-        ``'two_link'`` or ``'planar<n>'``.
+        ``'two_link'``, ``'planar<n>'`` or ``'serial'``.
 
     Returns
     -------
@@ -441,6 +567,8 @@ def kind_maker(kind):
     """
     if kind == "two_link":
         return _make_two_link
+    if kind == SERIAL:
+        return _make_serial
     make = _MAKERS.get(kind)
     if make is None:
         cls = kind_class(kind)
@@ -468,7 +596,7 @@ def scalar_model(kind):
         ``(n, methods, arm)``: the joints, fixed for the kind; the plain
         Python method bodies (``self`` first); the default arm as plain
         Python, for checking the rewrite.  None for a kind whose compiled
-        methods serve any number of joints (the planar arms).
+        methods serve any number of joints (the planar and serial arms).
     """
     if kind != "two_link":
         return None
@@ -494,6 +622,11 @@ def kind_sources(kind):
     """
     if kind == "two_link":
         return [_tl.__file__], "two_link"
+    if kind == SERIAL:
+        # the arm's numbers are in the packed row, not in the code: the
+        # kernels' source is all the compiled code depends on
+        from ...model import serial
+        return [serial.__file__], SERIAL
     from ...model import _derive
     n = int(kind[len("planar"):])
     K = _derive.kernels(n)
