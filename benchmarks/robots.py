@@ -1,14 +1,27 @@
-"""Benchmark: cost of one right-hand-side evaluation of a serial arm (issue 24).
+"""Benchmark: law (a) on spatial serial arms, fast engine against pinocchio (issue 24).
 
 Run from the repository root (needs the ``robots`` extra: pinocchio and
 example-robot-data; numba for the compiled columns)::
 
-    python benchmarks/robots.py              # the table, about a minute
-    python benchmarks/robots.py --json       # the rows as JSON
+    python benchmarks/robots.py              # both parts, a few minutes
+    python benchmarks/robots.py --json       # the same numbers as JSON
 
-For each arm -- planar 2 and 3 links (as standard-DH serial chains, so the
-serial kernels run), ``puma560`` (6), ``panda`` (7) and a random 7-joint DH
-chain -- it times, in microseconds (minimum over repeats):
+**The headline**: a 10 s run of law (a) (eq. 2-3, the default gains) on the
+Panda at rtol 1e-8 / atol 1e-10, ``mc.simulate(engine='fast')`` (warm: the
+compile, once per installation, is not timed), against a baseline that
+shares no code with the package: law (a) written out on ``pin.rnea`` (the
+computed torque) and ``pin.aba`` (the arm's acceleration) as the
+right-hand side of ``scipy.integrate.solve_ivp`` (RK45, same tolerances,
+same output grid).  Both solve the same problem (their final states are
+checked to agree to the tolerance's order); the ratio of wall times is the
+figure of merit (target: 0.1 or less).  The same pair is then timed on
+random revolute DH chains of n = 2 ... 7 joints, per right-hand-side
+evaluation (wall time over ``nfev``; both take the same steps).
+
+**The table** -- for the planar 2 and 3 links (as standard-DH serial
+chains, so the serial kernels run), ``puma560`` (6), ``panda`` (7) and a
+random 7-joint DH chain -- times one evaluation, in microseconds (minimum
+over repeats):
 
 free arm, ``q'' = D^-1 (u - C q' - G)``
   ``kernel``  manipctl's ``acceleration_k`` (CRBA + Newton--Euler +
@@ -216,6 +229,120 @@ def block_rhs(arm):
 
 
 # ---------------------------------------------------------------------------
+# The headline: whole runs, fast engine against pinocchio in solve_ivp
+# ---------------------------------------------------------------------------
+
+RUN = dict(t_final=10.0, rtol=1e-8, atol=1e-10)
+
+
+def _sinusoid(arm):
+    """Eq. 22 on every joint, shifted to the middle of finite joint ranges
+    (the Panda's joints 4 and 6 exclude zero): 0.5 sin(t + (i - 1) pi / 2)."""
+    lo, hi = arm.position_limits
+    mid = np.zeros(arm.n)
+    finite = np.isfinite(lo) & np.isfinite(hi)
+    mid[finite] = 0.5 * (lo[finite] + hi[finite])
+    return np.full(arm.n, 0.5), np.ones(arm.n), _phases(arm.n), mid
+
+
+def pin_law_a(pin, model, amp, omega, phase, offset):
+    """Law (a), eq. 2-3, on pin.rnea and pin.aba: ``f(t, x)`` for solve_ivp.
+
+    ``v = q_d'' + kd (q_d' - q') + kp (q_d - q) + ki z``, ``u = rnea(q, q',
+    v)``, ``q'' = aba(q, q', u)``, ``z' = q_d - q``: written here from the
+    paper, not taken from the package.
+    """
+    data = model.createData()
+    n = model.nv
+    kd, kp, ki = GAINS["kd"], GAINS["kp"], GAINS["ki"]
+
+    def rhs(t, x):
+        q, dq, z = x[:n], x[n:2 * n], x[2 * n:]
+        s, c = np.sin(omega * t + phase), np.cos(omega * t + phase)
+        qd, dqd, ddqd = offset + amp * s, amp * omega * c, -amp * omega ** 2 * s
+        v = ddqd + kd * (dqd - dq) + kp * (qd - q) + ki * z
+        u = pin.rnea(model, data, q, dq, v)
+        return np.concatenate([dq, pin.aba(model, data, q, dq, u), qd - q])
+    return rhs
+
+
+def _best_of(fn, repeat):
+    best, out = math.inf, None
+    for _ in range(repeat):
+        start = timeit.default_timer()
+        out = fn()
+        best = min(best, timeit.default_timer() - start)
+    return best, out
+
+
+def whole_run(arm, repeat=3):
+    """Law (a) for 10 s on `arm`: the fast engine and the pinocchio baseline.
+
+    Returns
+    -------
+    dict
+        Wall times (s, best of `repeat`), evaluations, cost per evaluation
+        (us), the ratio fast / baseline and the largest difference of the
+        two final states.
+    """
+    import pinocchio as pin
+    from scipy.integrate import solve_ivp
+    amp, omega, phase, offset = _sinusoid(arm)
+    ref = mc.Sinusoid(amplitude=amp, omega=omega, phase=phase, offset=offset)
+    n = arm.n
+    x0 = np.concatenate([offset + amp * np.sin(phase), amp * omega
+                         * np.cos(phase), np.zeros(n)])
+    t_eval = np.linspace(0.0, RUN["t_final"], 1001)
+
+    def fast_run():
+        return mc.simulate("inverse-dynamics", GAINS, arm=arm, model=arm,
+                           reference=ref, initial_state=x0[:2 * n],
+                           t_eval=t_eval, engine="fast", **RUN)
+    first = fast_run()          # compiles once, or loads the disk cache
+    assert first.engine == "fast", first.engine
+    t_fast, res = _best_of(fast_run, repeat)
+    rhs = pin_law_a(pin, pin_model(pin, arm), amp, omega, phase, offset)
+
+    def base_run():
+        return solve_ivp(rhs, (0.0, RUN["t_final"]), x0, method="RK45",
+                         t_eval=t_eval, rtol=RUN["rtol"], atol=RUN["atol"])
+    t_base, sol = _best_of(base_run, repeat)
+    assert sol.success, sol.message
+    x_fast = np.concatenate([res.q[:, -1], res.dq[:, -1],
+                             res.controller_states[:, -1]])
+    return {"arm": arm.name, "n": n, "fast_s": t_fast, "baseline_s": t_base,
+            "ratio": t_fast / t_base, "nfev_fast": int(res.nfev),
+            "nfev_baseline": int(sol.nfev),
+            "fast_us": 1e6 * t_fast / res.nfev,
+            "baseline_us": 1e6 * t_base / sol.nfev,
+            "final_state_diff": float(np.abs(x_fast - sol.y[:, -1]).max())}
+
+
+def headline(repeat=3, joints=range(2, 8)):
+    """The Panda run and the same pair on random DH chains of `joints`."""
+    runs = [whole_run(mc.arm("panda"), repeat)]
+    runs += [whole_run(random_dh(n, seed=24 + n), repeat) for n in joints]
+    return runs
+
+
+def format_headline(runs):
+    """The runs as text: the Panda's ratio, then a Markdown table against n."""
+    p = runs[0]
+    lines = [f"law (a), 10 s on the {p['arm']} at rtol 1e-8: fast engine "
+             f"{p['fast_s'] * 1e3:.1f} ms, pin.rnea + pin.aba in solve_ivp "
+             f"{p['baseline_s'] * 1e3:.0f} ms: ratio {p['ratio']:.3f} "
+             f"(target <= 0.1); {p['nfev_fast']} / {p['nfev_baseline']} "
+             f"evaluations, final states differ by "
+             f"{p['final_state_diff']:.1e}", "",
+             "| arm | n | fast engine, us/eval | pin in solve_ivp, us/eval "
+             "| ratio |", "|---|---|---|---|---|"]
+    for r in runs:
+        lines.append(f"| {r['arm']} | {r['n']} | {r['fast_us']:.2f} "
+                     f"| {r['baseline_us']:.1f} | {r['ratio']:.3f} |")
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------
 # The table
 # ---------------------------------------------------------------------------
 
@@ -306,12 +433,20 @@ def main(argv=None):
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.add_argument("--number", type=int, default=2000,
                    help="calls per timing repeat (default 2000)")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="whole runs per timing (best of; default 3)")
+    p.add_argument("--no-table", action="store_true",
+                   help="only the whole runs (fast engine vs pinocchio)")
     args = p.parse_args(argv)
-    rows = table(number=args.number, block_number=max(20, args.number // 10))
+    runs = headline(repeat=args.repeat)
+    rows = [] if args.no_table else table(
+        number=args.number, block_number=max(20, args.number // 10))
     if args.json:
-        print(json.dumps(rows, indent=1))
-    else:
-        print("cost per right-hand-side evaluation, microseconds "
+        print(json.dumps({"runs": runs, "rows": rows}, indent=1))
+        return 0
+    print(format_headline(runs))
+    if rows:
+        print("\ncost per right-hand-side evaluation, microseconds "
               "(minimum of 5 repeats)")
         print(format_table(rows))
     return 0

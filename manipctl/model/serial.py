@@ -191,9 +191,14 @@ def rnea_w(c, q, u, w, acc, s, out, ws):
     Uses ``ws[0:4]``: the joint frames ``R``, ``p`` and each link's force
     ``F`` and moment ``N``.
     """
+    joint_frames_k(c, q, ws[0], ws[1])
+    rnea_f(c, u, w, acc, s, out, ws)
+
+
+def rnea_f(c, u, w, acc, s, out, ws):
+    """:func:`rnea_w` on the joint frames already in ``ws[0:2]``."""
     n = int(c[0])
     R, p, F, N = ws[0], ws[1], ws[2], ws[3]
-    joint_frames_k(c, q, R, p)
     # parent quantities (base: at rest, accelerating upwards against gravity)
     wu0 = wu1 = wu2 = 0.0
     ww0 = ww1 = ww2 = 0.0
@@ -331,9 +336,14 @@ def crba_w(c, q, out, ws):
     mass ``M``, first moment ``H`` and inertia ``J``, and scratch ``T``,
     ``h``.
     """
+    joint_frames_k(c, q, ws[0], ws[1])
+    crba_f(c, out, ws)
+
+
+def crba_f(c, out, ws):
+    """:func:`crba_w` on the joint frames already in ``ws[0:2]``."""
     n = int(c[0])
     R, p = ws[0], ws[1]
-    joint_frames_k(c, q, R, p)
     M, H, J, T, h = ws[4], ws[5], ws[6], ws[7], ws[8]
     for i in range(n):
         b = _HEAD + _STRIDE * i
@@ -499,8 +509,9 @@ def acceleration_w(c, q, dq, f, out, ws):
     """
     n = int(c[0])
     D, zero = ws[9], ws[11]
-    crba_w(c, q, D, ws)
-    rnea_w(c, q, dq, dq, zero, 1.0, out, ws)
+    joint_frames_k(c, q, ws[0], ws[1])   # once for both passes
+    crba_f(c, D, ws)
+    rnea_f(c, dq, dq, zero, 1.0, out, ws)
     for i in range(n):
         out[i] = f[i] - out[i]
     if not _cholesky_solve(D, out):
@@ -576,8 +587,8 @@ def potential_k(c, q):
 
 
 #: Every kernel, helpers included (what compiled code may call).
-JITABLE = (joint_frames_k, _cross, workspace, rnea_w, rnea_k, crba_w,
-           crba_k, coriolis_w, coriolis_k, _cholesky_solve, acceleration_w,
+JITABLE = (joint_frames_k, _cross, workspace, rnea_f, rnea_w, rnea_k,
+           crba_f, crba_w, crba_k, coriolis_w, coriolis_k, _cholesky_solve, acceleration_w,
            acceleration_k, link_poses_k, potential_k)
 
 #: The kernels :class:`SerialArm` calls (compiled as entry points).
