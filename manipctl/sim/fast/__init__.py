@@ -5,16 +5,28 @@ here.  Nothing about the physics or the control law is re-typed: the law's
 own ``torque`` and ``rate`` functions (plain numpy arithmetic on their
 arguments and on the ``arm`` methods) are compiled by numba and called from
 a compiled integrator; inside compiled code ``arm`` is a numba object whose
-methods ``mass``, ``coriolis``, ``gravity`` and ``acceleration`` are compiled
-from the scalar kernels of :mod:`manipctl.model.two_link` (see
-:mod:`._arm`).  The references (:class:`~manipctl.model.reference.Sinusoid`,
+methods ``mass``, ``coriolis``, ``gravity``, ``computed_torque`` and
+``acceleration`` call the very kernels the arm model's own methods call
+(see :mod:`._arm`), for every arm model there is:
+
+* :class:`~manipctl.model.two_link.ArmParams` (the paper's 2-link arm): the
+  scalar kernels of :mod:`manipctl.model.two_link`;
+* :class:`~manipctl.model.planar.PlanarArm`: the kernels
+  :mod:`manipctl.model._derive` generates for its number of links;
+* :class:`~manipctl.model.serial.SerialArm` (spatial chains from DH tables,
+  URDF files and the built-in robots, e.g. ``mc.arm("panda")``): the
+  recursive Newton--Euler and composite-rigid-body kernels of
+  :mod:`manipctl.model.serial`, one compiled form for every chain (the
+  arm's numbers travel in the packed parameter row).
+
+The controller's model and the true arm may be different arms of the same
+joint count (a payload or a wrong link mass), each with its own constants.
+The references (:class:`~manipctl.model.reference.Sinusoid`,
 :class:`~manipctl.model.reference.SetPoint`,
 :class:`~manipctl.model.reference.QuinticMove`) are evaluated by a compiled
-kernel from their numeric parameters; any other reference, or an arm model
-other than :class:`~manipctl.model.two_link.ArmParams` and
-:class:`~manipctl.model.planar.PlanarArm` (whose methods in compiled code
-call the very kernels :mod:`manipctl.model._derive` generates), falls back
-to the block engine with a :class:`~manipctl.errors.ManipctlWarning`.
+kernel from their numeric parameters; any other reference or arm model
+falls back to the block engine with a
+:class:`~manipctl.errors.ManipctlWarning`.
 
 The integrator is a compiled port of SciPy's ``RK45`` (Dormand-Prince 5(4)):
 the same tableau, initial step selection, error norm (RMS of

@@ -4,10 +4,13 @@ A control law calls ``arm.mass(q)``, ``arm.coriolis(q, dq)``,
 ``arm.gravity(q)``, ``arm.acceleration(q, dq, f)`` and reads ``arm.n``.  In
 the fast engine ``arm`` of the 2-link arm is a named tuple of the arm's
 constants (:meth:`ArmParams.constants`) and its joint count (passed by value:
-no reference counting in the inner loop); a planar arm's is a numba
-*structref*.  Their methods are compiled
-from the very scalar kernels of :mod:`manipctl.model.two_link` (registered
-with ``numba.extending.register_jitable``: one source of the dynamics).  A
+no reference counting in the inner loop); a planar arm's and a spatial
+serial arm's are numba *structrefs*.  Their methods are compiled
+from the very kernels the arm models' own methods call -- the scalar kernels
+of :mod:`manipctl.model.two_link`, the generated ones of
+:mod:`manipctl.model._derive`, the Newton--Euler and CRBA kernels of
+:mod:`manipctl.model.serial` (registered with
+``numba.extending.register_jitable``: one source of the dynamics).  A
 type defined in an importable module caches on disk.
 
 Without numba the same method bodies run as a plain Python class.
