@@ -265,3 +265,27 @@ def test_a_warm_disk_cache_never_serves_a_stale_arm(tmp_path):
     for run in (first, second):
         assert run["diff"] < 1e-8
     assert np.abs(np.subtract(first["u"], second["u"])).max() > 1.0
+
+
+@needs_numba
+@pytest.mark.slow
+def test_a_sweep_over_payloads_on_the_panda_runs_compiled():
+    """A sweep's runs differ only in the true arm's constants (the payload
+    folded into the last link, packed per run): each run's RMS error is the
+    block engine's for that payload."""
+    panda = _panda()
+    payloads = [0.0, 1.0, 2.0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = mc.sweep("inverse-dynamics", payloads=payloads, arm=panda,
+                       t_final=1.0, progress=False)
+    rms = np.asarray(res.rms_error)
+    for i, payload in enumerate(payloads):
+        ref = mc.simulate("inverse-dynamics", arm=panda, payload=payload,
+                          t_final=1.0, engine="block")
+        # the same RK45 at the default tolerances (rtol 1e-6): the RMS
+        # errors (0.02-0.5 rad) agree far below that tolerance's effect
+        np.testing.assert_allclose(rms[i], np.sqrt(np.mean(ref.error ** 2,
+                                                           axis=1)),
+                                   rtol=1e-6)
+    assert np.abs(rms[2] - rms[0]).max() > 1e-2   # the payload shows
