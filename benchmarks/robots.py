@@ -1,4 +1,4 @@
-"""Benchmark: law (a) on spatial serial arms, fast engine against pinocchio (issue 24).
+"""Benchmark: law (a) on serial arms, fast engine against pinocchio (issue 24).
 
 Run from the repository root (needs the ``robots`` extra: pinocchio and
 example-robot-data; numba for the compiled columns)::
@@ -259,7 +259,8 @@ def pin_law_a(pin, model, amp, omega, phase, offset):
     def rhs(t, x):
         q, dq, z = x[:n], x[n:2 * n], x[2 * n:]
         s, c = np.sin(omega * t + phase), np.cos(omega * t + phase)
-        qd, dqd, ddqd = offset + amp * s, amp * omega * c, -amp * omega ** 2 * s
+        qd, dqd = offset + amp * s, amp * omega * c
+        ddqd = -amp * omega ** 2 * s
         v = ddqd + kd * (dqd - dq) + kp * (qd - q) + ki * z
         u = pin.rnea(model, data, q, dq, v)
         return np.concatenate([dq, pin.aba(model, data, q, dq, u), qd - q])

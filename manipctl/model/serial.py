@@ -190,6 +190,19 @@ def rnea_w(c, q, u, w, acc, s, out, ws):
 
     Uses ``ws[0:4]``: the joint frames ``R``, ``p`` and each link's force
     ``F`` and moment ``N``.
+
+    Parameters
+    ----------
+    c : ndarray
+        The arm's constants.
+    q, u, w, acc : ndarray, shape (n,)
+        Joint positions, the two velocity arguments and the acceleration.
+    s : float
+        Gravity scale (1: with gravity, 0: without).
+    out : ndarray, shape (n,)
+        Output torques (forces for prismatic joints).
+    ws : tuple of ndarray
+        Scratch arrays (:func:`workspace`).
     """
     joint_frames_k(c, q, ws[0], ws[1])
     rnea_f(c, u, w, acc, s, out, ws)
@@ -335,6 +348,17 @@ def crba_w(c, q, out, ws):
     Uses ``ws[0:2]`` (the joint frames) and ``ws[4:9]``: each composite's
     mass ``M``, first moment ``H`` and inertia ``J``, and scratch ``T``,
     ``h``.
+
+    Parameters
+    ----------
+    c : ndarray
+        The arm's constants.
+    q : ndarray, shape (n,)
+        Joint positions.
+    out : ndarray, shape (n, n)
+        Output mass matrix.
+    ws : tuple of ndarray
+        Scratch arrays (:func:`workspace`).
     """
     joint_frames_k(c, q, ws[0], ws[1])
     crba_f(c, out, ws)
@@ -438,6 +462,17 @@ def coriolis_w(c, q, dq, out, ws):
 
     Uses those of :func:`rnea_w` and ``ws[10:13]``: the unit vector ``e``,
     the zero vector ``z`` and a column.
+
+    Parameters
+    ----------
+    c : ndarray
+        The arm's constants.
+    q, dq : ndarray, shape (n,)
+        Joint positions and velocities.
+    out : ndarray, shape (n, n)
+        Output matrix.
+    ws : tuple of ndarray
+        Scratch arrays (:func:`workspace`).
     """
     n = int(c[0])
     e, zero, col = ws[10], ws[11], ws[12]
@@ -506,6 +541,22 @@ def acceleration_w(c, q, dq, f, out, ws):
 
     Uses those of :func:`crba_w` and :func:`rnea_w`, ``ws[9]`` for ``D``
     (factorised in place) and the zero vector ``ws[11]``.
+
+    Parameters
+    ----------
+    c : ndarray
+        The arm's constants.
+    q, dq, f : ndarray, shape (n,)
+        Joint positions, velocities and the applied torque ``u + d``.
+    out : ndarray, shape (n,)
+        Output accelerations (NaN if ``D`` is not positive definite).
+    ws : tuple of ndarray
+        Scratch arrays (:func:`workspace`).
+
+    Returns
+    -------
+    bool
+        False if ``D(q)`` was not numerically positive definite.
     """
     n = int(c[0])
     D, zero = ws[9], ws[11]

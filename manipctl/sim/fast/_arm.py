@@ -391,7 +391,7 @@ SERIAL = "serial"
 
 
 def _serial_methods():
-    """The method bodies of the compiled serial arm (``self.k``, ``.n``, ``.ws``)."""
+    """The compiled serial arm's method bodies (``self.k``, ``.n``, ``.ws``)."""
     rnea_w, crba_w = _sr.rnea_w, _sr.crba_w
     coriolis_w, acceleration_w = _sr.coriolis_w, _sr.acceleration_w
 
@@ -407,7 +407,7 @@ def _serial_methods():
 
     def _s_gravity(self, q):
         ws = self.ws
-        z = ws[11]   # the workspace's zero vector: no velocity, no acceleration
+        z = ws[11]   # the workspace's zero vector: no velocity, no accel.
         out = np.empty(self.n)
         rnea_w(self.k, q, z, z, z, 1.0, out, ws)
         return out
@@ -492,12 +492,12 @@ if HAVE_NUMBA:
 
 
 def _serial_kind(arm):
-    """``'serial'`` for a :class:`~manipctl.model.serial.SerialArm`, else None."""
+    """``'serial'`` for a :class:`~manipctl.model.serial.SerialArm`, or None."""
     return SERIAL if type(arm) is _sr.SerialArm else None
 
 
 def arm_kind(arm):
-    """The compiled form of `arm`: ``'two_link'``, ``'planar<n>'``, ``'serial'`` or None.
+    """The compiled form of `arm`: ``'two_link'``, ``'planar<n>'``, ``'serial'``.
 
     Parameters
     ----------
