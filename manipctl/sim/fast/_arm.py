@@ -479,13 +479,14 @@ if HAVE_NUMBA:
 SerialChain = _serial_class()
 
 
+_workspace = _sr.workspace
+
+
 def _make_serial(P, o, m, n):
     # a copy of the arm's constants (the row P may be a sweep's shared
     # matrix) and a fresh workspace: one per run, so prange runs share none
     return SerialChain(P[o:o + m].copy(), n, _workspace(n))
 
-
-_workspace = _sr.workspace
 
 if HAVE_NUMBA:
     register_jitable(_make_serial)
@@ -628,8 +629,7 @@ def kind_sources(kind):
     if kind == SERIAL:
         # the arm's numbers are in the packed row, not in the code: the
         # kernels' source is all the compiled code depends on
-        from ...model import serial
-        return [serial.__file__], SERIAL
+        return [_sr.__file__], SERIAL
     from ...model import _derive
     n = int(kind[len("planar"):])
     K = _derive.kernels(n)
