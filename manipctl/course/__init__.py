@@ -44,7 +44,7 @@ from pathlib import Path
 
 __all__ = ["default_source", "lessons", "is_graded", "write_editions",
            "recognise", "grade_notebook", "grade_folder", "Grade",
-           "CSV_COLUMNS"]
+           "CSV_COLUMNS", "check_solutions", "strip_solutions"]
 
 #: A backstop against a kernel exchange that never completes (seen on a
 #: heavily loaded machine: kernel idle, client waiting for ever), not a speed
@@ -176,21 +176,100 @@ def _read_source(path):
     return nb
 
 
-def _strip_solutions(nb, src):
+#: The tag of a solution cell in a lesson source (folded on the site).
+SOLUTION_TAG = "solution"
+#: What replaces a solution in the student edition of an ungraded lesson.
+PLACEHOLDER = "# your answer here\n"
+
+
+def strip_solutions(nb):
     """Student edition of an ungraded lesson: every ``solution`` cell blanked.
 
-    The same rule as ``notebooks/make_student.py`` (kept in one place there
-    for the command line, loaded from the lesson folder when present).
-    """
-    script = Path(src) / "make_student.py"
-    if script.is_file():
-        import importlib.util
+    Each code cell tagged ``solution`` becomes ``# your answer here``
+    (tagged ``exercise``); every other cell is kept, outputs cleared.  A
+    graded lesson's student edition is otter-grader's instead (see
+    :func:`write_editions`).
 
-        spec = importlib.util.spec_from_file_location("_make_student", script)
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module.strip_solutions(nb)
-    raise ValueError("notebooks/make_student.py not found beside the lessons")
+    Parameters
+    ----------
+    nb : nbformat.NotebookNode
+
+    Returns
+    -------
+    nbformat.NotebookNode
+        A new notebook; `nb` is not changed.
+    """
+    import copy
+
+    import nbformat
+
+    out = copy.deepcopy(nb)
+    cells = []
+    for cell in out.cells:
+        tags = cell.get("metadata", {}).get("tags", [])
+        if cell.cell_type == "code" and SOLUTION_TAG in tags:
+            cells.append(nbformat.v4.new_code_cell(
+                PLACEHOLDER, metadata={"tags": ["exercise"]}))
+            continue
+        if cell.cell_type == "code":
+            cell.outputs = []
+            cell.execution_count = None
+        cells.append(cell)
+    out.cells = cells
+    return out
+
+
+def check_solutions(namespace, out=None):
+    """Run a lesson's checks on its teacher's solutions, as the grading does.
+
+    A graded lesson's test cells only define ``test_*`` functions; when the
+    lesson (with its solutions) is executed, a last cell -- marked
+    ``# ignore`` so that otter-grader leaves it out of every edition --
+    calls this on ``globals()``.  Every check, public and hidden, is called
+    with the variables its parameters name, after the whole notebook ran:
+    what ``otter.api.grade_submission`` does with a submission.  So the one
+    execution of a lesson (the docs build's, shared with the test suite)
+    shows that the teacher's solutions score full marks.
+
+    Parameters
+    ----------
+    namespace : dict
+        The executed lesson's globals.
+    out : file-like, optional
+        Where the one line per check goes (default stdout): ``passed: NAME``.
+
+    Returns
+    -------
+    list of str
+        The names of the checks run.
+
+    Raises
+    ------
+    AssertionError
+        If a check fails (every failure named) or the lesson defines none.
+    """
+    import inspect
+
+    stream = out if out is not None else sys.stdout
+    checks = sorted(k for k, v in namespace.items()
+                    if k.startswith("test_") and inspect.isfunction(v))
+    if not checks:
+        raise AssertionError("no check (test_* function) defined in this lesson")
+    failed = []
+    for name in checks:
+        fn = namespace[name]
+        missing = [p for p in inspect.signature(fn).parameters if p not in namespace]
+        try:
+            if missing:
+                raise AssertionError(f"variables not defined: {', '.join(missing)}")
+            fn(*(namespace[p] for p in inspect.signature(fn).parameters))
+        except Exception as exc:     # a check fails by any exception, as in otter
+            failed.append(f"{name}: {type(exc).__name__}: {_short(exc)}")
+        else:
+            print(f"passed: {name}", file=stream, flush=True)
+    if failed:
+        raise AssertionError("the solutions fail checks:\n" + "\n".join(failed))
+    return checks
 
 
 def _say(progress, line):
@@ -273,7 +352,7 @@ def write_editions(outdir, source=None, only=None, progress=None):
                 os.replace(tmpzip, zip_path)
         else:
             teacher = nb
-            student = _strip_solutions(nb, path.parent)
+            student = strip_solutions(nb)
         for book in (student, teacher):
             book.metadata.setdefault("manipctl", {})["lesson"] = stem
         _write_nb(student, student_path)
