@@ -245,9 +245,9 @@ def test_course_extra_satisfies_every_import_of_the_lesson(path, lesson_sources)
 
 def test_docs_extra_can_execute_the_lessons_and_build(lesson_sources):
     # The docs build executes every lesson, with docs/conf.py, its extensions
-    # (docs/_ext, the ones named in `extensions`) and notebooks/make_student.py.
+    # (docs/_ext, the ones named in `extensions`) and the course editions.
     sources = list(lesson_sources.values())
-    for path in [ROOT / "docs" / "conf.py", ROOT / "notebooks" / "make_student.py",
+    for path in [ROOT / "docs" / "conf.py", ROOT / "manipctl" / "course" / "__init__.py",
                  *sorted((ROOT / "docs" / "_ext").glob("*.py"))]:
         sources.append(path.read_text(encoding="utf-8"))
     conf = ast.parse((ROOT / "docs" / "conf.py").read_text(encoding="utf-8"))

@@ -225,3 +225,265 @@ def test_lesson8_wrong_answers_are_named(editions, lesson8_right, question, chan
     msgs = failures(checks(editions, "08-your-own-law", question, env))
     assert msgs, f"{change} passed every check of {question}"
     assert any(named in m for m in msgs), msgs
+
+
+# -- progress on long work ----------------------------------------------------------
+
+def test_grading_says_which_submission_runs_and_how_long_it_took(tmp_path, monkeypatch,
+                                                                 capsys):
+    # A folder of two submissions, one not recognised, one of lesson 8 (its
+    # grading, an execution of the lesson, replaced by a stand-in that takes
+    # a known time): one line each on stderr, numbered, with the score and
+    # the time taken.
+    import io
+    import time
+
+    subs = tmp_path / "subs"
+    subs.mkdir()
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_markdown_cell("no title here")]
+    nbformat.write(nb, subs / "a-unknown.ipynb")
+    nb8 = nbformat.v4.new_notebook(metadata={"manipctl": {"lesson": "08-your-own-law"}})
+    nbformat.write(nb8, subs / "b-lesson8.ipynb")
+    ag = tmp_path / "ag"
+    (ag / "autograder").mkdir(parents=True)
+    (ag / "autograder" / "08-your-own-law-autograder.zip").write_bytes(b"stand-in")
+
+    def fake_grade(path, autograder, lesson=""):
+        time.sleep(1.2)
+        return course.Grade(Path(path).name, lesson, 5.0, 7.0, {})
+
+    monkeypatch.setattr(course, "grade_notebook", fake_grade)
+    course.grade_folder(subs, tmp_path / "scores.csv", autograders=ag)
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("course grade")]
+    assert len(lines) == 2, lines
+    assert lines[0].startswith("course grade: [1/2] a-unknown.ipynb: not graded: lesson not "
+                               "recognised"), lines[0]
+    m = re.fullmatch(r"course grade: \[2/2\] b-lesson8\.ipynb: 08-your-own-law 5/7 in (\d+) s",
+                     lines[1])
+    assert m and int(m.group(1)) >= 1, lines[1]
+
+    buf = io.StringIO()
+    course.write_editions(tmp_path / "ed", only=["8"], progress=buf)
+    assert re.fullmatch(r"course editions: 08-your-own-law: student, teacher, autograder "
+                        r"in \d+\.\d s\n", buf.getvalue()), buf.getvalue()
+
+
+def _failing(editions, stem, question, env, named):
+    msgs = failures(checks(editions, stem, question, env))
+    assert msgs, f"{sorted(env)} passed every check of {question}"
+    assert any(named in m for m in msgs), msgs
+
+
+# -- lesson 9 -------------------------------------------------------------------------
+
+D3 = np.array([1.0, 0.5, 0.2])
+#: Lesson 9's right answers, derived here: at rest kp (q_d - q) + d = 0, so
+#: q - q_d = d / kp; the stretched arm (0, 0) maximises cond D (checked below).
+LESSON9_RIGHT = {"offset1": D3 / 100.0, "why1": "a", "worst2": (0.0, 0.0)}
+
+
+def test_lesson9_worst_configuration_is_the_stretched_arm():
+    arm3 = mc.planar_arm(3)
+    g = np.linspace(-np.pi, np.pi, 31)
+    cond = np.array([[np.linalg.cond(arm3.mass(np.array([0.0, a, b]))) for a in g] for b in g])
+    k = np.unravel_index(np.argmax(cond), cond.shape)
+    assert (g[k[1]], g[k[0]]) == (0.0, 0.0) or np.allclose((g[k[1]], g[k[0]]), 0, atol=1e-12)
+
+
+@pytest.mark.parametrize("question", ["setpoint_offset", "worst_configuration"])
+def test_lesson9_right_answers_pass_every_check(editions, question):
+    assert not failures(checks(editions, "09-three-link", question, LESSON9_RIGHT))
+
+
+@pytest.mark.slow     # the hidden check simulates the 3-link arm
+def test_lesson9_retune_right_and_too_low(editions):
+    # 400 = 4 x the 2-link gain: well beyond D11(0)'s growth, meets the spec;
+    # 101 is the 2-link gain (which misses it, lesson 9's checks) nudged up
+    assert not failures(checks(editions, "09-three-link", "retune", {"kp3": 400.0}))
+    _failing(editions, "09-three-link", "retune", {"kp3": 101.0}, "above the 0.02 rad spec")
+
+
+LESSON9_WRONG = [
+    ("setpoint_offset", {"offset1": -D3 / 100.0}, "wrong sign"),
+    ("setpoint_offset", {"offset1": np.linalg.solve(
+        mc.planar_arm(3).mass(np.array([0.3, -0.2, 0.1])), D3) / 100.0}, "D does not enter"),
+    ("setpoint_offset", {"offset1": D3}, "balanced by kp"),
+    ("setpoint_offset", {"offset1": D3[:2] / 100.0}, "one number per joint"),
+    ("setpoint_offset", {"offset1": D3 / 100.0 + 2e-5}, "to 1e-6 rad"),
+    ("setpoint_offset", {"why1": "b"}, "takes only G"),
+    ("setpoint_offset", {"why1": "d"}, "zero at rest"),
+    ("worst_configuration", {"worst2": (np.pi, 0.0)}, "folded arm"),
+    ("worst_configuration", {"worst2": (1.0, -1.0)}, "search the whole grid"),
+    ("worst_configuration", {"worst2": 0.0}, "a pair (q2, q3)"),
+    ("retune", {"kp3": 100.0}, "not above the 2-link gain"),
+    ("retune", {"kp3": -400.0}, "a gain is positive"),
+]
+
+
+@pytest.mark.parametrize("question, change, named", LESSON9_WRONG,
+                         ids=[f"{q}-{n[:20]}" for q, _, n in LESSON9_WRONG])
+def test_lesson9_wrong_answers_are_named(editions, question, change, named):
+    if question == "retune":      # the public checks only (the hidden one simulates)
+        msgs = [m for ok, m in checks(editions, "09-three-link", question, change) if not ok]
+        assert any(named in m for m in msgs), msgs
+        return
+    _failing(editions, "09-three-link", question, {**LESSON9_RIGHT, **change}, named)
+
+
+# -- lesson 10 ------------------------------------------------------------------------
+
+def _pd_gravity_ff(sign=1.0, ff=True, grav=True, swap=False):
+    @mc.control_law(name="pd-gravity-ff", gains={"kp": 100.0, "kd": 20.0})
+    def law(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+        kp, kd = (k.kd, k.kp) if swap else (k.kp, k.kd)
+        u = sign * (kp * (qd - q) + kd * (dqd - dq))
+        if ff:
+            u = u + arm.mass(q) @ ddqd
+        if grav:
+            u = u + arm.gravity(q)
+        return u
+    return law
+
+
+def _stand_in_grid(law="pd-gravity-ff"):
+    """A Dataset shaped as the lesson's grid (4 payloads x 4 disturbances), for
+    the checks that read only its shape and attributes."""
+    import xarray as xr
+
+    return xr.Dataset({"max_abs_error_last": (("payload", "disturbance", "joint"),
+                                              np.zeros((4, 4, 2)))},
+                      coords={"payload": [0.0, 0.5, 1.0, 2.0], "disturbance": [0, 1, 2, 3],
+                              "joint": [1, 2]}, attrs={"law": law})
+
+
+LESSON10_WRONG = [
+    ("payload_tolerance", {"first_above1": 0.0}, "without payload"),
+    ("payload_tolerance", {"first_above1": 0.5}, "not one of the grid's payloads"),
+    ("own_law", {"pd_gravity_ff": _pd_gravity_ff(ff=False)}, "feedforward D(q) ddqd is missing"),
+    ("own_law", {"pd_gravity_ff": _pd_gravity_ff(grav=False)}, "gravity compensation"),
+    ("own_law", {"pd_gravity_ff": _pd_gravity_ff(sign=-1.0)}, "wrong sign"),
+    ("own_law", {"pd_gravity_ff": mc.get_law("pd-gravity")}, "plain PD + gravity"),
+    ("own_law", {"pd_gravity_ff": _pd_gravity_ff(swap=True)}, "not D ddqd"),
+    ("own_law", {"ds_ff": _stand_in_grid("inverse-dynamics")}, "pass law=pd_gravity_ff"),
+    ("own_law", {"lost2": "c"}, "feedforward does not answer a disturbance"),
+    ("own_law", {"lost2": "d"}, "no member diverged"),
+    ("initial_states", {"gap3": 0.0}, "compare a start with itself"),
+    ("initial_states", {"gap3": 0.02}, "member by member"),
+    ("initial_states", {"worst3": 0.001}, "maximum over every member"),
+]
+
+
+@pytest.mark.parametrize("question, change, named", LESSON10_WRONG,
+                         ids=[f"{q}-{n[:20]}" for q, _, n in LESSON10_WRONG])
+def test_lesson10_wrong_answers_are_named(editions, question, change, named):
+    # the public checks (the hidden ones run the grid's closed loops again:
+    # the slow test below)
+    env = {"first_above1": 1.0, "pd_gravity_ff": _pd_gravity_ff(), "ds_ff": _stand_in_grid(),
+           "lost2": "a", "gap3": 1e-3, "worst3": 0.3, **change}
+    with _zip(editions, "10-robustness") as zf:
+        text = zf.read(f"tests/{question}.py").decode()
+    public = ExceptionTestFile.from_string(text, path=f"{question}.py")
+    public.test_cases = [tc for tc in public.test_cases if not tc.hidden]
+    public.run(env)
+    msgs = [course._short(r.message) for r in public.test_case_results if not r.passed]
+    assert any(named in m for m in msgs), msgs
+
+
+@pytest.mark.slow     # the lesson's grid (16 closed loops) on Dask, and the hidden checks
+def test_lesson10_right_answers_pass_every_check(editions):
+    from distributed import Client, LocalCluster
+
+    from manipctl.grid.config import parse_config
+    from manipctl.grid.run import run_grid
+
+    grid = (ROOT / "notebooks" / "10-robustness.md").read_text(encoding="utf-8")
+    grid = re.search(r'GRID = """(.*?)"""', grid, re.S).group(1)
+    law = _pd_gravity_ff()
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        ds_ff = run_grid(parse_config(grid, source="test"), client=client, law=law)
+    # first payload above 0.01 rad for law (b), from mc.sweep here: 0 kg leaves
+    # about 2e-3 rad, 1 kg about 0.3 rad
+    sw = mc.sweep("lyapunov", payloads=[0.0, 1.0], disturbances=[(1.0, 0.5)] * 2,
+                  t_final=10.0, progress=False)
+    worst = sw.max_abs_error_last.max(axis=1)
+    assert worst[0] < 0.01 < worst[1]
+    # worst member of law (a) over the two starts (2 kg, d = (6, 3)), and the
+    # gap between the starts from the same two runs (an upper bound's check)
+    runs = [mc.simulate("inverse-dynamics", disturbance=(6.0, 3.0), payload=2.0, t_final=10.0,
+                        initial_state=x0, engine="fast").summary(last=2.0)["max_abs_error_last"]
+            for x0 in ((0, 0, 0, 0), (0.5, -0.5, 0, 0))]
+    worst3 = float(max(np.max(r) for r in runs))
+    gap3 = float(abs(np.max(runs[0]) - np.max(runs[1])))
+    env = {"first_above1": 1.0, "pd_gravity_ff": law, "ds_ff": ds_ff, "lost2": "a",
+           "gap3": max(gap3, 1e-9), "worst3": worst3}
+    for q in questions(editions, "10-robustness"):
+        assert not failures(checks(editions, "10-robustness", q, env)), q
+    _failing(editions, "10-robustness", "payload_tolerance", {"first_above1": 2.0},
+             "first exceeds 0.01 rad at 1 kg")
+
+
+# -- lesson 11 ------------------------------------------------------------------------
+
+#: Peaks of PD + gravity started on the reference (N m), to the 0.1 N m the
+#: lesson prints them with: within every assumed limit.
+PD_PEAK_ON_REFERENCE = np.array([2.7, 43.6, 6.7, 0.1, 0.1, 0.1])
+LESSON11_PUBLIC = {"kp1": 200.0, "wrist_peak1": 100.0, "pd_peak2": PD_PEAK_ON_REFERENCE,
+                   "pd_fits2": True, "why3": "a"}
+
+
+def _public(editions, stem, question, env):
+    with _zip(editions, stem) as zf:
+        text = zf.read(f"tests/{question}.py").decode()
+    tf = ExceptionTestFile.from_string(text, path=f"{question}.py")
+    tf.test_cases = [tc for tc in tf.test_cases if not tc.hidden]
+    tf.run(env)
+    return [(r.passed, course._short(r.message)) for r in tf.test_case_results]
+
+
+def test_lesson11_public_checks_pass_the_right_answers(editions):
+    for q in questions(editions, "11-real-robot"):
+        assert not failures(_public(editions, "11-real-robot", q, LESSON11_PUBLIC)), q
+
+
+LESSON11_WRONG = [
+    ("retune_pd", {"kp1": 100.0}, "misses the spec on the Puma"),
+    ("retune_pd", {"wrist_peak1": 10.0}, "the whole run"),
+    ("start_on_reference", {"pd_peak2": np.array([3.0, 60.0, 20.0, 50.0, 5.0, 50.0])},
+     "start on the reference"),
+    ("start_on_reference", {"pd_fits2": False}, "all within"),
+    ("start_on_reference", {"pd_fits2": "yes"}, "True or False"),
+    ("start_on_reference", {"pd_peak2": PD_PEAK_ON_REFERENCE[:2]}, "one peak per joint"),
+    ("payload_sensitivity", {"why3": "b"}, "never knows the payload"),
+    ("payload_sensitivity", {"why3": "d"}, "shoulder and the elbow"),
+    ("payload_sensitivity", {"why3": "c"}, "stays bounded"),
+]
+
+
+@pytest.mark.parametrize("question, change, named", LESSON11_WRONG,
+                         ids=[f"{q}-{n[:20]}" for q, _, n in LESSON11_WRONG])
+def test_lesson11_wrong_answers_are_named(editions, question, change, named):
+    msgs = failures(_public(editions, "11-real-robot", question, {**LESSON11_PUBLIC, **change}))
+    assert any(named in m for m in msgs), msgs
+
+
+@pytest.mark.slow     # the hidden checks simulate the Puma (6 joints, block engine)
+def test_lesson11_hidden_checks_right_and_wrong(editions):
+    from manipctl import linear
+
+    puma = mc.arm("puma560")
+    qd0, dqd0, _ = mc.paper_reference(6).evaluate(0.0)
+    run = mc.simulate("pd-gravity", arm=puma, initial_state=np.concatenate([qd0, dqd0]),
+                      t_final=2.0 + 2 * np.pi)
+    dem = linear.torque_demand(run, arm=puma.with_limits(torque=[100, 100, 50, 10, 10, 10]))
+    assert np.allclose(dem.peak, PD_PEAK_ON_REFERENCE, atol=0.05) and not dem.over
+    env = {**LESSON11_PUBLIC, "pd_peak2": dem.peak,
+           # from rest at q = 0 the PD torque on joints 4 and 6 at t = 0 is kp * 0.5 rad
+           "wrist_peak1": 200.0 * 0.5}
+    for q in questions(editions, "11-real-robot"):
+        assert not failures(checks(editions, "11-real-robot", q, env)), q
+    _failing(editions, "11-real-robot", "retune_pd", {**env, "kp1": 101.0},
+             "above the 0.02 rad spec")
+    _failing(editions, "11-real-robot", "start_on_reference",
+             {**env, "pd_peak2": dem.peak * 1.1}, "started on the reference demands")

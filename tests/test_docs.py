@@ -586,6 +586,27 @@ def test_browser_lesson_solutions_collapsed_downloads_and_typeset_tf(browser_pag
     typeset = page.evaluate("""() => Array.from(document.querySelectorAll(
         'div.cell_output mjx-container')).length""")
     assert typeset >= 1, "no typeset output on lesson 2"
+    # The transfer functions themselves: the output of the cell that builds
+    # eq. 6 for the paper's gains (python-control's LaTeX) and of the one
+    # that derives it with sympy are typeset -- MathJax's element holding the
+    # fraction, whose MathML carries the coefficients 12, 21, 10 -- and no
+    # '$$' or '\frac' is left as text there.
+    tfs = page.evaluate(r"""() => Array.from(document.querySelectorAll('div.cell'))
+        .filter(c => /G = linear\.error_tf\(12, 21, 10\)|Math\(rf"\\frac/.test(
+            (c.querySelector('.cell_input') || {}).innerText || ''))
+        .map(c => {
+            const out = c.querySelector('.cell_output');
+            const mjx = out ? out.querySelector('mjx-container') : null;
+            const mml = mjx ? mjx.querySelector('math') : null;
+            return {typeset: !!mjx, frac: !!(mjx && mjx.querySelector('mjx-mfrac')),
+                    mathml: mml ? mml.textContent : '',
+                    text: out ? out.innerText : ''};
+        })""")
+    assert len(tfs) == 2, tfs
+    for tf in tfs:
+        assert tf["typeset"] and tf["frac"], tf
+        assert "$$" not in tf["text"] and "\\frac" not in tf["text"], tf
+    assert all(c in tfs[1]["mathml"] for c in ("12", "21", "10")), tfs[1]
     assert not _raw_math_left(page)
     assert not problems, problems
 

@@ -142,25 +142,23 @@ def test_a_failing_lesson_is_reported_and_not_stored(nbstore, tmp_path):
     assert not list(store.glob("*.ipynb"))
 
 
-def test_student_version_drops_every_solution(tmp_path):
-    import importlib.util
-
+def test_student_version_drops_every_solution():
+    # the rule for a lesson without graded exercises (manipctl.course; a
+    # graded lesson's student edition is otter-grader's: tests/test_course_*)
     import nbformat
 
-    spec = importlib.util.spec_from_file_location(
-        "make_student", ROOT / "notebooks" / "make_student.py")
-    make_student = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(make_student)
-    assert make_student.main(["--all", "-o", str(tmp_path)]) == 0
+    from manipctl.course import strip_solutions
+
     for src in NOTEBOOKS:
         teacher = jupytext.read(src)
-        student = nbformat.read(tmp_path / (src.stem + ".ipynb"), as_version=4)
+        student = strip_solutions(teacher)
         nbformat.validate(student)
         n_solutions = sum("solution" in c.metadata.get("tags", []) for c in teacher.cells)
         assert n_solutions >= 1
         assert not any("solution" in c.metadata.get("tags", []) for c in student.cells)
         assert sum("exercise" in c.metadata.get("tags", []) for c in student.cells) == n_solutions
         assert len(student.cells) == len(teacher.cells)
+        assert not any(c.get("outputs") for c in student.cells if c.cell_type == "code")
 
 
 # ---------------------------------------------------------------------------
