@@ -72,7 +72,7 @@ def executed_notebooks(nbstore):
 
 #: Files whose tests share the executed lessons (the nbstore): one worker runs
 #: them all, so the other never waits for a lesson being executed.
-LESSON_FILES = ("test_docs.py", "test_notebooks.py")
+LESSON_FILES = ("test_docs.py", "test_notebooks.py", "test_course_graded_b.py")
 
 
 def pytest_collection_modifyitems(config, items):
