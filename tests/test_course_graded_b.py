@@ -487,3 +487,32 @@ def test_lesson11_hidden_checks_right_and_wrong(editions):
              "above the 0.02 rad spec")
     _failing(editions, "11-real-robot", "start_on_reference",
              {**env, "pd_peak2": dem.peak * 1.1}, "started on the reference demands")
+
+
+def test_check_solutions_runs_every_check_and_names_the_failures():
+    import io
+
+    def test_good(x):
+        assert x == 1
+
+    def test_bad(x, y):
+        if y != 2:      # raised, not asserted: pytest rewrites asserts in this file
+            raise AssertionError(f"y = {y}, not 2")
+
+    def test_needs_z(z):
+        pass
+
+    out = io.StringIO()
+    ns = {"x": 1, "y": 2, "z": 0, "test_good": test_good, "test_bad": test_bad,
+          "test_not_a_function": 3}
+    assert course.check_solutions(ns, out=out) == ["test_bad", "test_good"]
+    assert out.getvalue() == "passed: test_bad\npassed: test_good\n"
+    with pytest.raises(AssertionError) as err:
+        course.check_solutions({**ns, "y": 5, "test_needs_z": test_needs_z},
+                               out=io.StringIO())
+    assert "test_bad: AssertionError: y = 5, not 2" in str(err.value)
+    assert "test_good" not in str(err.value)
+    with pytest.raises(AssertionError, match="test_needs_z: .*variables not defined: z"):
+        course.check_solutions({"test_needs_z": test_needs_z}, out=io.StringIO())
+    with pytest.raises(AssertionError, match="no check"):
+        course.check_solutions({"x": 1}, out=io.StringIO())
