@@ -612,6 +612,26 @@ def test_browser_lesson_solutions_collapsed_downloads_and_typeset_tf(browser_pag
 
 
 @pytest.mark.slow
+def test_browser_answer_keys_of_the_graded_lessons_are_collapsed(browser_page):
+    # A conceptual question's written answer key (lessons 8-11) is a dropdown
+    # admonition: folded on the page, opened by a click.
+    page, base, problems = browser_page
+    for stem in ("08-your-own-law", "09-three-link", "10-robustness", "11-real-robot"):
+        _goto(page, f"{base}/notebooks/{stem}.html", problems)
+        page.wait_for_selector(".admonition.dropdown")
+        keys = page.locator(".admonition.dropdown", has_text="Answer key")
+        assert keys.count() >= 1, stem
+        key = keys.first
+        assert "toggle-hidden" in key.get_attribute("class"), stem
+        assert "is wrong" not in key.inner_text(), f"{stem}: the answer key shows folded"
+        key.locator(".admonition-title").click()
+        page.wait_for_function("el => !el.classList.contains('toggle-hidden')",
+                               arg=key.element_handle())
+        assert "is wrong" in key.inner_text(), stem
+        assert not problems, (stem, problems)
+
+
+@pytest.mark.slow
 def test_browser_notebook_page_figures_and_math(browser_page):
     page, base, problems = browser_page
     _goto(page, f"{base}/notebooks/05-lyapunov.html", problems)
