@@ -586,8 +586,49 @@ def test_browser_lesson_solutions_collapsed_downloads_and_typeset_tf(browser_pag
     typeset = page.evaluate("""() => Array.from(document.querySelectorAll(
         'div.cell_output mjx-container')).length""")
     assert typeset >= 1, "no typeset output on lesson 2"
+    # The transfer functions themselves: the output of the cell that builds
+    # eq. 6 for the paper's gains (python-control's LaTeX) and of the one
+    # that derives it with sympy are typeset -- MathJax's element holding the
+    # fraction, whose MathML carries the coefficients 12, 21, 10 -- and no
+    # '$$' or '\frac' is left as text there.
+    tfs = page.evaluate(r"""() => Array.from(document.querySelectorAll('div.cell'))
+        .filter(c => /G = linear\.error_tf\(12, 21, 10\)|Math\(rf"\\frac/.test(
+            (c.querySelector('.cell_input') || {}).innerText || ''))
+        .map(c => {
+            const out = c.querySelector('.cell_output');
+            const mjx = out ? out.querySelector('mjx-container') : null;
+            const mml = mjx ? mjx.querySelector('math') : null;
+            return {typeset: !!mjx, frac: !!(mjx && mjx.querySelector('mjx-mfrac')),
+                    mathml: mml ? mml.textContent : '',
+                    text: out ? out.innerText : ''};
+        })""")
+    assert len(tfs) == 2, tfs
+    for tf in tfs:
+        assert tf["typeset"] and tf["frac"], tf
+        assert "$$" not in tf["text"] and "\\frac" not in tf["text"], tf
+    assert all(c in tfs[1]["mathml"] for c in ("12", "21", "10")), tfs[1]
     assert not _raw_math_left(page)
     assert not problems, problems
+
+
+@pytest.mark.slow
+def test_browser_answer_keys_of_the_graded_lessons_are_collapsed(browser_page):
+    # A conceptual question's written answer key (lessons 8-11) is a dropdown
+    # admonition: folded on the page, opened by a click.
+    page, base, problems = browser_page
+    for stem in ("08-your-own-law", "09-three-link", "10-robustness", "11-real-robot"):
+        _goto(page, f"{base}/notebooks/{stem}.html", problems)
+        page.wait_for_selector(".admonition.dropdown")
+        keys = page.locator(".admonition.dropdown", has_text="Answer key")
+        assert keys.count() >= 1, stem
+        key = keys.first
+        assert "toggle-hidden" in key.get_attribute("class"), stem
+        assert "is wrong" not in key.inner_text(), f"{stem}: the answer key shows folded"
+        key.locator(".admonition-title").click()
+        page.wait_for_function("el => !el.classList.contains('toggle-hidden')",
+                               arg=key.element_handle())
+        assert "is wrong" in key.inner_text(), stem
+        assert not problems, (stem, problems)
 
 
 @pytest.mark.slow

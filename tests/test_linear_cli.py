@@ -82,11 +82,11 @@ def test_errortf_ki_zero_final_value_is_delta_over_kp(capsys):
     ("errortf", "--ki", "-0.5", "--json"),
     ("compare", "--gains", "kd=-1"), ("compare", "--gains", "kd=nan"),
     ("compare", "--gains", "ki=inf"), ("compare", "--gains", "lam=1"),
-    ("compare", "--controller", "lyapunov", "--gains", "kp=1"),
+    ("compare", "--law", "lyapunov", "--gains", "kp=1"),
     ("compare", "--disturbance", "x", "1"),
     ("compare", "--disturbance", "1", "nan"),
     ("compare", "--delta", "1", "inf"),
-    ("compare", "--controller", "discontinuous"),
+    ("compare", "--law", "discontinuous"),
     ("compare", "--plot", "out.txt"),
 ])
 def test_bad_input_exit_2_one_line(capsys, args):
@@ -121,7 +121,7 @@ def test_compare_inverse_dynamics_json(capsys):
 @pytest.mark.slow
 def test_compare_lyapunov_text_and_plot(tmp_path):
     png = tmp_path / "cmp.png"
-    p = run_cli("compare", "--controller", "lyapunov", "--disturbance", "0.5",
+    p = run_cli("compare", "--law", "lyapunov", "--disturbance", "0.5",
                 "-0.2", "--gains", "kd=3,ki=1.5", "--plot", str(png))
     assert p.returncode == 0, p.stderr
     assert "frozen model" in p.stdout and "d_hat(30 s)" in p.stdout
@@ -130,7 +130,7 @@ def test_compare_lyapunov_text_and_plot(tmp_path):
 
 
 def test_compare_lyapunov_json(capsys):
-    status, out, err = run_main(capsys, "compare", "--controller", "lyapunov",
+    status, out, err = run_main(capsys, "compare", "--law", "lyapunov",
                                 "--json")
     assert status == 0, err
     data = json.loads(out)
@@ -169,7 +169,7 @@ def test_compare_engine_fast_runs_the_checks_on_it(controller, capsys):
     pytest.importorskip("numba")
     docs = {}
     for engine in ("block", "fast"):
-        status, out, err = run_main(capsys, "compare", "--controller",
+        status, out, err = run_main(capsys, "compare", "--law",
                                     controller, "--engine", engine, "--json")
         assert status == 0, err
         assert "block engine only" not in err and "ignored" not in err
@@ -181,7 +181,7 @@ def test_compare_engine_fast_runs_the_checks_on_it(controller, capsys):
 
 
 @pytest.mark.parametrize("argv", [("place", "--poles", "-1", "-2", "-3"),
-                                  ("routh", "--controller", "inverse-dynamics")])
+                                  ("routh", "--law", "inverse-dynamics")])
 def test_law_model_commands_work_in_a_fresh_process(argv):
     """A fresh process has not imported the analysis layer that declares the
     paper laws' linear models: the command must import it itself."""

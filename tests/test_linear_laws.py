@@ -151,12 +151,12 @@ def test_marginal_gains_from_every_entry_point(capsys):
     status, out, err = run_main(capsys, "errortf", "--kd", "3", "--kp", "0.1",
                                 "--ki", "0.3", "--json")
     assert status == 0 and json.loads(out)["marginal"] is True
-    status, out, _ = run_main(capsys, "errortf", "--controller", "inverse-dynamics",
+    status, out, _ = run_main(capsys, "errortf", "--law", "inverse-dynamics",
                               "--gains", "kd=3,kp=0.1,ki=0.3", "--json")
     assert status == 0 and json.loads(out)["routh"] == "marginal"
     status, out, _ = run_main(capsys, "routh", "1", "3", "0.1", "0.3", "--json")
     assert status == 0 and json.loads(out)["classification"] == "marginal"
-    status, out, _ = run_main(capsys, "routh", "--controller", "inverse-dynamics",
+    status, out, _ = run_main(capsys, "routh", "--law", "inverse-dynamics",
                               "--gains", "kd=3,kp=0.1,ki=0.3", "--json")
     assert status == 0 and json.loads(out)["classification"] == "marginal"
 
@@ -192,24 +192,24 @@ def test_user_law_errortf_api():
 
 def test_user_law_from_a_file_through_the_cli(capsys, user_file):
     spec = f"{user_file}:law"
-    status, out, err = run_main(capsys, "errortf", "--controller", spec, "--json")
+    status, out, err = run_main(capsys, "errortf", "--law", spec, "--json")
     assert status == 0, err
     data = json.loads(out)
     assert data["controller"] == "file-computed-torque" and data["routh"] == "stable"
-    status, out, err = run_main(capsys, "errortf", "--controller", spec,
+    status, out, err = run_main(capsys, "errortf", "--law", spec,
                                 "--gains", "kd=3,kp=0.1,ki=0.3")
     assert status == 0, err
     assert "Routh (exact): marginal" in out and "final value: not defined" in out
-    status, out, err = run_main(capsys, "routh", "--controller", spec, "--json")
+    status, out, err = run_main(capsys, "routh", "--law", spec, "--json")
     assert status == 0, err
     assert json.loads(out)["first_column"] == [1, 6, 10, 6]   # (6*11 - 6)/6 = 10
-    status, out, err = run_main(capsys, "place", "--controller", spec, "--poles",
+    status, out, err = run_main(capsys, "place", "--law", spec, "--poles",
                                 "-1", "-2", "-3", "--json", "--t-final", "5")
     assert status == 0, err
     data = json.loads(out)
     assert {k: data[k] for k in ("kd", "kp", "ki")} == {"kd": 6, "kp": 11, "ki": 6}
     assert data["verified"]["routh"] == "stable" and data["verified"]["simulated"] == "decays"
-    status, out, err = run_main(capsys, "compare", "--controller", spec, "--json")
+    status, out, err = run_main(capsys, "compare", "--law", spec, "--json")
     assert status == 0, err
     m = json.loads(out)["model_linearization"]
     assert m["passed"] is True and m["routh"] == "stable"
@@ -222,7 +222,7 @@ def test_user_law_from_a_file_through_the_cli(capsys, user_file):
 @pytest.mark.parametrize("which", ["pd-gravity", "discontinuous", "file"])
 def test_law_without_model_one_line_exit_2(capsys, user_file, command, which):
     spec = f"{user_file}:plain" if which == "file" else which
-    status, out, err = run_main(capsys, command[0], "--controller", spec, *command[1:])
+    status, out, err = run_main(capsys, command[0], "--law", spec, *command[1:])
     assert status == 2
     assert out == ""
     assert len(err.strip().splitlines()) == 1
@@ -230,16 +230,16 @@ def test_law_without_model_one_line_exit_2(capsys, user_file, command, which):
 
 
 @pytest.mark.parametrize("args, fragment", [
-    (("errortf", "--controller", "nope"), "unknown controller"),
-    (("errortf", "--controller", "lyapunov", "--kp", "1"), "no gain 'kp'"),
-    (("errortf", "--controller", "lyapunov", "--gains", "kd=-1"), "must be positive"),
-    (("errortf", "--controller", "lyapunov", "--gains", "kd=2", "--kd", "3"), "given twice"),
-    (("routh", "1", "2", "--controller", "lyapunov"), "not both"),
-    (("routh", "--gains", "kd=1"), "need --controller"),
+    (("errortf", "--law", "nope"), "unknown controller"),
+    (("errortf", "--law", "lyapunov", "--kp", "1"), "no gain 'kp'"),
+    (("errortf", "--law", "lyapunov", "--gains", "kd=-1"), "must be positive"),
+    (("errortf", "--law", "lyapunov", "--gains", "kd=2", "--kd", "3"), "given twice"),
+    (("routh", "1", "2", "--law", "lyapunov"), "not both"),
+    (("routh", "--gains", "kd=1"), "need --law"),
     (("routh",), "required: POLY"),
-    (("place", "--controller", "lyapunov", "--poles", "-1", "-2"), "3 poles"),
-    (("place", "--controller", "user-x", "--poles", "-1"), "unknown controller"),
-    (("compare", "--controller", "lyapunov", "--gains", "kp=1"), "unknown gain"),
+    (("place", "--law", "lyapunov", "--poles", "-1", "-2"), "3 poles"),
+    (("place", "--law", "user-x", "--poles", "-1"), "unknown controller"),
+    (("compare", "--law", "lyapunov", "--gains", "kp=1"), "unknown gain"),
 ])
 def test_bad_input_exit_2(capsys, args, fragment):
     status, out, err = run_main(capsys, *args)
@@ -284,7 +284,7 @@ def test_placement_refuses_a_model_it_cannot_match():
 
 
 def test_place_lyapunov_cli(capsys):
-    status, out, err = run_main(capsys, "place", "--controller", "lyapunov",
+    status, out, err = run_main(capsys, "place", "--law", "lyapunov",
                                 "--poles", "-1", "-1", "-2", "--json", "--t-final", "5")
     assert status == 0, err
     data = json.loads(out)
@@ -299,7 +299,7 @@ def test_place_lyapunov_cli(capsys):
     cp = law.characteristic_polynomial({k: data[k] for k in ("kd", "ki", "lam")})
     assert abs(np.polyval(cp, -1.0)) < 1e-9 * np.sum(np.abs(cp))
     assert abs(np.polyval(cp, -2.0)) < 1e-9 * np.sum(np.abs(cp))
-    status, out, _ = run_main(capsys, "place", "--controller", "lyapunov",
+    status, out, _ = run_main(capsys, "place", "--law", "lyapunov",
                               "--poles", "-1", "-1", "-2", "--t-final", "5")
     assert status == 0 and "lam = 2" in out and "verified: Routh says stable" in out
 
@@ -319,7 +319,7 @@ def test_linearization_check_sees_a_wrong_model(capsys):
     assert good.model_poles.size == 3 and good.poles.size == 6
     bad = law_linearization_check(user_pd)
     assert bad.equilibrium_residual < 1e-9 and not bad.passed()
-    status, out, err = run_main(capsys, "compare", "--controller", "inverse-dynamics",
+    status, out, err = run_main(capsys, "compare", "--law", "inverse-dynamics",
                                 "--json")
     assert status == 0
     assert "model_linearization" not in json.loads(out)
@@ -327,10 +327,10 @@ def test_linearization_check_sees_a_wrong_model(capsys):
 
 def test_compare_generic_text_and_plot_refusal(capsys, user_file, tmp_path):
     spec = f"{user_file}:law"
-    status, out, err = run_main(capsys, "compare", "--controller", spec)
+    status, out, err = run_main(capsys, "compare", "--law", spec)
     assert status == 0, err
     assert "linear model vs ct.linearize" in out and "match" in out
-    status, out, err = run_main(capsys, "compare", "--controller", spec, "--plot",
+    status, out, err = run_main(capsys, "compare", "--law", spec, "--plot",
                                 str(tmp_path / "x.png"))
     assert status == 2 and "no comparison figure" in err
 
@@ -353,10 +353,10 @@ def test_law_checks_by_object_not_name():
 
 
 def test_errortf_lyapunov_text(capsys):
-    status, out, err = run_main(capsys, "errortf", "--controller", "lyapunov")
+    status, out, err = run_main(capsys, "errortf", "--law", "lyapunov")
     assert status == 0, err
     assert "e[0] / d[0]" in out and "Routh (exact): stable" in out
-    status, out, err = run_main(capsys, "errortf", "--controller", "lyapunov", "--json")
+    status, out, err = run_main(capsys, "errortf", "--law", "lyapunov", "--json")
     data = json.loads(out)
     assert data["inputs"] == ["d[0]", "d[1]"] and len(data["poles"]) == 5
     # G(0) = 0: the integral estimate rejects a constant d (eq. 10 frozen)
@@ -367,7 +367,7 @@ def test_q_star_reaches_the_frozen_model(capsys):
     from manipctl.linear import lyapunov_poles, model_accepts
     assert model_accepts("lyapunov", "q_star")
     assert not model_accepts("inverse-dynamics", "q_star")   # **options does not count
-    status, out, err = run_main(capsys, "errortf", "--controller", "lyapunov",
+    status, out, err = run_main(capsys, "errortf", "--law", "lyapunov",
                                 "--q-star", "0", "1.5", "--json")
     assert status == 0, err
     got = [complex(*p) for p in json.loads(out)["poles"]]
@@ -378,23 +378,23 @@ def test_q_star_reaches_the_frozen_model(capsys):
         assert np.min(np.abs(want - p)) < 1e-6
     default = [complex(*p) for p in analyze_law_error_model("lyapunov")["poles"]]
     assert not np.allclose(got, default)
-    status, out, err = run_main(capsys, "routh", "--controller", "lyapunov",
+    status, out, err = run_main(capsys, "routh", "--law", "lyapunov",
                                 "--q-star", "0", "1.5", "--json")
     assert status == 0 and json.loads(out)["classification"] == "stable"
     for cmd in (("errortf",), ("routh",), ("place", "--poles", "-1", "-2", "-3")):
-        status, out, err = run_main(capsys, cmd[0], "--controller", "inverse-dynamics",
+        status, out, err = run_main(capsys, cmd[0], "--law", "inverse-dynamics",
                                     "--q-star", "0", "1", *cmd[1:])
         assert status == 2 and "does not depend on a configuration" in err
     status, out, err = run_main(capsys, "routh", "--q-star", "0", "1")
-    assert status == 2 and "need --controller" in err
+    assert status == 2 and "need --law" in err
 
 
 def test_user_law_of_this_module_by_pkg_mod_name(capsys):
     spec = f"{__name__}:user_ct"
-    status, out, err = run_main(capsys, "errortf", "--controller", spec, "--json")
+    status, out, err = run_main(capsys, "errortf", "--law", spec, "--json")
     assert status == 0, err
     assert json.loads(out)["characteristic_polynomial"] == [1.0, 6.0, 11.0, 6.0]
-    status, out, err = run_main(capsys, "routh", "--controller", spec, "--gains",
+    status, out, err = run_main(capsys, "routh", "--law", spec, "--gains",
                                 "kd=1,kp=1,ki=2", "--json")
     assert status == 0, err
     data = json.loads(out)

@@ -72,11 +72,11 @@ def test_lyapunov_relative_difference_without_disturbance_is_nan():
 
 @pytest.mark.slow
 def test_cli_compare_lyapunov_zero_disturbance(capsys):
-    status, out, err = run_main(capsys, "compare", "--controller", "lyapunov",
+    status, out, err = run_main(capsys, "compare", "--law", "lyapunov",
                                 "--disturbance", "0", "0", "--json")
     assert status == 0, err
     assert json.loads(out)["lyapunov"]["relative_error_difference"] is None
-    status, out, err = run_main(capsys, "compare", "--controller", "lyapunov",
+    status, out, err = run_main(capsys, "compare", "--law", "lyapunov",
                                 "--disturbance", "0", "0")
     assert status == 0, err
     assert "n/a" in out

@@ -14,7 +14,7 @@ as Python:
   two numbers in a row inside it (``"21 s + 1 0"``) are an error, not a
   product.
 
-``routh --controller NAME [--gains k=v,...]`` prints the Routh array of that
+``routh --law NAME [--gains k=v,...]`` prints the Routh array of that
 law's characteristic polynomial (the denominator of the linear error model
 it declares); a law without one is refused in one line.
 
@@ -23,7 +23,7 @@ it declares); a law without one is refused in one line.
 (``-1+2j -1-2j`` for a complex pair), rounded to 12 significant digits, and
 the verdict of :func:`manipctl.design.verify_gains` on those printed gains:
 Routh on eq. 6 and a short simulation of the nonlinear closed loop under work
-bounds.  ``place --controller NAME`` does the same for any law with a linear
+bounds.  ``place --law NAME`` does the same for any law with a linear
 error model (:func:`manipctl.design.place_gains`: the closed forms of laws
 (a) and (b), coefficient matching for others), verified by Routh on its
 characteristic polynomial and a simulation.  Gains that are not finite or
@@ -39,6 +39,8 @@ import math
 import re
 import sys
 
+from .args import add_controller_argument
+
 __all__ = ["add_parser", "add_routh_parser", "add_place_parser", "run_routh", "run_place"]
 
 
@@ -51,8 +53,8 @@ def _allow_negative_values(parser):
 
 
 def _add_law_options(p, default, help, q_star_help):
-    """--controller, --q-star and --json: the options routh and place share."""
-    p.add_argument("--controller", metavar="NAME", default=default, help=help)
+    """--law, --q-star and --json: the options routh and place share."""
+    add_controller_argument(p, default=default).help = help
     p.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
                    help=q_star_help)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -96,7 +98,7 @@ def add_routh_parser(subparsers):
                     "is a coefficient list too ('1 12 21 10'); anything else is an "
                     "expression, where two numbers in a row ('1 0') are an error: use * "
                     "to multiply. Symbolic gains give the stability conditions. "
-                    "With --controller NAME instead of POLY: the characteristic "
+                    "With --law NAME instead of POLY: the characteristic "
                     "polynomial of that law's linear error model.")
     p.add_argument("poly", nargs="*", metavar="POLY",
                    help="coefficients (separate arguments, or one string of numbers/names "
@@ -105,10 +107,10 @@ def add_routh_parser(subparsers):
         p, default=None,
         help="instead of POLY: the characteristic polynomial of this law "
              "(a registered name, FILE.py:NAME or package.module:NAME)",
-        q_star_help="configuration (rad) the --controller model is frozen at "
+        q_star_help="configuration (rad) the --law model is frozen at "
                     "(lyapunov; default q_d(0) = 0 0.5)")
     p.add_argument("--gains", metavar="k=v[,k=v...]",
-                   help="gains of the --controller law, by its gain names")
+                   help="gains of the --law law, by its gain names")
     return _finish(p, run_routh)
 
 
@@ -139,7 +141,7 @@ def add_place_parser(subparsers):
                     "Complex poles as -1+2j -1-2j; all poles need negative real parts. "
                     "The gains (12 significant digits) are verified: Routh on eq. 6 and a "
                     "short simulation of the nonlinear loop; the verdict is printed. "
-                    "With --controller NAME: the gains of that law (lyapunov: poles "
+                    "With --law NAME: the gains of that law (lyapunov: poles "
                     "p1 p2 -lam of its frozen model; other laws with a linear model: "
                     "coefficient matching), verified on its characteristic polynomial.")
     p.add_argument("--poles", nargs="+", required=True, metavar="P",
@@ -228,7 +230,7 @@ def run_routh(args):
     ------
     ValueError
         For malformed polynomials (message says what was wrong and what is
-        allowed), both or neither of POLY and ``--controller``, or a law
+        allowed), both or neither of POLY and ``--law``, or a law
         without a linear error model.
 
     Examples
@@ -245,7 +247,7 @@ def run_routh(args):
     spec = getattr(args, "controller", None)
     if spec is not None:
         if items:
-            raise ValueError("give POLY or --controller, not both")
+            raise ValueError("give POLY or --law, not both")
         law, gains, cp = _law_polynomial(spec, args)
         r = routh_array(list(cp))
         if not args.json:
@@ -254,9 +256,9 @@ def run_routh(args):
                   + " ".join(f"{c:+.6g}" for c in cp) + " (highest power first)")
     elif getattr(args, "gains", None) is not None \
             or getattr(args, "q_star", None) is not None:
-        raise ValueError("--gains and --q-star need --controller NAME")
+        raise ValueError("--gains and --q-star need --law NAME")
     elif not items:
-        raise ValueError("the following arguments are required: POLY (or --controller NAME)")
+        raise ValueError("the following arguments are required: POLY (or --law NAME)")
     else:
         poly = parse_polynomial(items[0] if len(items) == 1 else items)
         r = routh_array(poly)

@@ -68,7 +68,7 @@ def add_parser(subparsers):
                     "the package's extensions and those that installed "
                     "packages register (entry-point group manipctl.laws), "
                     "with their gains and defaults, states and engines. A "
-                    "law of your own runs with --controller FILE.py:NAME or "
+                    "law of your own runs with --law FILE.py:NAME or "
                     "package.module:NAME.")
     p.add_argument("--json", action="store_true",
                    help="print the list as JSON")

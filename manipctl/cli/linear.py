@@ -1,7 +1,7 @@
 """``manipctl errortf`` and ``manipctl compare``: the linear analysis from the shell.
 
 ``errortf`` prints eq. 6 for a gain set (poles, damping, step info, final
-value with its validity), or, with ``--controller NAME``, the linear error
+value with its validity), or, with ``--law NAME``, the linear error
 model that law declares (its characteristic polynomial with the exact Routh
 verdict, poles, damping, final value); ``compare`` runs the
 linear-vs-nonlinear checks that apply to the law
@@ -14,10 +14,11 @@ from __future__ import annotations
 import json
 import sys
 
-from .args import atomic_savefig, check_output_path, parse_float, parse_gains
+from .args import (add_controller_argument, atomic_savefig, check_output_path,
+                   parse_float, parse_gains)
 from ..laws import get_law
 
-#: The law whose eq. 6 ``errortf`` analyses without ``--controller``.
+#: The law whose eq. 6 ``errortf`` analyses without ``--law``.
 DEFAULT_LAW = "inverse-dynamics"
 
 __all__ = ["add_parser", "run_errortf", "run_compare", "model_options"]
@@ -50,7 +51,7 @@ def add_parser(subparsers):
                     "s/(s^3 + kd s^2 + kp s + ki), of the inverse-dynamics "
                     "controller: poles, damping, step response of the error "
                     "to a unit step in delta, and the final value theorem "
-                    "(eq. 7) with its validity. With --controller NAME, the "
+                    "(eq. 7) with its validity. With --law NAME, the "
                     "linear error model that law declares (linear=LinearErrorModel): "
                     "its characteristic polynomial with the exact Routh verdict, "
                     "poles, damping and final value.")
@@ -60,14 +61,14 @@ def add_parser(subparsers):
                    help=f"proportional gain (default {pa['kp']:g})")
     e.add_argument("--ki", default=None, metavar="KI",
                    help=f"integral gain (default {pa['ki']:g})")
-    e.add_argument("--controller", metavar="NAME", default=None,
-                   help="analyse the linear error model of this law: a registered "
+    add_controller_argument(e, default=None).help = (
+                   "analyse the linear error model of this law: a registered "
                         "name (see 'manipctl laws'), FILE.py:NAME or "
                         "package.module:NAME")
     e.add_argument("--gains", metavar="k=v[,k=v...]",
-                   help="gains of the --controller law, by its gain names")
+                   help="gains of the --law law, by its gain names")
     e.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
-                   help="configuration (rad) a --controller model is frozen at, "
+                   help="configuration (rad) a --law model is frozen at, "
                         "for a model that depends on one (lyapunov; default "
                         "q_d(0) = 0 0.5)")
     e.add_argument("--json", action="store_true",
@@ -85,8 +86,8 @@ def add_parser(subparsers):
                     "d_hat -> d on eq. 22, and the linearization's poles. Any "
                     "other law with a linear model: ct.linearize of its loop "
                     "held at q_d(0) must have the model's poles.")
-    c.add_argument("--controller", default=DEFAULT_LAW, metavar="NAME",
-                   help="control law with a linear model: a registered name, "
+    add_controller_argument(c, default=DEFAULT_LAW).help = (
+                   "control law with a linear model: a registered name, "
                         "FILE.py:NAME or package.module:NAME (default "
                         f"{DEFAULT_LAW})")
     c.add_argument("--gains", metavar="k=v[,k=v...]",
@@ -248,9 +249,9 @@ def _run_law_errortf(law, args):
 def run_errortf(args):
     """Run ``manipctl errortf`` with parsed `args`.
 
-    Without ``--controller`` (and ``--gains``) it analyses eq. 6 with
+    Without ``--law`` (and ``--gains``) it analyses eq. 6 with
     ``--kd/--kp/--ki`` (gains >= 0 allowed, to study unstable ones); with
-    ``--controller NAME`` it analyses the linear error model that law
+    ``--law NAME`` it analyses the linear error model that law
     declares (:func:`manipctl.linear.analyze_law_error_model`), with the
     gains the law accepts.
 
