@@ -36,7 +36,7 @@ CONVERTED = ("02-error-dynamics", "03-gain-design")
 @pytest.fixture(scope="module")
 def editions(tmp_path_factory):
     out = tmp_path_factory.mktemp("editions")
-    course.write_editions(out, only=list(CONVERTED) + ["01"])
+    course.write_editions(out, only=list(CONVERTED))
     return out
 
 
@@ -60,9 +60,31 @@ def test_editions_are_written_with_the_download_names(editions):
         for part in ("student", "teacher"):
             assert (editions / f"{stem}-{part}.ipynb").is_file()
         assert (editions / "autograder" / f"{stem}-autograder.zip").is_file()
-    # an unconverted lesson: the two editions, no autograder
-    assert (editions / "01-arm-model-student.ipynb").is_file()
-    assert not (editions / "autograder" / "01-arm-model-autograder.zip").exists()
+
+
+def test_an_ungraded_lesson_gets_two_editions_and_no_autograder(tmp_path):
+    # a lesson without an assignment config (made here: the course's own
+    # lessons are all graded now): its solution cells blanked as before
+    import shutil
+
+    src = tmp_path / "lessons"
+    src.mkdir()
+    shutil.copy2(course.default_source() / "make_student.py", src)
+    (src / "01-tiny.md").write_text(
+        "---\njupytext:\n  text_representation:\n    extension: .md\n"
+        "    format_name: myst\nkernelspec:\n  display_name: Python 3\n"
+        "  language: python\n  name: python3\n---\n\n# 1. Tiny\n\n"
+        "```{code-cell} ipython3\n:tags: [solution]\n\nanswer = 42\n```\n",
+        encoding="utf-8")
+    out = tmp_path / "out"
+    written = course.write_editions(out, source=src)
+    assert written["01-tiny"]["autograder"] is None
+    assert not (out / "autograder").exists()
+    student = nbformat.read(out / "01-tiny-student.ipynb", 4)
+    teacher = nbformat.read(out / "01-tiny-teacher.ipynb", 4)
+    assert "answer = 42" in teacher.cells[-1].source
+    assert "answer = 42" not in student.cells[-1].source
+    assert student.cells[-1].metadata["tags"] == ["exercise"]
 
 
 @pytest.mark.parametrize("stem", CONVERTED)
