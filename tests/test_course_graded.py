@@ -413,6 +413,11 @@ def test_student_edition_hides_the_answers_and_runs(editions, stem):
         for name in names:
             assert f"{name} = ..." in handed, name
     assert not any("def test_" in c.source for c in student.cells)
+    # tagged as every edition is (the site's download test): one `exercise`
+    # in the student edition for each `solution` cell of the teacher's
+    tags = lambda nb: [t for c in nb.cells for t in c.metadata.get("tags", [])]  # noqa: E731
+    assert tags(student).count("solution") == 0
+    assert tags(student).count("exercise") == tags(teacher).count("solution") == n
 
 
 def _paste(student, teacher):

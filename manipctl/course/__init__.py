@@ -287,12 +287,14 @@ def write_editions(outdir, source=None, only=None, progress=None):
 
 
 def _tag_exercises(nb):
-    """Tag the student's answer cells ``exercise`` (not ``solution``), as
-    the ungraded lessons' student editions are: a ``solution`` tag in a
-    student edition would mean a solution was left in."""
+    """Tag the student's code answer cells ``exercise`` (not ``solution``),
+    as the ungraded lessons' student editions are: a ``solution`` tag in a
+    student edition would mean a solution was left in.  The markdown cells
+    a written answer goes in (otter's prompts) are answer cells too, but
+    have no ``solution`` cell of their own in the teacher edition."""
     for cell in nb.cells:
         tags = cell.metadata.get("tags", [])
-        if "otter_answer_cell" in tags:
+        if "otter_answer_cell" in tags and cell.cell_type == "code":
             cell.metadata["tags"] = [t for t in tags if t != "solution"] + ["exercise"]
 
 
