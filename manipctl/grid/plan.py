@@ -121,7 +121,7 @@ def _choose_engine(config, scenario):
     if config.engine == "block":
         return "block", "engine = block"
     from ..sim import fast
-    reason = fast.unsupported(scenario)
+    reason = fast.unsupported(scenario, sweep=True)
     if reason is None:
         try:
             fast.compile_law(scenario)

@@ -566,7 +566,7 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     n_run = len(runs)
     if n_run == 0:
         raise ValueError("sweep needs at least one run; got an empty batch")
-    reason = _fast.unsupported(base)
+    reason = _fast.unsupported(base, sweep=True)
     if reason:
         raise ValueError(f"sweep runs on the fast engine only: {reason}")
     module = _fast.compile_law(base)  # one-line ValueError if it cannot

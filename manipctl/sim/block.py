@@ -230,9 +230,11 @@ def closed_loop(controller, arm=None, reference=None,
     name : str
         System name.
     actuator : Actuator, optional
-        Torque limits (:mod:`manipctl.sim.effects`): an ``actuator`` block
-        between the controller's ``tau`` and the arm, whose input is then
-        ``u``, the torque after the limit.
+        Torque limits, rate limit and torque lag
+        (:mod:`manipctl.sim.effects`): an ``actuator`` block (the limit)
+        and an ``actuator_dynamics`` block (the rate-limited lag, a state
+        per joint) between the controller's ``tau`` and the arm, whose
+        input is then ``u``, the torque it receives.
     friction : Friction, optional
         Joint friction of the true arm: a ``friction`` block from ``dq`` to
         the arm's extra input ``f``.
@@ -243,8 +245,8 @@ def closed_loop(controller, arm=None, reference=None,
         A ``control.InterconnectedSystem`` (evaluated in one pass, see the
         module docstring).  Inputs ``d[0..1]`` (or ``delta[0..1]``); outputs
         ``q``, ``dq``, ``qd``, ``dqd``, ``tau`` (``u``, the torque the arm
-        receives, behind an actuator); states: the arm's, then the
-        controller's.
+        receives, behind an actuator); states: the arm's, the
+        controller's, then the actuator's (with a rate limit or a lag).
     """
     if not isinstance(controller, ct.NonlinearIOSystem):
         raise TypeError(
@@ -262,20 +264,21 @@ def closed_loop(controller, arm=None, reference=None,
     if effects and isinstance(arm, ct.NonlinearIOSystem):
         raise ValueError("actuator and friction blocks need the arm as an arm "
                          "model (ArmParams, PlanarArm, ...), not a system")
+    blocks = []
     if effects:
-        plant = arm_system(arm, torque="u" if actuator is not None else "tau",
+        from .effects import actuator_blocks, friction_system
+        # the actuator's blocks in the diagram's order: the limit, then the
+        # torque state (its states follow the controller's)
+        blocks = actuator_blocks(actuator, as_arm_model(arm, "arm").n)
+        plant = arm_system(arm, torque="u" if blocks else "tau",
                            friction=friction is not None)
     else:
         plant = arm if isinstance(arm, ct.NonlinearIOSystem) else arm_system(arm)
     ref = reference_system(reference)
-    systems = [ref, plant, controller]
+    systems = [ref, plant, controller] + blocks
     n = plant.noutputs // 2
-    if effects:
-        from .effects import actuator_system, friction_system
-        if actuator is not None:
-            systems.append(actuator_system(actuator, n))
-        if friction is not None:
-            systems.append(friction_system(friction, n))
+    if friction is not None:
+        systems.append(friction_system(friction, n))
     if disturbance == "torque":
         inputs = _vec("d", n)
     else:
@@ -286,7 +289,7 @@ def closed_loop(controller, arm=None, reference=None,
                 "as an ArmParams (or a system from arm_system)")
         systems.append(acceleration_disturbance(arm_params))
         inputs = _vec("delta", n)
-    applied = "u" if actuator is not None else "tau"
+    applied = "u" if blocks else "tau"
     outputs = [f"{s}[{i}]" for s in ("q", "dq", "qd", "dqd", applied)
                for i in range(n)]
     sys = lean_interconnect(

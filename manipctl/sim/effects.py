@@ -10,9 +10,12 @@ friction=...)``), and built as a python-control block that
                                  friction <---dq----+
                                   (f)
 
-* :class:`Actuator`: per-joint torque limits.  The arm receives
-  ``u = clip(tau, -limit, limit)``; the result's ``u`` (the CSV's
-  ``u1..``) is that torque, after the limit.
+* :class:`Actuator`: per-joint torque limits, a torque rate limit and a
+  first-order torque (current-loop) lag.  The arm receives
+  ``u = clip(tau, -limit, limit)`` (block ``actuator``), passed through a
+  rate-limited lag with a state per joint when a rate limit or a lag is
+  given (block ``actuator_dynamics``, see :class:`Actuator`); the result's
+  ``u`` (the CSV's ``u1..``) is the torque the arm receives.
 * :class:`Friction`: joint friction in the true arm, a torque
   ``f = -(B q' + (Fc + Fs exp(-(q'/vs)^2)) tanh(q'/w))`` per joint --
   viscous ``B``, Coulomb ``Fc`` with its sign regularised by ``tanh`` over
@@ -26,8 +29,12 @@ friction=...)``), and built as a python-control block that
   saturation is a static function of its output.
 
 The default (no effect) places no block at all: the diagram, and every
-result, is today's.  The fast engine runs neither effect yet; a run with one
-falls back to the block engine with a warning saying so.
+result, is today's.  The formulas (:func:`saturate`, :func:`lag_rate`,
+:func:`friction_torque`, :func:`protected_rate`) are written once, on
+numbers: the block engine calls them on arrays, and the fast engine
+(:mod:`manipctl.sim.fast`) compiles the same functions with numba, fed by
+the same per-joint coefficients (:meth:`Actuator.limits`,
+:meth:`Friction.coefficients`, :func:`windup_signs`).
 """
 
 from __future__ import annotations
@@ -41,7 +48,9 @@ import numpy as np
 from .._validate import real_number
 
 __all__ = ["Actuator", "Friction", "AntiWindup", "actuator_system",
-           "friction_system", "anti_windup_controller", "controller_system",
+           "actuator_dynamics_system", "actuator_blocks", "actuator_states",
+           "saturate", "lag_rate", "friction_torque", "protected_rate",
+           "windup_signs", "friction_system", "anti_windup_controller", "controller_system",
            "integral_slots", "ANTI_WINDUP_METHODS"]
 
 
@@ -70,15 +79,145 @@ def _per_joint(name, value, n, allow_inf=False):
     return np.full(n, out[0]) if len(out) == 1 else np.array(out, dtype=float)
 
 
+def saturate(tau, limit):
+    """The torque limit: ``tau`` clipped to ``[-limit, limit]``.
+
+    The one formula of the saturation, written on numbers so that numba
+    compiles it for the fast engine and the block engine calls it on arrays
+    (where it is ``np.clip``, operation for operation).
+
+    Parameters
+    ----------
+    tau, limit : float or ndarray
+
+    Returns
+    -------
+    float or ndarray
+    """
+    return np.minimum(np.maximum(tau, -limit), limit)
+
+
+def lag_rate(command, torque, time_constant, rate_limit):
+    """The rate of the actuator's torque state: a first-order lag, rate-limited.
+
+    ``u' = clip((command - u) / time_constant, -rate_limit, rate_limit)``:
+    the torque follows the (limited) command with the lag's time constant,
+    never faster than the rate limit.  The one formula, on numbers (numba
+    compiles it) or arrays (the block engine).
+
+    Parameters
+    ----------
+    command, torque : float or ndarray
+        The limited command and the torque the arm receives (N m).
+    time_constant : float
+        Of the lag (s).
+    rate_limit : float or ndarray
+        N m/s (``inf``: none).
+
+    Returns
+    -------
+    float or ndarray
+        N m/s.
+    """
+    return saturate((command - torque) / time_constant, rate_limit)
+
+
+def friction_torque(dq, viscous, coulomb, stribeck, width, stribeck_velocity):
+    """The friction torque at velocity `dq`: the one formula of both engines.
+
+    ``-(B dq + (Fc + Fs exp(-(dq/vs)^2)) tanh(dq/w))``, on numbers (numba
+    compiles it) or arrays (the block engine, :meth:`Friction.torque`).
+
+    Returns
+    -------
+    float or ndarray
+        N m.
+    """
+    level = coulomb + stribeck * np.exp(-(dq / stribeck_velocity) ** 2)
+    return -(viscous * dq + level * np.tanh(dq / width))
+
+
+def protected_rate(rate, tau, excess, sign, kaw, conditional):
+    """One integral state's rate under anti-windup (see :class:`AntiWindup`).
+
+    Parameters
+    ----------
+    rate : float
+        The law's own rate ``r_i``.
+    tau : float
+        The law's torque on the joint.
+    excess : float
+        ``clip(tau) - tau`` (0 while the joint does not saturate).
+    sign : float
+        ``s_i``, the sign of ``d tau_i / d z_i``.
+    kaw : float
+        Back-calculation gain.
+    conditional : bool
+        Conditional integration instead of back-calculation.
+
+    Returns
+    -------
+    float
+    """
+    if conditional:
+        if excess != 0.0 and sign * rate * tau > 0.0:
+            return 0.0
+        return rate
+    return rate + sign * kaw * excess
+
+
+#: Time constant (s) with which the rate-limited torque tracks its command
+#: when no torque lag is given: fast against the arm (its closed-loop time
+#: constants are 0.1 s and more), slow enough for an adaptive solver.
+RATE_TRACKING = 1e-3
+
+
+def _positive_numbers(name, value, unit):
+    for v in np.atleast_1d(np.asarray(value, dtype=object)):
+        if isinstance(v, bool) or not isinstance(
+                v, (int, float, np.integer, np.floating)):
+            raise TypeError(f"{name} must be numbers, got {v!r:.40}")
+        if not (0 < v < math.inf):
+            raise ValueError(f"{name} must be positive and finite ({unit}), "
+                             f"got {float(v):g}")
+
+
 @dataclasses.dataclass(frozen=True)
 class Actuator:
-    """The joint actuators: per-joint torque limits.
+    """The joint actuators: torque limits, a rate limit and a torque lag.
+
+    The law's torque ``tau`` becomes the torque ``u`` the arm receives in
+    up to three stages, each optional::
+
+        tau --limit--> c = clip(tau, -L, L) --lag, rate limit--> u
+
+    Without a rate limit or a lag ``u = c`` (a static block).  With either
+    one, ``u`` is a state per joint (zero at t = 0, the motor at rest),
+    realised in continuous time as a first-order lag whose rate saturates::
+
+        u' = clip((c - u) / T, -R, R)
+
+    with ``T`` the torque lag (or :data:`RATE_TRACKING` when only a rate
+    limit is given: ``u`` then follows ``c`` closely whenever the rate
+    allows) and ``R`` the rate limit (``inf`` without one).  The right-hand
+    side is Lipschitz in ``u`` and continuous in ``c``, so the ODE stays
+    well posed for an adaptive solver (an ideal rate limiter, ``u' = R
+    sign(c - u)``, would chatter).  ``|u| <= L`` holds for the exact
+    solution (``c`` stays within the limit and the lag cannot overshoot
+    it); the arm receives ``clip(u, -L, L)``, so it holds at every
+    computed value too.
 
     Parameters
     ----------
     torque_limit : float or sequence of float, optional
         Largest torque magnitude in N m, one value for every joint or one per
         joint (positive, finite).  None: no limit.
+    rate_limit : float or sequence of float, optional
+        Largest torque rate in N m/s, for every joint or one per joint
+        (positive, finite).  None: no limit.
+    torque_lag : float, optional
+        Time constant in s of the first-order torque (current-loop) lag
+        (positive, finite).  None: no lag.
 
     Examples
     --------
@@ -90,18 +229,36 @@ class Actuator:
     """
 
     torque_limit: object = None
+    rate_limit: object = None
+    torque_lag: object = None
 
     def __post_init__(self):
         if self.torque_limit is not None:
-            lim = np.atleast_1d(np.asarray(self.torque_limit, dtype=object))
-            for v in lim:
-                if isinstance(v, bool) or not isinstance(
-                        v, (int, float, np.integer, np.floating)):
-                    raise TypeError(f"torque_limit must be numbers, got {v!r:.40}")
-                if not (0 < v < math.inf):
-                    raise ValueError(
-                        f"torque_limit must be positive and finite (N m), "
-                        f"got {float(v):g}")
+            _positive_numbers("torque_limit", self.torque_limit, "N m")
+        if self.rate_limit is not None:
+            _positive_numbers("rate_limit", self.rate_limit, "N m/s")
+        if self.torque_lag is not None:
+            if np.ndim(self.torque_lag) != 0:
+                raise TypeError(f"torque_lag must be one number (s), got "
+                                f"{self.torque_lag!r:.40}")
+            _positive_numbers("torque_lag", self.torque_lag, "s")
+
+    @property
+    def empty(self):
+        """True if the actuator changes nothing (no limit, rate or lag)."""
+        return (self.torque_limit is None and self.rate_limit is None
+                and self.torque_lag is None)
+
+    @property
+    def dynamic(self):
+        """True if the torque is a state (a rate limit or a lag is given)."""
+        return self.rate_limit is not None or self.torque_lag is not None
+
+    @property
+    def time_constant(self):
+        """``T`` of the torque state's lag (s; see the class docstring)."""
+        return RATE_TRACKING if self.torque_lag is None \
+            else float(self.torque_lag)
 
     def limits(self, n):
         """The torque limit of each of `n` joints (ndarray; inf without a limit).
@@ -118,8 +275,23 @@ class Actuator:
             return np.full(n, math.inf)
         return _per_joint("torque_limit", self.torque_limit, n, allow_inf=True)
 
+    def rates(self, n):
+        """The rate limit of each of `n` joints (ndarray; inf without one).
+
+        Parameters
+        ----------
+        n : int
+
+        Returns
+        -------
+        ndarray
+        """
+        if self.rate_limit is None:
+            return np.full(n, math.inf)
+        return _per_joint("rate_limit", self.rate_limit, n, allow_inf=True)
+
     def apply(self, tau, limits):
-        """The torque the arm receives for a commanded `tau`.
+        """The torque the arm receives for a commanded `tau` (the limit).
 
         Parameters
         ----------
@@ -131,7 +303,26 @@ class Actuator:
         -------
         ndarray
         """
-        return np.clip(tau, -limits, limits)
+        return saturate(tau, limits)
+
+
+def actuator_states(scenario):
+    """Number of actuator states of a run (0, or one torque per joint).
+
+    The engines append them after the law's states (the block diagram's
+    order: arm, controller, actuator); a result reports them as its torque
+    ``u``, not as controller states.
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    int
+    """
+    act = scenario.actuator
+    return scenario.n_joints if act is not None and act.dynamic else 0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -204,20 +395,22 @@ class Friction:
         B, Fc, Fs = coefficients or self.coefficients(dq.shape[0])
         if dq.ndim == 2:
             B, Fc, Fs = B[:, None], Fc[:, None], Fs[:, None]
-        level = Fc + Fs * np.exp(-(dq / self.stribeck_velocity) ** 2)
-        return -(B * dq + level * np.tanh(dq / self.width))
+        return friction_torque(dq, B, Fc, Fs, self.width,
+                               self.stribeck_velocity)
 
 
 def _vec(name, n):
     return [f"{name}[{i}]" for i in range(n)]
 
 
-def actuator_system(actuator, n, name="actuator"):
-    """The actuator as a static python-control block.
+def actuator_system(actuator, n, name="actuator", output="u"):
+    """The actuator's torque limit as a static python-control block.
 
     =======  ==============================================
     inputs   ``tau[i]``: the law's torque command (N m)
-    outputs  ``u[i]``: the torque the arm receives (N m)
+    outputs  ``u[i]``: the torque after the limit (N m); ``c[i]`` (the
+             limited command) when a torque state follows
+             (:func:`actuator_dynamics_system`)
     =======  ==============================================
 
     Parameters
@@ -226,6 +419,8 @@ def actuator_system(actuator, n, name="actuator"):
     n : int
         Joints.
     name : str
+    output : str
+        Name of the output signal.
 
     Returns
     -------
@@ -237,8 +432,80 @@ def actuator_system(actuator, n, name="actuator"):
     def outfcn(t, x, u, _params):
         return apply(np.asarray(u, dtype=float), limits)
 
-    return ct.nlsys(None, outfcn, inputs=_vec("tau", n), outputs=_vec("u", n),
+    return ct.nlsys(None, outfcn, inputs=_vec("tau", n), outputs=_vec(output, n),
                     name=name)
+
+
+def actuator_dynamics_system(actuator, n, name="actuator_dynamics",
+                             command="c"):
+    """The actuator's rate limit and torque lag: a block with a state per joint.
+
+    ``u' = clip((c - u) / T, -R, R)``, output ``clip(u, -L, L)`` (see
+    :class:`Actuator` for why this realisation).
+
+    =======  ==============================================
+    states   ``u1..`` the torque of each joint's motor (N m), 0 at t = 0
+    inputs   ``c[i]``: the limited command (N m), or ``tau[i]`` without a
+             torque limit (`command`)
+    outputs  ``u[i]``: the torque the arm receives (N m)
+    =======  ==============================================
+
+    Parameters
+    ----------
+    actuator : Actuator
+        With a rate limit or a torque lag (:attr:`Actuator.dynamic`).
+    n : int
+    name : str
+    command : str
+        Name of the input signal.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+    """
+    limits = actuator.limits(n)
+    rates = actuator.rates(n)
+    tc = actuator.time_constant
+
+    def updfcn(t, x, u, _params):
+        return lag_rate(np.asarray(u, dtype=float), np.asarray(x, dtype=float),
+                        tc, rates)
+
+    def outfcn(t, x, u, _params):
+        return saturate(np.asarray(x, dtype=float), limits)
+
+    return ct.nlsys(updfcn, outfcn, inputs=_vec(command, n),
+                    outputs=_vec("u", n), states=[f"u{i + 1}" for i in range(n)],
+                    name=name)
+
+
+def actuator_blocks(actuator, n):
+    """The actuator's blocks between the law's ``tau`` and the arm's ``u``.
+
+    The limit (:func:`actuator_system`) when one is given, then the torque
+    state (:func:`actuator_dynamics_system`) when a rate limit or a lag is;
+    none for an empty actuator.
+
+    Parameters
+    ----------
+    actuator : Actuator or None
+    n : int
+
+    Returns
+    -------
+    list of control.NonlinearIOSystem
+    """
+    if actuator is None or actuator.empty:
+        return []
+    blocks = []
+    limited = actuator.torque_limit is not None
+    if limited:
+        blocks.append(actuator_system(
+            actuator, n, output="c" if actuator.dynamic else "u"))
+    if actuator.dynamic:
+        blocks.append(actuator_dynamics_system(
+            actuator, n, command="c" if limited else "tau"))
+    return blocks
 
 
 def friction_system(friction, n, name="friction"):
@@ -379,13 +646,11 @@ def anti_windup_controller(ctrl, scenario):
     def updfcn(t, x, u, _params):
         r = np.array(rate(t, x, u), dtype=float)
         tau = np.asarray(out(t, x, u), dtype=float)
-        excess = np.clip(tau, -limits, limits) - tau
+        excess = saturate(tau, limits) - tau
         for idx, s in zip(slots, signs):
-            if conditional:
-                pushing = (excess != 0.0) & (s * r[idx] * tau > 0.0)
-                r[idx] = np.where(pushing, 0.0, r[idx])
-            else:
-                r[idx] = r[idx] + s * kaw * excess
+            for i, j in enumerate(idx):
+                r[j] = protected_rate(r[j], tau[i], excess[i], s[i], kaw,
+                                      conditional)
         return r
 
     def outfcn(t, x, u, _params):
@@ -417,6 +682,30 @@ def _torque_signs(out, scenario, slots):
             s[i] = np.sign(np.asarray(out(0.0, bumped, y), dtype=float)[i] - base[i])
         signs.append(s)
     return signs
+
+
+def windup_signs(scenario):
+    """``(slots, signs)`` of the scenario's anti-windup: the one rule's data.
+
+    Both engines read these: the indices of the law's integral states
+    (:func:`integral_slots`) and the sign of each one's effect on its
+    joint's torque (asked of the law's own block, see :class:`AntiWindup`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        With an ``anti_windup``.
+
+    Returns
+    -------
+    slots, signs : list of ndarray
+    """
+    from .._compat import bound_functions
+    ctrl = scenario.law.system(scenario.gains, model=scenario.model,
+                               sample_time=scenario.sample_time)
+    slots = integral_slots(scenario.law, scenario.n_joints)
+    _, out = bound_functions(ctrl)
+    return slots, _torque_signs(out, scenario, slots)
 
 
 def controller_system(scenario):

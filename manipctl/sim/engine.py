@@ -207,7 +207,7 @@ def run_block(scenario):
     if scenario.sampled:
         from .zoh import run_sampled
         return run_sampled(scenario)
-    from .effects import controller_system
+    from .effects import actuator_states, controller_system
     ctrl = controller_system(scenario)
     sys = closed_loop(ctrl, arm=scenario.arm, reference=scenario.reference,
                       disturbance=scenario.disturbance_mode,
@@ -221,7 +221,11 @@ def run_block(scenario):
 
     budget = Budget(scenario.max_rhs_evals, scenario.max_wall_time,
                     scenario.t_final)
-    sol = integrate_bounded(fun, (0.0, scenario.t_final), scenario.x0,
+    # the actuator's torque states (a rate limit or a lag) follow the
+    # controller's, from rest; the result reports them as its torque u
+    na = actuator_states(scenario)
+    x0 = np.concatenate([scenario.x0, np.zeros(na)]) if na else scenario.x0
+    sol = integrate_bounded(fun, (0.0, scenario.t_final), x0,
                             scenario.t_eval, scenario, budget)
     t, x = sol.t, sol.y
     diverged_time = None
@@ -230,5 +234,5 @@ def run_block(scenario):
         t = np.append(t, diverged_time)
         x = np.hstack([x, sol.y_events[0][0][:, None]])
     out = np.array([out_fn(ti, xi, d) for ti, xi in zip(t, x.T)]).T
-    return package_result(scenario, t, x, out[4 * n:5 * n], budget.count,
-                          "block", diverged_time, sol.message)
+    return package_result(scenario, t, x[:scenario.x0.size], out[4 * n:5 * n],
+                          budget.count, "block", diverged_time, sol.message)

@@ -136,7 +136,8 @@ class Scenario:
         One-sample computation delay of a sampled run: the torque computed
         from the sample at t_k is applied on [t_k+1, t_k+2).
     actuator : Actuator or None
-        Torque limits between the law and the arm (:mod:`.effects`).
+        Torque limits, rate limit and torque lag between the law and the
+        arm (:mod:`.effects`).
     friction : Friction or None
         Joint friction of the true arm (:mod:`.effects`).
     anti_windup : AntiWindup or None
@@ -375,12 +376,13 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
                             f"got {type(value).__name__}")
     if actuator is not None:
         actuator.limits(n)  # one value or one per joint
-        if actuator.torque_limit is None:
+        actuator.rates(n)
+        if actuator.empty:
             actuator = None
     if friction is not None:
         friction.coefficients(n)
     if anti_windup is not None:
-        if actuator is None:
+        if actuator is None or actuator.torque_limit is None:
             raise ValueError("anti_windup needs a torque limit to act on: give "
                              "actuator=Actuator(torque_limit=...)")
         integral_slots(law, n)  # the law declares its integral states

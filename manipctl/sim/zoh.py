@@ -40,8 +40,10 @@ __all__ = ["run_sampled", "digital_controller", "plant_system"]
 def plant_system(scenario):
     """The true arm under a held torque: inputs ``tau``, ``d``; outputs ``q, dq``.
 
-    With friction (:mod:`.effects`), the arm and its friction block joined by
-    ``ct.interconnect``; else the arm alone.
+    With friction or an actuator's torque state (:mod:`.effects`), the arm
+    and those blocks joined by ``ct.interconnect`` (inputs ``c``, the held
+    limited command, and ``d``; states the arm's then the actuator's); else
+    the arm alone.
 
     Parameters
     ----------
@@ -51,16 +53,27 @@ def plant_system(scenario):
     -------
     control.NonlinearIOSystem
     """
-    if scenario.friction is None:
+    from .effects import actuator_dynamics_system, actuator_states
+    dynamic = actuator_states(scenario)
+    if scenario.friction is None and not dynamic:
         return arm_system(scenario.arm)
     from .block import lean_interconnect
     from .effects import friction_system
     n = scenario.n_joints
-    arm = arm_system(scenario.arm, friction=True)
+    arm = arm_system(scenario.arm, torque="u" if dynamic else "tau",
+                     friction=scenario.friction is not None)
+    systems = [arm]
+    inputs = arm.input_labels[:2 * n]
+    if dynamic:
+        # the held (limited) command drives the actuator's torque state
+        systems.append(actuator_dynamics_system(scenario.actuator, n,
+                                                command="c"))
+        inputs = [f"c[{i}]" for i in range(n)] + inputs[n:]
+    if scenario.friction is not None:
+        systems.append(friction_system(scenario.friction, n))
     return lean_interconnect(ct.interconnect(
-        [arm, friction_system(scenario.friction, n)],
-        inputs=arm.input_labels[:2 * n], outputs=arm.output_labels,
-        name="arm_with_friction"))
+        systems, inputs=inputs, outputs=arm.output_labels,
+        name="arm_with_effects"))
 
 
 def digital_controller(scenario):
@@ -148,9 +161,21 @@ def run_sampled(scenario):
         return np.concatenate([ref_out(t, (), ()), x[:2 * n]])
 
     def control(t, x, y):
-        return np.asarray(ctrl_out(t, x[2 * n:], y), dtype=float)
+        return np.asarray(ctrl_out(t, x[2 * n:2 * n + nx], y), dtype=float)
 
-    x = scenario.x0.copy()
+    from .effects import actuator_states
+    nx = scenario.x0.size - 2 * n
+    na = actuator_states(scenario)
+    # the state: the arm's, the controller's, the actuator's (a torque state
+    # per joint with a rate limit or a lag, from rest); the plant integrates
+    # the arm's and the actuator's, the controller's are held
+    x = np.concatenate([scenario.x0, np.zeros(na)])
+
+    def plant_state(x):
+        return np.concatenate([x[:2 * n], x[2 * n + nx:]]) if na else x[:2 * n]
+
+    def full_state(p, xc):
+        return np.concatenate([p[:2 * n], xc, p[2 * n:]])
     # the torque register of the one-sample delay: nothing computed yet
     register = np.zeros(n) if scenario.delay else None
     ts, xs, us = [], [], []
@@ -162,7 +187,8 @@ def run_sampled(scenario):
         y = inputs(tk, x)
         u = control(tk, x, y)
         if stateful:
-            xc_next = np.asarray(ctrl_step(tk, x[2 * n:], y), dtype=float)
+            xc_next = np.asarray(ctrl_step(tk, x[2 * n:2 * n + nx], y),
+                                 dtype=float)
         if register is not None:
             u, register = register, u
         if actuator is not None:
@@ -173,14 +199,14 @@ def run_sampled(scenario):
         def fun(t, xx, held=held):
             return plant_rhs(t, xx, held)
 
-        xc = x[2 * n:]  # held over the sample
+        xc = x[2 * n:2 * n + nx]  # held over the sample
 
         inside = []
         while j < t_eval.size and t_eval[j] < t_next - 1e-12:
             inside.append(t_eval[j])
             j += 1
         interior_times = [ti for ti in inside if ti > tk + 1e-12]
-        sol = integrate_bounded(fun, (tk, t_next), x[:2 * n],
+        sol = integrate_bounded(fun, (tk, t_next), plant_state(x),
                          interior_times + [t_next] if interior_times else None,
                          scenario, budget)
         interior = iter(sol.y.T) if sol.status == 0 and len(sol.t) else None
@@ -190,17 +216,17 @@ def run_sampled(scenario):
                 xs.append(x.copy())
             elif sol.status == 0:
                 ts.append(ti)
-                xs.append(np.concatenate([next(interior), xc]))
+                xs.append(full_state(next(interior), xc))
             else:
                 continue
             us.append(u.copy())
         if sol.status == 1:
             diverged_time = float(sol.t_events[0][0])
             ts.append(diverged_time)
-            xs.append(np.concatenate([sol.y_events[0][0], xc]))
+            xs.append(full_state(sol.y_events[0][0], xc))
             us.append(u.copy())
             break
-        x = np.concatenate([sol.y[:, -1], xc_next if stateful else xc])
+        x = full_state(sol.y[:, -1], xc_next if stateful else xc)
         if stateful and not np.all(np.abs(xc_next) < scenario.state_bound):
             # the solver's event watches the arm; the controller's states
             # step here, so their bound is checked here
@@ -217,6 +243,10 @@ def run_sampled(scenario):
             u = u if register is None else register.copy()
             us.append(u if actuator is None else actuator.apply(u, limits))
             j += 1
-    return package_result(scenario, np.array(ts), np.array(xs).T,
+    xs = np.array(xs).T
+    if na:
+        # the arm receives the actuator's torque state, limited
+        us = actuator.apply(xs[2 * n + nx:].T, limits)
+    return package_result(scenario, np.array(ts), xs[:2 * n + nx],
                           np.array(us).T, budget.count, "block-sampled",
                           diverged_time, "zero-order hold")

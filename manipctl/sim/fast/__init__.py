@@ -115,31 +115,31 @@ def supports(reference):
     return type(reference) in (Sinusoid, SetPoint, QuinticMove)
 
 
-def unsupported(scenario):
+def unsupported(scenario, sweep=False):
     """Why the compiled engine cannot run `scenario` (None if it can).
 
     Only the reference and the arm models are asked here; whether the law
-    compiles is :func:`compile_law`'s question.
+    compiles is :func:`compile_law`'s question.  A single run takes every
+    effect of :mod:`manipctl.sim.effects` and digital control of any law
+    (states, delay); a sweep's kernel (`sweep`) runs the torque limit,
+    friction and anti-windup, and samples only a static law with its own
+    sampling rule, without delay or actuator states.
 
     Parameters
     ----------
     scenario : Scenario
         A validated run.
+    sweep : bool
+        Asked for :func:`manipctl.sim.batch.sweep`.
 
     Returns
     -------
     str or None
     """
-    if scenario.actuator is not None or scenario.friction is not None:
-        return ("the fast engine has no actuator or friction model yet; a run "
-                "with one runs on the block engine")
-    if scenario.sampled and (scenario.delay or not _codegen.can_hold(scenario.law)
-                             or scenario.x0.size > 2 * scenario.n_joints):
-        # its zero-order-hold loop holds, undelayed, the torque of a static
-        # law with a sampling rule (compiled only for such laws)
-        return ("the fast engine samples only a static law with its own "
-                "sampling rule, without delay; this sampled run (digital "
-                "control, delay or controller states) runs on the block engine")
+    if sweep:
+        reason = _sweep_unsupported(scenario)
+        if reason:
+            return reason
     if not supports(scenario.reference):
         return (f"the fast engine cannot evaluate a "
                 f"{type(scenario.reference).__name__} reference (supported: "
@@ -149,6 +149,22 @@ def unsupported(scenario):
             return (f"the fast engine has no compiled form of the {name} "
                     f"model {type(arm).__name__} (supported: ArmParams, "
                     "PlanarArm)")
+    return None
+
+
+def _sweep_unsupported(scenario):
+    """What a sweep's kernel cannot run that a single fast run can."""
+    from ..effects import actuator_states
+    if actuator_states(scenario):
+        return ("a sweep runs no actuator rate limit or torque lag yet (a "
+                "single run does: simulate(..., engine='fast'))")
+    if scenario.sampled and (scenario.delay or not _codegen.can_hold(scenario.law)
+                             or scenario.x0.size > 2 * scenario.n_joints):
+        # the sweep kernel holds, undelayed, the torque of a static law with
+        # a sampling rule (compiled only for such laws)
+        return ("a sweep samples only a static law with its own sampling "
+                "rule, without delay (a single run samples any law: "
+                "simulate(..., engine='fast'))")
     return None
 
 
@@ -186,8 +202,10 @@ class Layout:
 
     Derived from the law's gain names, the lengths of the arms'
     ``constants()`` and the number of joints: ``P = [gains | model constants | true arm constants |
-    disturbance | held torque | held disturbance | reference parameters]``;
-    the integer row ``L`` tells the compiled code the sizes and offsets.
+    disturbance | held torque | held disturbance | reference parameters |
+    torque limits | rate limits | lag | friction | anti-windup | delay
+    register]``; the integer row ``L`` tells the compiled code the sizes,
+    offsets and which effects are on (see ``_template``).
 
     Parameters
     ----------
@@ -198,6 +216,8 @@ class Layout:
     ----------
     gains, model, plant, disturbance, hold, hold_d, reference : slice
         Slices of ``P``.
+    limit, rate, lag, friction, windup, register : slice
+        The effects' slices of ``P`` (:mod:`manipctl.sim.effects`).
     L : ndarray of int64
         ``[n, nx, m, reference code, disturbance mode, offsets of model,
         plant, disturbance, hold, hold_d, reference, m_plant]`` (``m``,
@@ -215,19 +235,38 @@ class Layout:
         mp = len(scenario.arm.constants())
         self.rk, rp = _reference_params(scenario.reference)
         self.ref_params = np.asarray(rp, dtype=float)
+        from ..effects import actuator_states, integral_slots
+        aw = scenario.anti_windup
+        self.slots = integral_slots(law, n) if aw is not None else []
+        ns = len(self.slots)
         sizes = (("gains", ng), ("model", m), ("plant", mp),
                  ("disturbance", n), ("hold", n), ("hold_d", n),
-                 ("reference", self.ref_params.size))
+                 ("reference", self.ref_params.size),
+                 # the effects (manipctl.sim.effects): see _template
+                 ("limit", n), ("rate", n), ("lag", 1),
+                 ("friction", 3 * n + 2), ("windup", 1 + ns * n),
+                 ("register", n))
         start = 0
         for name, size in sizes:
             setattr(self, name, slice(start, start + size))
             start += size
         self.size = start
         dmode = 1 if scenario.disturbance_mode == "acceleration" else 0
+        act = scenario.actuator
+        aw_mode = 0 if aw is None else \
+            (2 if aw.method == "conditional" else 1)
         self.L = np.array([n, law.n_states(n), m, self.rk, dmode,
                            self.model.start, self.plant.start,
                            self.disturbance.start, self.hold.start,
-                           self.hold_d.start, self.reference.start, mp],
+                           self.hold_d.start, self.reference.start, mp,
+                           self.limit.start,
+                           int(act is not None and act.torque_limit is not None),
+                           actuator_states(scenario),
+                           int(scenario.friction is not None), aw_mode, ns,
+                           int(scenario.delay), self.rate.start,
+                           self.lag.start, self.friction.start,
+                           self.windup.start, self.register.start]
+                          + [int(j) for idx in self.slots for j in idx],
                           dtype=np.int64)
 
     def pack(self, scenario, gains=None, arm=None, disturbance=None):
@@ -256,7 +295,30 @@ class Layout:
         P[self.disturbance] = (scenario.disturbance if disturbance is None
                                else disturbance)
         P[self.reference] = self.ref_params
+        self._pack_effects(scenario, P)
         return P
+
+    def _pack_effects(self, scenario, P):
+        """The effects' per-joint coefficients, as the block engine reads them."""
+        n = scenario.n_joints
+        act = scenario.actuator
+        if act is not None:
+            P[self.limit] = act.limits(n)
+            P[self.rate] = act.rates(n)
+            P[self.lag] = act.time_constant
+        else:
+            P[self.limit] = np.inf
+            P[self.rate] = np.inf
+            P[self.lag] = 1.0
+        fr = scenario.friction
+        if fr is not None:
+            P[self.friction] = np.concatenate(
+                fr.coefficients(n) + ([fr.width, fr.stribeck_velocity],))
+        if scenario.anti_windup is not None:
+            from ..effects import windup_signs
+            _, signs = windup_signs(scenario)
+            P[self.windup] = np.concatenate([[scenario.anti_windup.kaw],
+                                             *signs])
 
 
 def _block_only(law):
@@ -540,7 +602,9 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     chunk = _chunk_steps()
     held = bool(held)
     steps = max(1, chunk // 8) if held else chunk
-    run = module._run
+    # a law with its own sampling rule holds in _run (warmed up with it);
+    # digital control of any other law in _run_held, compiled on first use
+    run = module._run_held if held and not module._CAN_HOLD else module._run
     # one numba specialisation whatever number types the caller used (an
     # int tolerance or bound would otherwise compile the loop again)
     rtol, atol, state_bound = float(rtol), float(atol), float(state_bound)
@@ -554,9 +618,10 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
         # (a run of many short chunks is bounded exactly as before), and an
         # abandoned run stops (a law that never returns cannot be stopped)
         while True:
-            status = run(held, P, L, y, t_final, sample_time, t_out, X, U,
-                         R, rtol, atol, state_bound, max_rhs_evals, steps,
-                         st, work, Q, ist)
+            args = (P, L, y, t_final, sample_time, t_out, X, U, R, rtol,
+                    atol, state_bound, max_rhs_evals, steps, st, work, Q, ist)
+            status = run(*args) if run is not module._run else \
+                run(held, *args)
             if status != RUNNING or cancel.is_set():
                 return status
             if _time.perf_counter() - start > max_wall_time:
@@ -644,8 +709,12 @@ def run_fast(scenario):
     layout = Layout(scenario)
     P = layout.pack(scenario)
     held = scenario.sampled
+    from ..effects import actuator_states
+    # the actuator's torque states (rate limit, lag) after the law's, from
+    # rest, as in the block diagram; reported as the torque u
+    x0 = np.concatenate([scenario.x0, np.zeros(actuator_states(scenario))])
     t, x, u, nfev, diverged_time, qd, dqd = solve_packed(
-        module, held, P, layout.L, scenario.x0, scenario.t_final,
+        module, held, P, layout.L, x0, scenario.t_final,
         scenario.sample_time, scenario.t_eval, scenario.rtol, scenario.atol,
         scenario.state_bound, scenario.max_rhs_evals, scenario.max_wall_time,
         label=scenario.controller, advice=_Advice(scenario),
@@ -658,8 +727,8 @@ def run_fast(scenario):
     else:
         message = ("The solver successfully reached the end of the "
                    "integration interval.")
-    return package_result(scenario, t, x, u, nfev, engine, diverged_time,
-                          message, qd=qd, dqd=dqd)
+    return package_result(scenario, t, x[:scenario.x0.size], u, nfev, engine,
+                          diverged_time, message, qd=qd, dqd=dqd)
 
 
 class _Advice:

@@ -69,7 +69,9 @@ _TEMPLATE = os.path.join(_HERE, "_template.py")
 _FIXED_SOURCES = (_TEMPLATE, os.path.join(_HERE, "_kernels.py"),
                   os.path.join(_HERE, "_arm.py"),
                   os.path.join(_HERE, "_codegen.py"),
-                  os.path.join(_HERE, "_scalarize.py"))
+                  os.path.join(_HERE, "_scalarize.py"),
+                  # the effects' formulas the template compiles
+                  os.path.join(os.path.dirname(_HERE), "effects.py"))
 
 _COMPILED = weakref.WeakKeyDictionary()
 #: Laws whose scalar form numba could not compile, per arm kinds: their own

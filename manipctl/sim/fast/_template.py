@@ -35,6 +35,72 @@
 # manipctl.laws.base.evaluate, on every path of its code).
 
 from manipctl.sim.fast._kernels import readonly
+from manipctl.sim.fast._codegen import _make_jitable
+# the effects' formulas, written once in manipctl.sim.effects (the block
+# engine calls them on arrays): compiled here on numbers
+from manipctl.sim.effects import friction_torque as _eff_friction
+from manipctl.sim.effects import lag_rate as _eff_lag_rate
+from manipctl.sim.effects import protected_rate as _eff_protect
+from manipctl.sim.effects import saturate as _eff_saturate
+
+_make_jitable([_eff_saturate, _eff_lag_rate, _eff_friction, _eff_protect])
+
+# Effects (Layout in __init__.py): L[12] offset in P of the torque limits,
+# L[13] a limit is given, L[14] actuator states (0 or n: a rate limit or a
+# lag), L[15] friction is on, L[16] anti-windup (0 none, 1 back-calculation,
+# 2 conditional), L[17] number of integral state vectors, L[18] one-sample
+# delay, then the offsets in P of the rate limits L[19], the lag's time
+# constant L[20], the friction coefficients L[21] (B, Fc, Fs per joint, then
+# w, vs), the anti-windup data L[22] (kaw, then a sign per joint and
+# integral vector) and the delay register L[23]; L[24:] the integral
+# states' indices in the controller's state vector (per vector, per joint).
+# The state vector is the arm's 2n, the law's nx, then the actuator's L[14].
+
+
+@_jit()
+def _protect(P, L, tau, out, row):
+    """Anti-windup: the integral states' rates in out[row], from the raw tau."""
+    n = L[0]
+    a0 = L[22]
+    conditional = L[16] == 2
+    for i in range(n):
+        excess = _eff_saturate(tau[i], P[L[12] + i]) - tau[i]
+        for s in range(L[17]):
+            jj = 2 * n + L[24 + s * n + i]
+            out[row, jj] = _eff_protect(out[row, jj], tau[i], excess,
+                                        P[a0 + 1 + s * n + i], P[a0],
+                                        conditional)
+
+
+@_jit()
+def _actuate(P, L, y, tau, out, row):
+    """The torque the arm receives, into tau (which holds the raw command).
+
+    The limit, then (with actuator states) the torque state's rate into
+    out[row] and its limited value as the torque.
+    """
+    n = L[0]
+    if L[13] == 1:
+        for i in range(n):
+            tau[i] = _eff_saturate(tau[i], P[L[12] + i])
+    na = L[14]
+    if na > 0:
+        a0 = 2 * n + L[1]
+        tc = P[L[20]]
+        for i in range(n):
+            out[row, a0 + i] = _eff_lag_rate(tau[i], y[a0 + i], tc,
+                                             P[L[19] + i])
+            tau[i] = _eff_saturate(y[a0 + i], P[L[12] + i])
+
+
+@_jit()
+def _applied(P, L, y, tau):
+    """The torque the arm receives at state y for a limited command tau."""
+    n = L[0]
+    if L[14] > 0:
+        a0 = 2 * n + L[1]
+        for i in range(n):
+            tau[i] = _eff_saturate(y[a0 + i], P[L[12] + i])
 
 
 @_jit()
@@ -129,7 +195,18 @@ def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
         for i in range(n):
             q[i] = y[i]
             dq[i] = y[n + i]
-            f[i] = P[L[8] + i] + P[L[9] + i]
+        if L[14] > 0:
+            # the held (limited) command drives the actuator's torque state
+            for i in range(n):
+                tau[i] = P[L[8] + i]
+            _actuate(P, L, y, tau, out, row)
+            for i in range(n):
+                f[i] = tau[i] + P[L[9] + i]
+        else:
+            for i in range(n):
+                f[i] = P[L[8] + i] + P[L[9] + i]
+        for i in range(L[1]):  # the controller's states are held
+            out[row, 2 * n + i] = 0.0
     else:
         # the body of _law with_rate, not a call of it: one call level (a
         # dozen array arguments) fewer per evaluation, 15-20 % of a run of
@@ -151,6 +228,10 @@ def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
                          model)
             for i in range(nx):
                 out[row, 2 * n + i] = r[i]
+            if L[16] > 0:
+                _protect(P, L, tau, out, row)
+        if L[13] == 1 or L[14] > 0:
+            _actuate(P, L, y, tau, out, row)
         d0 = L[7]
         if L[4] == 1:  # acceleration mode: d = D(q) delta, true arm's D
             D = plant.mass(q)
@@ -162,6 +243,12 @@ def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
         else:
             for i in range(n):
                 f[i] = tau[i] + P[d0 + i]
+    if L[15] == 1:  # joint friction of the true arm, summed last
+        c0 = L[21]
+        for i in range(n):
+            f[i] += _eff_friction(dq[i], P[c0 + i], P[c0 + n + i],
+                                  P[c0 + 2 * n + i], P[c0 + 3 * n],
+                                  P[c0 + 3 * n + 1])
     plant.acceleration_into(q, dq, f, accel)
     for i in range(n):
         out[row, i] = y[n + i]
@@ -444,6 +531,8 @@ def _output_columns(P, L, model, k, status, st, t_out, X, U, R, work, W):
             col[i] = X[i, j]
         _law(P, L, model, k, tj, col, qd, dqd, ddqd, q, dq, tau, xc,
              False, work, 0)
+        if L[13] == 1 or L[14] > 0:
+            _actuate(P, L, col, tau, work, 1)
         for i in range(nj):
             U[i, j] = tau[i]
             R[i, j] = qd[i]
@@ -451,20 +540,59 @@ def _output_columns(P, L, model, k, status, st, t_out, X, U, R, work, W):
 
 
 @_jit()
-def _held_column(P, L, nj, t, j, U, R, qd, dqd, ddqd):
-    """Column `j` of a sampled run: the held torque, the reference at `t`."""
+def _held_column(P, L, nj, t, j, U, R, qd, dqd, ddqd, X):
+    """Column `j` of a sampled run: the torque the arm receives, the reference.
+
+    The held torque, or with actuator states their limited value in
+    ``X[:, j]``.
+    """
     reference(L[3], P, L[10], nj, t, qd, dqd, ddqd)
+    a0 = 2 * nj + L[1]
     for i in range(nj):
-        U[i, j] = P[L[8] + i]
+        if L[14] > 0:
+            U[i, j] = _eff_saturate(X[a0 + i, j], P[L[12] + i])
+        else:
+            U[i, j] = P[L[8] + i]
         R[i, j] = qd[i]
         R[nj + i, j] = dqd[i]
 
 
 @_jit()
+def _command(P, L, model, kg, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, work,
+             xn):
+    """The digital controller at a sample: its held command into tau.
+
+    The law's torque at (t, y); with states, their next value into xn by
+    forward Euler of the (anti-windup protected) rate; with the delay, the
+    register's torque, the new one kept; then the limit.
+    """
+    nj = L[0]
+    nx = L[1]
+    _law(P, L, model, kg, t, y, qd, dqd, ddqd, q, dq, tau, xc, nx > 0,
+         work, 0)
+    if nx > 0:
+        if L[16] > 0:
+            _protect(P, L, tau, work, 0)
+        for i in range(nx):
+            xn[i] = y[2 * nj + i] + T * work[0, 2 * nj + i]
+    if L[18] == 1:
+        r0 = L[23]
+        for i in range(nj):
+            held = P[r0 + i]
+            P[r0 + i] = tau[i]
+            tau[i] = held
+    if L[13] == 1:
+        for i in range(nj):
+            tau[i] = _eff_saturate(tau[i], P[L[12] + i])
+
+
+@_jit()
 def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
              max_evals, max_steps, st, work, Q, ist):
-    """The zero-order-hold loop of the block engine's ``_run_sampled``.
+    """The zero-order-hold loop of the block engine's ``run_sampled``.
 
+    Any law as a digital controller (:func:`_command`): its states held
+    between samples and stepped at them, an optional one-sample delay.
     ``ist`` carries ``[k (next sample), j (next output), nfev, status]``
     between calls; ``st`` is scratch for :func:`_integrate` (``st[3]``:
     event time).  A diverged run ends with the state at the event time in
@@ -473,8 +601,10 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
     model, plant, kg = _setup(P, L)
     n = y.size
     nj = L[0]
-    W = _buffers(nj, L[1])
+    nx = L[1]
+    W = _buffers(nj, nx)
     qd, dqd, ddqd, q, dq, tau, f, accel, xc = W
+    xn = np.zeros(nx)
     h0 = L[8]
     hd0 = L[9]
     d0 = L[7]
@@ -492,8 +622,8 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             return 0
         tk = k * T
         t_next = min((k + 1) * T, t_final)
-        _law(P, L, model, kg, tk, y, qd, dqd, ddqd, q, dq, tau, xc, False,
-             work, 0)
+        _command(P, L, model, kg, tk, y, T, qd, dqd, ddqd, q, dq, tau, xc,
+                 work, xn)
         if L[4] == 1:
             D = plant.mass(q)
             for i in range(nj):
@@ -535,21 +665,47 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             for i in range(n):
                 X[i, ji] = y[i]
             for jx in range(ja, ji):
-                _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd)
-            _held_column(P, L, nj, st[3], ji, U, R, qd, dqd, ddqd)
+                _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd, X)
+            _held_column(P, L, nj, st[3], ji, U, R, qd, dqd, ddqd, X)
             ist[0] = k
             ist[1] = ji + 1
             ist[2] = nfev
             ist[3] = 2
             return 2
         for jx in range(ja, jb):
-            _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd)
+            _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd, X)
         k += 1
+        if nx > 0:
+            inside = True
+            for i in range(nx):
+                y[2 * nj + i] = xn[i]
+                if not abs(xn[i]) < bound:
+                    inside = False
+            if not inside:
+                # the solver's event watches the arm; the controller's
+                # states step here, so their bound is checked here (as the
+                # block engine does): the state after the step, at t_next
+                for i in range(n):
+                    X[i, jb] = y[i]
+                _held_column(P, L, nj, t_next, jb, U, R, qd, dqd, ddqd, X)
+                st[3] = t_next
+                ist[0] = k
+                ist[1] = jb + 1
+                ist[2] = nfev
+                ist[3] = 2
+                return 2
     while j < nt:
         for i in range(n):
             X[i, j] = y[i]
         _law(P, L, model, kg, t_out[j], y, qd, dqd, ddqd, q, dq, tau, xc,
              False, work, 0)
+        if L[18] == 1:
+            for i in range(nj):
+                tau[i] = P[L[23] + i]
+        if L[13] == 1:
+            for i in range(nj):
+                tau[i] = _eff_saturate(tau[i], P[L[12] + i])
+        _applied(P, L, y, tau)
         for i in range(nj):
             U[i, j] = tau[i]
             R[i, j] = qd[i]
@@ -580,6 +736,18 @@ def _run(held, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
                             ist)
     return _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
                        max_evals, max_steps, st, work, Q)
+
+
+@_jit(nogil=True)
+def _run_held(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
+              max_evals, max_steps, st, work, Q, ist):
+    """One sampled run of a law without its own sampling rule (digital control).
+
+    Compiled on first use only: a law that never runs sampled never pays
+    for the zero-order-hold loop (see :func:`_run`).
+    """
+    return _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
+                    max_evals, max_steps, st, work, Q, ist)
 
 
 @_jit()
