@@ -122,11 +122,17 @@ def test_friction_in_the_sampled_loop():
     assert np.max(np.abs(a.q - b.q)) > 1e-4    # the friction acted
 
 
-def test_fast_engine_falls_back_with_a_warning():
-    with pytest.warns(ManipctlWarning, match="no actuator or friction model"):
+def test_fast_engine_runs_the_effects_without_falling_back():
+    # the fast engine used to warn and run the block engine; it now runs
+    # every effect itself (their agreement: tests/test_fast_effects.py)
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ManipctlWarning)
         res = mc.simulate("inverse-dynamics", t_final=0.2, engine="fast",
-                          actuator=mc.Actuator(torque_limit=5.0))
-    assert res.engine == "block"
+                          actuator=mc.Actuator(torque_limit=5.0),
+                          friction=mc.Friction(coulomb=0.5))
+    assert res.engine == "fast"
+    assert np.abs(res.u).max() <= 5.0
 
 
 @pytest.mark.parametrize("make, exc, phrase", [
