@@ -57,6 +57,12 @@ NUMERIC = {
     "--torque-limit": (lambda v: ["--torque-limit", v],
                        lambda x: lambda: _scenario(
                            actuator=mc.Actuator(torque_limit=x))()),
+    "--rate-limit": (lambda v: ["--rate-limit", v],
+                     lambda x: lambda: _scenario(
+                         actuator=mc.Actuator(rate_limit=x))()),
+    "--torque-lag": (lambda v: ["--torque-lag", v],
+                     lambda x: lambda: _scenario(
+                         actuator=mc.Actuator(torque_lag=x))()),
 }
 for _k in ("viscous", "coulomb", "width", "stribeck", "stribeck_velocity"):
     NUMERIC[f"--friction {_k}"] = (

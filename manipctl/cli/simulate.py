@@ -62,6 +62,13 @@ def add_parser(subparsers):
     p.add_argument("--torque-limit", nargs="+", metavar="L", default=None,
                    help="actuator torque limit in N m: one value for every "
                         "joint or one per joint (u is the torque after it)")
+    p.add_argument("--rate-limit", nargs="+", metavar="R", default=None,
+                   help="actuator torque rate limit in N m/s: one value for "
+                        "every joint or one per joint (the torque becomes a "
+                        "state per joint, a lag with saturated rate)")
+    p.add_argument("--torque-lag", metavar="TAU", default=None,
+                   help="time constant in s of a first-order torque "
+                        "(current-loop) lag between the law and the arm")
     p.add_argument("--friction", metavar="k=v[,k=v...]", default=None,
                    help="joint friction of the true arm: viscous=B,coulomb=F"
                         "[,width=W,stribeck=S,stribeck_velocity=V]")
@@ -109,7 +116,7 @@ _FRICTION_KEYS = ("viscous", "coulomb", "width", "stribeck", "stribeck_velocity"
 
 
 def _effects(args):
-    """The effect keywords of ``simulate`` from --delay, --torque-limit, --friction, --anti-windup.
+    """The effect keywords of ``simulate`` from --delay, --torque-limit, --rate-limit, --torque-lag, --friction, --anti-windup.
 
     Only the text is read here; every rule on the values is the API's.
     """
@@ -117,9 +124,16 @@ def _effects(args):
     out = {}
     if getattr(args, "delay", None):
         out["delay"] = True
-    if getattr(args, "torque_limit", None) is not None:
-        out["actuator"] = Actuator(torque_limit=[
-            parse_float(v, "--torque-limit") for v in args.torque_limit])
+    actuator = {}
+    for option, key in (("--torque-limit", "torque_limit"),
+                        ("--rate-limit", "rate_limit")):
+        values = getattr(args, key, None)
+        if values is not None:
+            actuator[key] = [parse_float(v, option) for v in values]
+    if getattr(args, "torque_lag", None) is not None:
+        actuator["torque_lag"] = parse_float(args.torque_lag, "--torque-lag")
+    if actuator:
+        out["actuator"] = Actuator(**actuator)
     text = getattr(args, "friction", None)
     if text is not None:
         kw = {}

@@ -166,6 +166,10 @@ def protected_rate(rate, tau, excess, sign, kaw, conditional):
     return rate + sign * kaw * excess
 
 
+#: Shortest torque lag (s): a faster one makes the loop so stiff that an
+#: explicit solver grinds (its steps are bounded by the time constant).
+MIN_TORQUE_LAG = 1e-5
+
 #: Time constant (s) with which the rate-limited torque tracks its command
 #: when no torque lag is given: fast against the arm (its closed-loop time
 #: constants are 0.1 s and more), slow enough for an adaptive solver.
@@ -217,7 +221,7 @@ class Actuator:
         (positive, finite).  None: no limit.
     torque_lag : float, optional
         Time constant in s of the first-order torque (current-loop) lag
-        (positive, finite).  None: no lag.
+        (finite, at least :data:`MIN_TORQUE_LAG`).  None: no lag.
 
     Examples
     --------
@@ -242,6 +246,11 @@ class Actuator:
                 raise TypeError(f"torque_lag must be one number (s), got "
                                 f"{self.torque_lag!r:.40}")
             _positive_numbers("torque_lag", self.torque_lag, "s")
+            if self.torque_lag < MIN_TORQUE_LAG:
+                raise ValueError(
+                    f"torque_lag = {float(self.torque_lag):g} s is too short: "
+                    f"at least {MIN_TORQUE_LAG:g} s (a faster lag is too stiff "
+                    "for the solver; leave it out for an instant torque)")
 
     @property
     def empty(self):
