@@ -277,3 +277,61 @@ def test_cli_flags_are_the_api_keywords(tmp_path, capsys):
     # the CSV's u is the torque after the limit, and the API's numbers
     assert np.all(np.abs(u) <= np.array([[20.0], [10.0]]))
     np.testing.assert_allclose(u, res.u[:, :u.shape[1]], rtol=1e-8, atol=1e-10)
+
+
+# --- rate limit and torque lag -------------------------------------------------
+
+def test_rate_limit_and_lag_are_a_named_block_with_a_state_per_joint():
+    act = mc.Actuator(torque_limit=20.0, rate_limit=100.0, torque_lag=0.02)
+    loop = mc.closed_loop(mc.make_controller("inverse-dynamics"), actuator=act)
+    names = [s.name for s in loop.syslist]
+    assert names == ["reference", "arm", "controller", "actuator",
+                     "actuator_dynamics"]
+    # the arm's 4, the law's 2, the actuator's 2 (after the law's)
+    assert loop.nstates == 8
+    assert loop.state_labels[-2:] == ["actuator_dynamics_u1",
+                                      "actuator_dynamics_u2"] \
+        or loop.state_labels[-2:] == ["u1", "u2"]
+    res = mc.simulate("inverse-dynamics", t_final=1.0, actuator=act)
+    # the result's controller states are the law's only; u is the state
+    assert res.controller_states.shape == (2, res.t.size)
+    assert np.all(res.u[:, 0] == 0.0)
+    assert np.all(np.abs(np.diff(res.u, axis=1)) <= 100.0 * 0.01 * (1 + 1e-6))
+
+
+def test_the_lag_alone_is_the_linear_lag_of_the_limited_command():
+    # u' = (c - u)/T with c the law's torque: integrated along the recorded
+    # run from its own c (trapezoid on a fine grid, error ~ 1e-7 N m)
+    T = 0.05
+    t = np.linspace(0.0, 1.0, 20001)
+    res = mc.simulate("pd-gravity", t_final=1.0, t_eval=t,
+                      disturbance=(1.0, 0.5), rtol=1e-11, atol=1e-13,
+                      actuator=mc.Actuator(torque_limit=(30.0, 5.0),
+                                           torque_lag=T))
+    sc = res.scenario
+    k = sc.law.gains_tuple(sc.gains)
+    qd, dqd, ddqd = sc.reference.sample(t)
+    c = np.array([np.clip(sc.law.torque(
+        ti, res.q[:, i], res.dq[:, i], qd[:, i], dqd[:, i], ddqd[:, i],
+        np.zeros(0), k, sc.model), -np.array([30.0, 5.0]), [30.0, 5.0])
+        for i, ti in enumerate(t)]).T
+    du = np.gradient(res.u, t, axis=1)
+    np.testing.assert_allclose(du[:, 5:-5], ((c - res.u) / T)[:, 5:-5],
+                               rtol=0, atol=2e-3 * np.abs(c).max())
+
+
+def test_cli_rate_limit_and_lag_are_the_api_keywords(tmp_path, capsys):
+    from manipctl.cli import main
+    out = tmp_path / "run.csv"
+    argv = ["simulate", "--t-final", "1", "--torque-limit", "20",
+            "--rate-limit", "150", "80", "--torque-lag", "0.02",
+            "--csv", str(out)]
+    assert main(argv) == 0, capsys.readouterr().err
+    import csv
+    with open(out) as fh:
+        rows = [r for r in csv.reader(fh) if not r[0].startswith("#")]
+    u = np.array([[float(r[rows[0].index(c)]) for c in ("u1", "u2")]
+                  for r in rows[1:]]).T
+    res = mc.simulate(t_final=1.0, actuator=mc.Actuator(
+        torque_limit=20.0, rate_limit=(150.0, 80.0), torque_lag=0.02))
+    np.testing.assert_allclose(u, res.u[:, :u.shape[1]], rtol=1e-8, atol=1e-10)

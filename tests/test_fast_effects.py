@@ -222,3 +222,32 @@ def test_a_sweep_refuses_what_only_a_single_run_has():
     with pytest.raises(ValueError, match="rate limit or torque lag"):
         mc.sweep("inverse-dynamics", [{}], t_final=0.05,
                  actuator=mc.Actuator(rate_limit=10.0))
+
+
+def test_a_limit_that_never_binds_changes_no_bit():
+    # the effect paths do the same arithmetic when the effect is idle: a
+    # limit far above the torque clips nothing (min/max of an in-range
+    # float is that float), so the run is today's bit for bit
+    plain = mc.simulate("inverse-dynamics", engine="fast", t_final=1.0,
+                        disturbance=(1.0, 0.5))
+    idle = mc.simulate("inverse-dynamics", engine="fast", t_final=1.0,
+                       disturbance=(1.0, 0.5),
+                       actuator=mc.Actuator(torque_limit=1e6))
+    assert idle.scenario.actuator is not None
+    assert np.array_equal(plain.q, idle.q) and np.array_equal(plain.u, idle.u)
+
+
+def test_a_sweep_runs_the_torque_limit_friction_and_anti_windup():
+    # the sweep kernel reads the same packed effects as a single run
+    kw = dict(t_final=1.0, disturbance=(1.0, 0.5),
+              actuator=mc.Actuator(torque_limit=(8.0, 3.0)), friction=FRICTION,
+              anti_windup=mc.AntiWindup())
+    gains = [{"kp": 21.0}, {"kp": 30.0}]
+    sw = mc.sweep("inverse-dynamics", gains, progress=False, **kw)
+    for i, g in enumerate(gains):
+        one = mc.simulate("inverse-dynamics", g, engine="fast", **kw)
+        got = sw.result(i)
+        assert np.all(np.abs(got.u) <= np.array([[8.0], [3.0]]))
+        # the same compiled arithmetic in another kernel: round-off only
+        np.testing.assert_allclose(got.q, one.q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.u, one.u, rtol=0, atol=1e-10)

@@ -22,10 +22,15 @@ the same tableau, initial step selection, error norm (RMS of
 dense output at the output times, and the same terminal state-bound event.
 `rtol` and `atol` mean exactly what they mean for ``solve_ivp``, and the
 trajectory agrees with the block engine to round-off amplified by the
-tolerance (tests check 1e-8 at tight tolerances).  A sampled law
-(``law.is_sampled(gains)``, e.g. the exact discontinuous law) runs the same
-zero-order-hold loop as the block engine, one adaptive integration per
-sample.
+tolerance (tests check 1e-8 at tight tolerances).  A sampled run (a
+``sample_time``, any law, or ``law.is_sampled(gains)``, e.g. the exact
+discontinuous law) runs the same zero-order-hold loop as the block engine,
+one adaptive integration per sample: the law's states stepped by forward
+Euler at the samples, the optional one-sample delay.  The effects of
+:mod:`manipctl.sim.effects` -- torque limit, rate limit and torque lag
+(states after the law's), friction, anti-windup -- are compiled from the
+same formulas the block engine calls, with the same per-joint coefficients
+packed in the run's row (:class:`Layout`).
 
 The packed parameter row of a run is laid out from the law's gain spec, the
 arm's constants and the number of joints (:class:`Layout`): no slot is
