@@ -714,6 +714,11 @@ def run_fast(scenario):
     layout = Layout(scenario)
     P = layout.pack(scenario)
     held = scenario.sampled
+    if held and not module._CAN_HOLD:
+        # digital control of a law without its own sampling rule: its
+        # zero-order-hold loop compiles on its first sampled run
+        _codegen.announce(module, ("_run_held",),
+                          f"the digital loop of law {scenario.controller!r}")
     from ..effects import actuator_states
     # the actuator's torque states (rate limit, lag) after the law's, from
     # rest, as in the block diagram; reported as the torque u
