@@ -187,15 +187,19 @@ def test_fine_sampling_approaches_the_continuous_run():
     assert 1.6 < gaps[0] / gaps[1] < 2.4
 
 
-def test_fast_engine_runs_a_digital_law_on_the_block_engine_with_a_warning():
-    with pytest.warns(ManipctlWarning, match="runs on the block engine"):
+def test_fast_engine_runs_a_digital_law_itself():
+    # it used to fall back to the block engine with a warning; the
+    # agreement of the two: tests/test_fast_effects.py
+    import warnings
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ManipctlWarning)
         res = mc.simulate("inverse-dynamics", t_final=0.2, sample_time=0.01,
                           engine="fast")
-    assert res.engine == "block-sampled"
+    assert res.engine == "fast-sampled"
 
 
 def test_sweep_refuses_a_digital_run_it_cannot_sample():
-    with pytest.raises(ValueError, match="runs on the block engine"):
+    with pytest.raises(ValueError, match="a sweep samples only a static law"):
         mc.sweep("pd-gravity", gains={"kp": [90.0, 100.0]}, t_final=0.2,
                        sample_time=0.01, progress=False)
 
