@@ -81,6 +81,12 @@ NUMERIC = {
                    lambda x: lambda: _scenario(
                        sample_time=0.01, sensors=mc.Sensors(
                            velocity="estimated", velocity_filter=x))()),
+    "--rate-limit": (lambda v: ["--rate-limit", v],
+                     lambda x: lambda: _scenario(
+                         actuator=mc.Actuator(rate_limit=x))()),
+    "--torque-lag": (lambda v: ["--torque-lag", v],
+                     lambda x: lambda: _scenario(
+                         actuator=mc.Actuator(torque_lag=x))()),
 }
 for _k in ("viscous", "coulomb", "width", "stribeck", "stribeck_velocity"):
     NUMERIC[f"--friction {_k}"] = (
