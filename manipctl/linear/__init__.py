@@ -12,6 +12,9 @@
   (``linear=LinearErrorModel(...)`` in its own file): its analysis with the
   exact Routh verdict of its characteristic polynomial, and ``ct.linearize``
   of its nonlinear loop against it.
+* :mod:`.saturation` -- the torque a law's linear model demands, the map of
+  gains x disturbances where it stays below a torque limit (so eq. 6
+  holds), and windup with and without anti-windup.
 
 Nothing here changes a law: each function reads the law's declaration
 (:mod:`manipctl.laws.linear`) when called, so it behaves the same whatever
@@ -29,6 +32,9 @@ from .anyarm import *  # noqa: F401,F403
 from .anyarm import __all__ as _anyarm_all
 from .sampled import *  # noqa: F401,F403
 from .sampled import __all__ as _sampled_all
+from .saturation import *  # noqa: F401,F403
+from .saturation import __all__ as _saturation_all
 
 __all__ = (list(_errortf_all) + list(_frozen_all) + list(_checks_all)
-           + list(_lawmodel_all) + list(_anyarm_all) + list(_sampled_all))
+           + list(_lawmodel_all) + list(_anyarm_all) + list(_sampled_all)
+           + list(_saturation_all))
