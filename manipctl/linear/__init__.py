@@ -15,6 +15,9 @@
 * :mod:`.saturation` -- the torque a law's linear model demands, the map of
   gains x disturbances where it stays below a torque limit (so eq. 6
   holds), and windup with and without anti-windup.
+* :mod:`.friction` -- joint friction as a disturbance: its bound along the
+  reference, a law's own condition on it (law (c): ``||d + f|| < kd``),
+  and law (a)'s hunting at velocity reversals.
 
 Nothing here changes a law: each function reads the law's declaration
 (:mod:`manipctl.laws.linear`) when called, so it behaves the same whatever
@@ -34,7 +37,9 @@ from .sampled import *  # noqa: F401,F403
 from .sampled import __all__ as _sampled_all
 from .saturation import *  # noqa: F401,F403
 from .saturation import __all__ as _saturation_all
+from .friction import *  # noqa: F401,F403
+from .friction import __all__ as _friction_all
 
 __all__ = (list(_errortf_all) + list(_frozen_all) + list(_checks_all)
            + list(_lawmodel_all) + list(_anyarm_all) + list(_sampled_all)
-           + list(_saturation_all))
+           + list(_saturation_all) + list(_friction_all))
