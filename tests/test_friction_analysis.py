@@ -42,7 +42,7 @@ def test_law_c_threshold_is_its_kd_and_friction_counts():
     assert free.holds and free.norm == pytest.approx(np.sqrt(2))
     with_f = switching_condition(mc.Friction(coulomb=1.0), gains={"kd": 3.0},
                                  disturbance=(1.0, 1.0))
-    # |d| + Fc = 2 per joint: ||.|| = 2 sqrt(2) < 3 ... holds; 2 N m more fails
+    # |d| + Fc = 2 per joint: 2 sqrt(2) < 3 holds; with Fc = 2, 3 sqrt(2) fails
     assert with_f.holds and with_f.norm == pytest.approx(2 * np.sqrt(2))
     worse = switching_condition(mc.Friction(coulomb=2.0), gains={"kd": 3.0},
                                 disturbance=(1.0, 1.0))
@@ -72,7 +72,7 @@ def test_hunting_after_a_reversal_matches_eq6_to_first_order():
     # first order: D frozen at the reversal (it moves by a few % over the
     # transient, q moving ~0.5 rad), the tanh a step (w / |qd''| = 2 ms
     # against a ~0.5 s peak time), the tail of the previous transient
-    # (< 10 % of the peak by isolation): 20 % covers these
+    # (< 10 % of the peak by isolation): 20 % covers these (measured: 2 %)
     np.testing.assert_allclose(sim, pred.peaks[ok], rtol=0.2)
     # and the friction is what causes it: without it the error stays 0
     free = mc.simulate("inverse-dynamics", g, t_final=t_final,
