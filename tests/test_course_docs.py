@@ -349,7 +349,7 @@ def test_syllabus_core_and_optional_parts_and_their_totals():
     rows = syllabus_rows()
     # lessons 8-10 are the software topics (issue 27), 11 the real robot
     # (issue 24): optional
-    assert {r[0] for r in rows if r[3] == "optional"} == {8, 9, 10, 11}
+    assert {r[0] for r in rows if r[3] == "optional"} == {8, 9, 10, 11, 12}
     text = SYLLABUS.read_text(encoding="utf-8")
     m = re.search(r"core part takes about ([\d.]+) hours, the optional part ([\d.]+) hours",
                   text)
