@@ -7,7 +7,8 @@ import pytest
 
 import manipctl.cli.linear as cli_linear
 import manipctl.linear as linear
-from manipctl.linear import anyarm, checks, errortf, frozen, lawmodel, sampled
+from manipctl.linear import (anyarm, checks, errortf, friction, frozen,
+                             lawmodel, sampled, saturation)
 
 MODULES = [errortf, frozen, checks, lawmodel, anyarm]
 
@@ -77,7 +78,8 @@ def test_module_functions_have_notes_and_examples(mod):
 def test_all_is_complete():
     assert set(linear.__all__) == set(errortf.__all__) | set(
         frozen.__all__) | set(checks.__all__) | set(lawmodel.__all__) | set(
-        anyarm.__all__) | set(sampled.__all__)
+        anyarm.__all__) | set(sampled.__all__) | set(saturation.__all__) | set(
+        friction.__all__)
     for name in linear.__all__:
         assert hasattr(linear, name)
 

@@ -308,7 +308,8 @@ def scaled_gains(controller, scale, gains=None, **options):
 
     Examples
     --------
-    >>> scaled_gains("inverse-dynamics", 2.0)
+    >>> g = scaled_gains("inverse-dynamics", 2.0)
+    >>> {k: round(v, 9) for k, v in g.items()}
     {'kd': 24.0, 'kp': 84.0, 'ki': 80.0}
     """
     from ..design.placement import place_gains
