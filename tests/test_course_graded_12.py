@@ -74,8 +74,7 @@ def test_the_right_answers_pass_every_check(editions):
 
 def test_the_wrong_letters_are_refuted_by_the_runs():
     # d: the run without anti-windup settles (the last second within 1 mrad)
-    from manipctl.model.reference import SetPoint
-    w = mc.linear.windup_comparison(20.0, reference=SetPoint((1.0, 0.5)),
+    w = mc.linear.windup_comparison(20.0, reference=mc.SetPoint((1.0, 0.5)),
                                     t_final=12.0)
     last = np.abs(w.plain.error[:, w.plain.t > 11.0]).max()
     assert last < 1e-3 and w.binds

@@ -10,7 +10,7 @@ import manipctl.linear as linear
 from manipctl.linear import (anyarm, checks, errortf, friction, frozen,
                              lawmodel, sampled, saturation)
 
-MODULES = [errortf, frozen, checks, lawmodel, anyarm]
+MODULES = [errortf, frozen, checks, lawmodel, anyarm, saturation, friction]
 
 
 def _section(doc, name):

@@ -79,6 +79,11 @@ def friction_bound(friction, *, reference=None, arm=None, t_final=10.0,
         ``Fc + Fs + B (max_t |q_d,i'| + velocity_margin)`` (N m): every term
         of the friction torque at its largest (``|tanh| <= 1``).
 
+    Notes
+    -----
+    The velocity is the reference's: a run that leaves the reference moves
+    at ``q_d' + e'``, which `velocity_margin` covers.
+
     Examples
     --------
     >>> import manipctl as mc
@@ -381,6 +386,13 @@ def reversal_prediction(friction, controller="inverse-dynamics", gains=None,
     end before the next reversal (:meth:`ReversalPrediction.isolated`).
     Beyond these, "hunting" grows into stick-slip, which no linear model
     predicts.
+
+    Examples
+    --------
+    >>> import manipctl as mc
+    >>> p = reversal_prediction(mc.Friction(coulomb=(1.0, 0.0)), t_final=5.0)
+    >>> [round(r.time, 3) for r in p.reversals]     # joint 1: 0.5 cos t
+    [1.571, 4.712]
     """
     from ..laws import get_law
     friction = _friction(friction)

@@ -306,6 +306,13 @@ def scaled_gains(controller, scale, gains=None, **options):
     -------
     dict
 
+    Notes
+    -----
+    Scaling every pole by ``a`` scales time by ``1/a``: the same transient
+    shapes, ``a`` times faster, with error peaks ``a^2`` smaller for an
+    acceleration disturbance (the step response of eq. 6 scales so) and
+    torques that grow with ``a`` wherever the initial error is not zero.
+
     Examples
     --------
     >>> g = scaled_gains("inverse-dynamics", 2.0)
@@ -516,6 +523,19 @@ def step_metrics(result, band=0.02):
     settling : ndarray, shape (n,)
         The last output time at which ``|e_i|`` is outside the band (s; 0 if
         never).
+
+    Notes
+    -----
+    Read off the output samples (``result.t``): a finer ``t_eval`` resolves
+    a sharper peak.
+
+    Examples
+    --------
+    >>> import manipctl as mc
+    >>> res = mc.simulate(reference=mc.SetPoint((1.0, 0.5)), t_final=2.0)
+    >>> over, settling = step_metrics(res)
+    >>> over.shape, settling.shape
+    ((2,), (2,))
     """
     band = real_number("band", band, positive=True)
     e = np.asarray(result.error, dtype=float)
@@ -616,7 +636,23 @@ def windup_comparison(torque_limit, controller="inverse-dynamics", gains=None,
     Raises
     ------
     ValueError
-        If the law declares no integral state, or a run fails.
+        If the law declares no integral state.
+    SimulationError
+        If a run diverges (never returned as a result).
+
+    Notes
+    -----
+    The scenario is the caller's; overshoot and settling are those of
+    :func:`step_metrics`.  For law (a) on a step to (1, 0.5) rad under 20 N m
+    back-calculation halves the overshoot (``tests/test_effects.py``).
+
+    Examples
+    --------
+    >>> import manipctl as mc
+    >>> w = windup_comparison(20.0, reference=mc.SetPoint((1.0, 0.5)),
+    ...                       t_final=8.0)
+    >>> w.binds, bool(w.overshoot_aw.max() <= 0.5 * w.overshoot.max())
+    (True, True)
     """
     from ..errors import SimulationError
     from ..sim.effects import Actuator, AntiWindup
