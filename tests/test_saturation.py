@@ -119,3 +119,19 @@ def test_windup_comparison_is_the_two_runs_of_the_effects_test():
     assert cmp_.overshoot.max() > 0.1
     assert cmp_.overshoot_aw.max() <= 0.5 * cmp_.overshoot.max()
     assert "overshoot" in cmp_.table()
+
+
+def test_law_b_through_its_declared_frozen_model():
+    # law (b) declares a 2x2 model from d (frozen at a configuration): the
+    # same code path, no branch on the law; first order (D frozen), so the
+    # torque and error agree to a few % of their size, not to round-off
+    p = predicted_torque("lyapunov", disturbance=(5.0, 1.0), t_final=T_FINAL,
+                         n_points=201)
+    assert not p.exact
+    res = mc.simulate("lyapunov", disturbance=(5.0, 1.0), t_final=T_FINAL,
+                      t_eval=p.t, initial_state=_on_reference())
+    assert np.abs(res.u - p.u).max() < 0.02 * np.abs(res.u).max()
+    assert np.abs(res.error - p.e).max() < 0.05 * np.abs(res.error).max()
+    # its placement takes 3 of the model's poles: scaling them all is refused
+    with pytest.raises(ValueError, match="cannot scale the gains of 'lyapunov'"):
+        scaled_gains("lyapunov", 2.0)

@@ -306,6 +306,12 @@ def scaled_gains(controller, scale, gains=None, **options):
     -------
     dict
 
+    Raises
+    ------
+    ValueError
+        If the law's placement cannot put every pole of its model at the
+        scaled positions (law (b), whose placement takes three of them).
+
     Notes
     -----
     Scaling every pole by ``a`` scales time by ``1/a``: the same transient
@@ -324,7 +330,13 @@ def scaled_gains(controller, scale, gains=None, **options):
     a = real_number("scale", scale, positive=True)
     g = law.validate_gains(gains)
     poles = np.roots(law.characteristic_polynomial(g, **options))
-    placed = place_gains(law, a * poles, **options)
+    try:
+        placed = place_gains(law, a * poles, **options)
+    except ValueError as exc:
+        # law (b)'s placement takes 3 of its 6 poles: scaling all of them is
+        # not a placement it offers
+        raise ValueError(f"cannot scale the gains of {law.name!r} by placing "
+                         f"its {poles.size} poles times {a:g}: {exc}") from None
     # the gains no pole fixes (none for eq. 6) keep their values
     return law.validate_gains({**g, **{k: float(v) for k, v in placed.items()}})
 
