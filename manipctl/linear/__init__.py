@@ -12,6 +12,12 @@
   (``linear=LinearErrorModel(...)`` in its own file): its analysis with the
   exact Routh verdict of its characteristic polynomial, and ``ct.linearize``
   of its nonlinear loop against it.
+* :mod:`.saturation` -- the torque a law's linear model demands, the map of
+  gains x disturbances where it stays below a torque limit (so eq. 6
+  holds), and windup with and without anti-windup.
+* :mod:`.friction` -- joint friction as a disturbance: its bound along the
+  reference, a law's own condition on it (law (c): ``||d + f|| < kd``),
+  and law (a)'s hunting at velocity reversals.
 
 Nothing here changes a law: each function reads the law's declaration
 (:mod:`manipctl.laws.linear`) when called, so it behaves the same whatever
@@ -29,6 +35,11 @@ from .anyarm import *  # noqa: F401,F403
 from .anyarm import __all__ as _anyarm_all
 from .sampled import *  # noqa: F401,F403
 from .sampled import __all__ as _sampled_all
+from .saturation import *  # noqa: F401,F403
+from .saturation import __all__ as _saturation_all
+from .friction import *  # noqa: F401,F403
+from .friction import __all__ as _friction_all
 
 __all__ = (list(_errortf_all) + list(_frozen_all) + list(_checks_all)
-           + list(_lawmodel_all) + list(_anyarm_all) + list(_sampled_all))
+           + list(_lawmodel_all) + list(_anyarm_all) + list(_sampled_all)
+           + list(_saturation_all) + list(_friction_all))
