@@ -212,11 +212,17 @@ def test_other_method_warns():
         mc.simulate(engine="fast", method="DOP853", t_final=0.2)
 
 
-def test_kernels_are_cached_across_processes():
-    """A registered law's compiled loop is loaded from disk by a new process."""
+@pytest.mark.slow
+def test_kernels_are_cached_across_processes(tmp_path):
+    """A registered law's compiled loop is loaded from disk by a new process.
+
+    Both processes use a cache folder of their own: the shared per-user one
+    is written by the other test workers at the same time (numba's index
+    files are read-modify-write, so a concurrent writer can drop an entry),
+    which made the count of cache hits depend on what ran alongside.
+    """
     if not fast.HAVE_NUMBA:
         pytest.skip("numba not installed")
-    mc.simulate(engine="fast", t_final=0.05)  # compiled (or loaded) here
     code = (
         "import manipctl as mc\n"
         "from manipctl.sim.fast import _codegen\n"
@@ -225,10 +231,14 @@ def test_kernels_are_cached_across_processes():
         "print(sum(k._run.stats.cache_hits.values()),"
         " sum(k._run.stats.cache_misses.values()),"
         " k.__file__.startswith(_codegen.cache_dir()))\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True,
-                         text=True, timeout=300)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["1", "0", "True"]
+    env = dict(os.environ, MANIPCTL_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True,
+                           text=True, env=env) for _ in range(2)]
+    for out in runs:
+        assert out.returncode == 0, out.stderr
+    # the first process compiles into the empty folder, the second loads it
+    assert runs[0].stdout.split() == ["0", "1", "True"]
+    assert runs[1].stdout.split() == ["1", "0", "True"]
 
 
 def test_pure_python_fallback():
