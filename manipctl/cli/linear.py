@@ -94,12 +94,27 @@ def add_parser(subparsers):
                    help="gains, by the law's names (inverse-dynamics kd,kp,ki; "
                         "lyapunov kd,ki,lam)")
     c.add_argument("--disturbance", nargs=2, metavar=("D1", "D2"),
-                   default=["1", "0.5"],
+                   default=None,
                    help="constant torque disturbance in N m (default 1 0.5)")
-    c.add_argument("--delta", nargs=2, metavar=("A1", "A2"),
-                   default=["0.2", "-0.1"],
+    c.add_argument("--delta", nargs="+", metavar="A", default=None,
                    help="constant acceleration disturbance of the exactness "
-                        "check in rad/s^2 (inverse-dynamics; default 0.2 -0.1)")
+                        "check in rad/s^2, one a joint (inverse-dynamics; "
+                        "default 0.2 -0.1; with --arm 0.2 -0.2 0.2 ...)")
+    from .options import add_arm_argument
+    add_arm_argument(c).help = (
+        "run the per-joint check of eq. 6 on this arm instead: puma560, "
+        "panda, ur5, planar:N or FILE.urdf (see 'manipctl arms'); law (a) "
+        "only. Prints each joint's deviation from eq. 6 and the run's peak "
+        "torques against the arm's torque limits")
+    c.add_argument("--payload", metavar="KG", default=None,
+                   help="with --arm: a tip payload on the true arm that the "
+                        "controller's model ignores (a model error)")
+    c.add_argument("--model-link-mass", metavar="LINK=KG", default=None,
+                   help="with --arm: the controller's model has this link's "
+                        "mass wrong (LINK a joint index 1..n or name; a "
+                        "model error; serial arms)")
+    c.add_argument("--t-final", metavar="T", default=None,
+                   help="with --arm: simulated time in s (default 4)")
     c.add_argument("--sample-time", metavar="TS", default=None,
                    help="also the sampling check (inverse-dynamics): the "
                         "discrete error loop's poles at TS, its Jury verdict "
@@ -351,9 +366,16 @@ def run_compare(args):
                          law_checks, law_linearization_check,
                          linearization_check, lyapunov_check)
     law = _law_with_model(args.controller, "compare")
+    if getattr(args, "arm", None) is not None:
+        return _run_compare_arm(law, args)
+    for flag in ("payload", "model_link_mass", "t_final"):
+        if getattr(args, flag, None) is not None:
+            raise ValueError(f"compare --{flag.replace('_', '-')} needs --arm "
+                             "(the per-joint check on an arm)")
     gains = law.validate_gains(parse_gains(args.gains, law))
-    d = _vec(args.disturbance, "disturbance")
-    delta = _vec(args.delta, "delta")
+    d = _vec(args.disturbance or ["1", "0.5"], "disturbance")
+    from .options import parse_vector
+    delta = parse_vector(args.delta or ["0.2", "-0.1"], 2, "--delta")
     if args.plot is not None:
         check_output_path(args.plot, ("png", "pdf", "svg"), "--plot")
     checks = law_checks(law)
@@ -478,6 +500,125 @@ def run_compare(args):
     if wrote:
         print(f"wrote {args.plot}")
     return status
+
+
+#: Options of the 2-link checks that the per-joint check (``--arm``) has no
+#: use for, refused with --arm rather than silently ignored.
+_TWO_LINK_ONLY = ("disturbance", "sample_time", "delay", "onset")
+
+
+def _run_compare_arm(law, args):
+    """``compare --arm NAME``: eq. 6 per joint and the torque demand.
+
+    Law (a) under a perfect model cancels any arm's dynamics, so each
+    joint's error is eq. 6's (:func:`manipctl.linear.eq6_per_joint`); a
+    payload or a wrong link mass shows as the per-joint deviation it
+    causes.  The law is asked (:func:`manipctl.linear.law_checks`, by the
+    law object) whether eq. 6 is its model, and whether it runs on the arm.
+    """
+    from ..linear import law_checks
+    from ..linear.anyarm import eq6_per_joint
+    from .options import parse_vector, resolve_arm
+    for flag in _TWO_LINK_ONLY:
+        if getattr(args, flag, None) not in (None, False):
+            raise ValueError(f"compare --{flag.replace('_', '-')} is a check "
+                             "of the 2-link arm; with --arm the check is eq. 6 "
+                             "per joint (drop one of them)")
+    arm, n = resolve_arm(args.arm, None)
+    if arm is None:
+        from ..model.two_link import ArmParams
+        arm = ArmParams()
+    law.check_arm(n)
+    if "exactness" not in law_checks(law):
+        raise ValueError(
+            f"compare --arm: law {law.name!r} has no per-joint linear check "
+            "(eq. 6 per joint is the model of inverse-dynamics, law (a)); "
+            f"run it on the arm with simulate --law {law.name[:30]} --arm")
+    gains = law.validate_gains(parse_gains(args.gains, law))
+    delta = (None if args.delta is None
+             else parse_vector(args.delta, n, "--delta"))
+    payload = (0.0 if args.payload is None
+               else _nonnegative(args.payload, "--payload"))
+    model, link_mass = _wrong_link_mass(arm, args.model_link_mass)
+    t_final = (4.0 if args.t_final is None
+               else parse_float(args.t_final, "--t-final"))
+    if not t_final > 0:
+        raise ValueError(f"--t-final must be positive, got {args.t_final!r}")
+    if args.plot is not None:
+        check_output_path(args.plot, ("png", "pdf", "svg"), "--plot")
+    r = eq6_per_joint(arm, gains, delta=delta, payload=payload, model=model,
+                      t_final=t_final, n_points=int(100 * t_final) + 1,
+                      engine=getattr(args, "engine", "block"))
+    out = {"controller": law.name, "arm": args.arm, "n_joints": n,
+           "t_final": t_final, "model_link_mass": link_mass, **r.as_dict()}
+    if args.plot is not None:
+        atomic_savefig(r.plot(), args.plot)
+    if args.json:
+        print(json.dumps(out, allow_nan=False))
+        return 0
+    for line in _arm_lines(law, args.arm, r, link_mass, t_final):
+        print(line)
+    if args.plot is not None:
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _wrong_link_mass(arm, text):
+    """The controller's model for ``--model-link-mass LINK=KG`` (or None).
+
+    Returns
+    -------
+    model : arm model or None
+        None: the true arm itself (a perfect model, up to the payload).
+    link_mass : dict or None
+        ``{"link": LINK, "mass": KG}`` for the report.
+    """
+    if text is None:
+        return None, None
+    link, sep, kg = text.partition("=")
+    link = link.strip()
+    if not sep or not link:
+        raise ValueError(f"--model-link-mass takes LINK=KG (a joint index "
+                         f"or name, and a mass), got {text[:40]!r}")
+    mass = _nonnegative(kg.strip(), "--model-link-mass")
+    if not hasattr(arm, "with_link_mass"):
+        raise ValueError(f"--model-link-mass: this arm "
+                         f"({type(arm).__name__}) has no per-link mass to "
+                         "change (serial arms: puma560, panda, ur5, "
+                         "FILE.urdf); use --payload")
+    key = int(link) if link.isdigit() else link
+    return arm.with_link_mass(key, mass), {"link": key, "mass": mass}
+
+
+def _arm_lines(law, name, r, link_mass, t_final):
+    """Text lines of ``compare --arm``."""
+    yield (f"controller {law.name} on arm {name[:40]} ({len(r.joint_names)} "
+           "joints)  gains " + ", ".join(f"{k}={v:g}" for k, v in r.gains.items()))
+    errors = []
+    if r.payload:
+        errors.append(f"payload {r.payload:g} kg on the true arm")
+    if link_mass is not None:
+        errors.append(f"model's link {link_mass['link']} mass "
+                      f"{link_mass['mass']:g} kg")
+    yield (f"eq. 6 per joint, d = D(q) delta, delta = "
+           + " ".join(f"{v:g}" for v in r.delta) + f" rad/s^2, {t_final:g} s; "
+           + ("model error: " + ", ".join(errors) if errors
+              else "perfect model"))
+    yield r.table()
+    yield "torque demand (peak |u| over the run against the arm's limits):"
+    yield r.torque.table()
+    if r.torque.over:
+        yield "OVER the torque limit: " + ", ".join(r.torque.over)
+    elif not _any_finite(r.torque.limit):
+        yield "the arm declares no torque limits"
+    else:
+        yield "every joint within its torque limit"
+
+
+def _any_finite(values):
+    """Whether any of `values` is finite (a declared limit)."""
+    import numpy as np
+    return bool(np.any(np.isfinite(np.asarray(values, dtype=float))))
 
 
 def _sampling_options(args, law):
