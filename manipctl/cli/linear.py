@@ -542,12 +542,14 @@ def _run_compare_arm(law, args):
     model, link_mass = _wrong_link_mass(arm, args.model_link_mass)
     t_final = (4.0 if args.t_final is None
                else parse_float(args.t_final, "--t-final"))
-    if not t_final > 0:
-        raise ValueError(f"--t-final must be positive, got {args.t_final!r}")
+    from ..sim.scenario import output_times
+    # 100 points a second, checked (t_final's limit, the output bound) by
+    # the grid the simulator itself would build, before anything is run
+    n_points = output_times(t_final).size
     if args.plot is not None:
         check_output_path(args.plot, ("png", "pdf", "svg"), "--plot")
     r = eq6_per_joint(arm, gains, delta=delta, payload=payload, model=model,
-                      t_final=t_final, n_points=int(100 * t_final) + 1,
+                      t_final=t_final, n_points=n_points,
                       engine=getattr(args, "engine", "block"))
     out = {"controller": law.name, "arm": args.arm, "n_joints": n,
            "t_final": t_final, "model_link_mass": link_mass, **r.as_dict()}

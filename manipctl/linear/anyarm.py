@@ -335,10 +335,13 @@ def eq6_per_joint(arm, gains=None, *, delta=None, payload=0.0, model=None,
     delta = (np.array([0.2 * (-1) ** i for i in range(n)]) if delta is None
              else real_vector("delta", delta, n))
     payload = real_number("payload", payload, nonneg=True)
-    t_final = real_number("t_final", t_final, positive=True)
+    from ..sim.scenario import LIMITS, MAX_OUTPUT_POINTS
+    t_final = real_number("t_final", t_final, positive=True,
+                          limit=LIMITS["t_final"])
     if isinstance(n_points, bool) or not isinstance(n_points, int) \
-            or n_points < 2:
-        raise ValueError(f"n_points must be an integer >= 2, got {n_points!r}")
+            or not 2 <= n_points <= MAX_OUTPUT_POINTS:
+        raise ValueError(f"n_points must be an integer from 2 to "
+                         f"{MAX_OUTPUT_POINTS:g}, got {str(n_points)[:30]}")
     if engine not in ENGINES:
         raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got "
                          f"{engine!r}")
