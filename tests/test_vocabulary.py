@@ -405,13 +405,14 @@ def test_sweep_over_arms_matches_simulate(tmp_path):
 
 def test_reproduce_reads_the_schema(tmp_path, capsys):
     """reproduce --config in the schema: its [fixed] arm reaches --arm (a
-    spatial arm is refused before any work, one line), its [run] flags are
-    checked as flags."""
+    2-joint disturbance for the 6-joint arm is refused before any work, one
+    line), its [run] flags are checked as flags."""
     cfg = _write(tmp_path / "r.toml", 'law = ["pid-gravity"]\n[fixed]\n'
-                 'arm = "puma560"\n[output]\nout = "o"\n')
+                 'arm = "puma560"\ndisturbance = [1, 0.5]\n'
+                 '[output]\nout = "o"\n')
     assert main(["reproduce", "--config", cfg]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "planar arms only" in err[0], err
+    assert len(err) == 1 and "takes 6 numbers" in err[0], err
     assert not (tmp_path / "o").exists()
     cfg = _write(tmp_path / "q.toml", '[run]\nquick = "yes"\n')
     assert main(["reproduce", "--config", cfg]) == 2

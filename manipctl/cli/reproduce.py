@@ -49,29 +49,21 @@ def _spec(value):
     return parts
 
 
-def _links(args):
-    """The joint count from ``--links`` or ``--arm planar:N``."""
+def _arm(args):
+    """The joint count and the spatial arm's name (or None) from
+    ``--links`` / ``--arm``."""
     text = getattr(args, "arm", None)
     if text is None:
-        return parse_links(args.links)
+        return parse_links(args.links), None
     if not is_named_arm(text):
-        raise ValueError("reproduce --arm takes planar:N (the paper's "
-                         f"parameters on every link), got {text[:40]!r}")
-    from ..model.robots import arm
-    try:
-        model = arm(text)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"--arm: {' '.join(str(exc).split())}") from None
+        raise ValueError("reproduce --arm takes a robot name, planar:N or "
+                         f"FILE.urdf, got {text[:40]!r}")
+    from .options import resolve_arm
     from ..model.planar import PlanarArm
     from ..model.two_link import ArmParams
-    if not isinstance(model, (PlanarArm, ArmParams)):
-        raise ValueError(f"reproduce --arm {text[:40]!r}: the evaluation "
-                         "runs on planar arms only (planar:N); run a spatial "
-                         "arm with simulate --arm or a sweep")
-    if args.links is not None and parse_links(args.links) != model.n:
-        raise ValueError(f"--links {args.links} but --arm {text!r} has "
-                         f"{model.n} joints: give one of them")
-    return model.n
+    model, n = resolve_arm(text, args.links)
+    spatial = not isinstance(model, (PlanarArm, ArmParams))
+    return n, (text if spatial else None)
 
 
 def add_parser(subparsers):
@@ -129,9 +121,11 @@ def add_parser(subparsers):
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar on stderr")
     add_arm_argument(p).help = (
-        "the arm: planar:N, the same as --links N (the evaluation of a "
-        "spatial arm -- puma560, panda, ur5, FILE.urdf -- is not part of "
-        "reproduce yet: simulate and sweep run them)")
+        "the arm: planar:N (the same as --links N), or a spatial arm -- "
+        "puma560, panda, ur5, FILE.urdf: the laws with their default gains "
+        "on it, at rest at its home, tracking eq. 22 about the home inside "
+        "its joint limits, the disturbance scaled per joint to its inertia "
+        "(default); tables and overlay figures, no animations")
     action = add_law_argument(p, default=None, many=True)
     action.help = ("a law to evaluate besides the paper's three (its table "
                    "rows, overlay figures, animation and stability row): a "
@@ -163,10 +157,16 @@ def run(args):
     apply_config(args, "reproduce", {"out": DEFAULT_OUT, "jobs": "1",
                                      "payload": "0.5", "quick": False})
     jobs = parse_jobs(args.jobs)
-    n = _links(args)
+    n, spatial = _arm(args)
     default_d = (["1", "0.5", "0.2"] + ["0"] * n)[:n] if n != 2 \
         else ["1", "0.5"]
-    d = parse_vector(args.disturbance or default_d, n, "--disturbance")
+    if spatial is not None and args.disturbance is None:
+        # scaled per joint to the arm's inertia (reproduce.scenarios.
+        # arm_disturbance): the planar default would be nothing or a blow
+        from ..reproduce.scenarios import DEFAULT_DISTURBANCE
+        d = DEFAULT_DISTURBANCE
+    else:
+        d = parse_vector(args.disturbance or default_d, n, "--disturbance")
     payload = parse_float(args.payload, "--payload")
     controllers = [c for v in args.law or () for c in _spec(v)]
     parse_laws(controllers)  # every spec loads, before any work
@@ -181,7 +181,7 @@ def run(args):
                        progress=not args.no_progress,
                        controllers=controllers, engine=engine, links=n,
                        command=getattr(args, "command_line", None),
-                       pdf=bool(args.pdf))
+                       pdf=bool(args.pdf), arm=spatial)
     sys.stdout.write(result.summary)
     diverged = [f"{r['controller']}/{r['scenario']}"
                 + (f" at t = {r['t_diverged']:.4g} s"

@@ -169,7 +169,7 @@ def _left_room(ax):
             + rcParams["ytick.major.pad"]) / 72.0 + _YLABEL
 
 
-def figure_stems(controllers=PAPER_LAWS):
+def figure_stems(controllers=PAPER_LAWS, paper=True):
     """Relative paths (no extension) of every figure, in index order.
 
     Parameters
@@ -177,6 +177,9 @@ def figure_stems(controllers=PAPER_LAWS):
     controllers : sequence of (str or ControlLaw)
         Laws included (names or law objects); the paper's figures 2-7 are
         listed for those of the paper's laws among them.
+    paper : bool
+        List the paper's figures 2-7 (False: the overlays only, as the
+        n-link and spatial evaluations write).
 
     Returns
     -------
@@ -187,7 +190,7 @@ def figure_stems(controllers=PAPER_LAWS):
     names = [law.name for law in laws]
     out = []
     for num, ctrl, kind in PAPER_FIGURES:
-        if ctrl in names:
+        if paper and ctrl in names:
             out.append((_paper_stem(num, ctrl, kind),
                         f"Fig. {num}: {kind} of {get_law(ctrl).label}, "
                         "d = 0"))

@@ -31,8 +31,8 @@ from .report import (checks_csv, index_markdown, metric_rows, metrics_csv,
                      summary_text)
 from .scenarios import (DEFAULT_DISTURBANCE, DEFAULT_PAYLOAD, ENGINES,
                         HORIZONS, OUTPUT_RATE, QUICK_HORIZONS, SCENARIOS,
-                        auxiliary_specs, default_engine, resolve_laws,
-                        run_spec, scenario_matrix)
+                        arm_disturbance, auxiliary_specs, default_engine,
+                        named_arm, resolve_laws, run_spec, scenario_matrix)
 
 __all__ = ["reproduce", "ReproduceResult", "prepare_output", "check_output",
            "DEFAULT_OUT"]
@@ -273,7 +273,7 @@ def _write_text(path, text, root):
 def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
               disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD,
               progress=True, controllers=None, engine=None, links=2,
-              command=None, pdf=False):
+              command=None, pdf=False, arm=None):
     """Regenerate the paper's evaluation, and its extensions, into `out`.
 
     Parameters
@@ -317,6 +317,15 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
         Write every figure as PDF too (``manipctl reproduce --pdf``); PNG
         always.  Off by default: the PDFs add about a fifth to the run
         and index.md shows the PNGs.
+    arm : str, optional
+        A spatial arm by name (``puma560``, ``panda``, ``ur5``,
+        ``FILE.urdf``; :func:`manipctl.arm`): the laws with their default
+        gains on that arm, at rest at its home, tracking its default
+        reference (eq. 22 about the home, inside its joint limits), under
+        d = 0, a constant disturbance (default scaled per joint,
+        :func:`~manipctl.reproduce.scenarios.arm_disturbance`) and the tip
+        payload; the tables and overlay figures of `links` != 2 (no
+        animations: the drawing is planar).  `links` is then ignored.
 
     Returns
     -------
@@ -345,6 +354,21 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
                 "with jobs > 1 give it as FILE.py:NAME or package.module:NAME"
                 ", or use jobs=1")
     extra = [spec for law, spec in laws[len(PAPER_LAWS):]]
+    if arm is not None:
+        if not isinstance(arm, str) or not arm.strip():
+            raise TypeError(f"arm must be a robot name or a .urdf path, got "
+                            f"{type(arm).__name__}")
+        model = named_arm(arm)
+    if arm is not None and _is_planar(model):
+        links, arm = model.n, None     # planar:N is the --links N evaluation
+    if arm is not None:
+        for law, _ in laws:
+            law.check_arm(model.n)
+        if disturbance is DEFAULT_DISTURBANCE:
+            disturbance = arm_disturbance(model)
+        return _reproduce_links(out, quick, jobs, disturbance, payload,
+                                progress, laws, extra, engine, model.n,
+                                command, pdf, arm_spec=arm)
     if links != 2:
         return _reproduce_links(out, quick, jobs, disturbance, payload,
                                 progress, laws, extra, engine, links,
@@ -419,6 +443,8 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
             render.append((_task_overlays,
                            ({sc: results[f"{ctrl}-{sc}"] for sc in SCENARIOS},
                             outdir, d, payload, spec if s.law else ctrl, pdf)))
+            if not planar:
+                continue
             render.append((_task_animation, (
                 results[f"{ctrl}-disturbance"],
                 os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
@@ -474,13 +500,21 @@ _TEXTS = ("results.md", "metrics.csv", "linear-checks.csv", "stability.csv",
           "results.json", "errata.md", "index.md")
 
 
-def _expected_files(laws, texts, pdf=False):
+def _is_planar(model):
+    """Whether `model` is a planar arm (the n-link evaluation covers it)."""
+    from ..model.planar import PlanarArm
+    from ..model.two_link import ArmParams
+    return isinstance(model, (PlanarArm, ArmParams))
+
+
+def _expected_files(laws, texts, pdf=False, animations=True, paper=True):
     """Every file a run will write, relative to the output folder."""
     files = list(texts)
-    for stem, _ in figure_stems([law for law, _ in laws]):
+    for stem, _ in figure_stems([law for law, _ in laws], paper=paper):
         files += [stem + ".png"] + ([stem + ".pdf"] if pdf else [])
-    files += [os.path.join("animations", f"arm-{law.name}.gif")
-              for law, _ in laws]
+    if animations:
+        files += [os.path.join("animations", f"arm-{law.name}.gif")
+                  for law, _ in laws]
     return files
 
 
@@ -513,8 +547,9 @@ def _links_row(spec, res):
 
 
 def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
-                     extra, engine, n, command, pdf=False):
-    """:func:`reproduce` for an n-link arm (n != 2): tables, overlays, GIFs."""
+                     extra, engine, n, command, pdf=False, arm_spec=None):
+    """:func:`reproduce` for an n-link arm (n != 2) or a named spatial arm
+    (`arm_spec`): tables, overlays, and GIFs of a planar arm."""
     import csv
     import io
     import json
@@ -522,15 +557,19 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
     from .report import provenance_lines, round_value
     specs = scenario_matrix(quick=quick, disturbance=disturbance,
                             payload=payload, controllers=extra,
-                            engine=engine, n_links=n)
+                            engine=engine, n_links=n, arm=arm_spec or "")
     d = specs[1].disturbance
     payload = specs[2].payload
     pdf = bool(pdf)
+    planar = arm_spec is None   # the animation draws a planar arm only
+    title = (f"manipctl reproduce --links {n}" if planar else
+             f"manipctl reproduce --arm {arm_spec}")
     expected = _expected_files(laws, ("metrics.csv", "results.json",
-                                      "index.md"), pdf)
+                                      "index.md"), pdf, animations=planar,
+                               paper=False)
     outdir = check_output(out, expected)
-    bar = tqdm(total=len(specs) + 2 * len(laws) + 1,
-               desc=f"manipctl reproduce --links {n}", unit="task",
+    bar = tqdm(total=len(specs) + (2 if planar else 1) * len(laws) + 1,
+               desc=title, unit="task",
                file=sys.stderr, disable=not progress, dynamic_ncols=True)
     runner = _Runner(jobs, bar)
     try:
@@ -542,6 +581,8 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
             render.append((_task_overlays,
                            ({sc: results[f"{ctrl}-{sc}"] for sc in SCENARIOS},
                             outdir, d, payload, spec, pdf)))
+            if not planar:
+                continue
             render.append((_task_animation, (
                 results[f"{ctrl}-disturbance"],
                 os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
@@ -557,7 +598,9 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
     settings = {"quick": bool(quick), "links": n, "disturbance": list(d),
                 "payload": payload, "engine": engine,
                 "output_rate": OUTPUT_RATE, "pdf": pdf,
-                "initial_state": [0.0] * (2 * n)}
+                "initial_state": list(specs[0].initial_state)}
+    if not planar:
+        settings["arm"] = arm_spec
     header = list(rows[0])
     buf = io.StringIO()
     buf.write(provenance_lines(prov))
@@ -570,23 +613,30 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
                      else rr[h]) for h in header])
     doc = {"settings": settings, "metrics": round_value(rows),
            "provenance": prov, "runs": _run_records(results)}
-    lines = [f"# manipctl reproduce --links {n}", "",
-             f"A planar arm of {n} links (manipctl.planar_arm({n}): Table I "
-             "extended to every link), tracking eq. 22 extended "
-             "(q_d,i = 0.5 sin(t + (i - 1) pi/2)), under the paper's "
+    arm_text = (f"A planar arm of {n} links (manipctl.planar_arm({n}): "
+                "Table I extended to every link), tracking eq. 22 extended "
+                "(q_d,i = 0.5 sin(t + (i - 1) pi/2))" if planar else
+                f"The arm {arm_spec} ({n} joints, manipctl.arm("
+                f"{arm_spec!r})), started at rest at its home and tracking "
+                "its default reference (eq. 22 about the home, inside its "
+                "joint limits), the laws with their default gains")
+    lines = [f"# {title}", "",
+             arm_text + ", under the paper's "
              "scenarios: d = 0, a constant disturbance d = ("
              + ", ".join(f"{v:g}" for v in d) + f") N m and an unknown tip "
              f"payload of {payload:g} kg.", "",
              "- [metrics.csv](metrics.csv): comparison table (CSV)",
              "- [results.json](results.json): every number, provenance and "
              "each run's full scenario", "", "## Figures", ""]
-    for stem, caption in figure_stems([law for law, _ in laws]):
+    # the paper's figures 2-7 are of the 2-link arm: not written here
+    for stem, caption in figure_stems([law for law, _ in laws], paper=False):
         lines += [f"### {caption}", "", f"![{caption}]({stem}.png)", ""]
         if pdf:
             lines += [f"[PNG]({stem}.png) | [PDF]({stem}.pdf)", ""]
-    lines += ["## Animations", ""]
-    for law, _ in laws:
-        lines += [f"![{law.label}](animations/arm-{law.name}.gif)", ""]
+    if planar:
+        lines += ["## Animations", ""]
+        for law, _ in laws:
+            lines += [f"![{law.label}](animations/arm-{law.name}.gif)", ""]
     texts = {"metrics.csv": buf.getvalue(),
              "results.json": json.dumps(doc, indent=1, sort_keys=True) + "\n",
              "index.md": "\n".join(lines).rstrip("\n") + "\n"}
@@ -596,7 +646,7 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
     bar.close()
     files = sorted(set(texts) | {os.path.relpath(p, outdir) for p in written})
     w_name = max([18] + [len(r["controller"]) + 1 for r in rows])
-    summary = [f"manipctl reproduce --links {n}: {len(laws)} controllers x 3 "
+    summary = [f"{title}: {len(laws)} controllers x 3 "
                f"scenarios (engine {engine})",
                f"{'controller':<{w_name}}{'scenario':<13}{'T':>4} "
                f"{'max|e| last2':>12}{'peak|u|':>9}{'|dhat-d|':>10}  engine"]

@@ -28,6 +28,7 @@ parallel workers and by the tests alike.
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import numpy as np
 
@@ -143,7 +144,11 @@ class RunSpec:
         ``'block'`` or ``'fast'`` (see :data:`ENGINES`).
     n_links : int
         Joints of the planar arm (2: the paper's arm, Table I; otherwise
-        :func:`manipctl.planar_arm` with its defaults).
+        :func:`manipctl.planar_arm` with its defaults), or of `arm`.
+    arm : str
+        A named arm (:func:`manipctl.arm`: ``puma560``, ``panda``, ``ur5``,
+        ``FILE.urdf``), kept as its name so that a worker process builds it
+        again; empty: the planar arm of `n_links`.
     """
 
     controller: str
@@ -156,6 +161,7 @@ class RunSpec:
     law: object = ""
     engine: str = "block"
     n_links: int = 2
+    arm: str = ""
 
     @property
     def key(self):
@@ -182,7 +188,9 @@ class RunSpec:
             ``engine`` and (for ``n_links != 2``) ``arm``.
         """
         extra = {}
-        if self.n_links != 2:
+        if self.arm:
+            extra["arm"] = named_arm(self.arm)
+        elif self.n_links != 2:
             from ..model.planar import planar_arm
             extra["arm"] = planar_arm(self.n_links)
         return {**extra,
@@ -195,6 +203,49 @@ class RunSpec:
             "initial_state": self.initial_state,
             "t_eval": output_times(self.t_final, OUTPUT_RATE),
         }
+
+
+@functools.lru_cache(maxsize=8)
+def named_arm(spec):
+    """The arm :func:`manipctl.arm` builds from `spec`, built once a process.
+
+    Parameters
+    ----------
+    spec : str
+        ``puma560``, ``panda``, ``ur5``, ``planar:N`` or ``FILE.urdf``.
+
+    Returns
+    -------
+    arm model
+    """
+    from ..model.robots import arm
+    return arm(spec)
+
+
+def arm_disturbance(arm, acceleration=0.2):
+    """The disturbance scenario's torque on a spatial arm, scaled per joint.
+
+    The paper's ``d = (1, 0.5) N m`` is sized for its two links; a Puma 560's
+    wrist has a fiftieth of its shoulder's inertia, so one number for every
+    joint would be either nothing to the shoulder or a blow to the wrist.
+    Each joint gets the torque that gives it `acceleration` on its own
+    inertia at the home, with alternating signs:
+    ``d_i = (-1)^i a D_ii(q_home)`` (N m).
+
+    Parameters
+    ----------
+    arm : arm model
+    acceleration : float
+        rad/s^2 (m/s^2 on a prismatic joint).
+
+    Returns
+    -------
+    tuple of float
+    """
+    from ..model.limits import home_position
+    diag = np.diag(arm.mass(home_position(arm)))
+    return tuple(float((-1) ** i * acceleration * v)
+                 for i, v in enumerate(diag))
 
 
 def _check_disturbance(disturbance, n=2):
@@ -281,7 +332,7 @@ def _horizon(name, quick):
 
 def make_spec(controller, scenario, *, quick=False,
               disturbance=DEFAULT_DISTURBANCE, payload=DEFAULT_PAYLOAD,
-              engine="block", n_links=2):
+              engine="block", n_links=2, arm=""):
     """The :class:`RunSpec` of one cell of the matrix.
 
     Parameters
@@ -303,6 +354,11 @@ def make_spec(controller, scenario, *, quick=False,
         ``'block'`` or ``'fast'``.
     n_links : int
         Joints of the arm (the disturbance then has `n_links` entries).
+    arm : str
+        A named arm (``puma560``, ``panda``, ``ur5``, ``FILE.urdf``): then
+        `n_links` is its joint count, it starts at rest at its home
+        (:func:`~manipctl.model.limits.rest_state`) and tracks its default
+        reference (eq. 22 about the home, inside its joint limits).
 
     Returns
     -------
@@ -323,19 +379,26 @@ def make_spec(controller, scenario, *, quick=False,
     if isinstance(n_links, bool) or not isinstance(n_links, int) \
             or n_links < 1:
         raise ValueError(f"n_links must be a positive integer, got {n_links!r}")
+    rest = (0.0,) * (2 * n_links)
+    reference = paper_reference(n_links)
+    if arm:
+        from ..model.limits import default_reference, rest_state
+        model = named_arm(arm)
+        n_links = model.n
+        rest = tuple(float(v) for v in rest_state(model))
+        reference = default_reference(model)
     d = _check_disturbance(disturbance, n_links)
     payload = _check_payload(payload)
     t_final = _horizon(law.name, quick)
     gains = tuple(sorted(law.default_gains.items()))
-    kw = {"engine": engine, "n_links": n_links,
-          "initial_state": (0.0,) * (2 * n_links),
-          "disturbance": (0.0,) * n_links}
+    kw = {"engine": engine, "n_links": n_links, "arm": arm,
+          "initial_state": rest, "disturbance": (0.0,) * n_links}
     if scenario == "disturbance":
         kw["disturbance"] = d
     elif scenario == "payload":
         kw["payload"] = payload
     elif scenario == "on-reference":
-        qd, dqd, _ = paper_reference(n_links).sample(np.array([0.0]))
+        qd, dqd, _ = reference.sample(np.array([0.0]))
         kw["initial_state"] = tuple(float(v) for v in
                                     np.concatenate([qd[:, 0], dqd[:, 0]]))
     return RunSpec(controller=law.name, scenario=scenario, t_final=t_final,
@@ -344,7 +407,7 @@ def make_spec(controller, scenario, *, quick=False,
 
 def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
                     payload=DEFAULT_PAYLOAD, controllers=None, engine="block",
-                    n_links=2):
+                    n_links=2, arm=""):
     """Every controller under every scenario, in table order.
 
     Parameters
@@ -361,6 +424,8 @@ def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
         ``'block'`` or ``'fast'``.
     n_links : int
         Joints of the arm.
+    arm : str
+        A named arm (see :func:`make_spec`); empty: planar.
 
     Returns
     -------
@@ -369,7 +434,8 @@ def scenario_matrix(quick=False, disturbance=DEFAULT_DISTURBANCE,
         controller-major.
     """
     return [make_spec(spec, s, quick=quick, disturbance=disturbance,
-                      payload=payload, engine=engine, n_links=n_links)
+                      payload=payload, engine=engine, n_links=n_links,
+                      arm=arm)
             for _, spec in resolve_laws(controllers) for s in SCENARIOS]
 
 
