@@ -112,3 +112,74 @@ def test_text_report_names_joints_over_their_limit(capsys, monkeypatch):
     assert status == 0, err
     assert "OVER the torque limit: joint2, joint3" in out
     assert "eq. 6 holds on every joint" in out
+
+
+# --- reproduce --arm (a spatial arm) ------------------------------------------
+
+@pytest.fixture(scope="module")
+def puma_reproduce(tmp_path_factory):
+    """One quick ``reproduce --arm puma560`` on the block engine (about 40 s)."""
+    import subprocess
+    import sys
+    out = tmp_path_factory.mktemp("rp") / "out"
+    p = subprocess.run([sys.executable, "-m", "manipctl", "reproduce", "--arm",
+                        "puma560", "--quick", "--engine", "block",
+                        "--no-progress", "--out", str(out)],
+                       capture_output=True, text=True)
+    return p, out
+
+
+@pytest.mark.slow
+def test_reproduce_spatial_arm_writes_what_its_index_links(puma_reproduce):
+    import re
+    p, out = puma_reproduce
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.startswith("manipctl reproduce --arm puma560: 3 controllers")
+    index = (out / "index.md").read_text()
+    links = re.findall(r"\]\(([^)]+)\)", index)
+    assert any(link.startswith("figures/overlay-") for link in links)
+    # regression: the n-link index listed the paper's 2-link figures 2-7,
+    # which that evaluation never writes
+    missing = [link for link in links if not (out / link).is_file()]
+    assert not missing
+
+
+@pytest.mark.slow
+def test_reproduce_spatial_arm_scenarios(puma_reproduce):
+    """The settings of the spatial evaluation, and law (a)'s row against
+    the closed form: with a perfect model and d = 0 each joint's error obeys
+    eq. 4's homogeneous cubic, e''' + kd e'' + kp e' + ki e = 0, from the
+    arm's rest at its home against the reference's start."""
+    from scipy.linalg import expm
+
+    from manipctl.model.limits import default_reference, home_position
+    p, out = puma_reproduce
+    assert p.returncode == 0, p.stderr
+    doc = json.loads((out / "results.json").read_text())
+    arm = mc.arm("puma560")
+    home = home_position(arm)
+    s = doc["settings"]
+    assert s["arm"] == "puma560" and s["links"] == 6
+    assert s["initial_state"] == [0.0] * 12 and np.allclose(home, 0.0)
+    # the disturbance: 0.2 rad/s^2 on each joint's own inertia at the home,
+    # alternating signs (the paper's d is sized for two links)
+    want = [0.2 * (-1) ** i * v for i, v in enumerate(np.diag(arm.mass(home)))]
+    np.testing.assert_allclose(s["disturbance"], want, rtol=1e-5)
+    row = next(r for r in doc["metrics"] if r["controller"] ==
+               "inverse-dynamics" and r["scenario"] == "paper")
+    g = mc.get_law("inverse-dynamics").default_gains
+    qd0, dqd0, _ = default_reference(arm).evaluate(0.0)
+    A = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0],
+                  [-g["ki"], -g["kp"], -g["kd"]]])
+    t_final = row["t_final"]
+    times = np.linspace(t_final - 2.0, t_final, 2001)  # the table's window
+    for i in range(6):
+        x0 = np.array([0.0, home[i] - qd0[i], -dqd0[i]])
+        e = [(expm(A * t) @ x0)[1] for t in times]
+        # 6 significant digits in the table; the run at the default rtol
+        assert row[f"max_err_last2_q{i + 1}"] == pytest.approx(
+            np.max(np.abs(e)), rel=1e-4)
+    pay = next(r for r in doc["metrics"] if r["controller"] ==
+               "inverse-dynamics" and r["scenario"] == "payload")
+    # the unmodelled payload loads the elbow (joint 3) most
+    assert pay["max_err_last2_q3"] > 2 * row["max_err_last2_q3"]
