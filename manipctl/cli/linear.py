@@ -85,7 +85,11 @@ def add_parser(subparsers):
                     "linear model of eq. 10 against the loop held at q*, "
                     "d_hat -> d on eq. 22, and the linearization's poles. Any "
                     "other law with a linear model: ct.linearize of its loop "
-                    "held at q_d(0) must have the model's poles.")
+                    "held at q_d(0) must have the model's poles. With --arm "
+                    "NAME (any arm, law (a)): eq. 6 per joint against the "
+                    "solver's bound, a model error per joint (--payload, "
+                    "--model-link-mass) and the run's torque demand against "
+                    "the arm's torque limits.")
     add_controller_argument(c, default=DEFAULT_LAW).help = (
                    "control law with a linear model: a registered name, "
                         "FILE.py:NAME or package.module:NAME (default "
@@ -343,7 +347,8 @@ def run_compare(args):
     The checks are those that apply to the law
     (:func:`manipctl.linear.law_checks`): the closed-form checks of the
     paper's laws (a) and (b), or, for any other law with a linear model,
-    :func:`manipctl.linear.law_linearization_check`.
+    :func:`manipctl.linear.law_linearization_check`.  With ``--arm`` the
+    check is eq. 6 per joint on that arm (:func:`_run_compare_arm`).
 
     Parameters
     ----------
