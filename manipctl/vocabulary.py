@@ -28,27 +28,9 @@ __all__ = ["VOCABULARY", "ManipctlDeprecationWarning", "deprecated",
            "names", "old_spellings", "markdown", "flat_name_pattern"]
 
 
-class ManipctlDeprecationWarning(DeprecationWarning):
-    """An old spelling (an option, a config key) that goes in the next release."""
-
-
-def deprecated(old, new, *, stacklevel=3):
-    """Warn that `old` is the old spelling of `new`.
-
-    Parameters
-    ----------
-    old, new : str
-        The spellings, as the user writes them (``"--controller"``,
-        ``"--law"``).
-    stacklevel : int
-        As :func:`warnings.warn`.
-
-    Returns
-    -------
-    None
-    """
-    warnings.warn(f"{old} is deprecated and goes in the next release: write "
-                  f"{new}", ManipctlDeprecationWarning, stacklevel=stacklevel)
+# the warning and its helper live with the package's other errors and
+# warnings (a shared module every layer may import); named here too
+from .errors import ManipctlDeprecationWarning, deprecated  # noqa: E402
 
 
 #: kind -> what the kind covers (the table's sections, in order).

@@ -277,8 +277,25 @@ def add_law_argument(parser, default="inverse-dynamics", many=False,
 
 
 def add_controller_argument(parser, default="inverse-dynamics", many=False):
-    """:func:`add_law_argument` with the value in ``args.controller`` (the
-    commands not yet moved to ``args.law``)."""
+    """:func:`add_law_argument` with the value in ``args.controller``.
+
+    The commands whose code still reads ``args.controller`` (routh, place,
+    errortf, compare, margins) show ``--law`` like every other command.
+
+    Parameters
+    ----------
+    parser : argparse.ArgumentParser
+        The sub-command's parser.
+    default : str or None
+        Default law.
+    many : bool
+        Repeatable, as for :func:`add_law_argument`.
+
+    Returns
+    -------
+    argparse.Action
+        The ``--law`` action (its help can be edited).
+    """
     return add_law_argument(parser, default, many, dest="controller")
 
 

@@ -128,6 +128,21 @@ def friction_torque(dq, viscous, coulomb, stribeck, width, stribeck_velocity):
     ``-(B dq + (Fc + Fs exp(-(dq/vs)^2)) tanh(dq/w))``, on numbers (numba
     compiles it) or arrays (the block engine, :meth:`Friction.torque`).
 
+    Parameters
+    ----------
+    dq : float or ndarray
+        Joint velocity (rad/s).
+    viscous : float or ndarray
+        ``B``, N m s/rad.
+    coulomb : float or ndarray
+        ``Fc``, N m.
+    stribeck : float or ndarray
+        ``Fs``, the Stribeck excess over ``Fc`` at rest, N m.
+    width : float
+        ``w``, the velocity width of the regularised sign, rad/s.
+    stribeck_velocity : float
+        ``vs``, the Stribeck velocity, rad/s.
+
     Returns
     -------
     float or ndarray
