@@ -102,7 +102,7 @@ def main(argv=None):
     rows["manipctl simulate (a) 10 s, block (CPU s)"] = cpu_sim
 
     # the first fast run in a fresh process, then a second one
-    fast = MANIPCTL + ["simulate", "--engine", "fast", "--controller",
+    fast = MANIPCTL + ["simulate", "--engine", "fast", "--law",
                        "lyapunov", "--t-final", "10"]
     t_fast1, err1 = wall(fast, 1)
     t_fast2, _ = wall(fast, 1)

@@ -1,6 +1,9 @@
 """The package's own exception and warning classes."""
 
-__all__ = ["SimulationError", "LawError", "ManipctlWarning"]
+import warnings
+
+__all__ = ["SimulationError", "LawError", "ManipctlWarning",
+           "ManipctlDeprecationWarning", "deprecated"]
 
 
 class SimulationError(RuntimeError):
@@ -80,3 +83,26 @@ class LawError(ValueError):
 
 class ManipctlWarning(UserWarning):
     """A result that is valid but suspect (e.g. no convergence guarantee)."""
+
+
+class ManipctlDeprecationWarning(DeprecationWarning):
+    """An old spelling (an option, a config key, a result field) that goes in the next release."""
+
+
+def deprecated(old, new, *, stacklevel=3):
+    """Warn that `old` is the old spelling of `new`.
+
+    Parameters
+    ----------
+    old, new : str
+        The spellings, as the user writes them (``"--controller"``,
+        ``"--law"``).
+    stacklevel : int
+        As :func:`warnings.warn`.
+
+    Returns
+    -------
+    None
+    """
+    warnings.warn(f"{old} is deprecated and goes in the next release: write "
+                  f"{new}", ManipctlDeprecationWarning, stacklevel=stacklevel)

@@ -184,7 +184,7 @@ def _vector(v):
 #: What the figures read of a run.  A :class:`~manipctl.sim.result.SimulationResult`
 #: has all of it; the check is by these names, not by the class, so the
 #: figures never import the simulator (which imports them for its ``plot``).
-_RESULT_FIELDS = ("t", "q", "qd", "u", "error", "n_joints", "controller",
+_RESULT_FIELDS = ("t", "q", "qd", "u", "error", "n_joints", "law_name",
                  "gains", "disturbance")
 
 
@@ -200,7 +200,7 @@ def _check_result(result):
 
 def _title(result):
     d = result.disturbance
-    return (f"{result.controller}: " + gain_text(result.gains)
+    return (f"{result.law_name}: " + gain_text(result.gains)
             + f"; d = {_vector(d)}")
 
 
@@ -351,7 +351,7 @@ def plot_overlay(results, labels=None, quantity="error", title=None):
         data = getattr(r, "dhat", None) if quantity == "dhat" \
             else getattr(r, quantity)
         if data is None:
-            raise ValueError(f"{r.controller} has no {quantity}")
+            raise ValueError(f"{r.law_name} has no {quantity}")
         for i, ax in enumerate(axes):
             _plot_signal(ax, r.t, np.asarray(data)[i], None, lab, zoom=False)
     for i, ax in enumerate(axes):
@@ -359,5 +359,5 @@ def plot_overlay(results, labels=None, quantity="error", title=None):
         ax.set_ylabel(f"{quantity} {i + 1} ({units[quantity]})")
         ax.grid(True, alpha=0.3)
         _legend(ax)
-    fig.suptitle(title or f"{results[0].controller}: {quantity}")
+    fig.suptitle(title or f"{results[0].law_name}: {quantity}")
     return fig

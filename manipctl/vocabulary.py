@@ -22,33 +22,13 @@ and warn with
 from __future__ import annotations
 
 import re
-import warnings
+
+# the warning lives with the package's other warnings (a shared module that
+# every layer may import); the table re-exports it
+from .errors import ManipctlDeprecationWarning, deprecated
 
 __all__ = ["VOCABULARY", "ManipctlDeprecationWarning", "deprecated",
            "names", "old_spellings", "markdown", "flat_name_pattern"]
-
-
-class ManipctlDeprecationWarning(DeprecationWarning):
-    """An old spelling (an option, a config key) that goes in the next release."""
-
-
-def deprecated(old, new, *, stacklevel=3):
-    """Warn that `old` is the old spelling of `new`.
-
-    Parameters
-    ----------
-    old, new : str
-        The spellings, as the user writes them (``"--controller"``,
-        ``"--law"``).
-    stacklevel : int
-        As :func:`warnings.warn`.
-
-    Returns
-    -------
-    None
-    """
-    warnings.warn(f"{old} is deprecated and goes in the next release: write "
-                  f"{new}", ManipctlDeprecationWarning, stacklevel=stacklevel)
 
 
 #: kind -> what the kind covers (the table's sections, in order).
@@ -89,8 +69,9 @@ VOCABULARY = {
              "laws", ()),
     # result fields (SimulationResult; SweepResult the same per run)
     "t": ("result", "time (s)", ()),
-    "controller": ("result", "the law's name on a result "
-                   "(SimulationResult.controller)", ()),
+    "law_name": ("result", "the law's name on a result (SimulationResult, "
+                 "SweepResult; a SweepResult's law is the law object)",
+                 ("controller",)),
     "controller_states": ("result", "the law's states over time (z, dhat, "
                           "...)", ()),
     "controller_state_names": ("result", "their flat names (z1, z2, ...)",

@@ -190,7 +190,7 @@ def test_sweep_an_unregistered_user_law():
 
     res = batch.sweep(user_pd, gains={"kp": [60.0, 90.0]}, t_final=0.5,
                       progress=False)
-    assert res.controller == "sweep-user-pd" and res.law is user_pd
+    assert res.law_name == "sweep-user-pd" and res.law is user_pd
     one = mc.simulate(user_pd, {"kp": 90.0}, t_final=0.5, engine="fast")
     np.testing.assert_array_equal(states(one), res.x[1])
     # the sweep's runs and the single run share one compiled loop (a bare

@@ -100,7 +100,7 @@ def test_law_in_a_file_runs_from_the_cli(law_file, tmp_path, engine):
     p = run_cli("simulate", "--law", spec, "--t-final", "2",
                 "--gains", "kp=80", "--engine", engine, "--csv", str(out))
     assert p.returncode == 0, p.stderr
-    assert "controller pid-gravity-user  gains kp=80, kd=20, ki=5" in p.stdout
+    assert "law pid-gravity-user  gains kp=80, kd=20, ki=5" in p.stdout
     assert "final z:" in p.stdout
     header, data = _read_csv(out)
     assert header == HEADER
@@ -190,7 +190,7 @@ def test_summary_works_for_a_law_without_states(capsys):
                    "0.2"])
     out = capsys.readouterr().out
     assert status == 0
-    assert "controller pd-gravity  gains kp=100, kd=20" in out
+    assert "law pd-gravity  gains kp=100, kd=20" in out
     assert not [line for line in out.splitlines()
                 if line.startswith("final ")]
 

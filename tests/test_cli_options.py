@@ -197,7 +197,7 @@ def test_config_file_and_command_line_override(tmp_path, capsys):
                                     "--gains", "kd=4", "--csv", str(out)],
                                    capsys)
     assert status == 0, err
-    assert "controller lyapunov" in stdout and "kd=4" in stdout
+    assert "law lyapunov" in stdout and "kd=4" in stdout
     scen = json.loads(next(c for c in read_csv(out)[2] if c.startswith(
         "# scenario: "))[len("# scenario: "):])
     assert scen["t_final"] == 1.0 and scen["disturbance"] == [1.0, 0.5]

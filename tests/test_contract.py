@@ -54,7 +54,7 @@ def test_simulate_block_runs_the_snippet():
     res = mc.simulate(pid_gravity, gains=GAINS, engine="block", t_final=2.0,
                       disturbance=(1.0, 0.5))
     assert res.engine == "block"
-    assert res.controller == "pid-gravity"
+    assert res.law_name == "pid-gravity"
     assert res.gains == GAINS
     assert res.t[-1] == 2.0 and not res.diverged
     assert np.all(np.isfinite(res.q)) and np.all(np.isfinite(res.u))

@@ -21,7 +21,7 @@ def _run_like(n=2, k=50):
     qd = np.zeros_like(q)
     return types.SimpleNamespace(
         t=t, q=q, qd=qd, u=np.cos(q), error=q - qd, n_joints=n,
-        controller="mine", gains={"kd": 2.0, "lam": 1.0},
+        law_name="mine", gains={"kd": 2.0, "lam": 1.0},
         disturbance=np.zeros(n))
 
 

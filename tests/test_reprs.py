@@ -29,7 +29,7 @@ def _sweep_result(n=500, nt=1000):
     err = rng.uniform(0, 1e-3, (n, 2))
     err[status != "ok"] = np.nan
     return SweepResult(
-        controller="inverse-dynamics",
+        law_name="inverse-dynamics",
         gains={"kp": np.linspace(10, 30, n), "kd": np.full(n, 12.0)},
         disturbance=np.zeros((n, 2)), payload=np.zeros(n),
         t=np.linspace(0, 10, nt), x=np.zeros((n, 6, nt)),

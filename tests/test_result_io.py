@@ -23,7 +23,7 @@ def test_save_load_round_trip(tmp_path, law, gains):
     np.testing.assert_array_equal(back.response.outputs, res.response.outputs)
     np.testing.assert_array_equal(back.response.states, res.response.states)
     assert back.response.output_labels == res.response.output_labels
-    for name in ("controller", "gains", "controller_state_names", "diverged",
+    for name in ("law_name", "gains", "controller_state_names", "diverged",
                  "diverged_time", "nfev", "engine", "message"):
         assert getattr(back, name) == getattr(res, name)
     assert back.record == json.loads(json.dumps(res.record))
@@ -270,3 +270,45 @@ def test_provenance_names_the_laws_fingerprint(tmp_path, monkeypatch):
     built_in = mc.simulate("pd-gravity", t_final=0.1)
     assert built_in.record["provenance"]["law"]["fingerprint"] == \
         law_fingerprint(mc.get_law("pd-gravity")).digest
+
+
+# -- the result field 'controller' is now 'law_name' (issue 23) ---------------
+
+def test_file_saved_with_the_old_field_name_loads(tmp_path, small_run):
+    """A file written before the rename (meta key 'controller', no
+    'law_name') loads, its law's name in law_name: the rename breaks no
+    saved result.  Rebuilt from a good file with only that key changed."""
+    entries = _entries(small_run, tmp_path)
+    meta = json.loads(str(entries["meta"]))
+    assert meta["law_name"] == "lyapunov"      # what save writes now
+    meta["controller"] = meta.pop("law_name")
+    entries["meta"] = np.array(json.dumps(meta))
+    back = mc.load_result(_write(tmp_path / "old.npz", entries))
+    assert back.law_name == "lyapunov"
+    np.testing.assert_array_equal(back.q, small_run.q)
+    # neither key: still refused, naming the current one
+    del meta["controller"]
+    entries["meta"] = np.array(json.dumps(meta))
+    with pytest.raises(ValueError, match="'law_name' is missing"):
+        mc.load_result(_write(tmp_path / "none.npz", entries))
+
+
+def test_old_field_name_reads_with_a_deprecation_warning(small_run):
+    from manipctl.sim.batch import SweepResult
+    from manipctl.vocabulary import ManipctlDeprecationWarning
+    with pytest.warns(ManipctlDeprecationWarning,
+                      match="SimulationResult.controller .*law_name"):
+        assert small_run.controller == small_run.law_name == "lyapunov"
+    with pytest.raises(AttributeError):        # read-only
+        small_run.controller = "pd-gravity"
+    z = np.zeros((1, 2))
+    sw = SweepResult(law_name="pd-gravity", gains={"kp": np.ones(1)},
+                     disturbance=z, payload=np.zeros(1), t=np.zeros(1),
+                     x=None, u=None, x_event=z, u_event=z,
+                     status=np.array(["ok"]), diverged=np.zeros(1, bool),
+                     diverged_time=np.full(1, np.nan), nfev=np.ones(1, int),
+                     final_error=z, max_abs_error_last=z, rms_error=z,
+                     peak_abs_u=z)
+    with pytest.warns(ManipctlDeprecationWarning,
+                      match="SweepResult.controller .*law_name"):
+        assert sw.controller == "pd-gravity"

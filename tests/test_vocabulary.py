@@ -57,18 +57,9 @@ def test_one_name_per_thing():
     olds = voc.old_spellings()
     current = voc.names()
     assert olds, "the table records the renamed spellings"
-    assert not (set(olds) & current) - _NOT_YET, set(olds) & current
+    assert not set(olds) & current, set(olds) & current
 
 
-#: Names still used for two things: SimulationResult.controller (and
-#: SweepResult.controller) is the law's name; renaming the field is the
-#: next step (the engines and reproduce build it).  Strict xfail below: the
-#: day it is renamed, that test fails and this set empties.
-_NOT_YET = {"controller"}
-
-
-@pytest.mark.xfail(strict=True, reason="result field 'controller' is still "
-                   "the law's name (to become 'law')")
 def test_result_field_controller_is_renamed():
     assert "controller" not in voc.names("result")
     # and every config key is a row of the schema

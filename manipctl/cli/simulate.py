@@ -226,7 +226,7 @@ def run(args):
                    engine=args.engine, rtol=rtol, atol=atol, t_eval=t_eval,
                    **args.config_extra)
     s = res.summary()
-    print(f"controller {res.controller}  gains "
+    print(f"law {res.law_name}  gains "
           + (", ".join(f"{k}={v:g}" for k, v in res.gains.items())
              or "none"))
     print(f"{_arm_name(arm, n)}, disturbance {' '.join(f'{v:g}' for v in d)} N m, "

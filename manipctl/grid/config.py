@@ -45,7 +45,7 @@ with status 2.
 
 A grid file is as trusted as a script: its values are data (parsed as TOML,
 never evaluated), but ``law = "FILE.py:NAME"`` or ``"package.module:NAME"``
-*runs* that file or module, as ``simulate --controller FILE.py:NAME`` does.
+*runs* that file or module, as ``simulate --law FILE.py:NAME`` does.
 A relative ``FILE.py`` is found next to the grid file (not in the current
 folder).  The law is loaded once, here; :attr:`GridConfig.law_hash` is its
 dependency fingerprint (:func:`manipctl.laws.fingerprint.law_fingerprint`),

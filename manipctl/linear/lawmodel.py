@@ -15,11 +15,11 @@ object, never its name:
   of the characteristic polynomial (the model's denominator,
   :meth:`~manipctl.laws.ControlLaw.characteristic_polynomial`), damping,
   DC gain and final value, as JSON-ready data (``manipctl errortf
-  --controller NAME``);
+  --law NAME``);
 * :func:`law_linearization_check` -- the linear model against the nonlinear
   loop: ``ct.linearize`` of the closed loop held at a set point must have
   every root of the model's characteristic polynomial among its poles
-  (``manipctl compare --controller NAME``).
+  (``manipctl compare --law NAME``).
 """
 
 from __future__ import annotations

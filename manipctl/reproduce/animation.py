@@ -114,7 +114,7 @@ def animate_arm(result, path, *, arm=None, max_frames=100, fps=10.0,
     ax.set_ylabel("y (m)")
     ax.grid(True, alpha=0.3)
     d = result.disturbance
-    ax.set_title(title or f"{result.controller}, d = ("
+    ax.set_title(title or f"{result.law_name}, d = ("
                  + ", ".join(f"{v:g}" for v in d) + ") N m", fontsize=9)
     ref_line, = ax.plot([], [], "k--", lw=1.5, label="reference $q_d$")
     arm_line, = ax.plot([], [], "o-", color="tab:blue", lw=3, ms=5,

@@ -243,7 +243,7 @@ def paper_figures(result, outdir, number_states, number_inputs, label=None,
     list of str
         Paths written.
     """
-    ctrl = result.controller
+    ctrl = result.law_name
     label = label or get_law(ctrl).label
     gains = gain_text(result.gains)
     written = []
@@ -293,7 +293,7 @@ def overlay_figures(results, outdir, disturbance, payload, law=None, *,
         Paths written.
     """
     runs = [results[s] for s in SCENARIOS]
-    law = get_law(law if law is not None else runs[0].controller)
+    law = get_law(law if law is not None else runs[0].law_name)
     ctrl = law.name
     labels = [SCENARIO_LABELS["paper"],
               "d = (" + ", ".join(f"{v:g}" for v in disturbance) + ") N m",

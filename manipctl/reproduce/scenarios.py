@@ -1,7 +1,7 @@
 """The controller x scenario matrix of ``manipctl reproduce``.
 
 The paper's three controllers ((a), (b), (c) with their default gains), and
-any other law asked for (``reproduce --controller NAME``: a registered name,
+any other law asked for (``reproduce --law NAME``: a registered name,
 ``FILE.py:NAME`` or ``package.module:NAME``), run under three scenarios:
 
 ``paper``

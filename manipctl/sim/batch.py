@@ -35,7 +35,7 @@ import numpy as np
 
 from . import fast as _fast
 from .._validate import LIMITS, float_array, quote, real_number, real_vector
-from ..errors import ManipctlWarning, SimulationError
+from ..errors import ManipctlWarning, SimulationError, deprecated
 from ..laws.registry import get_law
 from ._bounds import in_worker
 from .result import package_result
@@ -142,45 +142,50 @@ def _combine(lists, product):
 class SweepResult:
     """Outcome of :func:`sweep`: arrays over runs plus a tidy table.
 
+    The first axis of every array counts the runs (``len(result)``); ``j``
+    is the number of joints, ``k`` of closed-loop states (arm, then law),
+    ``N`` of output times.
+
     Attributes
     ----------
-    controller : str
-        The name of the law simulated.
+    law_name : str
+        The name of the law simulated (its old name ``controller`` still
+        reads, with a ManipctlDeprecationWarning, for one release).
     gains : dict of str to ndarray
-        Complete gain set of every run, shape (n,) each, by the law's gain
+        Complete gain set of every run, shape (runs,) each, by the law's gain
         names.
-    disturbance : ndarray, shape (n, j)
+    disturbance : ndarray, shape (runs, j)
         Disturbance of every run (j joints).
-    payload : ndarray, shape (n,)
+    payload : ndarray, shape (runs,)
         Tip payload (kg) of every run, added to the ``arm``'s own payload as
         :func:`~manipctl.simulate` adds it.
     t : ndarray, shape (N,)
         Output times.
-    x : ndarray, shape (n, k, N) or None
+    x : ndarray, shape (runs, k, N) or None
         States (arm, then controller) on the output grid; NaN after a run
         diverged.  None if ``keep_trajectories=False``.
-    u : ndarray, shape (n, j, N) or None
+    u : ndarray, shape (runs, j, N) or None
         Torques on the output grid (NaN after divergence).
-    x_event : ndarray, shape (n, k)
+    x_event : ndarray, shape (runs, k)
         State at the divergence time (NaN for runs that did not diverge).
-    u_event : ndarray, shape (n, j)
+    u_event : ndarray, shape (runs, j)
         Torque at the divergence time.
-    status : ndarray of str, shape (n,)
+    status : ndarray of str, shape (runs,)
         ``'ok'``, ``'diverged'``, ``'work-bound'`` (max_rhs_evals exceeded)
         or ``'solver-failure'``.
-    diverged : ndarray of bool, shape (n,)
-    diverged_time : ndarray, shape (n,)
+    diverged : ndarray of bool, shape (runs,)
+    diverged_time : ndarray, shape (runs,)
         NaN where not diverged.
-    nfev : ndarray of int, shape (n,)
+    nfev : ndarray of int, shape (runs,)
         Right-hand-side evaluations per run.
-    final_error : ndarray, shape (n, j)
+    final_error : ndarray, shape (runs, j)
         ``q - q_d`` at the last valid output time.
-    max_abs_error_last : ndarray, shape (n, j)
+    max_abs_error_last : ndarray, shape (runs, j)
         Max ``|q - q_d|`` over the last `last` seconds (as
         :meth:`SimulationResult.summary`); NaN unless status is ok.
-    rms_error : ndarray, shape (n, j)
+    rms_error : ndarray, shape (runs, j)
         RMS of ``q - q_d`` over the valid outputs.
-    peak_abs_u : ndarray, shape (n, j)
+    peak_abs_u : ndarray, shape (runs, j)
         Max ``|u|`` over the valid outputs.
     elapsed : float
         Wall time of the sweep in s.
@@ -188,7 +193,7 @@ class SweepResult:
         The law object simulated.
     """
 
-    controller: str
+    law_name: str
     gains: dict
     disturbance: np.ndarray
     payload: np.ndarray
@@ -210,6 +215,12 @@ class SweepResult:
     _scenario_kwargs: dict = dataclasses.field(default_factory=dict,
                                                repr=False)
 
+    @property
+    def controller(self):
+        """The law's name: the old spelling of :attr:`law_name` (deprecated)."""
+        deprecated("SweepResult.controller", "SweepResult.law_name")
+        return self.law_name
+
     def __repr__(self):
         # a summary, as xarray prints a Dataset: the arrays are one
         # attribute away (they would fill pages)
@@ -225,7 +236,7 @@ class SweepResult:
                  if ok.any() else "-")
         kept = "kept" if self.x is not None else "not kept"
         return "\n".join([
-            f"<manipctl.SweepResult {self.controller!r}>",
+            f"<manipctl.SweepResult {self.law_name!r}>",
             f"Sizes:   runs: {n}, joints: {j}, times: {self.t.size} "
             f"(trajectories {kept})",
             f"Status:  {counts or '-'}",
@@ -307,7 +318,7 @@ class SweepResult:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             return make_scenario(
-                self.law or self.controller, gains, disturbance=self.disturbance[i],
+                self.law or self.law_name, gains, disturbance=self.disturbance[i],
                 payload=float(self.payload[i]), **kw)
 
     def result(self, i):
@@ -743,7 +754,7 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
                                           for k in range(4))
     kw_keep = dict(scenario_kwargs, t_final=t_final)
     return SweepResult(
-        controller=law.name, gains=full_gains, disturbance=dist,
+        law_name=law.name, gains=full_gains, disturbance=dist,
         payload=pay, t=t_out.copy(), x=X, u=U, x_event=x_event,
         u_event=u_event,
         status=np.array([STATUS_TEXT.get(int(s), "failed") for s in status]),

@@ -7,6 +7,8 @@ import dataclasses
 import control as ct
 import numpy as np
 
+from ..errors import deprecated
+
 __all__ = ["SimulationResult", "package_result", "load_result", "result_file"]
 
 #: The ``format`` field of a saved result.
@@ -36,8 +38,9 @@ class SimulationResult:
         The controller's states: ``z`` for (a), ``dhat`` for (b), none for (c).
     controller_state_names : list of str
         Their names, e.g. ``['dhat1', 'dhat2']``.
-    controller : str
-        The law's name.
+    law_name : str
+        The law's name (its old name ``controller`` still reads, with a
+        ManipctlDeprecationWarning, for one release).
     gains : dict
         The complete gain set used.
     disturbance : ndarray, shape (2,)
@@ -68,7 +71,7 @@ class SimulationResult:
     u: np.ndarray
     controller_states: np.ndarray
     controller_state_names: list
-    controller: str
+    law_name: str
     gains: dict
     disturbance: np.ndarray
     response: object
@@ -112,6 +115,12 @@ class SimulationResult:
             self._record = {}
         return self._record
 
+    @property
+    def controller(self):
+        """The law's name: the old spelling of :attr:`law_name` (deprecated)."""
+        deprecated("SimulationResult.controller", "SimulationResult.law_name")
+        return self.law_name
+
     def __repr__(self):
         # a summary, as TimeResponseData and xarray print: the arrays are
         # one attribute away
@@ -119,7 +128,7 @@ class SimulationResult:
         status = (f"diverged at t = {self.diverged_time:.4g} s"
                   if self.diverged else "completed")
         err = np.max(np.abs(self.error), axis=1) if self.t.size else []
-        return (f"<SimulationResult {self.controller!r} ({gains}) on "
+        return (f"<SimulationResult {self.law_name!r} ({gains}) on "
                 f"{self.n_joints} joints, engine {self.engine!r}: "
                 f"{self.t.size} samples over [0, {self.t[-1]:.4g}] s, {status}; "
                 f"max |error| per joint {np.round(err, 6).tolist()}; states "
@@ -163,7 +172,7 @@ class SimulationResult:
             have = sorted({c.rstrip("0123456789")
                            for c in self.controller_state_names})
             raise ValueError(
-                f"the law {self.controller!r} has no state {name!r}; its "
+                f"the law {self.law_name!r} has no state {name!r}; its "
                 f"states: {', '.join(have) or 'none'}")
         return self.controller_states[rows]
 
@@ -255,7 +264,7 @@ class SimulationResult:
         path = result_file(path)
         meta = {
             "format": RESULT_FORMAT,
-            "controller": self.controller, "gains": self.gains,
+            "law_name": self.law_name, "gains": self.gains,
             "controller_state_names": list(self.controller_state_names),
             "diverged": bool(self.diverged),
             "diverged_time": self.diverged_time, "nfev": int(self.nfev),
@@ -402,7 +411,7 @@ def package_result(scenario, t, x, u, nfev, engine, diverged_time=None,
     return SimulationResult(
         t=t, q=x[:n], dq=x[n:2 * n], qd=qd, dqd=dqd, u=u,
         controller_states=x[2 * n:], controller_state_names=names,
-        controller=scenario.controller, gains=dict(scenario.gains),
+        law_name=scenario.controller, gains=dict(scenario.gains),
         disturbance=d.copy(), response=response,
         diverged=diverged_time is not None, diverged_time=diverged_time,
         nfev=nfev, engine=engine, message=message, scenario=scenario)
@@ -476,7 +485,7 @@ def load_result(path):
         dqd=arrays["dqd"], u=arrays["u"],
         controller_states=arrays["controller_states"],
         controller_state_names=meta["controller_state_names"],
-        controller=meta["controller"], gains=meta["gains"],
+        law_name=meta["law_name"], gains=meta["gains"],
         disturbance=arrays["disturbance"], response=response,
         diverged=meta["diverged"], diverged_time=meta["diverged_time"],
         nfev=meta["nfev"], engine=meta["engine"], message=meta["message"],
@@ -538,6 +547,9 @@ def _read_result(path):
     if meta.get("format") != RESULT_FORMAT:
         raise bad(f"format {quote(meta.get('format'))}, expected "
                   f"{RESULT_FORMAT!r}")
+    if "law_name" not in meta and "controller" in meta:
+        # a file saved before the field was renamed (its old key)
+        meta["law_name"] = meta.pop("controller")
     _check_meta(meta, bad)
     for key, arr in raw.items():
         if arr.dtype.kind != "f" or arr.dtype.itemsize != 8:
@@ -608,7 +620,7 @@ def _check_meta(meta, bad):
     def texts(v):
         return isinstance(v, list) and all(map(is_text, v))
     checks = {
-        "controller": is_text,
+        "law_name": is_text,
         "gains": lambda v: isinstance(v, dict) and all(map(is_real, v.values())),
         "controller_state_names": texts,
         "diverged": lambda v: isinstance(v, bool),
