@@ -31,7 +31,7 @@ ROOT = pathlib.Path(manipctl.__file__).parent
 
 #: Layer of each top-level module or package of manipctl.
 LAYER = {"model": 0, "laws": 1, "sim": 2, "plots": 2, "diagram": 2, "linear": 3, "design": 3,
-         "grid": 3, "reproduce": 4, "cli": 4, "course": 4, "__main__": 5, "": 5}
+         "grid": 3, "vocabulary": 3, "reproduce": 4, "cli": 4, "course": 4, "__main__": 5, "": 5}
 #: Shared low-level utilities, importable from every layer (they import
 #: nothing of the package but each other).
 SHARED = {"_validate", "errors", "_compat", "provenance", "_io", "_toml",
