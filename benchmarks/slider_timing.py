@@ -41,6 +41,8 @@ SETUP = {
                  "    ax.set_aspect('equal'); ax.set_xlabel('x (m)'); ax.set_ylabel('y (m)')\n"
                  "    ax.set_xlim(-1.1, 1.1); ax.set_ylim(-1.1, 1.1); ax.grid(alpha=0.3)\n    return ax\n",
                  [(0.5, -0.5), (0.6, -0.4), (1.0, 0.2), (-1, 1), (2, 0.3), (0.1, 0.1)]),
+"02-error-dynamics": ("import warnings, numpy as np, matplotlib.pyplot as plt, manipctl as mc\nfrom manipctl import linear\n",
+                      [(12, 21, 10), (4, 6, 2), (2, 3, 6.5), (30, 100, 100), (0.5, 0.5, 0.1), (12, 50, 20)]),
 "03-gain-design": ("import numpy as np, matplotlib.pyplot as plt, manipctl as mc\nfrom manipctl import design\n",
                    [(0.7, 2.0), (0.5, 3.0), (0.9, 1.0), (0.3, 6.0), (0.7, 4.0), (1.0, 8.0)]),
 "04-inverse-dynamics": ("import numpy as np, matplotlib.pyplot as plt, manipctl as mc\nd = np.array([2.0, -1.0])\n",
