@@ -86,7 +86,7 @@ class ManipctlWarning(UserWarning):
 
 
 class ManipctlDeprecationWarning(DeprecationWarning):
-    """An old spelling (an option, a config key) that goes in the next release."""
+    """An old spelling (an option, a config key, a result field) that goes in the next release."""
 
 
 def deprecated(old, new, *, stacklevel=3):

@@ -22,15 +22,13 @@ and warn with
 from __future__ import annotations
 
 import re
-import warnings
+
+# the warning lives with the package's other warnings (a shared module that
+# every layer may import); the table re-exports it
+from .errors import ManipctlDeprecationWarning, deprecated
 
 __all__ = ["VOCABULARY", "ManipctlDeprecationWarning", "deprecated",
            "names", "old_spellings", "markdown", "flat_name_pattern"]
-
-
-# the warning and its helper live with the package's other errors and
-# warnings (a shared module every layer may import); named here too
-from .errors import ManipctlDeprecationWarning, deprecated  # noqa: E402
 
 
 #: kind -> what the kind covers (the table's sections, in order).
@@ -71,8 +69,9 @@ VOCABULARY = {
              "laws", ()),
     # result fields (SimulationResult; SweepResult the same per run)
     "t": ("result", "time (s)", ()),
-    "controller": ("result", "the law's name on a result "
-                   "(SimulationResult.controller)", ()),
+    "law_name": ("result", "the law's name on a result (SimulationResult, "
+                 "SweepResult; a SweepResult's law is the law object)",
+                 ("controller",)),
     "controller_states": ("result", "the law's states over time (z, dhat, "
                           "...)", ()),
     "controller_state_names": ("result", "their flat names (z1, z2, ...)",
