@@ -422,7 +422,7 @@ API_CASES = [
             "stalled"),
     ApiCase("simulate", "law on an arm it does not support",
             _sim(controller="slotine-li-adaptive", arm=mc.planar_arm(3)),
-            ValueError, "supports 2-joint arms only, not a 3-joint arm"),
+            ValueError, "supports 2-joint planar arms only, not a 3-joint arm"),
     # issue 25: digital control
     ApiCase("simulate", "sample time longer than the run",
             _sim(sample_time=1.0, t_final=0.5), ValueError,
@@ -965,7 +965,7 @@ CLI_CASES = [
             "name the same file"),
     CliCase("manipctl simulate", "law on an arm it does not support",
             ("simulate", "--law", "slotine-li-adaptive", "--links", "3"),
-            "supports 2-joint arms only"),
+            "supports 2-joint planar arms only"),
     CliCase("manipctl simulate", "--save onto the --csv file (class 3)",
             ("simulate", "--csv", "run.npz", "--save", "run"),
             "name the same file"),

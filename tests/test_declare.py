@@ -254,7 +254,7 @@ def test_integrates_names_states():
 def test_adaptive_law_refuses_other_arms_in_one_line():
     with pytest.raises(ValueError) as exc:
         mc.simulate("slotine-li-adaptive", t_final=0.1, arm=mc.planar_arm(3))
-    assert str(exc.value) == ("law 'slotine-li-adaptive' supports 2-joint arms only, "
+    assert str(exc.value) == ("law 'slotine-li-adaptive' supports 2-joint planar arms only, "
                               "not a 3-joint arm")
     assert get_law("slotine-li-adaptive").supports(2)
 
@@ -268,9 +268,9 @@ def test_unsupported_arm_refused_before_any_run():
 
     law = control_law(name="two-only", gains={"kp": 1.0}, joints=(2,))(torque)
     for engine in ("block", "fast"):
-        with pytest.raises(ValueError, match="supports 2-joint arms only, not a 3-joint"):
+        with pytest.raises(ValueError, match="supports 2-joint planar arms only, not a 3-joint"):
             mc.simulate(law, t_final=0.1, arm=mc.planar_arm(3), engine=engine)
-    with pytest.raises(ValueError, match="supports 2-joint arms only"):
+    with pytest.raises(ValueError, match="supports 2-joint planar arms only"):
         mc.sweep(law, [{"kp": 1.0}, {"kp": 2.0}], t_final=0.1, arm=mc.planar_arm(3),
                  progress=False)
     assert calls == []
@@ -283,11 +283,11 @@ def test_cli_adaptive_on_three_links_and_laws_listing():
                "--t-final", "0.1")
     assert res.returncode == 2
     assert res.stderr.strip().splitlines() == [
-        "manipctl: error: law 'slotine-li-adaptive' supports 2-joint arms only, "
+        "manipctl: error: law 'slotine-li-adaptive' supports 2-joint planar arms only, "
         "not a 3-joint arm"]
     listing = _cli("laws")
     block = listing.stdout.split("slotine-li-adaptive", 1)[1].split("\n\n")[0]
-    assert "arms     2-joint arms only" in block
+    assert "arms     2-joint planar arms only" in block
     info = {i["name"]: i for i in json.loads(_cli("laws", "--json").stdout)}
     assert info["slotine-li-adaptive"]["joints"] == [2]
     assert info["inverse-dynamics"]["joints"] is None

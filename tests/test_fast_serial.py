@@ -176,7 +176,7 @@ def test_the_adaptive_law_is_refused_on_a_spatial_arm_in_one_line():
                         engine=engine)
         text = str(info.value)
         assert "\n" not in text
-        assert text == ("law 'slotine-li-adaptive' supports 2-joint arms "
+        assert text == ("law 'slotine-li-adaptive' supports 2-joint planar arms "
                         "only, not a 7-joint arm")
 
 

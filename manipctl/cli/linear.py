@@ -533,7 +533,7 @@ def _run_compare_arm(law, args):
     if arm is None:
         from ..model.two_link import ArmParams
         arm = ArmParams()
-    law.check_arm(n)
+    law.check_arm(n, arms=(arm,))
     if "exactness" not in law_checks(law):
         raise ValueError(
             f"compare --arm: law {law.name!r} has no per-joint linear check "

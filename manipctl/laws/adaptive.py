@@ -97,7 +97,10 @@ def _signals(q, dq, qd, dqd, ddqd, lam):
              units={"kd": "N m s/rad", "lam": "1/s", "ki": "N m/rad"},
              integrates=("dhat",),
              # the regressor Y is the 2-link elbow arm's (5 lumped parameters)
-             joints=(2,))
+             joints=(2,),
+             # ... and of the planar elbow's structure: on a 2-joint spatial
+             # chain it would adapt a model the arm does not have
+             arms=("planar",))
 def slotine_li_adaptive(t, q, dq, qd, dqd, ddqd, xc, k, arm):
     """Torque of the adaptive Slotine-Li law."""
     n = q.shape[0]

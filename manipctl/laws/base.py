@@ -105,6 +105,12 @@ class ControlLaw:
     joints : iterable of int, optional
         The joint counts the law supports (default: any arm); a scenario
         on another arm is refused before it runs (:meth:`check_arm`).
+    arms : iterable of str, optional
+        The arm families (an arm model's ``family``: ``'planar'`` for the
+        2-link and planar n-link models, ``'serial'`` for spatial chains)
+        whose structure the law's own terms are written for (default: any).
+        The adaptive law's regressor is the planar elbow arm's: on a
+        2-joint spatial chain it would silently adapt the wrong model.
 
     Attributes
     ----------
@@ -118,7 +124,7 @@ class ControlLaw:
 
     def __init__(self, name, torque, gains, states=(), *, description="",
                  nonnegative=(), sampled=None, label=None, units=None,
-                 linear=None, integrates=(), joints=None):
+                 linear=None, integrates=(), joints=None, arms=None):
         if not isinstance(name, str) or not _NAME.match(name):
             raise ValueError(
                 f"law name must be lower-case words joined by '-', like "
@@ -174,6 +180,7 @@ class ControlLaw:
                                  f"of {name!r} (states: {', '.join(states) or 'none'})")
         self.integrates = integrates
         self.joints = _joint_set(name, joints)
+        self.arms = _family_set(name, arms)
         self._checks = []
         self._hint = None
         self._advice = None
@@ -648,45 +655,64 @@ class ControlLaw:
             out = np.polymul(out, d) if out.size > 1 else d
         return np.asarray(out, dtype=float)
 
-    def supports(self, n_joints):
+    def supports(self, n_joints, arm=None):
         """Whether the law runs on an arm of `n_joints` joints (bool).
 
         Parameters
         ----------
         n_joints : int
+        arm : arm model, optional
+            Also ask whether the arm's ``family`` is one the law declares.
         """
-        return self.joints is None or int(n_joints) in self.joints
+        if self.joints is not None and int(n_joints) not in self.joints:
+            return False
+        return (arm is None or self.arms is None
+                or getattr(arm, "family", None) in self.arms)
 
-    def check_arm(self, n_joints):
+    def check_arm(self, n_joints, arms=()):
         """Refuse an arm the law does not support, in one line.
 
         Parameters
         ----------
         n_joints : int
             Joints of the scenario's arm.
+        arms : sequence of arm models
+            The true arm and the controller's model (None entries skipped):
+            each must be of a family the law declares (``arms=``).
 
         Raises
         ------
         ValueError
-            Naming the law and the joint counts it supports.
+            Naming the law and the arms it supports.
         """
         if not self.supports(n_joints):
             raise ValueError(
                 f"law {self.name!r} supports {self.joints_text()}, not a "
                 f"{n_joints}-joint arm")
+        for arm in arms:
+            if arm is not None and not self.supports(n_joints, arm):
+                family = getattr(arm, "family", None)
+                raise ValueError(
+                    f"law {self.name!r} supports {self.joints_text()}, not "
+                    f"the {family or 'undeclared'}-family arm "
+                    f"{type(arm).__name__} (its own terms are written for "
+                    f"{' or '.join(sorted(self.arms))} arms)")
 
     def joints_text(self):
-        """``'any arm'`` or ``'2-joint arms only'`` (for messages and ``laws``).
+        """``'any arm'`` or ``'2-joint planar arms only'`` (for messages and ``laws``).
 
         Returns
         -------
         str
         """
+        kind = ("" if self.arms is None
+                else " or ".join(sorted(self.arms)) + " ")
         if self.joints is None:
-            return "any arm"
+            return "any arm" if self.arms is None else f"{kind}arms only"
         counts = sorted(self.joints)
         return (", ".join(str(c) for c in counts[:-1])
-                + (" or " if len(counts) > 1 else "") + f"{counts[-1]}-joint arms only")
+                + (" or " if len(counts) > 1 else "")
+                + f"{counts[-1]}-joint {kind}arms only")
 
     # -- the block ---------------------------------------------------------
     def system(self, gains=None, model=None, n_joints=None,
@@ -823,6 +849,18 @@ def _joint_set(law, joints):
     return out
 
 
+def _family_set(law, arms):
+    if arms is None:
+        return None
+    if isinstance(arms, str):
+        arms = (arms,)
+    out = frozenset(arms)
+    if not out or not all(isinstance(a, str) and a for a in out):
+        raise ValueError(f"arms of law {law!r} must be arm family names like "
+                         f"('planar',), got {arms!r}")
+    return out
+
+
 def _state_spec(law, states):
     names, sizes = [], []
     for s in states:
@@ -858,7 +896,7 @@ def control_law(name, gains, states=(), **options):
         Names of the law's state vectors (each has one entry per joint).
     **options
         `description`, `nonnegative`, `sampled`, `label`, `units`,
-        `linear`, `integrates`, `joints`: see :class:`ControlLaw`.
+        `linear`, `integrates`, `joints`, `arms`: see :class:`ControlLaw`.
 
     Returns
     -------

@@ -190,6 +190,10 @@ class PlanarArm:
     (3, 3)
     """
 
+    #: The arm family a law can declare it is written for
+    #: (:class:`~manipctl.laws.base.ControlLaw` ``arms=``): links in one vertical plane.
+    family = "planar"
+
     n: int
     masses: tuple = None
     lengths: tuple = None

@@ -30,6 +30,9 @@ member                                      meaning
                                             none)
 ``velocity_limits``                         (n,): largest joint speeds (inf: none)
 ``torque_limits``                           (n,): largest joint torques or forces (inf: none)
+``family`` (optional)                       ``"planar"`` or ``"serial"``: asked only by a law
+                                            that declares ``arms=`` (its own terms are
+                                            written for that structure)
 ==========================================  ==================================================
 
 A run refuses a reference that leaves ``position_limits`` or

@@ -849,6 +849,10 @@ class SerialArm:
         joint that moves nothing).
     """
 
+    #: The arm family a law can declare it is written for
+    #: (:class:`~manipctl.laws.base.ControlLaw` ``arms=``): a spatial chain.
+    family = "serial"
+
     def __init__(self, joint_types, axes, rotations, positions, masses, com,
                  inertias, *, armature=None, gravity=(0.0, 0.0, -9.81),
                  tip=None, joint_names=None, position_limits=None,

@@ -104,6 +104,10 @@ class ArmParams:
     0.5
     """
 
+    #: The arm family a law can declare it is written for
+    #: (:class:`~manipctl.laws.base.ControlLaw` ``arms=``): the planar elbow arm.
+    family = "planar"
+
     m1: float = 1.0
     m2: float = 1.0
     I1: float = 0.25

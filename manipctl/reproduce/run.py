@@ -363,7 +363,7 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
         links, arm = model.n, None     # planar:N is the --links N evaluation
     if arm is not None:
         for law, _ in laws:
-            law.check_arm(model.n)
+            law.check_arm(model.n, arms=(model,))
         if disturbance is DEFAULT_DISTURBANCE:
             disturbance = arm_disturbance(model)
         return _reproduce_links(out, quick, jobs, disturbance, payload,
@@ -502,9 +502,7 @@ _TEXTS = ("results.md", "metrics.csv", "linear-checks.csv", "stability.csv",
 
 def _is_planar(model):
     """Whether `model` is a planar arm (the n-link evaluation covers it)."""
-    from ..model.planar import PlanarArm
-    from ..model.two_link import ArmParams
-    return isinstance(model, (PlanarArm, ArmParams))
+    return getattr(model, "family", None) == "planar"
 
 
 def _expected_files(laws, texts, pdf=False, animations=True, paper=True):

@@ -273,7 +273,8 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
         if value is not None:
             as_arm_model(value, name)
     n = (arm or model or _TABLE_I).n
-    law.check_arm(n)  # the one place: every engine, command and sweep runs a Scenario
+    # the one place: every engine, command and sweep runs a Scenario
+    law.check_arm(n, arms=(arm, model))
     d = disturbance_vector(np.zeros(n) if disturbance is None else disturbance,
                            n)
     t_final = real_number("t_final", t_final, positive=True,
