@@ -29,6 +29,9 @@ pytest.importorskip("xarray")
 # a grid of law (a) with a diverging corner: kd kp < ki breaks Routh (eq. 6)
 GRID_A = {
     "law": "inverse-dynamics",
+    # the fast engine by name: auto would weigh the compile against these
+    # 24 short members (choose_engine), which depends on the cache's state
+    "engine": "fast",
     "fixed": {"t_final": 3.0, "gains": {"kd": 2.0, "kp": 5.0},
               "state_bound": 50.0},
     "grid": {"ki": [1.0, 400.0], "payload": [0.0, 0.5],
@@ -195,13 +198,16 @@ def test_block_members_equal_simulate(cluster, tmp_path):
     assert ds.sizes["joint"] == 3
 
     # on the 2-link arm it is the law that numba cannot compile: auto picks
-    # the block engine and says why; engine = fast refuses in one line
+    # the block engine and says why (four 0.5 s members do not pay for a
+    # compile, or numba refuses the law); engine = fast refuses in one line
     # (kp = 40 first: the probe runs the first member, and at kp = 13 the
     # law's own error would decide before numba is tried)
     two = dict(grid, fixed={"t_final": 0.5},
                grid={"kp": [40.0, 13.0], "payload": [0.0, 0.3]})
     plan = make_plan(parse_config(two))
-    assert plan.engine == "block" and "numba" in plan.engine_reason
+    assert plan.engine == "block" and (
+        "numba" in plan.engine_reason or
+        "compiling law 'pd-fraction'" in plan.engine_reason)
     with pytest.raises(ValueError, match="engine = fast: law 'pd-fraction'"):
         make_plan(parse_config(dict(two, engine="fast")))
 

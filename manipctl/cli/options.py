@@ -30,8 +30,8 @@ _REFERENCE_SCALARS = {"duration", "t0"}
 #: every link (``m``, ``l``, ``lc``, ``I``), and gravity ``g``.
 
 
-def add_engine_argument(parser, default="block"):
-    """Add ``--engine {block,fast}``.
+def add_engine_argument(parser, default="block", auto=False):
+    """Add ``--engine {block,fast}`` (and ``auto`` if the command takes it).
 
     Parameters
     ----------
@@ -39,6 +39,8 @@ def add_engine_argument(parser, default="block"):
         The sub-command's parser.
     default : str or None
         The default engine (None: decided by the command).
+    auto : bool
+        Offer ``auto`` (:func:`manipctl.sim.engine.choose_engine`).
 
     Returns
     -------
@@ -47,9 +49,14 @@ def add_engine_argument(parser, default="block"):
     text = ("block: the python-control block diagram; fast: the "
             "numba-compiled engine (same numbers to 1e-8; compiled once per "
             "installation, or ahead of time by 'make setup')")
+    if auto:
+        text += ("; auto: fast when its code is compiled already or the run "
+                 "outweighs the compile, else block (the choice and why on "
+                 "stderr)")
     if default is not None:
         text += f" (default {default})"
-    return parser.add_argument("--engine", choices=("block", "fast"),
+    choices = ("block", "fast", "auto") if auto else ("block", "fast")
+    return parser.add_argument("--engine", choices=choices,
                                default=default, help=text)
 
 

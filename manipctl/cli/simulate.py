@@ -41,7 +41,7 @@ def add_parser(subparsers):
                         "them with their defaults), e.g. inverse-dynamics "
                         "kd,kp,ki; lyapunov kd,ki,lam; discontinuous "
                         "kd,lam,eps (eps=0: exact sampled law)")
-    add_engine_argument(p, default=None)
+    add_engine_argument(p, default=None, auto=True)
     p.add_argument("--disturbance", nargs="+", metavar="D", default=None,
                    help="constant disturbance in N m, one number a joint "
                         "(default 0)")
@@ -227,6 +227,9 @@ def run(args):
                    initial_state=x0, payload=payload, arm=arm,
                    reference=reference, sample_time=sample_time, **effects,
                    engine=args.engine, rtol=rtol, atol=atol, t_eval=t_eval)
+    if args.engine == "auto":  # the choice and why: one line, on stderr
+        print(f"manipctl: engine auto -> {res.engine}: {res.engine_reason}",
+              file=sys.stderr)
     s = res.summary()
     print(f"controller {res.controller}  gains "
           + (", ".join(f"{k}={v:g}" for k, v in res.gains.items())

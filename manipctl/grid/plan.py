@@ -34,7 +34,7 @@ class Plan:
         The engine of every member (the arm, model and reference are the
         same for every member, so is the engine).
     engine_reason : str
-        Why the block engine runs the grid ('' on the fast engine).
+        Why this engine runs the grid (one line).
     chunks : list of ndarray of int
         Member numbers of each chunk still to run.
     chunk_size : int
@@ -117,11 +117,26 @@ def member_bytes(config):
 
 
 def _choose_engine(config, scenario):
-    """``('fast' | 'block', reason)`` for the grid's engine setting."""
+    """``('fast' | 'block', reason)`` for the grid's engine setting.
+
+    ``auto`` is :func:`manipctl.sim.engine.choose_engine`'s rule (the one of
+    ``simulate(engine='auto')``) for the grid's members as one batch sweep;
+    when it picks the fast engine, or ``fast`` is asked for, the law is
+    compiled here, on the first member, so that a law numba refuses is known
+    before any worker starts.
+    """
     if config.engine == "block":
         return "block", "engine = block"
     from ..sim import fast
-    reason = fast.unsupported(scenario)
+    from ..sim.engine import choose_engine
+    if config.engine == "auto":
+        chosen, why = choose_engine(scenario, runs=config.size, sweep=True)
+        if chosen == "block":
+            return "block", why
+        reason = None
+    else:
+        why = "engine = fast"
+        reason = fast.unsupported(scenario)
     if reason is None:
         try:
             fast.compile_law(scenario)
@@ -136,7 +151,7 @@ def _choose_engine(config, scenario):
             reason = (f"the law raised {type(exc).__name__} at the first "
                       f"member's initial state: {quote(str(exc))}")
     if reason is None:
-        return "fast", ""
+        return "fast", why
     if config.engine == "fast":
         raise ValueError(f"{config.source}: engine = fast: {reason}")
     return "block", reason

@@ -32,10 +32,193 @@ from .scenario import make_scenario
 from .._compat import bound_functions
 from ..errors import LawError, ManipctlWarning, SimulationError
 
-__all__ = ["simulate", "run_block", "run_fast", "ENGINES"]
+__all__ = ["simulate", "run_block", "run_fast", "choose_engine",
+           "predicted_rhs_evals", "EngineChoice", "ENGINES",
+           "COMPILE_COST_RHS_EVALS"]
 
-#: Simulation engines selectable by ``simulate(engine=...)``.
-ENGINES = ("block", "fast")
+#: Simulation engines selectable by ``simulate(engine=...)``: ``'auto'``
+#: lets :func:`choose_engine` decide.
+ENGINES = ("block", "fast", "auto")
+
+#: What compiling a law for the fast engine costs, in right-hand-side
+#: evaluations of the block engine (the unit of :func:`predicted_rhs_evals`).
+#: Measured once, by ``python benchmarks/compile_time.py`` on the 2-core
+#: development machine: a user's law (PID + gravity, 2 links) compiled cold
+#: in a fresh process (the first ``simulate(engine='fast')``, empty private
+#: cache) took COLD_S s while the block engine spent PER_EVAL_US us per
+#: right-hand-side evaluation on the same law in the same process, so a
+#: compile costs about RATIO block evaluations; rounded up to a round
+#: number.  Both times grow alike with the machine's load, so their ratio is
+#: what is kept (a constant: the choice never reads a clock).  A sweep
+#: compiles its batch kernel on top (measured in the same script).
+COMPILE_COST_RHS_EVALS = 30_000
+
+#: Right-hand-side evaluations per simulated second at ``rtol + atol =
+#: 1e-8`` (:func:`predicted_rhs_evals`): the fewest of the paper's
+#: continuous laws on their eq. 22 run (law (a): 3308 in 10 s; law (b)
+#: 3914; law (c) with eps = 0.05 22484), so the prediction errs low and a
+#: compile is never chosen for work the run does not have.
+RHS_EVALS_PER_SECOND = 330.0
+
+#: Tolerance at which :data:`RHS_EVALS_PER_SECOND` was counted.
+_REFERENCE_TOL = 1e-8
+
+#: Fewest right-hand-side evaluations of one sample of a sampled run (one
+#: RK45 step with its initial step selection).
+RHS_EVALS_PER_SAMPLE = 8
+
+
+class EngineChoice(tuple):
+    """``(engine, reason)``: what :func:`choose_engine` picked and why.
+
+    Unpacks as a pair (``engine, reason = choose_engine(sc)``).
+
+    Attributes
+    ----------
+    engine : {'block', 'fast'}
+    reason : str
+        One line.
+    """
+
+    __slots__ = ()
+
+    def __new__(cls, engine, reason):
+        return super().__new__(cls, (engine, reason))
+
+    @property
+    def engine(self):
+        """The engine picked (str)."""
+        return self[0]
+
+    @property
+    def reason(self):
+        """Why, in one line (str)."""
+        return self[1]
+
+
+def predicted_rhs_evals(scenario, runs=1):
+    """Right-hand-side evaluations `runs` runs of `scenario` are expected to take.
+
+    A prediction from the numbers of the run alone, never from a clock:
+    RK45's step grows as the fifth root of the tolerance, so a continuous
+    run takes about ``RHS_EVALS_PER_SECOND * t_final * (tol / 1e-8) **
+    (-1/5)`` evaluations with ``tol = rtol + atol``; a sampled run restarts
+    the integrator at every sample, at least :data:`RHS_EVALS_PER_SAMPLE`
+    evaluations each.  It errs low (a stiff law, a fast reference take
+    more), so a compile is chosen only for work that is there.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated run.
+    runs : int
+        Number of such runs (a sweep's members).
+
+    Returns
+    -------
+    float
+    """
+    tol = float(scenario.rtol) + float(scenario.atol)
+    per_run = RHS_EVALS_PER_SECOND * float(scenario.t_final) * \
+        (tol / _REFERENCE_TOL) ** -0.2
+    if scenario.sampled:
+        samples = float(scenario.t_final) / float(scenario.sample_time)
+        per_run = max(per_run, RHS_EVALS_PER_SAMPLE * samples)
+    return per_run * max(1, int(runs))
+
+
+#: Entry points of the law's compiled module a run calls: one simulation,
+#: or a sweep's batch kernel (:func:`manipctl.sim.batch.sweep`).
+_ENTRY_POINTS = {False: ("_probe", "_run"), True: ("_probe", "_sweep_kernel")}
+
+
+def _warm(scenario, sweep):
+    """Where the compiled code of the scenario's law already is, or None.
+
+    Asks the law's generated module (made if need be, nothing compiled)
+    whether its entry points have machine code in this process or in the
+    disk cache (:func:`manipctl.sim.fast._codegen.is_cold`).
+    """
+    from .fast import _codegen, arm_kinds  # noqa: PLC0415 - numba loads here
+    try:
+        module = _codegen.kernels(scenario.law, arm_kinds(scenario))
+    except Exception:  # noqa: BLE001 - the module cannot even be made:
+        return None    # nothing is warm (the run would say why)
+    names = _ENTRY_POINTS[bool(sweep)]
+    if _codegen.is_cold(module, names):
+        return None
+    in_memory = all(getattr(getattr(module, name, None), "signatures", None)
+                    for name in names)
+    return "in memory" if in_memory else "in the disk cache"
+
+
+def choose_engine(scenario, runs=1, *, sweep=False, warm=None):
+    """The engine ``engine='auto'`` runs `scenario` on, and why.
+
+    The one rule of ``simulate(engine='auto')``, ``manipctl simulate
+    --engine auto`` and a sweep grid's ``engine = "auto"``.  It reads the
+    scenario and the state of the compile cache only, never a clock or the
+    machine's load: the same run with the same cache gets the same answer.
+
+    1. The block engine if the fast engine cannot run the scenario at all (a
+       hand-written python-control system, an effect or a reference it
+       does not model, numba missing, a `method` other than RK45).
+    2. The fast engine if the law's compiled code for these arm kinds is
+       warm (in memory, or in the disk cache): it costs nothing to start.
+    3. The fast engine if the predicted work (:func:`predicted_rhs_evals`)
+       exceeds the cost of compiling (:data:`COMPILE_COST_RHS_EVALS`, in the
+       same unit), the block engine otherwise: a compile is never paid for
+       more than it saves.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated run (:func:`manipctl.make_scenario`).
+    runs : int
+        How many runs of it (a sweep's members).
+    sweep : bool
+        The runs are a batch sweep (its kernel is what must be warm).
+    warm : str or bool, optional
+        The cache state, if the caller knows it (a test, a planner that has
+        asked already): a true value (where the code is) or False.  Default:
+        asked of the cache, without compiling.
+
+    Returns
+    -------
+    EngineChoice
+        ``(engine, reason)``, engine ``'block'`` or ``'fast'``, the reason in
+        one line.
+    """
+    from . import fast  # noqa: PLC0415 - numba loads only for a fast run
+    law = scenario.law
+    reason = fast.block_only(law)
+    if reason is None and not fast.HAVE_NUMBA:
+        reason = ("numba is not installed (the fast engine would run as "
+                  "plain Python)")
+    if reason is None:
+        reason = fast.unsupported(scenario)
+    if reason is None and scenario.method != "RK45":
+        reason = (f"method={scenario.method!r} is asked for and only the "
+                  "block engine honours it")
+    if reason:
+        return EngineChoice("block", " ".join(reason.split()))
+    if warm is None:
+        warm = _warm(scenario, sweep)
+    if warm:
+        where = warm if isinstance(warm, str) else "warm"
+        return EngineChoice("fast", f"law {law.name!r} is compiled already "
+                            f"({where}): no compile to pay")
+    work = predicted_rhs_evals(scenario, runs)
+    what = (f"{int(runs)} runs need" if runs > 1 else "this run needs") + \
+        f" about {work:.3g} right-hand-side evaluations"
+    if work > COMPILE_COST_RHS_EVALS:
+        return EngineChoice(
+            "fast", f"{what}, more than compiling law {law.name!r} costs "
+            f"(about {COMPILE_COST_RHS_EVALS:.3g} block-engine evaluations)")
+    return EngineChoice(
+        "block", f"compiling law {law.name!r} for the fast engine would cost "
+        f"about {COMPILE_COST_RHS_EVALS:.3g} block-engine evaluations and "
+        f"{what}")
 
 def simulate(controller="inverse-dynamics", gains=None, *,
              disturbance=None, t_final=10.0,
@@ -87,9 +270,12 @@ def simulate(controller="inverse-dynamics", gains=None, *,
         (:mod:`manipctl.sim.zoh`).  Any law; at most `t_final`.  Default:
         none (continuous), except for a law sampled by its own rule (the
         exact discontinuous law, ``eps = 0``), which runs at 1 ms.
-    engine : {'block', 'fast'}
+    engine : {'block', 'fast', 'auto'}
         ``'block'``: the python-control block diagram (teaching default);
-        ``'fast'``: the compiled engine of :mod:`manipctl.sim.fast`.
+        ``'fast'``: the compiled engine of :mod:`manipctl.sim.fast`;
+        ``'auto'``: the fast engine when its compiled code is warm or the
+        run's work outweighs the compile, else the block engine
+        (:func:`choose_engine`; the result's ``engine_reason`` says why).
     rtol, atol : float
         Solver tolerances.
     method : str
@@ -165,7 +351,10 @@ def simulate(controller="inverse-dynamics", gains=None, *,
     if engine not in ENGINES:
         raise ValueError(
             f"unknown engine {engine!r}; choose one of {', '.join(ENGINES)}")
+    ran = [engine]   # the engine really running, for the error path
     try:
+        if engine == "auto":
+            return _run_auto(scenario, ran)
         if engine == "fast":
             return run_fast(scenario)
         return run_block(scenario)
@@ -173,7 +362,7 @@ def simulate(controller="inverse-dynamics", gains=None, *,
         # the law's own code raised: the user's error, named as such
         err = None if isinstance(exc, LawError) else \
             LawError.find(scenario.law, exc)
-        if err is None and engine == "fast" and not isinstance(
+        if err is None and ran[0] == "fast" and not isinstance(
                 exc, (ValueError, TypeError, SimulationError, OSError,
                       MemoryError)):
             # compiled code keeps no frames: the block engine tells
@@ -182,6 +371,27 @@ def simulate(controller="inverse-dynamics", gains=None, *,
         if err is None:
             raise
         raise err from exc
+
+
+def _run_auto(scenario, ran):
+    """``engine='auto'``: the engine of :func:`choose_engine`, and why."""
+    engine, reason = choose_engine(scenario)
+    ran[0] = engine
+    if engine == "fast":
+        from .fast import LawCompileError  # noqa: PLC0415 - numba's side
+        try:
+            res = run_fast(scenario)
+        except LawCompileError as exc:
+            # auto never fails where the block engine runs: numba's refusal
+            # is the reason
+            ran[0] = "block"
+            res = run_block(scenario)
+            reason = (f"the fast engine cannot compile the law: "
+                      f"{' '.join(str(exc).split())}")
+    else:
+        res = run_block(scenario)
+    res.engine_reason = reason
+    return res
 
 
 def _law_error_on_block(scenario):
@@ -238,7 +448,9 @@ def run_fast(scenario):
     if reason:
         warnings.warn(f"{reason}; using the block engine", ManipctlWarning,
                       stacklevel=3)
-        return run_block(scenario)
+        res = run_block(scenario)
+        res.engine_reason = reason
+        return res
     if scenario.method != "RK45":
         warnings.warn(
             f"the fast engine integrates with its compiled RK45; "

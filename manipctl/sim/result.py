@@ -53,6 +53,11 @@ class SimulationResult:
         Right-hand-side evaluations spent.
     engine : str
         The engine that produced the result.
+    engine_reason : str
+        Why that engine ran it, in one line, when it was not the engine
+        asked for by name: ``engine='auto'``'s choice
+        (:func:`manipctl.sim.engine.choose_engine`), or why a fast run fell
+        back to the block engine ('' otherwise).
     message : str
         The solver's message, or why the run diverged.
     scenario : Scenario or None
@@ -77,6 +82,7 @@ class SimulationResult:
     nfev: int = 0
     engine: str = "block"
     message: str = ""
+    engine_reason: str = ""
     scenario: object = None
     _record: dict = None
 
@@ -258,6 +264,7 @@ class SimulationResult:
             "diverged": bool(self.diverged),
             "diverged_time": self.diverged_time, "nfev": int(self.nfev),
             "engine": self.engine, "message": self.message,
+            "engine_reason": self.engine_reason,
             "record": self.record,
             "response": {
                 "output_labels": list(self.response.output_labels),
@@ -478,6 +485,7 @@ def load_result(path):
         disturbance=arrays["disturbance"], response=response,
         diverged=meta["diverged"], diverged_time=meta["diverged_time"],
         nfev=meta["nfev"], engine=meta["engine"], message=meta["message"],
+        engine_reason=meta.get("engine_reason", ""),
         _record=meta["record"])
 
 
@@ -621,6 +629,8 @@ def _check_meta(meta, bad):
             raise bad(f"metadata field {key!r} is missing")
         if not ok(meta[key]):
             raise bad(f"metadata field {key!r} has the wrong type")
+    if not is_text(meta.get("engine_reason", "")):  # optional: older files
+        raise bad("metadata field 'engine_reason' has the wrong type")
     r = meta["response"]
     for key, ok in (("output_labels", texts), ("state_labels", texts),
                     ("input_labels", texts),
