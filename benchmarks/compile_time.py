@@ -22,6 +22,7 @@ law's 10 s run on the block engine is timed too: the compile time divided
 by the block engine's time per right-hand-side evaluation is the compile
 cost in block evaluations, the constant
 :data:`manipctl.sim.engine.COMPILE_COST_RHS_EVALS` of ``engine='auto'``
+(with the sweep kernel's: ``SWEEP_COMPILE_COST_RHS_EVALS``)
 (both times scale alike with the machine's load, their ratio much less).
 """
 
@@ -33,6 +34,9 @@ import subprocess
 import sys
 import tempfile
 import textwrap
+
+from manipctl.sim.engine import (COMPILE_COST_RHS_EVALS,
+                                 SWEEP_COMPILE_COST_RHS_EVALS)
 
 LAW_FILE = textwrap.dedent('''
     import manipctl as mc
@@ -95,7 +99,8 @@ def compile_times():
         ``sweep`` (s, the sweep kernel's compile after it, cold),
         ``import`` (s, ``import manipctl`` in the warm process),
         ``block_per_eval`` (s per right-hand-side evaluation of the block
-        engine on the same law) and ``cost_rhs_evals`` (cold / that).
+        engine on the same law), ``cost_rhs_evals`` (cold / that) and
+        ``sweep_cost_rhs_evals`` (cold and sweep / that).
     """
     with tempfile.TemporaryDirectory(prefix="manipctl-bench-") as tmp:
         env = dict(os.environ, MANIPCTL_CACHE_DIR=os.path.join(tmp, "cache"))
@@ -109,7 +114,8 @@ def compile_times():
     return {"cold": cold["fast"], "warm": warm["fast"],
             "sweep": cold["sweep"], "import": warm["import"],
             "block_per_eval": per_eval,
-            "cost_rhs_evals": cold["fast"] / per_eval}
+            "cost_rhs_evals": cold["fast"] / per_eval,
+            "sweep_cost_rhs_evals": (cold["fast"] + cold["sweep"]) / per_eval}
 
 
 def report(times):
@@ -128,7 +134,9 @@ def report(times):
         f"+{times['sweep']:.1f} s cold; import manipctl {times['import']:.2f} s",
         f"block engine {1e6 * times['block_per_eval']:.0f} us per "
         f"right-hand-side evaluation: the cold compile costs "
-        f"{times['cost_rhs_evals']:.3g} block evaluations",
+        f"{times['cost_rhs_evals']:.3g} block evaluations, with the sweep "
+        f"kernel {times['sweep_cost_rhs_evals']:.3g} (engine='auto' assumes "
+        f"{COMPILE_COST_RHS_EVALS:.3g} and {SWEEP_COMPILE_COST_RHS_EVALS:.3g})",
     ]
 
 

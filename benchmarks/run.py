@@ -2,8 +2,9 @@
 
 Run from the repository root::
 
-    python benchmarks/run.py            # full table (about 1-2 minutes)
+    python benchmarks/run.py            # full table (about 2-4 minutes)
     python benchmarks/run.py --quick    # controller (a) and the user law
+    python benchmarks/run.py --no-compile   # without the compile-time rows
 
 In one process it times (minimum of several repeats, after a warm-up that
 loads numba's cache) the baseline of :mod:`baseline` -- a numpy right-hand
@@ -25,7 +26,12 @@ most 0.01 x the baseline for the paper's laws and 0.05 x for the user law;
 a closing block prints each ratio against its target.
 
 It checks that they agree (max abs state difference on the output grid) and
-prints times and ratios to the baseline.  The last line is::
+prints times and ratios to the baseline.  Next to the user law's ratio it
+prints its cold and warm compile time (:mod:`compile_time`: the law in a
+file, an empty private ``MANIPCTL_CACHE_DIR``, each in a fresh process)
+against the targets of 3 s cold and 0.3 s warm, and what a compile costs in
+block-engine right-hand-side evaluations (the constant of
+``engine='auto'``).  The last line is::
 
     ratios: block=R1 fast=R2 batch=R3
 
@@ -50,6 +56,7 @@ from scipy.integrate import solve_ivp  # noqa: E402
 import manipctl as mc  # noqa: E402
 from manipctl.sim import batch  # noqa: E402
 from baseline import run_baseline  # noqa: E402
+from compile_time import compile_times, report  # noqa: E402
 
 TOLERANCES = {"tight": (1e-8, 1e-10), "scipy-default": (1e-3, 1e-6)}
 
@@ -203,6 +210,9 @@ def main(argv=None):
                         help="also the n-link rows of planar_bench.py: "
                         "generation time for n = 6, fast cost per n, n = 3 "
                         "against its numpy + solve_ivp baseline")
+    parser.add_argument("--no-compile", action="store_true",
+                        help="skip the cold and warm compile time of a user "
+                        "law (two fresh processes, about a minute)")
     args = parser.parse_args(argv)
     quick = args.quick
     rep_slow, rep_fast = (3, 10) if quick else (5, 20)
@@ -316,6 +326,12 @@ def main(argv=None):
     for label, ratio, limit in fast_ratios:
         verdict = "ok" if ratio <= limit else "ABOVE TARGET"
         print(f"  {label:22s} {ratio:.4f}  (<= {limit:g})  {verdict}")
+    if not args.no_compile:
+        # in fresh processes with an empty private cache, so the machine's
+        # own cache is neither used nor touched
+        print()
+        for line in report(compile_times()):
+            print(line)
     if not ok:
         print("WARNING: an agreement check failed (see the dx columns)")
     print(f"ratios: block={tk / tb:.3f} fast={tf / tb:.4f} "

@@ -85,7 +85,7 @@ def test_sweep_on_a_scheduler_with_two_worker_processes(tmp_path, capsys):
     import tomllib  # noqa: F401 -- the grid is written as TOML below
     grid = tmp_path / "grid.toml"
     grid.write_text(
-        'law = "inverse-dynamics"\n'
+        'law = "inverse-dynamics"\nengine = "fast"\n'
         "[fixed]\nt_final = 3.0\nstate_bound = 50.0\n"
         "gains = {kd = 2.0, kp = 5.0}\n"
         "[grid]\nki = [1.0, 400.0]\npayload = [0.0, 0.5]\n"

@@ -34,7 +34,7 @@ from ..errors import LawError, ManipctlWarning, SimulationError
 
 __all__ = ["simulate", "run_block", "run_fast", "choose_engine",
            "predicted_rhs_evals", "EngineChoice", "ENGINES",
-           "COMPILE_COST_RHS_EVALS"]
+           "COMPILE_COST_RHS_EVALS", "SWEEP_COMPILE_COST_RHS_EVALS"]
 
 #: Simulation engines selectable by ``simulate(engine=...)``: ``'auto'``
 #: lets :func:`choose_engine` decide.
@@ -42,16 +42,21 @@ ENGINES = ("block", "fast", "auto")
 
 #: What compiling a law for the fast engine costs, in right-hand-side
 #: evaluations of the block engine (the unit of :func:`predicted_rhs_evals`).
-#: Measured once, by ``python benchmarks/compile_time.py`` on the 2-core
-#: development machine: a user's law (PID + gravity, 2 links) compiled cold
-#: in a fresh process (the first ``simulate(engine='fast')``, empty private
-#: cache) took COLD_S s while the block engine spent PER_EVAL_US us per
-#: right-hand-side evaluation on the same law in the same process, so a
-#: compile costs about RATIO block evaluations; rounded up to a round
-#: number.  Both times grow alike with the machine's load, so their ratio is
-#: what is kept (a constant: the choice never reads a clock).  A sweep
-#: compiles its batch kernel on top (measured in the same script).
-COMPILE_COST_RHS_EVALS = 30_000
+#: Measured by ``python benchmarks/compile_time.py`` on the shared 2-core
+#: development machine (load 5-9), twice: a user's law (PID + gravity, 2
+#: links, from a file) compiled cold in a fresh process with an empty
+#: private cache (the first ``simulate(engine='fast')``) took 30.3 s and
+#: 18.2 s, while the block engine spent 142 and 149 us per right-hand-side
+#: evaluation on the same law in the same process: 2.13e5 and 1.22e5
+#: evaluations.  Rounded up above both, so that a compile is never bought
+#: for less work than it costs.  The two times grow alike with the load,
+#: so their ratio is kept, as a constant: the choice never reads a clock.
+COMPILE_COST_RHS_EVALS = 250_000
+
+#: The same for a batch sweep, whose kernel compiles on top (+16.3 s and
+#: +16.1 s in the same two measurements: 3.3e5 and 2.3e5 evaluations for
+#: both compiles together), rounded up.
+SWEEP_COMPILE_COST_RHS_EVALS = 350_000
 
 #: Right-hand-side evaluations per simulated second at ``rtol + atol =
 #: 1e-8`` (:func:`predicted_rhs_evals`): the fewest of the paper's
@@ -166,9 +171,10 @@ def choose_engine(scenario, runs=1, *, sweep=False, warm=None):
     2. The fast engine if the law's compiled code for these arm kinds is
        warm (in memory, or in the disk cache): it costs nothing to start.
     3. The fast engine if the predicted work (:func:`predicted_rhs_evals`)
-       exceeds the cost of compiling (:data:`COMPILE_COST_RHS_EVALS`, in the
-       same unit), the block engine otherwise: a compile is never paid for
-       more than it saves.
+       exceeds the cost of compiling (:data:`COMPILE_COST_RHS_EVALS`, for a
+       sweep :data:`SWEEP_COMPILE_COST_RHS_EVALS`, in the same unit), the
+       block engine otherwise: a compile is never paid for more than it
+       saves (the cost is rounded up, the work predicted low).
 
     Parameters
     ----------
@@ -209,16 +215,16 @@ def choose_engine(scenario, runs=1, *, sweep=False, warm=None):
         return EngineChoice("fast", f"law {law.name!r} is compiled already "
                             f"({where}): no compile to pay")
     work = predicted_rhs_evals(scenario, runs)
+    cost = SWEEP_COMPILE_COST_RHS_EVALS if sweep else COMPILE_COST_RHS_EVALS
     what = (f"{int(runs)} runs need" if runs > 1 else "this run needs") + \
         f" about {work:.3g} right-hand-side evaluations"
-    if work > COMPILE_COST_RHS_EVALS:
+    if work > cost:
         return EngineChoice(
             "fast", f"{what}, more than compiling law {law.name!r} costs "
-            f"(about {COMPILE_COST_RHS_EVALS:.3g} block-engine evaluations)")
+            f"(about {cost:.3g} block-engine evaluations)")
     return EngineChoice(
         "block", f"compiling law {law.name!r} for the fast engine would cost "
-        f"about {COMPILE_COST_RHS_EVALS:.3g} block-engine evaluations and "
-        f"{what}")
+        f"about {cost:.3g} block-engine evaluations and {what}")
 
 def simulate(controller="inverse-dynamics", gains=None, *,
              disturbance=None, t_final=10.0,
