@@ -48,14 +48,15 @@ ENGINES = ("block", "fast", "auto")
 #: private cache (the first ``simulate(engine='fast')``) took 30.3 s and
 #: 18.2 s, while the block engine spent 142 and 149 us per right-hand-side
 #: evaluation on the same law in the same process: 2.13e5 and 1.22e5
-#: evaluations.  Rounded up above both, so that a compile is never bought
+#: evaluations (a third run, inside ``benchmarks/run.py``: 40.1 s, 190 us,
+#: 2.11e5).  Rounded up above all, so that a compile is never bought
 #: for less work than it costs.  The two times grow alike with the load,
 #: so their ratio is kept, as a constant: the choice never reads a clock.
 COMPILE_COST_RHS_EVALS = 250_000
 
 #: The same for a batch sweep, whose kernel compiles on top (+16.3 s and
-#: +16.1 s in the same two measurements: 3.3e5 and 2.3e5 evaluations for
-#: both compiles together), rounded up.
+#: +16.1 s and +24.2 s in the same measurements: 3.3e5, 2.3e5 and 3.4e5
+#: evaluations for both compiles together), rounded up.
 SWEEP_COMPILE_COST_RHS_EVALS = 350_000
 
 #: Right-hand-side evaluations per simulated second at ``rtol + atol =
