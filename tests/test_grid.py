@@ -182,11 +182,13 @@ def test_block_members_equal_simulate(cluster, tmp_path):
     ds = run_grid(cfg, tmp_path / "b.nc", client=cluster, chunk_size=1)
     assert ds.attrs["engine"] == "block"
     # the fast engine says why: the law (numba), the arm (no compiled form),
-    # or the law's own error in the probe at the first member (kp = 13),
-    # which fails on every engine and so leaves numba untried
+    # the law's own error in the probe at the first member (kp = 13),
+    # which fails on every engine and so leaves numba untried, or auto's
+    # rule (four 0.5 s members do not pay for a compile)
     reason = ds.attrs["engine_reason"]
     assert "numba" in reason or "PlanarArm" in reason or \
-        "the law raised RuntimeError at the first member" in reason
+        "the law raised RuntimeError at the first member" in reason or \
+        "compiling law 'pd-fraction'" in reason
     bad = ds.sel(kp=13.0)
     assert (bad["status"] == "failed").all()
     assert all("kp = 13 is unlucky" in str(m) for m in bad["message"].values)
