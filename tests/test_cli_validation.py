@@ -48,7 +48,7 @@ NUMERIC = {
                   lambda x: _scenario(t_final=x)),
     "--payload": (lambda v: ["--payload", v], lambda x: _scenario(payload=x)),
     "--sample-time": (
-        lambda v: ["--controller", "discontinuous", "--sample-time", v],
+        lambda v: ["--law", "discontinuous", "--sample-time", v],
         lambda x: _scenario(controller="discontinuous", sample_time=x)),
     "--rtol": (lambda v: ["--rtol", v], lambda x: _scenario(rtol=x)),
     "--atol": (lambda v: ["--atol", v], lambda x: _scenario(atol=x)),
@@ -81,6 +81,12 @@ NUMERIC = {
                    lambda x: lambda: _scenario(
                        sample_time=0.01, sensors=mc.Sensors(
                            velocity="estimated", velocity_filter=x))()),
+    "--rate-limit": (lambda v: ["--rate-limit", v],
+                     lambda x: lambda: _scenario(
+                         actuator=mc.Actuator(rate_limit=x))()),
+    "--torque-lag": (lambda v: ["--torque-lag", v],
+                     lambda x: lambda: _scenario(
+                         actuator=mc.Actuator(torque_lag=x))()),
 }
 for _k in ("viscous", "coulomb", "width", "stribeck", "stribeck_velocity"):
     NUMERIC[f"--friction {_k}"] = (
@@ -106,7 +112,7 @@ for _kind, _p, _vector in (("setpoint", "target", True),
             reference=build_reference(kind, {p: [x, x] if vec else x}, 2))())
 
 #: simulate's options that take no number (each checked elsewhere).
-NOT_NUMERIC = {"--controller", "--engine", "--links", "--config", "--csv",
+NOT_NUMERIC = {"--law", "--controller", "--engine", "--links", "--config", "--csv",
                "--plot", "--save", "--help", "--delay", "--anti-windup"}
 
 
@@ -159,7 +165,7 @@ def test_simulate_refuses_exactly_what_the_api_refuses(option, value, capsys):
 def test_sample_time_zero_was_a_zero_division(capsys):
     # issue 21: '--controller discontinuous --sample-time 0' ended in
     # "internal error (ZeroDivisionError)"; it is the API's refusal now
-    status = main(["simulate", "--controller", "discontinuous",
+    status = main(["simulate", "--law", "discontinuous",
                    "--sample-time", "0", "--t-final", str(T)])
     err = capsys.readouterr().err
     assert status == 2
@@ -175,14 +181,14 @@ OTHER = {
     ("errortf", "--kd"): lambda v: ["errortf", "--kd", v],
     ("errortf", "--kp"): lambda v: ["errortf", "--kp", v],
     ("errortf", "--ki"): lambda v: ["errortf", "--ki", v],
-    ("errortf", "--gains"): lambda v: ["errortf", "--controller", "lyapunov",
+    ("errortf", "--gains"): lambda v: ["errortf", "--law", "lyapunov",
                                       "--gains", f"kd={v}"],
-    ("errortf", "--q-star"): lambda v: ["errortf", "--controller", "lyapunov",
+    ("errortf", "--q-star"): lambda v: ["errortf", "--law", "lyapunov",
                                        "--q-star", v, "0"],
     ("compare", "--disturbance"): lambda v: ["compare", "--disturbance", v, "0"],
     ("compare", "--delta"): lambda v: ["compare", "--delta", v, "0"],
     ("compare", "--gains"): lambda v: ["compare", "--gains", f"kp={v}"],
-    ("routh", "--gains"): lambda v: ["routh", "--controller",
+    ("routh", "--gains"): lambda v: ["routh", "--law",
                                      "inverse-dynamics", "--gains", f"kp={v}"],
     ("place", "--poles"): lambda v: ["place", "--poles", v, "-2", "-3"],
     ("place", "--t-final"): lambda v: ["place", "--poles", "-1", "-2", "-3",
@@ -241,8 +247,8 @@ def test_region_t_final_without_simulation_has_no_effect(capsys, tmp_path,
 # law as a digital controller (zero-order hold at that period).
 
 @pytest.mark.parametrize("argv", [
-    ["--controller", "inverse-dynamics", "--sample-time", "0.025"],
-    ["--controller", "discontinuous", "--gains", "eps=0.1",
+    ["--law", "inverse-dynamics", "--sample-time", "0.025"],
+    ["--law", "discontinuous", "--gains", "eps=0.1",
      "--sample-time", "0.01"],
 ])
 def test_cli_runs_any_law_at_the_sample_time_given(argv, capsys, tmp_path):
@@ -301,7 +307,7 @@ def test_the_law_object_decides_not_its_name():
 
 def test_a_sampled_law_runs_at_the_period_the_cli_gives(tmp_path, capsys):
     out = tmp_path / "run.csv"
-    status = main(["simulate", "--controller", "discontinuous", "--sample-time",
+    status = main(["simulate", "--law", "discontinuous", "--sample-time",
                    "0.02", "--t-final", "0.1", "--csv", str(out)])
     assert status == 0, capsys.readouterr().err
     rows = [ln.split(",") for ln in out.read_text().splitlines()

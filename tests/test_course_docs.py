@@ -245,9 +245,9 @@ def test_course_extra_satisfies_every_import_of_the_lesson(path, lesson_sources)
 
 def test_docs_extra_can_execute_the_lessons_and_build(lesson_sources):
     # The docs build executes every lesson, with docs/conf.py, its extensions
-    # (docs/_ext, the ones named in `extensions`) and notebooks/make_student.py.
+    # (docs/_ext, the ones named in `extensions`) and the course editions.
     sources = list(lesson_sources.values())
-    for path in [ROOT / "docs" / "conf.py", ROOT / "notebooks" / "make_student.py",
+    for path in [ROOT / "docs" / "conf.py", ROOT / "manipctl" / "course" / "__init__.py",
                  *sorted((ROOT / "docs" / "_ext").glob("*.py"))]:
         sources.append(path.read_text(encoding="utf-8"))
     conf = ast.parse((ROOT / "docs" / "conf.py").read_text(encoding="utf-8"))
@@ -348,8 +348,8 @@ def test_syllabus_lists_every_lesson_once_in_order():
 def test_syllabus_core_and_optional_parts_and_their_totals():
     rows = syllabus_rows()
     # lessons 8-10 are the software topics (issue 27), 11 the real robot
-    # (issue 24), 13 tuning (issue 26): optional
-    assert {r[0] for r in rows if r[3] == "optional"} == {8, 9, 10, 11, 13}
+    # (issue 24), 12 the effects (issue 25), 13 tuning (issue 26): optional
+    assert {r[0] for r in rows if r[3] == "optional"} == {8, 9, 10, 11, 12, 13}
     text = SYLLABUS.read_text(encoding="utf-8")
     m = re.search(r"core part takes about ([\d.]+) hours, the optional part ([\d.]+) hours",
                   text)
@@ -361,9 +361,9 @@ def test_syllabus_core_and_optional_parts_and_their_totals():
 
 def test_readme_controller_list_and_gains_are_the_registry():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    m = re.search(r"`--controller NAME`, one of the registered laws (.*?), or `FILE\.py:NAME`",
+    m = re.search(r"`--law NAME`, one of the registered laws (.*?), or `FILE\.py:NAME`",
                   text, re.S)
-    assert m, "the README lists the laws --controller takes"
+    assert m, "the README lists the laws --law takes"
     listed = re.findall(r"`([a-z-]+)`", m.group(1))
     assert listed == [law.name for law in builtin_laws()]
     g = re.search(r"`--gains k=v\[,k=v\.\.\.\]`\s*\((.*?)\), `--engine", text, re.S)

@@ -144,12 +144,12 @@ def test_bad_gains_are_refused(law, gains, phrase):
 def test_bad_gains_on_the_command_line(law, capsys):
     g = law.gain_names[0]
     for value in ("-1", "nan"):
-        status = main(["simulate", "--controller", law.name, "--gains",
+        status = main(["simulate", "--law", law.name, "--gains",
                        f"{g}={value}", "--t-final", "0.1"])
         err = capsys.readouterr().err.strip()
         assert status == 2, err
         assert len(err.splitlines()) == 1 and g in err, err
-    status = main(["simulate", "--controller", law.name, "--gains",
+    status = main(["simulate", "--law", law.name, "--gains",
                    "no_such_gain=1", "--t-final", "0.1"])
     err = capsys.readouterr().err.strip()
     assert status == 2 and len(err.splitlines()) == 1
@@ -169,7 +169,7 @@ def test_default_gains_are_valid_and_complete(law):
 @pytest.mark.parametrize("law", LAWS, ids=IDS)
 def test_cli_runs_it(law, tmp_path, capsys):
     out = tmp_path / "run.csv"
-    status = main(["simulate", "--controller", law.name, "--t-final", "1",
+    status = main(["simulate", "--law", law.name, "--t-final", "1",
                    "--csv", str(out)])
     captured = capsys.readouterr()
     assert status == 0, captured.err
@@ -177,10 +177,10 @@ def test_cli_runs_it(law, tmp_path, capsys):
     with open(out) as fh:
         rows = [r for r in csv.reader(fh) if not r[0].startswith("#")]
     header, ns = rows[0], law.n_states(2)
-    assert header[:9] == ["t", "q1", "q2", "dq1", "dq2", "q1_des", "q2_des",
-                          "u1", "u2"]
-    assert header[9:] == law.column_names(2)  # the law's states, z1, z2, ...
-    assert len(header) == 9 + ns
+    assert header[:11] == ["t", "q1", "q2", "dq1", "dq2", "qd1", "qd2",
+                           "dqd1", "dqd2", "u1", "u2"]
+    assert header[11:] == law.column_names(2)  # the law's states, z1, z2, ...
+    assert len(header) == 11 + ns
     # a sampled law is written at its sample rate (1 kHz by default) so the
     # switching shows; a continuous one at 100 rows per second
     rows_per_s = 1000 if law.is_sampled(law.default_gains) else 100

@@ -62,7 +62,7 @@ def test_compare_reports_the_sampling_check(capsys):
     (["compare", "--delay"], "--delay needs --sample-time"),
     (["compare", "--onset"], "--onset needs --sample-time"),
     (["compare", "--sample-time", "-0.1"], "sample_time must be positive"),
-    (["compare", "--controller", "lyapunov", "--sample-time", "0.1"],
+    (["compare", "--law", "lyapunov", "--sample-time", "0.1"],
      "no discrete-time error model"),
 ])
 def test_compare_sampling_bad_input_is_one_line(argv, phrase, capsys):

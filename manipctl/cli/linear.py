@@ -1,7 +1,7 @@
 """``manipctl errortf`` and ``manipctl compare``: the linear analysis from the shell.
 
 ``errortf`` prints eq. 6 for a gain set (poles, damping, step info, final
-value with its validity), or, with ``--controller NAME``, the linear error
+value with its validity), or, with ``--law NAME``, the linear error
 model that law declares (its characteristic polynomial with the exact Routh
 verdict, poles, damping, final value); ``compare`` runs the
 linear-vs-nonlinear checks that apply to the law
@@ -14,10 +14,11 @@ from __future__ import annotations
 import json
 import sys
 
-from .args import atomic_savefig, check_output_path, parse_float, parse_gains
+from .args import (add_controller_argument, atomic_savefig, check_output_path,
+                   parse_float, parse_gains)
 from ..laws import get_law
 
-#: The law whose eq. 6 ``errortf`` analyses without ``--controller``.
+#: The law whose eq. 6 ``errortf`` analyses without ``--law``.
 DEFAULT_LAW = "inverse-dynamics"
 
 __all__ = ["add_parser", "run_errortf", "run_compare", "model_options"]
@@ -50,7 +51,7 @@ def add_parser(subparsers):
                     "s/(s^3 + kd s^2 + kp s + ki), of the inverse-dynamics "
                     "controller: poles, damping, step response of the error "
                     "to a unit step in delta, and the final value theorem "
-                    "(eq. 7) with its validity. With --controller NAME, the "
+                    "(eq. 7) with its validity. With --law NAME, the "
                     "linear error model that law declares (linear=LinearErrorModel): "
                     "its characteristic polynomial with the exact Routh verdict, "
                     "poles, damping and final value.")
@@ -60,14 +61,14 @@ def add_parser(subparsers):
                    help=f"proportional gain (default {pa['kp']:g})")
     e.add_argument("--ki", default=None, metavar="KI",
                    help=f"integral gain (default {pa['ki']:g})")
-    e.add_argument("--controller", metavar="NAME", default=None,
-                   help="analyse the linear error model of this law: a registered "
+    add_controller_argument(e, default=None).help = (
+                   "analyse the linear error model of this law: a registered "
                         "name (see 'manipctl laws'), FILE.py:NAME or "
                         "package.module:NAME")
     e.add_argument("--gains", metavar="k=v[,k=v...]",
-                   help="gains of the --controller law, by its gain names")
+                   help="gains of the --law law, by its gain names")
     e.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
-                   help="configuration (rad) a --controller model is frozen at, "
+                   help="configuration (rad) a --law model is frozen at, "
                         "for a model that depends on one (lyapunov; default "
                         "q_d(0) = 0 0.5)")
     e.add_argument("--json", action="store_true",
@@ -84,21 +85,40 @@ def add_parser(subparsers):
                     "linear model of eq. 10 against the loop held at q*, "
                     "d_hat -> d on eq. 22, and the linearization's poles. Any "
                     "other law with a linear model: ct.linearize of its loop "
-                    "held at q_d(0) must have the model's poles.")
-    c.add_argument("--controller", default=DEFAULT_LAW, metavar="NAME",
-                   help="control law with a linear model: a registered name, "
+                    "held at q_d(0) must have the model's poles. With --arm "
+                    "NAME (any arm, law (a)): eq. 6 per joint against the "
+                    "solver's bound, a model error per joint (--payload, "
+                    "--model-link-mass) and the run's torque demand against "
+                    "the arm's torque limits.")
+    add_controller_argument(c, default=DEFAULT_LAW).help = (
+                   "control law with a linear model: a registered name, "
                         "FILE.py:NAME or package.module:NAME (default "
                         f"{DEFAULT_LAW})")
     c.add_argument("--gains", metavar="k=v[,k=v...]",
                    help="gains, by the law's names (inverse-dynamics kd,kp,ki; "
                         "lyapunov kd,ki,lam)")
     c.add_argument("--disturbance", nargs=2, metavar=("D1", "D2"),
-                   default=["1", "0.5"],
+                   default=None,
                    help="constant torque disturbance in N m (default 1 0.5)")
-    c.add_argument("--delta", nargs=2, metavar=("A1", "A2"),
-                   default=["0.2", "-0.1"],
+    c.add_argument("--delta", nargs="+", metavar="A", default=None,
                    help="constant acceleration disturbance of the exactness "
-                        "check in rad/s^2 (inverse-dynamics; default 0.2 -0.1)")
+                        "check in rad/s^2, one a joint (inverse-dynamics; "
+                        "default 0.2 -0.1; with --arm 0.2 -0.2 0.2 ...)")
+    from .options import add_arm_argument
+    add_arm_argument(c).help = (
+        "run the per-joint check of eq. 6 on this arm instead: puma560, "
+        "panda, ur5, planar:N or FILE.urdf (see 'manipctl arms'); law (a) "
+        "only. Prints each joint's deviation from eq. 6 and the run's peak "
+        "torques against the arm's torque limits")
+    c.add_argument("--payload", metavar="KG", default=None,
+                   help="with --arm: a tip payload on the true arm that the "
+                        "controller's model ignores (a model error)")
+    c.add_argument("--model-link-mass", metavar="LINK=KG", default=None,
+                   help="with --arm: the controller's model has this link's "
+                        "mass wrong (LINK a joint index 1..n or name; a "
+                        "model error; serial arms)")
+    c.add_argument("--t-final", metavar="T", default=None,
+                   help="with --arm: simulated time in s (default 4)")
     c.add_argument("--sample-time", metavar="TS", default=None,
                    help="also the sampling check (inverse-dynamics): the "
                         "discrete error loop's poles at TS, its Jury verdict "
@@ -248,9 +268,9 @@ def _run_law_errortf(law, args):
 def run_errortf(args):
     """Run ``manipctl errortf`` with parsed `args`.
 
-    Without ``--controller`` (and ``--gains``) it analyses eq. 6 with
+    Without ``--law`` (and ``--gains``) it analyses eq. 6 with
     ``--kd/--kp/--ki`` (gains >= 0 allowed, to study unstable ones); with
-    ``--controller NAME`` it analyses the linear error model that law
+    ``--law NAME`` it analyses the linear error model that law
     declares (:func:`manipctl.linear.analyze_law_error_model`), with the
     gains the law accepts.
 
@@ -327,7 +347,8 @@ def run_compare(args):
     The checks are those that apply to the law
     (:func:`manipctl.linear.law_checks`): the closed-form checks of the
     paper's laws (a) and (b), or, for any other law with a linear model,
-    :func:`manipctl.linear.law_linearization_check`.
+    :func:`manipctl.linear.law_linearization_check`.  With ``--arm`` the
+    check is eq. 6 per joint on that arm (:func:`_run_compare_arm`).
 
     Parameters
     ----------
@@ -350,9 +371,16 @@ def run_compare(args):
                          law_checks, law_linearization_check,
                          linearization_check, lyapunov_check)
     law = _law_with_model(args.controller, "compare")
+    if getattr(args, "arm", None) is not None:
+        return _run_compare_arm(law, args)
+    for flag in ("payload", "model_link_mass", "t_final"):
+        if getattr(args, flag, None) is not None:
+            raise ValueError(f"compare --{flag.replace('_', '-')} needs --arm "
+                             "(the per-joint check on an arm)")
     gains = law.validate_gains(parse_gains(args.gains, law))
-    d = _vec(args.disturbance, "disturbance")
-    delta = _vec(args.delta, "delta")
+    d = _vec(args.disturbance or ["1", "0.5"], "disturbance")
+    from .options import parse_vector
+    delta = parse_vector(args.delta or ["0.2", "-0.1"], 2, "--delta")
     if args.plot is not None:
         check_output_path(args.plot, ("png", "pdf", "svg"), "--plot")
     checks = law_checks(law)
@@ -477,6 +505,127 @@ def run_compare(args):
     if wrote:
         print(f"wrote {args.plot}")
     return status
+
+
+#: Options of the 2-link checks that the per-joint check (``--arm``) has no
+#: use for, refused with --arm rather than silently ignored.
+_TWO_LINK_ONLY = ("disturbance", "sample_time", "delay", "onset")
+
+
+def _run_compare_arm(law, args):
+    """``compare --arm NAME``: eq. 6 per joint and the torque demand.
+
+    Law (a) under a perfect model cancels any arm's dynamics, so each
+    joint's error is eq. 6's (:func:`manipctl.linear.eq6_per_joint`); a
+    payload or a wrong link mass shows as the per-joint deviation it
+    causes.  The law is asked (:func:`manipctl.linear.law_checks`, by the
+    law object) whether eq. 6 is its model, and whether it runs on the arm.
+    """
+    from ..linear import law_checks
+    from ..linear.anyarm import eq6_per_joint
+    from .options import parse_vector, resolve_arm
+    for flag in _TWO_LINK_ONLY:
+        if getattr(args, flag, None) not in (None, False):
+            raise ValueError(f"compare --{flag.replace('_', '-')} is a check "
+                             "of the 2-link arm; with --arm the check is eq. 6 "
+                             "per joint (drop one of them)")
+    arm, n = resolve_arm(args.arm, None)
+    if arm is None:
+        from ..model.two_link import ArmParams
+        arm = ArmParams()
+    law.check_arm(n)
+    if "exactness" not in law_checks(law):
+        raise ValueError(
+            f"compare --arm: law {law.name!r} has no per-joint linear check "
+            "(eq. 6 per joint is the model of inverse-dynamics, law (a)); "
+            f"run it on the arm with simulate --law {law.name[:30]} --arm")
+    gains = law.validate_gains(parse_gains(args.gains, law))
+    delta = (None if args.delta is None
+             else parse_vector(args.delta, n, "--delta"))
+    payload = (0.0 if args.payload is None
+               else _nonnegative(args.payload, "--payload"))
+    model, link_mass = _wrong_link_mass(arm, args.model_link_mass)
+    t_final = (4.0 if args.t_final is None
+               else parse_float(args.t_final, "--t-final"))
+    from ..sim.scenario import output_times
+    # 100 points a second, checked (t_final's limit, the output bound) by
+    # the grid the simulator itself would build, before anything is run
+    n_points = output_times(t_final).size
+    if args.plot is not None:
+        check_output_path(args.plot, ("png", "pdf", "svg"), "--plot")
+    r = eq6_per_joint(arm, gains, delta=delta, payload=payload, model=model,
+                      t_final=t_final, n_points=n_points,
+                      engine=getattr(args, "engine", "block"))
+    out = {"controller": law.name, "arm": args.arm, "n_joints": n,
+           "t_final": t_final, "model_link_mass": link_mass, **r.as_dict()}
+    if args.plot is not None:
+        atomic_savefig(r.plot(), args.plot)
+    if args.json:
+        print(json.dumps(out, allow_nan=False))
+        return 0
+    for line in _arm_lines(law, args.arm, r, link_mass, t_final):
+        print(line)
+    if args.plot is not None:
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def _wrong_link_mass(arm, text):
+    """The controller's model for ``--model-link-mass LINK=KG`` (or None).
+
+    Returns
+    -------
+    model : arm model or None
+        None: the true arm itself (a perfect model, up to the payload).
+    link_mass : dict or None
+        ``{"link": LINK, "mass": KG}`` for the report.
+    """
+    if text is None:
+        return None, None
+    link, sep, kg = text.partition("=")
+    link = link.strip()
+    if not sep or not link:
+        raise ValueError(f"--model-link-mass takes LINK=KG (a joint index "
+                         f"or name, and a mass), got {text[:40]!r}")
+    mass = _nonnegative(kg.strip(), "--model-link-mass")
+    if not hasattr(arm, "with_link_mass"):
+        raise ValueError(f"--model-link-mass: this arm "
+                         f"({type(arm).__name__}) has no per-link mass to "
+                         "change (serial arms: puma560, panda, ur5, "
+                         "FILE.urdf); use --payload")
+    key = int(link) if link.isdigit() else link
+    return arm.with_link_mass(key, mass), {"link": key, "mass": mass}
+
+
+def _arm_lines(law, name, r, link_mass, t_final):
+    """Text lines of ``compare --arm``."""
+    yield (f"controller {law.name} on arm {name[:40]} ({len(r.joint_names)} "
+           "joints)  gains " + ", ".join(f"{k}={v:g}" for k, v in r.gains.items()))
+    errors = []
+    if r.payload:
+        errors.append(f"payload {r.payload:g} kg on the true arm")
+    if link_mass is not None:
+        errors.append(f"model's link {link_mass['link']} mass "
+                      f"{link_mass['mass']:g} kg")
+    yield (f"eq. 6 per joint, d = D(q) delta, delta = "
+           + " ".join(f"{v:g}" for v in r.delta) + f" rad/s^2, {t_final:g} s; "
+           + ("model error: " + ", ".join(errors) if errors
+              else "perfect model"))
+    yield r.table()
+    yield "torque demand (peak |u| over the run against the arm's limits):"
+    yield r.torque.table()
+    if r.torque.over:
+        yield "OVER the torque limit: " + ", ".join(r.torque.over)
+    elif not _any_finite(r.torque.limit):
+        yield "the arm declares no torque limits"
+    else:
+        yield "every joint within its torque limit"
+
+
+def _any_finite(values):
+    """Whether any of `values` is finite (a declared limit)."""
+    import numpy as np
+    return bool(np.any(np.isfinite(np.asarray(values, dtype=float))))
 
 
 def _sampling_options(args, law):

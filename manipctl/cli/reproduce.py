@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import sys
 
-from .args import add_controller_argument, parse_float, parse_int, parse_laws
-from .options import (add_engine_argument, apply_config,
-                      parse_links, parse_vector)
+from .args import add_law_argument, parse_float, parse_int, parse_laws
+from .options import (add_arm_argument, add_engine_argument, apply_config,
+                      is_named_arm, parse_links, parse_vector)
 
 #: Default output folder (= manipctl.reproduce.run.DEFAULT_OUT, kept here so
 #: that ``--help`` imports nothing heavy; a test checks they agree).
@@ -41,12 +41,29 @@ def parse_jobs(text):
 
 
 def _spec(value):
-    """One ``--controller`` value as a list of specs (a comma list)."""
+    """One ``--law`` value as a list of specs (a comma list)."""
     parts = [p.strip() for p in value.split(",")]
     if not all(parts):
-        raise ValueError(f"--controller has an empty entry in {value!r}; use "
+        raise ValueError(f"--law has an empty entry in {value!r}; use "
                          "NAME[,NAME...]")
     return parts
+
+
+def _arm(args):
+    """The joint count and the spatial arm's name (or None) from
+    ``--links`` / ``--arm``."""
+    text = getattr(args, "arm", None)
+    if text is None:
+        return parse_links(args.links), None
+    if not is_named_arm(text):
+        raise ValueError("reproduce --arm takes a robot name, planar:N or "
+                         f"FILE.urdf, got {text[:40]!r}")
+    from .options import resolve_arm
+    from ..model.planar import PlanarArm
+    from ..model.two_link import ArmParams
+    model, n = resolve_arm(text, args.links)
+    spatial = not isinstance(model, (PlanarArm, ArmParams))
+    return n, (text if spatial else None)
 
 
 def add_parser(subparsers):
@@ -64,7 +81,7 @@ def add_parser(subparsers):
     p = subparsers.add_parser(
         "reproduce", help="regenerate the paper's evaluation into a folder",
         description="Run the paper's three controllers, and any law named "
-                    "with --controller, under the paper's case "
+                    "with --law, under the paper's case "
                     "(d = 0), a constant disturbance and an unknown payload; "
                     "write the paper's figures 2-7 and overlay figures "
                     "(PNG; --pdf adds PDFs), comparison tables (Markdown, "
@@ -103,7 +120,13 @@ def add_parser(subparsers):
                         "PDFs add about a fifth to the run time)")
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar on stderr")
-    action = add_controller_argument(p, default=None, many=True)
+    add_arm_argument(p).help = (
+        "the arm: planar:N (the same as --links N), or a spatial arm -- "
+        "puma560, panda, ur5, FILE.urdf: the laws with their default gains "
+        "on it, at rest at its home, tracking eq. 22 about the home inside "
+        "its joint limits, the disturbance scaled per joint to its inertia "
+        "(default); tables and overlay figures, no animations")
+    action = add_law_argument(p, default=None, many=True)
     action.help = ("a law to evaluate besides the paper's three (its table "
                    "rows, overlay figures, animation and stability row): a "
                    "registered name (see 'manipctl laws'), FILE.py:NAME or "
@@ -134,12 +157,18 @@ def run(args):
     apply_config(args, "reproduce", {"out": DEFAULT_OUT, "jobs": "1",
                                      "payload": "0.5", "quick": False})
     jobs = parse_jobs(args.jobs)
-    n = parse_links(args.links)
+    n, spatial = _arm(args)
     default_d = (["1", "0.5", "0.2"] + ["0"] * n)[:n] if n != 2 \
         else ["1", "0.5"]
-    d = parse_vector(args.disturbance or default_d, n, "--disturbance")
+    if spatial is not None and args.disturbance is None:
+        # scaled per joint to the arm's inertia (reproduce.scenarios.
+        # arm_disturbance): the planar default would be nothing or a blow
+        from ..reproduce.scenarios import DEFAULT_DISTURBANCE
+        d = DEFAULT_DISTURBANCE
+    else:
+        d = parse_vector(args.disturbance or default_d, n, "--disturbance")
     payload = parse_float(args.payload, "--payload")
-    controllers = [c for v in args.controller or () for c in _spec(v)]
+    controllers = [c for v in args.law or () for c in _spec(v)]
     parse_laws(controllers)  # every spec loads, before any work
     from ..reproduce.run import check_output, reproduce
     from ..reproduce.scenarios import default_engine
@@ -152,7 +181,7 @@ def run(args):
                        progress=not args.no_progress,
                        controllers=controllers, engine=engine, links=n,
                        command=getattr(args, "command_line", None),
-                       pdf=bool(args.pdf))
+                       pdf=bool(args.pdf), arm=spatial)
     sys.stdout.write(result.summary)
     diverged = [f"{r['controller']}/{r['scenario']}"
                 + (f" at t = {r['t_diverged']:.4g} s"

@@ -1,4 +1,9 @@
-"""The grid file of ``manipctl sweep``: TOML, validated in one pass.
+"""The one TOML schema of every command, and the grid file of ``manipctl sweep``.
+
+Every TOML file the package reads (``simulate``, ``reproduce``, ``sweep``
+and ``tune --config``) has this schema; :data:`SCHEMA` lists each key with
+the commands that read it.  ``simulate`` reads a grid file without a
+``[grid]`` (:func:`read_settings`): the one member it runs.
 
 A grid file names the law, its fixed settings and a grid whose every key is
 a list; the members of the sweep are the Cartesian product of the grid's
@@ -11,7 +16,8 @@ lists, in the order the keys are written::
     gains = {kd = 20.0}           # gains not in the grid (the rest: defaults)
     t_final = 5.0
     links = 2                     # planar arm of N links (default 2, Table I)
-    arm = {m2 = 1.5}              # true arm: m, l, lc, I (every link or a list), g
+    arm = {m2 = 1.5}              # true arm: m, l, lc, I (every link or a list), g;
+                                  # or a name: "puma560", "panda", "planar:3", "FILE.urdf"
     reference = {kind = "setpoint", target = [0.5, 0.2]}
     rtol = 1e-8
 
@@ -21,6 +27,7 @@ lists, in the order the keys are written::
     payload = [0.0, 0.5]          # kg, added to the arm's own (as simulate)
     initial_state = [[0, 0, 0, 0]]
     t_final = [5.0]
+    # arm = ["planar:3", "my3.urdf"]  # named arms of one joint count
 
     [output]                      # optional
     last = 2.0                    # window (s) of max |error| over the last seconds
@@ -58,6 +65,7 @@ from numbers import Integral, Real
 from .._validate import quote
 
 __all__ = ["GridConfig", "parse_config", "load_config", "SCENARIO_KEYS",
+           "SCHEMA", "COMMANDS", "schema_keys",
            "ENGINES", "N_LINKS_MAX", "MAX_MEMBERS", "LawChanged"]
 
 #: Engines of a grid: ``auto`` runs each member on the compiled engine
@@ -82,16 +90,109 @@ MAX_LAW_SPEC = 4096
 class LawChanged(ValueError):
     """The law a worker loads is not the law the sweep started with."""
 
-_TOP = ("law", "engine", "fixed", "grid", "output", "run")
-_FIXED = ("gains", "links", "arm", "model", "reference", "disturbance_mode",
-          "sample_time", "rtol", "atol", "max_rhs_evals", "state_bound",
-          "output_rate") + SCENARIO_KEYS
-# the effects (issue 25): the one table of manipctl.sim.effectkeys
+#: Commands that read the schema (``simulate --config``, ``sweep --config``,
+#: ``reproduce --config``, ``tune --config``).
+COMMANDS = ("simulate", "sweep", "reproduce", "tune")
+_SWEEPS = ("sweep", "tune")
+_RUNS = ("simulate", "sweep", "tune")
+
+#: THE schema of every TOML file the package reads: ``(table, key)`` ->
+#: ``(commands that accept it, what it is)``; table ``""`` is the top level.
+#: One row a key -- a new setting is one new row here (and its check in
+#: :func:`parse_config` if it is not a positive number); every message
+#: naming the allowed keys, the docs page (docs/cli.md) and the vocabulary
+#: table (:mod:`manipctl.vocabulary`) are read from it.  ``[tune]`` is the
+#: tuning table of :mod:`manipctl.design.tune` (its keys: ``TUNE_KEYS``).
+SCHEMA = {
+    ("", "law"): (COMMANDS, "the law: a registered name, FILE.py:NAME or "
+                  "package.module:NAME (reproduce: a list, laws besides the "
+                  "paper's three)"),
+    ("", "engine"): (COMMANDS, "auto | fast | block"),
+    ("fixed", "gains"): (_RUNS, "the law's gains by name, a table"),
+    ("fixed", "links"): (COMMANDS, "joints of the planar arm (default 2)"),
+    ("fixed", "arm"): (COMMANDS, "the true arm: a name (puma560, panda, ur5, "
+                       "planar:N, FILE.urdf) or a table of planar "
+                       "parameters m, l, lc, I, g"),
+    ("fixed", "model"): (_RUNS, "the controller's arm model (a table as arm; "
+                         "default: the true arm's nominal model)"),
+    ("fixed", "reference"): (_RUNS, "the reference: a table, kind = paper | "
+                             "setpoint | sinusoid | quintic and its "
+                             "parameters"),
+    ("fixed", "disturbance_mode"): (_RUNS, "torque | acceleration"),
+    ("fixed", "sample_time"): (_RUNS, "sample period of a digital law, s"),
+    ("fixed", "rtol"): (_RUNS, "relative solver tolerance"),
+    ("fixed", "atol"): (_RUNS, "absolute solver tolerance"),
+    ("fixed", "max_rhs_evals"): (_RUNS, "right-hand-side evaluations a run "
+                                 "may spend"),
+    ("fixed", "state_bound"): (_RUNS, "|state| at which a run diverged"),
+    ("fixed", "output_rate"): (_RUNS, "output points per simulated second"),
+    ("fixed", "disturbance"): (COMMANDS, "constant disturbance, one number a "
+                               "joint (N m)"),
+    ("fixed", "payload"): (COMMANDS, "tip payload of the true arm, kg"),
+    ("fixed", "initial_state"): (_RUNS, "q1..qN dq1..dqN"),
+    ("fixed", "t_final"): (_RUNS, "simulated time, s"),
+    ("grid", "disturbance"): (_SWEEPS, "a list of disturbance vectors"),
+    ("grid", "payload"): (_SWEEPS, "a list of payloads"),
+    ("grid", "initial_state"): (_SWEEPS, "a list of initial states"),
+    ("grid", "t_final"): (_SWEEPS, "a list of horizons"),
+    ("grid", "arm"): (("sweep",), "a list of arm names, one joint count "
+                      "(a coordinate of the results)"),
+    ("grid", "<gain>"): (("sweep",), "a list of values of any gain of the "
+                         "law"),
+    ("output", "last"): (("sweep",), "window (s) of max |error| over the "
+                         "last seconds"),
+    ("output", "trajectory_rate"): (("sweep",), "Hz of the kept downsampled "
+                                    "q and u (default none)"),
+    ("output", "csv"): (("simulate",), "the CSV file to write"),
+    ("output", "plot"): (("simulate",), "the figure to write"),
+    ("output", "save"): (("simulate",), "the .npz result to write"),
+    ("output", "out"): (("reproduce",), "the output folder"),
+    ("output", "pdf"): (("reproduce",), "PDFs of every figure too (true or "
+                        "false)"),
+    ("run", "chunk_size"): (("sweep",), "members a chunk"),
+    ("run", "memory_mb"): (("sweep",), "memory a chunk may use on a worker"),
+    ("run", "jobs"): (("reproduce",), "worker processes"),
+    ("run", "quick"): (("reproduce",), "short horizons (true or false)"),
+    ("tune", "<tune>"): (("tune",), "the tuning table (see manipctl tune)"),
+}
+
+
+# the effects (issue 25): the one table of manipctl.sim.effectkeys, one
+# schema row each
 from ..sim.effectkeys import EFFECT_KEYS as _EFFECTS  # noqa: E402
 from ..sim.effectkeys import GRID_EFFECT_KEYS  # noqa: E402
-_FIXED += tuple(_EFFECTS)
-_OUTPUT = ("last", "trajectory_rate")
-_RUN = ("chunk_size", "memory_mb")
+for _key, _what in _EFFECTS.items():
+    SCHEMA.setdefault(("fixed", _key), (_RUNS, _what))
+for _key in GRID_EFFECT_KEYS:
+    SCHEMA.setdefault(("grid", _key), (_SWEEPS, "a list of values of the "
+                                        "effect (one number each)"))
+del _key, _what
+
+def schema_keys(table, command):
+    """The keys `command` accepts in `table` of :data:`SCHEMA` (tuple).
+
+    Parameters
+    ----------
+    table : str
+        ``""`` (the top level), ``"fixed"``, ``"grid"``, ``"output"``,
+        ``"run"`` or ``"tune"``.
+    command : str
+        One of :data:`COMMANDS`.
+
+    Returns
+    -------
+    tuple of str
+        Table ``""`` also lists the tables `command` accepts.
+    """
+    keys = tuple(k for (t, k), (cmds, _) in SCHEMA.items()
+                 if t == table and command in cmds)
+    if table == "":
+        keys += tuple(dict.fromkeys(
+            t for (t, _k), (cmds, _) in SCHEMA.items()
+            if t and command in cmds))
+    return keys
+
+
 _ARM_KEYS = ("m", "l", "lc", "I", "g")
 from ..model.spec import REFERENCE_KINDS as _REFERENCE_KEYS  # one table for every face
 # default output rate of the engines (simulate's t_eval: 100 per second)
@@ -348,9 +449,12 @@ class GridConfig:
         effects = {k: fx[k] for k in _EFFECTS if k in fx}
         if "sample_time" in fx:
             effects["sample_time"] = fx["sample_time"]
+        grid_arm = None
         for key, value in values.items():
             if key in SCENARIO_KEYS:
                 kw[key] = value
+            elif key == "arm":
+                grid_arm = value
             elif key in GRID_EFFECT_KEYS and key not in law.gain_names:
                 effects[key] = value
             else:
@@ -365,8 +469,12 @@ class GridConfig:
         from ..sim.effectkeys import effect_kwargs
         kw.update(effect_kwargs(effects))
         arm, model, reference = _objects(self)
-        kw["arm"] = arm
-        kw["model"] = model
+        kw["arm"] = arm if grid_arm is None else \
+            _named_arm(_Where(self.source), "grid.arm", grid_arm)
+        named = grid_arm is not None or isinstance(fx.get("arm"), str)
+        # a named arm's controller model is that arm (simulate's default,
+        # model=None), never the planar arm of as many links
+        kw["model"] = None if named and "model" not in fx else model
         kw["reference"] = reference
         tf = kw.get("t_final", 10.0)
         kw["t_final"] = tf
@@ -423,6 +531,8 @@ def _objects(cfg):
 def _arm(where, key, params, n):
     """ArmParams (2 links) or a PlanarArm, or None for the nominal arm."""
     from ..model.spec import ARM_KEYS, build_arm
+    if isinstance(params, str):
+        return _named_arm(where, key, params)
     if params is None:
         if n == 2:
             return None
@@ -439,6 +549,36 @@ def _arm(where, key, params, n):
         return build_arm(settings, n)
     except (TypeError, ValueError) as exc:
         where.fail(key, " ".join(str(exc).split()))
+
+def _arm_spec(where, key, spec, base):
+    """A named arm as the grid keeps it: a URDF path made absolute (found
+    next to the grid file, as a law file is)."""
+    if len(spec) > MAX_LAW_SPEC:
+        where.fail(key, f"{quote(spec)} is {len(spec)} characters long: at "
+                   f"most {MAX_LAW_SPEC}")
+    if spec.strip().lower().endswith(".urdf"):
+        path = spec.strip()
+        if base is not None and not os.path.isabs(path):
+            path = os.path.join(base, path)
+        return os.path.abspath(path)
+    return spec.strip()
+
+
+def _named_arm(where, key, spec):
+    """The arm :func:`manipctl.arm` makes of `spec`, or one line naming `key`
+    (built once a process: arms are immutable, and one object a name lets
+    the fast engine batch the members of one arm together)."""
+    from ..model.robots import arm
+    if spec not in _ARMS:
+        try:
+            _ARMS[spec] = arm(spec)
+        except (TypeError, ValueError, OSError) as exc:
+            where.fail(key, " ".join(str(exc).split()))
+    return _ARMS[spec]
+
+
+_ARMS = {}
+
 
 def _reference(where, params, n):
     from ..model.spec import build_reference
@@ -561,7 +701,8 @@ def _effect_value(where, key, name, value, n):
     return value
 
 
-def parse_config(data, *, law=None, source="grid", base=None):
+def parse_config(data, *, law=None, source="grid", base=None,
+                 command="sweep"):
     """Validate a grid (a dict as read from TOML, or TOML text).
 
     Parameters
@@ -577,6 +718,10 @@ def parse_config(data, *, law=None, source="grid", base=None):
         Folder against which a relative ``law = "FILE.py:NAME"`` of `data`
         is found (:func:`load_config` passes the grid file's folder;
         default the current folder).
+    command : {'sweep', 'tune', 'simulate'}
+        The command reading it: the keys it accepts are its rows of
+        :data:`SCHEMA`; ``simulate`` reads one member (no ``[grid]``; the
+        result has an empty :attr:`GridConfig.grid` and size 1).
 
     Returns
     -------
@@ -600,7 +745,7 @@ def parse_config(data, *, law=None, source="grid", base=None):
     if not isinstance(data, dict):
         raise TypeError(f"{source}: a grid must be a table, got "
                         f"{type(data).__name__}")
-    _table(where, "", data, _TOP)
+    _table(where, "", data, schema_keys("", command))
     spec = law if law is not None else data.get("law", None)
     if spec is None:
         where.fail("law", "missing: name the law (law = \"inverse-dynamics\", "
@@ -630,32 +775,65 @@ def parse_config(data, *, law=None, source="grid", base=None):
         except ValueError:
             pass
     law_fp = law_fingerprint(law_obj)
-    engine = data.get("engine", "auto")
+    engine = data.get("engine", "auto" if command != "simulate" else "block")
     if engine not in ENGINES:
         where.fail("engine", f"must be one of {', '.join(ENGINES)}, got "
                    f"{quote(engine)}")
 
-    fixed_in = _table(where, "fixed", data.get("fixed", {}), _FIXED)
+    fixed_in = _table(where, "fixed", data.get("fixed", {}),
+                      schema_keys("fixed", command))
     links = _number(where, "fixed.links", fixed_in.get("links", 2),
                     integer=True)
     if not 1 <= links <= N_LINKS_MAX:
         where.fail("fixed.links", f"must be from 1 to {N_LINKS_MAX}, got "
                    f"{links}")
+    arm_spec = fixed_in.get("arm")
+    if isinstance(arm_spec, str):
+        # a named arm decides the joint count
+        arm_spec = _arm_spec(where, "fixed.arm", arm_spec, base)
+        n_arm = _named_arm(where, "fixed.arm", arm_spec).n
+        if "links" in fixed_in and n_arm != links:
+            where.fail("fixed.links", f"is {links} but arm {quote(arm_spec)} "
+                       f"has {n_arm} joints: give one of them")
+        links = n_arm
     gain_names = tuple(law_obj.gain_names)
 
-    if "grid" not in data:
+    if "grid" not in data and command in _SWEEPS:
         where.fail("grid", "missing: a sweep needs a [grid] table with at "
                    "least one key")
-    grid_in = _table(where, "grid", data["grid"],
-                     gain_names + SCENARIO_KEYS + GRID_EFFECT_KEYS)
-    if not grid_in:
+    grid_keys = gain_names + tuple(k for k in schema_keys("grid", command)
+                                   if k != "<gain>")
+    grid_in = _table(where, "grid", data.get("grid", {}), grid_keys)
+    if "arm" in grid_in:
+        # the arms decide the joint count before any vector is checked
+        specs, counts = [], {}
+        for v in _list(where, "grid.arm", grid_in["arm"]):
+            if not isinstance(v, str):
+                where.fail("grid.arm", f"a list of arm names (puma560, "
+                           f"planar:3, FILE.urdf, ...), got {quote(v)}",
+                           TypeError)
+            spec = _arm_spec(where, "grid.arm", v, base)
+            specs.append(spec)
+            counts[spec] = _named_arm(where, "grid.arm", spec).n
+        if len(set(counts.values())) > 1:
+            where.fail("grid.arm", "the arms of one grid have one joint count "
+                       "(every vector has one number a joint), got "
+                       + ", ".join(f"{k[-30:]} {n}" for k, n in counts.items()))
+        n_arm = next(iter(counts.values()))
+        if "links" in fixed_in and n_arm != links:
+            where.fail("fixed.links", f"is {links} but the grid's arms have "
+                       f"{n_arm} joints: give one of them")
+        links = n_arm
+    if not grid_in and command in _SWEEPS:
         where.fail("grid", "the grid is empty: give at least one key (a gain "
                    f"of {law_obj.name}: {', '.join(gain_names) or 'none'}; or "
                    f"{', '.join(SCENARIO_KEYS)})")
     grid = {}
     for key, values in grid_in.items():
         values = _list(where, f"grid.{key}", values)
-        if key in SCENARIO_KEYS:
+        if key == "arm":
+            vals = tuple(specs)
+        elif key in SCENARIO_KEYS:
             vals = tuple(_scenario_value(where, f"grid.{key}", v, links)
                          for v in values)
         elif key in GRID_EFFECT_KEYS and key not in gain_names:
@@ -675,7 +853,7 @@ def parse_config(data, *, law=None, source="grid", base=None):
     fixed = {}
     for key, value in fixed_in.items():
         name = f"fixed.{key}"
-        if key in grid and key in SCENARIO_KEYS + GRID_EFFECT_KEYS:
+        if key in grid and key in SCENARIO_KEYS + GRID_EFFECT_KEYS + ("arm",):
             where.fail(name, "is also a grid key: give it in one place")
         if key == "links":
             continue
@@ -687,6 +865,8 @@ def parse_config(data, *, law=None, source="grid", base=None):
                                "in one place")
             fixed[key] = {g: _number(where, f"{name}.{g}", v)
                           for g, v in value.items()}
+        elif key == "arm" and isinstance(value, str):
+            fixed[key] = arm_spec
         elif key in ("arm", "model"):
             fixed[key] = _check_arm(where, name, value, links)
         elif key == "reference":
@@ -709,7 +889,8 @@ def parse_config(data, *, law=None, source="grid", base=None):
         else:
             fixed[key] = _number(where, name, value, positive=True)
 
-    out_in = _table(where, "output", data.get("output", {}), _OUTPUT)
+    out_in = _table(where, "output", data.get("output", {}),
+                    schema_keys("output", command))
     last = _number(where, "output.last", out_in.get("last", 2.0),
                    positive=True)
     rate = out_in.get("trajectory_rate")
@@ -721,7 +902,8 @@ def parse_config(data, *, law=None, source="grid", base=None):
             where.fail("output.trajectory_rate",
                        f"{rate:g} Hz must divide the output rate "
                        f"({base:g} Hz) into whole steps")
-    run_in = _table(where, "run", data.get("run", {}), _RUN)
+    run_in = _table(where, "run", data.get("run", {}),
+                    schema_keys("run", command))
     chunk = run_in.get("chunk_size")
     if chunk is not None:
         chunk = _number(where, "run.chunk_size", chunk, integer=True,
@@ -790,7 +972,7 @@ def _check_sizes(where, grid, fixed, traj_rate, size, links, n_states):
                    "lower output.trajectory_rate)")
 
 
-def load_config(path, *, law=None):
+def load_config(path, *, law=None, arm=None):
     """Read and validate a grid file.
 
     Parameters
@@ -799,6 +981,9 @@ def load_config(path, *, law=None):
         The TOML file.
     law : str or ControlLaw, optional
         The law, overriding the file's ``law`` key.
+    arm : str, optional
+        An arm name (``sweep --arm``: ``puma560``, ``planar:3``, ...),
+        overriding the file's ``fixed.arm`` (and ``fixed.links``).
 
     Returns
     -------
@@ -813,5 +998,121 @@ def load_config(path, *, law=None):
     from .._toml import read_file
     name = os.path.basename(os.fspath(path))
     data = read_file(path, name)
+    if arm is not None and isinstance(data.get("fixed", {}), dict):
+        fixed = {k: v for k, v in data.get("fixed", {}).items()
+                 if k not in ("arm", "links")}
+        data = {**data, "fixed": {**fixed, "arm": arm}}
     return parse_config(data, law=law, source=name,
                         base=os.path.dirname(os.path.abspath(os.fspath(path))))
+
+
+#: Where each option of the flat ``simulate``/``reproduce`` dialect lives in
+#: the schema (option dest -> ``table.key``); the rest are ``fixed.key``.
+FLAT_KEYS = {"controller": "law", "engine": "engine", "csv": "output.csv",
+             "plot": "output.plot", "save": "output.save",
+             "out": "output.out", "pdf": "output.pdf", "jobs": "run.jobs",
+             "quick": "run.quick"}
+
+
+def is_schema(data, command):
+    """Whether a TOML document is written in the schema (not the flat dialect).
+
+    Parameters
+    ----------
+    data : dict
+    command : str
+
+    Returns
+    -------
+    bool
+        True when every top-level key is a key or table of the schema (an
+        empty file too).
+    """
+    return set(data) <= set(schema_keys("", command)) | {"grid"}
+
+
+def read_settings(data, command, *, source, base=None, law=None):
+    """The settings of a one-run command from a document of the schema.
+
+    The document is checked against `command`'s rows of :data:`SCHEMA`
+    (an unknown table or key is one line naming the allowed ones); for
+    ``simulate`` every value is validated by :func:`parse_config` (the
+    sweep's own rules, for one member).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed TOML document.
+    command : {'simulate', 'reproduce'}
+    source : str
+        Name in messages.
+    base : str, optional
+        Folder of the file (relative law and URDF files are found there).
+    law : str, optional
+        The law the command line names, standing in for a missing ``law``
+        key when the gains are checked.
+
+    Returns
+    -------
+    settings : dict
+        Option name (``law``, ``gains``, ``t_final``, ``csv``, ...) -> the
+        file's value (TOML types).
+    extra : dict
+        Arguments of :func:`manipctl.simulate` that no option sets
+        (``model``, ``disturbance_mode``, ``max_rhs_evals``,
+        ``state_bound``), validated.
+
+    Raises
+    ------
+    ValueError, TypeError
+        One line naming `source` and the key.
+    """
+    where = _Where(source)
+    top = schema_keys("", command)
+    _table(where, "", data, top)
+    for table in top:
+        if table in ("fixed", "output", "run", "grid", "tune"):
+            _table(where, table, data.get(table, {}),
+                   schema_keys(table, command))
+    settings = {}
+    extra = {}
+    if command == "simulate":
+        doc = {k: v for k, v in data.items() if k in ("law", "engine",
+                                                      "fixed")}
+        if "law" not in doc:
+            doc["law"] = law or "inverse-dynamics"
+        engine = doc.get("engine", "block")
+        if engine not in ("block", "fast"):
+            where.fail("engine", f"must be block or fast for one run, got "
+                       f"{quote(engine)}")
+        cfg = parse_config(doc, source=source, base=base, command=command)
+        if "law" in data:
+            settings["law"] = cfg.law
+        if "model" in cfg.fixed:
+            extra["model"] = _objects(cfg)[1]
+        for key in ("disturbance_mode", "max_rhs_evals", "state_bound"):
+            if key in cfg.fixed:
+                extra[key] = cfg.fixed[key]
+        fixed = data.get("fixed", {})
+        for key, value in fixed.items():
+            if key not in extra:
+                # a named arm as parse_config found it (a URDF next to
+                # the file); the rest as written
+                settings[key] = cfg.fixed[key] \
+                    if key == "arm" and isinstance(value, str) else value
+    else:
+        spec = data.get("law")
+        if spec is not None:
+            specs = spec if isinstance(spec, list) else [spec]
+            if not specs or not all(isinstance(s, str) for s in specs):
+                where.fail("law", "must be a law or a list of laws (strings), "
+                           f"got {quote(spec)}", TypeError)
+            settings["law"] = specs
+        for key, value in data.get("fixed", {}).items():
+            settings[key] = value
+    if "engine" in data:
+        settings["engine"] = data["engine"]
+    for table in ("output", "run"):
+        for key, value in data.get(table, {}).items():
+            settings[key] = value
+    return settings, extra

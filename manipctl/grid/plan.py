@@ -136,7 +136,7 @@ def _choose_engine(config, scenario):
         reason = None
     else:
         why = "engine = fast"
-        reason = fast.unsupported(scenario)
+        reason = fast.unsupported(scenario, sweep=True)
     if reason is None:
         try:
             fast.compile_law(scenario)
@@ -195,7 +195,7 @@ def make_plan(config, *, done=(), chunk_size=None, n_workers=1,
     from .config import GRID_EFFECT_KEYS, SCENARIO_KEYS
     gain_names = cfg.law_object().gain_names
     gain_keys = [k for k in cfg.grid if k in gain_names
-                 or k not in SCENARIO_KEYS + GRID_EFFECT_KEYS]
+                 or k not in SCENARIO_KEYS + GRID_EFFECT_KEYS + ("arm",)]
     base_values = {k: v[0] for k, v in cfg.grid.items()}
     messages = {}
 
@@ -241,6 +241,12 @@ def make_plan(config, *, done=(), chunk_size=None, n_workers=1,
             scenario(dict(base_values, **{key: v}), f"grid.{key} = "
                      f"{list(v) if isinstance(v, tuple) else v}")
     engine, reason = _choose_engine(cfg, base)
+    for v in cfg.grid.get("arm", ())[1:]:
+        # each arm of the grid can decide the engine (a spatial arm the
+        # fast engine cannot run sends the grid to the block engine)
+        if engine == "fast":
+            engine, reason = _choose_engine(
+                cfg, scenario(dict(base_values, arm=v), f"grid.arm = {v}"))
 
     if chunk_size is not None:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) \

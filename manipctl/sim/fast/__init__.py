@@ -5,16 +5,27 @@ here.  Nothing about the physics or the control law is re-typed: the law's
 own ``torque`` and ``rate`` functions (plain numpy arithmetic on their
 arguments and on the ``arm`` methods) are compiled by numba and called from
 a compiled integrator; inside compiled code ``arm`` is a numba object whose
-methods ``mass``, ``coriolis``, ``gravity`` and ``acceleration`` are compiled
-from the scalar kernels of :mod:`manipctl.model.two_link` (see
-:mod:`._arm`).  The references (:class:`~manipctl.model.reference.Sinusoid`,
+methods ``mass``, ``coriolis``, ``gravity``, ``computed_torque`` and
+``acceleration`` call the very kernels the arm model's own methods call
+(see :mod:`._arm`), for every arm model there is:
+
+* :class:`~manipctl.model.two_link.ArmParams` (the paper's 2-link arm): the
+  scalar kernels of :mod:`manipctl.model.two_link`;
+* :class:`~manipctl.model.planar.PlanarArm`: the kernels
+  :mod:`manipctl.model._derive` generates for its number of links;
+* :class:`~manipctl.model.serial.SerialArm` (spatial chains from DH tables,
+  URDF files and the built-in robots, e.g. ``mc.arm("panda")``): the
+  recursive Newton--Euler and composite-rigid-body kernels of
+  :mod:`manipctl.model.serial`, one compiled form for every chain (the
+  arm's numbers travel in the packed parameter row).
+
+The controller's model and the true arm may be different arms of the same
+joint count (a payload or a wrong link mass), each with its own constants.
+The references (:class:`~manipctl.model.reference.Sinusoid`,
 :class:`~manipctl.model.reference.SetPoint`,
 :class:`~manipctl.model.reference.QuinticMove`) are evaluated by a compiled
-kernel from their numeric parameters; any other reference, or an arm model
-other than :class:`~manipctl.model.two_link.ArmParams` and
-:class:`~manipctl.model.planar.PlanarArm` (whose methods in compiled code
-call the very kernels :mod:`manipctl.model._derive` generates), is not
-the compiled engine's (:func:`unsupported` says why): the dispatch,
+kernel from their numeric parameters; any other reference or arm model is
+not the compiled engine's (:func:`unsupported` says why): the dispatch,
 :func:`manipctl.sim.engine.run_fast`, runs it on the block engine with a
 :class:`~manipctl.errors.ManipctlWarning`.
 
@@ -24,10 +35,15 @@ the same tableau, initial step selection, error norm (RMS of
 dense output at the output times, and the same terminal state-bound event.
 `rtol` and `atol` mean exactly what they mean for ``solve_ivp``, and the
 trajectory agrees with the block engine to round-off amplified by the
-tolerance (tests check 1e-8 at tight tolerances).  A sampled law
-(``law.is_sampled(gains)``, e.g. the exact discontinuous law) runs the same
-zero-order-hold loop as the block engine, one adaptive integration per
-sample.
+tolerance (tests check 1e-8 at tight tolerances).  A sampled run (a
+``sample_time``, any law, or ``law.is_sampled(gains)``, e.g. the exact
+discontinuous law) runs the same zero-order-hold loop as the block engine,
+one adaptive integration per sample: the law's states stepped by forward
+Euler at the samples, the optional one-sample delay.  The effects of
+:mod:`manipctl.sim.effects` -- torque limit, rate limit and torque lag
+(states after the law's), friction, anti-windup -- are compiled from the
+same formulas the block engine calls, with the same per-joint coefficients
+packed in the run's row (:class:`Layout`).
 
 The packed parameter row of a run is laid out from the law's gain spec, the
 arm's constants and the number of joints (:class:`Layout`): no slot is
@@ -118,16 +134,22 @@ def supports(reference):
     return type(reference) in (Sinusoid, SetPoint, QuinticMove)
 
 
-def unsupported(scenario):
+def unsupported(scenario, sweep=False):
     """Why the compiled engine cannot run `scenario` (None if it can).
 
     Only the reference and the arm models are asked here; whether the law
-    compiles is :func:`compile_law`'s question.
+    compiles is :func:`compile_law`'s question.  A single run takes every
+    effect of :mod:`manipctl.sim.effects` and digital control of any law
+    (states, delay); a sweep's kernel (`sweep`) runs the torque limit,
+    friction and anti-windup, and samples only a static law with its own
+    sampling rule, without delay or actuator states.
 
     Parameters
     ----------
     scenario : Scenario
         A validated run.
+    sweep : bool
+        Asked for :func:`manipctl.sim.batch.sweep`.
 
     Returns
     -------
@@ -136,16 +158,10 @@ def unsupported(scenario):
     if getattr(scenario, "sensors", None) is not None:
         return ("the fast engine has no sensor model (quantization, noise, "
                 "velocity estimate) yet; a run with one runs on the block engine")
-    if scenario.actuator is not None or scenario.friction is not None:
-        return ("the fast engine has no actuator or friction model yet; a run "
-                "with one runs on the block engine")
-    if scenario.sampled and (scenario.delay or not _codegen.can_hold(scenario.law)
-                             or scenario.x0.size > 2 * scenario.n_joints):
-        # its zero-order-hold loop holds, undelayed, the torque of a static
-        # law with a sampling rule (compiled only for such laws)
-        return ("the fast engine samples only a static law with its own "
-                "sampling rule, without delay; this sampled run (digital "
-                "control, delay or controller states) runs on the block engine")
+    if sweep:
+        reason = _sweep_unsupported(scenario)
+        if reason:
+            return reason
     if not supports(scenario.reference):
         return (f"the fast engine cannot evaluate a "
                 f"{type(scenario.reference).__name__} reference (supported: "
@@ -154,7 +170,23 @@ def unsupported(scenario):
         if arm_kind(arm) is None:
             return (f"the fast engine has no compiled form of the {name} "
                     f"model {type(arm).__name__} (supported: ArmParams, "
-                    "PlanarArm)")
+                    "PlanarArm, SerialArm)")
+    return None
+
+
+def _sweep_unsupported(scenario):
+    """What a sweep's kernel cannot run that a single fast run can."""
+    from ..effects import actuator_states
+    if actuator_states(scenario):
+        return ("a sweep runs no actuator rate limit or torque lag yet (a "
+                "single run does: simulate(..., engine='fast'))")
+    if scenario.sampled and (scenario.delay or not _codegen.can_hold(scenario.law)
+                             or scenario.x0.size > 2 * scenario.n_joints):
+        # the sweep kernel holds, undelayed, the torque of a static law with
+        # a sampling rule (compiled only for such laws)
+        return ("a sweep samples only a static law with its own sampling "
+                "rule, without delay (a single run samples any law: "
+                "simulate(..., engine='fast'))")
     return None
 
 
@@ -192,8 +224,10 @@ class Layout:
 
     Derived from the law's gain names, the lengths of the arms'
     ``constants()`` and the number of joints: ``P = [gains | model constants | true arm constants |
-    disturbance | held torque | held disturbance | reference parameters]``;
-    the integer row ``L`` tells the compiled code the sizes and offsets.
+    disturbance | held torque | held disturbance | reference parameters |
+    torque limits | rate limits | lag | friction | anti-windup | delay
+    register]``; the integer row ``L`` tells the compiled code the sizes,
+    offsets and which effects are on (see ``_template``).
 
     Parameters
     ----------
@@ -204,6 +238,8 @@ class Layout:
     ----------
     gains, model, plant, disturbance, hold, hold_d, reference : slice
         Slices of ``P``.
+    limit, rate, lag, friction, windup, register : slice
+        The effects' slices of ``P`` (:mod:`manipctl.sim.effects`).
     L : ndarray of int64
         ``[n, nx, m, reference code, disturbance mode, offsets of model,
         plant, disturbance, hold, hold_d, reference, m_plant]`` (``m``,
@@ -221,19 +257,38 @@ class Layout:
         mp = len(scenario.arm.constants())
         self.rk, rp = _reference_params(scenario.reference)
         self.ref_params = np.asarray(rp, dtype=float)
+        from ..effects import actuator_states, integral_slots
+        aw = scenario.anti_windup
+        self.slots = integral_slots(law, n) if aw is not None else []
+        ns = len(self.slots)
         sizes = (("gains", ng), ("model", m), ("plant", mp),
                  ("disturbance", n), ("hold", n), ("hold_d", n),
-                 ("reference", self.ref_params.size))
+                 ("reference", self.ref_params.size),
+                 # the effects (manipctl.sim.effects): see _template
+                 ("limit", n), ("rate", n), ("lag", 1),
+                 ("friction", 3 * n + 2), ("windup", 1 + ns * n),
+                 ("register", n))
         start = 0
         for name, size in sizes:
             setattr(self, name, slice(start, start + size))
             start += size
         self.size = start
         dmode = 1 if scenario.disturbance_mode == "acceleration" else 0
+        act = scenario.actuator
+        aw_mode = 0 if aw is None else \
+            (2 if aw.method == "conditional" else 1)
         self.L = np.array([n, law.n_states(n), m, self.rk, dmode,
                            self.model.start, self.plant.start,
                            self.disturbance.start, self.hold.start,
-                           self.hold_d.start, self.reference.start, mp],
+                           self.hold_d.start, self.reference.start, mp,
+                           self.limit.start,
+                           int(act is not None and act.torque_limit is not None),
+                           actuator_states(scenario),
+                           int(scenario.friction is not None), aw_mode, ns,
+                           int(scenario.delay), self.rate.start,
+                           self.lag.start, self.friction.start,
+                           self.windup.start, self.register.start]
+                          + [int(j) for idx in self.slots for j in idx],
                           dtype=np.int64)
 
     def pack(self, scenario, gains=None, arm=None, disturbance=None):
@@ -262,7 +317,30 @@ class Layout:
         P[self.disturbance] = (scenario.disturbance if disturbance is None
                                else disturbance)
         P[self.reference] = self.ref_params
+        self._pack_effects(scenario, P)
         return P
+
+    def _pack_effects(self, scenario, P):
+        """The effects' per-joint coefficients, as the block engine reads them."""
+        n = scenario.n_joints
+        act = scenario.actuator
+        if act is not None:
+            P[self.limit] = act.limits(n)
+            P[self.rate] = act.rates(n)
+            P[self.lag] = act.time_constant
+        else:
+            P[self.limit] = np.inf
+            P[self.rate] = np.inf
+            P[self.lag] = 1.0
+        fr = scenario.friction
+        if fr is not None:
+            P[self.friction] = np.concatenate(
+                fr.coefficients(n) + ([fr.width, fr.stribeck_velocity],))
+        if scenario.anti_windup is not None:
+            from ..effects import windup_signs
+            _, signs = windup_signs(scenario)
+            P[self.windup] = np.concatenate([[scenario.anti_windup.kaw],
+                                             *signs])
 
 
 def block_only(law):
@@ -554,7 +632,9 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     chunk = _chunk_steps()
     held = bool(held)
     steps = max(1, chunk // 8) if held else chunk
-    run = module._run
+    # a law with its own sampling rule holds in _run (warmed up with it);
+    # digital control of any other law in _run_held, compiled on first use
+    run = module._run_held if held and not module._CAN_HOLD else module._run
     # one numba specialisation whatever number types the caller used (an
     # int tolerance or bound would otherwise compile the loop again)
     rtol, atol, state_bound = float(rtol), float(atol), float(state_bound)
@@ -568,9 +648,10 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
         # (a run of many short chunks is bounded exactly as before), and an
         # abandoned run stops (a law that never returns cannot be stopped)
         while True:
-            status = run(held, P, L, y, t_final, sample_time, t_out, X, U,
-                         R, rtol, atol, state_bound, max_rhs_evals, steps,
-                         st, work, Q, ist)
+            args = (P, L, y, t_final, sample_time, t_out, X, U, R, rtol,
+                    atol, state_bound, max_rhs_evals, steps, st, work, Q, ist)
+            status = run(*args) if run is not module._run else \
+                run(held, *args)
             if status != RUNNING or cancel.is_set():
                 return status
             if _time.perf_counter() - start > max_wall_time:
@@ -648,8 +729,17 @@ def run_compiled(scenario):
     layout = Layout(scenario)
     P = layout.pack(scenario)
     held = scenario.sampled
+    if held and not module._CAN_HOLD:
+        # digital control of a law without its own sampling rule: its
+        # zero-order-hold loop compiles on its first sampled run
+        _codegen.announce(module, ("_run_held",),
+                          f"the digital loop of law {scenario.controller!r}")
+    from ..effects import actuator_states
+    # the actuator's torque states (rate limit, lag) after the law's, from
+    # rest, as in the block diagram; reported as the torque u
+    x0 = np.concatenate([scenario.x0, np.zeros(actuator_states(scenario))])
     t, x, u, nfev, diverged_time, qd, dqd = solve_packed(
-        module, held, P, layout.L, scenario.x0, scenario.t_final,
+        module, held, P, layout.L, x0, scenario.t_final,
         scenario.sample_time, scenario.t_eval, scenario.rtol, scenario.atol,
         scenario.state_bound, scenario.max_rhs_evals, scenario.max_wall_time,
         label=scenario.controller, advice=_Advice(scenario),
@@ -662,8 +752,8 @@ def run_compiled(scenario):
     else:
         message = ("The solver successfully reached the end of the "
                    "integration interval.")
-    return package_result(scenario, t, x, u, nfev, engine, diverged_time,
-                          message, qd=qd, dqd=dqd)
+    return package_result(scenario, t, x[:scenario.x0.size], u, nfev, engine,
+                          diverged_time, message, qd=qd, dqd=dqd)
 
 
 class _Advice:
