@@ -85,6 +85,8 @@ VOCABULARY = {
     "diverged_time": ("result", "when it was hit (s)", ()),
     "nfev": ("result", "right-hand-side evaluations", ()),
     "engine": ("result", "the engine that ran it (block or fast)", ()),
+    "engine_reason": ("result", "why that engine ran it (the choice of "
+                      "engine auto, or a fallback to the block engine)", ()),
     "message": ("result", "the solver's message or why the run diverged",
                 ()),
     "scenario": ("result", "the validated run (Scenario)", ()),
