@@ -53,7 +53,7 @@ import numpy as np
 from .._validate import quote, real_number
 
 __all__ = ["Sensors", "SensorReader", "parse_velocity", "VELOCITY_MODES",
-           "MAX_COUNTS"]
+           "MAX_COUNTS", "quantize", "estimate_velocity", "noise_draws"]
 
 #: How the law gets the joint velocity.
 VELOCITY_MODES = ("measured", "estimated")
@@ -64,6 +64,86 @@ MAX_COUNTS = 2 ** 40
 #: Largest noise standard deviation accepted (rad): beyond a revolution the
 #: reading carries no information.
 MAX_NOISE = 2 * math.pi
+
+
+def quantize(q, delta):
+    """The encoder's reading of one joint angle: the nearest count.
+
+    The one formula of the quantisation, on numbers: numba compiles it for
+    the fast engine and the block engine's :class:`SensorReader` calls it
+    per joint.
+
+    Parameters
+    ----------
+    q : float
+        The true angle (rad).
+    delta : float
+        The encoder step ``2 pi / counts`` (rad); 0: read exactly.
+
+    Returns
+    -------
+    float
+        ``delta round(q / delta)`` (round half to even, as ``np.round``).
+    """
+    if delta > 0.0:
+        return delta * np.round(q / delta)
+    return q
+
+
+def estimate_velocity(reading, previous, estimate, T, a):
+    """The velocity estimate of one joint at a sample: the filtered difference.
+
+    ``v = (reading - previous) / T``, then ``a estimate + (1 - a) v``; the
+    one formula, on numbers (numba compiles it for the fast engine, the
+    block engine's :class:`SensorReader` calls it per joint).
+
+    Parameters
+    ----------
+    reading, previous : float
+        This sample's reading and the last one (the first sample passes its
+        own reading: no difference yet).
+    estimate : float
+        The last estimate (0 before the first sample).
+    T : float
+        Sample time (s).
+    a : float
+        The filter's pole ``exp(-T / tau)`` (0: no filter).
+
+    Returns
+    -------
+    float
+    """
+    return a * estimate + (1.0 - a) * ((reading - previous) / T)
+
+
+def noise_draws(sensors, n, rows):
+    """The noise of the first `rows` readings of a run, one row per reading.
+
+    Row ``k`` is what the ``k``-th reading adds (``std`` times the ``k``-th
+    row of ``default_rng(seed).standard_normal((rows, n))``: the draws a
+    :class:`SensorReader` makes, one vector per reading, in order).  The
+    fast engine reads its noise from this array.
+
+    Parameters
+    ----------
+    sensors : Sensors
+    n : int
+        Joints.
+    rows : int
+        Readings of the run (its samples, and the readings at the output
+        times after the last sample).
+
+    Returns
+    -------
+    ndarray, shape (rows, n)
+        No rows, shape ``(0, n)``, if no joint is noisy (nothing is drawn,
+        as a reader draws nothing).
+    """
+    std = sensors.stds(n)
+    if not np.any(std > 0):
+        return np.zeros((0, n))
+    return std * np.random.default_rng(int(sensors.seed)).standard_normal(
+        (rows, n))
 
 
 def _per_joint(name, value, check):
@@ -272,10 +352,8 @@ class SensorReader:
         ndarray
         """
         q = np.asarray(q, dtype=float)
-        quantised = self.delta > 0
-        qm = np.where(quantised,
-                      self.delta * np.round(q / np.where(quantised, self.delta,
-                                                         1.0)), q)
+        qm = np.array([quantize(float(q[i]), float(self.delta[i]))
+                       for i in range(self.n)])
         if self.noisy:
             qm = qm + self.std * self.rng.standard_normal(self.n)
         return qm
@@ -296,8 +374,9 @@ class SensorReader:
         if not self.estimated:
             return qm, np.asarray(dq, dtype=float).copy()
         previous = qm if self.previous is None else self.previous
-        raw = (qm - previous) / self.T
-        self.estimate = self.a * self.estimate + (1.0 - self.a) * raw
+        self.estimate = np.array([estimate_velocity(
+            qm[i], previous[i], self.estimate[i], self.T, self.a)
+            for i in range(self.n)])
         self.previous = qm
         return qm, self.estimate.copy()
 

@@ -139,8 +139,9 @@ def unsupported(scenario, sweep=False):
 
     Only the reference and the arm models are asked here; whether the law
     compiles is :func:`compile_law`'s question.  A single run takes every
-    effect of :mod:`manipctl.sim.effects` and digital control of any law
-    (states, delay); a sweep's kernel (`sweep`) runs the torque limit,
+    effect of :mod:`manipctl.sim.effects`, the sensors of
+    :mod:`manipctl.sim.sensors` and digital control of any law (states,
+    delay); a sweep's kernel (`sweep`) runs the torque limit,
     friction and anti-windup, and samples only a static law with its own
     sampling rule, without delay or actuator states.
 
@@ -155,9 +156,6 @@ def unsupported(scenario, sweep=False):
     -------
     str or None
     """
-    if getattr(scenario, "sensors", None) is not None:
-        return ("the fast engine has no sensor model (quantization, noise, "
-                "velocity estimate) yet; a run with one runs on the block engine")
     if sweep:
         reason = _sweep_unsupported(scenario)
         if reason:
@@ -177,6 +175,11 @@ def unsupported(scenario, sweep=False):
 def _sweep_unsupported(scenario):
     """What a sweep's kernel cannot run that a single fast run can."""
     from ..effects import actuator_states
+    if getattr(scenario, "sensors", None) is not None:
+        # a sweep's kernel gets no per-run noise array
+        return ("a sweep runs no sensors (quantization, noise, velocity "
+                "estimate) yet (a single run does: simulate(..., "
+                "engine='fast'))")
     if actuator_states(scenario):
         return ("a sweep runs no actuator rate limit or torque lag yet (a "
                 "single run does: simulate(..., engine='fast'))")
@@ -226,7 +229,7 @@ class Layout:
     ``constants()`` and the number of joints: ``P = [gains | model constants | true arm constants |
     disturbance | held torque | held disturbance | reference parameters |
     torque limits | rate limits | lag | friction | anti-windup | delay
-    register]``; the integer row ``L`` tells the compiled code the sizes,
+    register | sensors]``; the integer row ``L`` tells the compiled code the sizes,
     offsets and which effects are on (see ``_template``).
 
     Parameters
@@ -238,7 +241,7 @@ class Layout:
     ----------
     gains, model, plant, disturbance, hold, hold_d, reference : slice
         Slices of ``P``.
-    limit, rate, lag, friction, windup, register : slice
+    limit, rate, lag, friction, windup, register, sensor : slice
         The effects' slices of ``P`` (:mod:`manipctl.sim.effects`).
     L : ndarray of int64
         ``[n, nx, m, reference code, disturbance mode, offsets of model,
@@ -267,7 +270,9 @@ class Layout:
                  # the effects (manipctl.sim.effects): see _template
                  ("limit", n), ("rate", n), ("lag", 1),
                  ("friction", 3 * n + 2), ("windup", 1 + ns * n),
-                 ("register", n))
+                 ("register", n),
+                 # the sensors (manipctl.sim.sensors): step, pole, state
+                 ("sensor", 3 * n + 2))
         start = 0
         for name, size in sizes:
             setattr(self, name, slice(start, start + size))
@@ -287,7 +292,11 @@ class Layout:
                            int(scenario.friction is not None), aw_mode, ns,
                            int(scenario.delay), self.rate.start,
                            self.lag.start, self.friction.start,
-                           self.windup.start, self.register.start]
+                           self.windup.start, self.register.start,
+                           int(scenario.sensors is not None),
+                           int(scenario.sensors is not None
+                               and scenario.sensors.velocity == "estimated"),
+                           self.sensor.start]
                           + [int(j) for idx in self.slots for j in idx],
                           dtype=np.int64)
 
@@ -341,6 +350,13 @@ class Layout:
             _, signs = windup_signs(scenario)
             P[self.windup] = np.concatenate([[scenario.anti_windup.kaw],
                                              *signs])
+        sensors = scenario.sensors
+        if sensors is not None:
+            # the reader's coefficients (one source: SensorReader); its
+            # state (last reading, estimate) starts at zero, unread
+            reader = sensors.reader(n, scenario.sample_time)
+            P[self.sensor.start:self.sensor.start + n] = reader.delta
+            P[self.sensor.start + n] = reader.a
 
 
 def block_only(law):
@@ -561,7 +577,7 @@ def _chunk_steps():
 def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
                  atol, state_bound, max_rhs_evals, max_wall_time,
                  label="closed loop", advice="raise the bound or loosen "
-                 "rtol/atol", with_reference=False):
+                 "rtol/atol", with_reference=False, noise=None):
     """Run the compiled loop for one packed scenario.
 
     Parameters
@@ -598,6 +614,9 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     with_reference : bool
         Also return the reference and its velocity at the output times, as
         the law saw them (views into the engine's buffers, not copies).
+    noise : ndarray, shape (rows, n), optional
+        The sensors' noise of a sampled run, one row per reading
+        (:func:`manipctl.sim.sensors.noise_draws`); default none.
 
     Returns
     -------
@@ -629,6 +648,8 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     ist = np.zeros(4, np.int64)
     # a copy: a read-only or strided t_eval would be another numba type
     t_out = np.array(t_out, dtype=float, order="C")
+    noise = np.zeros((0, nj)) if noise is None else \
+        np.array(noise, dtype=float, order="C")
     chunk = _chunk_steps()
     held = bool(held)
     steps = max(1, chunk // 8) if held else chunk
@@ -649,7 +670,8 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
         # abandoned run stops (a law that never returns cannot be stopped)
         while True:
             args = (P, L, y, t_final, sample_time, t_out, X, U, R, rtol,
-                    atol, state_bound, max_rhs_evals, steps, st, work, Q, ist)
+                    atol, state_bound, max_rhs_evals, steps, st, work, Q, ist,
+                    noise)
             status = run(*args) if run is not module._run else \
                 run(held, *args)
             if status != RUNNING or cancel.is_set():
@@ -743,7 +765,7 @@ def run_compiled(scenario):
         scenario.sample_time, scenario.t_eval, scenario.rtol, scenario.atol,
         scenario.state_bound, scenario.max_rhs_evals, scenario.max_wall_time,
         label=scenario.controller, advice=_Advice(scenario),
-        with_reference=True)
+        with_reference=True, noise=_noise(scenario))
     engine = "fast-sampled" if held else "fast"
     if diverged_time is not None:
         message = "A termination event occurred."
@@ -754,6 +776,25 @@ def run_compiled(scenario):
                    "integration interval.")
     return package_result(scenario, t, x[:scenario.x0.size], u, nfev, engine,
                           diverged_time, message, qd=qd, dqd=dqd)
+
+
+def _noise(scenario):
+    """The sensors' noise of a run, one row per reading (None: no sensors).
+
+    A reading at every sample and at each output time after the last
+    sample (the block engine's torque there), so the rows are bounded by
+    the run's samples and output times.
+    """
+    sensors = scenario.sensors
+    if sensors is None:
+        return None
+    from ..sensors import noise_draws
+    T = scenario.sample_time
+    n_samples = max(1, int(np.ceil(scenario.t_final / T - 1e-9)))
+    t_last = min(n_samples * T, scenario.t_final)
+    tail = int(np.count_nonzero(np.asarray(scenario.t_eval)
+                                >= t_last - 1e-12))
+    return noise_draws(sensors, scenario.n_joints, n_samples + tail)
 
 
 class _Advice:

@@ -42,8 +42,12 @@ from manipctl.sim.effects import friction_torque as _eff_friction
 from manipctl.sim.effects import lag_rate as _eff_lag_rate
 from manipctl.sim.effects import protected_rate as _eff_protect
 from manipctl.sim.effects import saturate as _eff_saturate
+# the sensors' formulas, written once in manipctl.sim.sensors
+from manipctl.sim.sensors import estimate_velocity as _sen_estimate
+from manipctl.sim.sensors import quantize as _sen_quantize
 
-_make_jitable([_eff_saturate, _eff_lag_rate, _eff_friction, _eff_protect])
+_make_jitable([_eff_saturate, _eff_lag_rate, _eff_friction, _eff_protect,
+               _sen_quantize, _sen_estimate])
 
 # Effects (Layout in __init__.py): L[12] offset in P of the torque limits,
 # L[13] a limit is given, L[14] actuator states (0 or n: a rate limit or a
@@ -52,7 +56,10 @@ _make_jitable([_eff_saturate, _eff_lag_rate, _eff_friction, _eff_protect])
 # delay, then the offsets in P of the rate limits L[19], the lag's time
 # constant L[20], the friction coefficients L[21] (B, Fc, Fs per joint, then
 # w, vs), the anti-windup data L[22] (kaw, then a sign per joint and
-# integral vector) and the delay register L[23]; L[24:] the integral
+# integral vector) and the delay register L[23]; the sensors: L[24] on,
+# L[25] velocity estimated, L[26] offset in P of their data (the encoder
+# step per joint, the filter's pole a, the last reading per joint, the last
+# estimate per joint, then 1 once a reading was made); L[27:] the integral
 # states' indices in the controller's state vector (per vector, per joint).
 # The state vector is the arm's 2n, the law's nx, then the actuator's L[14].
 
@@ -66,7 +73,7 @@ def _protect(P, L, tau, out, row):
     for i in range(n):
         excess = _eff_saturate(tau[i], P[L[12] + i]) - tau[i]
         for s in range(L[17]):
-            jj = 2 * n + L[24 + s * n + i]
+            jj = 2 * n + L[27 + s * n + i]
             out[row, jj] = _eff_protect(out[row, jj], tau[i], excess,
                                         P[a0 + 1 + s * n + i], P[a0],
                                         conditional)
@@ -101,6 +108,36 @@ def _applied(P, L, y, tau):
         a0 = 2 * n + L[1]
         for i in range(n):
             tau[i] = _eff_saturate(y[a0 + i], P[L[12] + i])
+
+
+@_jit()
+def _sense(P, L, y, N, row, T, ys):
+    """What the law reads at a sample (manipctl.sim.sensors), into ys.
+
+    The quantised reading plus row `row` of the noise `N` (no rows: no
+    noise), the measured or the estimated velocity, the controller's states
+    as they are; the estimate's state is kept in P (resumable).
+    """
+    n = L[0]
+    s0 = L[26]
+    first = P[s0 + 3 * n + 1] == 0.0
+    for i in range(n):
+        qm = _sen_quantize(y[i], P[s0 + i])
+        if row < N.shape[0]:
+            qm = qm + N[row, i]
+        ys[i] = qm
+        if L[25] == 1:
+            previous = qm if first else P[s0 + n + 1 + i]
+            e = _sen_estimate(qm, previous, P[s0 + 2 * n + 1 + i], T,
+                              P[s0 + n])
+            P[s0 + 2 * n + 1 + i] = e
+            P[s0 + n + 1 + i] = qm
+            ys[n + i] = e
+        else:
+            ys[n + i] = y[n + i]
+    for i in range(2 * n, y.size):
+        ys[i] = y[i]
+    P[s0 + 3 * n + 1] = 1.0
 
 
 @_jit()
@@ -559,16 +596,21 @@ def _held_column(P, L, nj, t, j, U, R, qd, dqd, ddqd, X):
 
 @_jit()
 def _command(P, L, model, kg, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, work,
-             xn):
+             xn, N, row, ys):
     """The digital controller at a sample: its held command into tau.
 
-    The law's torque at (t, y); with states, their next value into xn by
+    The law's torque at (t, y), read through the sensors if any (noise row
+    `row` of `N`, the reading in ys); with states, their next value into xn by
     forward Euler of the (anti-windup protected) rate; with the delay, the
     register's torque, the new one kept; then the limit.
     """
     nj = L[0]
     nx = L[1]
-    _law(P, L, model, kg, t, y, qd, dqd, ddqd, q, dq, tau, xc, nx > 0,
+    src = y
+    if L[24] == 1:
+        _sense(P, L, y, N, row, T, ys)
+        src = ys
+    _law(P, L, model, kg, t, src, qd, dqd, ddqd, q, dq, tau, xc, nx > 0,
          work, 0)
     if nx > 0:
         if L[16] > 0:
@@ -588,7 +630,7 @@ def _command(P, L, model, kg, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, work,
 
 @_jit()
 def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-             max_evals, max_steps, st, work, Q, ist):
+             max_evals, max_steps, st, work, Q, ist, N):
     """The zero-order-hold loop of the block engine's ``run_sampled``.
 
     Any law as a digital controller (:func:`_command`): its states held
@@ -596,7 +638,9 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
     ``ist`` carries ``[k (next sample), j (next output), nfev, status]``
     between calls; ``st`` is scratch for :func:`_integrate` (``st[3]``:
     event time).  A diverged run ends with the state at the event time in
-    column ``ist[1] - 1``.
+    column ``ist[1] - 1``.  ``N``: the sensors' noise, one row per reading
+    (samples, then the output times after the last one; see
+    ``manipctl.sim.sensors.noise_draws``).
     """
     model, plant, kg = _setup(P, L)
     n = y.size
@@ -605,6 +649,7 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
     W = _buffers(nj, nx)
     qd, dqd, ddqd, q, dq, tau, f, accel, xc = W
     xn = np.zeros(nx)
+    ys = np.zeros(n)
     h0 = L[8]
     hd0 = L[9]
     d0 = L[7]
@@ -623,8 +668,10 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
         tk = k * T
         t_next = min((k + 1) * T, t_final)
         _command(P, L, model, kg, tk, y, T, qd, dqd, ddqd, q, dq, tau, xc,
-                 work, xn)
+                 work, xn, N, k, ys)
         if L[4] == 1:
+            for i in range(nj):  # the true q (the law may read sensors)
+                q[i] = y[i]
             D = plant.mass(q)
             for i in range(nj):
                 s = 0.0
@@ -694,10 +741,16 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
                 ist[2] = nfev
                 ist[3] = 2
                 return 2
+    row = n_samples  # the readings after the last sample (block engine's)
     while j < nt:
         for i in range(n):
             X[i, j] = y[i]
-        _law(P, L, model, kg, t_out[j], y, qd, dqd, ddqd, q, dq, tau, xc,
+        src = y
+        if L[24] == 1:
+            _sense(P, L, y, N, row, T, ys)
+            src = ys
+            row += 1
+        _law(P, L, model, kg, t_out[j], src, qd, dqd, ddqd, q, dq, tau, xc,
              False, work, 0)
         if L[18] == 1:
             for i in range(nj):
@@ -722,7 +775,7 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
 # intervals, so Ctrl-C and max_wall_time act even on a law that never returns
 @_jit(nogil=True)
 def _run(held, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-         max_evals, max_steps, st, work, Q, ist):
+         max_evals, max_steps, st, work, Q, ist, N):
     """One run, resumable: the zero-order-hold loop if `held`, else continuous.
 
     The one entry point of a single run (one compile serves both loops; for
@@ -733,21 +786,21 @@ def _run(held, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
         if held:
             return _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol,
                             atol, bound, max_evals, max_steps, st, work, Q,
-                            ist)
+                            ist, N)
     return _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
                        max_evals, max_steps, st, work, Q)
 
 
 @_jit(nogil=True)
 def _run_held(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-              max_evals, max_steps, st, work, Q, ist):
+              max_evals, max_steps, st, work, Q, ist, N):
     """One sampled run of a law without its own sampling rule (digital control).
 
     Compiled on first use only: a law that never runs sampled never pays
     for the zero-order-hold loop (see :func:`_run`).
     """
     return _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-                    max_evals, max_steps, st, work, Q, ist)
+                    max_evals, max_steps, st, work, Q, ist, N)
 
 
 @_jit()
@@ -771,8 +824,10 @@ def _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
     hr = held[r] and _CAN_HOLD
     # np.int64, not the bare constant: numba types a constant as a literal
     # and would compile the whole loop again for it (a second signature)
+    # no sensors in a sweep (refused in Python): no noise rows
     s = _run(hr, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-             max_evals, np.int64(1 << 60), st, work, Q, ist)
+             max_evals, np.int64(1 << 60), st, work, Q, ist,
+             np.zeros((0, nj)))
     if hr:
         m = ist[1] if s > 0 else 0
         nfev[r] = ist[2]
