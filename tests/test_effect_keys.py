@@ -149,3 +149,81 @@ def test_simulate_config_takes_the_effect_keys(tmp_path, capsys):
 def test_effect_kwargs_refuses_an_unknown_key():
     with pytest.raises(ValueError, match="unknown effect key 'colour'"):
         effect_kwargs({"colour": 1})
+
+
+def test_every_actuator_key_in_a_config_is_the_api_run(tmp_path, capsys):
+    # rate_limit and torque_lag build the one Actuator with torque_limit,
+    # in simulate --config as in a sweep's [fixed]
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('law = "inverse-dynamics"\n[fixed]\nt_final = 0.3\n'
+                   'disturbance = [1.0, 0.5]\ntorque_limit = [30.0, 10.0]\n'
+                   'rate_limit = [400.0, 200.0]\ntorque_lag = 0.01\n')
+    out = tmp_path / "run.csv"
+    status = main(["simulate", "--config", str(cfg), "--csv", str(out)])
+    assert status == 0, capsys.readouterr().err
+    lines = out.read_text().splitlines()
+    scen = json.loads(next(c for c in lines if c.startswith("# scenario: "))
+                      [len("# scenario: "):])
+    assert scen["actuator"] == {"type": "Actuator", "torque_limit": [30.0, 10.0],
+                                "rate_limit": [400.0, 200.0],
+                                "torque_lag": 0.01}
+    res = mc.simulate("inverse-dynamics", t_final=0.3, disturbance=(1.0, 0.5),
+                      actuator=mc.Actuator(torque_limit=(30.0, 10.0),
+                                           rate_limit=(400.0, 200.0),
+                                           torque_lag=0.01),
+                      t_eval=np.append(np.arange(30) / 100.0, 0.3))
+    rows = np.array([[float(x) for x in ln.split(",")] for ln in lines
+                     if ln and not ln.startswith("#") and not ln.startswith("t")])
+    # the CSV's 10 significant digits; the lag and the rate limit bind
+    # (else a run without them would pass too)
+    assert np.allclose(rows[:, 1:3], res.q.T, rtol=1e-9, atol=1e-12)
+    plain = mc.simulate("inverse-dynamics", t_final=0.3,
+                        disturbance=(1.0, 0.5),
+                        actuator=mc.Actuator(torque_limit=(30.0, 10.0)),
+                        t_eval=res.t)
+    assert np.max(np.abs(plain.q - res.q)) > 1e-4
+
+
+def test_a_grid_over_the_actuator_keys_is_the_api_run():
+    cfg = parse_config("""
+        law = "inverse-dynamics"
+        [fixed]
+        t_final = 0.4
+        torque_limit = 30.0
+        [grid]
+        rate_limit = [100.0, 400.0]
+        torque_lag = [0.005, 0.02]
+    """)
+    plan = make_plan(cfg)
+    rec = grid_run.run_chunk(cfg, plan.engine, np.arange(cfg.size))
+    errors = []
+    for m, v in enumerate(_members(cfg)):
+        res = mc.simulate(
+            "inverse-dynamics", t_final=0.4, engine=plan.engine,
+            actuator=mc.Actuator(torque_limit=30.0, rate_limit=v["rate_limit"],
+                                 torque_lag=v["torque_lag"]),
+            t_eval=np.append(np.arange(40) / 100.0, 0.4))
+        assert rec["status"][m] == "ok"
+        np.testing.assert_allclose(rec["max_abs_error_last"][m],
+                                   np.max(np.abs(res.error), axis=1),
+                                   rtol=1e-12, atol=0)
+        errors.append(tuple(rec["max_abs_error_last"][m]))
+    assert len(set(errors)) == 4   # each key changes the run
+
+
+def test_a_grid_over_noise_on_the_fast_engine_is_refused_in_one_line():
+    # a sweep's compiled kernel gets no per-run noise array: engine = fast
+    # is refused, engine = auto runs such a grid on the block engine
+    text = """
+        law = "inverse-dynamics"
+        engine = "{engine}"
+        [fixed]
+        t_final = 0.2
+        sample_time = 0.005
+        [grid]
+        noise = [1e-4, 1e-3]
+    """
+    with pytest.raises(ValueError, match="a sweep runs no sensors") as info:
+        make_plan(parse_config(text.format(engine="fast")))
+    assert "\n" not in str(info.value)
+    assert make_plan(parse_config(text.format(engine="auto"))).engine == "block"

@@ -8,6 +8,7 @@ then exactly what the sensors gave the law there, and ``q`` the true arm.
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -171,11 +172,13 @@ def test_sensors_with_delay_and_a_torque_limit():
     assert np.all(np.abs(res.u) <= 30.0) and not res.diverged
 
 
-def test_the_fast_engine_runs_sensors_on_the_block_engine_and_says_so():
-    with pytest.warns(ManipctlWarning, match="no sensor model"):
+def test_the_fast_engine_runs_sensors_itself():
+    # no fallback any more (agreement: tests/test_fast_sensors.py)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ManipctlWarning)
         res = mc.simulate("discontinuous", {"eps": 0.0}, t_final=0.1,
                           sensors=mc.Sensors(noise=1e-4), engine="fast")
-    assert res.engine == "block-sampled"
+    assert res.engine == "fast-sampled"
 
 
 def test_a_law_sampled_by_its_own_rule_reads_the_sensors():

@@ -677,7 +677,8 @@ def _effect_value(where, key, name, value, n):
     from ..sim.effectkeys import effect_kwargs
     if name in ("seed", "quantization") and not isinstance(value, list):
         value = _number(where, key, value, integer=True)
-    elif name in ("sample_time", "torque_limit", "noise") \
+    elif name in ("sample_time", "torque_limit", "rate_limit", "torque_lag",
+                  "noise") \
             and not isinstance(value, list):
         value = _number(where, key, value, positive=name == "sample_time")
     elif isinstance(value, list):

@@ -21,6 +21,10 @@ EFFECT_KEYS = {
     "delay": "true or false: a one-sample computation delay (needs a sample "
              "time)",
     "torque_limit": "N m, one number or one per joint",
+    "rate_limit": "N m/s, the actuator's torque slew limit, one number or "
+                  "one per joint",
+    "torque_lag": "s, the time constant of a first-order torque "
+                  "(current-loop) lag",
     "anti_windup": "'back-calculation' or 'conditional' (needs torque_limit)",
     "friction": "a table of viscous, coulomb, width, stribeck, "
                 "stribeck_velocity",
@@ -32,10 +36,13 @@ EFFECT_KEYS = {
 
 #: Effect keys a ``[grid]`` may span (numbers: each value a coordinate of
 #: the results), besides ``sample_time``.
-GRID_EFFECT_KEYS = ("sample_time", "torque_limit", "noise", "seed",
-                    "quantization")
+GRID_EFFECT_KEYS = ("sample_time", "torque_limit", "rate_limit",
+                    "torque_lag", "noise", "seed", "quantization")
 
 _SENSOR_KEYS = ("noise", "seed", "quantization", "velocity")
+
+#: The keys that build the one :class:`~manipctl.Actuator` (its fields).
+_ACTUATOR_KEYS = ("torque_limit", "rate_limit", "torque_lag")
 
 
 def _plain(value):
@@ -79,8 +86,9 @@ def effect_kwargs(values):
             raise TypeError(f"delay must be true or false, got "
                             f"{quote(values['delay'])}")
         out["delay"] = values["delay"]
-    if "torque_limit" in values:
-        out["actuator"] = Actuator(torque_limit=_plain(values["torque_limit"]))
+    actuator = {k: _plain(values[k]) for k in _ACTUATOR_KEYS if k in values}
+    if actuator:
+        out["actuator"] = Actuator(**actuator)
     if "anti_windup" in values:
         out["anti_windup"] = AntiWindup(values["anti_windup"])
     if "friction" in values:
