@@ -1,13 +1,15 @@
 """The fast engine with every actuator effect on, against numpy + solve_ivp.
 
-    python benchmarks/effects.py            # both rows, 3 repeats (~1-2 min)
+    python benchmarks/effects.py            # three rows, 3 repeats (~2-3 min)
     python benchmarks/effects.py --repeats 1
 
 Law (a) (eq. 2-3, the paper's gains) on the Table I arm tracking eq. 22
 with a constant disturbance, 10 s, with a torque limit (8, 3) N m, a rate
 limit of 200 N m/s, a 10 ms torque lag, viscous + Coulomb + Stribeck
 friction and back-calculation anti-windup of the integral; the second row
-runs the law as a digital controller (5 ms, one-sample delay) as well.
+runs the law as a digital controller (5 ms, one-sample delay) as well, and
+the third adds the sensors: a 4096-count encoder, noise of std 1e-4 rad
+(seed 1) and the velocity estimated (backward difference, 20 ms filter).
 
 The baseline is written here, independently of the package (no manipctl
 import in it): numpy arithmetic on the arm of Table I, the law, the effects
@@ -44,6 +46,7 @@ B, FC, FS, W, VS = 0.3, 0.8, 0.4, 0.05, 0.2
 KAW = 1.0
 T_FINAL = 10.0
 SAMPLE = 0.005
+COUNTS, NOISE, SEED, TAU_V = 4096, 1e-4, 1, 0.02
 
 
 def _arm(q, dq):
@@ -98,15 +101,29 @@ def baseline_continuous(rtol, atol):
     return sol.t, sol.y
 
 
-def baseline_sampled(rtol, atol):
-    """Zero-order hold: z stepped by forward Euler, one-sample delay."""
+def baseline_sampled(rtol, atol, sensors=False):
+    """Zero-order hold: z stepped by forward Euler, one-sample delay.
+
+    With `sensors` the law reads the quantised, noisy encoder (one normal
+    draw per joint and sample from ``default_rng(SEED)``) and the filtered
+    backward difference of the readings, as the guide page describes.
+    """
     x = np.zeros(8)
     register = np.zeros(2)
     ts, xs = [0.0], [x.copy()]
     n = int(round(T_FINAL / SAMPLE))
+    rng = np.random.default_rng(SEED)
+    delta = 2 * np.pi / COUNTS
+    a = np.exp(-SAMPLE / TAU_V)
+    previous, estimate = None, np.zeros(2)
     for k in range(n):
         tk = k * SAMPLE
         q, dq, z = x[0:2], x[2:4], x[4:6]
+        if sensors:
+            q = delta * np.round(q / delta) + NOISE * rng.standard_normal(2)
+            v = (q - (q if previous is None else previous)) / SAMPLE
+            estimate = a * estimate + (1 - a) * v
+            previous, dq = q, estimate
         qd, dqd, ddqd = _reference(tk)
         D, C, G = _arm(q, dq)
         tau = D @ (ddqd + KD * (dqd - dq) + KP * (qd - q) + KI * z) \
@@ -132,7 +149,7 @@ def baseline_sampled(rtol, atol):
 
 # --- the package --------------------------------------------------------------
 
-def run_fast(sampled, rtol, atol):
+def run_fast(sampled, rtol, atol, sensors=False):
     import manipctl as mc
     kw = dict(disturbance=tuple(D_EXT), t_final=T_FINAL, rtol=rtol, atol=atol,
               actuator=mc.Actuator(torque_limit=tuple(LIMIT), rate_limit=RATE,
@@ -143,6 +160,10 @@ def run_fast(sampled, rtol, atol):
     if sampled:
         kw.update(sample_time=SAMPLE, delay=True,
                   t_eval=np.linspace(0.0, T_FINAL, 1001))
+    if sensors:
+        kw.update(sensors=mc.Sensors(quantization=COUNTS, noise=NOISE,
+                                     seed=SEED, velocity="estimated",
+                                     velocity_filter=TAU_V))
     else:
         kw.update(t_eval=np.linspace(0.0, T_FINAL, 1001))
     return mc.simulate("inverse-dynamics", engine="fast", **kw)
@@ -164,12 +185,15 @@ def main(argv=None):
     p.add_argument("--atol", type=float, default=1e-10)
     args = p.parse_args(argv)
     rows = []
-    for name, sampled, base in (("continuous", False, baseline_continuous),
-                                ("sampled 5 ms + delay", True,
-                                 baseline_sampled)):
-        run_fast(sampled, args.rtol, args.atol)   # warm-up: compile / cache
-        tb, (t, x) = _best(lambda: base(args.rtol, args.atol), args.repeats)
-        tf, res = _best(lambda: run_fast(sampled, args.rtol, args.atol),
+    for name, sampled, sense, base in (
+            ("continuous", False, False, baseline_continuous),
+            ("sampled 5 ms + delay", True, False, baseline_sampled),
+            ("sampled + sensors", True, True, baseline_sampled)):
+        kw = dict(sensors=True) if sense else {}
+        run_fast(sampled, args.rtol, args.atol, **kw)   # warm-up: compile
+        tb, (t, x) = _best(lambda: base(args.rtol, args.atol, **kw),
+                           args.repeats)
+        tf, res = _best(lambda: run_fast(sampled, args.rtol, args.atol, **kw),
                         args.repeats)
         xf = np.vstack([res.q, res.dq, res.controller_states])
         # the baseline's states at the fast run's output times (the
