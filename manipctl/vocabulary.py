@@ -227,7 +227,7 @@ def markdown():
     rows = {**VOCABULARY, **_config_rows()}
     out = []
     for kind, what in KINDS.items():
-        out += [f"### {kind}: {what}", "",
+        out += [f"## {kind}: {what}", "",
                 "| name | meaning | old spelling |",
                 "|---|---|---|"]
         for name, (k, meaning, old) in rows.items():
