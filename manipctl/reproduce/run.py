@@ -443,8 +443,6 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
             render.append((_task_overlays,
                            ({sc: results[f"{ctrl}-{sc}"] for sc in SCENARIOS},
                             outdir, d, payload, spec if s.law else ctrl, pdf)))
-            if not planar:
-                continue
             render.append((_task_animation, (
                 results[f"{ctrl}-disturbance"],
                 os.path.join(outdir, "animations", f"arm-{ctrl}.gif"),
