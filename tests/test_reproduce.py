@@ -813,7 +813,7 @@ def _fake_result(t, u, err):
     z = np.zeros((2, t.size))
     return SimulationResult(t=t, q=err, dq=z, qd=z, dqd=z, u=u,
                             controller_states=np.zeros((0, t.size)),
-                            controller_state_names=[], controller="inverse-dynamics",
+                            controller_state_names=[], law_name="inverse-dynamics",
                             gains={}, disturbance=np.zeros(2), response=None)
 
 
