@@ -69,7 +69,6 @@ def test_an_ungraded_lesson_gets_two_editions_and_no_autograder(tmp_path):
 
     src = tmp_path / "lessons"
     src.mkdir()
-    shutil.copy2(course.default_source() / "make_student.py", src)
     (src / "01-tiny.md").write_text(
         "---\njupytext:\n  text_representation:\n    extension: .md\n"
         "    format_name: myst\nkernelspec:\n  display_name: Python 3\n"

@@ -268,9 +268,9 @@ def test_unsupported_arm_refused_before_any_run():
 
     law = control_law(name="two-only", gains={"kp": 1.0}, joints=(2,))(torque)
     for engine in ("block", "fast"):
-        with pytest.raises(ValueError, match="supports 2-joint planar arms only, not a 3-joint"):
+        with pytest.raises(ValueError, match="supports 2-joint arms only, not a 3-joint"):
             mc.simulate(law, t_final=0.1, arm=mc.planar_arm(3), engine=engine)
-    with pytest.raises(ValueError, match="supports 2-joint planar arms only"):
+    with pytest.raises(ValueError, match="supports 2-joint arms only"):
         mc.sweep(law, [{"kp": 1.0}, {"kp": 2.0}], t_final=0.1, arm=mc.planar_arm(3),
                  progress=False)
     assert calls == []

@@ -89,9 +89,11 @@ def test_layout_follows_the_gain_spec():
     m = len(mc.ArmParams().constants())
     # then the effects: limits, rate limits (2 each), the lag (1),
     # friction (3 per joint + 2), anti-windup (kaw; no integral vector
-    # without it), the delay register (2)
-    assert layout.size == 3 + 2 * m + 3 * 2 + 8 + (2 + 2 + 1 + 8 + 1 + 2)
-    assert layout.register.stop == layout.size
+    # without it), the delay register (2), the sensors (step, pole and a
+    # state of 3 per joint: 3 n + 2)
+    assert layout.size == 3 + 2 * m + 3 * 2 + 8 + (2 + 2 + 1 + 8 + 1 + 2) \
+        + (3 * 2 + 2)
+    assert layout.register.stop == layout.sensor.start and layout.sensor.stop == layout.size
     assert layout.L[:3].tolist() == [2, 2, m]
     lay2 = fast.Layout(mc.make_scenario("slotine-li-adaptive"))
     assert lay2.L[1] == 2 + 5 and lay2.gains == slice(0, 4)

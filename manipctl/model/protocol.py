@@ -30,10 +30,11 @@ member                                      meaning
                                             none)
 ``velocity_limits``                         (n,): largest joint speeds (inf: none)
 ``torque_limits``                           (n,): largest joint torques or forces (inf: none)
-``family`` (optional)                       ``"planar"`` or ``"serial"``: asked only by a law
-                                            that declares ``arms=`` (its own terms are
-                                            written for that structure)
 ==========================================  ==================================================
+
+An arm may also name its ``family`` (``"planar"`` or ``"serial"``): only
+a law that declares ``arms=`` asks it (its own terms are written for that
+structure, as the adaptive law's regressor is for the planar elbow).
 
 A run refuses a reference that leaves ``position_limits`` or
 ``velocity_limits`` (:mod:`manipctl.model.limits`, which also builds the
