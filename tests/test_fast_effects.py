@@ -9,13 +9,15 @@ with the same RK45 (the fast engine is a port of SciPy's: same tableau,
 initial step, error norm and step control), so they differ only by the
 round-off of evaluating the right-hand side in another order (numba's
 arithmetic, the arm's compiled kernels), amplified where a step is accepted
-in one engine and rejected in the other.  That amplification is of the
-order of the local tolerance: at rtol = 1e-12, atol = 1e-14 the largest
-difference of q, dq, the law's states and u seen over these runs is below
-1e-8 (8e-9 for the rate limit, whose clipped rate is a kink in the
-right-hand side; at rtol = 1e-10 it reaches 1.4e-6 there, a tolerance
-effect, not a model difference).  Without a kink (friction, sampled runs)
-the engines agree to 1e-13.
+in one engine and rejected in the other.  Without a kink in the right-hand
+side (friction, sampled runs) that stays at round-off (1e-13).  At a kink
+(the clip of a torque or rate limit) the amplification is a tolerance
+effect: the difference shrinks with the tolerance, for the rate limit
+1.4e-6 at rtol = 1e-10, 8e-9 at 1e-12 and 2.1e-9 at 1e-13.  So the runs use
+rtol = 1e-13 (atol = 1e-15, still above SciPy's floor of 100 eps): the
+largest difference, 2.1e-9, is then a factor of 5 below 1e-8, room for
+another CPU's round-off picking other steps at the kinks (at 1e-12 the
+margin was 1.25, which a different machine exceeded).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import manipctl as mc
 from manipctl.model.reference import SetPoint
 
 #: Tight tolerances of the agreement runs (see the module docstring).
-TIGHT = dict(rtol=1e-12, atol=1e-14)
+TIGHT = dict(rtol=1e-13, atol=1e-15)
 
 FRICTION = mc.Friction(viscous=0.3, coulomb=0.8, width=0.05, stribeck=0.4,
                        stribeck_velocity=0.2)
