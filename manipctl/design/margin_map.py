@@ -37,6 +37,7 @@ import numpy as np
 from .._validate import quote
 from ..laws import get_law
 from ..model import as_arm_model
+from .margins import loop_diagram
 
 __all__ = ["margin_map", "MarginMap", "operating_loop", "MAX_POINTS"]
 
@@ -44,32 +45,6 @@ __all__ = ["margin_map", "MarginMap", "operating_loop", "MAX_POINTS"]
 MAX_POINTS = 2000
 #: Frequencies of the default grid of a map (log-spaced).
 MAP_GRID_POINTS = 1500
-
-
-def _diagram(law, gains, arm, model):
-    """The law and `arm` joined, every joint's torque cut (a StateSpace-like
-    InterconnectedSystem): inputs tau_in, qd, dqd, ddqd, d; outputs tau_out."""
-    from ..sim.block import arm_system
-    n = arm.n
-    ctrl = law.system(gains, model=model, name="controller")
-    if ctrl.dt not in (0, None):
-        raise ValueError(f"controller {law.name!r} is sampled at these gains: "
-                         "no continuous-time loop to linearise")
-    plant = arm_system(arm, name="arm")
-    conn = [[f"controller.{s}[{i}]", f"arm.{s}[{i}]"]
-            for s in ("q", "dq") for i in range(n)]
-    inplist = ([f"arm.tau[{i}]" for i in range(n)]
-               + [f"controller.{s}[{i}]" for s in ("qd", "dqd", "ddqd")
-                  for i in range(n)] + [f"arm.d[{i}]" for i in range(n)])
-    inputs = ([f"tau_in[{i}]" for i in range(n)]
-              + [f"{s}[{i}]" for s in ("qd", "dqd", "ddqd") for i in range(n)]
-              + [f"d[{i}]" for i in range(n)])
-    # the arm first: its states lead
-    return ct.interconnect([plant, ctrl], connections=conn, inplist=inplist,
-                           inputs=inputs,
-                           outlist=[f"controller.tau[{i}]" for i in range(n)],
-                           outputs=[f"tau_out[{i}]" for i in range(n)],
-                           check_unused=False)
 
 
 def operating_loop(law, gains=None, *, qd, dqd=None, ddqd=None, arm=None,
@@ -115,7 +90,7 @@ def operating_loop(law, gains=None, *, qd, dqd=None, ddqd=None, arm=None,
             raise ValueError(f"{name} must be {n} finite numbers")
         return v
     qd, dqd, ddqd = vec("qd", qd), vec("dqd", dqd), vec("ddqd", ddqd)
-    sys = _diagram(law, g, arm, model)
+    sys = loop_diagram(law, g, arm, model=model)
     nz = sys.nstates - 2 * n
     ref = np.concatenate([qd, dqd, ddqd, np.zeros(n)])
 

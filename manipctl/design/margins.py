@@ -40,7 +40,7 @@ import numpy as np
 from ..laws import get_law
 from ..model import as_arm_model
 
-__all__ = ["margins", "MarginsResult", "loop_transfer", "joint_loop",
+__all__ = ["margins", "MarginsResult", "loop_transfer", "loop_diagram", "joint_loop",
            "mimo_disk_margin", "KEYS"]
 
 #: Result keys, named as python-control names the quantities.
@@ -145,6 +145,67 @@ def joint_loop(law, gains=None, joint=0, *, arm=None, q_star=None,
     return ct.tf(tf.num[0][0], tf.den[0][0], inputs="u", outputs="y", name="L")
 
 
+def loop_diagram(law, gains, arm, *, model=None, cut=None):
+    """The law's closed loop on `arm` with the torque of the `cut` joints broken.
+
+    The law's python-control system (:meth:`~manipctl.laws.ControlLaw.system`
+    on the controller's `model`) and the arm
+    (:func:`manipctl.sim.block.arm_system`) joined by signal names, except
+    at the joints in `cut`, whose torque goes out (``tau_out[i]``) and comes
+    in (``tau_in[i]``) separately: what :func:`loop_transfer` and
+    :func:`~manipctl.design.margin_map.operating_loop` linearise.
+
+    Parameters
+    ----------
+    law : ControlLaw
+        A resolved law.
+    gains : dict
+        Its validated gains.
+    arm : arm model
+        The true arm.
+    model : arm model, optional
+        The controller's model (default: the law's nominal one for `arm`).
+    cut : sequence of int, optional
+        The joints cut (default all: the MIMO loop).
+
+    Returns
+    -------
+    control.InterconnectedSystem
+        Inputs ``tau_in[i]`` (the cut joints), ``qd[i]``, ``dqd[i]``,
+        ``ddqd[i]``, ``d[i]``; outputs ``tau_out[i]``; the arm's states lead.
+
+    Raises
+    ------
+    ValueError
+        For a law sampled at these gains (no continuous-time loop).
+    """
+    from ..sim.block import arm_system
+
+    n = arm.n
+    cut = tuple(range(n)) if cut is None else tuple(cut)
+    ctrl = law.system(gains, model=model, name="controller")
+    if ctrl.dt not in (0, None):
+        raise ValueError(f"controller {law.name!r} is sampled at these gains: "
+                         "no continuous-time loop to linearise")
+    plant = arm_system(arm, name="arm")
+    conn = [[f"controller.{s}[{i}]", f"arm.{s}[{i}]"]
+            for s in ("q", "dq") for i in range(n)]
+    conn += [[f"arm.tau[{i}]", f"controller.tau[{i}]"]
+             for i in range(n) if i not in cut]
+    inplist = ([f"arm.tau[{i}]" for i in cut]
+               + [f"controller.{s}[{i}]" for s in ("qd", "dqd", "ddqd")
+                  for i in range(n)] + [f"arm.d[{i}]" for i in range(n)])
+    inputs = ([f"tau_in[{i}]" for i in cut]
+              + [f"{s}[{i}]" for s in ("qd", "dqd", "ddqd") for i in range(n)]
+              + [f"d[{i}]" for i in range(n)])
+    # the arm first: its states lead, as the callers' operating points assume
+    return ct.interconnect([plant, ctrl], connections=conn, inplist=inplist,
+                           inputs=inputs,
+                           outlist=[f"controller.tau[{i}]" for i in cut],
+                           outputs=[f"tau_out[{i}]" for i in cut],
+                           check_unused=False)
+
+
 def loop_transfer(law, gains=None, *, arm=None, q_star=None, joints=None):
     """The law and the arm linearised at rest, cut at the arm's torque input.
 
@@ -180,8 +241,6 @@ def loop_transfer(law, gains=None, *, arm=None, q_star=None, joints=None):
         If the rest point is not an equilibrium of the loop (a law that
         does not hold the arm at rest there), or for a sampled law.
     """
-    from ..sim.block import arm_system
-
     law = get_law(law)
     g = law.validate_gains(gains)
     arm = as_arm_model(arm, "arm")
@@ -193,26 +252,7 @@ def loop_transfer(law, gains=None, *, arm=None, q_star=None, joints=None):
     if q_star.shape != (n,) or not np.all(np.isfinite(q_star)):
         raise ValueError(f"q_star must be {n} finite numbers")
     cut = tuple(range(n)) if joints is None else tuple(int(j) for j in joints)
-    ctrl = law.system(g, model=arm, name="controller")
-    if ctrl.dt not in (0, None):
-        raise ValueError(f"controller {law.name!r} is sampled at these gains: "
-                         "no continuous-time loop to linearise")
-    plant = arm_system(arm, name="arm")
-    conn = [[f"controller.{s}[{i}]", f"arm.{s}[{i}]"]
-            for s in ("q", "dq") for i in range(n)]
-    conn += [[f"arm.tau[{i}]", f"controller.tau[{i}]"]
-             for i in range(n) if i not in cut]
-    inplist = ([f"arm.tau[{i}]" for i in cut]
-               + [f"controller.{s}[{i}]" for s in ("qd", "dqd", "ddqd")
-                  for i in range(n)] + [f"arm.d[{i}]" for i in range(n)])
-    inputs = ([f"tau_in[{i}]" for i in cut]
-              + [f"{s}[{i}]" for s in ("qd", "dqd", "ddqd") for i in range(n)]
-              + [f"d[{i}]" for i in range(n)])
-    outputs = [f"tau_out[{i}]" for i in cut]
-    # the arm first: its states lead, as x0 below assumes
-    sys = ct.interconnect([plant, ctrl], connections=conn, inplist=inplist,
-                          inputs=inputs, outlist=[f"controller.tau[{i}]" for i in cut],
-                          outputs=outputs, check_unused=False)
+    sys = loop_diagram(law, g, arm, model=arm, cut=cut)
     grav = np.asarray(arm.gravity(q_star), dtype=float)
     x0 = np.concatenate([q_star, np.zeros(n), np.zeros(sys.nstates - 2 * n)])
     u0 = np.concatenate([grav[list(cut)], q_star, np.zeros(2 * n), np.zeros(n)])
@@ -228,8 +268,8 @@ def loop_transfer(law, gains=None, *, arm=None, q_star=None, joints=None):
                          "states zero: no equilibrium to linearise about")
     lin = ct.linearize(sys, x0, u0)
     return -ct.ss(lin.A, lin.B[:, :len(cut)], lin.C, lin.D[:, :len(cut)],
-                  inputs=[f"tau_in[{i}]" for i in cut], outputs=outputs,
-                  name="L")
+                  inputs=[f"tau_in[{i}]" for i in cut],
+                  outputs=[f"tau_out[{i}]" for i in cut], name="L")
 
 
 def _grid(L, omega):
