@@ -23,17 +23,15 @@ solutions pasted in scores full marks under ``course.grade_notebook`` --
 one execution of each lesson, the only ones of this file.
 """
 
-import zipfile
 
 import nbformat
 import numpy as np
 import pytest
-# otter-grader is in the `course` extra, which the development install
-# includes: its absence is a failure, not a skip
-from otter.test_files.exception_test import ExceptionTestFile
 
 import manipctl as mc
 from manipctl import course
+
+from .test_course_grading import checks, failures
 
 LESSONS = ("01-arm-model", "04-inverse-dynamics", "05-lyapunov",
            "06-discontinuous", "07-capstone")
@@ -66,17 +64,6 @@ def editions(tmp_path_factory):
     return out
 
 
-def checks(editions, stem, question, env):
-    """Run one question's tests (hidden ones too): ``[(passed, message), ...]``."""
-    with zipfile.ZipFile(editions / "autograder" / f"{stem}-autograder.zip") as zf:
-        text = zf.read(f"tests/{question}.py").decode()
-    tf = ExceptionTestFile.from_string(text, path=f"{question}.py")
-    tf.run(dict(env))
-    return [(r.passed, course._short(r.message)) for r in tf.test_case_results]
-
-
-def failures(results):
-    return [m for ok, m in results if not ok]
 
 
 def steady(result, window=2 * np.pi):

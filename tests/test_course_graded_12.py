@@ -16,14 +16,14 @@ hidden tests included -- against answers written here:
   naming the mistake.
 """
 
-import zipfile
 
 import numpy as np
 import pytest
-from otter.test_files.exception_test import ExceptionTestFile
 
 import manipctl as mc
 from manipctl import course
+
+from .test_course_grading import checks as lesson_checks, failures
 
 STEM = "12-motor-saturates"
 
@@ -36,16 +36,8 @@ def editions(tmp_path_factory):
 
 
 def checks(editions, question, env):
-    """Run one question's tests (hidden ones too): ``[(passed, message), ...]``."""
-    with zipfile.ZipFile(editions / "autograder" / f"{STEM}-autograder.zip") as zf:
-        text = zf.read(f"tests/{question}.py").decode()
-    tf = ExceptionTestFile.from_string(text, path=f"{question}.py")
-    tf.run(dict(env))
-    return [(r.passed, course._short(r.message)) for r in tf.test_case_results]
-
-
-def failures(results):
-    return [m for ok, m in results if not ok]
+    """Run one question's tests of this lesson (hidden ones too)."""
+    return lesson_checks(editions, STEM, question, env)
 
 
 def _step_peak():

@@ -35,6 +35,8 @@ from otter.test_files.exception_test import ExceptionTestFile
 import manipctl as mc
 from manipctl import course
 
+from .test_course_grading import checks, failures
+
 ROOT = Path(__file__).resolve().parent.parent
 LESSONS_B = ("08-your-own-law", "09-three-link", "10-robustness", "11-real-robot")
 #: The conceptual question of each lesson: a choice with a written answer key.
@@ -59,17 +61,6 @@ def questions(editions, stem):
                       if n.startswith("tests/") and n.endswith(".py"))
 
 
-def checks(editions, stem, question, env):
-    """Run one question's tests (hidden ones too): ``[(passed, message), ...]``."""
-    with _zip(editions, stem) as zf:
-        text = zf.read(f"tests/{question}.py").decode()
-    tf = ExceptionTestFile.from_string(text, path=f"{question}.py")
-    tf.run(dict(env))
-    return [(r.passed, course._short(r.message)) for r in tf.test_case_results]
-
-
-def failures(results):
-    return [m for ok, m in results if not ok]
 
 
 # -- the editions ----------------------------------------------------------------
