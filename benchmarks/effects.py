@@ -31,12 +31,9 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 # --- the baseline: no manipctl below this line until run_fast ----------------
+# the arm of Table I is the other benchmarks' baseline (benchmarks/baseline.py)
+from baseline import arm_terms  # noqa: E402
 
-M1 = M2 = 1.0
-I1 = I2 = 0.25
-L1 = 0.5
-LC1 = LC2 = 0.25
-G0 = 9.81
 KD, KP, KI = 12.0, 21.0, 10.0
 D_EXT = np.array([1.0, 0.5])
 LIMIT = np.array([8.0, 3.0])
@@ -49,20 +46,6 @@ SAMPLE = 0.005
 COUNTS, NOISE, SEED, TAU_V = 4096, 1e-4, 1, 0.02
 
 
-def _arm(q, dq):
-    c2 = np.cos(q[1])
-    d11 = M1 * LC1**2 + M2 * (L1**2 + LC2**2 + 2 * L1 * LC2 * c2) + I1 + I2
-    d12 = M2 * (LC2**2 + L1 * LC2 * c2) + I2
-    d22 = M2 * LC2**2 + I2
-    D = np.array([[d11, d12], [d12, d22]])
-    h = -M2 * L1 * LC2 * np.sin(q[1])
-    C = np.array([[h * dq[1], h * (dq[0] + dq[1])], [-h * dq[0], 0.0]])
-    G = np.array([(M1 * LC1 + M2 * L1) * G0 * np.cos(q[0])
-                  + M2 * LC2 * G0 * np.cos(q[0] + q[1]),
-                  M2 * LC2 * G0 * np.cos(q[0] + q[1])])
-    return D, C, G
-
-
 def _reference(t):
     # eq. 22: 0.5 sin(t), 0.5 cos(t)
     ph = np.array([0.0, np.pi / 2])
@@ -73,7 +56,7 @@ def _reference(t):
 def _law(t, q, dq, z):
     """Law (a)'s torque and its integral's rate, anti-windup included."""
     qd, dqd, ddqd = _reference(t)
-    D, C, G = _arm(q, dq)
+    D, C, G = arm_terms(q, dq)
     tau = D @ (ddqd + KD * (dqd - dq) + KP * (qd - q) + KI * z) + C @ dq + G
     c = np.clip(tau, -LIMIT, LIMIT)
     return c, (qd - q) + KAW * (c - tau)   # ki > 0: z raises tau
@@ -83,7 +66,7 @@ def _plant(dq, q, w, c):
     """The arm under the limited command c: accelerations and w'."""
     u = np.clip(w, -LIMIT, LIMIT)
     f = -(B * dq + (FC + FS * np.exp(-(dq / VS) ** 2)) * np.tanh(dq / W))
-    D, C, G = _arm(q, dq)
+    D, C, G = arm_terms(q, dq)
     ddq = np.linalg.solve(D, u + D_EXT + f - C @ dq - G)
     return ddq, np.clip((c - w) / LAG, -RATE, RATE)
 
@@ -125,7 +108,7 @@ def baseline_sampled(rtol, atol, sensors=False):
             estimate = a * estimate + (1 - a) * v
             previous, dq = q, estimate
         qd, dqd, ddqd = _reference(tk)
-        D, C, G = _arm(q, dq)
+        D, C, G = arm_terms(q, dq)
         tau = D @ (ddqd + KD * (dqd - dq) + KP * (qd - q) + KI * z) \
             + C @ dq + G
         excess = np.clip(tau, -LIMIT, LIMIT) - tau
