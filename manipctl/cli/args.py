@@ -14,7 +14,7 @@ from .._validate import quote
 
 __all__ = ["parse_float", "parse_int", "NUMBER_RE", "check_output_path",
            "check_distinct_outputs", "atomic_write", "atomic_savefig", "parse_gains", "parse_law", "parse_laws",
-           "add_law_argument", "add_controller_argument", "law_engines", "numba_available"]
+           "add_law_argument", "law_engines", "numba_available"]
 
 
 #: The one number grammar of every command (ASCII only): an optional sign,
@@ -274,29 +274,6 @@ def add_law_argument(parser, default="inverse-dynamics", many=False,
     parser.add_argument("--controller", dest=dest, default=default,
                         action=old, help=argparse.SUPPRESS)
     return action
-
-
-def add_controller_argument(parser, default="inverse-dynamics", many=False):
-    """:func:`add_law_argument` with the value in ``args.controller``.
-
-    The commands whose code still reads ``args.controller`` (routh, place,
-    errortf, compare, margins) show ``--law`` like every other command.
-
-    Parameters
-    ----------
-    parser : argparse.ArgumentParser
-        The sub-command's parser.
-    default : str or None
-        Default law.
-    many : bool
-        Repeatable, as for :func:`add_law_argument`.
-
-    Returns
-    -------
-    argparse.Action
-        The ``--law`` action (its help can be edited).
-    """
-    return add_law_argument(parser, default, many, dest="controller")
 
 
 def _warn_alias(option_string, new):

@@ -39,7 +39,7 @@ import math
 import re
 import sys
 
-from .args import add_controller_argument
+from .args import add_law_argument
 
 __all__ = ["add_parser", "add_routh_parser", "add_place_parser", "run_routh", "run_place"]
 
@@ -54,7 +54,7 @@ def _allow_negative_values(parser):
 
 def _add_law_options(p, default, help, q_star_help):
     """--law, --q-star and --json: the options routh and place share."""
-    add_controller_argument(p, default=default).help = help
+    add_law_argument(p, default=default).help = help
     p.add_argument("--q-star", nargs=2, metavar=("Q1", "Q2"), default=None,
                    help=q_star_help)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -244,7 +244,7 @@ def run_routh(args):
     from ..design.routh import routh_array
 
     items = list(args.poly)
-    spec = getattr(args, "controller", None)
+    spec = getattr(args, "law", None)
     if spec is not None:
         if items:
             raise ValueError("give POLY or --law, not both")
@@ -325,7 +325,7 @@ def run_place(args):
     from ..design.polyparse import parse_complex
 
     from .linear import model_options
-    law = _law_with_model(getattr(args, "controller", None) or "inverse-dynamics",
+    law = _law_with_model(getattr(args, "law", None) or "inverse-dynamics",
                           "place")
     options = model_options(law, args)
     items = []

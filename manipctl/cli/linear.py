@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import sys
 
-from .args import (add_controller_argument, atomic_savefig, check_output_path,
+from .args import (add_law_argument, atomic_savefig, check_output_path,
                    parse_float, parse_gains)
 from ..laws import get_law
 
@@ -61,7 +61,7 @@ def add_parser(subparsers):
                    help=f"proportional gain (default {pa['kp']:g})")
     e.add_argument("--ki", default=None, metavar="KI",
                    help=f"integral gain (default {pa['ki']:g})")
-    add_controller_argument(e, default=None).help = (
+    add_law_argument(e, default=None).help = (
                    "analyse the linear error model of this law: a registered "
                         "name (see 'manipctl laws'), FILE.py:NAME or "
                         "package.module:NAME")
@@ -90,7 +90,7 @@ def add_parser(subparsers):
                     "solver's bound, a model error per joint (--payload, "
                     "--model-link-mass) and the run's torque demand against "
                     "the arm's torque limits.")
-    add_controller_argument(c, default=DEFAULT_LAW).help = (
+    add_law_argument(c, default=DEFAULT_LAW).help = (
                    "control law with a linear model: a registered name, "
                         "FILE.py:NAME or package.module:NAME (default "
                         f"{DEFAULT_LAW})")
@@ -294,7 +294,7 @@ def run_errortf(args):
     """
     from ..linear import (analyze_error_tf, damping_table, error_tf,
                          format_damping_table)
-    spec = getattr(args, "controller", None)
+    spec = getattr(args, "law", None)
     if spec is not None or getattr(args, "gains", None) is not None \
             or getattr(args, "q_star", None) is not None:
         return _run_law_errortf(_law_with_model(spec or DEFAULT_LAW, "errortf"),
@@ -370,7 +370,7 @@ def run_compare(args):
     from ..linear import (CheckDiverged, exactness_check, harmonic_residual_check,
                          law_checks, law_linearization_check,
                          linearization_check, lyapunov_check)
-    law = _law_with_model(args.controller, "compare")
+    law = _law_with_model(args.law, "compare")
     if getattr(args, "arm", None) is not None:
         return _run_compare_arm(law, args)
     for flag in ("payload", "model_link_mass", "t_final"):

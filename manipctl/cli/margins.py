@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from .args import (add_controller_argument, check_output_path, parse_float,
+from .args import (add_law_argument, check_output_path, parse_float,
                    parse_gains, parse_law)
 
 __all__ = ["add_parser", "run"]
@@ -29,7 +29,7 @@ def add_parser(subparsers):
                     "loop, broken at the arm's input (python-control's "
                     "stability_margins and disk_margins), for a law with a "
                     "linear error model.")
-    add_controller_argument(p)
+    add_law_argument(p)
     p.add_argument("--gains", metavar="k=v[,k=v...]",
                    help="gains of the law, by its gain names")
     p.add_argument("--json", action="store_true",
@@ -66,7 +66,7 @@ def run(args):
         Exit status.
     """
     from ..design.margins import margins
-    law = parse_law(args.controller)
+    law = parse_law(args.law)
     if not args.map:
         for option in ("times", "payloads", "figure"):
             if getattr(args, option) is not None:
