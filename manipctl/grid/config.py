@@ -693,10 +693,8 @@ def _effect_value(where, key, name, value, n):
     try:
         built = effect_kwargs({name: value})
         for obj in built.values():
-            check = getattr(obj, "check", None) or getattr(obj, "limits", None) \
-                or getattr(obj, "coefficients", None)
-            if check is not None:
-                check(n)   # one value or one per joint
+            if hasattr(obj, "check"):   # the effects (not a sample time)
+                obj.check(n)            # one value or one per joint
     except (TypeError, ValueError) as exc:
         where.fail(key, " ".join(str(exc).split()), type(exc))
     return value

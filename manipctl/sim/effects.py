@@ -284,6 +284,21 @@ class Actuator:
         return RATE_TRACKING if self.torque_lag is None \
             else float(self.torque_lag)
 
+    def check(self, n):
+        """Refuse a per-joint value of the wrong count for `n` joints.
+
+        Parameters
+        ----------
+        n : int
+
+        Raises
+        ------
+        ValueError
+            As :meth:`limits` and :meth:`rates`.
+        """
+        self.limits(n)
+        self.rates(n)
+
     def limits(self, n):
         """The torque limit of each of `n` joints (ndarray; inf without a limit).
 
@@ -386,6 +401,20 @@ class Friction:
                 raise ValueError(f"friction {name} = {v:g} rad/s is too narrow: "
                                  f"at least {MIN_WIDTH:g} (a sharper sign is a "
                                  "discontinuity the solver stalls on)")
+
+    def check(self, n):
+        """Refuse a per-joint coefficient of the wrong count for `n` joints.
+
+        Parameters
+        ----------
+        n : int
+
+        Raises
+        ------
+        ValueError
+            As :meth:`coefficients`.
+        """
+        self.coefficients(n)
 
     def coefficients(self, n):
         """``(B, Fc, Fs)`` per joint for an arm of `n` joints.

@@ -380,12 +380,11 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
             raise TypeError(f"{name} must be a manipctl.{cls.__name__} or None, "
                             f"got {type(value).__name__}")
     if actuator is not None:
-        actuator.limits(n)  # one value or one per joint
-        actuator.rates(n)
+        actuator.check(n)  # one value or one per joint
         if actuator.empty:
             actuator = None
     if friction is not None:
-        friction.coefficients(n)
+        friction.check(n)
     if anti_windup is not None:
         if actuator is None or actuator.torque_limit is None:
             raise ValueError("anti_windup needs a torque limit to act on: give "
