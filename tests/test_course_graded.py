@@ -407,30 +407,7 @@ def test_student_edition_hides_the_answers_and_runs(editions, stem):
     assert tags(student).count("exercise") == tags(teacher).count("solution") == n
 
 
-def _paste(student, teacher):
-    """The student edition with the teacher's solutions in its answer cells.
-
-    Answer cells (code and the markdown of the written parts) and solution
-    cells are matched in order, each kind on its own.
-    """
-    nb = nbformat.read(student, 4)
-    sols = [c for c in nbformat.read(teacher, 4).cells
-            if "otter_assign_solution_cell" in c.metadata.get("tags", [])]
-    for kind in ("code", "markdown"):
-        mine = [c for c in nb.cells if c.cell_type == kind
-                and "otter_answer_cell" in c.metadata.get("tags", [])]
-        theirs = [c.source for c in sols if c.cell_type == kind]
-        assert len(theirs) >= len(mine)
-        for cell, src in zip(mine, theirs):
-            cell.source = src
-    return nb
-
-
-@pytest.mark.slow      # executes the lesson once (half a minute to minutes)
-@pytest.mark.parametrize("stem", LESSONS)
-def test_pasted_solutions_score_full_marks(editions, tmp_path, stem):
-    nb = _paste(editions / f"{stem}-student.ipynb", editions / f"{stem}-teacher.ipynb")
-    sub = tmp_path / "submission.ipynb"
-    nbformat.write(nb, sub)
-    g = course.grade_notebook(sub, editions / "autograder" / f"{stem}-autograder.zip", stem)
-    assert g.feedback == {} and g.score == g.max_score > 0, g
+# The teacher's solutions scoring full marks is shown by the lesson's one
+# execution (its check_solutions cell, tests/test_course_graded_b.py), not by
+# executing the lesson again through otter-grader here; the grading of real
+# submissions end to end is tests/test_course_grading.py's folder test.

@@ -92,14 +92,28 @@ def test_editions_public_and_hidden_checks_and_answer_keys(editions, stem):
     assert not any("check_solutions" in c.source for c in teacher.cells)
 
 
+#: Every graded lesson (its master defines otter's test cells).
+GRADED = tuple(sorted(p.stem for p in (ROOT / "notebooks").glob("[0-9][0-9]-*.md")
+                      if "# BEGIN TESTS" in p.read_text(encoding="utf-8")))
+
+
+def test_every_lesson_is_graded_and_checks_its_solutions():
+    lessons = sorted(p.stem for p in (ROOT / "notebooks").glob("[0-9][0-9]-*.md"))
+    assert list(GRADED) == lessons
+    for stem in GRADED:
+        text = (ROOT / "notebooks" / f"{stem}.md").read_text(encoding="utf-8")
+        assert "check_solutions(globals())" in text, stem
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(3600)
-@pytest.mark.parametrize("stem", LESSONS_B)
-def test_teacher_solutions_pass_every_check_in_the_lessons_run(editions, stem,
-                                                               executed_notebooks):
-    # The lesson's one execution ends with check_solutions(globals()): its
-    # output names every check it passed; they must be every test function
-    # of the autograder (public and hidden), so the solutions score full marks.
+@pytest.mark.parametrize("stem", GRADED)
+def test_teacher_solutions_pass_every_check_in_the_lessons_run(stem, executed_notebooks):
+    # The lesson's one execution (shared with the docs build) ends with
+    # check_solutions(globals()): its output names every check it passed;
+    # they must be every test function of the lesson's test cells (otter's
+    # public and hidden tests are those cells), so the solutions score full
+    # marks without executing the lesson a second time.
     path = ROOT / "notebooks" / f"{stem}.md"
     stored, error = executed_notebooks[path]
     assert not error, f"{stem} failed to execute (a solution failing a check?):\n{error[-3000:]}"
@@ -107,9 +121,7 @@ def test_teacher_solutions_pass_every_check_in_the_lessons_run(editions, stem,
     text = "".join(o.get("text", "") for c in nb.cells if "check_solutions(" in c.source
                    for o in c.get("outputs", []))
     passed = set(re.findall(r"^passed: (test_\w+)$", text, re.M))
-    with _zip(editions, stem) as zf:
-        defined = set(re.findall(r"^def (test_\w+)\(", " ".join(
-            zf.read(n).decode() for n in zf.namelist() if n.startswith("tests/")), re.M))
+    defined = set(re.findall(r"^def (test_\w+)\(", path.read_text(encoding="utf-8"), re.M))
     assert defined and passed == defined, (sorted(defined - passed), sorted(passed - defined))
 
 

@@ -11,9 +11,6 @@ marks) and one with the delay in degrees (that exercise's points lost,
 the feedback naming degrees).
 """
 
-import csv
-import subprocess
-import sys
 import types
 
 import nbformat
@@ -24,7 +21,7 @@ from scipy.optimize import brentq
 import manipctl as mc
 from manipctl import course
 
-from .test_course_grading import _paste, checks, failures
+from .test_course_grading import checks, failures
 
 STEM = "13-which-gains"
 TUNED = {"kd": 26.1103, "kp": 153.135, "ki": 1273.84}   # what the lesson's search finds
@@ -129,25 +126,7 @@ def test_unseen_scenario_mistakes_are_named(editions, case, named):
     assert any(named in msg for msg in msgs), msgs
 
 
-@pytest.mark.slow
-def test_grade_the_teacher_solution_and_a_wrong_one(editions, tmp_path):
-    subs = tmp_path / "subs"
-    subs.mkdir()
-    st, te = editions / f"{STEM}-student.ipynb", editions / f"{STEM}-teacher.ipynb"
-    nbformat.write(_paste(st, te), subs / "alice.ipynb")
-    wrong = ("m2 = rows['tuned']\n"
-             "delay2 = m2['phase_margin'] / m2['gain_crossover_frequency']\n")
-    nbformat.write(_paste(st, te, keep={1: wrong}), subs / "bob.ipynb")
-    out, fb = tmp_path / "scores.csv", tmp_path / "feedback"
-    proc = subprocess.run(
-        [sys.executable, "-m", "manipctl", "course", "grade", str(subs), "--out", str(out),
-         "--autograders", str(editions), "--feedback", str(fb)],
-        capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    with open(out, newline="") as fh:
-        rows = {r["submission"]: r for r in csv.DictReader(fh)}
-    full = rows["alice.ipynb"]["max_score"]
-    assert rows["alice.ipynb"]["score"] == full and float(full) > 0
-    assert float(rows["bob.ipynb"]["score"]) < float(full)
-    assert (fb / "alice.txt").read_text().strip() == ""
-    assert "in degrees" in (fb / "bob.txt").read_text()
+# The teacher's solutions scoring full marks is shown by the lesson's one
+# execution (its check_solutions cell, tests/test_course_graded_b.py), not by
+# executing the lesson again through otter-grader here; the grading of real
+# submissions end to end is tests/test_course_grading.py's folder test.
