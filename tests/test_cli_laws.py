@@ -112,10 +112,13 @@ def test_law_in_a_file_runs_from_the_cli(law_file, tmp_path, engine):
     # u is the law's torque on the recorded state
     arm = mc.ArmParams()
     for row in data[::50]:
-        q, dq, qd, z = row[1:3], row[3:5], row[5:7], row[9:11]
-        dqd = 0.5 * np.array([np.cos(row[0]), -np.sin(row[0])])
+        q, dq, qd, dqd = row[1:3], row[3:5], row[5:7], row[7:9]
+        z = row[11:13]
+        np.testing.assert_allclose(
+            dqd, 0.5 * np.array([np.cos(row[0]), -np.sin(row[0])]),
+            rtol=1e-9, atol=1e-10)
         u = arm.gravity(q) + 80 * (qd - q) + 20 * (dqd - dq) + 5 * z
-        np.testing.assert_allclose(row[7:9], u, rtol=1e-7, atol=1e-7)
+        np.testing.assert_allclose(row[9:11], u, rtol=1e-7, atol=1e-7)
 
 
 @pytest.mark.slow

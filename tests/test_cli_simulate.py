@@ -35,7 +35,8 @@ def test_simulate_csv_and_plot(tmp_path):
     res = mc.simulate("lyapunov", disturbance=(1, 0.5), t_final=3.0,
                       payload=0.2)
     np.testing.assert_allclose(data[:, 1], res.q[0], rtol=1e-8, atol=1e-10)
-    np.testing.assert_allclose(data[:, 9], res.dhat[0], rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(data[:, 11], res.dhat[0], rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(data[:, 9], res.u[0], rtol=1e-8, atol=1e-10)
     assert out_png.read_bytes()[:4] == b"\x89PNG"
 
 
