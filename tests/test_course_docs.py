@@ -489,3 +489,18 @@ def test_execute_all_says_which_lesson_runs_and_how_long_it_took(nbstore, tmp_pa
     log = io.StringIO()
     nbstore.execute_all(lessons[:2], store=store, jobs=1, progress=log)
     assert log.getvalue() == f"nbstore: all 2 lessons stored already (in {store}): none to execute\n"
+
+
+def test_every_extra_that_runs_lessons_keeps_ipykernel_below_7():
+    # ipykernel 7 can leave a shell request unread, so a client waits forever
+    # on an idle kernel (ipython/ipykernel#1554): the lessons hung on their
+    # first run in a fresh `.[course]` venv.  Every extra that brings a kernel
+    # must exclude it, whichever way the extra reaches ipykernel.
+    for extra in PYPROJECT["optional-dependencies"]:
+        pins = [Requirement(t) for t in _requirements_of(extra)
+                if canonicalize_name(Requirement(t).name) == "ipykernel"]
+        for req in pins:
+            assert not req.specifier.contains("7.0.0"), (extra, str(req))
+            assert req.specifier.contains("6.31.0"), (extra, str(req))
+    assert any(canonicalize_name(Requirement(t).name) == "ipykernel"
+               for t in _requirements_of("course"))
