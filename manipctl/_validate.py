@@ -7,7 +7,8 @@ from numbers import Real
 import numpy as np
 
 __all__ = ["LIMITS", "quote", "real_number", "real_vector", "float_array", "complex_number",
-           "disturbance_vector", "divergence_causes", "describe_causes"]
+           "disturbance_vector", "divergence_causes", "describe_causes",
+           "per_joint_entries", "per_joint"]
 
 
 #: Largest magnitudes accepted: far beyond anything physical for this arm,
@@ -186,6 +187,63 @@ def real_vector(name, value, n):
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+def per_joint_entries(name, value, check):
+    """`value` as a tuple of entries, each passed through `check`.
+
+    The one rule of an effect's setting that is "one number for every joint,
+    or one per joint" (actuator limits, friction coefficients, sensors): a
+    scalar is one entry, a flat list, tuple or array its entries.
+
+    Parameters
+    ----------
+    name : str
+        The setting, for the message.
+    value : object
+        The user's value.
+    check : callable
+        Called with each entry; returns it checked (or raises).
+
+    Returns
+    -------
+    tuple
+    """
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        value = value.item()
+    if not isinstance(value, (list, tuple, np.ndarray)):
+        return (check(value),)
+    arr = np.asarray(value, dtype=object)
+    if arr.ndim != 1 or arr.size == 0:
+        raise ValueError(f"{name} must be one number or one per joint, got "
+                         f"{quote(value)}")
+    return tuple(check(v) for v in arr)
+
+
+def per_joint(name, value, n, check):
+    """`value` for each of `n` joints: a float array of shape ``(n,)``.
+
+    Parameters
+    ----------
+    name : str
+        The setting, for the message.
+    value : object
+        One value for every joint, or `n` values (:func:`per_joint_entries`).
+    n : int
+        Joints of the arm.
+    check : callable
+        Checks one entry (as in :func:`per_joint_entries`).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    entries = per_joint_entries(name, value, check)
+    if len(entries) not in (1, n):
+        raise ValueError(f"{name} must be one number or {n} (one per joint), "
+                         f"got {len(entries)}")
+    return np.full(n, entries[0], dtype=float) if len(entries) == 1 \
+        else np.array(entries, dtype=float)
 
 
 def disturbance_vector(value, n):

@@ -9,6 +9,7 @@ package's energy function, and the run without the effect.
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -335,3 +336,17 @@ def test_cli_rate_limit_and_lag_are_the_api_keywords(tmp_path, capsys):
     res = mc.simulate(t_final=1.0, actuator=mc.Actuator(
         torque_limit=20.0, rate_limit=(150.0, 80.0), torque_lag=0.02))
     np.testing.assert_allclose(u, res.u[:, :u.shape[1]], rtol=1e-8, atol=1e-10)
+
+
+@pytest.mark.parametrize("value, message", [
+    ([], "one number or one per joint"),
+    ([1e-4, 2e-4, 3e-4], "one number or 2 (one per joint), got 3")])
+def test_actuator_friction_and_sensors_share_one_per_joint_rule(value, message):
+    # one rule (manipctl._validate.per_joint) for every effect's per-joint
+    # setting: the same value is refused the same way by each of them
+    makers = [lambda v: mc.Actuator(torque_limit=v).limits(2),
+              lambda v: mc.Friction(viscous=v).coefficients(2),
+              lambda v: mc.Sensors(noise=v).stds(2)]
+    for make in makers:
+        with pytest.raises(ValueError, match=re.escape(message)):
+            make(value)

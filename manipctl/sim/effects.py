@@ -45,7 +45,7 @@ import math
 import control as ct
 import numpy as np
 
-from .._validate import real_number
+from .._validate import per_joint, real_number
 
 __all__ = ["Actuator", "Friction", "AntiWindup", "actuator_system",
            "actuator_dynamics_system", "actuator_blocks", "actuator_states",
@@ -65,18 +65,12 @@ MIN_WIDTH = 1e-6
 
 def _per_joint(name, value, n, allow_inf=False):
     """One value for every joint, or one per joint: a validated array."""
-    arr = np.atleast_1d(np.asarray(value, dtype=object))
-    if arr.ndim != 1 or arr.size not in (1, n):
-        raise ValueError(f"{name} must be one number or {n} (one per joint), "
-                         f"got {arr.size}")
-    out = []
-    for v in arr:
-        if isinstance(v, float) and math.isinf(v) and v > 0 and allow_inf:
-            out.append(math.inf)
-            continue
-        out.append(real_number(name, v, nonneg=True, limit=None if allow_inf
-                               else EFFECT_LIMIT))
-    return np.full(n, out[0]) if len(out) == 1 else np.array(out, dtype=float)
+    def check(v):
+        if allow_inf and isinstance(v, float) and math.isinf(v) and v > 0:
+            return math.inf
+        return real_number(name, v, nonneg=True,
+                           limit=None if allow_inf else EFFECT_LIMIT)
+    return per_joint(name, value, n, check)
 
 
 def saturate(tau, limit):

@@ -50,7 +50,7 @@ import re
 
 import numpy as np
 
-from .._validate import quote, real_number
+from .._validate import per_joint, per_joint_entries, quote, real_number
 
 __all__ = ["Sensors", "SensorReader", "parse_velocity", "VELOCITY_MODES",
            "MAX_COUNTS", "quantize", "estimate_velocity", "noise_draws"]
@@ -146,18 +146,6 @@ def noise_draws(sensors, n, rows):
         (rows, n))
 
 
-def _per_joint(name, value, check):
-    """`value` as a tuple of checked entries (one, or one per joint)."""
-    if isinstance(value, (list, tuple, np.ndarray)):
-        values = list(np.asarray(value, dtype=object).ravel())
-        if not values:
-            raise ValueError(f"{name} must be one number or one per joint, "
-                             "got an empty list")
-    else:
-        values = [value]
-    return tuple(check(v) for v in values)
-
-
 def _count(v):
     if isinstance(v, bool) or not isinstance(v, numbers.Integral):
         raise TypeError(f"quantization must be whole counts per revolution, "
@@ -171,14 +159,6 @@ def _count(v):
 def _std(v):
     return real_number("noise (standard deviation, rad)", v, nonneg=True,
                        limit=MAX_NOISE)
-
-
-def _expand(values, n, name):
-    if len(values) not in (1, n):
-        raise ValueError(f"{name} must be one number or {n} (one per joint), "
-                         f"got {len(values)}")
-    return np.full(n, values[0], dtype=float) if len(values) == 1 \
-        else np.array(values, dtype=float)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -227,8 +207,8 @@ class Sensors:
 
     def __post_init__(self):
         if self.quantization is not None:
-            _per_joint("quantization", self.quantization, _count)
-        _per_joint("noise", self.noise, _std)
+            per_joint_entries("quantization", self.quantization, _count)
+        per_joint_entries("noise", self.noise, _std)
         if isinstance(self.seed, bool) or not isinstance(self.seed,
                                                          numbers.Integral):
             raise TypeError(f"seed must be a whole number, got {quote(self.seed)}")
@@ -248,7 +228,7 @@ class Sensors:
     def ideal(self):
         """True if the law reads the exact q and q' (bool)."""
         return (self.quantization is None
-                and not any(_per_joint("noise", self.noise, _std))
+                and not any(per_joint_entries("noise", self.noise, _std))
                 and self.velocity == "measured")
 
     def resolution(self, n):
@@ -265,8 +245,7 @@ class Sensors:
         """
         if self.quantization is None:
             return np.zeros(n)
-        counts = _expand(_per_joint("quantization", self.quantization,
-                                    _count), n, "quantization")
+        counts = per_joint("quantization", self.quantization, n, _count)
         return 2 * math.pi / counts
 
     def stds(self, n):
@@ -280,7 +259,7 @@ class Sensors:
         -------
         ndarray
         """
-        return _expand(_per_joint("noise", self.noise, _std), n, "noise")
+        return per_joint("noise", self.noise, n, _std)
 
     def check(self, n):
         """Refuse a per-joint setting of the wrong length for `n` joints.
