@@ -200,6 +200,96 @@ def test_a_quintic_moves_peak_speed_is_checked():
     assert limits.reference_limit_violation(ref, slow, 7.3) is None
 
 
+def _counting_samples(monkeypatch, cls):
+    """Record the number of times each ``cls.sample`` call evaluates."""
+    sizes = []
+    real = cls.sample
+
+    def sample(self, t):
+        sizes.append(np.asarray(t).size)
+        return real(self, t)
+    monkeypatch.setattr(cls, "sample", sample)
+    return sizes
+
+
+def test_a_reference_inside_the_limits_is_accepted_on_its_extrema(
+        monkeypatch):
+    """Accepting a built-in reference looks at its ends and analytic extrema
+    only (a few dozen times), not the 4001-point grid: what `simulate` pays
+    for the check on every run (issue 24's Panda benchmark)."""
+    panda = _builtin("panda")
+    ref = limits.default_reference(panda)
+    sizes = _counting_samples(monkeypatch, mc.Sinusoid)
+    assert limits.reference_limit_violation(ref, panda, 10.0) is None
+    # 7 joints x at most 5 stationary points over one period, plus the ends
+    assert sizes and max(sizes) <= 2 + 5 * panda.n
+    # a reference that leaves them is still named at the grid's first sample
+    # beyond the limit (test_the_paper_reference_leaves_the_pandas_joint_4)
+    sizes.clear()
+    assert limits.reference_limit_violation(mc.paper_reference(7), panda,
+                                            10.0) is not None
+    assert max(sizes) >= limits.GRID_POINTS
+
+
+def test_a_subclass_is_checked_on_the_grid_unless_it_says_so(monkeypatch):
+    # extrema_complete is each class's own claim: a subclass that bends the
+    # trajectory must not inherit it
+    class Bent(mc.Sinusoid):
+        def sample(self, t):
+            # a 0.05 rad bump on joint 1 at t = 1.3 s, between the
+            # sinusoid's own extrema (0, pi/2, pi, ...), where it is nil
+            q, dq, ddq = super().sample(t)
+            q = q.copy()
+            q[0] += 0.05 * np.exp(-((np.asarray(t) - 1.3) / 0.05) ** 2)
+            return q, dq, ddq
+    ref = Bent(amplitude=(0.5, 0.5), omega=(1.0, 1.0), phase=(0.0, 0.0),
+               offset=(0.0, 0.0))
+    sizes = _counting_samples(monkeypatch, Bent)
+    arm = _two_joint_arm(position_limits=[[-1, -1], [0.505, 1]])
+    # 0.5 sin(1.3) + 0.05 = 0.53 rad: beyond the limit only at the bump
+    text = limits.reference_limit_violation(ref, arm, 10.0)
+    assert text is not None and "joint 1" in text
+    assert max(sizes) >= limits.GRID_POINTS
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_extrema_alone_accept_exactly_what_the_grid_accepts(seed,
+                                                                 monkeypatch):
+    """Random sinusoids and quintic moves against limits just inside or just
+    outside their true range: the quick acceptance on the extrema gives the
+    grid's answer, and what it accepts stays inside on a 1e6-point
+    resampling (the oracle)."""
+    r = np.random.default_rng(seed)
+    arm = _two_joint_arm()
+    for _ in range(25):
+        if r.random() < 0.5:
+            ref = mc.Sinusoid(amplitude=tuple(r.uniform(0, 1, 2)),
+                              omega=tuple(r.uniform(0, 3, 2)),
+                              phase=tuple(r.uniform(-4, 4, 2)),
+                              offset=tuple(r.uniform(-1, 1, 2)))
+        else:
+            ref = mc.QuinticMove(start=tuple(r.uniform(-1, 1, 2)),
+                                 end=tuple(r.uniform(-1, 1, 2)),
+                                 duration=float(r.uniform(0.5, 4)),
+                                 t0=float(r.uniform(-3, 6)))
+        t_final = float(r.uniform(0.5, 12))
+        q, dq, _ = ref.sample(np.linspace(0.0, t_final, 200_001))
+        # the range on the dense grid, widened or narrowed by 1e-6: limits
+        # either side of the true extremes
+        widen = r.choice([-1e-6, 1e-6], size=3)
+        lo, hi = q.min(axis=1) - widen[0], q.max(axis=1) + widen[1]
+        hi = np.maximum(hi, lo + 1e-6)      # a joint that hardly moves
+        top = np.maximum(np.abs(dq).max(axis=1) + widen[2], 1e-3)
+        test = arm.with_limits(position=[lo, hi], velocity=top)
+        got = limits.reference_limit_violation(ref, test, t_final)
+        with monkeypatch.context() as m:
+            m.setattr(limits, "_extrema_complete", lambda ref: False)
+            assert got == limits.reference_limit_violation(ref, test,
+                                                           t_final)
+        if got is None:
+            assert _dense_inside(ref, test, t_final)
+
+
 def test_a_speed_beyond_the_limit_is_refused():
     panda = _builtin("panda")
     home = limits.home_position(panda)

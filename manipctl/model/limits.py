@@ -166,11 +166,26 @@ def rest_state(arm, n=None):
     return np.concatenate([home_position(arm), np.zeros(arm.n)])
 
 
+def _extreme_times(reference, t_final):
+    # the ends and the analytic extrema inside [0, t_final]: every time a
+    # joint's position or speed can peak, for a reference whose extrema
+    # are complete (clipped, not dropped: an extremum a rounding error
+    # outside the interval is its end)
+    extra = np.asarray(reference.extremum_times(t_final), dtype=float)
+    return np.union1d([0.0, t_final], np.clip(extra, 0.0, t_final))
+
+
 def _sample_times(reference, t_final):
     grid = np.linspace(0.0, t_final, GRID_POINTS)
     extra = np.asarray(reference.extremum_times(t_final), dtype=float)
     extra = extra[(extra >= 0.0) & (extra <= t_final)]
     return np.union1d(grid, extra)
+
+
+def _extrema_complete(reference):
+    # declared by each class for itself: a subclass that changes the
+    # trajectory but not extremum_times inherits nothing (grid check)
+    return bool(vars(type(reference)).get("extrema_complete", False))
 
 
 def _unit(arm, i):
@@ -205,29 +220,41 @@ def reference_limit_violation(reference, arm, t_final):
     (:meth:`~manipctl.model.reference.Reference.extremum_times`: every
     stationary point of a sinusoid, the peak speed of a quintic move), so a
     built-in reference's true extremes are among the samples.
+
+    A reference whose class declares ``extrema_complete`` (the built-in
+    ones: there each joint's position and speed peak over ``[0, t_final]``
+    only at the ends or at those extrema) is first held against the limits
+    at these few times alone: inside there means inside everywhere, and
+    the grid is sampled only to name the *first* time a reference that
+    leaves them does so.  Either way the answer is the grid's.
     """
     lower, upper, speed = _limits(arm)
     if not (np.isfinite(lower).any() or np.isfinite(upper).any()
             or np.isfinite(speed).any()):
         return None
+    # a limit is crossed only beyond its slack (see _SLACK)
+    low = lower - _SLACK * np.maximum(1.0, np.abs(lower))
+    high = upper + _SLACK * np.maximum(1.0, np.abs(upper))
+    fast = speed + _SLACK * np.maximum(1.0, np.abs(speed))
+    if _extrema_complete(reference):
+        q, dq, _ = reference.sample(_extreme_times(reference, t_final))
+        if (np.all(q >= low[:, None]) and np.all(q <= high[:, None])
+                and np.all(np.abs(dq) <= fast[:, None])):
+            return None
     t = _sample_times(reference, t_final)
     q, dq, _ = reference.sample(t)
-
-    def slack(limit):
-        return _SLACK * max(1.0, abs(limit))
-
     arm_name = getattr(arm, "name", "the arm")
     worst = None   # (time, message) of the earliest violation
     for i in range(arm.n):
         pos, vel = _unit(arm, i)
         tests = (
-            (q[i] < lower[i] - slack(lower[i]), q[i],
+            (q[i] < low[i], q[i],
              f"position q_d = {{:.4g}} {pos}, below its lower limit "
              f"{lower[i]:.4g} {pos}"),
-            (q[i] > upper[i] + slack(upper[i]), q[i],
+            (q[i] > high[i], q[i],
              f"position q_d = {{:.4g}} {pos}, above its upper limit "
              f"{upper[i]:.4g} {pos}"),
-            (np.abs(dq[i]) > speed[i] + slack(speed[i]), np.abs(dq[i]),
+            (np.abs(dq[i]) > fast[i], np.abs(dq[i]),
              f"speed |dq_d| = {{:.4g}} {vel}, above its limit "
              f"{speed[i]:.4g} {vel}"))
         for bad, values, text in tests:

@@ -135,6 +135,13 @@ class Reference:
 
     period = None
 
+    #: Whether each joint's position and speed peak over ``[0, t_final]``
+    #: only at the ends or at :meth:`extremum_times` (a claim each class
+    #: makes for itself: a subclass inherits it only by declaring it again).
+    #: The joint-limit check then looks at those times alone to accept a
+    #: reference (:func:`manipctl.model.limits.reference_limit_violation`).
+    extrema_complete = False
+
     @property
     def n(self):
         """Number of joints the reference describes (int)."""
@@ -212,6 +219,10 @@ class Sinusoid(Reference):
     omega: tuple = (1.0, 1.0)
     phase: tuple = (0.0, math.pi / 2)
     offset: tuple = (0.0, 0.0)
+
+    # every stationary point of a joint's position and speed is among
+    # extremum_times (one period of them covers every value)
+    extrema_complete = True
 
     def __post_init__(self):
         for name in ("amplitude", "omega", "phase", "offset"):
@@ -346,6 +357,9 @@ class SetPoint(Reference):
 
     target: tuple = (0.0, 0.0)
 
+    # constant: its value at t = 0 is its value everywhere
+    extrema_complete = True
+
     def __post_init__(self):
         object.__setattr__(self, "target", _joints("target", self.target))
 
@@ -403,6 +417,11 @@ class QuinticMove(Reference):
     end: tuple = (math.pi / 2, 0.0)
     duration: float = 2.0
     t0: float = 0.0
+
+    # monotone position (its extremes at the ends of any interval) and a
+    # speed that rises to its one peak mid-move and falls (its extremes at
+    # the ends or at that peak)
+    extrema_complete = True
 
     def __post_init__(self):
         object.__setattr__(self, "start", _joints("start", self.start))
