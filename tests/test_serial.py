@@ -689,6 +689,35 @@ def test_bad_urdf_is_refused_in_one_line(case, tmp_path):
     assert "\n" not in message and len(message) < 300
 
 
+#: Issue 24's bad URDF files, each refused by the command line as well
+CLI_BAD_URDF = ("closed loop", "floating base", "missing inertia",
+                "non-positive-definite inertia", "unknown joint type",
+                "link-name cycle")
+
+
+@pytest.mark.parametrize("case", CLI_BAD_URDF)
+def test_bad_urdf_on_the_command_line_exits_2_and_runs_nothing(
+        case, tmp_path, capsys, monkeypatch):
+    from manipctl.cli import main
+    from manipctl.sim import engine
+    text, phrase = BAD_URDF[case]
+    path = tmp_path / "bad.urdf"
+    path.write_text(text)
+    ran = []
+    # nothing run: neither engine is reached, no output file is written
+    monkeypatch.setattr(engine, "run_block", lambda sc: ran.append(sc))
+    monkeypatch.setattr(engine, "run_fast", lambda sc: ran.append(sc))
+    csv, saved = tmp_path / "run.csv", tmp_path / "run.npz"
+    status = main(["simulate", "--arm", str(path), "--t-final", "0.05",
+                   "--csv", str(csv), "--save", str(saved)])
+    err = capsys.readouterr().err
+    assert status == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and phrase in lines[0], err
+    assert "Traceback" not in err
+    assert not ran and not csv.exists() and not saved.exists()
+
+
 def test_the_well_formed_base_of_the_bad_cases_loads(tmp_path):
     # the bad cases differ from this file only in what they break
     path = tmp_path / "ok.urdf"
