@@ -208,10 +208,21 @@ def rnea_w(c, q, u, w, acc, s, out, ws):
     rnea_f(c, u, w, acc, s, out, ws)
 
 
+def _same(u, w, n):
+    # the two velocity arguments equal entry by entry (inverse dynamics,
+    # the bias forces): each symmetrised product (x + y) / 2 then has
+    # y = x, so it is computed once, with the very same result
+    for i in range(n):
+        if u[i] != w[i]:
+            return False
+    return True
+
+
 def rnea_f(c, u, w, acc, s, out, ws):
     """:func:`rnea_w` on the joint frames already in ``ws[0:2]``."""
     n = int(c[0])
     R, p, F, N = ws[0], ws[1], ws[2], ws[3]
+    same = _same(u, w, n)
     # parent quantities (base: at rest, accelerating upwards against gravity)
     wu0 = wu1 = wu2 = 0.0
     ww0 = ww1 = ww2 = 0.0
@@ -223,9 +234,15 @@ def rnea_f(c, u, w, acc, s, out, ws):
         r0, r1, r2 = p[i, 0], p[i, 1], p[i, 2]
         # origin acceleration in the parent frame: a + al x r + sym(w x (w x r))
         t0, t1, t2 = _cross(wu0, wu1, wu2, r0, r1, r2)
-        h0, h1, h2 = _cross(ww0, ww1, ww2, r0, r1, r2)
+        if same:
+            h0, h1, h2 = t0, t1, t2
+        else:
+            h0, h1, h2 = _cross(ww0, ww1, ww2, r0, r1, r2)
         x0, x1, x2 = _cross(wu0, wu1, wu2, h0, h1, h2)
-        y0, y1, y2 = _cross(ww0, ww1, ww2, t0, t1, t2)
+        if same:
+            y0, y1, y2 = x0, x1, x2
+        else:
+            y0, y1, y2 = _cross(ww0, ww1, ww2, t0, t1, t2)
         e0, e1, e2 = _cross(al0, al1, al2, r0, r1, r2)
         g0 = a0 + e0 + 0.5 * (x0 + y0)
         g1 = a1 + e1 + 0.5 * (x1 + y1)
@@ -237,16 +254,23 @@ def rnea_f(c, u, w, acc, s, out, ws):
         pu0 = R[i, 0, 0] * wu0 + R[i, 1, 0] * wu1 + R[i, 2, 0] * wu2
         pu1 = R[i, 0, 1] * wu0 + R[i, 1, 1] * wu1 + R[i, 2, 1] * wu2
         pu2 = R[i, 0, 2] * wu0 + R[i, 1, 2] * wu1 + R[i, 2, 2] * wu2
-        pw0 = R[i, 0, 0] * ww0 + R[i, 1, 0] * ww1 + R[i, 2, 0] * ww2
-        pw1 = R[i, 0, 1] * ww0 + R[i, 1, 1] * ww1 + R[i, 2, 1] * ww2
-        pw2 = R[i, 0, 2] * ww0 + R[i, 1, 2] * ww1 + R[i, 2, 2] * ww2
+        if same:
+            pw0, pw1, pw2 = pu0, pu1, pu2
+        else:
+            pw0 = R[i, 0, 0] * ww0 + R[i, 1, 0] * ww1 + R[i, 2, 0] * ww2
+            pw1 = R[i, 0, 1] * ww0 + R[i, 1, 1] * ww1 + R[i, 2, 1] * ww2
+            pw2 = R[i, 0, 2] * ww0 + R[i, 1, 2] * ww1 + R[i, 2, 2] * ww2
         q0 = R[i, 0, 0] * al0 + R[i, 1, 0] * al1 + R[i, 2, 0] * al2
         q1 = R[i, 0, 1] * al0 + R[i, 1, 1] * al1 + R[i, 2, 1] * al2
         q2 = R[i, 0, 2] * al0 + R[i, 1, 2] * al1 + R[i, 2, 2] * al2
         if c[b + _T] == REVOLUTE:
             # w_i = R^T w_p + a qd; al_i = R^T al_p + sym((R^T w_p) x a qd) + a qdd
             x0, x1, x2 = _cross(pu0, pu1, pu2, ax * w[i], ay * w[i], az * w[i])
-            y0, y1, y2 = _cross(pw0, pw1, pw2, ax * u[i], ay * u[i], az * u[i])
+            if same:
+                y0, y1, y2 = x0, x1, x2
+            else:
+                y0, y1, y2 = _cross(pw0, pw1, pw2, ax * u[i], ay * u[i],
+                                    az * u[i])
             al0 = q0 + 0.5 * (x0 + y0) + ax * acc[i]
             al1 = q1 + 0.5 * (x1 + y1) + ay * acc[i]
             al2 = q2 + 0.5 * (x2 + y2) + az * acc[i]
@@ -258,7 +282,11 @@ def rnea_f(c, u, w, acc, s, out, ws):
             ww0, ww1, ww2 = pw0, pw1, pw2
             al0, al1, al2 = q0, q1, q2
             x0, x1, x2 = _cross(wu0, wu1, wu2, ax * w[i], ay * w[i], az * w[i])
-            y0, y1, y2 = _cross(ww0, ww1, ww2, ax * u[i], ay * u[i], az * u[i])
+            if same:
+                y0, y1, y2 = x0, x1, x2
+            else:
+                y0, y1, y2 = _cross(ww0, ww1, ww2, ax * u[i], ay * u[i],
+                                    az * u[i])
             a0 += x0 + y0 + ax * acc[i]
             a1 += x1 + y1 + ay * acc[i]
             a2 += x2 + y2 + az * acc[i]
@@ -267,9 +295,15 @@ def rnea_f(c, u, w, acc, s, out, ws):
         k0, k1, k2 = c[b + _C], c[b + _C + 1], c[b + _C + 2]
         e0, e1, e2 = _cross(al0, al1, al2, k0, k1, k2)
         t0, t1, t2 = _cross(wu0, wu1, wu2, k0, k1, k2)
-        h0, h1, h2 = _cross(ww0, ww1, ww2, k0, k1, k2)
+        if same:
+            h0, h1, h2 = t0, t1, t2
+        else:
+            h0, h1, h2 = _cross(ww0, ww1, ww2, k0, k1, k2)
         x0, x1, x2 = _cross(wu0, wu1, wu2, h0, h1, h2)
-        y0, y1, y2 = _cross(ww0, ww1, ww2, t0, t1, t2)
+        if same:
+            y0, y1, y2 = x0, x1, x2
+        else:
+            y0, y1, y2 = _cross(ww0, ww1, ww2, t0, t1, t2)
         F[i, 0] = m * (a0 + e0 + 0.5 * (x0 + y0))
         F[i, 1] = m * (a1 + e1 + 0.5 * (x1 + y1))
         F[i, 2] = m * (a2 + e2 + 0.5 * (x2 + y2))
@@ -277,11 +311,17 @@ def rnea_f(c, u, w, acc, s, out, ws):
         lu0 = c[ib] * wu0 + c[ib + 1] * wu1 + c[ib + 2] * wu2
         lu1 = c[ib + 3] * wu0 + c[ib + 4] * wu1 + c[ib + 5] * wu2
         lu2 = c[ib + 6] * wu0 + c[ib + 7] * wu1 + c[ib + 8] * wu2
-        lw0 = c[ib] * ww0 + c[ib + 1] * ww1 + c[ib + 2] * ww2
-        lw1 = c[ib + 3] * ww0 + c[ib + 4] * ww1 + c[ib + 5] * ww2
-        lw2 = c[ib + 6] * ww0 + c[ib + 7] * ww1 + c[ib + 8] * ww2
+        if same:
+            lw0, lw1, lw2 = lu0, lu1, lu2
+        else:
+            lw0 = c[ib] * ww0 + c[ib + 1] * ww1 + c[ib + 2] * ww2
+            lw1 = c[ib + 3] * ww0 + c[ib + 4] * ww1 + c[ib + 5] * ww2
+            lw2 = c[ib + 6] * ww0 + c[ib + 7] * ww1 + c[ib + 8] * ww2
         x0, x1, x2 = _cross(wu0, wu1, wu2, lw0, lw1, lw2)
-        y0, y1, y2 = _cross(ww0, ww1, ww2, lu0, lu1, lu2)
+        if same:
+            y0, y1, y2 = x0, x1, x2
+        else:
+            y0, y1, y2 = _cross(ww0, ww1, ww2, lu0, lu1, lu2)
         N[i, 0] = (c[ib] * al0 + c[ib + 1] * al1 + c[ib + 2] * al2
                    + 0.5 * (x0 + y0))
         N[i, 1] = (c[ib + 3] * al0 + c[ib + 4] * al1 + c[ib + 5] * al2
@@ -638,7 +678,7 @@ def potential_k(c, q):
 
 
 #: Every kernel, helpers included (what compiled code may call).
-JITABLE = (joint_frames_k, _cross, workspace, rnea_f, rnea_w, rnea_k,
+JITABLE = (joint_frames_k, _cross, _same, workspace, rnea_f, rnea_w, rnea_k,
            crba_f, crba_w, crba_k, coriolis_w, coriolis_k, _cholesky_solve, acceleration_w,
            acceleration_k, link_poses_k, potential_k)
 

@@ -371,12 +371,13 @@ _SERIAL_METHODS = _serial_methods()
 
 
 def _serial_class():
-    """The compiled serial arm class ``SerialChain(k, n, ws)``."""
+    """The compiled serial arm class ``SerialChain(k, n, ws, own)``."""
     if not HAVE_NUMBA:
-        def __init__(self, k, n, ws):
+        def __init__(self, k, n, ws, own):
             self.k = k
             self.n = n
             self.ws = ws
+            self.own = own
         ns = {"__init__": __init__, "__module__": __name__,
               "__qualname__": "SerialChain"}
         ns.update(_SERIAL_METHODS)
@@ -385,12 +386,12 @@ def _serial_class():
         # the kernels numba may call, registered once by their own module
         _JITABLE.update(_sr.JITABLE)
 
-    def __new__(cls, k, n, ws):
-        return structref.StructRefProxy.__new__(cls, k, n, ws)
+    def __new__(cls, k, n, ws, own):
+        return structref.StructRefProxy.__new__(cls, k, n, ws, own)
 
     cls = type("SerialChain", (structref.StructRefProxy,),
                {"__new__": __new__, "__module__": __name__})
-    structref.define_proxy(cls, SerialChainType, ["k", "n", "ws"])
+    structref.define_proxy(cls, SerialChainType, ["k", "n", "ws", "own"])
     for mname, fn in _SERIAL_METHODS.items():
         overload_method(SerialChainType, mname)(_typer(fn))
     return cls
@@ -399,7 +400,7 @@ def _serial_class():
 if HAVE_NUMBA:
     @structref.register
     class SerialChainType(types.StructRef):
-        """numba type of :data:`SerialChain` (fields ``k``, ``n``, ``ws``)."""
+        """numba type of :data:`SerialChain` (``k``, ``n``, ``ws``, ``own``)."""
 
         def preprocess_fields(self, fields):
             return tuple((f, types.unliteral(t)) for f, t in fields)
@@ -407,19 +408,53 @@ if HAVE_NUMBA:
 
 #: The serial arm as compiled code sees it: the arm's constants ``k``
 #: (:meth:`SerialArm.constants`), its joints ``n`` and the kernels' scratch
-#: ``ws`` (:func:`manipctl.model.serial.workspace`); its methods call the
-#: ``_w`` kernels of :mod:`manipctl.model.serial` (a numba structref; a
-#: plain class without numba).
+#: ``ws`` (:func:`manipctl.model.serial.workspace`), both borrowed from
+#: ``own`` (see :func:`_lend`); its methods call the ``_w`` kernels of
+#: :mod:`manipctl.model.serial` (a numba structref; a plain class without
+#: numba).
 SerialChain = _serial_class()
 
 
 _workspace = _sr.workspace
 
 
+def _lend(k, ws):
+    """`k` and the arrays of `ws` as arrays that count no references.
+
+    numba counts a reference (an atomic increment and decrement) for every
+    array it reads from the object or passes down a call; the kernels pass
+    the constants and the 13 scratch arrays down two or three calls, about
+    100 counts per right-hand side, 15-20 % of a Panda's kernels (measured).
+    Borrowed arrays (:func:`~manipctl.sim.fast._numba_compat.unowned`) skip
+    the count; the object keeps the owned ones (``own``), so they outlive
+    every use.  Plain Python (and numba's typing of an arm built in Python)
+    gets `k` and `ws` themselves.
+    """
+    return k, ws
+
+
+if HAVE_NUMBA:
+    from numba.extending import overload
+
+    from ._numba_compat import unowned
+
+    @overload(_lend)
+    def _lend_numba(k, ws):
+        # one unowned() per entry of the workspace tuple, however many
+        items = "".join(f"unowned(ws[{i}]), " for i in range(len(ws)))
+        ns = {"unowned": unowned}
+        exec(f"def impl(k, ws):\n    return unowned(k), ({items})\n",  # noqa: S102
+             ns)
+        return ns["impl"]
+
+
 def _make_serial(P, o, m, n):
     # a copy of the arm's constants (the row P may be a sweep's shared
     # matrix) and a fresh workspace: one per run, so prange runs share none
-    return SerialChain(P[o:o + m].copy(), n, _workspace(n))
+    k = P[o:o + m].copy()
+    ws = _workspace(n)
+    lk, lws = _lend(k, ws)
+    return SerialChain(lk, n, lws, (k, ws))
 
 
 if HAVE_NUMBA:
