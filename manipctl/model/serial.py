@@ -205,24 +205,24 @@ def rnea_w(c, q, u, w, acc, s, out, ws):
         Scratch arrays (:func:`workspace`).
     """
     joint_frames_k(c, q, ws[0], ws[1])
-    rnea_f(c, u, w, acc, s, out, ws)
+    rnea_f(c, u, w, acc, s, out, ws[0], ws[1], ws[2], ws[3])
 
 
-def _same(u, w, n):
+def rnea_f(c, u, w, acc, s, out, R, p, F, N):
+    """:func:`rnea_w` on the joint frames ``R``, ``p`` (scratch ``F``, ``N``).
+
+    The arrays themselves, not the workspace tuple: a call passes each
+    array's fields, so the tuple's 13 would cost more than they do here.
+    """
+    n = int(c[0])
     # the two velocity arguments equal entry by entry (inverse dynamics,
     # the bias forces): each symmetrised product (x + y) / 2 then has
-    # y = x, so it is computed once, with the very same result
+    # y = x, so it is computed once, with the very same result (a loop
+    # here, not a call: a call passing arrays costs reference counts)
+    same = True
     for i in range(n):
         if u[i] != w[i]:
-            return False
-    return True
-
-
-def rnea_f(c, u, w, acc, s, out, ws):
-    """:func:`rnea_w` on the joint frames already in ``ws[0:2]``."""
-    n = int(c[0])
-    R, p, F, N = ws[0], ws[1], ws[2], ws[3]
-    same = _same(u, w, n)
+            same = False
     # parent quantities (base: at rest, accelerating upwards against gravity)
     wu0 = wu1 = wu2 = 0.0
     ww0 = ww1 = ww2 = 0.0
@@ -401,14 +401,15 @@ def crba_w(c, q, out, ws):
         Scratch arrays (:func:`workspace`).
     """
     joint_frames_k(c, q, ws[0], ws[1])
-    crba_f(c, out, ws)
+    crba_f(c, out, ws[0], ws[1], ws[4], ws[5], ws[6], ws[7], ws[8])
 
 
-def crba_f(c, out, ws):
-    """:func:`crba_w` on the joint frames already in ``ws[0:2]``."""
+def crba_f(c, out, R, p, M, H, J, T, h):
+    """:func:`crba_w` on the joint frames ``R``, ``p`` (scratch ``M`` ... ``h``).
+
+    The arrays themselves, not the workspace tuple (see :func:`rnea_f`).
+    """
     n = int(c[0])
-    R, p = ws[0], ws[1]
-    M, H, J, T, h = ws[4], ws[5], ws[6], ws[7], ws[8]
     for i in range(n):
         b = _HEAD + _STRIDE * i
         m = c[b + _M]
@@ -516,9 +517,10 @@ def coriolis_w(c, q, dq, out, ws):
     """
     n = int(c[0])
     e, zero, col = ws[10], ws[11], ws[12]
+    joint_frames_k(c, q, ws[0], ws[1])   # once for the n passes
     for j in range(n):
         e[j] = 1.0
-        rnea_w(c, q, dq, e, zero, 0.0, col, ws)
+        rnea_f(c, dq, e, zero, 0.0, col, ws[0], ws[1], ws[2], ws[3])
         for i in range(n):
             out[i, j] = col[i]
         e[j] = 0.0
@@ -601,8 +603,8 @@ def acceleration_w(c, q, dq, f, out, ws):
     n = int(c[0])
     D, zero = ws[9], ws[11]
     joint_frames_k(c, q, ws[0], ws[1])   # once for both passes
-    crba_f(c, D, ws)
-    rnea_f(c, dq, dq, zero, 1.0, out, ws)
+    crba_f(c, D, ws[0], ws[1], ws[4], ws[5], ws[6], ws[7], ws[8])
+    rnea_f(c, dq, dq, zero, 1.0, out, ws[0], ws[1], ws[2], ws[3])
     for i in range(n):
         out[i] = f[i] - out[i]
     if not _cholesky_solve(D, out):
@@ -678,9 +680,11 @@ def potential_k(c, q):
 
 
 #: Every kernel, helpers included (what compiled code may call).
-JITABLE = (joint_frames_k, _cross, _same, workspace, rnea_f, rnea_w, rnea_k,
+JITABLE = (joint_frames_k, _cross, workspace, rnea_f, rnea_w, rnea_k,
            crba_f, crba_w, crba_k, coriolis_w, coriolis_k, _cholesky_solve, acceleration_w,
            acceleration_k, link_poses_k, potential_k)
+
+_WRAPPERS = (rnea_w, crba_w, coriolis_w, acceleration_w)
 
 #: The kernels :class:`SerialArm` calls (compiled as entry points).
 ENTRY_POINTS = ("rnea_k", "crba_k", "coriolis_k", "acceleration_k",
@@ -710,7 +714,10 @@ def register_jitable():
     except ImportError:
         return False
     for f in JITABLE:
-        _reg(f)
+        # the _w forms only unpack the workspace and call the algorithms:
+        # inlined where they are called, so the arrays they pass on cost
+        # no reference counts of their own
+        _reg(inline="always" if f in _WRAPPERS else "never")(f)
     _registered.append(True)
     return True
 
