@@ -14,7 +14,9 @@ computed torque) and ``pin.aba`` (the arm's acceleration) as the
 right-hand side of ``scipy.integrate.solve_ivp`` (RK45, same tolerances,
 same output grid).  Both solve the same problem (their final states are
 checked to agree to the tolerance's order); the ratio of wall times is the
-figure of merit (target: 0.1 or less).  The same pair is then timed on
+figure of merit (target: 0.1 or less), each the best of 5 rounds of one
+fast run then one baseline run (interleaved, so that a change of the
+machine's load hits both).  The same pair is then timed on
 random revolute DH chains of n = 2 ... 7 joints, per right-hand-side
 evaluation (wall time over ``nfev``; both take the same steps).
 
@@ -267,24 +269,28 @@ def pin_law_a(pin, model, amp, omega, phase, offset):
     return rhs
 
 
-def _best_of(fn, repeat):
-    best, out = math.inf, None
+def _best_of_interleaved(fns, repeat):
+    """The best wall time of each of `fns` over `repeat` rounds, and their
+    last results; each round calls every function once, in turn, so a change
+    of the machine's load hits all of them alike (the ratio is what counts)."""
+    best, out = [math.inf] * len(fns), [None] * len(fns)
     for _ in range(repeat):
-        start = timeit.default_timer()
-        out = fn()
-        best = min(best, timeit.default_timer() - start)
+        for i, fn in enumerate(fns):
+            start = timeit.default_timer()
+            out[i] = fn()
+            best[i] = min(best[i], timeit.default_timer() - start)
     return best, out
 
 
-def whole_run(arm, repeat=3):
+def whole_run(arm, repeat=5):
     """Law (a) for 10 s on `arm`: the fast engine and the pinocchio baseline.
 
     Returns
     -------
     dict
-        Wall times (s, best of `repeat`), evaluations, cost per evaluation
-        (us), the ratio fast / baseline and the largest difference of the
-        two final states.
+        Wall times (s, best of `repeat` interleaved rounds), evaluations,
+        cost per evaluation (us), the ratio fast / baseline and the largest
+        difference of the two final states.
     """
     import pinocchio as pin
     from scipy.integrate import solve_ivp
@@ -301,25 +307,30 @@ def whole_run(arm, repeat=3):
                            t_eval=t_eval, engine="fast", **RUN)
     first = fast_run()          # compiles once, or loads the disk cache
     assert first.engine == "fast", first.engine
-    t_fast, res = _best_of(fast_run, repeat)
     rhs = pin_law_a(pin, pin_model(pin, arm), amp, omega, phase, offset)
 
     def base_run():
         return solve_ivp(rhs, (0.0, RUN["t_final"]), x0, method="RK45",
                          t_eval=t_eval, rtol=RUN["rtol"], atol=RUN["atol"])
-    t_base, sol = _best_of(base_run, repeat)
+    base_run()                  # warm as well
+    (t_fast, t_base), (res, sol) = _best_of_interleaved([fast_run, base_run],
+                                                        repeat)
     assert sol.success, sol.message
     x_fast = np.concatenate([res.q[:, -1], res.dq[:, -1],
                              res.controller_states[:, -1]])
+    diff = float(np.abs(x_fast - sol.y[:, -1]).max())
+    # the same problem: 10 s at rtol 1e-8 leave both within ~1e-7 of the
+    # exact solution (the two usually take the very same steps: ~1e-15)
+    assert diff < 1e-6, f"{arm.name}: the final states differ by {diff:.2g}"
     return {"arm": arm.name, "n": n, "fast_s": t_fast, "baseline_s": t_base,
             "ratio": t_fast / t_base, "nfev_fast": int(res.nfev),
             "nfev_baseline": int(sol.nfev),
             "fast_us": 1e6 * t_fast / res.nfev,
             "baseline_us": 1e6 * t_base / sol.nfev,
-            "final_state_diff": float(np.abs(x_fast - sol.y[:, -1]).max())}
+            "final_state_diff": diff}
 
 
-def headline(repeat=3, joints=range(2, 8)):
+def headline(repeat=5, joints=range(2, 8)):
     """The Panda run and the same pair on random DH chains of `joints`."""
     runs = [whole_run(mc.arm("panda"), repeat)]
     runs += [whole_run(random_dh(n, seed=24 + n), repeat) for n in joints]
@@ -434,8 +445,9 @@ def main(argv=None):
     p.add_argument("--json", action="store_true", help="print the rows as JSON")
     p.add_argument("--number", type=int, default=2000,
                    help="calls per timing repeat (default 2000)")
-    p.add_argument("--repeat", type=int, default=3,
-                   help="whole runs per timing (best of; default 3)")
+    p.add_argument("--repeat", type=int, default=5,
+                   help="interleaved rounds of whole runs (best of; "
+                        "default 5)")
     p.add_argument("--no-table", action="store_true",
                    help="only the whole runs (fast engine vs pinocchio)")
     args = p.parse_args(argv)
