@@ -43,9 +43,13 @@ compiles them unchanged (the arm does that itself when numba is installed;
 All are O(n) per pass (``D`` and ``C`` O(n^2)); nothing is symbolic.
 Each of :func:`rnea_k`, :func:`crba_k`, :func:`coriolis_k` and
 :func:`acceleration_k` allocates its scratch arrays (:func:`workspace`) and
-calls its ``_w`` form (:func:`rnea_w` ...), the algorithm itself: the
-block engine's arm calls the former, the fast engine's compiled arm
-(:mod:`manipctl.sim.fast._arm`) the latter with scratch kept per arm.
+calls its ``_w`` form (:func:`rnea_w` ...): the block engine's arm calls
+the former, the fast engine's compiled arm (:mod:`manipctl.sim.fast._arm`)
+the latter with scratch kept per arm.  The ``_w`` forms compute the joint
+frames and hand them, with the scratch arrays each needs, to the
+algorithms themselves, ``rnea_f`` and ``crba_f`` (compiled code inlines
+the ``_w`` forms: an array passed down a call costs numba a reference
+count, and the workspace holds 13).
 """
 
 from __future__ import annotations
