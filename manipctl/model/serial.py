@@ -43,9 +43,13 @@ compiles them unchanged (the arm does that itself when numba is installed;
 All are O(n) per pass (``D`` and ``C`` O(n^2)); nothing is symbolic.
 Each of :func:`rnea_k`, :func:`crba_k`, :func:`coriolis_k` and
 :func:`acceleration_k` allocates its scratch arrays (:func:`workspace`) and
-calls its ``_w`` form (:func:`rnea_w` ...), the algorithm itself: the
-block engine's arm calls the former, the fast engine's compiled arm
-(:mod:`manipctl.sim.fast._arm`) the latter with scratch kept per arm.
+calls its ``_w`` form (:func:`rnea_w` ...): the block engine's arm calls
+the former, the fast engine's compiled arm (:mod:`manipctl.sim.fast._arm`)
+the latter with scratch kept per arm.  The ``_w`` forms compute the joint
+frames and hand them, with the scratch arrays each needs, to the
+algorithms themselves, ``rnea_f`` and ``crba_f`` (compiled code inlines
+the ``_w`` forms: an array passed down a call costs numba a reference
+count, and the workspace holds 13).
 """
 
 from __future__ import annotations
@@ -205,13 +209,24 @@ def rnea_w(c, q, u, w, acc, s, out, ws):
         Scratch arrays (:func:`workspace`).
     """
     joint_frames_k(c, q, ws[0], ws[1])
-    rnea_f(c, u, w, acc, s, out, ws)
+    rnea_f(c, u, w, acc, s, out, ws[0], ws[1], ws[2], ws[3])
 
 
-def rnea_f(c, u, w, acc, s, out, ws):
-    """:func:`rnea_w` on the joint frames already in ``ws[0:2]``."""
+def rnea_f(c, u, w, acc, s, out, R, p, F, N):
+    """:func:`rnea_w` on the joint frames ``R``, ``p`` (scratch ``F``, ``N``).
+
+    The arrays themselves, not the workspace tuple: a call passes each
+    array's fields, so the tuple's 13 would cost more than they do here.
+    """
     n = int(c[0])
-    R, p, F, N = ws[0], ws[1], ws[2], ws[3]
+    # the two velocity arguments equal entry by entry (inverse dynamics,
+    # the bias forces): each symmetrised product (x + y) / 2 then has
+    # y = x, so it is computed once, with the very same result (a loop
+    # here, not a call: a call passing arrays costs reference counts)
+    same = True
+    for i in range(n):
+        if u[i] != w[i]:
+            same = False
     # parent quantities (base: at rest, accelerating upwards against gravity)
     wu0 = wu1 = wu2 = 0.0
     ww0 = ww1 = ww2 = 0.0
@@ -223,9 +238,15 @@ def rnea_f(c, u, w, acc, s, out, ws):
         r0, r1, r2 = p[i, 0], p[i, 1], p[i, 2]
         # origin acceleration in the parent frame: a + al x r + sym(w x (w x r))
         t0, t1, t2 = _cross(wu0, wu1, wu2, r0, r1, r2)
-        h0, h1, h2 = _cross(ww0, ww1, ww2, r0, r1, r2)
+        if same:
+            h0, h1, h2 = t0, t1, t2
+        else:
+            h0, h1, h2 = _cross(ww0, ww1, ww2, r0, r1, r2)
         x0, x1, x2 = _cross(wu0, wu1, wu2, h0, h1, h2)
-        y0, y1, y2 = _cross(ww0, ww1, ww2, t0, t1, t2)
+        if same:
+            y0, y1, y2 = x0, x1, x2
+        else:
+            y0, y1, y2 = _cross(ww0, ww1, ww2, t0, t1, t2)
         e0, e1, e2 = _cross(al0, al1, al2, r0, r1, r2)
         g0 = a0 + e0 + 0.5 * (x0 + y0)
         g1 = a1 + e1 + 0.5 * (x1 + y1)
@@ -237,16 +258,23 @@ def rnea_f(c, u, w, acc, s, out, ws):
         pu0 = R[i, 0, 0] * wu0 + R[i, 1, 0] * wu1 + R[i, 2, 0] * wu2
         pu1 = R[i, 0, 1] * wu0 + R[i, 1, 1] * wu1 + R[i, 2, 1] * wu2
         pu2 = R[i, 0, 2] * wu0 + R[i, 1, 2] * wu1 + R[i, 2, 2] * wu2
-        pw0 = R[i, 0, 0] * ww0 + R[i, 1, 0] * ww1 + R[i, 2, 0] * ww2
-        pw1 = R[i, 0, 1] * ww0 + R[i, 1, 1] * ww1 + R[i, 2, 1] * ww2
-        pw2 = R[i, 0, 2] * ww0 + R[i, 1, 2] * ww1 + R[i, 2, 2] * ww2
+        if same:
+            pw0, pw1, pw2 = pu0, pu1, pu2
+        else:
+            pw0 = R[i, 0, 0] * ww0 + R[i, 1, 0] * ww1 + R[i, 2, 0] * ww2
+            pw1 = R[i, 0, 1] * ww0 + R[i, 1, 1] * ww1 + R[i, 2, 1] * ww2
+            pw2 = R[i, 0, 2] * ww0 + R[i, 1, 2] * ww1 + R[i, 2, 2] * ww2
         q0 = R[i, 0, 0] * al0 + R[i, 1, 0] * al1 + R[i, 2, 0] * al2
         q1 = R[i, 0, 1] * al0 + R[i, 1, 1] * al1 + R[i, 2, 1] * al2
         q2 = R[i, 0, 2] * al0 + R[i, 1, 2] * al1 + R[i, 2, 2] * al2
         if c[b + _T] == REVOLUTE:
             # w_i = R^T w_p + a qd; al_i = R^T al_p + sym((R^T w_p) x a qd) + a qdd
             x0, x1, x2 = _cross(pu0, pu1, pu2, ax * w[i], ay * w[i], az * w[i])
-            y0, y1, y2 = _cross(pw0, pw1, pw2, ax * u[i], ay * u[i], az * u[i])
+            if same:
+                y0, y1, y2 = x0, x1, x2
+            else:
+                y0, y1, y2 = _cross(pw0, pw1, pw2, ax * u[i], ay * u[i],
+                                    az * u[i])
             al0 = q0 + 0.5 * (x0 + y0) + ax * acc[i]
             al1 = q1 + 0.5 * (x1 + y1) + ay * acc[i]
             al2 = q2 + 0.5 * (x2 + y2) + az * acc[i]
@@ -258,7 +286,11 @@ def rnea_f(c, u, w, acc, s, out, ws):
             ww0, ww1, ww2 = pw0, pw1, pw2
             al0, al1, al2 = q0, q1, q2
             x0, x1, x2 = _cross(wu0, wu1, wu2, ax * w[i], ay * w[i], az * w[i])
-            y0, y1, y2 = _cross(ww0, ww1, ww2, ax * u[i], ay * u[i], az * u[i])
+            if same:
+                y0, y1, y2 = x0, x1, x2
+            else:
+                y0, y1, y2 = _cross(ww0, ww1, ww2, ax * u[i], ay * u[i],
+                                    az * u[i])
             a0 += x0 + y0 + ax * acc[i]
             a1 += x1 + y1 + ay * acc[i]
             a2 += x2 + y2 + az * acc[i]
@@ -267,9 +299,15 @@ def rnea_f(c, u, w, acc, s, out, ws):
         k0, k1, k2 = c[b + _C], c[b + _C + 1], c[b + _C + 2]
         e0, e1, e2 = _cross(al0, al1, al2, k0, k1, k2)
         t0, t1, t2 = _cross(wu0, wu1, wu2, k0, k1, k2)
-        h0, h1, h2 = _cross(ww0, ww1, ww2, k0, k1, k2)
+        if same:
+            h0, h1, h2 = t0, t1, t2
+        else:
+            h0, h1, h2 = _cross(ww0, ww1, ww2, k0, k1, k2)
         x0, x1, x2 = _cross(wu0, wu1, wu2, h0, h1, h2)
-        y0, y1, y2 = _cross(ww0, ww1, ww2, t0, t1, t2)
+        if same:
+            y0, y1, y2 = x0, x1, x2
+        else:
+            y0, y1, y2 = _cross(ww0, ww1, ww2, t0, t1, t2)
         F[i, 0] = m * (a0 + e0 + 0.5 * (x0 + y0))
         F[i, 1] = m * (a1 + e1 + 0.5 * (x1 + y1))
         F[i, 2] = m * (a2 + e2 + 0.5 * (x2 + y2))
@@ -277,11 +315,17 @@ def rnea_f(c, u, w, acc, s, out, ws):
         lu0 = c[ib] * wu0 + c[ib + 1] * wu1 + c[ib + 2] * wu2
         lu1 = c[ib + 3] * wu0 + c[ib + 4] * wu1 + c[ib + 5] * wu2
         lu2 = c[ib + 6] * wu0 + c[ib + 7] * wu1 + c[ib + 8] * wu2
-        lw0 = c[ib] * ww0 + c[ib + 1] * ww1 + c[ib + 2] * ww2
-        lw1 = c[ib + 3] * ww0 + c[ib + 4] * ww1 + c[ib + 5] * ww2
-        lw2 = c[ib + 6] * ww0 + c[ib + 7] * ww1 + c[ib + 8] * ww2
+        if same:
+            lw0, lw1, lw2 = lu0, lu1, lu2
+        else:
+            lw0 = c[ib] * ww0 + c[ib + 1] * ww1 + c[ib + 2] * ww2
+            lw1 = c[ib + 3] * ww0 + c[ib + 4] * ww1 + c[ib + 5] * ww2
+            lw2 = c[ib + 6] * ww0 + c[ib + 7] * ww1 + c[ib + 8] * ww2
         x0, x1, x2 = _cross(wu0, wu1, wu2, lw0, lw1, lw2)
-        y0, y1, y2 = _cross(ww0, ww1, ww2, lu0, lu1, lu2)
+        if same:
+            y0, y1, y2 = x0, x1, x2
+        else:
+            y0, y1, y2 = _cross(ww0, ww1, ww2, lu0, lu1, lu2)
         N[i, 0] = (c[ib] * al0 + c[ib + 1] * al1 + c[ib + 2] * al2
                    + 0.5 * (x0 + y0))
         N[i, 1] = (c[ib + 3] * al0 + c[ib + 4] * al1 + c[ib + 5] * al2
@@ -361,14 +405,15 @@ def crba_w(c, q, out, ws):
         Scratch arrays (:func:`workspace`).
     """
     joint_frames_k(c, q, ws[0], ws[1])
-    crba_f(c, out, ws)
+    crba_f(c, out, ws[0], ws[1], ws[4], ws[5], ws[6], ws[7], ws[8])
 
 
-def crba_f(c, out, ws):
-    """:func:`crba_w` on the joint frames already in ``ws[0:2]``."""
+def crba_f(c, out, R, p, M, H, J, T, h):
+    """:func:`crba_w` on the joint frames ``R``, ``p`` (scratch ``M`` ... ``h``).
+
+    The arrays themselves, not the workspace tuple (see :func:`rnea_f`).
+    """
     n = int(c[0])
-    R, p = ws[0], ws[1]
-    M, H, J, T, h = ws[4], ws[5], ws[6], ws[7], ws[8]
     for i in range(n):
         b = _HEAD + _STRIDE * i
         m = c[b + _M]
@@ -476,9 +521,10 @@ def coriolis_w(c, q, dq, out, ws):
     """
     n = int(c[0])
     e, zero, col = ws[10], ws[11], ws[12]
+    joint_frames_k(c, q, ws[0], ws[1])   # once for the n passes
     for j in range(n):
         e[j] = 1.0
-        rnea_w(c, q, dq, e, zero, 0.0, col, ws)
+        rnea_f(c, dq, e, zero, 0.0, col, ws[0], ws[1], ws[2], ws[3])
         for i in range(n):
             out[i, j] = col[i]
         e[j] = 0.0
@@ -561,8 +607,8 @@ def acceleration_w(c, q, dq, f, out, ws):
     n = int(c[0])
     D, zero = ws[9], ws[11]
     joint_frames_k(c, q, ws[0], ws[1])   # once for both passes
-    crba_f(c, D, ws)
-    rnea_f(c, dq, dq, zero, 1.0, out, ws)
+    crba_f(c, D, ws[0], ws[1], ws[4], ws[5], ws[6], ws[7], ws[8])
+    rnea_f(c, dq, dq, zero, 1.0, out, ws[0], ws[1], ws[2], ws[3])
     for i in range(n):
         out[i] = f[i] - out[i]
     if not _cholesky_solve(D, out):
@@ -642,6 +688,8 @@ JITABLE = (joint_frames_k, _cross, workspace, rnea_f, rnea_w, rnea_k,
            crba_f, crba_w, crba_k, coriolis_w, coriolis_k, _cholesky_solve, acceleration_w,
            acceleration_k, link_poses_k, potential_k)
 
+_WRAPPERS = (rnea_w, crba_w, coriolis_w, acceleration_w)
+
 #: The kernels :class:`SerialArm` calls (compiled as entry points).
 ENTRY_POINTS = ("rnea_k", "crba_k", "coriolis_k", "acceleration_k",
                 "link_poses_k", "potential_k")
@@ -670,7 +718,10 @@ def register_jitable():
     except ImportError:
         return False
     for f in JITABLE:
-        _reg(f)
+        # the _w forms only unpack the workspace and call the algorithms:
+        # inlined where they are called, so the arrays they pass on cost
+        # no reference counts of their own
+        _reg(inline="always" if f in _WRAPPERS else "never")(f)
     _registered.append(True)
     return True
 
