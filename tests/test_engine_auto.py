@@ -51,8 +51,9 @@ def test_cold_short_run_picks_block_and_names_the_compile():
     sc = mc.make_scenario("lyapunov", t_final=1.0)
     engine, reason = eng.choose_engine(sc, warm=False)
     assert engine == "block"
-    assert "compiling law 'lyapunov'" in reason
-    assert f"{eng.COMPILE_COST_RHS_EVALS:.3g}" in reason
+    assert "compiling law 'lyapunov' and the integrator" in reason
+    everything = eng.compile_cost({"law", "loop"})
+    assert f"{everything:.3g}" in reason
     assert "\n" not in reason
 
 
@@ -66,16 +67,19 @@ def test_warm_code_picks_fast_whatever_the_work():
 def test_large_batch_picks_fast_even_cold():
     sc = mc.make_scenario("lyapunov", t_final=1.0)
     one = eng.predicted_rhs_evals(sc)
-    runs = int(eng.COMPILE_COST_RHS_EVALS / one) + 1   # just over the cost
+    cost = eng.compile_cost({"law", "loop"})      # nothing compiled yet
+    runs = int(cost / one) + 1                       # just over the cost
     engine, reason = eng.choose_engine(sc, runs=runs, warm=False)
     assert engine == "fast" and f"{runs} runs need" in reason
     # one run fewer than that does not pay for the compile
     assert eng.choose_engine(sc, runs=runs - 1, warm=False).engine == "block"
-    # a sweep compiles its batch kernel too: it needs more runs to pay
-    assert eng.SWEEP_COMPILE_COST_RHS_EVALS > eng.COMPILE_COST_RHS_EVALS
+    # a sweep compiles its batch kernel (the whole loop, run in parallel):
+    # it needs more runs to pay
+    sweep = eng.compile_cost({"law", "loop"}, sweep=True)
+    assert sweep > cost
     assert eng.choose_engine(sc, runs=runs, sweep=True,
                              warm=False).engine == "block"
-    runs = int(eng.SWEEP_COMPILE_COST_RHS_EVALS / one) + 1
+    runs = int(sweep / one) + 1
     assert eng.choose_engine(sc, runs=runs, sweep=True,
                              warm=False).engine == "fast"
 
@@ -85,7 +89,7 @@ def test_threshold_is_the_compile_cost_in_one_long_run():
     # cost / (evaluations per second at the scenario's tolerance)
     sc = mc.make_scenario("inverse-dynamics", t_final=1.0)
     per_second = eng.predicted_rhs_evals(sc)
-    t_even = eng.COMPILE_COST_RHS_EVALS / per_second
+    t_even = eng.compile_cost({"law", "loop"}) / per_second
     for factor, expect in ((0.9, "block"), (1.1, "fast")):
         long = mc.make_scenario("inverse-dynamics", t_final=factor * t_even)
         assert eng.choose_engine(long, warm=False).engine == expect
@@ -146,8 +150,9 @@ def test_block_only_law_and_other_method_pick_block():
 
 
 def test_cold_check_is_asked_of_the_cache(monkeypatch):
-    # without `warm`, the rule asks the law's compiled module whether its
-    # entry points are compiled (is_cold): the answer decides a short run
+    # without `warm`, the rule asks the law's compiled module what of its
+    # entry points is compiled (cold_parts): the answer decides a short run
+    # and, cold, what its compile costs
     sc = mc.make_scenario("lyapunov", t_final=0.5)
     asked = []
 
@@ -155,13 +160,24 @@ def test_cold_check_is_asked_of_the_cache(monkeypatch):
         asked.append(tuple(names))
         return answer
 
-    monkeypatch.setattr(_codegen, "is_cold", cold)
-    answer = True
-    assert eng.choose_engine(sc).engine == "block"
-    answer = False
+    monkeypatch.setattr(_codegen, "cold_parts", cold)
+    answer = {"law", "loop"}
+    engine, reason = eng.choose_engine(sc)
+    assert engine == "block" and \
+        f"{eng.compile_cost(answer):.3g} block-engine" in reason
+    answer = set()
     assert eng.choose_engine(sc).engine == "fast"
     assert eng.choose_engine(sc, runs=10, sweep=True).engine == "fast"
     assert asked == [("_probe", "_run")] * 2 + [("_probe", "_sweep_kernel")]
+    # the integrator compiled (after make setup), a new law alone: it
+    # costs the law's compile only
+    answer = {"law"}
+    cost = eng.compile_cost(answer)
+    assert cost == eng.COMPILE_COST_RHS_EVALS < eng.compile_cost(
+        {"law", "loop"})
+    runs = int(cost / eng.predicted_rhs_evals(sc)) + 1
+    engine, reason = eng.choose_engine(sc, runs=runs)
+    assert engine == "fast" and "compiling law 'lyapunov' costs" in reason
 
 
 def test_same_inputs_same_choice_and_no_clock(private_cache, monkeypatch):
@@ -171,11 +187,12 @@ def test_same_inputs_same_choice_and_no_clock(private_cache, monkeypatch):
     # answers, and the same as before (twice)
     def broken():
         raise AssertionError("choose_engine read a clock")
-    for name in ("perf_counter", "monotonic", "time", "process_time"):
-        monkeypatch.setattr(time, name, broken)
-    monkeypatch.setattr(os, "getloadavg", broken, raising=False)
-    again = [eng.choose_engine(sc) for _ in range(2)]
-    monkeypatch.undo()
+    # (undone alone: the fixture's private cache folder stays)
+    with monkeypatch.context() as clocks:
+        for name in ("perf_counter", "monotonic", "time", "process_time"):
+            clocks.setattr(time, name, broken)
+        clocks.setattr(os, "getloadavg", broken, raising=False)
+        again = [eng.choose_engine(sc) for _ in range(2)]
     assert again == [first, first]
     assert first.engine == "block"   # nothing compiled in the empty cache
     # an equal scenario built afresh: the same choice
@@ -184,9 +201,11 @@ def test_same_inputs_same_choice_and_no_clock(private_cache, monkeypatch):
 
 
 def test_simulate_auto_records_the_choice(tmp_path):
+    # the choice as it stands before the run (after it, code loaded from
+    # the disk cache is in memory, and the reason says so)
+    expect = eng.choose_engine(mc.make_scenario("lyapunov", t_final=0.5))
     res = mc.simulate("lyapunov", t_final=0.5, engine="auto")
-    sc = res.scenario
-    assert (res.engine, res.engine_reason) == tuple(eng.choose_engine(sc))
+    assert (res.engine, res.engine_reason) == tuple(expect)
     # the reason is kept with a saved result
     loaded = mc.load_result(res.save(tmp_path / "r.npz"))
     assert loaded.engine_reason == res.engine_reason != ""
@@ -210,7 +229,10 @@ def test_sweep_auto_is_the_same_rule(private_cache, monkeypatch):
     assert (plan.engine, plan.engine_reason) == tuple(expect)
     # the grid reads the rule's constant: a different compile cost changes
     # its reason as it changes simulate's
-    monkeypatch.setattr(eng, "SWEEP_COMPILE_COST_RHS_EVALS", 123_000)
+    # (the law is new to the empty cache: its compile is counted; the
+    # integrator's may be warm in this process, so it is set to nothing)
+    monkeypatch.setattr(eng, "COMPILE_COST_RHS_EVALS", 123_000)
+    monkeypatch.setattr(eng, "SWEEP_COMPILE_COST_RHS_EVALS", 0)
     plan = make_plan(cfg)
     assert "1.23e+05 block-engine evaluations" in plan.engine_reason
     assert plan.engine_reason == eng.choose_engine(sc, runs=4,

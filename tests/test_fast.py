@@ -397,8 +397,9 @@ def test_one_kernel_serves_held_and_continuous_runs():
     """A law that may be sampled: one entry point for both loops."""
     law = mc.get_law("discontinuous")
     module = _codegen.kernels(law)
-    assert module._CAN_HOLD and not _codegen.kernels(
-        mc.get_law("inverse-dynamics"))._CAN_HOLD
+    # one loop for every law: the same entry point as law (a)'s
+    assert module._run.dispatcher is _codegen.kernels(
+        mc.get_law("inverse-dynamics"))._run.dispatcher
     assert not hasattr(module, "_run_continuous")
     assert not hasattr(module, "_run_sampled")
     a = mc.simulate("discontinuous", {"eps": 0.05}, engine="fast",

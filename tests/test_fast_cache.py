@@ -66,10 +66,16 @@ def user_law(tmp_path, monkeypatch, request):
 
 
 def forget(law):
-    """Drop what this process holds of `law`'s modules (as a new process)."""
+    """Drop what this process holds of `law`'s modules and of the loop.
+
+    As a new process would: the law's module and the integrator's (shared
+    by every law) are loaded again, their files checked again.
+    """
     _codegen._COMPILED.pop(law, None)
-    prefix = f"manipctl_law_{_codegen._ident(law.name)}_"
-    for name in [n for n in sys.modules if n.startswith(prefix)]:
+    _codegen._LOOPS.clear()
+    prefixes = (f"manipctl_law_{_codegen._ident(law.name)}_",
+                "manipctl_loop_")
+    for name in [n for n in sys.modules if n.startswith(prefixes)]:
         del sys.modules[name]
 
 
@@ -207,21 +213,22 @@ def test_tampered_cached_module_is_rebuilt_not_run(cache, user_law, capsys):
 
 
 @needs_numba
+@pytest.mark.parametrize("entry", ["_law_eval", "_run"])  # the law's, the loop's
 def test_numba_file_others_may_write_is_removed_before_numba_reads_it(
-        cache, user_law, tmp_path):
+        cache, user_law, tmp_path, entry):
     src, stem, helper = user_law
     law = import_law(stem)
     module = _codegen.kernels(law)
-    index = module._run._cache._cache_file._index_path
+    index = getattr(module, entry)._cache._cache_file._index_path
     marker = tmp_path / "marker"
     _plant_pickle(index, marker)
     os.chmod(index, 0o666)                    # writable by anyone
     forget(law)
     module = _codegen.kernels(law)
-    assert module._CACHE
+    assert module._CACHE and module._LOOP._CACHE
     assert not os.path.exists(index)
     # what numba does on the first call: read the index (nothing there now)
-    assert module._run._cache._cache_file._load_index() == {}
+    assert getattr(module, entry)._cache._cache_file._load_index() == {}
     assert not marker.exists()
 
 
@@ -404,8 +411,11 @@ def test_results_follow_a_changed_global_in_a_fresh_process(tmp_path):
     # a damaged numba index of each entry's probe: the cache's fault,
     # not the law's (it was reported as "law failed ... at the initial
     # state"): rebuilt, the rest of the entry still used
-    damaged = list((tmp_path / "cache").rglob("*._probe-*.nbi"))
+    damaged = list((tmp_path / "cache").rglob("*._law_eval-*.nbi"))
     assert len(damaged) == 2          # one per entry
+    # and the integrator's probe (one for both: compiled once)
+    damaged += list((tmp_path / "cache").rglob("*._probe-*.nbi"))
+    assert len(damaged) == 3
     for path in damaged:
         path.write_bytes(b"\x80\x05garbage")
     again = run("1", "import", src)

@@ -237,3 +237,58 @@ def test_cached_on_disk_sees_numba_s_index(tmp_path, monkeypatch):
         assert not nc.cached_on_disk(mod.g)   # compiled in memory only
     finally:
         sys.modules.pop("nc_cached_mod", None)
+
+
+# -- the law as a first-class function -------------------------------------------
+
+def test_law_function_type_is_numba_s_function_type():
+    from numba.core import types
+    ftype = nc.law_function_type(types.float64)
+    assert isinstance(ftype, types.FunctionType)
+    sig = ftype.signature
+    assert sig.return_type == types.int64 and len(sig.args) == 12
+    assert sig.args[8] == types.float64          # the arm's type, as given
+    assert sig.args[11] == types.boolean
+
+
+def test_call_with_function_compiles_the_caller_once_for_every_function():
+    # numba's public first-class functions: the caller compiled once for
+    # the function type serves any function compiled for its signature
+    # (called directly, numba would compile the caller again per function)
+    import numba
+    from numba.core import types
+    ftype = types.FunctionType(types.float64(types.float64))
+
+    @numba.njit
+    def twice(f, x):
+        return f(f(x))
+
+    @numba.njit
+    def plus_one(x):
+        return x + 1.0
+
+    @numba.njit
+    def square(x):
+        return x * x
+
+    assert nc.call_with_function(twice, ftype, plus_one, (3.0,)) == 5.0
+    assert nc.call_with_function(twice, ftype, square, (3.0,)) == 81.0
+    assert len(twice.signatures) == 1
+    assert isinstance(twice.signatures[0][0], types.FunctionType)
+    # each function was compiled for the type's signature, once
+    assert plus_one.signatures == square.signatures == [(types.float64,)]
+
+
+def test_fingerprints_tell_apart_what_numba_types_apart():
+    # call_with_function finds the caller's overload by numba's fingerprints
+    # of the arguments: values numba types differently must differ
+    import numba
+    a = np.zeros(3)
+    frozen = a.copy()
+    frozen.setflags(write=False)
+    values = (a, frozen, a[::2], np.zeros((3, 1)), np.zeros(3, np.int64),
+              1.0, 1, True)
+    assert len({numba.typeof(v) for v in values}) == len(values)
+    assert len({nc._fingerprint(v) for v in values}) == len(values)
+    # and equal types, equal fingerprints
+    assert nc._fingerprint(np.ones(3)) == nc._fingerprint(a)

@@ -34,31 +34,36 @@ from ..errors import LawError, ManipctlWarning, SimulationError
 
 __all__ = ["simulate", "run_block", "run_fast", "choose_engine",
            "predicted_rhs_evals", "EngineChoice", "ENGINES",
-           "COMPILE_COST_RHS_EVALS", "SWEEP_COMPILE_COST_RHS_EVALS"]
+           "COMPILE_COST_RHS_EVALS", "INTEGRATOR_COMPILE_COST_RHS_EVALS",
+           "SWEEP_COMPILE_COST_RHS_EVALS", "compile_cost"]
 
 #: Simulation engines selectable by ``simulate(engine=...)``: ``'auto'``
 #: lets :func:`choose_engine` decide.
 ENGINES = ("block", "fast", "auto")
 
 #: What compiling a law for the fast engine costs, in right-hand-side
-#: evaluations of the block engine (the unit of :func:`predicted_rhs_evals`).
+#: evaluations of the block engine (the unit of :func:`predicted_rhs_evals`),
+#: the integrator being compiled already (it is compiled once per
+#: installation: ``make setup``, or the first fast run of any law).
 #: Measured by ``python benchmarks/compile_time.py`` on the shared 2-core
-#: development machine (load 5-9), twice: a user's law (PID + gravity, 2
-#: links, from a file) compiled cold in a fresh process with an empty
-#: private cache (the first ``simulate(engine='fast')``) took 30.3 s and
-#: 18.2 s, while the block engine spent 142 and 149 us per right-hand-side
-#: evaluation on the same law in the same process: 2.13e5 and 1.22e5
-#: evaluations (a third run, inside ``benchmarks/run.py``: 40.1 s, 190 us,
-#: 2.11e5).  Rounded up above all, so that a compile is never bought
-#: for less work than it costs.  The two times grow alike with the load,
-#: so their ratio is kept, as a constant: the choice never reads a clock.
-COMPILE_COST_RHS_EVALS = 250_000
-
-#: The same for a batch sweep, whose kernel compiles on top (+16.3 s and
-#: +16.1 s and +24.2 s in the same measurements: 3.3e5, 2.3e5 and 3.4e5
-#: evaluations for both compiles together), rounded up.
-SWEEP_COMPILE_COST_RHS_EVALS = 350_000
-
+#: development machine (load 3-4): a user's new law (PID + gravity, 2
+#: links, from a file) in a fresh process, the integrator in the disk
+#: cache, took 1.61 s while the block engine spent 89 us per
+#: right-hand-side evaluation on the same law in the same session: 1.8e4
+#: evaluations.  Rounded up, so that a compile is never bought for less
+#: work than it costs.  The two times grow alike with the load, so their
+#: ratio is kept, as a constant: the choice never reads a clock.
+COMPILE_COST_RHS_EVALS = 30_000
+#: What compiling the integrator's single-run entry points costs on top, in
+#: the same unit, when they are not compiled yet (the first fast run of an
+#: installation): 64.4 s for integrator and law in the same measurement,
+#: 7.2e5 evaluations, rounded up.
+INTEGRATOR_COMPILE_COST_RHS_EVALS = 800_000
+#: The same for a batch sweep's kernel, which compiles the integrator inside
+#: it and runs it in parallel: +29.9 s after the single run's compile in the
+#: same measurement, so about 7.1e5 + 3.4e5 evaluations from nothing,
+#: rounded up.
+SWEEP_COMPILE_COST_RHS_EVALS = 1_100_000
 #: Right-hand-side evaluations per simulated second at ``rtol + atol =
 #: 1e-8`` (:func:`predicted_rhs_evals`): the fewest of the paper's
 #: continuous laws on their eq. 22 run (law (a): 3308 in 10 s; law (b)
@@ -138,23 +143,49 @@ def predicted_rhs_evals(scenario, runs=1):
 _ENTRY_POINTS = {False: ("_probe", "_run"), True: ("_probe", "_sweep_kernel")}
 
 
-def _warm(scenario, sweep):
-    """Where the compiled code of the scenario's law already is, or None.
+def compile_cost(cold, sweep=False):
+    """What compiling the parts `cold` costs, in block-engine evaluations.
+
+    Parameters
+    ----------
+    cold : set of str
+        ``'law'`` (the law's own code) and/or ``'loop'`` (the integrator's
+        entry points: :func:`manipctl.sim.fast._codegen.cold_parts`).
+    sweep : bool
+        The integrator's part is a batch sweep's kernel.
+
+    Returns
+    -------
+    int
+        :data:`COMPILE_COST_RHS_EVALS` for the law, plus
+        :data:`INTEGRATOR_COMPILE_COST_RHS_EVALS` (a sweep:
+        :data:`SWEEP_COMPILE_COST_RHS_EVALS`) for the integrator.
+    """
+    loop = SWEEP_COMPILE_COST_RHS_EVALS if sweep else \
+        INTEGRATOR_COMPILE_COST_RHS_EVALS
+    return COMPILE_COST_RHS_EVALS * ("law" in cold) + loop * ("loop" in cold)
+
+
+def _cold(scenario, sweep):
+    """What of the scenario's compiled code is missing (see :func:`compile_cost`).
 
     Asks the law's generated module (made if need be, nothing compiled)
     whether its entry points have machine code in this process or in the
-    disk cache (:func:`manipctl.sim.fast._codegen.is_cold`).
+    disk cache (:func:`manipctl.sim.fast._codegen.cold_parts`); the empty
+    set if it has, ``None`` if the module cannot even be made.
     """
     from .fast import _codegen, arm_kinds  # noqa: PLC0415 - numba loads here
     try:
         module = _codegen.kernels(scenario.law, arm_kinds(scenario))
     except Exception:  # noqa: BLE001 - the module cannot even be made:
-        return None    # nothing is warm (the run would say why)
-    names = _ENTRY_POINTS[bool(sweep)]
-    if _codegen.is_cold(module, names):
-        return None
-    in_memory = all(getattr(getattr(module, name, None), "signatures", None)
-                    for name in names)
+        return None    # all of it compiles (the run would say why)
+    return _codegen.cold_parts(module, _ENTRY_POINTS[bool(sweep)]), module
+
+
+def _where(module, sweep):
+    """Where the (warm) compiled code of a law's module is."""
+    in_memory = all(dispatcher.signatures for name in _ENTRY_POINTS[sweep]
+                    for dispatcher, _ in getattr(module, name).dispatchers())
     return "in memory" if in_memory else "in the disk cache"
 
 
@@ -169,13 +200,15 @@ def choose_engine(scenario, runs=1, *, sweep=False, warm=None):
     1. The block engine if the fast engine cannot run the scenario at all (a
        hand-written python-control system, an effect or a reference it
        does not model, numba missing, a `method` other than RK45).
-    2. The fast engine if the law's compiled code for these arm kinds is
-       warm (in memory, or in the disk cache): it costs nothing to start.
+    2. The fast engine if the law's compiled code for these arm kinds and
+       the integrator's are warm (in memory, or in the disk cache): it
+       costs nothing to start.
     3. The fast engine if the predicted work (:func:`predicted_rhs_evals`)
-       exceeds the cost of compiling (:data:`COMPILE_COST_RHS_EVALS`, for a
-       sweep :data:`SWEEP_COMPILE_COST_RHS_EVALS`, in the same unit), the
-       block engine otherwise: a compile is never paid for more than it
-       saves (the cost is rounded up, the work predicted low).
+       exceeds the cost of compiling what is cold (:func:`compile_cost`:
+       the law alone, :data:`COMPILE_COST_RHS_EVALS`, once the integrator
+       is compiled), the block engine otherwise: a compile is never paid
+       for more than it saves (the cost is rounded up, the work predicted
+       low).
 
     Parameters
     ----------
@@ -187,8 +220,9 @@ def choose_engine(scenario, runs=1, *, sweep=False, warm=None):
         The runs are a batch sweep (its kernel is what must be warm).
     warm : str or bool, optional
         The cache state, if the caller knows it (a test, a planner that has
-        asked already): a true value (where the code is) or False.  Default:
-        asked of the cache, without compiling.
+        asked already): a true value (where the code is) or False (nothing
+        compiled, the integrator included).  Default: asked of the cache,
+        without compiling.
 
     Returns
     -------
@@ -209,22 +243,32 @@ def choose_engine(scenario, runs=1, *, sweep=False, warm=None):
                   "block engine honours it")
     if reason:
         return EngineChoice("block", " ".join(reason.split()))
+    everything = {"law", "loop"}
     if warm is None:
-        warm = _warm(scenario, sweep)
+        found = _cold(scenario, sweep)
+        cold = everything if found is None else found[0]
+        warm = not cold and _where(found[1], bool(sweep))
+    else:
+        cold = set() if warm else everything
     if warm:
         where = warm if isinstance(warm, str) else "warm"
         return EngineChoice("fast", f"law {law.name!r} is compiled already "
                             f"({where}): no compile to pay")
     work = predicted_rhs_evals(scenario, runs)
-    cost = SWEEP_COMPILE_COST_RHS_EVALS if sweep else COMPILE_COST_RHS_EVALS
+    cost = compile_cost(cold, sweep)
+    loop = ("the sweep kernel" if sweep else "the integrator") + \
+        " (once per installation)"
+    compiling = {frozenset(everything): f"law {law.name!r} and {loop}",
+                 frozenset({"law"}): f"law {law.name!r}"}.get(
+                     frozenset(cold), loop)
     what = (f"{int(runs)} runs need" if runs > 1 else "this run needs") + \
         f" about {work:.3g} right-hand-side evaluations"
     if work > cost:
         return EngineChoice(
-            "fast", f"{what}, more than compiling law {law.name!r} costs "
+            "fast", f"{what}, more than compiling {compiling} costs "
             f"(about {cost:.3g} block-engine evaluations)")
     return EngineChoice(
-        "block", f"compiling law {law.name!r} for the fast engine would cost "
+        "block", f"compiling {compiling} for the fast engine would cost "
         f"about {cost:.3g} block-engine evaluations and {what}")
 
 def simulate(controller="inverse-dynamics", gains=None, *,

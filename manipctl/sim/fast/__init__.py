@@ -68,13 +68,14 @@ releases the GIL) while the caller waits in short intervals
 even on a law that never returns, and Ctrl-C during a compile is a
 ``KeyboardInterrupt`` at once.
 
-Compiled code of a law from an importable module is cached on disk, in a
-private per-user folder, under a hash of everything the code depends on
-(see :mod:`._codegen` for the rules), so only the first run of a law on a
-machine pays the compile time (about 10-30 s, said once on stderr);
-:func:`manipctl.sim.warmup.warmup` compiles ahead of time what the paper's
-laws need (``make setup`` calls it), sweep kernels and other laws compile
-on first use.
+The integrator is compiled once per installation (per pair of arm kinds)
+and takes the law as a compiled first-class function; a new law compiles
+only its own torque and rate functions, in a second or two (see
+:mod:`._codegen`).  Both are cached on disk, in a private per-user folder,
+under a hash of everything the code depends on (a law defined in a notebook
+cell compiles in memory); :func:`manipctl.sim.warmup.warmup` compiles the
+integrator and the paper's laws ahead of time (``make setup`` calls it),
+the sweep kernels and other laws compile on first use, said once on stderr.
 Without numba the same integrator runs as plain Python (slower, correct) and
 a one-time warning says so.
 """
@@ -185,8 +186,8 @@ def _sweep_unsupported(scenario):
                 "single run does: simulate(..., engine='fast'))")
     if scenario.sampled and (scenario.delay or not _codegen.can_hold(scenario.law)
                              or scenario.x0.size > 2 * scenario.n_joints):
-        # the sweep kernel holds, undelayed, the torque of a static law with
-        # a sampling rule (compiled only for such laws)
+        # a sweep holds, undelayed, the torque of a static law with a
+        # sampling rule (what its packing in manipctl.sim.batch covers)
         return ("a sweep samples only a static law with its own sampling "
                 "rule, without delay (a single run samples any law: "
                 "simulate(..., engine='fast'))")
@@ -653,9 +654,7 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     chunk = _chunk_steps()
     held = bool(held)
     steps = max(1, chunk // 8) if held else chunk
-    # a law with its own sampling rule holds in _run (warmed up with it);
-    # digital control of any other law in _run_held, compiled on first use
-    run = module._run_held if held and not module._CAN_HOLD else module._run
+    run = module._run  # one entry point for both loops and every law
     # one numba specialisation whatever number types the caller used (an
     # int tolerance or bound would otherwise compile the loop again)
     rtol, atol, state_bound = float(rtol), float(atol), float(state_bound)
@@ -672,8 +671,7 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
             args = (P, L, y, t_final, sample_time, t_out, X, U, R, rtol,
                     atol, state_bound, max_rhs_evals, steps, st, work, Q, ist,
                     noise)
-            status = run(*args) if run is not module._run else \
-                run(held, *args)
+            status = run(held, *args)
             if status != RUNNING or cancel.is_set():
                 return status
             if _time.perf_counter() - start > max_wall_time:
@@ -751,11 +749,6 @@ def run_compiled(scenario):
     layout = Layout(scenario)
     P = layout.pack(scenario)
     held = scenario.sampled
-    if held and not module._CAN_HOLD:
-        # digital control of a law without its own sampling rule: its
-        # zero-order-hold loop compiles on its first sampled run
-        _codegen.announce(module, ("_run_held",),
-                          f"the digital loop of law {scenario.controller!r}")
     from ..effects import actuator_states
     # the actuator's torque states (rate limit, lag) after the law's, from
     # rest, as in the block diagram; reported as the torque u

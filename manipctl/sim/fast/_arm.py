@@ -451,21 +451,6 @@ def arm_kind(arm):
     return _serial_kind(arm)
 
 
-def arm_type_name(arm):
-    """Kept for callers of the old name: :func:`arm_kind`.
-
-    Parameters
-    ----------
-    arm : arm model
-        An arm model.
-
-    Returns
-    -------
-    str or None
-    """
-    return arm_kind(arm)
-
-
 def kind_class(kind):
     """The compiled object of an arm kind (see :func:`arm_kind`).
 
@@ -543,8 +528,11 @@ def scalar_model(kind):
     return 2, dict(_METHODS), arm
 
 
-def kind_sources(kind):
-    """What the compiled code of an arm kind depends on (for cache keys).
+def kind_key(kind):
+    """What the compiled code of an arm kind depends on beyond the package.
+
+    The package's sources are in every cache key (their digest): this adds
+    the generated planar kernels' key (for cache keys).
 
     Parameters
     ----------
@@ -553,18 +541,37 @@ def kind_sources(kind):
 
     Returns
     -------
-    files : list of str
-        Source files.
-    key : str
-        Extra text (the generated kernels' key and n).
+    str
     """
-    if kind == "two_link":
-        return [_tl.__file__], "two_link"
-    if kind == SERIAL:
-        # the arm's numbers are in the packed row, not in the code: the
-        # kernels' source is all the compiled code depends on
-        return [_sr.__file__], SERIAL
+    if kind in ("two_link", SERIAL):
+        # a serial arm's numbers are in the packed row, not in the code
+        return kind
     from ...model import planar
     n = int(kind[len("planar"):])
-    K = planar.generated_kernels(n)
-    return [planar.KERNELS_SOURCE], f"planar n={n} key={K.KEY}"
+    return f"planar n={n} key={planar.generated_kernels(n).KEY}"
+
+
+def model_type(kind):
+    """The numba type of the compiled arm of a kind (the law's ``arm``).
+
+    Part of the law's first-class function type
+    (:func:`manipctl.sim.fast._numba_compat.law_function_type`): the type of
+    the object :func:`kind_maker` builds in compiled code, read here from
+    one built in Python the same way.
+
+    Parameters
+    ----------
+    kind : str
+        An arm kind.
+
+    Returns
+    -------
+    numba type or None
+        None without numba.
+    """
+    if not HAVE_NUMBA:
+        return None
+    import numba
+    n = 2 if kind in ("two_link", SERIAL) else int(kind[len("planar"):])
+    arm = kind_maker(kind)(np.zeros(5), 0, 5, np.int64(n))
+    return numba.typeof(arm)

@@ -1,13 +1,23 @@
-"""Generate, compile and cache the closed loop of one control law.
+"""Generate, compile and cache the closed loop: the integrator once, each law alone.
 
-numba cannot cache a compiled function that receives another compiled
-function as an argument, so the integrator is not shared: for each law a
-small module is generated whose header binds the law's own ``torque`` and
-``rate`` functions (compiled by numba) and the law's gains named tuple, and
-whose body is the integrator template (:mod:`._template`).  The objects the
-module needs (the law, the helpers its scalar form calls) are bound into
-its namespace before it runs, never imported by name, so the module works
-whatever name the law's file was loaded under.
+Two kinds of generated module, each compiled by numba and cached on disk:
+
+* the *loop* (:func:`loop`), one per pair of arm kinds (the controller's
+  model, the true arm): the integrator template (:mod:`._template`) after a
+  header that binds the arms' makers.  It holds no law: every entry point
+  takes the law as a compiled first-class function (numba's
+  ``FunctionType``, :func:`law_type`), so it compiles once per installation
+  and serves every law;
+* the *law's module* (:func:`kernels`), one per law and arm kinds: the
+  law's own ``torque`` and ``rate`` functions (or their scalar form), its
+  gains named tuple and ``_law_eval``, the one function the loop calls.
+  A new law compiles only this.  Its entry points ``_probe``, ``_run``,
+  ``_sweep_kernel`` and ``_sweep_serial`` are the loop's, with the law
+  bound (:class:`Entry`).
+
+The objects a module needs (the law, the helpers its scalar form calls) are
+bound into its namespace before it runs, never imported by name, so the
+module works whatever name the law's file was loaded under.
 
 For a law whose module is importable (registered laws,
 ``package.module:NAME``, a file loaded with ``FILE.py:NAME``), the module
@@ -39,8 +49,12 @@ code on disk beside it.  The rules of that cache:
   this user owns and nobody else may write; any other file of the module is
   removed before numba could read it, or the law is compiled in memory.
 
+The loop module follows the same rules; its file name carries a hash of
+the environment (:func:`manipctl.laws.fingerprint.environment`: the versions
+and the digest of the package's sources), the arm kinds and its text.
+
 A law defined in a notebook cell or in ``__main__`` is compiled in memory,
-without disk cache.
+without disk cache (the loop is still loaded from the disk cache).
 
 Plain Python functions the law calls (helpers such as ``slotine_li_terms``)
 are registered with numba (``register_jitable``) so compiled code can call
@@ -61,21 +75,17 @@ import weakref
 import manipctl._cachedir as _cachedir  # the package is lazy: no "from ..."
 import manipctl.laws.fingerprint as _fingerprint
 from . import _scalarize
-from ._arm import _JITABLE, kind_sources, scalar_model
+from ._arm import _JITABLE, kind_key, model_type, scalar_model
 from ._kernels import HAVE_NUMBA, numba
 # numba's internals (its error text, its cache files, the small products of
-# helpers): the adapter's; first_line and typing_errors re-exported
-from ._numba_compat import (cached_on_disk, first_line, register_jitable,
+# helpers, first-class functions): the adapter's; first_line and
+# typing_errors re-exported
+from ._numba_compat import (cached_on_disk, call_with_function, first_line,
+                            law_function_type, register_jitable,
                             typing_errors)
 
 _HERE = os.path.dirname(os.path.abspath(__file__))
 _TEMPLATE = os.path.join(_HERE, "_template.py")
-_FIXED_SOURCES = (_TEMPLATE, os.path.join(_HERE, "_kernels.py"),
-                  os.path.join(_HERE, "_arm.py"),
-                  os.path.join(_HERE, "_codegen.py"),
-                  os.path.join(_HERE, "_scalarize.py"),
-                  # the effects' formulas the template compiles
-                  os.path.join(os.path.dirname(_HERE), "effects.py"))
 
 _COMPILED = weakref.WeakKeyDictionary()
 #: Laws whose scalar form numba could not compile, per arm kinds: their own
@@ -166,16 +176,17 @@ def _where(law):
 
 # -- the cache key: everything the compiled code depends on --------------------
 
-def _digest(law, helpers, kinds, scalar, where, text):
+def _digest(law, kinds, scalar, where, text):
     """Hash of everything the compiled module of `law` depends on.
 
     What the law's results depend on (its code, the values of the globals
-    it reads, the user modules it imports, the versions) is the law's
-    dependency fingerprint (:func:`manipctl.laws.fingerprint.law_fingerprint`,
-    one rule with the sweep's resume); added here is only what is specific
-    to generated code: the generated text, where the law is imported from,
-    the arm kinds, and the sources of the engine, the arm kernels and the
-    helpers compiled with the law.
+    it reads, the user modules it imports, the versions, the digest of the
+    package's sources: the engine, the arm kernels, the package's helpers)
+    is the law's dependency fingerprint
+    (:func:`manipctl.laws.fingerprint.law_fingerprint`, one rule with the
+    sweep's resume); added here is only what is specific to generated code:
+    the generated text, where the law is imported from and the arm kinds
+    (with the generated planar kernels' key).
 
     Returns
     -------
@@ -196,22 +207,8 @@ def _digest(law, helpers, kinds, scalar, where, text):
     module = sys.modules.get(modname)
     h.update(repr((modname, attr, os.path.realpath(module.__file__),
                    tuple(kinds))).encode())
-    files = set(_FIXED_SOURCES)
-    from ...model import reference, two_link
-    files.update((two_link.__file__, reference.__file__))
-    files.update(fn.__code__.co_filename for fn in helpers
-                 if hasattr(fn, "__code__"))
     for kind in dict.fromkeys(kinds):
-        more, key = kind_sources(kind)
-        files.update(more)
-        h.update(key.encode())
-    for path in sorted(files):
-        h.update(path.encode() + b"\0")
-        try:
-            with open(path, "rb") as fh:
-                h.update(fh.read())
-        except OSError:
-            h.update(b"<unreadable>")
+        h.update(kind_key(kind).encode())
     h.update(text.encode())
     return h.hexdigest()[:24], None
 
@@ -308,27 +305,19 @@ def _source(law, kinds=DEFAULT_KINDS, scalar=True):
         nf = len(type(law.gains_tuple(law.default_gains))._fields)
         fields = ", ".join(["0.0"] * nf)
     lines = [
-        f'"""Closed loop of the control law {law.name!r}: generated by '
+        f'"""Compiled form of the control law {law.name!r}: generated by '
         'manipctl.sim.fast, do not edit (never executed from this file)."""',
         "import math",
         "import numpy as np",
-        "from manipctl.sim.fast._kernels import (A, B, C, E, EPS, MAX_FACTOR,"
-        " MIN_FACTOR, PD, SAFETY, bound_gap, dense, jit, prange, reference,"
-        " no_rate, rms, unowned)",
-        "from manipctl.sim.fast._arm import kind_maker as _kind_maker",
-        f"_make_model = _kind_maker({kinds[0]!r})",
-        f"_make_plant = _kind_maker({kinds[1]!r})",
-        f"_CAN_HOLD = {can_hold(law)!r}",
+        "from manipctl.sim.fast._kernels import LENGTHS, jit, no_rate, readonly",
         "",
         "",
-        "def _jit(parallel=False, nogil=False, inline=False):",
-        "    return jit(cache=_CACHE, parallel=parallel, nogil=nogil,"
-        " inline=inline)",
+        "def _jit():",
+        "    return jit(cache=_CACHE)",
         "",
         "",
-        "# compiled once and called (not inlined at numba IR level): inlined,"
-        "\n# every entry point re-typed the law's code (about 20 % more compile"
-        "\n# time) for no measurable gain at run time",
+        "# compiled once and called from _law_eval (not inlined at numba IR"
+        "\n# level)",
     ]
     form, reason = scalar_form(law, kinds) if scalar \
         else (None, "its scalar form did not compile")
@@ -352,10 +341,59 @@ def _source(law, kinds=DEFAULT_KINDS, scalar=True):
         f"    return _Gains({fields})",
         "",
         "",
+        _LAW_EVAL,
+    ]
+    return "\n".join(lines), called
+
+
+#: The one function of a law's module the loop calls (through a pointer):
+#: the law's torque into tau, with_rate its rate into rt, the arguments
+#: typed read-only (the law contract: numba refuses a write on any path),
+#: and the lengths of both (the engine checks them once, see _probe).
+_LAW_EVAL = '''@_jit()
+def _law_eval(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, with_rate):
+    k = _gains(P)
+    u = law_torque(t, readonly(q), readonly(dq), readonly(qd),
+                   readonly(dqd), readonly(ddqd), readonly(xc), k, model)
+    nu = len(u)
+    for i in range(min(nu, tau.size)):
+        tau[i] = u[i]
+    nr = -1
+    if with_rate:
+        r = law_rate(t, readonly(q), readonly(dq), readonly(qd),
+                     readonly(dqd), readonly(ddqd), readonly(xc), k, model)
+        nr = len(r)
+        for i in range(min(nr, rt.size)):
+            rt[i] = r[i]
+    return nu * LENGTHS + nr + 1
+'''
+
+
+def _loop_source(kinds):
+    """The loop module's text for arm kinds `kinds` (no law in it)."""
+    lines = [
+        f'"""Closed loop of the fast engine on arms {kinds[0]}/{kinds[1]}, '
+        'for any law: generated by manipctl.sim.fast, do not edit (never '
+        'executed from this file)."""',
+        "import math",
+        "import numpy as np",
+        "from manipctl.sim.fast._kernels import (A, B, C, E, EPS, LENGTHS,"
+        " MAX_FACTOR, MIN_FACTOR, PD, SAFETY, bound_gap, dense, jit, prange,"
+        " reference, rms, unowned)",
+        "from manipctl.sim.fast._arm import kind_maker as _kind_maker",
+        f"_make_model = _kind_maker({kinds[0]!r})",
+        f"_make_plant = _kind_maker({kinds[1]!r})",
+        "",
+        "",
+        "def _jit(parallel=False, nogil=False, inline=False):",
+        "    return jit(cache=_CACHE, parallel=parallel, nogil=nogil,"
+        " inline=inline)",
+        "",
+        "",
     ]
     with open(_TEMPLATE) as fh:
         body = fh.read()
-    return "\n".join(lines) + body, called
+    return "\n".join(lines) + body
 
 
 def _make_jitable(helpers):
@@ -389,7 +427,7 @@ def _plan(law, kinds, scalar):
     if where is None:
         return text, called, None, ("the law is not importable (a notebook "
                                     "cell, __main__ or a closure)")
-    digest, reason = _digest(law, helpers, kinds, scalar, where, text)
+    digest, reason = _digest(law, kinds, scalar, where, text)
     if digest is None:
         return text, called, None, reason
     arms = "" if tuple(kinds) == DEFAULT_KINDS else "_".join(kinds) + "_"
@@ -441,7 +479,7 @@ def _run_text(name, text, filename, bindings, register=True):
     return module
 
 
-def _load_cached(law, name, folder, text, called):
+def _load_cached(name, folder, text, bindings, what):
     """The module `name` with numba's disk cache in `folder`, or why not."""
     path = os.path.join(folder, name + ".py")
     data = text.encode()
@@ -455,7 +493,7 @@ def _load_cached(law, name, folder, text, called):
             pass
     except OSError as exc:
         return None, f"the cache folder cannot be written ({exc.strerror})"
-    bindings = dict(_LAW=law, _CACHE=True, _NOT_CACHED=None, **called)
+    bindings = dict(bindings, _CACHE=True, _NOT_CACHED=None)
     try:
         # the text generated here, not the file's bytes, is what runs
         module = _run_text(name, text, path, bindings)
@@ -468,32 +506,115 @@ def _load_cached(law, name, folder, text, called):
     reason = _cachedir.numba_files_untrusted(_dispatchers(module), name)
     if reason:
         sys.modules.pop(name, None)
-        _cachedir.warn_once(f"not using numba's cache files of "
-                            f"law {law.name!r}: {reason}; compiling without "
-                            "a disk cache")
+        _cachedir.warn_once(f"not using numba's cache files of {what}: "
+                            f"{reason}; compiling without a disk cache")
         return None, reason
     _drop_unreadable_indexes(module)
     return module, None
 
 
-def _load(law, kinds, scalar=True):
-    text, called, name, reason = _plan(law, kinds, scalar)
+def _module(name, text, bindings, what, memory_name, reason=None):
+    """The generated module `name` (cached on disk), or compiled in memory.
+
+    `name` None (or no trusted cache folder): in memory, under
+    `memory_name`, with `reason` (why not cached) as its ``_NOT_CACHED``.
+    """
     if name is not None:
-        module = sys.modules.get(name)
-        if module is not None and module.__dict__.get("_CACHE"):
-            return module   # same hash: same code, same frozen values
         folder = cache_dir()
+        module = sys.modules.get(name)
+        if module is not None and module.__dict__.get("_CACHE") and \
+                os.path.dirname(module.__file__) == folder:
+            return module   # same hash: same code, same frozen values
         if folder is None:
             reason = "no private cache folder"
         else:
-            module, reason = _load_cached(law, name, folder, text, called)
+            module, reason = _load_cached(name, folder, text, bindings, what)
             if module is not None:
                 return module
-    # in memory, no disk cache
-    return _run_text(f"manipctl_law_{_ident(law.name)}_inmemory", text,
-                     f"<manipctl fast engine: {law.name}>",
-                     dict(_LAW=law, _CACHE=False, _NOT_CACHED=reason,
-                          **called), register=False)
+    return _run_text(memory_name, text, f"<manipctl fast engine: {what}>",
+                     dict(bindings, _CACHE=False, _NOT_CACHED=reason),
+                     register=False)
+
+
+_LOOPS = {}
+
+
+def loop(kinds=DEFAULT_KINDS):
+    """The integrator's module on arm kinds `kinds`, for every law.
+
+    Loaded once per process (from the disk cache, as a law's module); its
+    entry points take a law's ``_law_eval`` first (:func:`law_type`).
+    """
+    kinds = tuple(kinds)
+    key = (kinds, cache_dir())   # another folder: its own files
+    module = _LOOPS.get(key)
+    if module is not None:
+        return module
+    text = _loop_source(kinds)
+    arms = "_".join(kinds)
+    name = None
+    reason = "numba is not installed"
+    if HAVE_NUMBA:
+        h = hashlib.sha256()
+        h.update(repr(sorted(_fingerprint.environment().items())).encode())
+        for kind in dict.fromkeys(kinds):
+            h.update(kind_key(kind).encode())
+        h.update(text.encode())
+        name = f"manipctl_loop_{arms}_{h.hexdigest()[:24]}"
+    module = _module(name, text, {}, f"the integrator on arms {arms}",
+                     f"manipctl_loop_{arms}_inmemory", reason)
+    _LOOPS[key] = module
+    return module
+
+
+def law_type(kind):
+    """The numba type of a law's ``_law_eval`` on a model of arm `kind`."""
+    return law_function_type(model_type(kind))
+
+
+#: The loop's entry points that a law's module offers with the law bound.
+ENTRY_POINTS = ("_probe", "_run", "_sweep_kernel", "_sweep_serial")
+
+
+class Entry:
+    """The loop's entry point `name` with the law of `module` bound.
+
+    ``entry(*args)`` is ``loop.<name>(module._law_eval, *args)``, the loop
+    compiled once for the law's function type (:func:`law_type`, see
+    :func:`manipctl.sim.fast._numba_compat.call_with_function`).
+    """
+
+    def __init__(self, module, name):
+        self.module = module
+        self.name = name
+        self.dispatcher = getattr(module._LOOP, name)
+
+    def __call__(self, *args):
+        m = self.module
+        return call_with_function(self.dispatcher, m._LAW_TYPE, m._law_eval,
+                                  args)
+
+    def dispatchers(self):
+        """``[(dispatcher, its module)]`` whose code a call needs."""
+        return [(self.module._law_eval, self.module),
+                (self.dispatcher, self.module._LOOP)]
+
+    def __getattr__(self, name):
+        # the loop's dispatcher for the rest (signatures, stats, its cache):
+        # one compiled form for every law
+        return getattr(self.__dict__["dispatcher"], name)
+
+
+def _load(law, kinds, scalar=True):
+    text, called, name, reason = _plan(law, kinds, scalar)
+    module = _module(name, text, dict(_LAW=law, **called),
+                     f"law {law.name!r}",
+                     f"manipctl_law_{_ident(law.name)}_inmemory", reason)
+    module._LOOP = loop(kinds)
+    module._LAW_TYPE = law_type(kinds[0])
+    for entry in ENTRY_POINTS:
+        setattr(module, entry, Entry(module, entry))
+    return module
 
 
 def _drop_function_files(index):
@@ -546,7 +667,11 @@ def cache_failure(exc, module):
     -------
     bool
     """
-    if module is None or not module.__dict__.get("_CACHE"):
+    if module is None:
+        return False
+    modules = [m for m in (module, module.__dict__.get("_LOOP"))
+               if m is not None and m.__dict__.get("_CACHE")]
+    if not modules:
         return False
     tb = exc.__traceback__
     marker = os.path.join("numba", "core", "caching.py")
@@ -559,8 +684,8 @@ def cache_failure(exc, module):
             if isinstance(index, str) and index.endswith(".nbi"):
                 _drop_function_files(index)
             else:
-                _cachedir.drop_numba_files(_dispatchers(module),
-                                           module.__name__)
+                for m in modules:
+                    _cachedir.drop_numba_files(_dispatchers(m), m.__name__)
             return True
         tb = tb.tb_next
     return False
@@ -594,10 +719,12 @@ def kernels(law, kinds=DEFAULT_KINDS):
     -------
     module
         With ``_probe``, ``_run`` (one run, continuous or held),
-        ``_sweep_kernel``, ``_sweep_serial``; each compiles on its first
-        call (or loads from the disk cache).  ``_SCALAR_REASON`` is None
+        ``_sweep_kernel``, ``_sweep_serial`` (the loop's entry points with
+        the law bound, :class:`Entry`); each compiles on its first call (or
+        loads from the disk cache): the law's ``_law_eval`` once, the
+        loop's entry point once for every law.  ``_SCALAR_REASON`` is None
         if the law runs in its scalar form (:func:`scalar_form`), else why
-        it runs its own code.
+        it runs its own code; ``_LOOP`` is the loop module (:func:`loop`).
     """
     kinds = tuple(kinds)
     scalar = kinds not in _PLAIN.get(law, ())
@@ -615,8 +742,8 @@ def kernels(law, kinds=DEFAULT_KINDS):
 _ANNOUNCED = set()
 
 
-def is_cold(module, names):
-    """Whether calling the entry points `names` of `module` will compile.
+def cold_parts(module, names):
+    """What calling the entry points `names` of `module` will compile.
 
     Parameters
     ----------
@@ -627,21 +754,28 @@ def is_cold(module, names):
 
     Returns
     -------
-    bool
-        False without numba; True if one of them has neither code in this
-        process nor a disk cache (a module compiled in memory, see its
-        ``_NOT_CACHED``, never has one).
+    set of str
+        ``'law'`` (the law's ``_law_eval``) and/or ``'loop'`` (the
+        integrator's entry points): those with neither code in this process
+        nor a disk cache (a module compiled in memory, see its
+        ``_NOT_CACHED``, never has one).  Empty without numba.
     """
+    cold = set()
     if not HAVE_NUMBA:
-        return False
+        return cold
     for name in names:
-        dispatcher = getattr(module, name, None)
-        if dispatcher is None or getattr(dispatcher, "signatures", None):
-            continue
-        if not module.__dict__.get("_CACHE") or \
-                not cached_on_disk(dispatcher):
-            return True
-    return False
+        for dispatcher, owner in getattr(module, name).dispatchers():
+            if dispatcher.signatures:
+                continue
+            if not owner.__dict__.get("_CACHE") or \
+                    not cached_on_disk(dispatcher):
+                cold.add("law" if owner is module else "loop")
+    return cold
+
+
+def is_cold(module, names):
+    """Whether calling the entry points `names` of `module` compiles (bool)."""
+    return bool(cold_parts(module, names))
 
 
 def _print_stderr(text):
@@ -671,13 +805,16 @@ def announce(module, names, what):
         True if the message was given.
     """
     key = (module.__name__, tuple(names))
-    if key in _ANNOUNCED or not is_cold(module, names):
+    cold = cold_parts(module, names) if key not in _ANNOUNCED else ()
+    if not cold:
         return False
     _ANNOUNCED.add(key)
     where = ("once per installation, cached on disk"
              if module.__dict__.get("_CACHE") else
              f"in memory, not cached: "
              f"{module.__dict__.get('_NOT_CACHED') or 'no disk cache'}")
+    if "loop" in cold:  # the integrator: once for every law
+        where += "; with the integrator, once per installation"
     announce_hook(f"manipctl: compiling the fast engine for {what} "
                   f"({where})...")
     return True

@@ -27,6 +27,11 @@ REF_SINUSOID, REF_SETPOINT, REF_QUINTIC = 0, 1, 2
 
 # Status codes of the kernels.
 RUNNING, DONE, DIVERGED = 0, 1, 2
+
+#: A law's compiled evaluation returns ``nu * LENGTHS + nr + 1``: the
+#: lengths of its torque (nu) and rate (nr, -1 if not evaluated), which the
+#: engine checks once (see ``_template._probe``).
+LENGTHS = 1 << 20
 FAIL_STEP, FAIL_EVALS = -1, -2
 
 

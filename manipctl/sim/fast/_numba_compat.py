@@ -19,7 +19,13 @@ numba to the range those tests ran on:
   process, compiles exactly as it would without manipctl;
 * :func:`typing_errors`, :func:`first_line` and :func:`readonly_write`,
   which read numba's errors;
-* :func:`cached_on_disk`, which looks into a dispatcher's cache object.
+* :func:`cached_on_disk`, which looks into a dispatcher's cache object;
+* :func:`law_function_type` and :func:`call_with_function`: numba's
+  first-class function types (``types.FunctionType``, public), a
+  dispatcher's compiled overloads (``overloads``, ``entry_point``) and its
+  argument fingerprints (``numba._dispatcher.compute_fingerprint``), so that
+  the integrator, compiled once, takes each law's compiled function as an
+  argument.
 
 Without numba (not installed, or ``MANIPCTL_DISABLE_NUMBA`` set)
 :data:`HAVE_NUMBA` is False and the plain-Python stand-ins apply.
@@ -44,7 +50,8 @@ except ImportError:  # pragma: no cover
 
 __all__ = ["HAVE_NUMBA", "numba", "unowned", "readonly", "small_matmul",
            "small_dot", "SMALL", "PIPELINE", "jit", "register_jitable",
-           "typing_errors", "first_line", "readonly_write", "cached_on_disk"]
+           "typing_errors", "first_line", "readonly_write", "cached_on_disk",
+           "law_function_type", "call_with_function"]
 
 #: Largest matrix-vector product (entries of the matrix) summed by a loop;
 #: larger ones go to BLAS as numba does.  The scalar rewrite
@@ -448,3 +455,63 @@ def cached_on_disk(dispatcher):
     cache = getattr(dispatcher, "_cache", None)
     index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
     return bool(index) and os.path.exists(index)
+
+
+# -- the law as a first-class function of the compiled-once integrator ---------
+
+def law_function_type(model):
+    """The numba type of a law's compiled evaluation on arms of type `model`.
+
+    ``F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, with_rate) -> int``
+    (a float, seven 1-D float arrays, the arm, two output arrays, a bool):
+    what the integrator calls, through a pointer, for every law (see
+    ``_template.py``); None without numba.
+    """
+    if not HAVE_NUMBA:
+        return None
+    from numba.core import types
+    a = types.Array(types.float64, 1, "C")
+    return types.FunctionType(types.int64(
+        types.float64, a, a, a, a, a, a, a, model, a, a, types.boolean))
+
+
+def call_with_function(dispatcher, ftype, fn, args):
+    """``dispatcher(fn, *args)``, `fn` passed as a first-class function.
+
+    Called directly, numba would type the dispatcher `fn` as that very
+    function and compile `dispatcher` again for every `fn`.  Here
+    `dispatcher` is compiled (or loaded from its disk cache) once for the
+    function type `ftype`, and that overload is called with `fn` (compiled
+    for ``ftype``'s signature first, its own disk cache applying): numba
+    passes `fn`'s machine-code address, and the calls go through it.
+    """
+    if not HAVE_NUMBA:
+        return dispatcher(fn, *args)
+    fsig = ftype.signature.args
+    if fsig not in fn.overloads:
+        fn.compile(fsig)
+    # the overload found by the arguments' fingerprints (numba's own, as
+    # its dispatcher computes them: a few microseconds, where typing the
+    # twenty arguments of a run in Python took 0.2 ms, a third of a run)
+    key = (dispatcher, ftype, *map(_fingerprint, args))
+    entry = _ENTRIES.get(key)
+    if entry is None:
+        sig = (ftype, *map(numba.typeof, args))
+        if sig not in dispatcher.overloads:
+            dispatcher.compile(sig)
+        entry = _ENTRIES[key] = dispatcher.overloads[sig].entry_point
+    return entry(fn, *args)
+
+
+_ENTRIES = {}
+
+
+def _fingerprint(value):
+    try:
+        return _compute_fingerprint(value)
+    except (TypeError, ValueError, NotImplementedError):
+        return numba.typeof(value)
+
+
+if HAVE_NUMBA:
+    from numba._dispatcher import compute_fingerprint as _compute_fingerprint

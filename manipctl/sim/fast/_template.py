@@ -1,17 +1,22 @@
-# Integrator template of the fast engine: the closed loop of ONE law.
+# Integrator template of the fast engine: the closed loop of ANY law.
 #
 # This file is not imported: manipctl.sim.fast._codegen pastes its text into
-# a module generated for each law, after a header that defines
+# a module generated once per pair of arm kinds (the controller's model, the
+# true arm), after a header that defines
 #
 #   _jit                 numba.njit with the engine's options (cache on or off)
-#   law_torque, law_rate the law's own functions, compiled by numba
-#   _gains(P)            the law's gains named tuple from the packed row P
 #   _make_model,         build the controller's model and the true arm from
 #   _make_plant          the packed row (see _arm.kind_maker)
-#   _CAN_HOLD            whether the law can be sampled (else the
-#                        zero-order-hold loop is not compiled at all)
 #
-# and imports the law-independent kernels of _kernels.py.  The integrator is
+# and imports the law-independent kernels of _kernels.py.  The law is not in
+# this code: every entry point takes it as its first argument F, a compiled
+# function of the first-class type _codegen.law_type(model kind),
+#
+#   F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, with_rate) -> lengths
+#
+# (the law's torque into tau, with_rate its rate into rt; see _codegen's
+# _law_eval), so this loop compiles once per installation and a new law
+# compiles only its own code.  The integrator is
 # a port of scipy.integrate.RK45 (same tableau, initial step, error norm,
 # step control and dense output), with the terminal state-bound event of the
 # block engine, a zero-order-hold loop for sampled laws, work bounds and a
@@ -30,11 +35,10 @@
 # the loop costs a reference count increment and decrement on every use,
 # which on a 2-joint arm was more than the law's own arithmetic.
 #
-# The law's array arguments are passed through `readonly` (a type change, no
-# copy): a law that writes into one fails to compile (the law contract,
-# manipctl.laws.base.evaluate, on every path of its code).
+# The law module passes the law's array arguments through `readonly` (a
+# type change, no copy): a law that writes into one fails to compile (the
+# law contract, manipctl.laws.base.evaluate, on every path of its code).
 
-from manipctl.sim.fast._kernels import readonly
 from manipctl.sim.fast._codegen import _make_jitable
 # the effects' formulas, written once in manipctl.sim.effects (the block
 # engine calls them on arrays): compiled here on numbers
@@ -142,11 +146,11 @@ def _sense(P, L, y, N, row, T, ys):
 
 @_jit()
 def _setup(P, L):
-    """The controller's model, the true arm and the gains of one run."""
+    """The controller's model and the true arm of one run."""
     n = L[0]
     model = _make_model(P, L[5], L[2], n)
     plant = _make_plant(P, L[6], L[11], n)
-    return model, plant, _gains(P)
+    return model, plant
 
 
 @_jit()
@@ -154,23 +158,24 @@ def _lend(W):
     """The buffers `W` as arrays that count no references (see unowned)."""
     return (unowned(W[0]), unowned(W[1]), unowned(W[2]), unowned(W[3]),
             unowned(W[4]), unowned(W[5]), unowned(W[6]), unowned(W[7]),
-            unowned(W[8]))
+            unowned(W[8]), unowned(W[9]))
 
 
 @_jit()
 def _buffers(nj, nx):
-    """The law's argument buffers ``(qd, dqd, ddqd, q, dq, tau, f, accel, xc)``.
+    """The law's argument buffers ``(qd, dqd, ddqd, q, dq, tau, f, accel, xc, rt)``.
 
-    ``f`` is the total torque on the true arm, ``accel`` its acceleration.
+    ``f`` is the total torque on the true arm, ``accel`` its acceleration,
+    ``rt`` the rate of the law's states.
     """
     return (np.zeros(nj), np.zeros(nj), np.zeros(nj), np.zeros(nj),
             np.zeros(nj), np.zeros(nj), np.zeros(nj), np.zeros(nj),
-            np.zeros(nx))
+            np.zeros(nx), np.zeros(nx))
 
 
 @_jit()
-def _law(P, L, model, k, t, y, qd, dqd, ddqd, q, dq, tau, xc, with_rate,
-         out, row):
+def _law(P, L, model, F, t, y, qd, dqd, ddqd, q, dq, tau, xc, rt,
+         with_rate, out, row):
     """The law at (t, y): torque into tau; with_rate, d xc/dt into out[row]."""
     n = L[0]
     nx = L[1]
@@ -180,52 +185,36 @@ def _law(P, L, model, k, t, y, qd, dqd, ddqd, q, dq, tau, xc, with_rate,
         dq[i] = y[n + i]
     for i in range(nx):
         xc[i] = y[2 * n + i]
-    u = law_torque(t, readonly(q), readonly(dq), readonly(qd),
-                   readonly(dqd), readonly(ddqd), readonly(xc), k, model)
-    for i in range(n):
-        tau[i] = u[i]
-    if with_rate and nx > 0:
-        r = law_rate(t, readonly(q), readonly(dq), readonly(qd),
-                     readonly(dqd), readonly(ddqd), readonly(xc), k, model)
+    rate = with_rate and nx > 0
+    F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, rate)
+    if rate:
         for i in range(nx):
-            out[row, 2 * n + i] = r[i]
+            out[row, 2 * n + i] = rt[i]
 
 
 @_jit()
-def _probe(P, L, t, y, tau, dx):
+def _probe(F, P, L, t, y, tau, dx):
     """Evaluate the law once (compile check): torque into tau, rate into dx.
 
     Returns the number of torque entries and of rate entries (-1: no rate).
     """
-    model, plant, k = _setup(P, L)
+    model, plant = _setup(P, L)
     n = L[0]
     nx = L[1]
-    W = np.zeros((7, n))
-    XC = np.zeros(nx)
+    qd, dqd, ddqd, q, dq, _, _, _, xc, _ = _buffers(n, nx)
     for i in range(nx):
-        XC[i] = y[2 * n + i]
-    reference(L[3], P, L[10], n, t, W[0], W[1], W[2])
+        xc[i] = y[2 * n + i]
+    reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
     for i in range(n):
-        W[3, i] = y[i]
-        W[4, i] = y[n + i]
-    u = law_torque(t, readonly(W[3]), readonly(W[4]), readonly(W[0]),
-                   readonly(W[1]), readonly(W[2]), readonly(XC), k, model)
-    nu = len(u)
-    for i in range(min(nu, tau.size)):
-        tau[i] = u[i]
-    nr = -1
-    if nx > 0:
-        r = law_rate(t, readonly(W[3]), readonly(W[4]), readonly(W[0]),
-                     readonly(W[1]), readonly(W[2]), readonly(XC), k, model)
-        nr = len(r)
-        for i in range(min(nr, dx.size)):
-            dx[i] = r[i]
-    return nu, nr
+        q[i] = y[i]
+        dq[i] = y[n + i]
+    lengths = F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, dx, nx > 0)
+    return lengths // LENGTHS, lengths % LENGTHS - 1
 
 
 @_jit()
-def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
-         accel, xc, out, row):
+def _rhs(P, L, model, plant, F, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
+         accel, xc, rt, out, row):
     """Closed-loop right-hand side (arm, then controller states) into out[row]."""
     n = L[0]
     if held:  # sampled: torque and disturbance held
@@ -255,16 +244,10 @@ def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
             dq[i] = y[n + i]
         for i in range(nx):
             xc[i] = y[2 * n + i]
-        u = law_torque(t, readonly(q), readonly(dq), readonly(qd),
-                       readonly(dqd), readonly(ddqd), readonly(xc), k, model)
-        for i in range(n):
-            tau[i] = u[i]
+        F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, nx > 0)
         if nx > 0:
-            r = law_rate(t, readonly(q), readonly(dq), readonly(qd),
-                         readonly(dqd), readonly(ddqd), readonly(xc), k,
-                         model)
             for i in range(nx):
-                out[row, 2 * n + i] = r[i]
+                out[row, 2 * n + i] = rt[i]
             if L[16] > 0:
                 _protect(P, L, tau, out, row)
         if L[13] == 1 or L[14] > 0:
@@ -293,13 +276,13 @@ def _rhs(P, L, model, plant, k, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
 
 
 @_jit()
-def _initial_step(P, L, model, plant, k, held, t0, y0, f0, t_bound, rtol,
+def _initial_step(P, L, model, plant, F, held, t0, y0, f0, t_bound, rtol,
                   atol, n, tmp, work, row, W):
     """``scipy.integrate._ivp.common.select_initial_step`` (order 4).
 
     ``work[row]`` is scratch (the derivative at the trial step).
     """
-    qd, dqd, ddqd, q, dq, tau, fj, accel, xc = W
+    qd, dqd, ddqd, q, dq, tau, fj, accel, xc, rt = W
     f1 = work[row]
     interval = abs(t_bound - t0)
     if interval == 0.0:
@@ -317,8 +300,8 @@ def _initial_step(P, L, model, plant, k, held, t0, y0, f0, t_bound, rtol,
     h0 = min(h0, interval)
     for i in range(n):
         tmp[i] = y0[i] + h0 * f0[i]
-    _rhs(P, L, model, plant, k, held, t0 + h0, tmp, qd, dqd, ddqd, q, dq,
-         tau, fj, accel, xc, work, row)
+    _rhs(P, L, model, plant, F, held, t0 + h0, tmp, qd, dqd, ddqd, q, dq,
+         tau, fj, accel, xc, rt, work, row)
     for i in range(n):
         tmp[i] = (f1[i] - f0[i]) / (atol + abs(y0[i]) * rtol)
     d2 = rms(tmp, n) / h0
@@ -330,7 +313,7 @@ def _initial_step(P, L, model, plant, k, held, t0, y0, f0, t_bound, rtol,
 
 
 @_jit()
-def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
+def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
                rtol, atol, bound, max_evals, nfev, max_steps, st, work, Q, W,
                end_dense):
     """RK45 from (t0, y) to t1 (or the state bound), like ``solve_ivp``.
@@ -359,16 +342,16 @@ def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
     work = unowned(work)
     Q = unowned(Q)
     W = _lend(W)
-    qd, dqd, ddqd, q, dq, tau, fj, accel, xc = W
+    qd, dqd, ddqd, q, dq, tau, fj, accel, xc, rt = W
     K = work[0:7]
     f = work[7]
     y_new = work[8]
     tmp = work[9]
     y_old = work[10]
     if st[7] == 0.0:  # initialise: f0, initial step, event value
-        _rhs(P, L, model, plant, k, held, t0, y, qd, dqd, ddqd, q, dq, tau,
-             fj, accel, xc, work, 7)
-        h_abs = _initial_step(P, L, model, plant, k, held, t0, y, f, t1,
+        _rhs(P, L, model, plant, F, held, t0, y, qd, dqd, ddqd, q, dq, tau,
+             fj, accel, xc, rt, work, 7)
+        h_abs = _initial_step(P, L, model, plant, F, held, t0, y, f, t1,
                               rtol, atol, n, tmp, work, 8, W)
         nfev += 2
         st[0] = t0
@@ -435,8 +418,8 @@ def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
                     ts = t + h
                     arg = y_new
                 # into work[s] = K[s] (a row index, not a view: see above)
-                _rhs(P, L, model, plant, k, held, ts, arg, qd, dqd, ddqd, q,
-                     dq, tau, fj, accel, xc, work, s)
+                _rhs(P, L, model, plant, F, held, ts, arg, qd, dqd, ddqd, q,
+                     dq, tau, fj, accel, xc, rt, work, s)
             nfev += 6
             for i in range(n):
                 acc = 0.0
@@ -520,7 +503,7 @@ def _integrate(P, L, model, plant, k, held, t0, t1, y, n, t_out, j0, j1, X,
 
 
 @_jit()
-def _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
+def _continuous(F, P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
                 max_evals, max_steps, st, work, Q):
     """Continuous closed loop on [0, t_final]; then the torque at outputs.
 
@@ -529,10 +512,10 @@ def _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
     with the state at the event time ``st[3]``.  On completion ``st[4]`` is
     the number of filled columns.
     """
-    model, plant, k = _setup(P, L)
+    model, plant = _setup(P, L)
     n = y.size
     W = _buffers(L[0], L[1])
-    status = _integrate(P, L, model, plant, k, False, 0.0, t_final, y, n,
+    status = _integrate(P, L, model, plant, F, False, 0.0, t_final, y, n,
                         t_out, 0, t_out.size, X, rtol, atol, bound,
                         max_evals, int(st[6]), max_steps, st, work, Q, W,
                         False)
@@ -542,16 +525,16 @@ def _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
             for i in range(n):
                 X[i, ncol] = y[i]
             st[4] = ncol + 1
-        _output_columns(P, L, model, k, status, st, t_out, X, U, R, work, W)
+        _output_columns(P, L, model, F, status, st, t_out, X, U, R, work, W)
     return status
 
 
 @_jit()
-def _output_columns(P, L, model, k, status, st, t_out, X, U, R, work, W):
+def _output_columns(P, L, model, F, status, st, t_out, X, U, R, work, W):
     """The torque and the reference at the ``st[4]`` filled output columns."""
     # lent here, not in the caller: the caller's W stays alive for the call
     # (numba frees a variable after its last use)
-    qd, dqd, ddqd, q, dq, tau, f, accel, xc = _lend(W)
+    qd, dqd, ddqd, q, dq, tau, f, accel, xc, rt = _lend(W)
     P = unowned(P)
     X = unowned(X)
     U = unowned(U)
@@ -566,7 +549,7 @@ def _output_columns(P, L, model, k, status, st, t_out, X, U, R, work, W):
             else st[3]
         for i in range(n):
             col[i] = X[i, j]
-        _law(P, L, model, k, tj, col, qd, dqd, ddqd, q, dq, tau, xc,
+        _law(P, L, model, F, tj, col, qd, dqd, ddqd, q, dq, tau, xc, rt,
              False, work, 0)
         if L[13] == 1 or L[14] > 0:
             _actuate(P, L, col, tau, work, 1)
@@ -595,8 +578,8 @@ def _held_column(P, L, nj, t, j, U, R, qd, dqd, ddqd, X):
 
 
 @_jit()
-def _command(P, L, model, kg, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, work,
-             xn, N, row, ys):
+def _command(P, L, model, F, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, rt,
+             work, xn, N, row, ys):
     """The digital controller at a sample: its held command into tau.
 
     The law's torque at (t, y), read through the sensors if any (noise row
@@ -610,7 +593,7 @@ def _command(P, L, model, kg, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, work,
     if L[24] == 1:
         _sense(P, L, y, N, row, T, ys)
         src = ys
-    _law(P, L, model, kg, t, src, qd, dqd, ddqd, q, dq, tau, xc, nx > 0,
+    _law(P, L, model, F, t, src, qd, dqd, ddqd, q, dq, tau, xc, rt, nx > 0,
          work, 0)
     if nx > 0:
         if L[16] > 0:
@@ -629,7 +612,7 @@ def _command(P, L, model, kg, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, work,
 
 
 @_jit()
-def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
+def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
              max_evals, max_steps, st, work, Q, ist, N):
     """The zero-order-hold loop of the block engine's ``run_sampled``.
 
@@ -642,12 +625,12 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
     (samples, then the output times after the last one; see
     ``manipctl.sim.sensors.noise_draws``).
     """
-    model, plant, kg = _setup(P, L)
+    model, plant = _setup(P, L)
     n = y.size
     nj = L[0]
     nx = L[1]
     W = _buffers(nj, nx)
-    qd, dqd, ddqd, q, dq, tau, f, accel, xc = W
+    qd, dqd, ddqd, q, dq, tau, f, accel, xc, rt = W
     xn = np.zeros(nx)
     ys = np.zeros(n)
     h0 = L[8]
@@ -667,8 +650,8 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             return 0
         tk = k * T
         t_next = min((k + 1) * T, t_final)
-        _command(P, L, model, kg, tk, y, T, qd, dqd, ddqd, q, dq, tau, xc,
-                 work, xn, N, k, ys)
+        _command(P, L, model, F, tk, y, T, qd, dqd, ddqd, q, dq, tau, xc,
+                 rt, work, xn, N, k, ys)
         if L[4] == 1:
             for i in range(nj):  # the true q (the law may read sensors)
                 q[i] = y[i]
@@ -696,7 +679,7 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             ji += 1
         for i in range(8):
             st[i] = 0.0
-        status = _integrate(P, L, model, plant, kg, True, tk, t_next, y, n,
+        status = _integrate(P, L, model, plant, F, True, tk, t_next, y, n,
                             t_out, ji, jb, X, rtol, atol, bound, max_evals,
                             nfev, np.int64(1 << 60), st, work, Q, W, jb > ji)
         nfev = int(st[6])
@@ -750,8 +733,8 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             _sense(P, L, y, N, row, T, ys)
             src = ys
             row += 1
-        _law(P, L, model, kg, t_out[j], src, qd, dqd, ddqd, q, dq, tau, xc,
-             False, work, 0)
+        _law(P, L, model, F, t_out[j], src, qd, dqd, ddqd, q, dq, tau, xc,
+             rt, False, work, 0)
         if L[18] == 1:
             for i in range(nj):
                 tau[i] = P[L[23] + i]
@@ -774,37 +757,23 @@ def _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
 # the GIL released: the engine runs it in a worker thread and waits in short
 # intervals, so Ctrl-C and max_wall_time act even on a law that never returns
 @_jit(nogil=True)
-def _run(held, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
+def _run(F, held, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
          max_evals, max_steps, st, work, Q, ist, N):
-    """One run, resumable: the zero-order-hold loop if `held`, else continuous.
+    """One run of the law F, resumable: the zero-order-hold loop if `held`.
 
-    The one entry point of a single run (one compile serves both loops; for
-    a law that is never sampled the held loop is not compiled).  See
-    :func:`_continuous` and :func:`_sampled` for the arguments.
+    The one entry point of a single run (one compile serves both loops and
+    every law).  See :func:`_continuous` and :func:`_sampled` for the
+    arguments.
     """
-    if _CAN_HOLD:
-        if held:
-            return _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol,
-                            atol, bound, max_evals, max_steps, st, work, Q,
-                            ist, N)
-    return _continuous(P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
-                       max_evals, max_steps, st, work, Q)
-
-
-@_jit(nogil=True)
-def _run_held(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-              max_evals, max_steps, st, work, Q, ist, N):
-    """One sampled run of a law without its own sampling rule (digital control).
-
-    Compiled on first use only: a law that never runs sampled never pays
-    for the zero-order-hold loop (see :func:`_run`).
-    """
-    return _sampled(P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-                    max_evals, max_steps, st, work, Q, ist, N)
+    if held:
+        return _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol,
+                        bound, max_evals, max_steps, st, work, Q, ist, N)
+    return _continuous(F, P, L, y, t_final, t_out, X, U, R, rtol, atol,
+                       bound, max_evals, max_steps, st, work, Q)
 
 
 @_jit()
-def _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+def _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
                max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
     """Run `r` of a sweep, then its metrics (see :func:`_sweep_kernel`)."""
     n = X0.shape[1]
@@ -819,13 +788,11 @@ def _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
     U = Uall[r]
     ist = np.zeros(4, np.int64)
     R = np.empty((2 * nj, nt + 1))
-    # held[r] first: `False and ...` would type as a literal, and the
-    # loop would compile a second time for it
-    hr = held[r] and _CAN_HOLD
+    hr = held[r]
     # np.int64, not the bare constant: numba types a constant as a literal
     # and would compile the whole loop again for it (a second signature)
     # no sensors in a sweep (refused in Python): no noise rows
-    s = _run(hr, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
+    s = _run(F, hr, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
              max_evals, np.int64(1 << 60), st, work, Q, ist,
              np.zeros((0, nj)))
     if hr:
@@ -868,7 +835,7 @@ def _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
 
 
 @_jit(parallel=True, nogil=True)
-def _sweep_kernel(held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+def _sweep_kernel(F, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
                   max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
     """Many runs at once: numba ``prange`` over the rows of `Pm`.
 
@@ -882,14 +849,14 @@ def _sweep_kernel(held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
     output grid.
     """
     for r in prange(Pm.shape[0]):
-        _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+        _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
                    max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M)
 
 
 @_jit(nogil=True)
-def _sweep_serial(held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+def _sweep_serial(F, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
                   max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
     """As :func:`_sweep_kernel`, one thread, GIL released (for executors)."""
     for r in range(Pm.shape[0]):
-        _sweep_one(r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
+        _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
                    max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M)
