@@ -27,8 +27,9 @@ def warmup(laws=None, sweeps=False, announce=False):
     law, whose kernel serves both), on the 2-link arm: what the first
     ``simulate(engine='fast')`` and ``manipctl reproduce`` call.  Sweep
     kernels and other laws compile on their first use (announced once on
-    stderr).  The first ever call compiles for about 10-30 s per law (CPU
-    time); later sessions load the cache in well under a second.
+    stderr).  The first ever call compiles the integrator (about a minute
+    of CPU time, once per installation) and each law alone (a second or
+    two); later sessions load the cache in well under a second.
 
     Parameters
     ----------

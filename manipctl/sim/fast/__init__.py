@@ -5,68 +5,43 @@ here.  Nothing about the physics or the control law is re-typed: the law's
 own ``torque`` and ``rate`` functions (plain numpy arithmetic on their
 arguments and on the ``arm`` methods) are compiled by numba and called from
 a compiled integrator; inside compiled code ``arm`` is a numba object whose
-methods ``mass``, ``coriolis``, ``gravity``, ``computed_torque`` and
-``acceleration`` call the very kernels the arm model's own methods call
-(see :mod:`._arm`), for every arm model there is:
-
-* :class:`~manipctl.model.two_link.ArmParams` (the paper's 2-link arm): the
-  scalar kernels of :mod:`manipctl.model.two_link`;
-* :class:`~manipctl.model.planar.PlanarArm`: the kernels
-  :mod:`manipctl.model._derive` generates for its number of links;
-* :class:`~manipctl.model.serial.SerialArm` (spatial chains from DH tables,
-  URDF files and the built-in robots, e.g. ``mc.arm("panda")``): the
-  recursive Newton--Euler and composite-rigid-body kernels of
-  :mod:`manipctl.model.serial`, one compiled form for every chain (the
-  arm's numbers travel in the packed parameter row).
-
-The controller's model and the true arm may be different arms of the same
-joint count (a payload or a wrong link mass), each with its own constants.
-The references (:class:`~manipctl.model.reference.Sinusoid`,
+methods call the very kernels the arm model's own methods call (see
+:mod:`._arm`): the scalar kernels of :mod:`manipctl.model.two_link` for
+:class:`~manipctl.model.two_link.ArmParams`, the generated ones of
+:mod:`manipctl.model._derive` for a :class:`~manipctl.model.planar.PlanarArm`,
+the Newton--Euler and composite-rigid-body kernels of
+:mod:`manipctl.model.serial` for any :class:`~manipctl.model.serial.SerialArm`
+(one compiled form for every chain: the arm's numbers travel in the packed
+row).  The controller's model and the true arm may differ (a payload, a
+wrong link mass).  The references (:class:`~manipctl.model.reference.Sinusoid`,
 :class:`~manipctl.model.reference.SetPoint`,
 :class:`~manipctl.model.reference.QuinticMove`) are evaluated by a compiled
-kernel from their numeric parameters; any other reference or arm model is
-not the compiled engine's (:func:`unsupported` says why): the dispatch,
-:func:`manipctl.sim.engine.run_fast`, runs it on the block engine with a
-:class:`~manipctl.errors.ManipctlWarning`.
+kernel; any other reference or arm model is not the compiled engine's
+(:func:`unsupported` says why) and :func:`manipctl.sim.engine.run_fast` runs
+it on the block engine with a :class:`~manipctl.errors.ManipctlWarning`.
 
-The integrator is a compiled port of SciPy's ``RK45`` (Dormand-Prince 5(4)):
-the same tableau, initial step selection, error norm (RMS of
-``err / (atol + rtol max(|y|, |y_new|))``), step-size control and quartic
-dense output at the output times, and the same terminal state-bound event.
-`rtol` and `atol` mean exactly what they mean for ``solve_ivp``, and the
-trajectory agrees with the block engine to round-off amplified by the
-tolerance (tests check 1e-8 at tight tolerances).  A sampled run (a
-``sample_time``, any law, or ``law.is_sampled(gains)``, e.g. the exact
-discontinuous law) runs the same zero-order-hold loop as the block engine,
-one adaptive integration per sample: the law's states stepped by forward
-Euler at the samples, the optional one-sample delay.  The effects of
-:mod:`manipctl.sim.effects` -- torque limit, rate limit and torque lag
-(states after the law's), friction, anti-windup -- are compiled from the
-same formulas the block engine calls, with the same per-joint coefficients
-packed in the run's row (:class:`Layout`).
-
-The packed parameter row of a run is laid out from the law's gain spec, the
-arm's constants and the number of joints (:class:`Layout`): no slot is
-typed by hand and no law has a code.  A law numba cannot compile makes
-``engine='fast'`` raise one :class:`ValueError` saying why; the block engine
-still runs it.
+The integrator is a compiled port of SciPy's ``RK45``: the same tableau,
+initial step, error norm, step-size control, quartic dense output and
+terminal state-bound event, so `rtol` and `atol` mean what they mean for
+``solve_ivp`` and the trajectory agrees with the block engine to round-off
+amplified by the tolerance (tests check 1e-8).  A sampled run (a
+``sample_time``, or ``law.is_sampled(gains)``) runs the block engine's
+zero-order-hold loop, the law's states stepped by forward Euler at the
+samples, the optional one-sample delay.  The effects of
+:mod:`manipctl.sim.effects` and the sensors of :mod:`manipctl.sim.sensors`
+are compiled from the formulas the block engine calls, their coefficients
+packed in the run's row (:class:`Layout`: laid out from the law's gain spec,
+the arms' constants and the joints; no slot typed by hand).
 
 The law contract is the block engine's (:func:`manipctl.laws.base.evaluate`):
-before anything compiles, the law is called once as plain Python at the
-initial state with read-only arguments (a write, an index out of range, a
-torque or rate of the wrong shape or any other error of the law surfaces
-there, as on the block engine), and in compiled code its array arguments are
-typed read-only, so numba refuses a write on any path of the law's code.
-
-Work bounds are honoured: ``max_rhs_evals`` is counted inside the kernel,
-and the kernel returns to Python every few thousand steps so that
-``max_wall_time`` is checked; either raises
-:class:`~manipctl.errors.SimulationError`, as does a step-size underflow.
-The compiled run and numba's compile happen in a worker thread (the loop
-releases the GIL) while the caller waits in short intervals
-(:func:`manipctl.sim._bounds.in_worker`): ``max_wall_time`` and Ctrl-C act
-even on a law that never returns, and Ctrl-C during a compile is a
-``KeyboardInterrupt`` at once.
+before anything compiles the law is called once as plain Python at the
+initial state with read-only arguments, and in compiled code its array
+arguments are typed read-only, so numba refuses a write on any path.  A law
+numba cannot compile makes ``engine='fast'`` raise one :class:`ValueError`
+saying why.  ``max_rhs_evals`` is counted inside the kernel, which returns to
+Python every few thousand steps for ``max_wall_time``; the run and numba's
+compile happen in a worker thread (:func:`manipctl.sim._bounds.in_worker`),
+so ``max_wall_time`` and Ctrl-C act even on a law that never returns.
 
 The integrator is compiled once per installation (per pair of arm kinds)
 and takes the law as a compiled first-class function; a new law compiles
@@ -74,8 +49,7 @@ only its own torque and rate functions, in a second or two (see
 :mod:`._codegen`).  Both are cached on disk, in a private per-user folder,
 under a hash of everything the code depends on (a law defined in a notebook
 cell compiles in memory); :func:`manipctl.sim.warmup.warmup` compiles the
-integrator and the paper's laws ahead of time (``make setup`` calls it),
-the sweep kernels and other laws compile on first use, said once on stderr.
+integrator and the paper's laws ahead of time (``make setup`` calls it).
 Without numba the same integrator runs as plain Python (slower, correct) and
 a one-time warning says so.
 """
@@ -492,20 +466,8 @@ def _python_probe(scenario):
     anything compiles: a write into an argument, an index out of range
     (``dq[2]`` on two joints, which compiled code would read from beyond
     the array) or any other error of the law surfaces here as the law's
-    own Python error, and a law that never returns is bounded by
-    `max_wall_time` (and interrupted by Ctrl-C).
-
-    Parameters
-    ----------
-    scenario : Scenario
-        A validated run.
-
-    Raises
-    ------
-    ValueError
-        If the law breaks the contract; whatever else the law raises.
-    SimulationError
-        If the call outlasts `max_wall_time`.
+    own Python error (a ValueError for the contract), and a law that never
+    returns is bounded by `max_wall_time` (a SimulationError) and Ctrl-C.
     """
     law = scenario.law
     n = scenario.n_joints
@@ -587,31 +549,21 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
         The law's kernels (:func:`compile_law`).
     held : bool
         Run the zero-order-hold loop (a sampled law).
-    P : ndarray
-        Packed parameters (:class:`Layout`; modified: the sampled loop keeps
-        its held torque in it).
-    L : ndarray of int64
-        The layout's integer row.
+    P, L : ndarray
+        Packed parameters and the integer row (:class:`Layout`; `P` is
+        modified: the sampled loop keeps its held torque in it).
     x0 : ndarray, shape (k,)
         Initial state (arm, then controller states).
-    t_final : float
-        Final time in s.
-    sample_time : float
-        Sampling period of the sampled loop (ignored otherwise).
+    t_final, sample_time : float
+        Final time and sampling period (ignored if not `held`) in s.
     t_out : ndarray, shape (N,)
         Output times.
-    rtol, atol : float
-        Tolerances, with ``solve_ivp``'s meaning.
-    state_bound : float
-        Divergence bound on the arm's states.
-    max_rhs_evals : int
-        Work bound on right-hand-side evaluations.
-    max_wall_time : float
-        Work bound in seconds (``inf``: none).
-    label : str
-        Name used in error messages.
-    advice : str
-        What to try, appended to a work-bound error.
+    rtol, atol, state_bound : float
+        Tolerances (``solve_ivp``'s meaning), divergence bound on the arm.
+    max_rhs_evals, max_wall_time : int, float
+        Work bounds: evaluations, seconds (``inf``: none).
+    label, advice : str
+        Name used in error messages; what to try, after a work-bound error.
     with_reference : bool
         Also return the reference and its velocity at the output times, as
         the law saw them (views into the engine's buffers, not copies).

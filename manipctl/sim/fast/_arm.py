@@ -452,17 +452,7 @@ def arm_kind(arm):
 
 
 def kind_class(kind):
-    """The compiled object of an arm kind (see :func:`arm_kind`).
-
-    Parameters
-    ----------
-    kind : str
-        ``'two_link'``, ``'planar<n>'`` or ``'serial'``.
-
-    Returns
-    -------
-    type
-    """
+    """The class of the compiled object of an arm kind (see :func:`arm_kind`)."""
     if kind == "two_link":
         return TwoLinkArm
     if kind == SERIAL:
@@ -476,17 +466,9 @@ _MAKERS = {}
 def kind_maker(kind):
     """How compiled code builds the arm of a kind from the packed row.
 
-    Parameters
-    ----------
-    kind : str
-        ``'two_link'``, ``'planar<n>'`` or ``'serial'``.
-
-    Returns
-    -------
-    callable
-        ``make(P, offset, m, n)``: the arm of the ``m`` constants
-        ``P[offset:offset + m]`` and ``n`` joints (registered with numba,
-        so compiled callers call it).
+    ``make(P, offset, m, n)``: the arm of the ``m`` constants
+    ``P[offset:offset + m]`` and ``n`` joints (registered with numba, so
+    compiled callers call it; plain Python too).
     """
     if kind == "two_link":
         return _make_two_link
@@ -508,18 +490,10 @@ def kind_maker(kind):
 def scalar_model(kind):
     """The controller's model of a kind as the scalar rewrite needs it, or None.
 
-    Parameters
-    ----------
-    kind : str
-        An arm kind.
-
-    Returns
-    -------
-    tuple or None
-        ``(n, methods, arm)``: the joints, fixed for the kind; the plain
-        Python method bodies (``self`` first); the default arm as plain
-        Python, for checking the rewrite.  None for a kind whose compiled
-        methods serve any number of joints (the planar and serial arms).
+    ``(n, methods, arm)``: the joints, fixed for the kind; the plain Python
+    method bodies (``self`` first); the default arm as plain Python, for
+    checking the rewrite.  None for a kind whose compiled methods serve any
+    number of joints (the planar and serial arms).
     """
     if kind != "two_link":
         return None
@@ -529,19 +503,10 @@ def scalar_model(kind):
 
 
 def kind_key(kind):
-    """What the compiled code of an arm kind depends on beyond the package.
+    """What an arm kind's compiled code depends on beyond the package (str).
 
     The package's sources are in every cache key (their digest): this adds
-    the generated planar kernels' key (for cache keys).
-
-    Parameters
-    ----------
-    kind : str
-        An arm kind.
-
-    Returns
-    -------
-    str
+    the generated planar kernels' key.
     """
     if kind in ("two_link", SERIAL):
         # a serial arm's numbers are in the packed row, not in the code
@@ -552,22 +517,10 @@ def kind_key(kind):
 
 
 def model_type(kind):
-    """The numba type of the compiled arm of a kind (the law's ``arm``).
+    """The numba type of the arm :func:`kind_maker` builds (None without numba).
 
-    Part of the law's first-class function type
-    (:func:`manipctl.sim.fast._numba_compat.law_function_type`): the type of
-    the object :func:`kind_maker` builds in compiled code, read here from
-    one built in Python the same way.
-
-    Parameters
-    ----------
-    kind : str
-        An arm kind.
-
-    Returns
-    -------
-    numba type or None
-        None without numba.
+    Read from one built in Python the same way; part of the law's function
+    type (:func:`manipctl.sim.fast._numba_compat.law_function_type`).
     """
     if not HAVE_NUMBA:
         return None

@@ -177,22 +177,15 @@ def _where(law):
 # -- the cache key: everything the compiled code depends on --------------------
 
 def _digest(law, kinds, scalar, where, text):
-    """Hash of everything the compiled module of `law` depends on.
+    """``(digest, reason)``: the hash of what `law`'s module depends on, or why none.
 
     What the law's results depend on (its code, the values of the globals
     it reads, the user modules it imports, the versions, the digest of the
-    package's sources: the engine, the arm kernels, the package's helpers)
-    is the law's dependency fingerprint
+    package's sources) is its dependency fingerprint
     (:func:`manipctl.laws.fingerprint.law_fingerprint`, one rule with the
-    sweep's resume); added here is only what is specific to generated code:
-    the generated text, where the law is imported from and the arm kinds
-    (with the generated planar kernels' key).
-
-    Returns
-    -------
-    digest : str or None
-    reason : str or None
-        Why the law cannot be cached on disk (one line), if it cannot.
+    sweep's resume); added here is what is specific to generated code: the
+    text, where the law is imported from, the arm kinds.  `reason` says in
+    one line why the law cannot be cached on disk (digest None).
     """
     fp = _fingerprint.law_fingerprint(law)
     # numba freezes the values its compiled functions read: a value that
@@ -214,36 +207,15 @@ def _digest(law, kinds, scalar, where, text):
 
 
 def can_hold(law):
-    """Whether `law` may ever run sampled (it has a ``sampled`` rule).
-
-    Parameters
-    ----------
-    law : ControlLaw
-        The law.
-
-    Returns
-    -------
-    bool
-    """
+    """Whether `law` may ever run sampled (it has a ``sampled`` rule; bool)."""
     return getattr(law, "_sampled", None) is not None
 
 
 def scalar_form(law, kinds=DEFAULT_KINDS):
-    """The law rewritten on scalars (:mod:`._scalarize`), or why not.
+    """``(scalar, reason)``: the law rewritten on scalars (:mod:`._scalarize`).
 
-    Parameters
-    ----------
-    law : ControlLaw
-        The law.
-    kinds : tuple of str
-        Arm kinds of the controller's model and of the true arm.
-
-    Returns
-    -------
-    scalar : ScalarLaw or None
-        None if the law keeps its own code.
-    reason : str or None
-        Why it does (one line), None if it is rewritten.
+    `scalar` (a ScalarLaw) is None if the law keeps its own code on the
+    model of `kinds`, and `reason` says why in one line (else None).
     """
     if not HAVE_NUMBA:
         return None, "numba is not installed"
@@ -438,20 +410,9 @@ def _plan(law, kinds, scalar):
 def module_name(law, kinds=DEFAULT_KINDS, scalar=True):
     """Name of the cached module of `law` on arms of `kinds` (with its hash).
 
-    Parameters
-    ----------
-    law : ControlLaw
-        The law.
-    kinds : tuple of str
-        Arm kinds of the controller's model and of the true arm.
-    scalar : bool
-        The module that may hold the law's scalar form (else its own code).
-
-    Returns
-    -------
-    str or None
-        None if the law is not cached on disk (:func:`kernels` says why in
-        the module's ``_NOT_CACHED``).
+    `scalar`: the module that may hold the law's scalar form (else its own
+    code).  None if the law is not cached on disk (:func:`kernels` says why
+    in the module's ``_NOT_CACHED``).
     """
     return _plan(law, kinds, scalar)[2]
 
@@ -654,18 +615,8 @@ def cache_failure(exc, module):
 
     A damaged index or data file makes numba raise while loading it (an
     unpickling error, say): that is the cache's fault, not the law's.  The
-    module's files are removed, so the next call compiles afresh.
-
-    Parameters
-    ----------
-    exc : BaseException
-        An error raised by a call of one of the module's entry points.
-    module : module
-        A law's kernels (:func:`kernels`).
-
-    Returns
-    -------
-    bool
+    files of the function named (or of the law's and the loop's modules)
+    are removed, so the next call of an entry point compiles afresh.
     """
     if module is None:
         return False
@@ -692,39 +643,22 @@ def cache_failure(exc, module):
 
 
 def use_plain(law, kinds=DEFAULT_KINDS):
-    """Compile the law's own code from now on (its scalar form did not compile).
-
-    Parameters
-    ----------
-    law : ControlLaw
-        The law.
-    kinds : tuple of str
-        Arm kinds.
-    """
+    """Compile the law's own code on arms `kinds` (its scalar form failed)."""
     _PLAIN.setdefault(law, set()).add(tuple(kinds))
 
 
 def kernels(law, kinds=DEFAULT_KINDS):
-    """The compiled closed-loop module of `law` (generated on first use).
+    """The compiled module of `law` on arm kinds `kinds` (made on first use).
 
-    Parameters
-    ----------
-    law : ControlLaw
-        The law.
-    kinds : tuple of str
-        Arm kinds (:func:`manipctl.sim.fast._arm.arm_kind`) of the
-        controller's model and of the true arm (default the 2-link arm).
-
-    Returns
-    -------
-    module
-        With ``_probe``, ``_run`` (one run, continuous or held),
-        ``_sweep_kernel``, ``_sweep_serial`` (the loop's entry points with
-        the law bound, :class:`Entry`); each compiles on its first call (or
-        loads from the disk cache): the law's ``_law_eval`` once, the
-        loop's entry point once for every law.  ``_SCALAR_REASON`` is None
-        if the law runs in its scalar form (:func:`scalar_form`), else why
-        it runs its own code; ``_LOOP`` is the loop module (:func:`loop`).
+    `kinds`: those (:func:`manipctl.sim.fast._arm.arm_kind`) of the
+    controller's model and of the true arm.  The module has ``_probe``,
+    ``_run`` (one run, continuous or held), ``_sweep_kernel`` and
+    ``_sweep_serial``: the loop's entry points with the law bound
+    (:class:`Entry`), each compiled on its first call (or loaded from the
+    disk cache), the law's ``_law_eval`` once, the loop's entry point once
+    for every law.  ``_SCALAR_REASON`` is None if the law runs in its
+    scalar form (:func:`scalar_form`), else why it runs its own code;
+    ``_LOOP`` is the loop module (:func:`loop`).
     """
     kinds = tuple(kinds)
     scalar = kinds not in _PLAIN.get(law, ())
@@ -745,20 +679,10 @@ _ANNOUNCED = set()
 def cold_parts(module, names):
     """What calling the entry points `names` of `module` will compile.
 
-    Parameters
-    ----------
-    module : module
-        A law's kernels (:func:`kernels`).
-    names : iterable of str
-        Entry points, e.g. ``('_probe', '_run')``.
-
-    Returns
-    -------
-    set of str
-        ``'law'`` (the law's ``_law_eval``) and/or ``'loop'`` (the
-        integrator's entry points): those with neither code in this process
-        nor a disk cache (a module compiled in memory, see its
-        ``_NOT_CACHED``, never has one).  Empty without numba.
+    A set of ``'law'`` (the law's ``_law_eval``) and ``'loop'`` (the
+    integrator's `names`, e.g. ``('_probe', '_run')``): those with neither
+    code in this process nor a disk cache (a module compiled in memory, see
+    its ``_NOT_CACHED``, never has one).  Empty without numba.
     """
     cold = set()
     if not HAVE_NUMBA:
@@ -788,21 +712,10 @@ announce_hook = _print_stderr
 
 
 def announce(module, names, what):
-    """Say once, before it happens, that entry points of `module` compile.
+    """Say once, before it happens, that entry points `names` of `module` compile.
 
-    Parameters
-    ----------
-    module : module
-        A law's kernels.
-    names : tuple of str
-        The entry points about to be called.
-    what : str
-        What compiles, for the message (e.g. ``"law 'lyapunov'"``).
-
-    Returns
-    -------
-    bool
-        True if the message was given.
+    `what` names what compiles (e.g. ``"law 'lyapunov'"``); the message
+    adds the integrator when it compiles too.  True if it was given.
     """
     key = (module.__name__, tuple(names))
     cold = cold_parts(module, names) if key not in _ANNOUNCED else ()

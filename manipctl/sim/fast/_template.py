@@ -176,7 +176,10 @@ def _buffers(nj, nx):
 @_jit()
 def _law(P, L, model, F, t, y, qd, dqd, ddqd, q, dq, tau, xc, rt,
          with_rate, out, row):
-    """The law at (t, y): torque into tau; with_rate, d xc/dt into out[row]."""
+    """The law at (t, y): torque into tau; with_rate, d xc/dt into out[row].
+
+    Returns the law's lengths (see ``_law_eval``).
+    """
     n = L[0]
     nx = L[1]
     reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
@@ -186,10 +189,11 @@ def _law(P, L, model, F, t, y, qd, dqd, ddqd, q, dq, tau, xc, rt,
     for i in range(nx):
         xc[i] = y[2 * n + i]
     rate = with_rate and nx > 0
-    F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, rate)
+    lengths = F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, rate)
     if rate:
         for i in range(nx):
             out[row, 2 * n + i] = rt[i]
+    return lengths
 
 
 @_jit()
@@ -199,16 +203,10 @@ def _probe(F, P, L, t, y, tau, dx):
     Returns the number of torque entries and of rate entries (-1: no rate).
     """
     model, plant = _setup(P, L)
-    n = L[0]
-    nx = L[1]
-    qd, dqd, ddqd, q, dq, _, _, _, xc, _ = _buffers(n, nx)
-    for i in range(nx):
-        xc[i] = y[2 * n + i]
-    reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
-    for i in range(n):
-        q[i] = y[i]
-        dq[i] = y[n + i]
-    lengths = F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, dx, nx > 0)
+    qd, dqd, ddqd, q, dq, _, _, _, xc, _ = _buffers(L[0], L[1])
+    # the rate straight into dx (the law's rt), a row of scratch for _law
+    lengths = _law(P, L, model, F, t, y, qd, dqd, ddqd, q, dq, tau, xc, dx,
+                   True, np.zeros((1, y.size)), 0)
     return lengths // LENGTHS, lengths % LENGTHS - 1
 
 
