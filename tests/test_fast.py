@@ -434,8 +434,10 @@ def test_a_compile_is_announced_once(monkeypatch):
     assert said[0].startswith("manipctl: compiling the fast engine for law "
                               "'announced-pd' (in memory")
     assert not _codegen.is_cold(module, ("_probe", "_run"))
-    # the sweep kernel is a separate, lazy compile with its own message
-    assert _codegen.is_cold(module, ("_sweep_kernel",))
+    # the sweep kernel is the integrator's (a lazy compile, once per
+    # installation, with its own message): the law's own code, compiled
+    # now, does not compile again for it
+    assert "law" not in _codegen.cold_parts(module, ("_sweep_kernel",))
     assert not _codegen.announce(module, ("_probe", "_run"), "again")
 
 
