@@ -27,10 +27,11 @@ a closing block prints each ratio against its target.
 
 It checks that they agree (max abs state difference on the output grid) and
 prints times and ratios to the baseline.  Next to the user law's ratio it
-prints its cold and warm compile time (:mod:`compile_time`: the law in a
-file, an empty private ``MANIPCTL_CACHE_DIR``, each in a fresh process)
-against the targets of 3 s cold and 0.3 s warm, and what a compile costs in
-block-engine right-hand-side evaluations (the constant of
+prints its compile times (:mod:`compile_time`: the law in a file, an empty
+private ``MANIPCTL_CACHE_DIR``, each in a fresh process: a new law with the
+integrator cached, warm, and the first ever with nothing compiled) against
+the targets of 3 s for a new law and 0.3 s warm, and what a compile costs in
+block-engine right-hand-side evaluations (the constants of
 ``engine='auto'``).  The last line is::
 
     ratios: block=R1 fast=R2 batch=R3
