@@ -43,6 +43,7 @@ import tempfile
 import textwrap
 
 from manipctl.sim.engine import (COMPILE_COST_RHS_EVALS,
+                                 INTEGRATOR_COMPILE_COST_RHS_EVALS,
                                  SWEEP_COMPILE_COST_RHS_EVALS)
 
 LAW_FILE = textwrap.dedent('''
@@ -183,7 +184,9 @@ def report(times):
         f"{times['cost_rhs_evals']:.3g} block evaluations (first ever "
         f"{times['cold_cost_rhs_evals']:.3g}), with the sweep kernel "
         f"{times['sweep_cost_rhs_evals']:.3g} (engine='auto' assumes "
-        f"{COMPILE_COST_RHS_EVALS:.3g} and {SWEEP_COMPILE_COST_RHS_EVALS:.3g})",
+        f"{COMPILE_COST_RHS_EVALS:.3g} for a law, "
+        f"{INTEGRATOR_COMPILE_COST_RHS_EVALS:.3g} more for the integrator, "
+        f"{SWEEP_COMPILE_COST_RHS_EVALS:.3g} for a sweep kernel)",
     ]
 
 
