@@ -397,8 +397,9 @@ def test_one_kernel_serves_held_and_continuous_runs():
     """A law that may be sampled: one entry point for both loops."""
     law = mc.get_law("discontinuous")
     module = _codegen.kernels(law)
-    assert module._CAN_HOLD and not _codegen.kernels(
-        mc.get_law("inverse-dynamics"))._CAN_HOLD
+    # one loop for every law: the same entry point as law (a)'s
+    assert module._run.dispatcher is _codegen.kernels(
+        mc.get_law("inverse-dynamics"))._run.dispatcher
     assert not hasattr(module, "_run_continuous")
     assert not hasattr(module, "_run_sampled")
     a = mc.simulate("discontinuous", {"eps": 0.05}, engine="fast",
@@ -433,8 +434,10 @@ def test_a_compile_is_announced_once(monkeypatch):
     assert said[0].startswith("manipctl: compiling the fast engine for law "
                               "'announced-pd' (in memory")
     assert not _codegen.is_cold(module, ("_probe", "_run"))
-    # the sweep kernel is a separate, lazy compile with its own message
-    assert _codegen.is_cold(module, ("_sweep_kernel",))
+    # the sweep kernel is the integrator's (a lazy compile, once per
+    # installation, with its own message): the law's own code, compiled
+    # now, does not compile again for it
+    assert "law" not in _codegen.cold_parts(module, ("_sweep_kernel",))
     assert not _codegen.announce(module, ("_probe", "_run"), "again")
 
 

@@ -486,33 +486,8 @@ def arm_kind(arm):
     return _serial_kind(arm)
 
 
-def arm_type_name(arm):
-    """Kept for callers of the old name: :func:`arm_kind`.
-
-    Parameters
-    ----------
-    arm : arm model
-        An arm model.
-
-    Returns
-    -------
-    str or None
-    """
-    return arm_kind(arm)
-
-
 def kind_class(kind):
-    """The compiled object of an arm kind (see :func:`arm_kind`).
-
-    Parameters
-    ----------
-    kind : str
-        ``'two_link'``, ``'planar<n>'`` or ``'serial'``.
-
-    Returns
-    -------
-    type
-    """
+    """The class of the compiled object of an arm kind (see :func:`arm_kind`)."""
     if kind == "two_link":
         return TwoLinkArm
     if kind == SERIAL:
@@ -526,17 +501,9 @@ _MAKERS = {}
 def kind_maker(kind):
     """How compiled code builds the arm of a kind from the packed row.
 
-    Parameters
-    ----------
-    kind : str
-        ``'two_link'``, ``'planar<n>'`` or ``'serial'``.
-
-    Returns
-    -------
-    callable
-        ``make(P, offset, m, n)``: the arm of the ``m`` constants
-        ``P[offset:offset + m]`` and ``n`` joints (registered with numba,
-        so compiled callers call it).
+    ``make(P, offset, m, n)``: the arm of the ``m`` constants
+    ``P[offset:offset + m]`` and ``n`` joints (registered with numba, so
+    compiled callers call it; plain Python too).
     """
     if kind == "two_link":
         return _make_two_link
@@ -558,18 +525,10 @@ def kind_maker(kind):
 def scalar_model(kind):
     """The controller's model of a kind as the scalar rewrite needs it, or None.
 
-    Parameters
-    ----------
-    kind : str
-        An arm kind.
-
-    Returns
-    -------
-    tuple or None
-        ``(n, methods, arm)``: the joints, fixed for the kind; the plain
-        Python method bodies (``self`` first); the default arm as plain
-        Python, for checking the rewrite.  None for a kind whose compiled
-        methods serve any number of joints (the planar and serial arms).
+    ``(n, methods, arm)``: the joints, fixed for the kind; the plain Python
+    method bodies (``self`` first); the default arm as plain Python, for
+    checking the rewrite.  None for a kind whose compiled methods serve any
+    number of joints (the planar and serial arms).
     """
     if kind != "two_link":
         return None
@@ -578,28 +537,29 @@ def scalar_model(kind):
     return 2, dict(_METHODS), arm
 
 
-def kind_sources(kind):
-    """What the compiled code of an arm kind depends on (for cache keys).
+def kind_key(kind):
+    """What an arm kind's compiled code depends on beyond the package (str).
 
-    Parameters
-    ----------
-    kind : str
-        An arm kind.
-
-    Returns
-    -------
-    files : list of str
-        Source files.
-    key : str
-        Extra text (the generated kernels' key and n).
+    The package's sources are in every cache key (their digest): this adds
+    the generated planar kernels' key.
     """
-    if kind == "two_link":
-        return [_tl.__file__], "two_link"
-    if kind == SERIAL:
-        # the arm's numbers are in the packed row, not in the code: the
-        # kernels' source is all the compiled code depends on
-        return [_sr.__file__], SERIAL
+    if kind in ("two_link", SERIAL):
+        # a serial arm's numbers are in the packed row, not in the code
+        return kind
     from ...model import planar
     n = int(kind[len("planar"):])
-    K = planar.generated_kernels(n)
-    return [planar.KERNELS_SOURCE], f"planar n={n} key={K.KEY}"
+    return f"planar n={n} key={planar.generated_kernels(n).KEY}"
+
+
+def model_type(kind):
+    """The numba type of the arm :func:`kind_maker` builds (None without numba).
+
+    Read from one built in Python the same way; part of the law's function
+    type (:func:`manipctl.sim.fast._numba_compat.law_function_type`).
+    """
+    if not HAVE_NUMBA:
+        return None
+    import numba
+    n = 2 if kind in ("two_link", SERIAL) else int(kind[len("planar"):])
+    arm = kind_maker(kind)(np.zeros(5), 0, 5, np.int64(n))
+    return numba.typeof(arm)
