@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import collections
 import keyword
-import math
 import re
 import sys
 

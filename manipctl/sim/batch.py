@@ -1,4 +1,4 @@
-"""Batch sweeps: many closed-loop runs at once, and a stability map.
+"""Batch sweeps: many closed-loop runs at once.
 
 :func:`sweep` simulates many gain sets, disturbances or payloads of one
 control law with the compiled engine of :mod:`manipctl.sim.fast` -- one numba
@@ -15,8 +15,8 @@ Large sweeps show a tqdm progress bar on stderr and can be spread over any
 ``dask.distributed`` client's ``get_executor()``): the runs are cut into
 chunks and each chunk is submitted to the executor.
 
-:func:`stability_map` uses a sweep to classify ``(kp, ki)`` of controller (a)
-by simulation, and :func:`plot_stability_map` overlays the Routh boundary
+:func:`manipctl.design.stability_map.stability_map` uses a sweep to classify
+``(kp, ki)`` of law (a) by simulation against the Routh boundary
 ``kd kp = ki`` of the error dynamics ``s^3 + kd s^2 + kp s + ki`` (eq. 6).
 """
 
@@ -49,13 +49,7 @@ MAX_SWEEP_BYTES = 4 * 2**30
 #: its runs (each run is bounded by max_rhs_evals too), checked between chunks.
 DEFAULT_SWEEP_RHS_EVALS = 1_000_000_000
 
-__all__ = [
-    "sweep",
-    "SweepResult",
-    "stability_map",
-    "StabilityMap",
-    "plot_stability_map",
-]
+__all__ = ["sweep", "SweepResult"]
 
 STATUS_TEXT = {_fast.DONE: "ok", _fast.DIVERGED: "diverged",
                _fast.FAIL_STEP: "solver-failure",

@@ -18,9 +18,6 @@ Every run is bounded:
 
 from __future__ import annotations
 
-import dataclasses
-import math
-import numbers
 import warnings
 
 import numpy as np
