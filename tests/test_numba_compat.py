@@ -292,3 +292,74 @@ def test_fingerprints_tell_apart_what_numba_types_apart():
     assert len({nc._fingerprint(v) for v in values}) == len(values)
     # and equal types, equal fingerprints
     assert nc._fingerprint(np.ones(3)) == nc._fingerprint(a)
+
+
+# -- finish_compiles_at_exit ------------------------------------------------------
+
+def test_numba_compiles_holding_its_global_compiler_lock():
+    # The item relies on numba compiling under
+    # numba.core.compiler_lock.global_compiler_lock: a typing callback, run
+    # during the compile, sees the lock owned by the compiling thread.
+    import numba
+    from numba.core.compiler_lock import global_compiler_lock
+    from numba.extending import overload
+
+    seen = []
+
+    def probe(x):
+        return x
+
+    @overload(probe)
+    def _probe(x):
+        seen.append(global_compiler_lock.is_locked())
+        return lambda x: x + 1.0
+
+    @numba.njit(cache=False)
+    def caller(x):
+        return probe(x)
+
+    assert not global_compiler_lock.is_locked()
+    assert caller(1.0) == 2.0
+    assert seen and all(seen)
+
+
+EXIT_CHILD = textwrap.dedent('''
+    import sys, threading, time
+    from numba.core.compiler_lock import global_compiler_lock
+    import manipctl.sim.fast  # the engine registers the handler itself
+    from manipctl.sim.fast import _numba_compat as nc
+
+    held = threading.Event()
+
+    def compile_stand_in(path):
+        # what a compile in the engine's daemon worker does: hold the lock
+        with global_compiler_lock:
+            held.set()
+            time.sleep(3.0)
+            with open(path, "w") as fh:
+                fh.write("finished")
+
+    threading.Thread(target=compile_stand_in, args=(sys.argv[1],),
+                     daemon=True).start()
+    held.wait()
+    sys.exit(130)
+''')
+
+
+@pytest.mark.parametrize("registered", [True, False])
+def test_exit_waits_for_a_compile_in_a_daemon_thread(tmp_path, registered):
+    # Regression: a Ctrl-C during a sweep's compile ended in SIGABRT (LLVM's
+    # state destroyed under the compiling thread at exit) instead of 130.
+    # With the handler (registered by importing the engine) the exit waits
+    # for the compile: the file is written before the process ends.  The
+    # control: with the handler taken away the daemon dies mid-compile.
+    code = EXIT_CHILD if registered else EXIT_CHILD.replace(
+        "\nheld = threading.Event()",
+        "\nimport atexit\natexit.unregister(nc._wait_for_compiles)\n"
+        "held = threading.Event()")
+    assert code != EXIT_CHILD or registered
+    marker = tmp_path / "finished"
+    proc = subprocess.run([sys.executable, "-c", code, str(marker)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 130, proc.stderr
+    assert marker.exists() == registered

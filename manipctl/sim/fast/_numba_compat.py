@@ -33,9 +33,11 @@ Without numba (not installed, or ``MANIPCTL_DISABLE_NUMBA`` set)
 
 from __future__ import annotations
 
+import atexit
 import operator
 import os
 import re
+import threading
 
 import numpy as np
 
@@ -51,7 +53,7 @@ except ImportError:  # pragma: no cover
 __all__ = ["HAVE_NUMBA", "numba", "unowned", "readonly", "small_matmul",
            "small_dot", "SMALL", "PIPELINE", "jit", "register_jitable",
            "typing_errors", "first_line", "readonly_write", "cached_on_disk",
-           "law_function_type", "call_with_function"]
+           "law_function_type", "call_with_function", "finish_compiles_at_exit"]
 
 #: Largest matrix-vector product (entries of the matrix) summed by a loop;
 #: larger ones go to BLAS as numba does.  The scalar rewrite
@@ -309,6 +311,41 @@ else:  # pragma: no cover
     readonly = _unowned_python
 
 
+_EXIT_WAIT = threading.Lock()
+_exit_wait_registered = False
+
+
+def _wait_for_compiles():
+    # Held from here to the end, so that nothing compiles while the
+    # interpreter (and LLVM's static state with it) is torn down.
+    from numba.core.compiler_lock import global_compiler_lock
+    global_compiler_lock.acquire()
+
+
+def finish_compiles_at_exit():
+    """Make the interpreter's exit wait for a compile in another thread.
+
+    The engine compiles in a daemon worker thread (:mod:`manipctl.sim._bounds`)
+    so that Ctrl-C is answered at once.  If the process then exits while
+    that thread is inside LLVM (llvmlite's calls release the GIL), LLVM's
+    global state is destroyed under it and the process aborts (SIGABRT,
+    "existing SCEV has not been properly invalidated") instead of exiting
+    with its own status.  Registered once, an exit handler takes numba's
+    global compiler lock: the exit waits for the running compile, which
+    always ends (a compile is bounded work; a law that never returns runs
+    compiled code, which holds no lock), and no compile starts after it.
+
+    Does nothing without numba.
+    """
+    global _exit_wait_registered
+    if not HAVE_NUMBA:
+        return
+    with _EXIT_WAIT:
+        if not _exit_wait_registered:
+            atexit.register(_wait_for_compiles)
+            _exit_wait_registered = True
+
+
 def jit(cache=True, parallel=False, nogil=False, inline=False):
     """``numba.njit`` with the engine's options and :data:`PIPELINE`.
 
@@ -333,6 +370,7 @@ def jit(cache=True, parallel=False, nogil=False, inline=False):
     def deco(fn):
         if not HAVE_NUMBA:
             return fn
+        finish_compiles_at_exit()
         return numba.njit(cache=cache, parallel=parallel, nogil=nogil,
                           error_model="numpy", pipeline_class=PIPELINE,
                           inline="always" if inline else "never")(fn)
