@@ -309,7 +309,8 @@ def _bad_law(body, name):
 
 
 def test_law_numba_cannot_compile_says_why_in_one_line():
-    law = _bad_law("return k.kp * np.array(q.tolist()) - qd",
+    # float() stops the trace (the scalar form); numba has no .tolist()
+    law = _bad_law("return k.kp * np.array(q.tolist()) * float(t) - qd",
                    "uses-strings")
     with pytest.raises(ValueError) as info:
         mc.simulate(law, engine="fast", t_final=0.1)

@@ -74,7 +74,7 @@ import weakref
 
 import manipctl._cachedir as _cachedir  # the package is lazy: no "from ..."
 import manipctl.laws.fingerprint as _fingerprint
-from . import _scalarize
+from . import _trace
 from ._arm import _JITABLE, kind_key, model_type, scalar_model
 from ._kernels import HAVE_NUMBA, numba
 # numba's internals (its error text, its cache files, the small products of
@@ -212,7 +212,7 @@ def can_hold(law):
 
 
 def scalar_form(law, kinds=DEFAULT_KINDS):
-    """``(scalar, reason)``: the law rewritten on scalars (:mod:`._scalarize`).
+    """``(scalar, reason)``: the law traced into scalar code (:mod:`._trace`).
 
     `scalar` (a ScalarLaw) is None if the law keeps its own code on the
     model of `kinds`, and `reason` says why in one line (else None).
@@ -225,26 +225,22 @@ def scalar_form(law, kinds=DEFAULT_KINDS):
                       "for any number of joints")
     n, methods, arm = model
     try:
-        scalar = _scalarize.scalarize(law, n, methods)
-    except _scalarize.Unsupported as exc:
+        scalar = _trace.trace(law, n, methods, len(arm.k))
+    except _trace.Unsupported as exc:
         return None, str(exc)
-    except Exception as exc:  # noqa: BLE001 - the rewrite must never block
+    except Exception as exc:  # noqa: BLE001 - the trace must never block
         # the law: whatever went wrong, its own code is compiled instead
-        return None, f"{type(exc).__name__} while rewriting: {exc}"
-    reason = _scalarize.check(scalar, law, arm)
+        return None, f"{type(exc).__name__} while tracing: {exc}"
+    reason = _trace.check(scalar, law, arm)
     if reason:
         return None, reason
     return scalar, None
 
 
 def _scalar_lines(scalar):
-    lines = []
-    if scalar.globals:  # bound before the module runs; numba must know them
-        lines += ["from manipctl.sim.fast._codegen import _make_jitable",
-                  f"_make_jitable([{', '.join(scalar.globals)}])"]
-    lines += ["", "", "# the law rewritten on scalars by "
-              "manipctl.sim.fast._scalarize (same", "# operations, same "
-              "order; tuples instead of arrays)", scalar.source]
+    lines = ["", "", "# the law traced into scalar code by "
+             "manipctl.sim.fast._trace (same", "# operations, same "
+             "order; tuples instead of arrays)", scalar.source]
     lines += [f"{name} = jit(cache=False, inline=False)({name})"
               for name in scalar.names]
     lines += [
@@ -256,19 +252,12 @@ def _scalar_lines(scalar):
 
 
 def _source(law, kinds=DEFAULT_KINDS, scalar=True):
-    """The generated module's text and the objects it needs bound.
+    """The generated module's text (str).
 
-    The module runs in a namespace that already holds ``_LAW`` (the law),
-    ``_CACHE`` (whether numba caches on disk) and the plain functions the
-    scalar form calls as they are: nothing is imported by the law's name,
-    so the text is the same whichever name its file was loaded under.
-
-    Returns
-    -------
-    text : str
-    called : dict
-        ``{alias: function}`` of the plain functions the scalar form calls
-        as they are (registered with numba by the module).
+    The module runs in a namespace that already holds ``_LAW`` (the law)
+    and ``_CACHE`` (whether numba caches on disk): nothing is imported by
+    the law's name, so the text is the same whichever name its file was
+    loaded under.
     """
     ng = len(law.gain_names)
     if ng:
@@ -293,10 +282,8 @@ def _source(law, kinds=DEFAULT_KINDS, scalar=True):
     ]
     form, reason = scalar_form(law, kinds) if scalar \
         else (None, "its scalar form did not compile")
-    called = {}
     if form is not None:
         lines += _scalar_lines(form)
-        called = dict(form.globals)
     else:
         lines += [
             "law_torque = jit(cache=False, inline=False)(_LAW.torque)",
@@ -315,7 +302,7 @@ def _source(law, kinds=DEFAULT_KINDS, scalar=True):
         "",
         _LAW_EVAL,
     ]
-    return "\n".join(lines), called
+    return "\n".join(lines)
 
 
 #: The one function of a law's module the loop calls (through a pointer):
@@ -379,32 +366,29 @@ def _make_jitable(helpers):
 
 
 def _plan(law, kinds, scalar):
-    """What the module of `law` is: its text, bindings, name and cache verdict.
+    """What the module of `law` is: its text, name and cache verdict.
 
     Returns
     -------
     text : str
-    called : dict
     name : str or None
         The cached module's name (with its hash), None if not cacheable.
     reason : str or None
         Why the law is not cached on disk (None if it may be).
     """
-    helpers = _helpers(law)
-    _make_jitable(helpers)
-    text, called = _source(law, kinds, scalar)
+    _make_jitable(_helpers(law))
+    text = _source(law, kinds, scalar)
     where = _where(law)
     if not HAVE_NUMBA:
-        return text, called, None, "numba is not installed"
+        return text, None, "numba is not installed"
     if where is None:
-        return text, called, None, ("the law is not importable (a notebook "
-                                    "cell, __main__ or a closure)")
+        return text, None, ("the law is not importable (a notebook cell, "
+                            "__main__ or a closure)")
     digest, reason = _digest(law, kinds, scalar, where, text)
     if digest is None:
-        return text, called, None, reason
+        return text, None, reason
     arms = "" if tuple(kinds) == DEFAULT_KINDS else "_".join(kinds) + "_"
-    return text, called, f"manipctl_law_{_ident(law.name)}_{arms}{digest}", \
-        None
+    return text, f"manipctl_law_{_ident(law.name)}_{arms}{digest}", None
 
 
 def module_name(law, kinds=DEFAULT_KINDS, scalar=True):
@@ -414,7 +398,7 @@ def module_name(law, kinds=DEFAULT_KINDS, scalar=True):
     code).  None if the law is not cached on disk (:func:`kernels` says why
     in the module's ``_NOT_CACHED``).
     """
-    return _plan(law, kinds, scalar)[2]
+    return _plan(law, kinds, scalar)[1]
 
 
 def _dispatchers(module):
@@ -567,8 +551,8 @@ class Entry:
 
 
 def _load(law, kinds, scalar=True):
-    text, called, name, reason = _plan(law, kinds, scalar)
-    module = _module(name, text, dict(_LAW=law, **called),
+    text, name, reason = _plan(law, kinds, scalar)
+    module = _module(name, text, dict(_LAW=law),
                      f"law {law.name!r}",
                      f"manipctl_law_{_ident(law.name)}_inmemory", reason)
     module._LOOP = loop(kinds)

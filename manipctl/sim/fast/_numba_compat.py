@@ -56,8 +56,7 @@ __all__ = ["HAVE_NUMBA", "numba", "unowned", "readonly", "small_matmul",
            "law_function_type", "call_with_function", "finish_compiles_at_exit"]
 
 #: Largest matrix-vector product (entries of the matrix) summed by a loop;
-#: larger ones go to BLAS as numba does.  The scalar rewrite
-#: (:mod:`._scalarize`) writes out products up to the same size.
+#: larger ones go to BLAS as numba does.
 SMALL = 64
 
 
@@ -73,8 +72,9 @@ def small_matmul(a, b):
     of the law's scalar form.  A matrix of at most :data:`SMALL` entries
     times a vector (either side) of one float dtype is computed as
     ``out[i] = a[i, 0] b[0] + a[i, 1] b[1] + ...`` from left to right, the
-    order :mod:`._scalarize` writes out, so a law's own compiled code and
-    its scalar form give the same floats bit for bit.  Anything else is
+    order numpy's ``@`` of object arrays sums in, which the trace of a law
+    (:mod:`._trace`) writes out: a law's own compiled code and its scalar
+    form give the same floats bit for bit.  Anything else is
     numba's own ``@``.
 
     The :data:`PIPELINE` rewrites ``a @ b`` in the package's compiled code

@@ -1,18 +1,20 @@
-"""The fast engine's scalar rewrite of a law computes the law's own floats.
+"""The fast engine's trace of a law computes the law's own floats.
 
-Two levels: the rewriter itself in plain Python (what it accepts, what it
-refuses and why, numpy's reference semantics), and the compiled forms of
-every registered law compared bit for bit with the law's own code compiled
-by numba (no integrator, so cheap to compile).
+Two levels: the tracer itself in plain Python (what it follows, what it
+refuses and why, numpy's reference semantics, bounded work), and the
+compiled forms of every registered law compared bit for bit with the law's
+own code compiled by numba (no integrator, so cheap to compile).
 """
 
+import math
+import sys
 import textwrap
 
 import numpy as np
 import pytest
 
 import manipctl as mc
-from manipctl.sim.fast import _arm, _codegen, _scalarize
+from manipctl.sim.fast import _arm, _codegen, _trace
 from manipctl.sim.fast._kernels import HAVE_NUMBA, jit
 
 #: The law's own code compiled as the engine compiles it (its pipeline sums
@@ -28,7 +30,7 @@ def python_arm():
 
 def make_law(src, name, gains=None, states=(), rate_src=None):
     """A law from source text, in a fresh namespace (like a notebook cell)."""
-    ns = {"np": np, "math": __import__("math"), "mc": mc}
+    ns = {"np": np, "math": math, "mc": mc}
     code = textwrap.dedent(src)
     # inspect.getsource needs a file: linecache holds the text, as IPython does
     import linecache
@@ -44,15 +46,16 @@ def make_law(src, name, gains=None, states=(), rate_src=None):
     return law
 
 
-def rewrite(law):
-    return _scalarize.scalarize(law, N, _arm._METHODS)
+def traced(law):
+    n, methods, arm = _arm.scalar_model("two_link")
+    return _trace.trace(law, n, methods, len(arm.k))
 
 
-def run_both(law, rng, k=None):
+def run_both(law, rng, k=None, args=None):
     """The law's torque and its scalar form's, in plain Python."""
-    ns = rewrite(law).namespace()
+    ns = traced(law).namespace()
     k = k or law.gains_tuple(law.default_gains)
-    args = [rng.normal(size=N) for _ in range(5)]
+    args = args or [rng.normal(size=N) for _ in range(5)]
     xc = rng.normal(size=law.n_states(N))
     arm = python_arm()
     own = np.asarray(law.torque(0.3, *args, xc, k, arm))
@@ -70,12 +73,12 @@ def helper(s, eps):
 """, " " * 8)
 
 
-# -- the rewriter in plain Python ---------------------------------------------
+# -- the tracer in plain Python -----------------------------------------------
 
 @pytest.mark.parametrize("name", ["inverse-dynamics", "lyapunov",
                                   "discontinuous", "pd-gravity",
                                   "pid-gravity", "slotine-li-adaptive"])
-def test_every_builtin_law_is_rewritten(name):
+def test_every_builtin_law_is_traced(name):
     # the speed of the fast engine rests on this: a law that falls back to
     # its own code makes arrays on every evaluation
     form, reason = _codegen.scalar_form(mc.get_law(name))
@@ -84,9 +87,10 @@ def test_every_builtin_law_is_rewritten(name):
         return
     assert reason is None and form is not None
     assert "np.empty" not in form.source and "np.zeros" not in form.source
+    assert "arm." not in form.source.replace("arm.k[", "")  # kernels inlined
 
 
-def test_rewrite_keeps_numpy_reference_semantics(rng):
+def test_trace_keeps_numpy_reference_semantics(rng):
     # b is a, so writing b[0] changes a; c is a copy made by arithmetic
     law = make_law("""
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
@@ -102,7 +106,7 @@ def test_rewrite_keeps_numpy_reference_semantics(rng):
     assert own[1] == 4.0   # a[1] and b[1] are one entry: 2 + 0 + 2
 
 
-def test_rewrite_control_flow(rng):
+def test_trace_control_flow(rng):
     law = make_law(HELPER + """
 
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
@@ -114,21 +118,33 @@ def test_rewrite_control_flow(rng):
             else:
                 g = np.zeros(2)
             v = helper(dq - dqd, k.kd) if q[0] > 0 else -dq
-            return out + g + v + xc[:2]
+            return out + g + v + xc[:2] + max(q[1], dq[1])
         """, "flow", states=("z",))
-    for _ in range(20):
-        own, scalar = run_both(law, rng)
-        np.testing.assert_array_equal(own, scalar)
+    form = traced(law)
+    # the conditions the law takes are branches of the generated code:
+    # t > 0.1 (2 paths), q[0] > 0 (x2), n2 > 1 on one side (x1.5), max (x2)
+    assert form.source.count("return (") == 12
+    ns = form.namespace()
+    k = law.gains_tuple(law.default_gains)
+    arm = python_arm()
+    for t in (0.0, 0.3):  # both sides of t > 0.1
+        for _ in range(40):
+            args = [rng.normal(size=N) for _ in range(5)]
+            xc = rng.normal(size=2)
+            own = law.torque(t, *args, xc, k, arm)
+            got = ns["_scalar_torque"](t, *args, xc, k, arm)
+            np.testing.assert_array_equal(own, np.array(got))
 
 
-def test_rewrite_matrix_products(rng):
+def test_trace_matrix_products(rng):
     # numpy's @ may sum with a fused multiply-add, so plain Python agrees to
-    # an ulp; compiled, the rewrite uses the engine's own order and agrees
+    # an ulp; compiled, the trace uses the engine's own order and agrees
     # bit for bit (the adaptive law, below)
     law = make_law("""
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
             D = arm.mass(q)
-            return D @ ddqd + arm.coriolis(q, dq) @ dq + (dq @ D.T) * k.kp
+            return D @ ddqd + arm.coriolis(q, dq) @ dq + (dq @ D.T) * k.kp \
+                + np.linalg.norm(q) * q ** 2
         """, "products")
     for _ in range(20):
         own, scalar = run_both(law, rng)
@@ -136,62 +152,82 @@ def test_rewrite_matrix_products(rng):
 
 
 @pytest.mark.parametrize("body, why", [
-    ("x = q.copy()\n    return x", "the attribute .copy"),
-    ("q[0] = 1.0\n    return q", "writing into an array the law did not"),
-    ("while t > 1:\n        t = t - 1\n    return q", "While"),
-    ("return q / np.linalg.norm(q)", "np.linalg"),
-    ("return q @ q * q", "@ other than matrix times vector"),
-    ("n = int(t)\n    for i in range(n):\n        pass\n    return q",
-     "the name int"),
-    ("return q ** 2", "** on arrays"),
-    ("return np.sum(arm.mass(q)) * q", "np.sum of something else"),
-    ("return q[0], q[1]", "does not return a vector"),
-    # bounded work: a loop that would unroll forever is refused at once
+    ("return q * float(t)", "float(), int() or an index"),
+    ("return q[int(t) % 2] * q", "float(), int() or an index"),
+    ("q[0] = 1.0\n    return q", "read-only"),
+    ("return np.linalg.solve(arm.mass(q), q)", "while tracing torque"),
+    ("return q[0], q[1], q[0]", "does not return a vector of 2"),
+    ("return np.outer(q, q)", "does not return a vector of 2"),
+    ("return arm.params.payload * q", "while tracing torque"),
+    # a conversion that would bake the traced value's text into the code
+    ("return q * len(str(t))", "str() or format()"),
+    ("return q * len(f'{t:.3f}')", "str() or format()"),
+    # bounded work: conditions on the state fork the trace, loops run lines
+    ("while t > 1:\n        t = t - 1\n    return q", "more than 32 paths"),
     ("for i in range(1000000000):\n        pass\n    return q",
-     "unrolled loops would be too long"),
-    ("for i in range(200):\n        for j in range(200):\n"
-     "            pass\n    return q", "unrolled loops would be too long"),
-    ("a = np.zeros(2)\n    b = a[:1]\n    a[0] = 1.0\n    return a + b[0]",
-     "writing into an array"),
+     "more than 200000 lines"),
+    ("while True:\n        pass", "more than 200000 lines"),
+    ("s = q\n    for i in range(30000):\n        s = s + 1.0\n    return s",
+     "more than 20000 operations"),
 ])
-def test_rewrite_refuses_with_a_reason(body, why):
+def test_trace_refuses_with_a_reason(body, why):
     law = make_law("def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):\n"
                    f"    {body}\n", "refused")
-    with pytest.raises(_scalarize.Unsupported, match=why.replace(
-            "(", r"\(").replace("*", r"\*")):
-        rewrite(law)
+    with pytest.raises(_trace.Unsupported, match=why.replace(
+            "(", r"\(").replace(")", r"\)")):
+        traced(law)
 
 
-def test_check_catches_a_wrong_rewrite():
+def test_tracing_leaves_the_interpreter_as_it_found_it():
+    # the line budget is a trace function: a debugger's or coverage's own
+    # must be back afterwards, also after a refusal
+    def mine(frame, event, arg):
+        return None
+
+    law = make_law("def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):\n"
+                   "    return q * float(t)\n", "restore")
+    previous = sys.gettrace()
+    sys.settrace(mine)
+    try:
+        traced(mc.get_law("lyapunov"))
+        assert sys.gettrace() is mine
+        with pytest.raises(_trace.Unsupported):
+            traced(law)
+        assert sys.gettrace() is mine
+    finally:
+        sys.settrace(previous)
+    # nothing of numpy or math was replaced for anyone else
+    assert np.zeros(2).dtype == float and math.cos(0.0) == 1.0
+
+
+def test_check_catches_a_wrong_trace():
     law = mc.get_law("lyapunov")
-    form = rewrite(law)
-    assert _scalarize.check(form, law, python_arm()) is None
-    assert form.exact  # no matrix product: plain Python must be exact
+    form = traced(law)
+    assert _trace.check(form, law, python_arm()) is None
     # one operator changed: the check must see it
-    bad = _scalarize.ScalarLaw(form.source.replace(" - ", " + ", 1),
-                               form.globals, form.n, form.nx)
-    bad.exact = True
-    assert "differs" in _scalarize.check(bad, law, python_arm())
-    # a change of one ulp in the torque is seen too (the check is exact here)
-    nudged = form.source.replace("return (float(", "return (float(np.nextafter(",
-                                 1).replace("), float(", ", np.inf)), float(", 1)
+    bad = _trace.ScalarLaw(form.source.replace(" - ", " + ", 1), form.n,
+                           form.nx)
+    assert "differs" in _trace.check(bad, law, python_arm())
+    # a relative change of 1e-11 in the torque is seen too (tolerance 1e-13)
+    nudged = form.source.replace("return (float(", "return (1.00000000001 * "
+                                 "float(", 1)
     assert nudged != form.source
-    tiny = _scalarize.ScalarLaw(nudged, form.globals, form.n, form.nx)
-    tiny.exact = True
-    assert "differs" in _scalarize.check(tiny, law, python_arm())
+    tiny = _trace.ScalarLaw(nudged, form.n, form.nx)
+    assert "differs" in _trace.check(tiny, law, python_arm())
 
 
-def test_a_law_the_rewrite_refuses_keeps_its_own_code():
+def test_a_law_the_trace_refuses_keeps_its_own_code():
     law = make_law("""
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
             e = qd - q
-            return arm.gravity(q) + k.kp * e / max(np.linalg.norm(e), 1.0) \\
+            return arm.gravity(q) + k.kp * e * float(t > 1.0) \\
                 + k.kd * (dqd - dq)
-        """, "norm-law")
+        """, "float-law")
     form, reason = _codegen.scalar_form(law)
-    assert form is None and "np.linalg" in reason
+    assert form is None
     if not HAVE_NUMBA:
         return
+    assert "float()" in reason
     # the generated module (compiled on first call) says why, and compiles
     # the law's own code; that such a module runs, and agrees with the
     # block engine, is the fallback test's below
@@ -241,9 +277,9 @@ def test_compiled_scalar_form_equals_the_law_bit_for_bit(name, gains, rng):
 @pytest.mark.slow  # compiles a law in memory twice (not cached): every run
 @pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
 def test_scalar_form_refused_by_numba_falls_back_to_the_law(monkeypatch):
-    # a rewrite numba cannot type (here made so on purpose) must not cost
+    # a scalar form numba cannot type (here made so on purpose) must not cost
     # the user the fast engine: the law's own code is compiled instead (the
-    # path of every law the rewrite refuses)
+    # path of every law the trace refuses)
     law = make_law("""
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
             return k.kp * (qd - q) + k.kd * (dqd - dq) + arm.gravity(q)
@@ -298,14 +334,12 @@ USER_STYLES = {
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="needs numba (the compiled forms)")
 @pytest.mark.parametrize("style", sorted(USER_STYLES))
-def test_compiled_rewrite_of_user_styles_bit_for_bit(style, rng):
+def test_compiled_trace_of_user_styles_bit_for_bit(style, rng):
     src, states = USER_STYLES[style]
     law = make_law(src, f"style-{style}", states=states)
     form, reason = _codegen.scalar_form(law)
     assert reason is None, reason
-    assert form.exact is False  # both use @: only compiled is bit for bit
-    _codegen._make_jitable(list(form.globals.values())
-                           + _codegen._helpers(law))
+    _codegen._make_jitable(_codegen._helpers(law))
     ns = form.namespace()
     for name in form.names:  # helpers first, so callers see dispatchers
         ns[name] = engine_jit(ns[name])
@@ -327,12 +361,12 @@ def test_compiled_rewrite_of_user_styles_bit_for_bit(style, rng):
             assert np.array_equal(want, got), want - got
 
 
-def test_a_failing_rewrite_never_blocks_the_law(monkeypatch):
-    # a bug in the rewriter (any exception) means: the law's own code
+def test_a_failing_trace_never_blocks_the_law(monkeypatch):
+    # a bug in the tracer (any exception) means: the law's own code
     def boom(*args, **kwargs):
         raise KeyError("bug")
 
-    monkeypatch.setattr(_scalarize, "scalarize", boom)
+    monkeypatch.setattr(_trace, "trace", boom)
     form, reason = _codegen.scalar_form(mc.get_law("lyapunov"))
     if HAVE_NUMBA:
-        assert form is None and reason.startswith("KeyError while rewriting")
+        assert form is None and reason.startswith("KeyError while tracing")
