@@ -450,7 +450,7 @@ def compile_law(scenario):
             f"law {law.name!r} failed in the fast engine at the initial "
             f"state: {type(exc).__name__}: {text}; engine='block' shows the "
             "plain Python error") from None
-    # the compiled form (its scalar rewrite) answers to the same rule
+    # the compiled form (its traced scalar form) answers to the same rule
     check_output(law, "torque", tau if nu == n else np.zeros(nu), n)
     if nx:
         check_output(law, "rate", dx if nr == nx else np.zeros(nr), nx)
@@ -493,14 +493,15 @@ def _python_probe(scenario):
 
 
 def scalar_form(law):
-    """Whether the fast engine runs `law` rewritten on scalars, and why not.
+    """Whether the fast engine runs `law` traced into scalar code, and why not.
 
-    On the 2-link arm the engine rewrites a law's torque and rate functions
-    (and the helpers and arm methods they call) into straight-line code on
-    numbers, joint vectors unrolled, returning tuples: no array is made in
-    the inner loop.  The rewrite keeps every operation and its order, so it
-    computes the law's own floats.  A law using something the rewrite does
-    not cover is compiled as it is (see the speed guide).
+    On the 2-link arm the engine traces a law's torque and rate functions
+    (running them once on values that record each operation, see
+    :mod:`._trace`) into straight-line code on numbers, joint vectors
+    unrolled, returning tuples: no array is made in the inner loop.  The
+    trace keeps every operation and its order, so it computes the law's own
+    floats.  A law the trace cannot follow is compiled as it is (see the
+    speed guide).
 
     Parameters
     ----------
@@ -510,10 +511,10 @@ def scalar_form(law):
     Returns
     -------
     form : object or None
-        The rewritten law (its ``source`` is the generated Python code), or
+        The traced law (its ``source`` is the generated Python code), or
         None.
     reason : str or None
-        None if the law is rewritten, else why not (one line).
+        None if the law is traced, else why not (one line).
     """
     from ...laws.registry import get_law
     return _codegen.scalar_form(get_law(law))
