@@ -122,8 +122,10 @@ def test_trace_control_flow(rng):
         """, "flow", states=("z",))
     form = traced(law)
     # the conditions the law takes are branches of the generated code:
-    # t > 0.1 (2 paths), q[0] > 0 (x2), n2 > 1 on one side (x1.5), max (x2)
-    assert form.source.count("return (") == 12
+    # t > 0.1 (2 paths), q[0] > 0 (x2), n2 > 1 on one side (x1.5); max()
+    # of two numbers is one line (numba's max), not a fork
+    assert form.source.count("return (") == 6
+    assert "max(q[1], dq[1])" in form.source
     ns = form.namespace()
     k = law.gains_tuple(law.default_gains)
     arm = python_arm()
@@ -134,6 +136,43 @@ def test_trace_control_flow(rng):
             own = law.torque(t, *args, xc, k, arm)
             got = ns["_scalar_torque"](t, *args, xc, k, arm)
             np.testing.assert_array_equal(own, np.array(got))
+
+
+def test_selects_are_lines_not_forks(rng):
+    # np.maximum, np.clip, np.where and np.sign of traced values are numba's
+    # scalar functions, one line per entry: numpy's object loops would
+    # compare (fork) instead, and lose NaN's meaning
+    law = make_law("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            e = qd - q
+            return np.clip(k.kp * e, -1.0, 1.0) + np.maximum(dq, 0.0) \\
+                + np.where(q, e, dq) * np.sign(dqd)
+        """, "selects")
+    form = traced(law)
+    assert form.source.count("return (") == 1
+    for name in ("np.minimum(", "np.maximum(", "np.sign(", " if q[0] else "):
+        assert name in form.source
+    for _ in range(20):
+        own, scalar = run_both(law, rng)
+        np.testing.assert_array_equal(own, scalar)
+
+
+def test_a_closure_and_its_helpers_are_traced(rng):
+    # a law made by a factory (a notebook's idiom): its free variables,
+    # functions included, are traced like globals
+    def make(gain, shape):
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            return gain * shape(qd - q) + arm.gravity(q)
+        return torque
+
+    def shape(e):
+        return np.tanh(e) * math.cos(e[0])
+
+    law = mc.control_law(name="closure", gains={"kp": 1.0})(make(3.0, shape))
+    form = traced(law)
+    assert "np.tanh(" in form.source and "math.cos(" in form.source
+    own, scalar = run_both(law, rng)
+    np.testing.assert_array_equal(own, scalar)
 
 
 def test_trace_matrix_products(rng):
@@ -321,6 +360,13 @@ USER_STYLES = {
             r[2:] = -k.kd * xc[2:] + abs(t - 3.0)
             return r
         """, ("z", "w")),
+    "selects": ("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            e = qd - q
+            u = np.clip(k.kp * e, -3.0, 3.0) + max(dq[0], dq[1]) \\
+                + np.where(e > 0.0, e, 0.5 * e) + np.sign(dqd) * abs(t - 2.0)
+            return u + np.maximum(dq, -0.5) + np.tanh(dq) @ arm.mass(q)
+        """, ()),
     "vector-style": ("""
         def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
             e, de = qd - q, dqd - dq

@@ -244,25 +244,22 @@ def _float_like(dtype):
 def _made(make, fill=False):
     """A numpy constructor whose array holds traced values (object entries)."""
     def traced(*args, dtype=None, **kwargs):
-        if fill and _float_like(dtype):
-            return make(*args, dtype=object, **kwargs)
         if _float_like(dtype):
+            if fill:
+                return make(*args, dtype=object, **kwargs)
             dtype = float
         return make(*args, dtype=dtype, **kwargs).astype(object)
     return traced
 
 
-def _array(obj, dtype=None, **kwargs):
-    if not _float_like(dtype):
-        return np.array(obj, dtype=dtype, **kwargs).astype(object)
-    kwargs.pop("copy", None)
-    return np.array(obj, dtype=object, **kwargs)
-
-
-def _asarray(obj, dtype=None, **kwargs):
-    if not _float_like(dtype):
-        return np.asarray(obj, dtype=dtype, **kwargs).astype(object)
-    return np.asarray(obj, dtype=object, **kwargs)
+def _arrays(make):
+    """``np.array`` or ``np.asarray`` giving object arrays."""
+    def traced(obj, dtype=None, **kwargs):
+        if not _float_like(dtype):
+            return make(obj, dtype=dtype, **kwargs).astype(object)
+        kwargs.pop("copy", None)
+        return make(obj, dtype=object, **kwargs)
+    return traced
 
 
 def _sum(a, axis=None, **kwargs):
@@ -275,31 +272,67 @@ def _sum(a, axis=None, **kwargs):
     return total
 
 
-class _Numpy(types.ModuleType):
-    """numpy for a traced function: its arrays hold traced values."""
+def _traced(x):
+    return isinstance(x, Value) or (isinstance(x, np.ndarray)
+                                    and x.dtype == object)
 
-    def __init__(self):
-        super().__init__("numpy")
-        for name in ("zeros", "ones", "zeros_like", "ones_like"):
-            setattr(self, name, _made(getattr(np, name)))
-        self.full = _made(np.full, fill=True)
-        self.full_like = _made(np.full_like, fill=True)
-        # an uninitialised entry is the law's own bug: zeros here
-        self.empty = _made(np.zeros)
-        self.empty_like = _made(np.zeros_like)
-        self.array = _array
-        self.asarray = _asarray
-        self.sum = _sum
+
+class _Ufunc:
+    """A numpy ufunc in traced code: one line per entry, no fork.
+
+    ``np.maximum(a, b)`` of traced values is the line ``np.maximum(a, b)``
+    (numba's own scalar function, NaN as the law's compiled code has it),
+    not numpy's comparisons of objects, which would fork the trace.
+    """
+
+    def __init__(self, ufunc):
+        self.ufunc = ufunc
+        self.entry = np.frompyfunc(self._one, ufunc.nin, 1)
+
+    def _one(self, *args):
+        if any(isinstance(a, Value) for a in args):
+            return _ufunc(self.ufunc.__name__, args)
+        return self.ufunc(*args)
+
+    def __call__(self, *args, **kwargs):
+        if kwargs or not any(map(_traced, args)):
+            return self.ufunc(*args, **kwargs)
+        if not any(isinstance(a, np.ndarray) for a in args):
+            return self._one(*args)
+        return self.entry(*args)
+
+    def __getattr__(self, name):  # .reduce, .outer, ...: numpy's own
+        return getattr(self.ufunc, name)
+
+
+def _select(c, x, y):
+    if not isinstance(c, Value):
+        return x if c else y
+    return _emit(f"{_text(x)} if {c.x} else {_text(y)}")
+
+
+_SELECT = np.frompyfunc(_select, 3, 1)
+
+
+def _where(cond, *xy):
+    if len(xy) == 2 and any(map(_traced, (cond,) + xy)):
+        return _SELECT(cond, *xy)  # a select per entry, no fork
+    return np.where(cond, *xy)
+
+
+class _Numpy(types.ModuleType):
+    """numpy for a traced function: the arrays it makes hold traced values."""
 
     def __getattr__(self, name):
-        return getattr(np, name)
+        real = getattr(np, name)
+        if isinstance(real, np.ufunc):
+            real = _Ufunc(real)
+            setattr(self, name, real)
+        return real
 
 
 class _Math(types.ModuleType):
     """math for a traced function: a call on a traced value is recorded."""
-
-    def __init__(self):
-        super().__init__("math")
 
     def __getattr__(self, name):
         real = getattr(math, name)
@@ -314,73 +347,104 @@ class _Math(types.ModuleType):
         return call
 
 
-class _Rebinder:
-    """Plain Python functions run with ``np`` and ``math`` traced."""
+_NP = _Numpy("numpy")
+for _name in ("zeros", "ones", "zeros_like", "ones_like"):
+    setattr(_NP, _name, _made(getattr(np, _name)))
+_NP.full = _made(np.full, fill=True)
+_NP.full_like = _made(np.full_like, fill=True)
+_NP.empty = _made(np.zeros)  # an uninitialised entry is the law's own bug
+_NP.empty_like = _made(np.zeros_like)
+_NP.array = _arrays(np.array)
+_NP.asarray = _arrays(np.asarray)
+_NP.sum = _sum
+_NP.where = _where
+_NP.clip = lambda a, lo, hi, **kw: _NP.minimum(_NP.maximum(a, lo), hi) \
+    if not kw and any(map(_traced, (a, lo, hi))) else np.clip(a, lo, hi, **kw)
+#: What a traced function sees instead of a global (by identity).
+_REPLACE = {id(np): _NP, id(math): _Math("math")}
+_REPLACE.update({id(getattr(np, name)): getattr(_NP, name)
+                 for name in ("zeros", "ones", "empty", "full", "array",
+                              "asarray", "sum", "zeros_like", "ones_like",
+                              "empty_like", "full_like", "where", "clip")})
 
-    def __init__(self):
-        self.np = _Numpy()
-        self.math = _Math()
-        self.done = {}
-        self.replace = {id(np): self.np, id(math): self.math,
-                        id(np.zeros): self.np.zeros,
-                        id(np.empty): self.np.empty, id(np.ones): self.np.ones,
-                        id(np.array): _array, id(np.asarray): _asarray,
-                        id(np.sum): _sum}
 
-    def value(self, obj):
-        new = self.replace.get(id(obj))
-        if new is not None:
-            return new
-        if isinstance(obj, types.FunctionType):
-            return self.function(obj)
-        if isinstance(obj, types.ModuleType):
-            return _ModuleView(obj, self)
-        return obj
+def _builtin(fn):
+    """``max``/``min`` of two numbers in traced code: one line, no fork."""
+    def traced(*args, **kwargs):
+        if len(args) == 2 and not kwargs and any(isinstance(a, Value)
+                                                 for a in args):
+            return _emit(f"{fn.__name__}({_text(args[0])}, {_text(args[1])})")
+        return fn(*args, **kwargs)
+    return traced
 
-    def function(self, fn):
-        new = self.done.get(fn)
-        if new is None:
-            scope = _Globals(fn.__globals__, self)
-            new = types.FunctionType(fn.__code__, scope, fn.__name__,
-                                     fn.__defaults__, fn.__closure__)
-            new.__kwdefaults__ = fn.__kwdefaults__
-            self.done[fn] = new
+
+_BUILTINS = {"max": _builtin(max), "min": _builtin(min)}
+
+
+def _rebound(obj, memo):
+    """`obj` as traced code sees it: functions and modules rebound."""
+    new = _REPLACE.get(id(obj))
+    if new is not None:
         return new
+    if isinstance(obj, types.ModuleType):
+        return _ModuleView(obj, memo)
+    if not isinstance(obj, types.FunctionType):
+        return obj
+    new = memo.get(obj)
+    if new is None:
+        cells = None
+        if obj.__closure__ is not None:
+            cells = tuple(types.CellType(_rebound(c.cell_contents, memo))
+                          if _full(c) else c for c in obj.__closure__)
+        new = types.FunctionType(obj.__code__, _Globals(obj.__globals__, memo),
+                                 obj.__name__, obj.__defaults__, cells)
+        new.__kwdefaults__ = obj.__kwdefaults__
+        memo[obj] = new
+    return new
+
+
+def _full(cell):
+    try:
+        cell.cell_contents
+    except ValueError:  # a closure variable not assigned yet
+        return False
+    return True
 
 
 class _Globals(dict):
-    """A function's globals, each looked up through the rebinder."""
+    """A function's globals, each looked up rebound (on first use)."""
 
-    def __init__(self, real, rebinder):
+    def __init__(self, real, memo):
         super().__init__(__builtins__=real.get("__builtins__", __builtins__))
         self.real = real
-        self.rebinder = rebinder
+        self.memo = memo
 
     def __missing__(self, name):
-        value = self.rebinder.value(self.real[name])
-        self[name] = value
+        if name not in self.real and name in _BUILTINS:
+            return _BUILTINS[name]
+        value = self[name] = _rebound(self.real[name], self.memo)
         return value
 
 
 class _ModuleView:
     """A module seen from traced code: its functions rebound too."""
 
-    def __init__(self, module, rebinder):
+    def __init__(self, module, memo):
         self._module = module
-        self._rebinder = rebinder
+        self._memo = memo
 
     def __getattr__(self, name):
-        return self._rebinder.value(getattr(self._module, name))
+        return _rebound(getattr(self._module, name), self._memo)
 
 
 class _Arm:
     """The controller's model seen from traced code (its constants traced)."""
 
-    def __init__(self, n, n_constants, methods, rebinder):
+    def __init__(self, n, n_constants, methods, memo):
         self.n = n
         self.k = tuple(Value(f"arm.k[{i}]") for i in range(n_constants))
         for name, fn in methods.items():
-            setattr(self, name, types.MethodType(rebinder.function(fn), self))
+            setattr(self, name, types.MethodType(_rebound(fn, memo), self))
 
 
 class _Budget:
@@ -545,9 +609,9 @@ def trace(law, n, methods, n_constants, nx=None):
                              (law.rate_function, "_scalar_rate", nx)):
         if fn is None:
             continue
-        rebinder = _Rebinder()
-        traced = rebinder.function(fn)
-        arm = _Arm(n, n_constants, methods, rebinder)
+        memo = {}
+        traced = _rebound(fn, memo)
+        arm = _Arm(n, n_constants, methods, memo)
 
         def args_of(tr):
             return (Value("t"), *(_vector(n, v) for v in
