@@ -34,7 +34,6 @@ suite compares the compiled forms of every registered law bit for bit.
 
 from __future__ import annotations
 
-import collections
 import math
 import sys
 import types
@@ -76,13 +75,16 @@ def _text(x):
     if isinstance(x, (bool, np.bool_)):
         return repr(bool(x))
     if isinstance(x, (int, np.integer)):
-        return repr(int(x))
-    if isinstance(x, (float, np.floating)):
+        x = int(x)
+        text = repr(x)
+    elif isinstance(x, (float, np.floating)):
         x = float(x)
-        if math.isfinite(x):
-            return repr(x)
-        return "np.nan" if math.isnan(x) else ("np.inf" if x > 0 else "-np.inf")
-    raise Unsupported(f"a {type(x).__name__} in arithmetic with the state")
+        text = repr(x) if math.isfinite(x) else (
+            "np.nan" if math.isnan(x) else ("np.inf" if x > 0 else "-np.inf"))
+    else:
+        raise Unsupported(f"a {type(x).__name__} in arithmetic with the state")
+    # a sign binds less than **: -1.0 ** x is -(1.0 ** x)
+    return f"({text})" if text.startswith("-") else text
 
 
 class _Trace:
@@ -106,7 +108,7 @@ class _Trace:
         name = f"_v{arm}_{self.count}"
         self.count += 1
         self.events.append(("op", name, expr))
-        return Value(name, self)
+        return Value(name)
 
     def decide(self, cond):
         i = len(self.taken)
@@ -163,12 +165,11 @@ class Value:
     ``int()`` and indexing with one cannot be followed (:class:`Unsupported`).
     """
 
-    __slots__ = ("x", "tr")
+    __slots__ = ("x",)
     __hash__ = None
 
-    def __init__(self, x, tr=None):
+    def __init__(self, x):
         self.x = x
-        self.tr = tr
 
     __add__, __radd__ = _binary("+")
     __sub__, __rsub__ = _binary("-")
