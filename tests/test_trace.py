@@ -157,6 +157,16 @@ def test_selects_are_lines_not_forks(rng):
         np.testing.assert_array_equal(own, scalar)
 
 
+def test_a_negative_constant_keeps_its_precedence(rng):
+    # written bare, (-2.0) ** x would be the code -2.0 ** x, i.e. -(2.0 ** x)
+    law = make_law("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            return (-2.0) ** (0.0 * q + 2.0) * q + (-1) ** 3 * dq
+        """, "precedence")
+    own, scalar = run_both(law, rng)
+    np.testing.assert_array_equal(own, scalar)
+
+
 def test_a_closure_and_its_helpers_are_traced(rng):
     # a law made by a factory (a notebook's idiom): its free variables,
     # functions included, are traced like globals
