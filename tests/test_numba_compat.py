@@ -46,7 +46,8 @@ def products():
 @pytest.mark.parametrize("shape", [(2, 2), (3, 3), (2, 5), (8, 8)])
 def test_small_products_sum_left_to_right(products, shape, rng):
     # the order the trace of a law writes out (numpy's @ of objects): bit
-    # for bit, for @ and np.dot on either side (w @ D is D.T @ w, summed the same way)
+    # for bit, for @ and np.dot on either side (w @ D is D.T @ w, summed
+    # the same way)
     for _ in range(50):
         D = rng.normal(size=shape)
         v, w = rng.normal(size=shape[1]), rng.normal(size=shape[0])
