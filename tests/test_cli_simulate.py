@@ -227,12 +227,15 @@ def test_api_names_the_law_and_the_time(law_file):
 
 @pytest.mark.slow
 def test_a_law_that_raises_in_the_fast_engine_is_named(law_file, tmp_path,
-                                                       monkeypatch, capsys):
+                                                       monkeypatch, capsys,
+                                                       seed_loop):
     # compiled code keeps no Python frames: the error was "internal error
     # (ZeroDivisionError): my bug; please report it"; the block engine now
     # tells that (and when) the law raised
     pytest.importorskip("numba")
-    monkeypatch.setenv("MANIPCTL_CACHE_DIR", str(tmp_path / "cache"))
+    # a private cache: the law compiles in this test (the integrator, law
+    # independent, is there already, compiled once per session)
+    monkeypatch.setenv("MANIPCTL_CACHE_DIR", str(seed_loop(tmp_path / "cache")))
     status = main(["simulate", "--law", f"{law_file}:breaks_later",
                    "--engine", "fast", "--t-final", "0.2"])
     err = capsys.readouterr().err

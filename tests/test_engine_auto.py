@@ -256,9 +256,16 @@ def test_cli_prints_the_choice_on_stderr(tmp_path):
 # -- with a real compile (tens of seconds on a loaded 2-core machine) ----------
 
 @pytest.mark.slow
-def test_same_run_after_a_warm_compile_picks_fast(private_cache):
+def test_same_run_after_a_warm_compile_picks_fast(private_cache, tmp_path,
+                                                  seed_loop):
+    # the integrator (law independent) compiled already, as after make
+    # setup: what compiles here is the user's law alone
+    seed_loop(tmp_path / "cache")
     sc = mc.make_scenario(private_cache, t_final=0.5)
-    assert eng.choose_engine(sc).engine == "block"       # cold: empty cache
+    engine, reason = eng.choose_engine(sc)
+    assert engine == "block"                  # cold: the law never compiled
+    # ... and only the law (the seeded integrator is found warm)
+    assert reason.startswith("compiling law 'auto-pd' for the fast engine")
     mc.simulate(private_cache, t_final=0.05, engine="fast")   # compiles
     engine, reason = eng.choose_engine(sc)
     assert engine == "fast" and "compiled already (in memory)" in reason

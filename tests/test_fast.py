@@ -215,13 +215,17 @@ def test_other_method_warns():
 
 
 @pytest.mark.slow
-def test_kernels_are_cached_across_processes(tmp_path):
-    """A registered law's compiled loop is loaded from disk by a new process.
+def test_kernels_are_cached_across_processes(tmp_path, seed_loop):
+    """A registered law's compiled module is loaded from disk by a new process.
 
     Both processes use a cache folder of their own: the shared per-user one
     is written by the other test workers at the same time (numba's index
     files are read-modify-write, so a concurrent writer can drop an entry),
-    which made the count of cache hits depend on what ran alongside.
+    which made the count of cache hits depend on what ran alongside.  The
+    folder holds the integrator (law independent) compiled already, as
+    after ``make setup``; that the integrator itself compiled into an empty
+    folder is loaded by the next process is
+    test_fast_compile_once.py::test_a_new_law_in_a_new_process_loads_the_loop_from_disk.
     """
     if not fast.HAVE_NUMBA:
         pytest.skip("numba not installed")
@@ -230,17 +234,21 @@ def test_kernels_are_cached_across_processes(tmp_path):
         "from manipctl.sim.fast import _codegen\n"
         "mc.simulate(engine='fast', t_final=0.05)\n"
         "k = _codegen.kernels(mc.get_law('inverse-dynamics'))\n"
-        "print(sum(k._run.stats.cache_hits.values()),"
+        "print(sum(k._law_eval.stats.cache_hits.values()),"
+        " sum(k._law_eval.stats.cache_misses.values()),"
+        " sum(k._run.stats.cache_hits.values()),"
         " sum(k._run.stats.cache_misses.values()),"
         " k.__file__.startswith(_codegen.cache_dir()))\n")
-    env = dict(os.environ, MANIPCTL_CACHE_DIR=str(tmp_path / "cache"))
+    env = dict(os.environ,
+               MANIPCTL_CACHE_DIR=str(seed_loop(tmp_path / "cache")))
     runs = [subprocess.run([sys.executable, "-c", code], capture_output=True,
                            text=True, env=env) for _ in range(2)]
     for out in runs:
         assert out.returncode == 0, out.stderr
-    # the first process compiles into the empty folder, the second loads it
-    assert runs[0].stdout.split() == ["0", "1", "True"]
-    assert runs[1].stdout.split() == ["1", "0", "True"]
+    # [law hits, misses, loop hits, misses]: the first process compiles the
+    # law into the folder, the second loads it; both load the integrator
+    assert runs[0].stdout.split() == ["0", "1", "1", "0", "True"]
+    assert runs[1].stdout.split() == ["1", "0", "1", "0", "True"]
 
 
 def test_pure_python_fallback():

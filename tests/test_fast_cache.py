@@ -370,14 +370,17 @@ kw = dict(t_final=1.0, rtol=1e-11, atol=1e-12, disturbance=(1.0, 0.5))
 a = mc.simulate(law, **kw)
 b = mc.simulate(law, engine="fast", **kw)
 k = _codegen.kernels(law)
+law_hits = sum(sum(d.stats.cache_hits.values())
+               for d in _codegen._dispatchers(k))
 print(np.max(np.abs(a.q - b.q)), a.q[0, -1], b.q[0, -1],
-      sum(k._run.stats.cache_hits.values()), k._CACHE)
+      sum(k._run.stats.cache_hits.values()), law_hits, k._CACHE)
 """
 
 
 @needs_numba
 @pytest.mark.slow   # two cold numba compiles in fresh processes
-def test_results_follow_a_changed_global_in_a_fresh_process(tmp_path):
+def test_results_follow_a_changed_global_in_a_fresh_process(tmp_path,
+                                                            seed_loop):
     src = tmp_path / "src"
     src.mkdir()
     stem = "mylaws_factor"
@@ -387,6 +390,9 @@ def test_results_follow_a_changed_global_in_a_fresh_process(tmp_path):
                                                name="my-pd"))
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
+    # the integrator (law independent) compiled already, as after make
+    # setup: the laws' modules compile here
+    seed_loop(tmp_path / "cache")
     env = dict(os.environ, MANIPCTL_CACHE_DIR=str(tmp_path / "cache"),
                PYTHONPATH=os.pathsep.join(
                    [str(src), os.environ.get("PYTHONPATH", "")]))
@@ -397,8 +403,9 @@ def test_results_follow_a_changed_global_in_a_fresh_process(tmp_path):
             cwd=cwd, env=dict(env, FACTOR=factor), capture_output=True,
             text=True)
         assert out.returncode == 0, out.stderr
-        diff, q_block, q_fast, hits, cached = out.stdout.split()
-        return float(diff), float(q_block), float(q_fast), int(hits), cached
+        diff, q_block, q_fast, hits, law_hits, cached = out.stdout.split()
+        return (float(diff), float(q_block), float(q_fast), int(hits),
+                int(law_hits), cached)
 
     # the same source, FACTOR 1 then 2 (only the value numba froze differs),
     # loaded by import name, then as a file from another folder (issue 21)
@@ -419,12 +426,15 @@ def test_results_follow_a_changed_global_in_a_fresh_process(tmp_path):
     for path in damaged:
         path.write_bytes(b"\x80\x05garbage")
     again = run("1", "import", src)
-    for diff, q_block, q_fast, hits, cached in (one, two, again):
+    for diff, q_block, q_fast, hits, law_hits, cached in (one, two, again):
         assert diff < 1e-8 and cached == "True"
+        assert hits == 1              # the integrator's run: from the disk
     # the law changed with FACTOR (block says so), and fast followed it
     assert abs(one[1] - two[1]) > 1e-3
-    # nothing changed: the first process's compiled code is reused
-    assert one[3] == 0 and again[3] >= 1 and again[1] == one[1]
+    # nothing changed: the first process's compiled code of the law is
+    # reused (what of it was not damaged), the second's was its own
+    assert one[4] == 0 and two[4] == 0 and again[4] >= 1
+    assert again[1] == one[1]
 
 
 # -- the planar kernels' cache (executed when loaded) ----------------------------

@@ -222,9 +222,11 @@ def test_ctrl_c_stops_a_law_hanging_at_the_initial_state(laws):
 
 
 @pytest.mark.slow  # compiles the law (10-60 s)
-def test_a_compiled_law_that_never_returns_is_bounded_and_interruptible(laws):
+def test_a_compiled_law_that_never_returns_is_bounded_and_interruptible(
+        laws, seed_loop):
     """max_wall_time bounds it; Ctrl-C then stops a second run: exit 130."""
     path, cache, env = laws
+    seed_loop(cache)   # the integrator compiled already: the law compiles
     code = f'''
         import sys, time
         import manipctl as mc
@@ -280,7 +282,7 @@ def test_ctrl_c_during_the_compile_exits_130_and_leaves_a_usable_cache(laws):
 
 
 @pytest.mark.slow  # compiles the law's sweep kernel (20-120 s)
-def test_ctrl_c_stops_a_sweep_whose_law_never_returns(laws):
+def test_ctrl_c_stops_a_sweep_whose_law_never_returns(laws, seed_loop):
     """The batched kernel runs in a worker thread too (issue 22, class 4).
 
     The compiled probe at the initial state passes (t = 0); every member
@@ -290,6 +292,10 @@ def test_ctrl_c_stops_a_sweep_whose_law_never_returns(laws):
     killed after 300 s and the exit status is not 130).
     """
     path, cache, env = laws
+    # the integrator's single-run part compiled already, not its sweep
+    # functions: their files, written once the kernel is compiled, are the
+    # sign that the members are about to run (waited for below)
+    seed_loop(cache, skip=("_sweep",))
     code = '''
         import sys
         import manipctl as mc
