@@ -107,19 +107,34 @@ def pytest_collection_modifyitems(config, items):
 
 
 # ---------------------------------------------------------------------------
-# A private cache folder that holds the compiled 2-link integrator already
+# Private cache folders that hold the compiled integrator (loop) already
 # ---------------------------------------------------------------------------
 
-#: What the seed's process runs: a single fast run (``_probe``, ``_run``)
-#: and a sweep (``_sweep_kernel``) of a paper law on the 2-link arm.
+#: What a seed's process runs: a single fast run of a paper law on the arm
+#: ``sys.argv[1]`` ('' is the 2-link arm): the loop's ``_probe`` and
+#: ``_run``, what ``make setup``'s warm-up compiles.  The sweep kernels are
+#: not asked for: no seeded test needs them, and each worker would compile
+#: them.
 _SEED_RUN = (
-    "import warnings\n"
+    "import sys, warnings\n"
     "warnings.simplefilter('ignore')\n"
     "import manipctl as mc\n"
-    "from manipctl.sim import batch\n"
-    "mc.simulate('lyapunov', engine='fast', t_final=0.01)\n"
-    "batch.sweep('lyapunov', {'kd': [10.0, 20.0]}, t_final=0.01, progress=False)\n"
+    "arm = mc.arm(sys.argv[1]) if sys.argv[1] else None\n"
+    "mc.simulate('lyapunov', engine='fast', t_final=0.01, arm=arm)\n"
 )
+
+
+def _seed_run(arm, cache=None):
+    """Run :data:`_SEED_RUN` in a child, with ``MANIPCTL_CACHE_DIR=cache``."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ)
+    if cache is not None:
+        env["MANIPCTL_CACHE_DIR"] = cache
+    out = subprocess.run([sys.executable, "-c", _SEED_RUN, arm or ""],
+                         env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
 
 
 def _loop_files(fast_folder, stem, skip=()):
@@ -159,55 +174,67 @@ def _copy_loop(source, cache, stem, skip=()):
 
 
 @pytest.fixture(scope="session")
-def compiled_loop(tmp_path_factory):
-    """``(folder, stem)``: a cache folder of this session with the 2-link loop.
+def compiled_loops(tmp_path_factory):
+    """``get(arm)``: ``(folder, stem)``, a cache folder with the loop of `arm`.
 
     Many tests use an empty private cache (``MANIPCTL_CACHE_DIR``) to see a
     *law's* module compiled and cached; the integrator (the loop, law
     independent, :func:`manipctl.sim.fast._codegen.loop`) compiled again in
-    each of them took a minute of CPU each.  This folder holds the loop
-    compiled once: its files are copied from the user's cache (warm after
-    ``make setup``'s warm-up) when there, then a child process runs the
-    loop's entry points from this folder, compiling only what the copy
-    lacked (all of it if the user's cache is cold).  So the seed depends
-    on no other test, nor on what the user's cache holds.
+    each of them took a minute of CPU each.  The folder of this session
+    holds the loop of `arm`'s kinds (None: the 2-link arm) compiled once:
+    the user's cache (warm after ``make setup``'s warm-up) is warmed by a
+    child process if its loop has no compiled code on disk, the loop's
+    files are copied from it, then a child runs the loop's entry points
+    from the copy, compiling what it lacked (an index another worker
+    rewrote meanwhile).  So a seed depends on no other test, nor on what
+    the user's cache held.
     """
-    import subprocess
-    import sys
-
+    import manipctl as mc
     from manipctl.sim import fast
     from manipctl.sim.fast import _codegen
+    from manipctl.sim.fast._numba_compat import cached_on_disk
 
     if not fast.HAVE_NUMBA:
         pytest.skip("numba is not installed")
-    user = _codegen.loop()           # only loaded (numba compiles lazily)
-    stem = user.__name__
-    seed = str(tmp_path_factory.mktemp("loop-seed") / "cache")
-    if user.__dict__.get("_CACHE"):
-        _copy_loop(os.path.dirname(os.path.dirname(user.__file__)), seed,
-                   stem)
-    env = dict(os.environ, MANIPCTL_CACHE_DIR=seed)
-    out = subprocess.run([sys.executable, "-c", _SEED_RUN], env=env,
-                         capture_output=True, text=True)
-    assert out.returncode == 0, out.stderr
-    assert os.path.exists(os.path.join(seed, "fast", stem + ".py")), \
-        f"the seed's process did not use the loop {stem}"
-    return seed, stem
+    seeds = {}
+
+    def get(arm=None):
+        if arm in seeds:
+            return seeds[arm]
+        sc = mc.make_scenario("lyapunov", t_final=0.01,
+                              arm=mc.arm(arm) if arm else None)
+        user = _codegen.loop(fast.arm_kinds(sc))   # loaded, not compiled
+        stem = user.__name__
+        seed = str(tmp_path_factory.mktemp("loop-seed") / "cache")
+        if user.__dict__.get("_CACHE"):
+            if not all(cached_on_disk(getattr(user, name))
+                       for name in ("_probe", "_run")):
+                _seed_run(arm)   # a cold user cache: warm for all tests
+            _copy_loop(os.path.dirname(os.path.dirname(user.__file__)),
+                       seed, stem)
+        _seed_run(arm, seed)
+        assert os.path.exists(os.path.join(seed, "fast", stem + ".py")), \
+            f"the seed's process did not use the loop {stem}"
+        seeds[arm] = seed, stem
+        return seeds[arm]
+
+    return get
 
 
 @pytest.fixture
-def seed_loop(compiled_loop):
-    """``seed_loop(cache, skip=())``: put the compiled 2-link loop in `cache`.
+def seed_loop(compiled_loops):
+    """``seed_loop(cache, skip=(), arm=None)``: put a compiled loop in `cache`.
 
     `cache` is a folder for ``MANIPCTL_CACHE_DIR`` (created, mode 0700, if
-    missing); numba's files of the loop's functions whose names start with
-    one of `skip` (e.g. ``("_sweep",)``) are not copied, so those compile
-    in the test.  For tests about a law's module in an empty cache, not
-    about the loop's own compile or files.
+    missing); the loop is that of `arm`'s kinds (a name of
+    :func:`manipctl.arm`; None: the 2-link arm).  numba's files of the
+    loop's functions whose names start with one of `skip` (e.g.
+    ``("_sweep",)``) are not copied, so those compile in the test.  For
+    tests about a law's module in an empty cache, not about the loop's own
+    compile or files.
     """
-    seed, stem = compiled_loop
-
-    def put(cache, skip=()):
+    def put(cache, skip=(), arm=None):
+        seed, stem = compiled_loops(arm)
         _copy_loop(seed, str(cache), stem, skip)
         return cache
 

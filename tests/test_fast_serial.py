@@ -234,11 +234,13 @@ _CHILD = textwrap.dedent("""
     sc = mc.make_scenario("inverse-dynamics", **kw)
     module = _codegen.kernels(sc.law, arm_kinds(sc))
     cold = _codegen.is_cold(module, ("_probe", "_run"))
+    parts = sorted(_codegen.cold_parts(module, ("_probe", "_run")))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         quick = mc.simulate("inverse-dynamics", engine="fast", **kw)
     block = mc.simulate("inverse-dynamics", engine="block", **kw)
-    print(json.dumps({"cold": cold, "module": module.__name__,
+    print(json.dumps({"cold": cold, "parts": parts,
+                      "module": module.__name__,
                       "diff": float(np.abs(quick.q - block.q).max()),
                       "u": quick.u[:, -1].tolist()}))
 """)
@@ -246,13 +248,15 @@ _CHILD = textwrap.dedent("""
 
 @needs_numba
 @pytest.mark.slow
-def test_a_warm_disk_cache_never_serves_a_stale_arm(tmp_path):
-    """A fresh process compiles the loop for the Puma into an empty cache; a
-    second process runs the UR5 (six joints too) from that warm cache: the
-    same module, loaded, not compiled, and the UR5's own results (equal to
-    the block engine's, unlike the Puma's)."""
+def test_a_warm_disk_cache_never_serves_a_stale_arm(tmp_path, seed_loop):
+    """A fresh process compiles the law for the Puma into a cache that holds
+    only the integrator of serial arms, compiled in a process that ran the
+    Panda (seven joints); a second process runs the UR5 (six joints too)
+    from that warm cache: the same module, loaded, not compiled, and the
+    UR5's own results (equal to the block engine's, unlike the Puma's)."""
     import json
-    env = dict(os.environ, MANIPCTL_CACHE_DIR=str(tmp_path / "cache"))
+    cache = seed_loop(tmp_path / "cache", arm="panda")
+    env = dict(os.environ, MANIPCTL_CACHE_DIR=str(cache))
 
     def child(name):
         out = subprocess.run([sys.executable, "-c", _CHILD, name], env=env,
@@ -261,6 +265,7 @@ def test_a_warm_disk_cache_never_serves_a_stale_arm(tmp_path):
 
     first, second = child("puma560"), child("ur5")
     assert first["cold"] and not second["cold"]
+    assert first["parts"] == ["law"]      # the seeded integrator: loaded
     assert first["module"] == second["module"]
     for run in (first, second):
         assert run["diff"] < 1e-8
