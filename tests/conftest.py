@@ -177,6 +177,8 @@ def _copy_loop(source, cache, stem, skip=()):
 def compiled_loops(tmp_path_factory):
     """``get(arm)``: ``(folder, stem)``, a cache folder with the loop of `arm`.
 
+    (None without numba: nothing is compiled.)
+
     Many tests use an empty private cache (``MANIPCTL_CACHE_DIR``) to see a
     *law's* module compiled and cached; the integrator (the loop, law
     independent, :func:`manipctl.sim.fast._codegen.loop`) compiled again in
@@ -194,11 +196,11 @@ def compiled_loops(tmp_path_factory):
     from manipctl.sim.fast import _codegen
     from manipctl.sim.fast._numba_compat import cached_on_disk
 
-    if not fast.HAVE_NUMBA:
-        pytest.skip("numba is not installed")
     seeds = {}
 
     def get(arm=None):
+        if not fast.HAVE_NUMBA:
+            return None          # nothing is compiled: nothing to seed
         if arm in seeds:
             return seeds[arm]
         sc = mc.make_scenario("lyapunov", t_final=0.01,
@@ -231,11 +233,12 @@ def seed_loop(compiled_loops):
     loop's functions whose names start with one of `skip` (e.g.
     ``("_sweep",)``) are not copied, so those compile in the test.  For
     tests about a law's module in an empty cache, not about the loop's own
-    compile or files.
+    compile or files.  Without numba the folder is left empty.
     """
     def put(cache, skip=(), arm=None):
-        seed, stem = compiled_loops(arm)
-        _copy_loop(seed, str(cache), stem, skip)
+        seed = compiled_loops(arm)
+        if seed is not None:
+            _copy_loop(seed[0], str(cache), seed[1], skip)
         return cache
 
     return put
