@@ -249,6 +249,36 @@ def test_tracing_leaves_the_interpreter_as_it_found_it():
     assert np.zeros(2).dtype == float and math.cos(0.0) == 1.0
 
 
+def test_two_threads_trace_two_laws_at_once():
+    # each thread's values record into its own trace (a sweep's workers or
+    # a user's threads may compile two laws at the same time)
+    import threading
+    laws = [mc.get_law("lyapunov"), mc.get_law("inverse-dynamics")]
+    alone = [traced(law).source for law in laws]
+    barrier = threading.Barrier(2)
+    got = [[], []]
+
+    def work(i):
+        barrier.wait()
+        for _ in range(10):
+            try:
+                got[i].append(traced(laws[i]).source)
+            except Exception as exc:  # noqa: BLE001 - a mixed-up trace
+                got[i].append(repr(exc))
+
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # the threads interleave within a trace
+    try:
+        threads = [threading.Thread(target=work, args=(i,)) for i in (0, 1)]
+        for th in threads:
+            th.start()
+        for th in threads:
+            th.join()
+    finally:
+        sys.setswitchinterval(interval)
+    assert got == [[alone[0]] * 10, [alone[1]] * 10]
+
+
 def test_check_catches_a_wrong_trace():
     law = mc.get_law("lyapunov")
     form = traced(law)

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 import sys
+import threading
 import types
 
 import numpy as np
@@ -125,11 +126,12 @@ class _Trace:
         return choice
 
 
-_CURRENT = []  # the trace being run (one at a time: tracing is not reentrant)
+#: The trace being run, per thread (two threads may trace two laws at once).
+_CURRENT = threading.local()
 
 
 def _emit(expr):
-    return _CURRENT[-1].emit(expr)
+    return _CURRENT.trace.emit(expr)
 
 
 def _binary(sym):
@@ -195,7 +197,7 @@ class Value:
         return _emit(f"abs({self.x})")
 
     def __bool__(self):
-        return _CURRENT[-1].decide(self)
+        return _CURRENT.trace.decide(self)
 
     def _refuse(self, *args):
         raise Unsupported("float(), int() or an index of a value that "
@@ -499,7 +501,7 @@ def _paths(fn, args_of, expect, what, budget):
             raise Unsupported(f"the law has more than {MAX_PATHS} paths "
                               "through its conditions")
         tr = _Trace(todo.pop(), arms, budget)
-        _CURRENT.append(tr)
+        _CURRENT.trace = tr
         previous = sys.gettrace()
         sys.settrace(_line_budget(budget, own))
         try:
@@ -507,7 +509,7 @@ def _paths(fn, args_of, expect, what, budget):
             entries = _result(out, expect, what)
         finally:
             sys.settrace(previous)
-            _CURRENT.pop()
+            _CURRENT.trace = None
         paths.append((tr.events, entries))
         todo.extend(reversed(tr.pending))
     return paths
