@@ -1,23 +1,26 @@
 """Arm models as numba objects: what ``arm`` is inside compiled law code.
 
 A control law calls ``arm.mass(q)``, ``arm.coriolis(q, dq)``,
-``arm.gravity(q)``, ``arm.acceleration(q, dq, f)`` and reads ``arm.n``.  In
-the fast engine ``arm`` of the 2-link arm is a named tuple of the arm's
-constants (:meth:`ArmParams.constants`) and its joint count (passed by value:
-no reference counting in the inner loop); a planar arm's and a spatial
-serial arm's are numba *structrefs*.  Their methods are compiled
-from the very kernels the arm models' own methods call -- the scalar kernels
-of :mod:`manipctl.model.two_link`, the generated ones of
+``arm.gravity(q)``, ``arm.computed_torque(q, dq, w, v)``,
+``arm.acceleration(q, dq, f)`` and reads ``arm.n``.  In the fast engine
+``arm`` of the 2-link arm is a named tuple of the arm's constants
+(:meth:`ArmParams.constants`) and its joint count (passed by value: no
+reference counting in the inner loop); a planar arm's and a spatial serial
+arm's are numba *structrefs*.  Their methods are compiled from the very
+kernels the arm models' own methods call -- the scalar kernels of
+:mod:`manipctl.model.two_link`, the generated ones of
 :mod:`manipctl.model._derive`, the Newton--Euler and CRBA kernels of
 :mod:`manipctl.model.serial` (registered with
 ``numba.extending.register_jitable``: one source of the dynamics).  A
 type defined in an importable module caches on disk.
 
-Without numba the same method bodies run as a plain Python class.
+Without numba the same method bodies run as plain Python classes.
 """
 
 from __future__ import annotations
 
+import inspect
+import re
 from typing import NamedTuple
 
 import numpy as np
@@ -28,6 +31,7 @@ from ...model.two_link import (accel_terms, coriolis_apply_terms,
                                gravity_terms, mass_terms)
 from ._kernels import HAVE_NUMBA
 
+#: Every function registered with ``register_jitable`` (once each).
 _JITABLE = set()
 
 #: The scalar kernels compiled code may call (one source each).
@@ -35,69 +39,43 @@ KERNELS = (_tl.mass_terms, _tl.coriolis_vector_terms,
            _tl.coriolis_apply_terms, _tl.gravity_terms, _tl.accel_terms,
            _tl.solve_mass_terms)
 
+#: The arm kind of every :class:`~manipctl.model.serial.SerialArm`.
+SERIAL = "serial"
 
-# -- the method bodies (plain Python; compiled by numba unchanged) ----------
+if HAVE_NUMBA:
+    from numba.core import types
+    from numba.experimental import structref
+    from numba.extending import overload, overload_method, register_jitable
 
-def _mass(self, q):
-    d11, d12, d22 = mass_terms(self.k, q[1])
-    D = np.empty((2, 2))
-    D[0, 0] = d11
-    D[0, 1] = d12
-    D[1, 0] = d12
-    D[1, 1] = d22
-    return D
+    from ._numba_compat import unowned
 
 
-def _coriolis(self, q, dq):
-    # the columns C e1, C e2 from the kernel that applies C to a vector
-    c11, c21 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], 1.0, 0.0)
-    c12, c22 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], 0.0, 1.0)
-    C = np.empty((2, 2))
-    C[0, 0] = c11
-    C[0, 1] = c12
-    C[1, 0] = c21
-    C[1, 1] = c22
-    return C
+def _register(fns):
+    """Register each of `fns` with ``register_jitable`` unless it is already."""
+    for fn in fns:
+        if fn not in _JITABLE:
+            # called, not inlined at numba IR level (numba's default): the
+            # generated planar kernels are long, and every call site would
+            # re-type them
+            register_jitable(inline="never")(fn)
+            _JITABLE.add(fn)
 
 
-def _gravity(self, q):
-    g1, g2 = gravity_terms(self.k, q[0], q[1])
-    G = np.empty(2)
-    G[0] = g1
-    G[1] = g2
-    return G
+def _typer(fn, cls=None):
+    """An ``overload_method`` typer with `fn`'s parameters, returning `fn`.
+
+    With `cls`, only for instances of `cls` (named tuples share one numba
+    type class).  numba requires the typer's parameters to be the method's.
+    """
+    params = ", ".join(inspect.signature(fn).parameters)
+    ns = {"_fn": fn, "_cls": cls}
+    exec(f"def typer({params}):\n"  # noqa: S102
+         "    if _cls is None or getattr(self, 'instance_class', None) is _cls:"
+         "\n        return _fn\n", ns)
+    return ns["typer"]
 
 
-def _computed_torque(self, q, dq, w, v):
-    d11, d12, d22 = mass_terms(self.k, q[1])
-    c1, c2 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], w[0], w[1])
-    g1, g2 = gravity_terms(self.k, q[0], q[1])
-    out = np.empty(2)
-    out[0] = d11 * v[0] + d12 * v[1] + c1 + g1
-    out[1] = d12 * v[0] + d22 * v[1] + c2 + g2
-    return out
-
-
-def _acceleration(self, q, dq, f):
-    a1, a2 = accel_terms(self.k, q[0], q[1], dq[0], dq[1], f[0], f[1])
-    a = np.empty(2)
-    a[0] = a1
-    a[1] = a2
-    return a
-
-
-def _acceleration_into(self, q, dq, f, out):
-    # the integrator's own call: the same kernel, no allocation
-    a1, a2 = accel_terms(self.k, q[0], q[1], dq[0], dq[1], f[0], f[1])
-    out[0] = a1
-    out[1] = a2
-
-
-_METHODS = {"mass": _mass, "coriolis": _coriolis, "gravity": _gravity,
-            "computed_torque": _computed_torque,
-            "acceleration": _acceleration,
-            "acceleration_into": _acceleration_into}
-
+# -- the 2-link arm: a named tuple, methods on the scalar kernels ------------
 
 class TwoLinkArm(NamedTuple):
     """The 2-link arm as compiled code sees it: constants ``k``, joints ``n``.
@@ -106,10 +84,9 @@ class TwoLinkArm(NamedTuple):
     for its constants (a numba structref holding an array, the earlier
     form, cost two atomic reference counts per method call and argument
     passed, more than the 2 x 2 arithmetic of the methods).  Its methods
-    ``mass``, ``coriolis``, ``gravity``, ``computed_torque``,
-    ``acceleration`` and ``acceleration_into`` run the scalar kernels of
-    :mod:`manipctl.model.two_link` (compiled: registered on the named tuple
-    types for this class only; plain Python without numba).
+    run the scalar kernels of :mod:`manipctl.model.two_link` (compiled:
+    registered on the named tuple types for this class only; plain Python
+    without numba; traced by :mod:`._trace` into a law's scalar form).
 
     Parameters
     ----------
@@ -122,41 +99,53 @@ class TwoLinkArm(NamedTuple):
     k: tuple
     n: int
 
-    mass = _mass
-    coriolis = _coriolis
-    gravity = _gravity
-    computed_torque = _computed_torque
-    acceleration = _acceleration
-    acceleration_into = _acceleration_into
+    def mass(self, q):
+        d11, d12, d22 = mass_terms(self.k, q[1])
+        D = np.empty((2, 2))
+        D[0, 0], D[0, 1], D[1, 0], D[1, 1] = d11, d12, d12, d22
+        return D
+
+    def coriolis(self, q, dq):
+        # the columns C e1, C e2 from the kernel that applies C to a vector
+        c11, c21 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], 1.0, 0.0)
+        c12, c22 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], 0.0, 1.0)
+        C = np.empty((2, 2))
+        C[0, 0], C[0, 1], C[1, 0], C[1, 1] = c11, c12, c21, c22
+        return C
+
+    def gravity(self, q):
+        G = np.empty(2)
+        G[0], G[1] = gravity_terms(self.k, q[0], q[1])
+        return G
+
+    def computed_torque(self, q, dq, w, v):
+        d11, d12, d22 = mass_terms(self.k, q[1])
+        c1, c2 = coriolis_apply_terms(self.k, q[1], dq[0], dq[1], w[0], w[1])
+        g1, g2 = gravity_terms(self.k, q[0], q[1])
+        out = np.empty(2)
+        out[0] = d11 * v[0] + d12 * v[1] + c1 + g1
+        out[1] = d12 * v[0] + d22 * v[1] + c2 + g2
+        return out
+
+    def acceleration(self, q, dq, f):
+        a = np.empty(2)
+        a[0], a[1] = accel_terms(self.k, q[0], q[1], dq[0], dq[1], f[0], f[1])
+        return a
+
+    def acceleration_into(self, q, dq, f, out):
+        # the integrator's own call: the same kernel, no allocation
+        out[0], out[1] = accel_terms(self.k, q[0], q[1], dq[0], dq[1], f[0],
+                                     f[1])
 
 
-if HAVE_NUMBA:
-    from numba.core import types
-    from numba.experimental import structref
-    from numba.extending import overload_method, register_jitable
+#: The methods of every compiled arm, parameters after ``self`` and the
+#: dimensions of the array they return.
+_SIGNATURES = {"mass": ("q", 2), "coriolis": ("q, dq", 2), "gravity": ("q", 1),
+               "computed_torque": ("q, dq, w, v", 1),
+               "acceleration": ("q, dq, f", 1)}
 
-    for _f in KERNELS:
-        register_jitable(_f)
-        _JITABLE.add(_f)
-
-    def _typer(fn, cls=None):
-        # an overload typer with the parameters of `fn`, returning `fn`
-        # (only for instances of `cls`, if given: named tuples share one
-        # numba type class)
-        import inspect
-        names = list(inspect.signature(fn).parameters)
-        params = ", ".join(names)
-        ns = {"_fn": fn, "_cls": cls}
-        guard = "" if cls is None else (
-            f"    if getattr({names[0]}, 'instance_class', None) is not _cls:"
-            "\n        return None\n")
-        exec(f"def typer({params}):\n{guard}    return _fn\n",  # noqa: S102
-             ns)
-        return ns["typer"]
-
-    for _name, _fn in _METHODS.items():
-        for _tuple_type in (types.NamedTuple, types.NamedUniTuple):
-            overload_method(_tuple_type, _name)(_typer(_fn, TwoLinkArm))
+_METHODS = {name: getattr(TwoLinkArm, name)
+            for name in (*_SIGNATURES, "acceleration_into")}
 
 
 def _make_two_link(P, o, m, n):
@@ -165,40 +154,88 @@ def _make_two_link(P, o, m, n):
 
 
 if HAVE_NUMBA:
+    _register(KERNELS)
     register_jitable(_make_two_link)
+    for _name, _fn in _METHODS.items():
+        for _tuple_type in (types.NamedTuple, types.NamedUniTuple):
+            overload_method(_tuple_type, _name)(_typer(_fn, TwoLinkArm))
 
 
-# -- the planar n-link arm: methods on the generated kernels -----------------
-#
-# One numba type per number of links n: its methods call the plain-float
-# kernels that manipctl.model._derive generated for that n (the very
-# functions PlanarArm's own methods call; registered with register_jitable,
-# so the compiled engine carries no copy of D, C, G).  The types are module
-# attributes ``PlanarArm<n>Type`` created on first use (module __getattr__),
-# so numba's on-disk cache finds them again by name in a new process.
+# -- the planar and serial arms: structrefs, methods on the array kernels ----
+
+def _kernel_methods(kernels, n, tail=""):
+    """Methods that allocate ``out`` and have one kernel fill it.
+
+    `kernels` maps a method of :data:`_SIGNATURES` to ``(kernel, extra)``;
+    its body is ``out = np.empty(...)``, ``kernel(self.k, <parameters>
+    <extra>, out<tail>)``, ``return out``; `n` is the joint count as source
+    (a number, or ``"self.n"``).  ``acceleration`` comes with
+    ``acceleration_into``, the same call on the caller's ``out`` (the
+    integrator's: nothing allocated).  Each body holds its kernel in a
+    closure cell, a constant to numba.
+    """
+    methods = {}
+    for name, (kernel, extra) in kernels.items():
+        params, dims = _SIGNATURES[name]
+        shape = n if dims == 1 else f"({n}, {n})"
+        call = f"kernel(self.k, {params}{extra}, out{tail})"
+        ns = {"np": np, "__name__": __name__}
+        exec(f"def make(kernel):\n"  # noqa: S102
+             f"    def {name}(self, {params}):\n"
+             f"        out = np.empty({shape})\n"
+             f"        {call}\n"
+             f"        return out\n"
+             f"    def {name}_into(self, {params}, out):\n"
+             f"        {call}\n"
+             f"    return {name}, {name}_into\n", ns)
+        methods[name], into = ns["make"](kernel)
+        if name == "acceleration":
+            methods["acceleration_into"] = into
+    return methods
+
+
+def _unliteral(self, fields):
+    # a field's type is its value's, never a literal (n=3 is an int64)
+    return tuple((f, types.unliteral(t)) for f, t in fields)
+
+
+def _struct_class(name, fields, methods):
+    """The class ``name(*fields)`` with `methods`: a structref proxy.
+
+    Its numba type ``<name>Type`` and the class are module attributes, so
+    numba's on-disk cache finds them again by name in a new process.
+    Without numba, a plain class.
+    """
+    if not HAVE_NUMBA:
+        def __init__(self, *values):
+            self.__dict__.update(zip(fields, values))
+        cls = type(name, (), {"__init__": __init__, "__module__": __name__,
+                              **methods})
+    else:
+        typ = type(f"{name}Type", (types.StructRef,),
+                   {"preprocess_fields": _unliteral, "__module__": __name__})
+        structref.register(typ)
+        globals()[typ.__name__] = typ
+        cls = type(name, (structref.StructRefProxy,), {"__module__": __name__})
+        structref.define_proxy(cls, typ, list(fields))
+        for mname, fn in methods.items():
+            overload_method(typ, mname)(_typer(fn))
+    globals()[name] = cls
+    return cls
+
+
+# The planar n-link arm: one class per number of links n, made on first use
+# (module __getattr__ finds it by name in a new process); its methods call
+# the plain-float kernels that manipctl.model._derive generated for that n
+# (the very functions PlanarArm's own methods call), so the compiled engine
+# carries no copy of D, C, G.
 
 def _planar_methods(K):
-    """The method bodies of the planar arm of ``K.N`` links (closures)."""
+    """The method bodies of the planar arm of ``K.N`` links."""
     n = K.N
-    mass_k, coriolis_k = K.mass_k, K.coriolis_k
-    gravity_k, acceleration_k = K.gravity_k, K.acceleration_k
+    mass_k, coriolis_k, gravity_k = K.mass_k, K.coriolis_k, K.gravity_k
 
-    def _p_mass(self, q):
-        out = np.empty((n, n))
-        mass_k(self.k, q, out)
-        return out
-
-    def _p_coriolis(self, q, dq):
-        out = np.empty((n, n))
-        coriolis_k(self.k, q, dq, out)
-        return out
-
-    def _p_gravity(self, q):
-        out = np.empty(n)
-        gravity_k(self.k, q, out)
-        return out
-
-    def _p_computed_torque(self, q, dq, w, v):
+    def computed_torque(self, q, dq, w, v):
         D = np.empty((n, n))
         C = np.empty((n, n))
         out = np.empty(n)
@@ -214,18 +251,10 @@ def _planar_methods(K):
             out[i] = dv + cw + out[i]
         return out
 
-    def _p_acceleration(self, q, dq, f):
-        out = np.empty(n)
-        acceleration_k(self.k, q, dq, f, out)
-        return out
-
-    def _p_acceleration_into(self, q, dq, f, out):
-        acceleration_k(self.k, q, dq, f, out)
-
-    return {"mass": _p_mass, "coriolis": _p_coriolis, "gravity": _p_gravity,
-            "computed_torque": _p_computed_torque,
-            "acceleration": _p_acceleration,
-            "acceleration_into": _p_acceleration_into}
+    return {"computed_torque": computed_torque, **_kernel_methods(
+        {"mass": (mass_k, ""), "coriolis": (coriolis_k, ""),
+         "gravity": (gravity_k, ""), "acceleration": (K.acceleration_k, "")},
+        str(n))}
 
 
 _PLANAR = {}
@@ -248,57 +277,19 @@ def planar_class(n):
     """
     n = int(n)
     cls = _PLANAR.get(n)
-    if cls is not None:
-        return cls
-    from ...model import planar
-    K = planar.generated_kernels(n)
-    methods = _planar_methods(K)
-    name = f"PlanarArm{n}"
-    if HAVE_NUMBA:
-        for fname in planar.KERNEL_NAMES:
-            fn = getattr(K, fname)
-            if fn not in _JITABLE:
-                # called, not inlined at numba IR level: the generated
-                # kernels are long and every call site would re-type them
-                register_jitable(inline="never")(fn)
-                _JITABLE.add(fn)
-
-        def preprocess_fields(self, fields):
-            return tuple((f, types.unliteral(t)) for f, t in fields)
-
-        typ = type(f"{name}Type", (types.StructRef,),
-                   {"preprocess_fields": preprocess_fields,
-                    "__module__": __name__})
-        typ.__qualname__ = f"{name}Type"
-        globals()[typ.__name__] = typ
-        structref.register(typ)
-
-        def __new__(c, k, n):
-            return structref.StructRefProxy.__new__(c, k, n)
-
-        cls = type(name, (structref.StructRefProxy,),
-                   {"__new__": __new__, "__module__": __name__})
-        cls.__qualname__ = name
-        globals()[name] = cls
-        structref.define_proxy(cls, typ, ["k", "n"])
-        for mname, fn in methods.items():
-            overload_method(typ, mname)(_typer(fn))
-    else:  # pragma: no cover - without numba
-        def __init__(self, k, n):
-            self.k = k
-            self.n = n
-        ns = {"__init__": __init__, "__module__": __name__}
-        ns.update(methods)
-        cls = type(name, (), ns)
-        globals()[name] = cls
-    _PLANAR[n] = cls
+    if cls is None:
+        from ...model import planar
+        K = planar.generated_kernels(n)
+        if HAVE_NUMBA:
+            _register(getattr(K, f) for f in planar.KERNEL_NAMES)
+        cls = _PLANAR[n] = _struct_class(f"PlanarArm{n}", ("k", "n"),
+                                         _planar_methods(K))
     return cls
 
 
 def __getattr__(name):
     # PlanarArm<n>Type / PlanarArm<n>: made on first use (numba's cache
     # loader asks for them by name in a new process)
-    import re
     m = re.fullmatch(r"PlanarArm(\d+)(Type)?", name)
     if m:
         planar_class(int(m.group(1)))
@@ -307,104 +298,39 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-# -- the spatial serial arm: methods on the Newton--Euler / CRBA kernels ------
-#
-# One numba type for every serial chain (any n, any mix of revolute and
-# prismatic joints): the kernels of manipctl.model.serial loop over the
-# joints that the constants themselves describe (n, each joint's type, axis,
-# placement and inertia), so the compiled code does not depend on the arm.
-# The constants travel in the packed row P (the Layout's model and plant
-# slots), copied into the object when a run starts: a warm cache can never
-# hold a stale arm.  The object also keeps the kernels' scratch arrays
-# (serial.workspace), so the inner loop allocates only what a method
-# returns.  The type is a module attribute, found again by numba's on-disk
-# cache in a new process.
-
-#: The arm kind of every :class:`~manipctl.model.serial.SerialArm`.
-SERIAL = "serial"
-
+# The spatial serial arm: one class for every serial chain (any n, any mix
+# of revolute and prismatic joints): the kernels of manipctl.model.serial
+# loop over the joints that the constants themselves describe, so the
+# compiled code does not depend on the arm.  The constants travel in the
+# packed row P (the Layout's model and plant slots), copied into the object
+# when a run starts: a warm cache can never hold a stale arm.  The object
+# also keeps the kernels' scratch arrays (serial.workspace), so the inner
+# loop allocates only what a method returns.
 
 def _serial_methods():
     """The compiled serial arm's method bodies (``self.k``, ``.n``, ``.ws``)."""
-    rnea_w, crba_w = _sr.rnea_w, _sr.crba_w
-    coriolis_w, acceleration_w = _sr.coriolis_w, _sr.acceleration_w
+    rnea_w = _sr.rnea_w
 
-    def _s_mass(self, q):
-        out = np.empty((self.n, self.n))
-        crba_w(self.k, q, out, self.ws)
-        return out
-
-    def _s_coriolis(self, q, dq):
-        out = np.empty((self.n, self.n))
-        coriolis_w(self.k, q, dq, out, self.ws)
-        return out
-
-    def _s_gravity(self, q):
+    def gravity(self, q):
         ws = self.ws
         z = ws[11]   # the workspace's zero vector: no velocity, no accel.
         out = np.empty(self.n)
         rnea_w(self.k, q, z, z, z, 1.0, out, ws)
         return out
 
-    def _s_computed_torque(self, q, dq, w, v):
-        # D v + C(q, dq) w + G in one Newton--Euler pass, as SerialArm does
-        out = np.empty(self.n)
-        rnea_w(self.k, q, dq, w, v, 1.0, out, self.ws)
-        return out
-
-    def _s_acceleration(self, q, dq, f):
-        out = np.empty(self.n)
-        acceleration_w(self.k, q, dq, f, out, self.ws)
-        return out
-
-    def _s_acceleration_into(self, q, dq, f, out):
-        # the integrator's own call: nothing allocated
-        acceleration_w(self.k, q, dq, f, out, self.ws)
-
-    return {"mass": _s_mass, "coriolis": _s_coriolis, "gravity": _s_gravity,
-            "computed_torque": _s_computed_torque,
-            "acceleration": _s_acceleration,
-            "acceleration_into": _s_acceleration_into}
+    # computed_torque: D v + C(q, dq) w + G in one Newton--Euler pass, as
+    # SerialArm does
+    return {"gravity": gravity, **_kernel_methods(
+        {"mass": (_sr.crba_w, ""), "coriolis": (_sr.coriolis_w, ""),
+         "computed_torque": (rnea_w, ", 1.0"),
+         "acceleration": (_sr.acceleration_w, "")}, "self.n", ", self.ws")}
 
 
 _SERIAL_METHODS = _serial_methods()
 
-
-def _serial_class():
-    """The compiled serial arm class ``SerialChain(k, n, ws, own)``."""
-    if not HAVE_NUMBA:
-        def __init__(self, k, n, ws, own):
-            self.k = k
-            self.n = n
-            self.ws = ws
-            self.own = own
-        ns = {"__init__": __init__, "__module__": __name__,
-              "__qualname__": "SerialChain"}
-        ns.update(_SERIAL_METHODS)
-        return type("SerialChain", (), ns)
-    if _sr.register_jitable():
-        # the kernels numba may call, registered once by their own module
-        _JITABLE.update(_sr.JITABLE)
-
-    def __new__(cls, k, n, ws, own):
-        return structref.StructRefProxy.__new__(cls, k, n, ws, own)
-
-    cls = type("SerialChain", (structref.StructRefProxy,),
-               {"__new__": __new__, "__module__": __name__})
-    structref.define_proxy(cls, SerialChainType, ["k", "n", "ws", "own"])
-    for mname, fn in _SERIAL_METHODS.items():
-        overload_method(SerialChainType, mname)(_typer(fn))
-    return cls
-
-
-if HAVE_NUMBA:
-    @structref.register
-    class SerialChainType(types.StructRef):
-        """numba type of :data:`SerialChain` (``k``, ``n``, ``ws``, ``own``)."""
-
-        def preprocess_fields(self, fields):
-            return tuple((f, types.unliteral(t)) for f, t in fields)
-
+if HAVE_NUMBA and _sr.register_jitable():
+    # the kernels numba may call, registered once by their own module
+    _JITABLE.update(_sr.JITABLE)
 
 #: The serial arm as compiled code sees it: the arm's constants ``k``
 #: (:meth:`SerialArm.constants`), its joints ``n`` and the kernels' scratch
@@ -412,10 +338,8 @@ if HAVE_NUMBA:
 #: ``own`` (see :func:`_lend`); its methods call the ``_w`` kernels of
 #: :mod:`manipctl.model.serial` (a numba structref; a plain class without
 #: numba).
-SerialChain = _serial_class()
-
-
-_workspace = _sr.workspace
+SerialChain = _struct_class("SerialChain", ("k", "n", "ws", "own"),
+                            _SERIAL_METHODS)
 
 
 def _lend(k, ws):
@@ -433,11 +357,16 @@ def _lend(k, ws):
     return k, ws
 
 
+def _make_serial(P, o, m, n):
+    # a copy of the arm's constants (the row P may be a sweep's shared
+    # matrix) and a fresh workspace: one per run, so prange runs share none
+    k = P[o:o + m].copy()
+    ws = _sr.workspace(n)
+    lk, lws = _lend(k, ws)
+    return SerialChain(lk, n, lws, (k, ws))
+
+
 if HAVE_NUMBA:
-    from numba.extending import overload
-
-    from ._numba_compat import unowned
-
     @overload(_lend)
     def _lend_numba(k, ws):
         # one unowned() per entry of the workspace tuple, however many
@@ -447,24 +376,10 @@ if HAVE_NUMBA:
              ns)
         return ns["impl"]
 
-
-def _make_serial(P, o, m, n):
-    # a copy of the arm's constants (the row P may be a sweep's shared
-    # matrix) and a fresh workspace: one per run, so prange runs share none
-    k = P[o:o + m].copy()
-    ws = _workspace(n)
-    lk, lws = _lend(k, ws)
-    return SerialChain(lk, n, lws, (k, ws))
-
-
-if HAVE_NUMBA:
     register_jitable(_make_serial)
 
 
-def _serial_kind(arm):
-    """``'serial'`` for a :class:`~manipctl.model.serial.SerialArm`, or None."""
-    return SERIAL if type(arm) is _sr.SerialArm else None
-
+# -- the kinds ----------------------------------------------------------------
 
 def arm_kind(arm):
     """The compiled form of `arm`: ``'two_link'``, ``'planar<n>'``, ``'serial'``.
@@ -478,24 +393,27 @@ def arm_kind(arm):
     -------
     str or None
     """
+    from ...model.planar import PlanarArm
     if type(arm) is _tl.ArmParams:
         return "two_link"
-    from ...model.planar import PlanarArm
     if type(arm) is PlanarArm:
         return f"planar{arm.n}"
-    return _serial_kind(arm)
+    return SERIAL if type(arm) is _sr.SerialArm else None
+
+
+def _links(kind):
+    # the n of 'planar<n>'
+    return int(kind[len("planar"):])
 
 
 def kind_class(kind):
     """The class of the compiled object of an arm kind (see :func:`arm_kind`)."""
     if kind == "two_link":
         return TwoLinkArm
-    if kind == SERIAL:
-        return SerialChain
-    return planar_class(int(kind[len("planar"):]))
+    return SerialChain if kind == SERIAL else planar_class(_links(kind))
 
 
-_MAKERS = {}
+_MAKERS = {"two_link": _make_two_link, SERIAL: _make_serial}
 
 
 def kind_maker(kind):
@@ -505,10 +423,6 @@ def kind_maker(kind):
     ``P[offset:offset + m]`` and ``n`` joints (registered with numba, so
     compiled callers call it; plain Python too).
     """
-    if kind == "two_link":
-        return _make_two_link
-    if kind == SERIAL:
-        return _make_serial
     make = _MAKERS.get(kind)
     if make is None:
         cls = kind_class(kind)
@@ -547,7 +461,7 @@ def kind_key(kind):
         # a serial arm's numbers are in the packed row, not in the code
         return kind
     from ...model import planar
-    n = int(kind[len("planar"):])
+    n = _links(kind)
     return f"planar n={n} key={planar.generated_kernels(n).KEY}"
 
 
@@ -560,6 +474,6 @@ def model_type(kind):
     if not HAVE_NUMBA:
         return None
     import numba
-    n = 2 if kind in ("two_link", SERIAL) else int(kind[len("planar"):])
+    n = 2 if kind in ("two_link", SERIAL) else _links(kind)
     arm = kind_maker(kind)(np.zeros(5), 0, 5, np.int64(n))
     return numba.typeof(arm)
