@@ -19,7 +19,6 @@ Without numba the same method bodies run as plain Python classes.
 
 from __future__ import annotations
 
-import inspect
 import re
 from typing import NamedTuple
 
@@ -61,18 +60,18 @@ def _register(fns):
             _JITABLE.add(fn)
 
 
-def _typer(fn, cls=None):
-    """An ``overload_method`` typer with `fn`'s parameters, returning `fn`.
+def _overload_methods(typ, methods, cls=None):
+    """Compile `methods` as the methods of the numba type class `typ`.
 
-    With `cls`, only for instances of `cls` (named tuples share one numba
-    type class).  numba requires the typer's parameters to be the method's.
+    With `cls`, for instances of `cls` only (named tuples share one numba
+    type class).  numba requires each typer's parameters to be its method's.
     """
-    params = ", ".join(inspect.signature(fn).parameters)
-    ns = {"_fn": fn, "_cls": cls}
-    exec(f"def typer({params}):\n"  # noqa: S102
-         "    if _cls is None or getattr(self, 'instance_class', None) is _cls:"
-         "\n        return _fn\n", ns)
-    return ns["typer"]
+    for name, fn in methods.items():
+        ns = {"fn": fn, "cls": cls}
+        exec(f"def typer(self, {_SIGNATURES[name][0]}):\n"  # noqa: S102
+             "    if cls is None or getattr(self, 'instance_class', None) is cls:"
+             "\n        return fn\n", ns)
+        overload_method(typ, name)(ns["typer"])
 
 
 # -- the 2-link arm: a named tuple, methods on the scalar kernels ------------
@@ -138,14 +137,15 @@ class TwoLinkArm(NamedTuple):
                                      f[1])
 
 
-#: The methods of every compiled arm, parameters after ``self`` and the
-#: dimensions of the array they return.
+#: The methods of every compiled arm: their parameters after ``self`` and
+#: the dimensions of the array they return (0: they fill the caller's
+#: ``out``, as the integrator calls them: nothing allocated).
 _SIGNATURES = {"mass": ("q", 2), "coriolis": ("q, dq", 2), "gravity": ("q", 1),
                "computed_torque": ("q, dq, w, v", 1),
-               "acceleration": ("q, dq, f", 1)}
+               "acceleration": ("q, dq, f", 1),
+               "acceleration_into": ("q, dq, f, out", 0)}
 
-_METHODS = {name: getattr(TwoLinkArm, name)
-            for name in (*_SIGNATURES, "acceleration_into")}
+_METHODS = {name: getattr(TwoLinkArm, name) for name in _SIGNATURES}
 
 
 def _make_two_link(P, o, m, n):
@@ -156,41 +156,34 @@ def _make_two_link(P, o, m, n):
 if HAVE_NUMBA:
     _register(KERNELS)
     register_jitable(_make_two_link)
-    for _name, _fn in _METHODS.items():
-        for _tuple_type in (types.NamedTuple, types.NamedUniTuple):
-            overload_method(_tuple_type, _name)(_typer(_fn, TwoLinkArm))
+    _overload_methods(types.NamedTuple, _METHODS, TwoLinkArm)
+    _overload_methods(types.NamedUniTuple, _METHODS, TwoLinkArm)
 
 
 # -- the planar and serial arms: structrefs, methods on the array kernels ----
 
 def _kernel_methods(kernels, n, tail=""):
-    """Methods that allocate ``out`` and have one kernel fill it.
+    """The methods whose body is one kernel call filling ``out``.
 
-    `kernels` maps a method of :data:`_SIGNATURES` to ``(kernel, extra)``;
-    its body is ``out = np.empty(...)``, ``kernel(self.k, <parameters>
-    <extra>, out<tail>)``, ``return out``; `n` is the joint count as source
-    (a number, or ``"self.n"``).  ``acceleration`` comes with
-    ``acceleration_into``, the same call on the caller's ``out`` (the
-    integrator's: nothing allocated).  Each body holds its kernel in a
-    closure cell, a constant to numba.
+    `kernels` maps a method of :data:`_SIGNATURES` to ``(kernel, extra)``:
+    its body is ``kernel(self.k, <parameters><extra>, out<tail>)``, after
+    ``out = np.empty(...)`` if the method returns an array of `n` (the joint
+    count as source: a number, or ``"self.n"``) or `n` x `n`.  Each body
+    holds its kernel in a closure cell (a constant to numba).
     """
     methods = {}
     for name, (kernel, extra) in kernels.items():
         params, dims = _SIGNATURES[name]
-        shape = n if dims == 1 else f"({n}, {n})"
-        call = f"kernel(self.k, {params}{extra}, out{tail})"
+        body = [f"kernel(self.k, {params}{extra}{tail})"]
+        if dims:
+            shape = n if dims == 1 else f"({n}, {n})"
+            body = [f"out = np.empty({shape})",
+                    f"kernel(self.k, {params}{extra}, out{tail})", "return out"]
         ns = {"np": np, "__name__": __name__}
-        exec(f"def make(kernel):\n"  # noqa: S102
-             f"    def {name}(self, {params}):\n"
-             f"        out = np.empty({shape})\n"
-             f"        {call}\n"
-             f"        return out\n"
-             f"    def {name}_into(self, {params}, out):\n"
-             f"        {call}\n"
-             f"    return {name}, {name}_into\n", ns)
-        methods[name], into = ns["make"](kernel)
-        if name == "acceleration":
-            methods["acceleration_into"] = into
+        exec(f"def make(kernel):\n    def {name}(self, {params}):\n"  # noqa: S102
+             + "".join(f"        {line}\n" for line in body)
+             + f"    return {name}\n", ns)
+        methods[name] = ns["make"](kernel)
     return methods
 
 
@@ -218,8 +211,7 @@ def _struct_class(name, fields, methods):
         globals()[typ.__name__] = typ
         cls = type(name, (structref.StructRefProxy,), {"__module__": __name__})
         structref.define_proxy(cls, typ, list(fields))
-        for mname, fn in methods.items():
-            overload_method(typ, mname)(_typer(fn))
+        _overload_methods(typ, methods)
     globals()[name] = cls
     return cls
 
@@ -253,8 +245,8 @@ def _planar_methods(K):
 
     return {"computed_torque": computed_torque, **_kernel_methods(
         {"mass": (mass_k, ""), "coriolis": (coriolis_k, ""),
-         "gravity": (gravity_k, ""), "acceleration": (K.acceleration_k, "")},
-        str(n))}
+         "gravity": (gravity_k, ""), "acceleration": (K.acceleration_k, ""),
+         "acceleration_into": (K.acceleration_k, "")}, str(n))}
 
 
 _PLANAR = {}
@@ -323,7 +315,8 @@ def _serial_methods():
     return {"gravity": gravity, **_kernel_methods(
         {"mass": (_sr.crba_w, ""), "coriolis": (_sr.coriolis_w, ""),
          "computed_torque": (rnea_w, ", 1.0"),
-         "acceleration": (_sr.acceleration_w, "")}, "self.n", ", self.ws")}
+         "acceleration": (_sr.acceleration_w, ""),
+         "acceleration_into": (_sr.acceleration_w, "")}, "self.n", ", self.ws")}
 
 
 _SERIAL_METHODS = _serial_methods()
