@@ -42,6 +42,7 @@ KERNELS = (_tl.mass_terms, _tl.coriolis_vector_terms,
 SERIAL = "serial"
 
 if HAVE_NUMBA:
+    from numba import typeof
     from numba.core import types
     from numba.experimental import structref
     from numba.extending import overload, overload_method, register_jitable
@@ -145,6 +146,7 @@ _SIGNATURES = {"mass": ("q", 2), "coriolis": ("q, dq", 2), "gravity": ("q", 1),
                "acceleration": ("q, dq, f", 1),
                "acceleration_into": ("q, dq, f, out", 0)}
 
+#: The 2-link arm's methods as plain functions (``self`` first).
 _METHODS = {name: getattr(TwoLinkArm, name) for name in _SIGNATURES}
 
 
@@ -430,12 +432,12 @@ def kind_maker(kind):
 
 
 def scalar_model(kind):
-    """The controller's model of a kind as the scalar rewrite needs it, or None.
+    """The controller's model of a kind as the tracer needs it, or None.
 
     ``(n, methods, arm)``: the joints, fixed for the kind; the plain Python
     method bodies (``self`` first); the default arm as plain Python, for
-    checking the rewrite.  None for a kind whose compiled methods serve any
-    number of joints (the planar and serial arms).
+    checking the trace (:mod:`._trace`).  None for a kind whose compiled
+    methods serve any number of joints (the planar and serial arms).
     """
     if kind != "two_link":
         return None
@@ -466,7 +468,5 @@ def model_type(kind):
     """
     if not HAVE_NUMBA:
         return None
-    import numba
     n = 2 if kind in ("two_link", SERIAL) else _links(kind)
-    arm = kind_maker(kind)(np.zeros(5), 0, 5, np.int64(n))
-    return numba.typeof(arm)
+    return typeof(kind_maker(kind)(np.zeros(5), 0, 5, np.int64(n)))
