@@ -390,7 +390,9 @@ def test_warmup_compiles_only_what_the_paper_laws_first_runs_need(monkeypatch):
 
     monkeypatch.setattr(fast, "compile_law", fake_compile)
     monkeypatch.setattr(fast, "solve_packed", fake_solve)
-    monkeypatch.setattr(mc.sim.batch, "sweep", no_sweep)
+    # imported here: the attribute exists only once something imported it
+    from manipctl.sim import batch
+    monkeypatch.setattr(batch, "sweep", no_sweep)
     from manipctl.sim.warmup import warmup
     warmup()
     paper = list(mc.laws.PAPER_LAWS)
