@@ -118,7 +118,7 @@ def scenario_record(scenario, engine=None):
         initial state, horizon, sampling, tolerances, work bounds, engine.
     """
     rec = {
-        "controller": scenario.law.name,
+        "law": scenario.law.name,
         "gains": _plain(scenario.gains),
         "states": list(scenario.law.column_names(scenario.n_joints)),
         "n_joints": scenario.n_joints,

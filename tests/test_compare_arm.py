@@ -165,7 +165,7 @@ def test_reproduce_spatial_arm_scenarios(puma_reproduce):
     # alternating signs (the paper's d is sized for two links)
     want = [0.2 * (-1) ** i * v for i, v in enumerate(np.diag(arm.mass(home)))]
     np.testing.assert_allclose(s["disturbance"], want, rtol=1e-5)
-    row = next(r for r in doc["metrics"] if r["controller"] ==
+    row = next(r for r in doc["metrics"] if r["law"] ==
                "inverse-dynamics" and r["scenario"] == "paper")
     g = mc.get_law("inverse-dynamics").default_gains
     qd0, dqd0, _ = default_reference(arm).evaluate(0.0)
@@ -179,7 +179,7 @@ def test_reproduce_spatial_arm_scenarios(puma_reproduce):
         # 6 significant digits in the table; the run at the default rtol
         assert row[f"max_err_last2_q{i + 1}"] == pytest.approx(
             np.max(np.abs(e)), rel=1e-4)
-    pay = next(r for r in doc["metrics"] if r["controller"] ==
+    pay = next(r for r in doc["metrics"] if r["law"] ==
                "inverse-dynamics" and r["scenario"] == "payload")
     # the unmodelled payload loads the elbow (joint 3) most
     assert pay["max_err_last2_q3"] > 2 * row["max_err_last2_q3"]

@@ -146,7 +146,7 @@ def test_local_cluster_members_equal_simulate(cluster, tmp_path):
     _same(ds, load_dataset(out))
     assert not (tmp_path / "a.nc.parts").exists()
     rec = json.loads(ds.attrs["scenario"])
-    assert rec["controller"] == "inverse-dynamics" and rec["t_final"] == 3.0
+    assert rec["law"] == "inverse-dynamics" and rec["t_final"] == 3.0
     assert json.loads(ds.attrs["provenance"])["packages"]["numpy"]
 
     # one worker, other chunk sizes: the same Dataset

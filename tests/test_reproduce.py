@@ -215,13 +215,13 @@ def test_tables_parse_and_agree(quick_run):
     out = quick_run["out"]
     rows = read_csv(out / "metrics.csv")
     doc = json.loads((out / "results.json").read_text())
-    assert [r["controller"] for r in rows] == \
+    assert [r["law"] for r in rows] == \
         [c for c in mc.CONTROLLERS for _ in scenarios.SCENARIOS]
     assert list(rows[0]) == [n for n, _ in TABLE_COLUMNS]
     assert len(doc["metrics"]) == len(rows) == 9
     for r, j in zip(rows, doc["metrics"]):
         for name, _ in TABLE_COLUMNS:
-            if name in ("controller", "scenario"):
+            if name in ("law", "scenario"):
                 assert r[name] == j[name]
             elif name == "diverged":
                 assert (r[name] == "yes") == j[name]
@@ -241,7 +241,7 @@ def test_table_numbers_equal_the_api(quick_run):
     rows = read_csv(quick_run["out"] / "metrics.csv")
     d, payload = scenarios.DEFAULT_DISTURBANCE, scenarios.DEFAULT_PAYLOAD
     for row in rows:
-        ctrl, scen = row["controller"], row["scenario"]
+        ctrl, scen = row["law"], row["scenario"]
         T = scenarios.QUICK_HORIZONS[ctrl]
         res = mc.simulate(ctrl, disturbance=d if scen == "disturbance" else (0, 0),
                           payload=payload if scen == "payload" else 0.0,
@@ -457,7 +457,7 @@ def test_quick_table_has_the_steady_residual(quick_run):
     rows = read_csv(out / "metrics.csv")
     for r in rows:
         filled = [r[name] != "" for name, _ in report.STEADY_COLUMNS]
-        if (r["controller"], r["scenario"]) == report.STEADY_ROW:
+        if (r["law"], r["scenario"]) == report.STEADY_ROW:
             assert all(filled)
             assert abs(float(r["steady_residual_rel_q1"])) < 1e-2
         else:
@@ -465,7 +465,7 @@ def test_quick_table_has_the_steady_residual(quick_run):
     text = (out / "results.md").read_text()
     assert "## Steady residual of (a) under the constant d" in text
     row = next(r for r in rows
-               if (r["controller"], r["scenario"]) == report.STEADY_ROW)
+               if (r["law"], r["scenario"]) == report.STEADY_ROW)
     assert _md_number(row["steady_residual_sim_q1"]) in text
 
 
@@ -476,7 +476,7 @@ def _md_number(cell):
 
 def test_stability_verdicts():
     rows = analysis.stability_verdicts()
-    assert [r["controller"] for r in rows] == list(mc.CONTROLLERS)
+    assert [r["law"] for r in rows] == list(mc.CONTROLLERS)
     assert rows[0]["classification"] == "stable"
     assert rows[0]["coefficients"] == [1.0, 12.0, 21.0, 10.0]
     assert rows[1]["classification"] == "stable"
@@ -604,12 +604,15 @@ def test_block_output_equals_the_pre_redesign_code(large_d_run):
     path = os.path.join(os.path.dirname(__file__), "data",
                         "reproduce_reference.json")
     with open(path, encoding="utf-8") as fh:
-        ref = json.load(fh)
+        raw = json.load(fh)
+    # the old code named the law 'controller'; the output now says 'law'
+    assert "controller" in raw["rows"][0] and "law" not in raw["rows"][0]
+    ref = ref_mod.current_names(raw)
     assert ref["settings"] == ref_mod.SETTINGS
     assert ref["commit"].startswith("14868db")
     new = large_d_run["numbers"]
     # the reference is the whole evaluation, not an empty shell
-    assert [(r["controller"], r["scenario"]) for r in ref["rows"]] == \
+    assert [(r["law"], r["scenario"]) for r in ref["rows"]] == \
         [(c, sc) for c in mc.CONTROLLERS for sc in scenarios.SCENARIOS]
     assert {f"{c}-paper" for c in mc.CONTROLLERS} <= set(ref["runs"])
     assert len(ref["checks"]) >= 3 and len(ref["stability"]) == 3
@@ -653,7 +656,7 @@ def test_reference_comparison_can_fail():
     b = json.loads(json.dumps(a))
     b["rows"][0]["x"] = 2.0 * (1 + 2e-9) + 1e-9
     assert len(ref_mod.compare(a, b, tolerances=tol)) == 1
-    ref = {"rows": [{"controller": "discontinuous", "scenario": "paper"}]}
+    ref = {"rows": [{"law": "discontinuous", "scenario": "paper"}]}
     assert ref_mod.roundoff_tolerances(ref)["/rows[0]"] == (1e-7, 1e-7)
 
 
@@ -737,7 +740,7 @@ def _numbers_stub():
 
 def _fake_reproduce(diverged):
     def fake(out, **kw):
-        rows = [{"controller": c, "scenario": s,
+        rows = [{"law": c, "scenario": s,
                  "diverged": diverged and (c, s) == ("lyapunov", "payload")}
                 for c in mc.CONTROLLERS for s in scenarios.SCENARIOS]
         return run.ReproduceResult(out=str(out), files=[], rows=rows, checks=[],
@@ -789,7 +792,7 @@ def test_large_disturbance_reports_divergence_writes_everything_exit_1(
     for link in re.findall(r"\]\(([^)#]+)\)", index):
         assert (out / link).exists(), link
     rows = read_csv(out / "metrics.csv")
-    bad = {(r["controller"], r["scenario"]) for r in rows
+    bad = {(r["law"], r["scenario"]) for r in rows
            if r["diverged"] == "yes"}
     assert ("inverse-dynamics", "disturbance") in bad
     assert all(("paper" != sc) for _, sc in bad)    # d = 0 runs are fine
@@ -912,7 +915,7 @@ def test_extra_laws_get_rows_overlays_and_animations(extra_run):
     out = extra_run["out"]
     rows = read_csv(out / "metrics.csv")
     names = list(mc.CONTROLLERS) + ["ct-pd-user", "pd-gravity"]
-    assert [r["controller"] for r in rows] == \
+    assert [r["law"] for r in rows] == \
         [c for c in names for _ in scenarios.SCENARIOS]
     for c in ("ct-pd-user", "pd-gravity"):
         for q in ("error", "u"):
@@ -928,10 +931,10 @@ def test_extra_laws_get_rows_overlays_and_animations(extra_run):
     md = (out / "results.md").read_text()
     assert "| computed-torque PD (user) | constant d |" in md
     doc = json.loads((out / "results.json").read_text())
-    assert doc["settings"]["controllers"]["ct-pd-user"]["gains"] == \
+    assert doc["settings"]["law"]["ct-pd-user"]["gains"] == \
         {"kd": 8.0, "kp": 16.0}
     assert extra_run["stdout"].startswith(
-        "manipctl reproduce --quick: 5 controllers x 3 scenarios")
+        "manipctl reproduce --quick: 5 laws x 3 scenarios")
 
 
 def test_extra_laws_leave_the_paper_output_unchanged(extra_run, quick_run):
@@ -954,7 +957,7 @@ def test_extra_laws_leave_the_paper_output_unchanged(extra_run, quick_run):
 def test_extra_law_rows_equal_the_api(extra_run):
     law = mc.get_law(f"{extra_run['law_file']}:ct_pd")
     rows = [r for r in read_csv(extra_run["out"] / "metrics.csv")
-            if r["controller"] == "ct-pd-user"]
+            if r["law"] == "ct-pd-user"]
     T = scenarios.QUICK_DEFAULT_HORIZON
     d, payload = scenarios.DEFAULT_DISTURBANCE, scenarios.DEFAULT_PAYLOAD
     for row in rows:
@@ -982,7 +985,7 @@ def test_extra_law_rows_equal_the_api(extra_run):
 
 def test_extra_law_stability_row_is_the_exact_routh_verdict(extra_run):
     from manipctl.design import routh_verdict
-    stab = {s["controller"]: s for s in read_csv(extra_run["out"] / "stability.csv")}
+    stab = {s["law"]: s for s in read_csv(extra_run["out"] / "stability.csv")}
     row = stab["ct-pd-user"]
     assert row["coefficients"] == "1 8 16"
     assert row["classification"] == routh_verdict([1, 8, 16]) == "stable"

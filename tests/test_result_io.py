@@ -35,7 +35,7 @@ def test_record_carries_the_full_scenario():
     res = mc.simulate("inverse-dynamics", {"kp": 30.0}, disturbance=(1.0, 0.5),
                       t_final=0.2, payload=0.3, initial_state=(0.1, 0, 0, 0))
     sc = res.record["scenario"]
-    assert sc["controller"] == "inverse-dynamics"
+    assert sc["law"] == "inverse-dynamics"
     assert sc["gains"] == {"kd": 12.0, "kp": 30.0, "ki": 10.0}
     assert sc["arm"]["payload"] == 0.3 and sc["model"]["payload"] == 0.0
     assert sc["disturbance"] == [1.0, 0.5]

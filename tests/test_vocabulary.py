@@ -3,7 +3,8 @@
 The vocabulary's one source is :data:`manipctl.vocabulary.VOCABULARY` (and
 the schema rows of :data:`manipctl.grid.config.SCHEMA`); the docs page is
 generated from it.  These tests hold the faces of the package -- the CLI
-help, the CSV header, the Dataset's variables, the result fields -- to it.
+help, the CSV header, the Dataset's variables, the result fields, the files
+of reproduce and the JSON of tune and margins -- to it.
 """
 
 from __future__ import annotations
@@ -11,8 +12,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import importlib.util
+import json
 import os
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -158,6 +161,89 @@ def test_dataset_variables_use_only_the_vocabulary():
             assert d in names, d
     for key in dataset._UNITS:
         assert key in names, key
+
+
+# -- the output files: reproduce's tables, the JSON of tune and margins -------
+
+def _names_the_law_law(keys, where):
+    """`keys` (a header, a row's keys) hold no old spelling of the table and
+    name the law ``law``."""
+    keys = list(keys)
+    old = sorted(set(keys) & set(voc.old_spellings()))
+    assert not old, f"{where}: old spellings {old}"
+    assert "law" in keys, f"{where}: no column 'law' in {keys}"
+
+
+def test_reproduce_table_columns_use_the_vocabulary():
+    """The columns metrics.csv, linear-checks.csv and stability.csv are
+    written with (the writers take their header from these tuples), and the
+    Routh rows as the run computes them."""
+    from manipctl.reproduce import analysis, report
+    _names_the_law_law([n for n, _ in report.TABLE_COLUMNS], "metrics.csv")
+    _names_the_law_law(report._CHECK_COLUMNS, "linear-checks.csv")
+    _names_the_law_law(report._STABILITY_COLUMNS, "stability.csv")
+    rows = analysis.stability_verdicts()
+    assert [r["law"] for r in rows] == ["inverse-dynamics", "lyapunov",
+                                        "discontinuous"]
+    for row in rows:
+        _names_the_law_law(row, f"stability row {row['law']}")
+
+
+@pytest.mark.slow
+def test_reproduce_output_files_use_the_vocabulary(tmp_path, capsys):
+    """The files themselves, of the smallest reproduce there is: --links 3
+    --quick on the block engine (about 10 s).  The 2-link run's files are
+    checked the same way on tests/test_reproduce.py's shared run."""
+    import manipctl as mc
+    out = tmp_path / "out"
+    assert main(["reproduce", "--links", "3", "--quick", "--engine", "block",
+                 "--jobs", "1", "--no-progress", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[1].split()[:2] == ["law", "scenario"], printed[:2]
+    lines = [ln for ln in open(out / "metrics.csv", encoding="utf-8")
+             if not ln.startswith("#")]
+    header = lines[0].strip().split(",")
+    _names_the_law_law(header, "metrics.csv")
+    doc = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert [r["law"] for r in doc["metrics"]] == [
+        c for c in mc.CONTROLLERS for _ in range(3)]
+    for row in doc["metrics"]:
+        _names_the_law_law(row, "results.json metrics")
+    for key, rec in doc["runs"].items():   # each run's scenario record
+        _names_the_law_law(rec, f"results.json runs/{key}")
+        assert rec["law"] == key.rsplit("-", 1)[0]
+
+
+def test_tune_and_margins_json_use_the_vocabulary(tmp_path):
+    """The JSON of margins, the margin map and a saved tuning result name
+    the law ``law``; a tuning file saved with the old key ``controller``
+    still reads, with the package's deprecation warning, to the same
+    result."""
+    import manipctl as mc
+    from manipctl.design.tune import load_tune
+    m = mc.margins("inverse-dynamics").to_dict()
+    _names_the_law_law(m, "margins --json")
+    assert m["law"] == "inverse-dynamics"
+    mm = mc.margin_map("lyapunov", times=[0.0], payloads=[0.0]).to_dict()
+    _names_the_law_law(mm, "margins --map --json")
+    assert mm["law"] == "lyapunov"
+    r = mc.tune("inverse-dynamics", {"kp": [5.0, 200.0]}, t_final=2.0,
+                seed=0, maxiter=1, popsize=2, polish=False, progress=False)
+    saved = tmp_path / "tuned.json"
+    r.save(saved)
+    doc = json.loads(saved.read_text(encoding="utf-8"))
+    _names_the_law_law(doc["tune"], "tune --save")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", voc.ManipctlDeprecationWarning)
+        assert load_tune(saved).gains == r.gains
+    doc["tune"]["controller"] = doc["tune"].pop("law")
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(doc), encoding="utf-8")
+    with pytest.warns(voc.ManipctlDeprecationWarning,
+                      match="'controller' is deprecated.*write 'law'"):
+        back = load_tune(old)
+    assert back.law.name == "inverse-dynamics" and back.gains == r.gains
+    assert back.to_dict() == load_tune(saved).to_dict()
 
 
 # -- one TOML schema ------------------------------------------------------------

@@ -183,7 +183,7 @@ def run(args):
                        command=getattr(args, "command_line", None),
                        pdf=bool(args.pdf), arm=spatial)
     sys.stdout.write(result.summary)
-    diverged = [f"{r['controller']}/{r['scenario']}"
+    diverged = [f"{r['law']}/{r['scenario']}"
                 + (f" at t = {r['t_diverged']:.4g} s"
                    if r.get("t_diverged") is not None else "")
                 for r in result.rows if r.get("diverged")]

@@ -382,7 +382,7 @@ class MarginMap:
         """
         def num(x):
             return float(x) if math.isfinite(x) else None
-        return {"controller": self.law.name, "gains": dict(self.gains),
+        return {"law": self.law.name, "gains": dict(self.gains),
                 "kind": self.kind, "points": np.asarray(self.points).tolist(),
                 "payloads": self.payloads.tolist(),
                 "disk_margin": [[num(x) for x in r] for r in self.disk_margin],

@@ -415,7 +415,7 @@ class MarginsResult:
         """
         def num(x):
             return x if math.isfinite(x) else None
-        return {"controller": self.law.name, "gains": dict(self.gains),
+        return {"law": self.law.name, "gains": dict(self.gains),
                 "source": self.source,
                 "joints": [{k: (v if isinstance(v, bool) else num(v))
                             for k, v in j.items()} for j in self.joints],

@@ -41,6 +41,7 @@ import warnings
 import numpy as np
 
 from .._validate import quote
+from ..errors import deprecated
 from ..laws import get_law
 
 __all__ = ["tune", "tune_config", "parse_tune", "TuneResult", "load_tune",
@@ -850,7 +851,7 @@ class TuneResult:
         """
         def num(x):
             return float(x) if math.isfinite(x) else None
-        return {"controller": self.law.name, "gains": self.gains,
+        return {"law": self.law.name, "gains": self.gains,
                 "start": self.start, "bounds": {k: list(v) for k, v in self.bounds.items()},
                 "objective": self.objective, "aggregate": self.aggregate,
                 "peak_u": self.peak_u, "scenarios": self.scenarios,
@@ -981,6 +982,11 @@ def load_tune(path):
     ------
     ValueError
         For a file that is not a saved tuning result.
+
+    Warns
+    -----
+    ManipctlDeprecationWarning
+        For a file saved with the old key ``controller`` (now ``law``).
     """
     with open(path, encoding="utf-8") as fh:
         try:
@@ -990,8 +996,13 @@ def load_tune(path):
     if not isinstance(data, dict) or "tune" not in data:
         raise ValueError(f"{path}: not a saved tuning result (no 'tune' key)")
     d = dict(data["tune"])
+    if "law" not in d and "controller" in d:
+        # a file saved before the key was renamed (issue 23): read for one
+        # release, with the package's warning for an old spelling
+        deprecated(f"{path}: the key 'controller'", "'law'")
+        d["law"] = d.pop("controller")
     inf = (lambda v: [math.inf if x is None else x for x in v])  # noqa: E731
-    law = get_law(d.pop("controller"))
+    law = get_law(d.pop("law"))
     return TuneResult(
         law=law, gains=d["gains"], start=d["start"],
         bounds={k: tuple(v) for k, v in d["bounds"].items()},

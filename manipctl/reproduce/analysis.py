@@ -84,7 +84,7 @@ def linear_checks(disturbance=(1.0, 0.5), engine="block"):
     Returns
     -------
     list of dict
-        One row a check: ``name``, ``controller``, ``quantity``,
+        One row a check: ``name``, ``law``, ``quantity``,
         ``predicted``, ``simulated``, ``difference`` (lists per joint or a
         single float), ``agreement`` (text) and ``available``; the harmonic
         residual row also has ``relative_difference``, ``final_value_eq7``
@@ -119,7 +119,7 @@ def linear_checks(disturbance=(1.0, 0.5), engine="block"):
     return rows
 
 
-def _or_diverged(check, rows, name, controller, quantity):
+def _or_diverged(check, rows, name, law, quantity):
     """Run `check`; if its nonlinear run diverged, append a row saying so
     (time, Routh verdict) and return None: valid input that makes a run
     diverge is a result, and the other checks still run (issue 15, class 2)."""
@@ -128,7 +128,7 @@ def _or_diverged(check, rows, name, controller, quantity):
         return check()
     except CheckDiverged as exc:
         rows.append({
-            "available": True, "name": name, "controller": controller,
+            "available": True, "name": name, "law": law,
             "quantity": quantity, "predicted": None, "simulated": None,
             "difference": None, "diverged": True,
             "t_diverged": exc.t_diverged, "routh": exc.routh,
@@ -142,7 +142,7 @@ def _or_diverged(check, rows, name, controller, quantity):
 
 def _exactness_row(ex, rows):
     rows.append({
-        "available": True, "name": "exactness", "controller": "inverse-dynamics",
+        "available": True, "name": "exactness", "law": "inverse-dynamics",
         "quantity": "max |q~| with constant delta = "
                     f"{_floats(ex.delta)} rad/s^2 (rad)",
         "predicted": float(np.max(np.abs(ex.predicted))),
@@ -154,7 +154,7 @@ def _exactness_row(ex, rows):
 def _residual_row(hr, d, rows):
     rows.append({
         "available": True, "name": "harmonic residual",
-        "controller": "inverse-dynamics",
+        "law": "inverse-dynamics",
         "quantity": f"steady residual amplitude, d = {list(d)} N m (rad)",
         "predicted": _floats(hr.predicted), "simulated": _floats(hr.simulated),
         "difference": _floats(np.asarray(hr.predicted) - hr.simulated),
@@ -170,7 +170,7 @@ def _residual_row(hr, d, rows):
 def _lyapunov_rows(ly, d, rows):
     rows.append({
         "available": True, "name": "frozen model of (b)",
-        "controller": "lyapunov",
+        "law": "lyapunov",
         "quantity": f"max |e| at q* = {_floats(ly.q_star)} under step d (rad)",
         "predicted": float(np.max(np.abs(ly.predicted))),
         "simulated": float(np.max(np.abs(ly.simulated))),
@@ -182,7 +182,7 @@ def _lyapunov_rows(ly, d, rows):
     if ly.paper_dhat is not None:
         rows.append({
             "available": True, "name": "d_hat -> d on eq. 22",
-            "controller": "lyapunov",
+            "law": "lyapunov",
             "quantity": f"d_hat(T = {float(ly.paper_t[-1]):g} s) (N m)",
             "predicted": list(d), "simulated": _floats(ly.paper_dhat[:, -1]),
             "difference": _floats(ly.paper_dhat[:, -1] - np.asarray(d)),
@@ -243,7 +243,7 @@ def stability_verdicts(extra=()):
     Returns
     -------
     list of dict
-        One row per controller with ``polynomial``, ``coefficients``,
+        One row per law (key ``law``) with ``polynomial``, ``coefficients``,
         ``first_column``, ``sign_changes``, ``classification``, ``poles``
         (``[re, im]`` pairs), ``placement`` (text), ``placement_ok`` and
         ``available``; placeholders where :mod:`manipctl.design` is missing.
@@ -253,7 +253,7 @@ def stability_verdicts(extra=()):
                        "lyapunov_closed_loop_poles", "lyapunov_gains_from_poles")
     rows = []
     if gap:
-        rows += [dict(gap, controller=c) for c in PAPER_LAWS
+        rows += [dict(gap, law=c) for c in PAPER_LAWS
                  if get_law(c).has_linear_model]
     else:
         (routh_array, poles_from_gains, gains_from_poles, lyap_poly,
@@ -264,7 +264,7 @@ def stability_verdicts(extra=()):
         poles = poles_from_gains(ga["kd"], ga["kp"], ga["ki"])
         back = gains_from_poles(poles)
         rows.append({
-            "available": True, "controller": "inverse-dynamics",
+            "available": True, "law": "inverse-dynamics",
             "polynomial": "s^3 + kd s^2 + kp s + ki (eq. 6)",
             "coefficients": coeffs,
             "first_column": [float(x) for x in r.first_column],
@@ -280,7 +280,7 @@ def stability_verdicts(extra=()):
         heavy = int(np.argmax(info["eigenvalues"]))
         back = lyap_gains(list(info["pairs"][heavy]) + [-gb["lam"]])
         rows.append({
-            "available": True, "controller": "lyapunov",
+            "available": True, "law": "lyapunov",
             "polynomial": "det(D(q*) s^2 + kd s + ki) (s + lam)^2, q* = q_d(0) = (0, 0.5)",
             "coefficients": _floats(coeffs),
             "first_column": [float(x) for x in r.first_column],
@@ -294,7 +294,7 @@ def stability_verdicts(extra=()):
         })
     gc = _paper_gains("discontinuous")
     rows.append({
-        "available": True, "controller": "discontinuous",
+        "available": True, "law": "discontinuous",
         "polynomial": "none (discontinuous law)", "coefficients": None,
         "first_column": None, "sign_changes": None,
         "classification": f"finite-time if ||d|| < kd = {gc['kd']:g}",
@@ -327,15 +327,15 @@ def law_stability(law, routh_array=None):
     if not law.has_linear_model:
         what = ("a sampled law" if law.is_sampled(law.default_gains)
                 else "no linear error model declared")
-        return {"available": False, "controller": name,
+        return {"available": False, "law": name,
                 "note": f"no characteristic polynomial ({what})"}
     if routh_array is None:
-        return dict(missing("manipctl.design"), controller=name)
+        return dict(missing("manipctl.design"), law=name)
     coeffs = _floats(law.characteristic_polynomial(law.default_gains))
     r = routh_array(coeffs)
     poles = np.roots(coeffs)
     return {
-        "available": True, "controller": name,
+        "available": True, "law": name,
         "polynomial": "characteristic polynomial of its linear error model",
         "coefficients": coeffs,
         "first_column": [float(x) for x in r.first_column],

@@ -406,7 +406,7 @@ def errata_numbers(results, rows, analysis, printed_eq14, disturbance,
     dict
         JSON-ready numbers, one entry an erratum.
     """
-    by_key = {f"{r['controller']}-{r['scenario']}": r for r in rows}
+    by_key = {f"{r['law']}-{r['scenario']}": r for r in rows}
     d = np.asarray(disturbance, dtype=float)
     gb = DEFAULT_GAINS["lyapunov"]
     gc = DEFAULT_GAINS["discontinuous"]

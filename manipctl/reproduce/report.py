@@ -56,7 +56,7 @@ STEADY_COLUMNS = (
 STEADY_ROW = ("inverse-dynamics", "disturbance")
 
 #: Columns of the comparison table, in order.
-TABLE_COLUMNS = (("controller", ""), ("scenario", ""), ("t_final", "s"),
+TABLE_COLUMNS = (("law", ""), ("scenario", ""), ("t_final", "s"),
                  ("d1", "N m"), ("d2", "N m"), ("payload", "kg")) \
     + METRIC_COLUMNS + STEADY_COLUMNS + (("diverged", ""),
                                          ("t_diverged", "s"))
@@ -149,7 +149,7 @@ def metric_rows(specs, metrics, checks=None):
     steady = steady_residual(checks)
     rows = []
     for s in specs:
-        row = {"controller": s.controller, "scenario": s.scenario,
+        row = {"law": s.controller, "scenario": s.scenario,
                "t_final": s.t_final, "d1": s.disturbance[0],
                "d2": s.disturbance[1], "payload": s.payload}
         row.update(metrics[s.key])
@@ -228,9 +228,9 @@ def metrics_csv(rows, prov=None):
     return _csv([n for n, _ in TABLE_COLUMNS], rows, prov)
 
 
-_CHECK_COLUMNS = ("name", "controller", "quantity", "predicted", "simulated",
+_CHECK_COLUMNS = ("name", "law", "quantity", "predicted", "simulated",
                   "difference", "agreement")
-_STABILITY_COLUMNS = ("controller", "polynomial", "coefficients",
+_STABILITY_COLUMNS = ("law", "polynomial", "coefficients",
                       "first_column", "sign_changes", "classification",
                       "placement", "placement_ok")
 
@@ -320,7 +320,7 @@ def _md_table(header, rows, digits=4):
 
 def _steady_section(rows):
     """The results page's steady-residual table (from the table's own columns)."""
-    row = next((r for r in rows if (r["controller"], r["scenario"])
+    row = next((r for r in rows if (r["law"], r["scenario"])
                 == STEADY_ROW), None)
     lines = ["", "## Steady residual of (a) under the constant d", ""]
     if row is None or row["steady_residual_sim_q1"] is None:
@@ -390,11 +390,11 @@ def results_markdown(rows, checks, stability, settings, labels=None):
         "(N m) and max |d_hat - d| (not for the payload, which has no single "
         "true d). CSV: [metrics.csv](metrics.csv); JSON: "
         "[results.json](results.json).", ""]
-    header = ["controller", "scenario", "T (s)", "max e1 last 2 s",
+    header = ["law", "scenario", "T (s)", "max e1 last 2 s",
               "max e2 last 2 s", "RMS e", "peak u1", "peak u2", "energy",
               "chattering", "d_hat1(T)", "d_hat2(T)", "d_hat err", "diverged"]
     lines += _md_table(header, [
-        [labels.get(r["controller"], r["controller"]),
+        [labels.get(r["law"], r["law"]),
          SCENARIO_LABELS[r["scenario"]], r["t_final"],
          r["max_err_last2_q1"], r["max_err_last2_q2"], r["rms_error"],
          r["peak_u1"], r["peak_u2"], r["control_energy"], r["chattering"],
@@ -410,7 +410,7 @@ def results_markdown(rows, checks, stability, settings, labels=None):
     if checks and not checks[0].get("available", True):
         lines.append(f"*{checks[0]['note']}*")
     else:
-        lines += _md_table(["check", "controller", "quantity", "predicted",
+        lines += _md_table(["check", "law", "quantity", "predicted",
                             "simulated", "difference", "agreement"],
                            [[c[k] for k in _CHECK_COLUMNS] for c in checks])
     lines += ["", "## Stability of the gain sets (Routh, pole placement)", "",
@@ -419,13 +419,13 @@ def results_markdown(rows, checks, stability, settings, labels=None):
     srows = []
     for s in stability:
         if not s.get("available", True):
-            srows.append([s["controller"], s["note"], "", "", "", "", ""])
+            srows.append([s["law"], s["note"], "", "", "", "", ""])
         else:
-            srows.append([s["controller"], s["polynomial"],
+            srows.append([s["law"], s["polynomial"],
                           s["coefficients"], s["first_column"],
                           s["sign_changes"], s["classification"],
                           s["placement"]])
-    lines += _md_table(["controller", "polynomial", "coefficients",
+    lines += _md_table(["law", "polynomial", "coefficients",
                         "Routh first column", "sign changes", "verdict",
                         "pole placement"], srows)
     return "\n".join(lines) + "\n"
@@ -499,12 +499,12 @@ def summary_text(rows, checks, stability, out, n_files, settings):
     str
     """
     d = settings["disturbance"]
-    n_laws = len(dict.fromkeys(r["controller"] for r in rows))
-    w = max([18] + [len(r["controller"]) + 1 for r in rows])
+    n_laws = len(dict.fromkeys(r["law"] for r in rows))
+    w = max([18] + [len(r["law"]) + 1 for r in rows])
     lines = [f"manipctl reproduce{' --quick' if settings.get('quick') else ''}:"
-             f" {n_laws} controllers x 3 scenarios (d = ({d[0]:g}, {d[1]:g}) N m, "
+             f" {n_laws} laws x 3 scenarios (d = ({d[0]:g}, {d[1]:g}) N m, "
              f"payload {settings['payload']:g} kg)",
-             f"{'controller':<{w}}{'scenario':<13}{'T':>4} {'max|e| last2':>12}"
+             f"{'law':<{w}}{'scenario':<13}{'T':>4} {'max|e| last2':>12}"
              f" {'RMS e':>9} {'peak|u|':>9} {'energy':>9} {'chatter':>9}"
              f" {'|dhat-d|':>9}"]
     for r in rows:
@@ -516,7 +516,7 @@ def summary_text(rows, checks, stability, out, n_files, settings):
             t = r.get("t_diverged")
             flag = "  DIVERGED" + ("" if t is None else f" at t = {t:.4g} s")
         lines.append(
-            f"{r['controller']:<{w}}{r['scenario']:<13}{r['t_final']:>4g} "
+            f"{r['law']:<{w}}{r['scenario']:<13}{r['t_final']:>4g} "
             f"{e:>12.3e} {r['rms_error']:>9.3e} {u:>9.4g}"
             f" {r['control_energy']:>9.4g} {r['chattering']:>9.4g} {dh:>9}{flag}")
     lines.append("linear vs nonlinear:")
@@ -524,14 +524,14 @@ def summary_text(rows, checks, stability, out, n_files, settings):
         if not c.get("available", True):
             lines.append(f"  {c['note']}")
         else:
-            lines.append(f"  {c['name']} ({c['controller']}): {c['agreement']}")
+            lines.append(f"  {c['name']} ({c['law']}): {c['agreement']}")
     lines.append("Routh: " + "; ".join(
-        f"{s['controller']} {s.get('classification') or s.get('note')}"
+        f"{s['law']} {s.get('classification') or s.get('note')}"
         for s in stability))
     placed = [s for s in stability if s.get("placement_ok") is not None]
     if placed:
         lines.append("pole placement gives back the paper's gains: " + "; ".join(
-            f"{s['controller']} {'yes' if s['placement_ok'] else 'NO'}"
+            f"{s['law']} {'yes' if s['placement_ok'] else 'NO'}"
             for s in placed))
     lines.append(f"wrote {n_files} files to {out} (open "
                  f"{os.path.join(out, 'index.md')})")

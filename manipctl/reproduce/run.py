@@ -395,7 +395,7 @@ def reproduce(out=DEFAULT_OUT, quick=False, jobs=1, *,
         "paper_gains": {law.name: gains[law.name] for law, _ in laws[:n_paper]},
     }
     if len(laws) > n_paper:
-        settings["controllers"] = {
+        settings["law"] = {
             law.name: {"gains": gains[law.name], "t_final": s.t_final,
                        "label": law.label}
             for (law, _), s in zip(laws[n_paper:],
@@ -525,7 +525,7 @@ def _links_row(spec, res):
     import numpy as np
     window = res.t >= res.t[-1] - 2.0 - 1e-12
     err = np.max(np.abs(res.error[:, window]), axis=1)
-    row = {"controller": spec.controller, "scenario": spec.scenario,
+    row = {"law": spec.controller, "scenario": spec.scenario,
            "t_final": spec.t_final, "engine": res.engine,
            "diverged": bool(res.diverged),
            "t_diverged": (float(res.diverged_time) if res.diverged
@@ -641,15 +641,15 @@ def _reproduce_links(out, quick, jobs, disturbance, payload, progress, laws,
     bar.update(1)
     bar.close()
     files = sorted(set(texts) | {os.path.relpath(p, outdir) for p in written})
-    w_name = max([18] + [len(r["controller"]) + 1 for r in rows])
-    summary = [f"{title}: {len(laws)} controllers x 3 "
+    w_name = max([18] + [len(r["law"]) + 1 for r in rows])
+    summary = [f"{title}: {len(laws)} laws x 3 "
                f"scenarios (engine {engine})",
-               f"{'controller':<{w_name}}{'scenario':<13}{'T':>4} "
+               f"{'law':<{w_name}}{'scenario':<13}{'T':>4} "
                f"{'max|e| last2':>12}{'peak|u|':>9}{'|dhat-d|':>10}  engine"]
     for r in rows:
         dh = "" if r["dhat_error"] is None else f"{r['dhat_error']:.2e}"
         summary.append(
-            f"{r['controller']:<{w_name}}{r['scenario']:<13}"
+            f"{r['law']:<{w_name}}{r['scenario']:<13}"
             f"{r['t_final']:>4g} {r['max_err_last2']:>12.3e}"
             f"{r['peak_u']:>9.4g}{dh:>10}  {r['engine']}"
             + ("  DIVERGED" if r["diverged"] else ""))

@@ -48,6 +48,24 @@ STRIDE = 100
 RTOL, ATOL = 1e-9, 1e-9
 
 
+#: Keys the output renamed since the reference was made: the table rows,
+#: checks and Routh rows name their law ``law`` (issue 23; the old code
+#: wrote ``controller``).  :func:`current_names` applies them to the
+#: reference before it is compared.
+RENAMED = {"controller": "law"}
+
+
+def current_names(ref):
+    """`ref` with the keys of its rows, checks and stability rows renamed
+    by :data:`RENAMED` (the numbers untouched)."""
+    out = dict(ref)
+    for part in ("rows", "checks", "stability"):
+        if part in ref:
+            out[part] = [{RENAMED.get(k, k): v for k, v in row.items()}
+                         for row in ref[part]]
+    return out
+
+
 def roundoff_tolerances(ref):
     """``{path prefix: (rtol, atol)}`` for numbers rounding decides beyond 1e-9.
 
@@ -76,7 +94,8 @@ def roundoff_tolerances(ref):
     Parameters
     ----------
     ref : dict
-        The reference document (its ``rows`` give the table row's index).
+        The reference document, as :func:`current_names` gives it (its
+        ``rows`` give the table row's index).
 
     Returns
     -------
@@ -98,8 +117,8 @@ def roundoff_tolerances(ref):
            "/errata/initial_state/discontinuous/rms_on_reference":
                (0.0, 0.05)}
     for i, row in enumerate(ref.get("rows", [])):
-        if (row.get("controller"), row.get("scenario")) == ("discontinuous",
-                                                             "paper"):
+        if (row.get("law"), row.get("scenario")) == ("discontinuous",
+                                                      "paper"):
             out[f"/rows[{i}]"] = derived
     return out
 
