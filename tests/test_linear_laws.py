@@ -180,7 +180,7 @@ def test_routh_verdict_refuses_symbols_and_text():
 
 def test_user_law_errortf_api():
     out = analyze_law_error_model(user_ct)
-    assert out["controller"] == "user-computed-torque"
+    assert out["law"] == "user-computed-torque"
     assert out["characteristic_polynomial"] == [1.0, 6.0, 11.0, 6.0]
     # (s + 1)(s + 2)(s + 3), computed independently
     assert np.allclose(sorted(p[0] for p in out["poles"]), [-3, -2, -1])
@@ -195,7 +195,7 @@ def test_user_law_from_a_file_through_the_cli(capsys, user_file):
     status, out, err = run_main(capsys, "errortf", "--law", spec, "--json")
     assert status == 0, err
     data = json.loads(out)
-    assert data["controller"] == "file-computed-torque" and data["routh"] == "stable"
+    assert data["law"] == "file-computed-torque" and data["routh"] == "stable"
     status, out, err = run_main(capsys, "errortf", "--law", spec,
                                 "--gains", "kd=3,kp=0.1,ki=0.3")
     assert status == 0, err

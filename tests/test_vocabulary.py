@@ -246,6 +246,22 @@ def test_tune_and_margins_json_use_the_vocabulary(tmp_path):
     assert back.to_dict() == load_tune(saved).to_dict()
 
 
+def test_linear_json_uses_the_vocabulary(capsys):
+    """errortf --json and the linearisation checks of compare --json name
+    the law ``law`` too."""
+    from manipctl.linear import law_linearization_check, linearization_check
+    for law in ("inverse-dynamics", "lyapunov"):
+        assert main(["errortf", "--law", law, "--json"]) == 0
+        out = json.loads(capsys.readouterr().out)
+        _names_the_law_law(out, f"errortf --law {law} --json")
+        assert out["law"] == law
+    for check in (linearization_check("inverse-dynamics"),
+                  law_linearization_check("inverse-dynamics")):
+        d = check.as_dict()
+        _names_the_law_law(d, type(check).__name__)
+        assert d["law"] == "inverse-dynamics"
+
+
 # -- one TOML schema ------------------------------------------------------------
 
 def _write(path, text):

@@ -385,7 +385,7 @@ def run_compare(args):
         check_output_path(args.plot, ("png", "pdf", "svg"), "--plot")
     checks = law_checks(law)
     sample_time = _sampling_options(args, law)
-    out = {"controller": law.name, "gains": gains, "disturbance": d}
+    out = {"law": law.name, "gains": gains, "disturbance": d}
     fig = None
     diverged = []
 
@@ -556,7 +556,7 @@ def _run_compare_arm(law, args):
     r = eq6_per_joint(arm, gains, delta=delta, payload=payload, model=model,
                       t_final=t_final, n_points=n_points,
                       engine=getattr(args, "engine", "block"))
-    out = {"controller": law.name, "arm": args.arm, "n_joints": n,
+    out = {"law": law.name, "arm": args.arm, "n_joints": n,
            "t_final": t_final, "model_link_mass": link_mass, **r.as_dict()}
     if args.plot is not None:
         atomic_savefig(r.plot(), args.plot)

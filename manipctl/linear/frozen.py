@@ -631,7 +631,7 @@ class LinearizationCheck:
         dict
         """
         return {
-            "controller": self.controller,
+            "law": self.controller,
             "poles": [[float(p.real), float(p.imag)] for p in self.poles],
             "analytic_poles": [[float(p.real), float(p.imag)]
                                for p in self.analytic_poles],

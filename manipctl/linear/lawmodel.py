@@ -138,7 +138,7 @@ def analyze_law_error_model(controller, gains=None, **options):
     Returns
     -------
     dict
-        ``controller``, ``gains``, ``inputs``, ``outputs``, ``entries``
+        ``law``, ``gains``, ``inputs``, ``outputs``, ``entries``
         (``[[{"numerator": [...], "denominator": [...]}, ...], ...]`` per
         output and input), ``characteristic_polynomial`` (highest power
         first), ``poles`` (its roots, ``[[re, im], ...]``), ``zeros`` (of a
@@ -208,7 +208,7 @@ def analyze_law_error_model(controller, gains=None, **options):
         why = (f"Routh verdict {verdict}: the error does not settle, the final value "
                "theorem does not apply")
     return {
-        "controller": law.name,
+        "law": law.name,
         "gains": gains,
         "inputs": list(G.input_labels),
         "outputs": list(G.output_labels),
@@ -297,7 +297,7 @@ class LawLinearizationCheck:
         dict
         """
         return {
-            "controller": self.controller,
+            "law": self.controller,
             "gains": dict(self.gains),
             "q_star": [float(x) for x in self.q_star],
             "poles": [_pair(p) for p in self.poles],
