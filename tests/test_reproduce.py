@@ -234,6 +234,20 @@ def test_tables_parse_and_agree(quick_run):
     stab = read_csv(out / "stability.csv")
     assert [s["classification"] for s in stab][:2] == ["stable", "stable"]
     assert doc["settings"]["quick"] is True
+    # every table and run record names its law 'law', the vocabulary's
+    # name, and no old spelling (issue 23: they said 'controller')
+    from manipctl.vocabulary import old_spellings
+    olds = set(old_spellings())
+    parts = {"metrics.csv": rows, "linear-checks.csv": checks,
+             "stability.csv": stab, "runs": list(doc["runs"].values())}
+    parts.update({f"results.json {k}": doc[k]
+                  for k in ("metrics", "linear_checks", "stability")})
+    for where, part in parts.items():
+        for r in part:
+            assert "law" in r and not olds & set(r), (where, sorted(r))
+    md = (out / "results.md").read_text()
+    assert "| law | scenario | T (s) |" in md and "| check | law |" in md
+    assert "| controller |" not in md
 
 
 def test_table_numbers_equal_the_api(quick_run):

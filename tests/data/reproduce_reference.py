@@ -49,21 +49,21 @@ RTOL, ATOL = 1e-9, 1e-9
 
 
 #: Keys the output renamed since the reference was made: the table rows,
-#: checks and Routh rows name their law ``law`` (issue 23; the old code
-#: wrote ``controller``).  :func:`current_names` applies them to the
-#: reference before it is compared.
+#: checks and Routh rows (also those quoted by the errata) name their law
+#: ``law`` (issue 23; the old code wrote ``controller``).
+#: :func:`current_names` applies them to the reference before it is
+#: compared.
 RENAMED = {"controller": "law"}
 
 
 def current_names(ref):
-    """`ref` with the keys of its rows, checks and stability rows renamed
-    by :data:`RENAMED` (the numbers untouched)."""
-    out = dict(ref)
-    for part in ("rows", "checks", "stability"):
-        if part in ref:
-            out[part] = [{RENAMED.get(k, k): v for k, v in row.items()}
-                         for row in ref[part]]
-    return out
+    """`ref` with every dict key renamed by :data:`RENAMED`, at any depth
+    (the values untouched)."""
+    if isinstance(ref, dict):
+        return {RENAMED.get(k, k): current_names(v) for k, v in ref.items()}
+    if isinstance(ref, list):
+        return [current_names(v) for v in ref]
+    return ref
 
 
 def roundoff_tolerances(ref):
