@@ -134,7 +134,7 @@ def test_reproduce_spatial_arm_writes_what_its_index_links(puma_reproduce):
     import re
     p, out = puma_reproduce
     assert p.returncode == 0, p.stderr
-    assert p.stdout.startswith("manipctl reproduce --arm puma560: 3 controllers")
+    assert p.stdout.startswith("manipctl reproduce --arm puma560: 3 laws x 3 scenarios")
     index = (out / "index.md").read_text()
     links = re.findall(r"\]\(([^)]+)\)", index)
     assert any(link.startswith("figures/overlay-") for link in links)
