@@ -111,7 +111,9 @@ VOCABULARY = {
                 "controller_dhat[0])", ()),
     # Dataset
     "law": ("dataset", "the law (a Dataset attribute; also the option "
-            "--law and the config key law)", ("controller",)),
+            "--law, the config key law, the column law of reproduce's "
+            "tables and the key law of every JSON output and run record)",
+            ("controller",)),
     "joint": ("dataset", "coordinate: joint number 1..N", ()),
     "time": ("dataset", "coordinate of kept trajectories (s)", ()),
     "state": ("dataset", "coordinate of an initial state: q1..qN, "
