@@ -276,14 +276,18 @@ def test_provenance_names_the_laws_fingerprint(tmp_path, monkeypatch):
 
 def test_file_saved_with_the_old_field_name_loads(tmp_path, small_run):
     """A file written before the rename (meta key 'controller', no
-    'law_name') loads, its law's name in law_name: the rename breaks no
-    saved result.  Rebuilt from a good file with only that key changed."""
+    'law_name') loads, its law's name in law_name, with the package's
+    deprecation warning: the rename breaks no saved result.  Rebuilt from a
+    good file with only that key changed."""
+    from manipctl.vocabulary import ManipctlDeprecationWarning
     entries = _entries(small_run, tmp_path)
     meta = json.loads(str(entries["meta"]))
     assert meta["law_name"] == "lyapunov"      # what save writes now
     meta["controller"] = meta.pop("law_name")
     entries["meta"] = np.array(json.dumps(meta))
-    back = mc.load_result(_write(tmp_path / "old.npz", entries))
+    with pytest.warns(ManipctlDeprecationWarning,
+                      match="'controller' is deprecated.*write 'law_name'"):
+        back = mc.load_result(_write(tmp_path / "old.npz", entries))
     assert back.law_name == "lyapunov"
     np.testing.assert_array_equal(back.q, small_run.q)
     # neither key: still refused, naming the current one

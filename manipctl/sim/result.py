@@ -470,6 +470,12 @@ def load_result(path):
         or shape.  One message names the file and what is wrong; nothing in
         the file is evaluated (no pickles), and no entry is read before its
         size is checked against the file.
+
+    Warns
+    -----
+    ManipctlDeprecationWarning
+        For a file saved with the old key ``controller`` (now
+        ``law_name``).
     """
     path = result_file(path)
     arrays, meta = _read_result(path)
@@ -556,7 +562,11 @@ def _read_result(path):
         raise bad(f"format {quote(meta.get('format'))}, expected "
                   f"{RESULT_FORMAT!r}")
     if "law_name" not in meta and "controller" in meta:
-        # a file saved before the field was renamed (its old key)
+        # a file saved before the field was renamed (its old key): read for
+        # one release, with the package's warning for an old spelling
+        # (stacklevel: the caller of load_result)
+        deprecated(f"{path}: the key 'controller'", "'law_name'",
+                   stacklevel=4)
         meta["law_name"] = meta.pop("controller")
     _check_meta(meta, bad)
     for key, arr in raw.items():
