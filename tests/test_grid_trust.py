@@ -674,3 +674,38 @@ def test_a_part_repeating_members_of_another_is_set_aside(good_record,
     # parts are read in name order: 1-2 first, then 2-1, which repeats 2
     assert len(parts) == 1 and parts[0]["index"].tolist() == [1, 2]
     assert len(notes) == 1 and "000000002-1.npz: it repeats members" in notes[0]
+
+
+def test_a_law_and_its_helper_rewritten_in_the_same_second_run_anew(
+        tmp_path, monkeypatch):
+    """Python trusts a .pyc whose recorded mtime (whole seconds) and size
+    match the source's: a helper rewritten to the same size within one
+    second (FACTOR = 1.0 -> 2.0) ran its old bytecode, while the law's
+    fingerprint, read from the source, named the new code."""
+    from manipctl.laws.registry import load_law
+    monkeypatch.setattr(sys, "dont_write_bytecode", False)  # .pyc written
+    monkeypatch.syspath_prepend(str(tmp_path))
+    helper, law_path = _law_files(tmp_path, factor=1.0)
+    helper_path = tmp_path / f"{helper}.py"
+    stamp = os.stat(helper_path).st_mtime_ns
+    # an ordinary import of the helper writes its .pyc (FACTOR = 1.0)
+    __import__(helper)
+    sys.modules.pop(helper)
+    assert list((tmp_path / "__pycache__").glob(f"{helper}.*.pyc"))
+    old = load_law(f"{law_path}:pd_helper")
+    # the same size, the same second: the .pyc still "matches"
+    helper_path.write_text("FACTOR = 2.0\n")
+    law_path.write_text(law_path.read_text().replace("1.0 *", "3.0 *"))
+    for path in (helper_path, law_path):
+        os.utime(path, ns=(stamp, stamp))
+    sys.modules.pop(helper)
+    new = load_law(f"{law_path}:pd_helper")
+    args = [np.full(2, 0.1), np.zeros(2), np.full(2, 0.3), np.zeros(2),
+            np.zeros(2), np.zeros(0)]
+    k = new.gains_tuple(new.default_gains)
+    arm = mc.ArmParams()
+    g = arm.gravity(args[0])
+    pd = k.kp * (args[2] - args[0])
+    np.testing.assert_allclose(old.torque(0.0, *args, k, arm) - g, pd)
+    # the new helper and the new law file both run: 3.0 * 2.0 * the PD part
+    np.testing.assert_allclose(new.torque(0.0, *args, k, arm) - g, 6.0 * pd)

@@ -35,11 +35,13 @@ the same fingerprint in every process that holds it.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import dis
 import enum
 import functools
 import hashlib
+import importlib.machinery
 import os
 import sys
 import sysconfig
@@ -48,7 +50,7 @@ import types
 import numpy as np
 
 __all__ = ["LawFingerprint", "law_fingerprint", "law_record", "environment",
-           "describe_changes"]
+           "describe_changes", "SourceOnlyLoader", "user_code_from_source"]
 
 #: Packages whose versions every fingerprint records.
 ENV_PACKAGES = ("numpy", "scipy", "numba", "control")
@@ -153,17 +155,75 @@ def _library_dirs():
     return tuple(sorted(dirs))
 
 
-def _is_user_module(module):
-    """A module of the user's own (a .py file outside the libraries)."""
-    if not isinstance(module, types.ModuleType) or \
-            module.__name__ == "__main__":
-        return False
-    path = getattr(module, "__file__", None)
+def _is_user_file(path):
+    """A .py file of the user's own (outside the libraries)."""
     if not path or not path.endswith(".py"):
         return False
     real = os.path.realpath(path)
     return not any(real == d or real.startswith(d + os.sep)
                    for d in _library_dirs())
+
+
+def _is_user_module(module):
+    """A module of the user's own (a .py file outside the libraries)."""
+    if not isinstance(module, types.ModuleType) or \
+            module.__name__ == "__main__":
+        return False
+    return _is_user_file(getattr(module, "__file__", None))
+
+
+class SourceOnlyLoader(importlib.machinery.SourceFileLoader):
+    """The loader of a user's module: its source compiled, never a .pyc.
+
+    Python trusts a ``.pyc`` whose recorded modification time (in whole
+    seconds) and size match the source's, so a file rewritten within the
+    same second to the same size (``FACTOR = 1.0`` to ``FACTOR = 2.0``, as a
+    script writing a parameter study does) ran its old bytecode while the
+    fingerprint, read from the source, named the new code: results of the
+    old code under the new code's hash.  Without file statistics the
+    loader compiles the source and writes no bytecode.
+    """
+
+    def path_stats(self, path):
+        """No statistics of the file: its source is compiled.
+
+        Parameters
+        ----------
+        path : str
+            The module's source file.
+
+        Raises
+        ------
+        OSError
+            Always (Python's loader then compiles the source and writes no
+            bytecode).
+        """
+        raise OSError("manipctl: a user's module runs from its source")
+
+
+class _UserSourceFinder:
+    """Finds a user's module as the path finder does, with :class:`SourceOnlyLoader`."""
+
+    @staticmethod
+    def find_spec(name, path=None, target=None):
+        spec = importlib.machinery.PathFinder.find_spec(name, path, target)
+        if spec is None or type(spec.loader) is not \
+                importlib.machinery.SourceFileLoader or \
+                not _is_user_file(spec.origin):
+            return None  # not a user's source file: the usual finders decide
+        spec.loader = SourceOnlyLoader(spec.loader.name, spec.loader.path)
+        return spec
+
+
+@contextlib.contextmanager
+def user_code_from_source():
+    """Within it, every user module imported runs from its source (see
+    :class:`SourceOnlyLoader`): what a law's fingerprint reads is what runs."""
+    sys.meta_path.insert(0, _UserSourceFinder)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(_UserSourceFinder)
 
 
 def _module_of(fn):

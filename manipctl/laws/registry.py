@@ -16,6 +16,7 @@ import os
 import re
 
 from .base import ControlLaw
+from .fingerprint import SourceOnlyLoader, user_code_from_source
 from .discontinuous import discontinuous
 from .inverse_dynamics import inverse_dynamics
 from .lyapunov import lyapunov
@@ -133,12 +134,14 @@ def load_law(spec):
             raise ValueError(f"controller {spec!r}: no file {where!r}")
         modname = USER_MODULE_PREFIX + re.sub(r"\W", "_", os.path.splitext(
             os.path.basename(path))[0])
-        module_spec = importlib.util.spec_from_file_location(modname, path)
+        module_spec = importlib.util.spec_from_file_location(
+            modname, path, loader=SourceOnlyLoader(modname, path))
         module = importlib.util.module_from_spec(module_spec)
         import sys
         sys.modules[modname] = module
         try:
-            module_spec.loader.exec_module(module)
+            with user_code_from_source():
+                module_spec.loader.exec_module(module)
         except (Exception, SystemExit) as exc:  # sys.exit() too: the file's error
             sys.modules.pop(modname, None)
             raise ValueError(
@@ -146,7 +149,8 @@ def load_law(spec):
                 f"{type(exc).__name__}: {exc}") from None
     else:
         try:
-            module = importlib.import_module(where)
+            with user_code_from_source():
+                module = importlib.import_module(where)
         except (Exception, SystemExit) as exc:
             raise ValueError(
                 f"controller {spec!r}: cannot import {where!r}: "
