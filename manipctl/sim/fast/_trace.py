@@ -505,7 +505,7 @@ def _paths(fn, args_of, expect, what, budget):
         previous = sys.gettrace()
         sys.settrace(_line_budget(budget, own))
         try:
-            out = fn(*args_of(tr))
+            out = fn(*args_of())
             entries = _result(out, expect, what)
         finally:
             sys.settrace(previous)
@@ -616,7 +616,7 @@ def trace(law, n, methods, n_constants, nx=None):
         traced = _rebound(fn, memo)
         arm = _Arm(n, n_constants, methods, memo)
 
-        def args_of(tr):
+        def args_of():
             return (Value("t"), *(_vector(n, v) for v in
                                   ("q", "dq", "qd", "dqd", "ddqd")),
                     _vector(nx, "xc"),
