@@ -236,7 +236,7 @@ def test_work_bound_raises_simulation_error():
 
 
 @pytest.mark.parametrize("kwargs, exc, phrase", [
-    ({"controller": "pid"}, ValueError, "unknown controller"),
+    ({"controller": "pid"}, ValueError, "unknown law"),
     ({"gains": {"kx": 1.0}}, ValueError, "unknown gain"),
     ({"gains": {"kd": -1.0}}, ValueError, "must be positive"),
     ({"gains": {"kd": float("nan")}}, ValueError, "finite"),

@@ -163,7 +163,7 @@ def test_a_law_with_states_but_no_rate_is_refused():
     ({"ki": float("inf")}, ValueError, "gain ki must be finite"),
     ({"kp": 1e9}, ValueError, "too large"),
     ({"lam": 2.0}, ValueError,
-     "unknown gain 'lam' for controller 'pid-gravity'; allowed: kp, kd, ki"),
+     "unknown gain 'lam' for law 'pid-gravity'; allowed: kp, kd, ki"),
     ({"kp": "100"}, TypeError, "gain kp must be a real number"),
     ({"kp": True}, TypeError, "gain kp must be a real number"),
     ([("kp", 1.0)], TypeError, "gains must be a dict"),

@@ -124,7 +124,7 @@ def _bad_gain_cases():
             yield pytest.param(law, {g: math.nan}, f"gain {g} must be finite",
                                id=f"{law.name}-{g}-nan")
         yield pytest.param(law, {"no_such_gain": 1.0},
-                           f"unknown gain 'no_such_gain' for controller "
+                           f"unknown gain 'no_such_gain' for law "
                            f"{law.name!r}", id=f"{law.name}-unknown")
 
 

@@ -230,7 +230,7 @@ def test_law_without_model_one_line_exit_2(capsys, user_file, command, which):
 
 
 @pytest.mark.parametrize("args, fragment", [
-    (("errortf", "--law", "nope"), "unknown controller"),
+    (("errortf", "--law", "nope"), "unknown law"),
     (("errortf", "--law", "lyapunov", "--kp", "1"), "no gain 'kp'"),
     (("errortf", "--law", "lyapunov", "--gains", "kd=-1"), "must be positive"),
     (("errortf", "--law", "lyapunov", "--gains", "kd=2", "--kd", "3"), "given twice"),
@@ -238,7 +238,7 @@ def test_law_without_model_one_line_exit_2(capsys, user_file, command, which):
     (("routh", "--gains", "kd=1"), "need --law"),
     (("routh",), "required: POLY"),
     (("place", "--law", "lyapunov", "--poles", "-1", "-2"), "3 poles"),
-    (("place", "--law", "user-x", "--poles", "-1"), "unknown controller"),
+    (("place", "--law", "user-x", "--poles", "-1"), "unknown law"),
     (("compare", "--law", "lyapunov", "--gains", "kp=1"), "unknown gain"),
 ])
 def test_bad_input_exit_2(capsys, args, fragment):

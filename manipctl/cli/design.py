@@ -197,7 +197,7 @@ def _law_with_model(spec, command):
     law = get_law(spec)
     if not law.has_linear_model:
         raise ValueError(
-            f"{command}: invalid choice: controller {law.name!r} has no linear "
+            f"{command}: invalid choice: law {law.name!r} has no linear "
             "error model (a law declares one with linear=LinearErrorModel(...))")
     return law
 

@@ -124,7 +124,7 @@ def joint_loop(law, gains=None, joint=0, *, arm=None, q_star=None,
     """
     law = get_law(law)
     if not law.has_linear_model:
-        raise ValueError(f"controller {law.name!r} declares no linear error "
+        raise ValueError(f"law {law.name!r} declares no linear error "
                          "model, so no loop to take margins of")
     g = law.validate_gains(gains)
     if _source(law, source, arm, q_star) == "declared":
@@ -520,7 +520,7 @@ def margins(law, gains=None, *, arm=None, q_star=None, omega=None,
     """
     law = get_law(law)
     if not law.has_linear_model:
-        raise ValueError(f"controller {law.name!r} declares no linear error "
+        raise ValueError(f"law {law.name!r} declares no linear error "
                          "model, so no loop to take margins of; laws with one: "
                          "see 'manipctl laws'")
     g = law.validate_gains(gains)

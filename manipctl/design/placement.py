@@ -845,7 +845,7 @@ def _affine_placement(law, poles, **options):
     n = len(names)
     p = _check_conjugate_closed(_as_complex_list(poles))
     if len(p) != n:
-        raise ValueError(f"controller {law.name!r} has {n} gains ({', '.join(names)}): "
+        raise ValueError(f"law {law.name!r} has {n} gains ({', '.join(names)}): "
                          f"give {n} poles, got {len(p)}")
     _check_left_half_plane(p)
     g0 = dict(law.default_gains)
@@ -867,7 +867,7 @@ def _affine_placement(law, poles, **options):
         g[name] = g0[name] + step
         ck = cp(g)
         if ck.size != c0.size:
-            raise ValueError(f"controller {law.name!r}: the degree of its characteristic "
+            raise ValueError(f"law {law.name!r}: the degree of its characteristic "
                              "polynomial depends on the gains; cannot place its poles")
         cols.append((ck - c0) / step)
     M = np.column_stack(cols)
@@ -885,7 +885,7 @@ def _affine_placement(law, poles, **options):
     target = lead * np.real_if_close(np.poly(p), tol=1e6).real
     A = M[1:]
     if abs(np.linalg.det(A)) < 1e-14 * max(1.0, float(np.max(np.abs(A)))) ** n:
-        raise ValueError(f"controller {law.name!r}: its gains do not set the "
+        raise ValueError(f"law {law.name!r}: its gains do not set the "
                          "coefficients of its characteristic polynomial independently")
     x = np.linalg.solve(A, target[1:] - c0[1:])
     gains = {name: float(g0[name] + x[k]) for k, name in enumerate(names)}
@@ -943,7 +943,7 @@ def place_gains(controller, poles, **options):
     from ..laws import get_law
     law = get_law(controller)
     if not law.has_linear_model:
-        raise ValueError(f"controller {law.name!r} has no linear error model (a law "
+        raise ValueError(f"law {law.name!r} has no linear error model (a law "
                          "declares one with linear=LinearErrorModel(...)), so no poles to place")
     rule = _placement_rule(law)
     if rule is not None:
@@ -1004,7 +1004,7 @@ def verify_law_gains(controller, gains, *, simulate=True, t_final=10.0,
     from .routh import routh_array
     law = get_law(controller)
     if not law.has_linear_model:
-        raise ValueError(f"controller {law.name!r} has no linear error model (a law "
+        raise ValueError(f"law {law.name!r} has no linear error model (a law "
                          "declares one with linear=LinearErrorModel(...))")
     g = law.validate_gains(gains)
     cp = np.asarray(law.characteristic_polynomial(g, **options), dtype=float)

@@ -1199,7 +1199,7 @@ def declared_stability_check(controller, gains=None):
     """
     law = get_law(controller)
     if law.linear is None:
-        raise ValueError(f"controller {law.name!r} declares no linear error model "
+        raise ValueError(f"law {law.name!r} declares no linear error model "
                          "as data (linear=LinearErrorModel(...))")
     g = law.validate_gains(gains)
     declared = law.linear.failed_condition(g) is None

@@ -428,7 +428,7 @@ class ControlLaw:
         for name, value in gains.items():
             if name not in allowed:
                 raise ValueError(
-                    f"unknown gain {name!r} for controller {self.name!r}; "
+                    f"unknown gain {name!r} for law {self.name!r}; "
                     f"allowed: {', '.join(allowed) or 'none'}")
             value = real_number(f"gain {name}", value, limit=GAIN_LIMIT)
             if name in self.nonnegative:
@@ -534,7 +534,7 @@ class ControlLaw:
 
     def _no_model(self):
         return ValueError(
-            f"controller {self.name!r} declares no linear error model (a law "
+            f"law {self.name!r} declares no linear error model (a law "
             "declares one with linear=LinearErrorModel(...), see "
             "manipctl.laws.linear)")
 

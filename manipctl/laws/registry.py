@@ -131,7 +131,7 @@ def load_law(spec):
     if where.endswith(".py"):
         path = os.path.abspath(where)
         if not os.path.isfile(path):
-            raise ValueError(f"controller {spec!r}: no file {where!r}")
+            raise ValueError(f"law {spec!r}: no file {where!r}")
         modname = USER_MODULE_PREFIX + re.sub(r"\W", "_", os.path.splitext(
             os.path.basename(path))[0])
         module_spec = importlib.util.spec_from_file_location(
@@ -315,5 +315,5 @@ def get_law(spec):
     if spec in _REGISTRY:
         return _REGISTRY[spec]
     raise ValueError(
-        f"unknown controller {spec!r}; choose one of "
+        f"unknown law {spec!r}; choose one of "
         f"{', '.join(_REGISTRY)}, or give FILE.py:NAME or package.module:NAME")

@@ -398,7 +398,7 @@ def reversal_prediction(friction, controller="inverse-dynamics", gains=None,
     friction = _friction(friction)
     law = get_law(controller)
     if law.linear is None:
-        raise ValueError(f"controller {law.name!r} declares no linear error "
+        raise ValueError(f"law {law.name!r} declares no linear error "
                          "model, so no reversal transient can be predicted")
     sc = _scenario(law, gains, arm, reference, t_final)
     num, den = law.linear.coefficients(law.gains_tuple(sc.gains))

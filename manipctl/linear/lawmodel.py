@@ -47,7 +47,7 @@ def _law(controller):
     law = get_law(controller)
     if not law.has_linear_model:
         raise ValueError(
-            f"controller {law.name!r} has no linear error model (a law declares "
+            f"law {law.name!r} has no linear error model (a law declares "
             "one with linear=LinearErrorModel(...), see manipctl.laws.linear)")
     return law
 

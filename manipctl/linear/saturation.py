@@ -55,7 +55,7 @@ def _model_law(controller):
     law = get_law(controller)
     if law.linear is None:
         raise ValueError(
-            f"controller {law.name!r} declares no linear error model "
+            f"law {law.name!r} declares no linear error model "
             "(linear=LinearErrorModel(...)), so no torque can be predicted "
             "from it")
     return law

@@ -367,7 +367,7 @@ def make_spec(controller, scenario, *, quick=False,
     Raises
     ------
     ValueError
-        For an unknown controller or scenario or a bad disturbance/payload.
+        For an unknown law or scenario or a bad disturbance/payload.
     """
     law, spec = law_of(controller)
     if scenario not in SCENARIOS + ("on-reference",):
