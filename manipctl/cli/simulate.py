@@ -26,7 +26,7 @@ def add_parser(subparsers):
     argparse.ArgumentParser
     """
     p = subparsers.add_parser(
-        "simulate", help="simulate the arm under one controller",
+        "simulate", help="simulate the arm under one control law",
         description="Simulate the planar arm (2 links by default, --links N) "
                     "tracking eq. 22 (or --reference) under one "
                     "control law -- the paper's, a built-in extension or "
