@@ -122,3 +122,29 @@ def test_fast_engine_has_no_copy_of_the_planar_dynamics():
                                arm.acceleration(q, dq, f), rtol=1e-12)
     np.testing.assert_allclose(methods["computed_torque"](obj, q, dq, f, q),
                                arm.computed_torque(q, dq, f, q), rtol=1e-13)
+
+
+#: A 3-link run whose third joint's velocity leaves the state bound long
+#: before any angle does: a large torque on joint 3, weak gains.
+RUNAWAY = dict(t_final=3.0, state_bound=2.0, disturbance=(0.0, 0.0, 30.0),
+               gains=dict(kp=1.0, kd=0.1))
+
+
+@pytest.mark.parametrize("engine", ["block", pytest.param("fast", marks=pytest.mark.slow)])
+def test_state_bound_watches_every_joint_velocity(arm3, engine):
+    # The bound's definition is the oracle: the run stops when the largest
+    # |arm state| (all 2 n of them) reaches state_bound.  Here that is dq3,
+    # at about 0.009 s; the block engine used to watch x[:4] (q1..q3, dq1)
+    # only, missed dq3 and ran on to 0.149 s, when q3 reached the bound
+    # with dq3 at 21.7 rad/s.
+    r = mc.simulate("pd-gravity", arm=arm3, engine=engine, **RUNAWAY)
+    assert r.diverged
+    x_event = np.concatenate([r.q[:, -1], r.dq[:, -1]])
+    # the event is located to the solver's root tolerance (brentq's 4 eps
+    # on the time; the state follows by the interpolant)
+    assert np.argmax(np.abs(x_event)) == 5                 # dq3
+    np.testing.assert_allclose(np.max(np.abs(x_event)), 2.0, rtol=1e-9)
+    # every sample before the event is inside the bound
+    inside = np.max(np.abs(np.concatenate([r.q[:, :-1], r.dq[:, :-1]])))
+    assert inside < 2.0
+    assert r.diverged_time < 0.02

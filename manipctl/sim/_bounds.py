@@ -71,15 +71,16 @@ class Budget:
             self._t_mark, self._count_mark = self.t_max, self.count
 
 
-def bound_event(bound):
+def bound_event(bound, n_arm_states):
     """Terminal ``solve_ivp`` event: an arm state leaves ``[-bound, bound]``.
 
-    Only the arm's four states (rad, rad/s) are bounded: the controller's
-    states (an integral, a torque estimate) carry other units and follow the
-    arm.
+    Only the arm's `n_arm_states` states (``2 n``: rad, rad/s) are bounded:
+    the controller's states (an integral, a torque estimate) carry other
+    units and follow the arm.  The fast engine's event is the same
+    (``bound_gap`` in ``manipctl.sim.fast._kernels``).
     """
     def event(t, x):
-        return bound - np.max(np.abs(x[:4]))
+        return bound - np.max(np.abs(x[:n_arm_states]))
     event.terminal = True
     return event
 
@@ -97,7 +98,8 @@ def integrate_bounded(fun, span, x0, t_eval, scenario, budget):
     try:
         sol = solve_ivp(counted, span, x0, method=scenario.method,
                         t_eval=t_eval, rtol=scenario.rtol, atol=scenario.atol,
-                        events=bound_event(scenario.state_bound))
+                        events=bound_event(scenario.state_bound,
+                                           2 * scenario.n_joints))
     except WorkLimit as exc:
         raise SimulationError(
             f"{scenario.controller} simulation {exc}: "

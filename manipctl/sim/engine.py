@@ -11,9 +11,10 @@ Every run is bounded:
 * **work**: at most `max_rhs_evals` right-hand-side evaluations and
   `max_wall_time` seconds; exceeding either raises :class:`SimulationError`
   (a stall -- stiffness, chattering -- is never returned as a result);
-* **state**: if any state leaves ``[-state_bound, state_bound]`` the run stops
-  there and returns the trajectory so far with ``diverged = True`` and
-  ``diverged_time`` set, so a student can watch an unstable loop.
+* **state**: if any state of the arm (q, dq) leaves ``[-state_bound,
+  state_bound]`` the run stops there and returns the trajectory so far with
+  ``diverged = True`` and ``diverged_time`` set, so a student can watch an
+  unstable loop.
 """
 
 from __future__ import annotations

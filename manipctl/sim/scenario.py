@@ -110,7 +110,7 @@ class Scenario:
     disturbance_mode : {'torque', 'acceleration'}
         How `disturbance` enters the arm.
     x0 : ndarray
-        Initial state: the arm's four, then the controller's (zeros).
+        Initial state: the arm's 2 n (q, then dq), then the controller's (zeros).
     t_final : float
         Simulated time in s.
     t_eval : ndarray
