@@ -1,35 +1,11 @@
 """Trace a control law into scalar code for the fast engine (joint vectors unrolled).
 
-Why: in compiled code every numpy temporary of a law is a heap block with
-an atomically counted reference.  On the 2-link arm a law's vectors have two
-entries, and the allocation, the counting and the freeing cost several times
-the arithmetic (law (b) spent about 40 % of its run on them).  A tuple of
-floats lives in registers.  So for an arm whose number of joints is known
-when the engine generates the law's module, the law's torque and rate
-functions are *traced* into straight-line code on scalars that returns a
-tuple.
-
-How: the law is run once in plain Python on traced values.  Its array
-arguments are numpy object arrays whose entries are :class:`Value` objects
-(``q[0]``, ``q[1]``, ...), its gains and ``t`` are values too, and every
-arithmetic operation on a value appends one line (``_v0_3 = _v0_1 *
-q[0]``) to the trace.  numpy does the unrolling (element-wise operations,
-``@`` of small matrices in :func:`._numba_compat.small_matmul`'s order,
-``np.sum`` from zero as numba sums), Python the inlining of helpers and of
-the arm's method bodies and kernels (the same functions the compiled arm
-calls: one source of the dynamics) and the unrolling of loops.  The
-functions run with their globals rebound: ``np`` makes object arrays,
-``math`` records its calls.  A traced value used as a condition (``if``,
-``and``, ``max``) forks the trace: the law is run again for each answer and
-the paths are joined as ``if``/``else``, so the generated code branches
-where the law does.
-
-Anything the trace cannot follow (``float()`` of a traced value, a
-function numpy cannot apply to objects, too many paths or lines) raises
-:class:`Unsupported` with the reason, and the engine compiles the law's own
-code: slower, never wrong.  Each trace is checked against the law in plain
-Python at random arguments (:func:`check`) before it is used, and the test
-suite compares the compiled forms of every registered law bit for bit.
+The law runs once in plain Python on :class:`Value` objects (its arrays are
+read-only object arrays of them), its ``np`` and ``math`` rebound to record;
+each operation appends a line (``_v0_3 = _v0_1 * q[0]``), a condition forks
+the trace (the paths are joined as ``if``/``else``), and what cannot be
+followed raises :class:`Unsupported`: the engine then compiles the law's own
+code.  Why and what exactly: docs/guide/speed.md, "The scalar form of a law".
 """
 
 from __future__ import annotations
@@ -53,20 +29,22 @@ MAX_LINES = 200000
 #: forms agree bit for bit).
 CHECK_RTOL = 1e-13
 
-_OPERATORS = {"add": "+", "subtract": "-", "multiply": "*",
-              "true_divide": "/", "divide": "/", "floor_divide": "//",
-              "remainder": "%", "power": "**", "less": "<",
-              "less_equal": "<=", "greater": ">", "greater_equal": ">=",
-              "equal": "==", "not_equal": "!="}
+#: Python's operators: a value's method, numpy's ufunc, the code's symbol.
+_OPERATORS = [
+    ("add", "add", "+"), ("sub", "subtract", "-"), ("mul", "multiply", "*"),
+    ("truediv", "true_divide", "/"), ("floordiv", "floor_divide", "//"),
+    ("mod", "remainder", "%"), ("pow", "power", "**"),
+    ("lt", "less", "<"), ("le", "less_equal", "<="), ("gt", "greater", ">"),
+    ("ge", "greater_equal", ">="), ("eq", "equal", "=="),
+    ("ne", "not_equal", "!=")]
+_SYMBOLS = {ufunc: symbol for _, ufunc, symbol in _OPERATORS} | {"divide": "/"}
+_NUMBERS = (bool, int, float, np.bool_, np.integer, np.floating)
+_TOO_MANY_PATHS = (f"the law has more than {MAX_PATHS} paths through its "
+                   "conditions")
 
 
 class Unsupported(Exception):
     """What the trace cannot follow, in one line."""
-
-
-def _is_number(x):
-    return isinstance(x, (Value, bool, int, float, np.bool_, np.integer,
-                          np.floating))
 
 
 def _text(x):
@@ -76,12 +54,9 @@ def _text(x):
     if isinstance(x, (bool, np.bool_)):
         return repr(bool(x))
     if isinstance(x, (int, np.integer)):
-        x = int(x)
-        text = repr(x)
-    elif isinstance(x, (float, np.floating)):
-        x = float(x)
-        text = repr(x) if math.isfinite(x) else (
-            "np.nan" if math.isnan(x) else ("np.inf" if x > 0 else "-np.inf"))
+        text = repr(int(x))
+    elif isinstance(x, (float, np.floating)):  # repr: inf, -inf or nan
+        text = repr(float(x)).replace("inf", "np.inf").replace("nan", "np.nan")
     else:
         raise Unsupported(f"a {type(x).__name__} in arithmetic with the state")
     # a sign binds less than **: -1.0 ** x is -(1.0 ** x)
@@ -89,33 +64,33 @@ def _text(x):
 
 
 class _Trace:
-    """One run of the law: its lines and the answers it took at conditions."""
+    """One run of the law: its events and the answers it took at conditions.
 
-    def __init__(self, prefix, arms, budget):
-        self.prefix = prefix
-        self.taken = []
-        self.events = []
-        self.pending = []
-        self.arms = arms
-        self.budget = budget
-        self.count = 0
+    The answers in `prefix` are replayed; a new condition is answered True
+    and the path answering False is left `pending`.
+    """
+
+    def __init__(self, prefix, branches, budget):
+        self.prefix, self.branches, self.budget = prefix, branches, budget
+        self.taken, self.events, self.pending = [], [], []
 
     def emit(self, expr):
         if self.budget.ops <= 0:
             raise Unsupported(f"the traced law makes more than {MAX_OPS} "
                               "operations")
         self.budget.ops -= 1
-        arm = self.arms.setdefault(tuple(self.taken), len(self.arms))
-        name = f"_v{arm}_{self.count}"
-        self.count += 1
+        # names unique across the paths: a series per branch taken, numbered
+        # by the operations before (the events but the conditions)
+        branch = self.branches.setdefault(tuple(self.taken),
+                                          len(self.branches))
+        name = f"_v{branch}_{len(self.events) - len(self.taken)}"
         self.events.append(("op", name, expr))
         return Value(name)
 
     def decide(self, cond):
         i = len(self.taken)
         if i >= MAX_PATHS:  # each condition on the path doubles the paths
-            raise Unsupported(f"the law has more than {MAX_PATHS} paths "
-                              "through its conditions")
+            raise Unsupported(_TOO_MANY_PATHS)
         if i < len(self.prefix):
             choice = self.prefix[i]
         else:
@@ -134,29 +109,17 @@ def _emit(expr):
     return _CURRENT.trace.emit(expr)
 
 
-def _binary(sym):
-    # NotImplemented for an array: numpy then applies the operator entry by
-    # entry (through Value.__array_ufunc__)
-    def op(a, b):
-        if not _is_number(b):
-            return NotImplemented
-        return _emit(f"{_text(a)} {sym} {_text(b)}")
-
-    def rop(a, b):
-        if not _is_number(b):
-            return NotImplemented
-        return _emit(f"{_text(b)} {sym} {_text(a)}")
-    return op, rop
+def _call(fn, args):
+    return _emit(f"{fn}({', '.join(map(_text, args))})")
 
 
 def _ufunc(name, args):
-    if name in _OPERATORS and len(args) == 2:
-        return _emit(f"{_text(args[0])} {_OPERATORS[name]} {_text(args[1])}")
+    """The line of numpy's ufunc `name` on `args` (an operator if it is one)."""
+    if name in _SYMBOLS and len(args) == 2:
+        return _emit(f"{_text(args[0])} {_SYMBOLS[name]} {_text(args[1])}")
     if name == "negative":
         return _emit(f"-{_text(args[0])}")
-    if name == "absolute":
-        return _emit(f"abs({_text(args[0])})")
-    return _emit(f"np.{name}({', '.join(_text(a) for a in args)})")
+    return _call("abs" if name == "absolute" else f"np.{name}", args)
 
 
 class Value:
@@ -173,28 +136,8 @@ class Value:
     def __init__(self, x):
         self.x = x
 
-    __add__, __radd__ = _binary("+")
-    __sub__, __rsub__ = _binary("-")
-    __mul__, __rmul__ = _binary("*")
-    __truediv__, __rtruediv__ = _binary("/")
-    __floordiv__, __rfloordiv__ = _binary("//")
-    __mod__, __rmod__ = _binary("%")
-    __pow__, __rpow__ = _binary("**")
-    __lt__ = _binary("<")[0]
-    __le__ = _binary("<=")[0]
-    __gt__ = _binary(">")[0]
-    __ge__ = _binary(">=")[0]
-    __eq__ = _binary("==")[0]
-    __ne__ = _binary("!=")[0]
-
-    def __neg__(self):
-        return _emit(f"-{self.x}")
-
     def __pos__(self):
         return self
-
-    def __abs__(self):
-        return _emit(f"abs({self.x})")
 
     def __bool__(self):
         return _CURRENT.trace.decide(self)
@@ -216,7 +159,10 @@ class Value:
     def __array_ufunc__(self, ufunc, method, *inputs, **kwargs):
         if any(isinstance(a, np.ndarray) for a in inputs):
             # with an array: numpy's object loop, entry by entry
-            return getattr(ufunc, method)(*map(_boxed, inputs), **kwargs)
+            # (a value as a 0-d object array, which numpy's loops take)
+            return getattr(ufunc, method)(*(
+                np.array(a, dtype=object) if isinstance(a, Value) else a
+                for a in inputs), **kwargs)
         if method != "__call__" or kwargs:
             return NotImplemented
         return _ufunc(ufunc.__name__, inputs)
@@ -230,13 +176,22 @@ class Value:
         raise AttributeError(name)
 
 
-def _boxed(x):
-    """`x`, a value as a 0-d object array (numpy's loops then take it)."""
-    if not isinstance(x, Value):
-        return x
-    box = np.empty((), dtype=object)
-    box[()] = x
-    return box
+def _operator(ufunc, reflected=False):
+    def method(a, b):
+        # NotImplemented for an array: numpy then applies the operator entry
+        # by entry (through Value.__array_ufunc__)
+        if not isinstance(b, (Value, *_NUMBERS)):
+            return NotImplemented
+        return _ufunc(ufunc, (b, a) if reflected else (a, b))
+    return method
+
+
+for _method, _name, _symbol in _OPERATORS:
+    setattr(Value, f"__{_method}__", _operator(_name))
+    if _symbol[0] not in "<>=!":  # Python turns 1 < v into v > 1
+        setattr(Value, f"__r{_method}__", _operator(_name, reflected=True))
+for _method, _name in (("neg", "negative"), ("abs", "absolute")):
+    setattr(Value, f"__{_method}__", lambda a, _name=_name: _ufunc(_name, (a,)))
 
 
 def _float_like(dtype):
@@ -245,13 +200,11 @@ def _float_like(dtype):
 
 
 def _made(make, fill=False):
-    """A numpy constructor whose array holds traced values (object entries)."""
+    """A numpy constructor making object arrays (`fill`: of a value given)."""
     def traced(*args, dtype=None, **kwargs):
-        if _float_like(dtype):
-            if fill:
-                return make(*args, dtype=object, **kwargs)
-            dtype = float
-        return make(*args, dtype=dtype, **kwargs).astype(object)
+        if _float_like(dtype):  # 0.0, not 0: the code's constants are floats
+            dtype = object if fill else float
+        return make(*args, dtype=dtype, **kwargs).astype(object, copy=False)
     return traced
 
 
@@ -280,13 +233,17 @@ def _traced(x):
                                     and x.dtype == object)
 
 
-class _Ufunc:
-    """A numpy ufunc in traced code: one line per entry, no fork.
+def _per_entry(one, loop, args):
+    """`one` of numbers, or `loop` (numpy's of `one`) with an array."""
+    if any(isinstance(a, np.ndarray) for a in args):
+        return loop(*args)
+    return one(*args)
 
-    ``np.maximum(a, b)`` of traced values is the line ``np.maximum(a, b)``
-    (numba's own scalar function, NaN as the law's compiled code has it),
-    not numpy's comparisons of objects, which would fork the trace.
-    """
+
+class _Ufunc:
+    """A numpy ufunc in traced code: one line per entry (``np.maximum(a, b)``:
+    numba's scalar function, NaN as compiled code has it), where numpy's loop
+    on objects would compare, forking the trace."""
 
     def __init__(self, ufunc):
         self.ufunc = ufunc
@@ -300,9 +257,7 @@ class _Ufunc:
     def __call__(self, *args, **kwargs):
         if kwargs or not any(map(_traced, args)):
             return self.ufunc(*args, **kwargs)
-        if not any(isinstance(a, np.ndarray) for a in args):
-            return self._one(*args)
-        return self.entry(*args)
+        return _per_entry(self._one, self.entry, args)
 
     def __getattr__(self, name):  # .reduce, .outer, ...: numpy's own
         return getattr(self.ufunc, name)
@@ -323,65 +278,49 @@ def _where(cond, *xy):
     return np.where(cond, *xy)
 
 
-class _Numpy(types.ModuleType):
-    """numpy for a traced function: the arrays it makes hold traced values."""
-
-    def __getattr__(self, name):
-        real = getattr(np, name)
-        if isinstance(real, np.ufunc):
-            real = _Ufunc(real)
-            setattr(self, name, real)
-        return real
+def _clip(a, lo, hi, **kwargs):
+    if kwargs or not any(map(_traced, (a, lo, hi))):
+        return np.clip(a, lo, hi, **kwargs)
+    return _NP.minimum(_NP.maximum(a, lo), hi)  # numba's scalar functions
 
 
-class _Math(types.ModuleType):
-    """math for a traced function: a call on a traced value is recorded."""
-
-    def __getattr__(self, name):
-        real = getattr(math, name)
-        if not callable(real):
-            return real
-
-        def call(*args):
-            if any(isinstance(a, Value) for a in args):
-                return _emit(f"math.{name}("
-                             f"{', '.join(_text(a) for a in args)})")
-            return real(*args)
-        return call
-
-
-_NP = _Numpy("numpy")
-for _name in ("zeros", "ones", "zeros_like", "ones_like"):
-    setattr(_NP, _name, _made(getattr(np, _name)))
-_NP.full = _made(np.full, fill=True)
-_NP.full_like = _made(np.full_like, fill=True)
-_NP.empty = _made(np.zeros)  # an uninitialised entry is the law's own bug
-_NP.empty_like = _made(np.zeros_like)
-_NP.array = _arrays(np.array)
-_NP.asarray = _arrays(np.asarray)
-_NP.sum = _sum
-_NP.where = _where
-_NP.clip = lambda a, lo, hi, **kw: _NP.minimum(_NP.maximum(a, lo), hi) \
-    if not kw and any(map(_traced, (a, lo, hi))) else np.clip(a, lo, hi, **kw)
-#: What a traced function sees instead of a global (by identity).
-_REPLACE = {id(np): _NP, id(math): _Math("math")}
-_REPLACE.update({id(getattr(np, name)): getattr(_NP, name)
-                 for name in ("zeros", "ones", "empty", "full", "array",
-                              "asarray", "sum", "zeros_like", "ones_like",
-                              "empty_like", "full_like", "where", "clip")})
-
-
-def _builtin(fn):
-    """``max``/``min`` of two numbers in traced code: one line, no fork."""
-    def traced(*args, **kwargs):
-        if len(args) == 2 and not kwargs and any(isinstance(a, Value)
-                                                 for a in args):
-            return _emit(f"{fn.__name__}({_text(args[0])}, {_text(args[1])})")
+def _recorded(fn, name, nargs=None):
+    """`fn` in traced code: on traced numbers, the line calling `name`."""
+    def call(*args, **kwargs):
+        if (not kwargs and len(args) == (nargs or len(args))
+                and any(isinstance(a, Value) for a in args)):
+            return _call(name, args)
         return fn(*args, **kwargs)
-    return traced
+    return call
 
 
-_BUILTINS = {"max": _builtin(max), "min": _builtin(min)}
+#: numpy's functions as traced code has them (``np.zeros`` and, by
+#: identity, a global ``zeros`` imported from numpy).
+_FUNCTIONS = {
+    "zeros": _made(np.zeros), "ones": _made(np.ones),
+    "zeros_like": _made(np.zeros_like), "ones_like": _made(np.ones_like),
+    "full": _made(np.full, fill=True),
+    "full_like": _made(np.full_like, fill=True),
+    # an uninitialised entry is the law's own bug
+    "empty": _made(np.zeros), "empty_like": _made(np.zeros_like),
+    "array": _arrays(np.array), "asarray": _arrays(np.asarray),
+    "sum": _sum, "where": _where, "clip": _clip}
+#: numpy for traced code: its arrays hold traced values, its ufuncs are one
+#: line per entry; the rest is numpy's own.
+_NP = types.ModuleType("numpy")
+vars(_NP).update({name: _Ufunc(fn) for name, fn in vars(np).items()
+                  if isinstance(fn, np.ufunc)}, **_FUNCTIONS,
+                 __getattr__=lambda name: getattr(np, name))
+#: math for traced code: a call on a traced value is recorded.
+_MATH = types.ModuleType("math")
+vars(_MATH).update({name: _recorded(fn, f"math.{name}") if callable(fn)
+                    else fn for name, fn in vars(math).items()
+                    if not name.startswith("_")})
+#: What a traced function sees instead of a global (by identity).
+_REPLACE = {id(np): _NP, id(math): _MATH,
+            **{id(getattr(np, name)): fn for name, fn in _FUNCTIONS.items()}}
+#: max()/min() of two numbers: one line (numba's), no fork.
+_BUILTINS = {"max": _recorded(max, "max", 2), "min": _recorded(min, "min", 2)}
 
 
 def _rebound(obj, memo):
@@ -389,29 +328,27 @@ def _rebound(obj, memo):
     new = _REPLACE.get(id(obj))
     if new is not None:
         return new
-    if isinstance(obj, types.ModuleType):
-        return _ModuleView(obj, memo)
+    if isinstance(obj, types.ModuleType):  # its functions rebound too
+        view = types.ModuleType(obj.__name__)
+        view.__getattr__ = lambda name: _rebound(getattr(obj, name), memo)
+        return view
     if not isinstance(obj, types.FunctionType):
         return obj
-    new = memo.get(obj)
-    if new is None:
-        cells = None
-        if obj.__closure__ is not None:
-            cells = tuple(types.CellType(_rebound(c.cell_contents, memo))
-                          if _full(c) else c for c in obj.__closure__)
-        new = types.FunctionType(obj.__code__, _Globals(obj.__globals__, memo),
-                                 obj.__name__, obj.__defaults__, cells)
+    if obj not in memo:
+        cells = tuple(_cell(c, memo) for c in obj.__closure__ or ())
+        new = memo[obj] = types.FunctionType(
+            obj.__code__, _Globals(obj.__globals__, memo), obj.__name__,
+            obj.__defaults__, cells)
         new.__kwdefaults__ = obj.__kwdefaults__
-        memo[obj] = new
-    return new
+    return memo[obj]
 
 
-def _full(cell):
+def _cell(cell, memo):
     try:
-        cell.cell_contents
+        value = cell.cell_contents
     except ValueError:  # a closure variable not assigned yet
-        return False
-    return True
+        return cell
+    return types.CellType(_rebound(value, memo))
 
 
 class _Globals(dict):
@@ -419,8 +356,7 @@ class _Globals(dict):
 
     def __init__(self, real, memo):
         super().__init__(__builtins__=real.get("__builtins__", __builtins__))
-        self.real = real
-        self.memo = memo
+        self.real, self.memo = real, memo
 
     def __missing__(self, name):
         if name not in self.real and name in _BUILTINS:
@@ -429,34 +365,11 @@ class _Globals(dict):
         return value
 
 
-class _ModuleView:
-    """A module seen from traced code: its functions rebound too."""
-
-    def __init__(self, module, memo):
-        self._module = module
-        self._memo = memo
-
-    def __getattr__(self, name):
-        return _rebound(getattr(self._module, name), self._memo)
-
-
-class _Arm:
+class _Arm(types.SimpleNamespace):
     """The controller's model seen from traced code (its constants traced)."""
 
-    def __init__(self, n, n_constants, methods, memo):
-        self.n = n
-        self.k = tuple(Value(f"arm.k[{i}]") for i in range(n_constants))
-        for name, fn in methods.items():
-            setattr(self, name, types.MethodType(_rebound(fn, memo), self))
 
-
-class _Budget:
-    def __init__(self):
-        self.ops = MAX_OPS
-        self.lines = MAX_LINES
-
-
-def _line_budget(budget, own):
+def _line_budget(budget):
     """A trace function counting the lines run outside this module."""
     def local(frame, event, arg):
         if event == "line":
@@ -465,10 +378,8 @@ def _line_budget(budget, own):
                 raise Unsupported(f"the traced law runs more than "
                                   f"{MAX_LINES} lines")
         return local
-
-    def call(frame, event, arg):
-        return None if frame.f_code.co_filename == own else local
-    return call
+    return lambda frame, event, arg: (
+        None if frame.f_code.co_filename == __file__ else local)
 
 
 def _vector(n, name):
@@ -482,31 +393,21 @@ def _result(out, expect, what):
     if isinstance(out, Value) or np.ndim(out) != 1 or len(out) != expect:
         raise Unsupported(f"{what} does not return a vector of {expect} "
                           "entries")
-    entries = []
-    for x in out:
-        if isinstance(x, np.ndarray) and x.ndim == 0:
-            x = x.item()
-        entries.append(f"float({_text(x)})")
-    return entries
+    return [f"float({_text(x.item() if np.ndim(x) == 0 and isinstance(x, np.ndarray) else x)})"
+            for x in out]
 
 
 def _paths(fn, args_of, expect, what, budget):
     """Every path of `fn`: ``[(events, returned entries)]``."""
-    arms = {}
-    todo = [[]]
-    paths = []
-    own = __file__
+    branches, todo, paths = {}, [[]], []
     while todo:
         if len(paths) >= MAX_PATHS:
-            raise Unsupported(f"the law has more than {MAX_PATHS} paths "
-                              "through its conditions")
-        tr = _Trace(todo.pop(), arms, budget)
-        _CURRENT.trace = tr
+            raise Unsupported(_TOO_MANY_PATHS)
+        tr = _CURRENT.trace = _Trace(todo.pop(), branches, budget)
         previous = sys.gettrace()
-        sys.settrace(_line_budget(budget, own))
+        sys.settrace(_line_budget(budget))
         try:
-            out = fn(*args_of())
-            entries = _result(out, expect, what)
+            entries = _result(fn(*args_of()), expect, what)
         finally:
             sys.settrace(previous)
             _CURRENT.trace = None
@@ -518,31 +419,24 @@ def _paths(fn, args_of, expect, what, budget):
 def _code(paths, depth, indent, lines):
     """The lines of `paths` (which share their first `depth` events)."""
     events = paths[0][0]
-
-    def shared(i, kind):
+    while True:
         # replayed with the same answers, a law must run the same lines
-        here = events[i][:2]
-        if any(len(p) <= i or p[i][0] != kind or p[i][:2] != here
-               for p, _ in paths):
+        here = events[depth][:2] if depth < len(events) else None
+        if (here is None and len(paths) != 1) or any(
+                (p[depth][:2] if depth < len(p) else None) != here
+                for p, _ in paths):
             raise Unsupported("the law does not run the same way twice")
-
-    while depth < len(events) and events[depth][0] == "op":
-        shared(depth, "op")
-        _, name, expr = events[depth]
-        lines.append(f"{indent}{name} = {expr}")
+        if here is None:
+            lines.append(f"{indent}return ({', '.join(paths[0][1])},)")
+            return
+        if here[0] == "if":
+            break
+        lines.append(f"{indent}{here[1]} = {events[depth][2]}")
         depth += 1
-    if depth == len(events):
-        if len(paths) != 1:
-            raise Unsupported("the law does not run the same way twice")
-        lines.append(f"{indent}return ({', '.join(paths[0][1])},)")
-        return
-    shared(depth, "if")
-    lines.append(f"{indent}if {events[depth][1]}:")
-    _code([p for p in paths if p[0][depth][2]], depth + 1, indent + "    ",
-          lines)
-    lines.append(f"{indent}else:")
-    _code([p for p in paths if not p[0][depth][2]], depth + 1,
-          indent + "    ", lines)
+    for head, choice in ((f"if {here[1]}:", True), ("else:", False)):
+        lines.append(indent + head)
+        _code([p for p in paths if p[0][depth][2] == choice], depth + 1,
+              indent + "    ", lines)
 
 
 class ScalarLaw:
@@ -563,9 +457,7 @@ class ScalarLaw:
     """
 
     def __init__(self, source, n, nx):
-        self.source = source
-        self.n = n
-        self.nx = nx
+        self.source, self.n, self.nx = source, n, nx
         self.names = [line[4:line.index("(")] for line in source.splitlines()
                       if line.startswith("def ")]
         self.has_rate = "_scalar_rate" in self.names
@@ -606,7 +498,7 @@ def trace(law, n, methods, n_constants, nx=None):
     """
     nx = law.n_states(n) if nx is None else nx
     gains = type(law.gains_tuple(law.default_gains))
-    budget = _Budget()
+    budget = types.SimpleNamespace(ops=MAX_OPS, lines=MAX_LINES)
     functions = []
     for fn, name, expect in ((law.torque, "_scalar_torque", n),
                              (law.rate_function, "_scalar_rate", nx)):
@@ -614,7 +506,10 @@ def trace(law, n, methods, n_constants, nx=None):
             continue
         memo = {}
         traced = _rebound(fn, memo)
-        arm = _Arm(n, n_constants, methods, memo)
+        arm = _Arm(n=n, k=tuple(
+            Value(f"arm.k[{i}]") for i in range(n_constants)))
+        for method, body in methods.items():
+            setattr(arm, method, types.MethodType(_rebound(body, memo), arm))
 
         def args_of():
             return (Value("t"), *(_vector(n, v) for v in
@@ -626,7 +521,7 @@ def trace(law, n, methods, n_constants, nx=None):
         except Unsupported:
             raise
         except Exception as exc:  # noqa: BLE001 - anything: the law's own code
-            text = str(exc).splitlines()[0][:200] if str(exc) else ""
+            text = (str(exc).splitlines() or [""])[0][:200]
             raise Unsupported(f"{type(exc).__name__} while tracing "
                               f"{fn.__name__}: {text}") from None
         lines = [f"def {name}(t, q, dq, qd, dqd, ddqd, xc, k, arm):"]
