@@ -157,6 +157,24 @@ def test_selects_are_lines_not_forks(rng):
         np.testing.assert_array_equal(own, scalar)
 
 
+def test_where_of_numbers_is_a_select(rng):
+    # np.where of traced numbers, not arrays: numpy's loop of the select,
+    # called on a value, wrote its own name into the code
+    # ("np._select (vectorized)(...)"), which the check then refused
+    law = make_law("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            return q * np.where(q[0] > 0, q[1], 2.0) \\
+                + np.where(True, dq[0], 0.0)
+        """, "where-numbers")
+    form = traced(law)
+    assert "_select" not in form.source
+    assert form.source.count(" if _v0_0 else ") == 1
+    assert _trace.check(form, law, python_arm()) is None
+    for _ in range(20):  # both sides of q[0] > 0
+        own, scalar = run_both(law, rng)
+        np.testing.assert_array_equal(own, scalar)
+
+
 def test_a_negative_constant_keeps_its_precedence(rng):
     # written bare, (-2.0) ** x would be the code -2.0 ** x, i.e. -(2.0 ** x)
     law = make_law("""

@@ -274,7 +274,7 @@ _SELECT = np.frompyfunc(_select, 3, 1)
 
 def _where(cond, *xy):
     if len(xy) == 2 and any(map(_traced, (cond,) + xy)):
-        return _SELECT(cond, *xy)  # a select per entry, no fork
+        return _per_entry(_select, _SELECT, (cond, *xy))  # no fork
     return np.where(cond, *xy)
 
 
