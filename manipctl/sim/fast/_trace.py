@@ -63,50 +63,25 @@ def _text(x):
     return f"({text})" if text.startswith("-") else text
 
 
-class _Trace:
-    """One run of the law: its events and the answers it took at conditions.
-
-    The answers in `prefix` are replayed; a new condition is answered True
-    and the path answering False is left `pending`.
-    """
-
-    def __init__(self, prefix, branches, budget):
-        self.prefix, self.branches, self.budget = prefix, branches, budget
-        self.taken, self.events, self.pending = [], [], []
-
-    def emit(self, expr):
-        if self.budget.ops <= 0:
-            raise Unsupported(f"the traced law makes more than {MAX_OPS} "
-                              "operations")
-        self.budget.ops -= 1
-        # names unique across the paths: a series per branch taken, numbered
-        # by the operations before (the events but the conditions)
-        branch = self.branches.setdefault(tuple(self.taken),
-                                          len(self.branches))
-        name = f"_v{branch}_{len(self.events) - len(self.taken)}"
-        self.events.append(("op", name, expr))
-        return Value(name)
-
-    def decide(self, cond):
-        i = len(self.taken)
-        if i >= MAX_PATHS:  # each condition on the path doubles the paths
-            raise Unsupported(_TOO_MANY_PATHS)
-        if i < len(self.prefix):
-            choice = self.prefix[i]
-        else:
-            choice = True
-            self.pending.append(self.taken + [False])
-        self.taken.append(choice)
-        self.events.append(("if", cond.x, choice))
-        return choice
-
-
-#: The trace being run, per thread (two threads may trace two laws at once).
+#: The run being traced, per thread (two threads may trace two laws at once):
+#: its events (lines and conditions), the answers it took at conditions, the
+#: paths left to run (see :func:`_paths`).
 _CURRENT = threading.local()
 
 
 def _emit(expr):
-    return _CURRENT.trace.emit(expr)
+    """A new value: its line added to the run."""
+    run = _CURRENT.trace
+    if run.budget.ops <= 0:
+        raise Unsupported(f"the traced law makes more than {MAX_OPS} "
+                          "operations")
+    run.budget.ops -= 1
+    # names unique across the paths: a series per branch taken, numbered by
+    # the operations before (the events but the conditions)
+    branch = run.branches.setdefault(tuple(run.taken), len(run.branches))
+    name = f"_v{branch}_{len(run.events) - len(run.taken)}"
+    run.events.append(("op", name, expr))
+    return Value(name)
 
 
 def _call(fn, args):
@@ -114,7 +89,7 @@ def _call(fn, args):
 
 
 def _ufunc(name, args):
-    """The line of numpy's ufunc `name` on `args` (an operator if it is one)."""
+    """The line of numpy's ufunc `name` on `args` (an operator: its symbol)."""
     if name in _SYMBOLS and len(args) == 2:
         return _emit(f"{_text(args[0])} {_SYMBOLS[name]} {_text(args[1])}")
     if name == "negative":
@@ -140,7 +115,20 @@ class Value:
         return self
 
     def __bool__(self):
-        return _CURRENT.trace.decide(self)
+        # a condition: the answers of `prefix` are replayed, a new one is
+        # True and the path answering False is left to run
+        run = _CURRENT.trace
+        i = len(run.taken)
+        if i >= MAX_PATHS:  # each condition on the path doubles the paths
+            raise Unsupported(_TOO_MANY_PATHS)
+        if i < len(run.prefix):
+            choice = run.prefix[i]
+        else:
+            choice = True
+            run.pending.append(run.taken + [False])
+        run.taken.append(choice)
+        run.events.append(("if", self.x, choice))
+        return choice
 
     def _refuse(self, *args):
         raise Unsupported("float(), int() or an index of a value that "
@@ -191,7 +179,8 @@ for _method, _name, _symbol in _OPERATORS:
     if _symbol[0] not in "<>=!":  # Python turns 1 < v into v > 1
         setattr(Value, f"__r{_method}__", _operator(_name, reflected=True))
 for _method, _name in (("neg", "negative"), ("abs", "absolute")):
-    setattr(Value, f"__{_method}__", lambda a, _name=_name: _ufunc(_name, (a,)))
+    setattr(Value, f"__{_method}__",
+            lambda a, _name=_name: _ufunc(_name, (a,)))
 
 
 def _float_like(dtype):
@@ -233,10 +222,10 @@ def _traced(x):
                                     and x.dtype == object)
 
 
-def _per_entry(one, loop, args):
-    """`one` of numbers, or `loop` (numpy's of `one`) with an array."""
+def _per_entry(one, nin, args):
+    """`one` of numbers, numpy's loop of it with an array: no fork."""
     if any(isinstance(a, np.ndarray) for a in args):
-        return loop(*args)
+        return np.frompyfunc(one, nin, 1)(*args)
     return one(*args)
 
 
@@ -247,7 +236,6 @@ class _Ufunc:
 
     def __init__(self, ufunc):
         self.ufunc = ufunc
-        self.entry = np.frompyfunc(self._one, ufunc.nin, 1)
 
     def _one(self, *args):
         if any(isinstance(a, Value) for a in args):
@@ -257,25 +245,21 @@ class _Ufunc:
     def __call__(self, *args, **kwargs):
         if kwargs or not any(map(_traced, args)):
             return self.ufunc(*args, **kwargs)
-        return _per_entry(self._one, self.entry, args)
+        return _per_entry(self._one, self.ufunc.nin, args)
 
     def __getattr__(self, name):  # .reduce, .outer, ...: numpy's own
         return getattr(self.ufunc, name)
 
 
-def _select(c, x, y):
-    if not isinstance(c, Value):
-        return x if c else y
-    return _emit(f"{_text(x)} if {c.x} else {_text(y)}")
-
-
-_SELECT = np.frompyfunc(_select, 3, 1)
-
-
 def _where(cond, *xy):
-    if len(xy) == 2 and any(map(_traced, (cond,) + xy)):
-        return _per_entry(_select, _SELECT, (cond, *xy))  # no fork
-    return np.where(cond, *xy)
+    if len(xy) != 2 or not any(map(_traced, (cond,) + xy)):
+        return np.where(cond, *xy)
+
+    def select(c, x, y):
+        if not isinstance(c, Value):
+            return x if c else y
+        return _emit(f"{_text(x)} if {c.x} else {_text(y)}")
+    return _per_entry(select, 3, (cond, *xy))
 
 
 def _clip(a, lo, hi, **kwargs):
@@ -393,8 +377,10 @@ def _result(out, expect, what):
     if isinstance(out, Value) or np.ndim(out) != 1 or len(out) != expect:
         raise Unsupported(f"{what} does not return a vector of {expect} "
                           "entries")
-    return [f"float({_text(x.item() if np.ndim(x) == 0 and isinstance(x, np.ndarray) else x)})"
-            for x in out]
+    # an entry may be a 0-d array (numpy's loops give them)
+    entries = [x.item() if isinstance(x, np.ndarray) and x.ndim == 0 else x
+               for x in out]
+    return [f"float({_text(x)})" for x in entries]
 
 
 def _paths(fn, args_of, expect, what, budget):
@@ -403,7 +389,9 @@ def _paths(fn, args_of, expect, what, budget):
     while todo:
         if len(paths) >= MAX_PATHS:
             raise Unsupported(_TOO_MANY_PATHS)
-        tr = _CURRENT.trace = _Trace(todo.pop(), branches, budget)
+        run = _CURRENT.trace = types.SimpleNamespace(
+            prefix=todo.pop(), branches=branches, budget=budget, taken=[],
+            events=[], pending=[])
         previous = sys.gettrace()
         sys.settrace(_line_budget(budget))
         try:
@@ -411,8 +399,8 @@ def _paths(fn, args_of, expect, what, budget):
         finally:
             sys.settrace(previous)
             _CURRENT.trace = None
-        paths.append((tr.events, entries))
-        todo.extend(reversed(tr.pending))
+        paths.append((run.events, entries))
+        todo.extend(reversed(run.pending))
     return paths
 
 
@@ -469,7 +457,7 @@ class ScalarLaw:
         return ns
 
 
-def trace(law, n, methods, n_constants, nx=None):
+def trace(law, n, methods, n_constants):
     """The scalar form of `law` for an arm of `n` joints, or :class:`Unsupported`.
 
     Parameters
@@ -484,8 +472,6 @@ def trace(law, n, methods, n_constants, nx=None):
         its joints), as the compiled arm runs them.
     n_constants : int
         How many constants ``arm.k`` holds.
-    nx : int, optional
-        Controller states (default ``law.n_states(n)``).
 
     Returns
     -------
@@ -496,7 +482,7 @@ def trace(law, n, methods, n_constants, nx=None):
     Unsupported
         What the trace cannot follow, in one line.
     """
-    nx = law.n_states(n) if nx is None else nx
+    nx = law.n_states(n)
     gains = type(law.gains_tuple(law.default_gains))
     budget = types.SimpleNamespace(ops=MAX_OPS, lines=MAX_LINES)
     functions = []
@@ -530,11 +516,11 @@ def trace(law, n, methods, n_constants, nx=None):
     return ScalarLaw("\n\n\n".join(functions) + "\n", n, nx)
 
 
-def check(scalar, law, arm, samples=4, seed=0):
+def check(scalar, law, arm):
     """Whether the scalar form computes the law's floats (in plain Python).
 
-    Equal to :data:`CHECK_RTOL` of ``max(|entry|, 1)`` at `samples` random
-    argument sets.
+    Equal to :data:`CHECK_RTOL` of ``max(|entry|, 1)`` at 4 random argument
+    sets (the same each time).
 
     Parameters
     ----------
@@ -544,10 +530,6 @@ def check(scalar, law, arm, samples=4, seed=0):
         The law.
     arm : object
         The controller's model as plain Python (methods as in compiled code).
-    samples : int
-        Random argument sets tried.
-    seed : int
-        Random seed.
 
     Returns
     -------
@@ -556,12 +538,12 @@ def check(scalar, law, arm, samples=4, seed=0):
     """
     ns = scalar.namespace()
     k = law.gains_tuple(law.default_gains)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(0)
     pairs = [(law.torque, ns["_scalar_torque"])]
     if scalar.has_rate:
         pairs.append((law.rate_function, ns["_scalar_rate"]))
     with np.errstate(all="ignore"):
-        for _ in range(samples):
+        for _ in range(4):
             t = float(rng.uniform(0, 10))
             vecs = [rng.normal(size=scalar.n) for _ in range(5)]
             xc = rng.normal(size=scalar.nx)
