@@ -353,22 +353,8 @@ class _Arm(types.SimpleNamespace):
     """The controller's model seen from traced code (its constants traced)."""
 
 
-def _line_budget(budget):
-    """A trace function counting the lines run outside this module."""
-    def local(frame, event, arg):
-        if event == "line":
-            budget.lines -= 1
-            if budget.lines < 0:
-                raise Unsupported(f"the traced law runs more than "
-                                  f"{MAX_LINES} lines")
-        return local
-    return lambda frame, event, arg: (
-        None if frame.f_code.co_filename == __file__ else local)
-
-
 def _vector(n, name):
-    a = np.array([Value(f"{name}[{j}]") for j in range(n)] or [],
-                 dtype=object)
+    a = np.array([Value(f"{name}[{j}]") for j in range(n)], dtype=object)
     a.setflags(write=False)  # the law contract: the arguments are read-only
     return a
 
@@ -385,6 +371,17 @@ def _result(out, expect, what):
 
 def _paths(fn, args_of, expect, what, budget):
     """Every path of `fn`: ``[(events, returned entries)]``."""
+    def line(frame, event, arg):  # a trace function: the lines, counted
+        if event == "line":
+            budget.lines -= 1
+            if budget.lines < 0:
+                raise Unsupported(f"the traced law runs more than "
+                                  f"{MAX_LINES} lines")
+        return line
+
+    def call(frame, event, arg):  # a new frame: this module's not counted
+        return None if frame.f_code.co_filename == __file__ else line
+
     branches, todo, paths = {}, [[]], []
     while todo:
         if len(paths) >= MAX_PATHS:
@@ -393,7 +390,7 @@ def _paths(fn, args_of, expect, what, budget):
             prefix=todo.pop(), branches=branches, budget=budget, taken=[],
             events=[], pending=[])
         previous = sys.gettrace()
-        sys.settrace(_line_budget(budget))
+        sys.settrace(call)
         try:
             entries = _result(fn(*args_of()), expect, what)
         finally:
