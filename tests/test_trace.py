@@ -175,6 +175,22 @@ def test_where_of_numbers_is_a_select(rng):
         np.testing.assert_array_equal(own, scalar)
 
 
+def test_math_with_keywords_on_constants_is_followed(rng):
+    # math's stand-in took no keywords: math.isclose(..., rel_tol=...) on
+    # constants made the whole law keep its own (slower) code
+    law = make_law("""
+        SCALE = 2.0
+
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            s = 1.0 if math.isclose(SCALE, 2.0, rel_tol=1e-9) else 0.5
+            return s * q + math.atan2(q[0], q[1])
+        """, "math-keywords")
+    assert "math.atan2(q[0], q[1])" in traced(law).source
+    for _ in range(5):
+        own, scalar = run_both(law, rng)
+        np.testing.assert_array_equal(own, scalar)
+
+
 def test_a_negative_constant_keeps_its_precedence(rng):
     # written bare, (-2.0) ** x would be the code -2.0 ** x, i.e. -(2.0 ** x)
     law = make_law("""
