@@ -271,7 +271,7 @@ def _clip(a, lo, hi, **kwargs):
 def _recorded(fn, name, nargs=None):
     """`fn` in traced code: on traced numbers, the line calling `name`."""
     def call(*args, **kwargs):
-        if (not kwargs and len(args) == (nargs or len(args))
+        if (not kwargs and nargs in (None, len(args))
                 and any(isinstance(a, Value) for a in args)):
             return _call(name, args)
         return fn(*args, **kwargs)
