@@ -2,18 +2,14 @@
 
 A control law calls ``arm.mass(q)``, ``arm.coriolis(q, dq)``,
 ``arm.gravity(q)``, ``arm.computed_torque(q, dq, w, v)``,
-``arm.acceleration(q, dq, f)`` and reads ``arm.n``.  In the fast engine
-``arm`` of the 2-link arm is a named tuple of the arm's constants
-(:meth:`ArmParams.constants`) and its joint count (passed by value: no
-reference counting in the inner loop); a planar arm's and a spatial serial
-arm's are numba *structrefs*.  Their methods are compiled from the very
-kernels the arm models' own methods call -- the scalar kernels of
+``arm.acceleration(q, dq, f)`` and reads ``arm.n``.  Compiled, ``arm`` is a
+named tuple for the 2-link arm (:class:`TwoLinkArm`) and a numba
+*structref* for a planar or a spatial serial arm, whose methods call the
+very kernels the arm models' own methods call (those of
 :mod:`manipctl.model.two_link`, the generated ones of
 :mod:`manipctl.model._derive`, the Newton--Euler and CRBA kernels of
-:mod:`manipctl.model.serial` (registered with
-``numba.extending.register_jitable``: one source of the dynamics).  A
-type defined in an importable module caches on disk.
-
+:mod:`manipctl.model.serial`): one source of the dynamics.  Their types are
+attributes of this importable module, so numba caches them on disk.
 Without numba the same method bodies run as plain Python classes.
 """
 
@@ -24,22 +20,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ...model import planar as _pl
 from ...model import serial as _sr
 from ...model import two_link as _tl
 from ...model.two_link import (accel_terms, coriolis_apply_terms,
                                gravity_terms, mass_terms)
-from ._kernels import HAVE_NUMBA
-
-#: Every function registered with ``register_jitable`` (once each).
-_JITABLE = set()
-
-#: The scalar kernels compiled code may call (one source each).
-KERNELS = (_tl.mass_terms, _tl.coriolis_vector_terms,
-           _tl.coriolis_apply_terms, _tl.gravity_terms, _tl.accel_terms,
-           _tl.solve_mass_terms)
-
-#: The arm kind of every :class:`~manipctl.model.serial.SerialArm`.
-SERIAL = "serial"
+from ._numba_compat import HAVE_NUMBA, unowned
 
 if HAVE_NUMBA:
     from numba import typeof
@@ -47,7 +33,8 @@ if HAVE_NUMBA:
     from numba.experimental import structref
     from numba.extending import overload, overload_method, register_jitable
 
-    from ._numba_compat import unowned
+#: Every function registered with ``register_jitable`` (once each).
+_JITABLE = set()
 
 
 def _register(fns):
@@ -62,11 +49,8 @@ def _register(fns):
 
 
 def _overload_methods(typ, methods, cls=None):
-    """Compile `methods` as the methods of the numba type class `typ`.
-
-    With `cls`, for instances of `cls` only (named tuples share one numba
-    type class).  numba requires each typer's parameters to be its method's.
-    """
+    # on instances of `cls` only, if given (named tuples share one numba
+    # type class); numba requires a typer's parameters to be its method's
     for name, fn in methods.items():
         ns = {"fn": fn, "cls": cls}
         exec(f"def typer(self, {_SIGNATURES[name][0]}):\n"  # noqa: S102
@@ -81,12 +65,11 @@ class TwoLinkArm(NamedTuple):
     """The 2-link arm as compiled code sees it: constants ``k``, joints ``n``.
 
     A named tuple, passed by value: numba counts no references for it or
-    for its constants (a numba structref holding an array, the earlier
-    form, cost two atomic reference counts per method call and argument
-    passed, more than the 2 x 2 arithmetic of the methods).  Its methods
-    run the scalar kernels of :mod:`manipctl.model.two_link` (compiled:
-    registered on the named tuple types for this class only; plain Python
-    without numba; traced by :mod:`._trace` into a law's scalar form).
+    its constants (a structref holding an array cost two atomic reference
+    counts per method call and argument passed, more than the 2 x 2
+    arithmetic).  Its methods run the scalar kernels of
+    :mod:`manipctl.model.two_link`: compiled, as plain Python, or traced
+    (:mod:`._trace`) into a law's scalar form.
 
     Parameters
     ----------
@@ -156,7 +139,9 @@ def _make_two_link(P, o, m, n):
 
 
 if HAVE_NUMBA:
-    _register(KERNELS)
+    _register((_tl.mass_terms, _tl.coriolis_vector_terms,
+               _tl.coriolis_apply_terms, _tl.gravity_terms, _tl.accel_terms,
+               _tl.solve_mass_terms))
     register_jitable(_make_two_link)
     _overload_methods(types.NamedTuple, _METHODS, TwoLinkArm)
     _overload_methods(types.NamedUniTuple, _METHODS, TwoLinkArm)
@@ -165,13 +150,11 @@ if HAVE_NUMBA:
 # -- the planar and serial arms: structrefs, methods on the array kernels ----
 
 def _kernel_methods(kernels, n, tail=""):
-    """The methods whose body is one kernel call filling ``out``.
+    """Methods ``kernel(self.k, <params><extra>, out<tail>)`` per ``name: (kernel, extra)``.
 
-    `kernels` maps a method of :data:`_SIGNATURES` to ``(kernel, extra)``:
-    its body is ``kernel(self.k, <parameters><extra>, out<tail>)``, after
-    ``out = np.empty(...)`` if the method returns an array of `n` (the joint
-    count as source: a number, or ``"self.n"``) or `n` x `n`.  Each body
-    holds its kernel in a closure cell (a constant to numba).
+    ``out`` is made of `n` or `n` x `n` (source: ``"3"``, ``"self.n"``)
+    unless the method takes it; the kernel is in a closure cell (a constant
+    to numba).
     """
     methods = {}
     for name, (kernel, extra) in kernels.items():
@@ -197,9 +180,8 @@ def _unliteral(self, fields):
 def _struct_class(name, fields, methods):
     """The class ``name(*fields)`` with `methods`: a structref proxy.
 
-    Its numba type ``<name>Type`` and the class are module attributes, so
-    numba's on-disk cache finds them again by name in a new process.
-    Without numba, a plain class.
+    It and its numba type ``<name>Type`` are module attributes: numba's disk
+    cache finds them by name in a new process.  Without numba, a plain class.
     """
     if not HAVE_NUMBA:
         def __init__(self, *values):
@@ -218,14 +200,8 @@ def _struct_class(name, fields, methods):
     return cls
 
 
-# The planar n-link arm: one class per number of links n, made on first use
-# (module __getattr__ finds it by name in a new process); its methods call
-# the plain-float kernels that manipctl.model._derive generated for that n
-# (the very functions PlanarArm's own methods call), so the compiled engine
-# carries no copy of D, C, G.
-
 def _planar_methods(K):
-    """The method bodies of the planar arm of ``K.N`` links."""
+    """The methods of the planar arm of ``K.N`` links, on PlanarArm's kernels `K`."""
     n = K.N
     mass_k, coriolis_k, gravity_k = K.mass_k, K.coriolis_k, K.gravity_k
 
@@ -251,34 +227,34 @@ def _planar_methods(K):
          "acceleration_into": (K.acceleration_k, "")}, str(n))}
 
 
-_PLANAR = {}
-
-
 def planar_class(n):
-    """The compiled object standing for a planar arm of `n` links.
+    """The compiled object of a planar arm of `n` links, made on first use.
 
     Parameters
     ----------
     n : int
-        Number of links.
 
     Returns
     -------
     type
-        A class ``PlanarArm<n>(k, n)`` (a numba structref proxy; a plain
-        Python class without numba) whose methods run the generated
-        kernels of :mod:`manipctl.model._derive`.
+        ``PlanarArm<n>(k, n)``, a numba structref proxy (a plain class
+        without numba); :func:`kind_maker` builds it from the packed row.
     """
-    n = int(n)
-    cls = _PLANAR.get(n)
-    if cls is None:
-        from ...model import planar
-        K = planar.generated_kernels(n)
+    kind = f"planar{int(n)}"
+    if kind not in _CLASSES:
+        K = _pl.generated_kernels(int(n))
         if HAVE_NUMBA:
-            _register(getattr(K, f) for f in planar.KERNEL_NAMES)
-        cls = _PLANAR[n] = _struct_class(f"PlanarArm{n}", ("k", "n"),
-                                         _planar_methods(K))
-    return cls
+            _register(getattr(K, f) for f in _pl.KERNEL_NAMES)
+        cls = _struct_class(f"PlanarArm{int(n)}", ("k", "n"),
+                            _planar_methods(K))
+
+        def make(P, o, m, n):
+            return cls(P[o:o + m].copy(), n)
+
+        if HAVE_NUMBA:
+            register_jitable(make)
+        _CLASSES[kind], _MAKERS[kind] = cls, make
+    return _CLASSES[kind]
 
 
 def __getattr__(name):
@@ -292,14 +268,12 @@ def __getattr__(name):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-# The spatial serial arm: one class for every serial chain (any n, any mix
-# of revolute and prismatic joints): the kernels of manipctl.model.serial
-# loop over the joints that the constants themselves describe, so the
-# compiled code does not depend on the arm.  The constants travel in the
-# packed row P (the Layout's model and plant slots), copied into the object
-# when a run starts: a warm cache can never hold a stale arm.  The object
-# also keeps the kernels' scratch arrays (serial.workspace), so the inner
-# loop allocates only what a method returns.
+# The spatial serial arm: one class for every serial chain, since the kernels
+# of manipctl.model.serial loop over the joints the constants describe.  The
+# constants travel in the packed row P, copied into the object when a run
+# starts (a warm cache never holds a stale arm), with the kernels' scratch
+# arrays (serial.workspace): the inner loop allocates only what a method
+# returns.
 
 def _serial_methods():
     """The compiled serial arm's method bodies (``self.k``, ``.n``, ``.ws``)."""
@@ -327,12 +301,8 @@ if HAVE_NUMBA and _sr.register_jitable():
     # the kernels numba may call, registered once by their own module
     _JITABLE.update(_sr.JITABLE)
 
-#: The serial arm as compiled code sees it: the arm's constants ``k``
-#: (:meth:`SerialArm.constants`), its joints ``n`` and the kernels' scratch
-#: ``ws`` (:func:`manipctl.model.serial.workspace`), both borrowed from
-#: ``own`` (see :func:`_lend`); its methods call the ``_w`` kernels of
-#: :mod:`manipctl.model.serial` (a numba structref; a plain class without
-#: numba).
+#: The serial arm compiled: constants ``k`` (:meth:`SerialArm.constants`),
+#: joints ``n``, scratch ``ws``; ``k`` and ``ws`` borrowed from ``own``.
 SerialChain = _struct_class("SerialChain", ("k", "n", "ws", "own"),
                             _SERIAL_METHODS)
 
@@ -341,13 +311,11 @@ def _lend(k, ws):
     """`k` and the arrays of `ws` as arrays that count no references.
 
     numba counts a reference (an atomic increment and decrement) for every
-    array it reads from the object or passes down a call; the kernels pass
-    the constants and the 13 scratch arrays down two or three calls, about
-    100 counts per right-hand side, 15-20 % of a Panda's kernels (measured).
-    Borrowed arrays (:func:`~manipctl.sim.fast._numba_compat.unowned`) skip
-    the count; the object keeps the owned ones (``own``), so they outlive
-    every use.  Plain Python (and numba's typing of an arm built in Python)
-    gets `k` and `ws` themselves.
+    array it reads from the object or passes down a call: the constants and
+    13 scratch arrays passed down two or three calls made about 100 counts
+    per right-hand side, 15-20 % of a Panda's kernels (measured).  Borrowed
+    arrays (:func:`._numba_compat.unowned`) skip the count; the object keeps
+    the owned ones (``own``).  Plain Python gets `k` and `ws` themselves.
     """
     return k, ws
 
@@ -376,97 +344,81 @@ if HAVE_NUMBA:
 
 # -- the kinds ----------------------------------------------------------------
 
+#: The compiled class and maker of each kind (planar ones added on first use).
+_CLASSES = {"two_link": TwoLinkArm, "serial": SerialChain}
+_MAKERS = {"two_link": _make_two_link, "serial": _make_serial}
+
+
 def arm_kind(arm):
     """The compiled form of `arm`: ``'two_link'``, ``'planar<n>'``, ``'serial'``.
 
     Parameters
     ----------
     arm : arm model
-        An arm model.
 
     Returns
     -------
     str or None
+        None for an arm without a compiled form.
     """
-    from ...model.planar import PlanarArm
     if type(arm) is _tl.ArmParams:
         return "two_link"
-    if type(arm) is PlanarArm:
+    if type(arm) is _pl.PlanarArm:
         return f"planar{arm.n}"
-    return SERIAL if type(arm) is _sr.SerialArm else None
+    return "serial" if type(arm) is _sr.SerialArm else None
 
 
 def _links(kind):
-    # the n of 'planar<n>'
-    return int(kind[len("planar"):])
+    # the n of 'planar<n>' (None for another kind)
+    return int(kind[len("planar"):]) if kind.startswith("planar") else None
 
 
 def kind_class(kind):
     """The class of the compiled object of an arm kind (see :func:`arm_kind`)."""
-    if kind == "two_link":
-        return TwoLinkArm
-    return SerialChain if kind == SERIAL else planar_class(_links(kind))
-
-
-_MAKERS = {"two_link": _make_two_link, SERIAL: _make_serial}
+    return _CLASSES.get(kind) or planar_class(_links(kind))
 
 
 def kind_maker(kind):
-    """How compiled code builds the arm of a kind from the packed row.
+    """How compiled code (or plain Python) builds the arm of a kind.
 
     ``make(P, offset, m, n)``: the arm of the ``m`` constants
-    ``P[offset:offset + m]`` and ``n`` joints (registered with numba, so
-    compiled callers call it; plain Python too).
+    ``P[offset:offset + m]`` and ``n`` joints.
     """
-    make = _MAKERS.get(kind)
-    if make is None:
-        cls = kind_class(kind)
-
-        def make(P, o, m, n):
-            return cls(P[o:o + m].copy(), n)
-
-        if HAVE_NUMBA:
-            register_jitable(make)
-        _MAKERS[kind] = make
-    return make
+    kind_class(kind)   # a planar kind's class and maker, made on first use
+    return _MAKERS[kind]
 
 
 def scalar_model(kind):
-    """The controller's model of a kind as the tracer needs it, or None.
+    """``(n, methods, arm)`` of a kind for the tracer (:mod:`._trace`), or None.
 
-    ``(n, methods, arm)``: the joints, fixed for the kind; the plain Python
-    method bodies (``self`` first); the default arm as plain Python, for
-    checking the trace (:mod:`._trace`).  None for a kind whose compiled
-    methods serve any number of joints (the planar and serial arms).
+    The joints, fixed for the kind; the plain Python method bodies
+    (``self`` first); the default arm, to check the trace with.  None for
+    the planar and serial arms (compiled for any number of joints).
     """
     if kind != "two_link":
         return None
-    arm = TwoLinkArm(k=tuple(float(c) for c in _tl.ArmParams().constants()),
-                     n=2)
-    return 2, dict(_METHODS), arm
+    return 2, dict(_METHODS), TwoLinkArm(
+        tuple(float(c) for c in _tl.ArmParams().constants()), 2)
 
 
 def kind_key(kind):
-    """What an arm kind's compiled code depends on beyond the package (str).
+    """What an arm kind's code depends on beyond the package's sources (str).
 
-    The package's sources are in every cache key (their digest): this adds
-    the generated planar kernels' key.
+    A planar arm's generated kernels; a serial arm's numbers are in the
+    packed row, not in the code.
     """
-    if kind in ("two_link", SERIAL):
-        # a serial arm's numbers are in the packed row, not in the code
-        return kind
-    from ...model import planar
     n = _links(kind)
-    return f"planar n={n} key={planar.generated_kernels(n).KEY}"
+    return kind if n is None else \
+        f"planar n={n} key={_pl.generated_kernels(n).KEY}"
 
 
 def model_type(kind):
     """The numba type of the arm :func:`kind_maker` builds (None without numba).
 
-    Read from one built in Python the same way; part of the law's function
-    type (:func:`manipctl.sim.fast._numba_compat.law_function_type`).
+    Read from one built in Python; part of the law's function type
+    (:func:`._numba_compat.law_function_type`).
     """
     if not HAVE_NUMBA:
         return None
-    n = 2 if kind in ("two_link", SERIAL) else _links(kind)
+    n = _links(kind) or 2
     return typeof(kind_maker(kind)(np.zeros(5), 0, 5, np.int64(n)))

@@ -1,31 +1,23 @@
 """Every numba internal the fast engine touches, in one place.
 
-numba's public API -- ``njit``, ``register_jitable``, ``overload``,
-``intrinsic``, ``structref`` -- covers most of what the engine needs.  What
-goes below it lives here, as python-control's does in
-:mod:`manipctl._compat`, each item with a test against numba's public
-behaviour (``tests/test_numba_compat.py``), and ``pyproject.toml`` pins
-numba to the range those tests ran on:
+As python-control's are in :mod:`manipctl._compat`: each item is tested
+against numba's public behaviour (``tests/test_numba_compat.py``), and
+``pyproject.toml`` pins numba to the range those tests ran on.
 
-* :func:`unowned` and :func:`readonly`, intrinsics whose code generation
-  uses numba's lowering API (``context.make_array``, ``populate_array``,
-  ``context.nrt``);
-* :data:`PIPELINE`, a compiler pipeline (numba's documented
-  ``pipeline_class`` hook, with one pass written on numba's IR) that makes
-  ``@`` and ``np.dot`` of a small matrix and a vector in the package's
-  compiled code sum in one fixed order (see :func:`small_matmul`).  It is
-  used only for code the package compiles (:func:`jit`,
-  :func:`register_jitable`): a numba function of the user's, in the same
-  process, compiles exactly as it would without manipctl;
-* :func:`typing_errors`, :func:`first_line` and :func:`readonly_write`,
-  which read numba's errors;
-* :func:`cached_on_disk`, which looks into a dispatcher's cache object;
-* :func:`law_function_type` and :func:`call_with_function`: numba's
-  first-class function types (``types.FunctionType``, public), a
-  dispatcher's compiled overloads (``overloads``, ``entry_point``) and its
-  argument fingerprints (``numba._dispatcher.compute_fingerprint``), so that
-  the integrator, compiled once, takes each law's compiled function as an
-  argument.
+* :func:`unowned` and :func:`readonly`: intrinsics on numba's lowering API
+  (``context.make_array``, ``populate_array``, ``context.nrt``);
+* :data:`PIPELINE` (numba's ``pipeline_class`` hook, one pass on its IR):
+  ``@`` and ``np.dot`` of a small matrix and a vector sum in one fixed
+  order (:func:`small_matmul`) in the code the package compiles
+  (:func:`jit`, :func:`register_jitable`) and only there: a user's numba
+  function in the same process compiles as it would without manipctl;
+* :func:`typing_errors`, :func:`first_line` and :func:`readonly_write` read
+  numba's errors, :func:`cached_on_disk` a dispatcher's cache object;
+  :func:`finish_compiles_at_exit` takes numba's global compiler lock;
+* :func:`law_function_type` and :func:`call_with_function`: first-class
+  function types (public), a dispatcher's ``overloads`` and their
+  ``entry_point``, ``numba._dispatcher.compute_fingerprint``: the
+  integrator, compiled once, takes each law's compiled function.
 
 Without numba (not installed, or ``MANIPCTL_DISABLE_NUMBA`` set)
 :data:`HAVE_NUMBA` is False and the plain-Python stand-ins apply.
@@ -34,10 +26,10 @@ Without numba (not installed, or ``MANIPCTL_DISABLE_NUMBA`` set)
 from __future__ import annotations
 
 import atexit
+import functools
 import operator
 import os
 import re
-import threading
 
 import numpy as np
 
@@ -55,7 +47,7 @@ __all__ = ["HAVE_NUMBA", "numba", "unowned", "readonly", "small_matmul",
            "typing_errors", "first_line", "readonly_write", "cached_on_disk",
            "law_function_type", "call_with_function", "finish_compiles_at_exit"]
 
-#: Largest matrix-vector product (entries of the matrix) summed by a loop;
+#: Largest matrix (in entries) of a matrix-vector product summed by a loop;
 #: larger ones go to BLAS as numba does.
 SMALL = 64
 
@@ -65,47 +57,23 @@ SMALL = 64
 def small_matmul(a, b):
     """``a @ b``; in the package's compiled code, small products by a loop.
 
-    Why: numba lowers ``D @ v`` to a BLAS ``gemv`` call whose fixed cost
-    (about half a microsecond) is many times the arithmetic of the 2 x 2
-    matrices a control law multiplies, several times per evaluation; and
-    BLAS may sum with fused multiply-adds, so its floats are not the ones
-    of the law's scalar form.  A matrix of at most :data:`SMALL` entries
-    times a vector (either side) of one float dtype is computed as
-    ``out[i] = a[i, 0] b[0] + a[i, 1] b[1] + ...`` from left to right, the
-    order numpy's ``@`` of object arrays sums in, which the trace of a law
-    (:mod:`._trace`) writes out: a law's own compiled code and its scalar
-    form give the same floats bit for bit.  Anything else is
+    :data:`PIPELINE` rewrites ``a @ b`` into this call: a matrix of at most
+    :data:`SMALL` entries times a vector (either side), of one float dtype,
+    is summed ``a[i, 0] b[0] + a[i, 1] b[1] + ...``, the order of the law's
+    scalar form (:mod:`._trace`), with no BLAS call (its fixed cost, its
+    fused multiply-adds: see ``docs/guide/speed.md``); anything else is
     numba's own ``@``.
-
-    The :data:`PIPELINE` rewrites ``a @ b`` in the package's compiled code
-    into a call of this function; as plain Python it is numpy's ``@``.
-
-    Parameters
-    ----------
-    a, b : ndarray
-
-    Returns
-    -------
-    ndarray
     """
     return a @ b
 
 
 def small_dot(a, b):
-    """``np.dot(a, b)``; in the package's compiled code as :func:`small_matmul`.
-
-    Parameters
-    ----------
-    a, b : ndarray
-
-    Returns
-    -------
-    ndarray
-    """
+    """``np.dot(a, b)``; in the package's compiled code as :func:`small_matmul`."""
     return np.dot(a, b)
 
 
 def _mv(a, b):
+    # matrix @ vector, each entry summed from left to right
     m, n = a.shape
     if b.shape[0] != n:
         raise ValueError("incompatible array sizes for np.dot(a, b) "
@@ -120,6 +88,8 @@ def _mv(a, b):
 
 
 def _vm(a, b):
+    # vector @ matrix, written out: as _mv(b.T, a) a 2 x 2 product took 110
+    # ns instead of 80 (the transposed view's reference count and strides)
     m, n = b.shape
     if a.shape[0] != m:
         raise ValueError("incompatible array sizes for np.dot(a, b) "
@@ -133,13 +103,20 @@ def _vm(a, b):
     return out
 
 
-def _unowned_python(a):
+def _by_loop(rows, inner):
+    # whether a product with a rows x inner matrix is summed by _mv
+    return rows * inner <= SMALL and inner > 0
+
+
+def _same(a):
     return a
 
 
 if HAVE_NUMBA:
-    from numba.core import ir, types
+    from numba._dispatcher import compute_fingerprint as _compute_fingerprint
+    from numba.core import errors, ir, types
     from numba.core.compiler import CompilerBase, DefaultPassBuilder
+    from numba.core.compiler_lock import global_compiler_lock
     from numba.core.compiler_machinery import FunctionPass, register_pass
     from numba.core.ir_utils import (build_definitions, find_callname, guard,
                                      mk_unique_var)
@@ -147,64 +124,49 @@ if HAVE_NUMBA:
     from numba.extending import intrinsic, overload
     from numba.extending import register_jitable as _register_jitable
 
-    _register_jitable(_mv)
-    _register_jitable(_vm)
+    for _fn in (_mv, _vm, _by_loop):
+        _register_jitable(_fn)
 
-    def _loop_form(a, b):
-        """``_mv``/``_vm`` for operand types the loop serves, else None."""
-        if not (isinstance(a, types.Array) and isinstance(b, types.Array)
-                and a.dtype == b.dtype
-                and isinstance(a.dtype, (types.Float, types.Complex))):
+    def _overload_small(fn, op):
+        # fn(a, b) compiled: the loop for a small float matrix and vector,
+        # numba's own op for anything else
+        @overload(fn)
+        def _typer(a, b):
+            if isinstance(a, types.Array) and isinstance(b, types.Array) \
+                    and a.dtype == b.dtype \
+                    and isinstance(a.dtype, (types.Float, types.Complex)):
+                if (a.ndim, b.ndim) == (2, 1):
+                    return lambda a, b: _mv(a, b) if _by_loop(
+                        a.shape[0], a.shape[1]) else op(a, b)
+                if (a.ndim, b.ndim) == (1, 2):
+                    return lambda a, b: _vm(a, b) if _by_loop(
+                        b.shape[1], b.shape[0]) else op(a, b)
+            return lambda a, b: op(a, b)
+
+    _overload_small(small_matmul, operator.matmul)
+    _overload_small(small_dot, np.dot)
+
+    def _stand_in(func_ir, stmt):
+        # (small_matmul, (a, b)) if `stmt` assigns a @ b, (small_dot, (a, b))
+        # if np.dot(a, b), else None
+        value = getattr(stmt, "value", None)
+        if not (isinstance(stmt, ir.Assign) and isinstance(value, ir.Expr)):
             return None
-        if a.ndim == 2 and b.ndim == 1:
-            return "mv"
-        if a.ndim == 1 and b.ndim == 2:
-            return "vm"
+        if value.op == "binop" and value.fn is operator.matmul:
+            return small_matmul, (value.lhs, value.rhs)
+        if value.op == "call" and len(value.args) == 2 and not value.kws \
+                and value.vararg is None \
+                and guard(find_callname, func_ir, value) == ("dot", "numpy"):
+            return small_dot, tuple(value.args)
         return None
-
-    @overload(small_matmul)
-    def _small_matmul_impl(a, b):
-        form = _loop_form(a, b)
-        if form == "mv":
-            def impl(a, b):
-                if a.shape[0] * a.shape[1] > SMALL or a.shape[1] == 0:
-                    return a @ b
-                return _mv(a, b)
-            return impl
-        if form == "vm":
-            def impl(a, b):
-                if b.shape[0] * b.shape[1] > SMALL or b.shape[0] == 0:
-                    return a @ b
-                return _vm(a, b)
-            return impl
-        return lambda a, b: a @ b
-
-    @overload(small_dot)
-    def _small_dot_impl(a, b):
-        form = _loop_form(a, b)
-        if form == "mv":
-            def impl(a, b):
-                if a.shape[0] * a.shape[1] > SMALL or a.shape[1] == 0:
-                    return np.dot(a, b)
-                return _mv(a, b)
-            return impl
-        if form == "vm":
-            def impl(a, b):
-                if b.shape[0] * b.shape[1] > SMALL or b.shape[0] == 0:
-                    return np.dot(a, b)
-                return _vm(a, b)
-            return impl
-        return lambda a, b: np.dot(a, b)
 
     @register_pass(mutates_CFG=False, analysis_only=False)
     class SmallProducts(FunctionPass):
         """Rewrite ``a @ b`` and ``np.dot(a, b)`` into the package's products.
 
-        An untyped pass on numba's IR, after closures and inlinable
-        functions are inlined: every ``binop`` with ``operator.matmul`` and
-        every two-argument call that resolves to ``numpy.dot`` becomes a
-        call of :func:`small_matmul` / :func:`small_dot`, whose typing
-        picks the loop or numba's own product.
+        An untyped pass on numba's IR, after closures and inlinable functions
+        are inlined: each becomes a call of :func:`small_matmul` /
+        :func:`small_dot`, whose typing picks the loop or numba's product.
         """
 
         _name = "manipctl_small_products"
@@ -219,27 +181,14 @@ if HAVE_NUMBA:
             for block in func_ir.blocks.values():
                 body = []
                 for stmt in block.body:
-                    value = getattr(stmt, "value", None)
-                    target = None
-                    if isinstance(stmt, ir.Assign) and \
-                            isinstance(value, ir.Expr):
-                        if value.op == "binop" and \
-                                value.fn is operator.matmul:
-                            target = ("small_matmul", small_matmul)
-                        elif value.op == "call" and len(value.args) == 2 \
-                                and not value.kws and value.vararg is None \
-                                and guard(find_callname, func_ir, value) \
-                                == ("dot", "numpy"):
-                            target = ("small_dot", small_dot)
-                    if target is not None:
-                        loc = value.loc
-                        fn = ir.Var(block.scope, mk_unique_var(
-                            f"$manipctl_{target[0]}"), loc)
-                        body.append(ir.Assign(ir.Global(target[0], target[1],
-                                                        loc), fn, loc))
-                        args = (value.lhs, value.rhs) if value.op == "binop" \
-                            else tuple(value.args)
-                        stmt.value = ir.Expr.call(fn, args, (), loc)
+                    found = _stand_in(func_ir, stmt)
+                    if found:
+                        (fn, args), loc = found, stmt.value.loc
+                        var = ir.Var(block.scope, mk_unique_var(
+                            f"$manipctl_{fn.__name__}"), loc)
+                        body.append(ir.Assign(ir.Global(fn.__name__, fn, loc),
+                                              var, loc))
+                        stmt.value = ir.Expr.call(var, args, (), loc)
                         changed = True
                     body.append(stmt)
                 block.body = body
@@ -263,12 +212,11 @@ if HAVE_NUMBA:
         """`arr` as an array that owns no reference (null meminfo).
 
         numba counts references of every array it binds to a variable or
-        passes on, an atomic increment and decrement on the array's memory
-        record each time; in the integrator's inner loop, on a 2-joint arm,
-        that cost more than the arithmetic.  An array without a memory
-        record skips the counting (a null check).  Only for arrays whose
-        owner outlives every use of the result (the arguments of the call
-        that makes it, buffers of an enclosing call).
+        passes on, an atomic increment and decrement on its memory record
+        each time: in the integrator's inner loop, on a 2-joint arm, more
+        than the arithmetic.  An array without a memory record skips the
+        count.  Only for arrays whose owner outlives every use of the
+        result (the arguments of the call, buffers of an enclosing call).
         """
         if not isinstance(arr, types.Array):
             return None
@@ -287,16 +235,13 @@ if HAVE_NUMBA:
     def readonly(typingctx, arr):
         """`arr` typed as a read-only array (same data, no copy).
 
-        The law's arguments are passed through it: numba refuses to compile
-        a write into a read-only array, so a law that writes into the
-        reference, the measurement or its states (which would change the
-        saved reference or the solver's state) fails to compile, on every
-        path of its code, not only the ones a test run takes.  A type
-        change only: the machine code of the law's arithmetic is the same.
+        The law's arguments pass through it: a law that writes into the
+        reference, the measurement or its states fails to compile, on every
+        path of its code.  A type change only: the law's machine code is the
+        same.
         """
         if not isinstance(arr, types.Array):
             return None
-        frozen = arr.copy(readonly=True)
 
         def codegen(context, builder, signature, args):
             # same data model; the result is a new reference to the data
@@ -304,68 +249,50 @@ if HAVE_NUMBA:
                 context.nrt.incref(builder, arr, args[0])
             return args[0]
 
-        return frozen(arr), codegen
+        return arr.copy(readonly=True)(arr), codegen
 else:  # pragma: no cover
     PIPELINE = None
-    unowned = _unowned_python
-    readonly = _unowned_python
-
-
-_EXIT_WAIT = threading.Lock()
-_exit_wait_registered = False
+    unowned = readonly = _same
 
 
 def _wait_for_compiles():
     # Held from here to the end, so that nothing compiles while the
     # interpreter (and LLVM's static state with it) is torn down.
-    from numba.core.compiler_lock import global_compiler_lock
     global_compiler_lock.acquire()
 
 
+@functools.cache
 def finish_compiles_at_exit():
     """Make the interpreter's exit wait for a compile in another thread.
 
-    The engine compiles in a daemon worker thread (:mod:`manipctl.sim._bounds`)
-    so that Ctrl-C is answered at once.  If the process then exits while
-    that thread is inside LLVM (llvmlite's calls release the GIL), LLVM's
-    global state is destroyed under it and the process aborts (SIGABRT,
-    "existing SCEV has not been properly invalidated") instead of exiting
-    with its own status.  Registered once, an exit handler takes numba's
-    global compiler lock: the exit waits for the running compile, which
-    always ends (a compile is bounded work; a law that never returns runs
-    compiled code, which holds no lock), and no compile starts after it.
-
-    Does nothing without numba.
+    The engine compiles in a daemon thread (:mod:`manipctl.sim._bounds`), so
+    that Ctrl-C is answered at once; an exit while it is inside LLVM
+    (llvmlite releases the GIL) destroyed LLVM's state under it: SIGABRT
+    ("existing SCEV has not been properly invalidated"), not the exit
+    status.  An exit handler (registered once; twice in a race is harmless,
+    the lock is reentrant) takes numba's global compiler lock: the exit
+    waits for the running compile, bounded work (a law that never returns
+    runs compiled code, holding no lock), and no compile starts after it.
     """
-    global _exit_wait_registered
-    if not HAVE_NUMBA:
-        return
-    with _EXIT_WAIT:
-        if not _exit_wait_registered:
-            atexit.register(_wait_for_compiles)
-            _exit_wait_registered = True
+    if HAVE_NUMBA:
+        atexit.register(_wait_for_compiles)
 
 
 def jit(cache=True, parallel=False, nogil=False, inline=False):
     """``numba.njit`` with the engine's options and :data:`PIPELINE`.
 
-    The identity without numba.
-
     Parameters
     ----------
-    cache : bool
-        Cache the compiled code on disk.
-    parallel : bool
-        Compile ``prange`` loops to threads.
-    nogil : bool
-        Release the GIL.
+    cache, parallel, nogil : bool
+        Cache the machine code on disk; ``prange`` loops on threads; release
+        the GIL.
     inline : bool
         Inline at numba IR level.
 
     Returns
     -------
     callable
-        A decorator.
+        A decorator (the identity without numba).
     """
     def deco(fn):
         if not HAVE_NUMBA:
@@ -380,9 +307,8 @@ def jit(cache=True, parallel=False, nogil=False, inline=False):
 def register_jitable(fn, **options):
     """Let the package's compiled code call the plain function `fn`.
 
-    ``numba.extending.register_jitable`` with :data:`PIPELINE`, so that a
-    helper's products sum as the law's own do.  The function itself is
-    unchanged (numba registers an overload of it).
+    ``numba.extending.register_jitable`` with :data:`PIPELINE`: a helper's
+    products sum as the law's own do.  `fn` itself is unchanged.
 
     Parameters
     ----------
@@ -400,26 +326,18 @@ def register_jitable(fn, **options):
     return fn
 
 
-# -- numba's errors --------------------------------------------------------------
+# -- numba's errors and disk cache ---------------------------------------------
 
 def typing_errors():
-    """The exception classes meaning "numba cannot compile this code".
-
-    Returns
-    -------
-    tuple of type
-    """
-    if not HAVE_NUMBA:
-        return ()
-    from numba.core import errors
-    return (errors.NumbaError,)
+    """The exception classes meaning "numba cannot compile this code" (tuple)."""
+    return (errors.NumbaError,) if HAVE_NUMBA else ()
 
 
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 #: Lines of numba's error text that say where, not what.
 _NOISE = ("Failed in ", "During:", "File ", "Enable logging", "This error",
           "- Resolution failure", "There are ", "Rewrite ", "No match",
-          "raised from", "<source", "^")
+          "raised from", "<source", "^", ">>>")
 
 
 def first_line(exc):
@@ -429,20 +347,10 @@ def first_line(exc):
     location; the line between them says what failed (``Unknown attribute
     'foo' of type array(float64, 1d, C)``, ``No implementation of function
     ...``).
-
-    Parameters
-    ----------
-    exc : BaseException
-        The error.
-
-    Returns
-    -------
-    str
     """
-    text = _ANSI.sub("", str(exc))
-    for line in text.splitlines():
+    for line in _ANSI.sub("", str(exc)).splitlines():
         s = line.strip()
-        if s and not s.startswith(_NOISE) and not s.startswith(">>>"):
+        if s and not s.startswith(_NOISE):
             return s.rstrip(".:")
     return type(exc).__name__
 
@@ -457,23 +365,11 @@ def readonly_write(exc):
 
     A write into an array typed by :func:`readonly` fails to type: numba
     finds no ``setitem`` (``fill``, ``sort``, ...) taking a read-only array,
-    and names the call in its message.
-
-    Parameters
-    ----------
-    exc : BaseException
-        The error.
-
-    Returns
-    -------
-    str or None
-        E.g. ``'setitem'``; None for any other error.
+    and names the call (e.g. ``'setitem'``) in its message.
     """
     found = _READONLY_CALL.search(str(exc))
     return found[1] if found else None
 
-
-# -- numba's disk cache ----------------------------------------------------------
 
 def cached_on_disk(dispatcher):
     """Whether numba has machine code of `dispatcher` on disk (best guess).
@@ -481,14 +377,6 @@ def cached_on_disk(dispatcher):
     Reads the path of the dispatcher's cache index (``_cache._cache_file.
     _index_path``); False when numba keeps no such thing (compiled in
     memory, or a numba that names it otherwise).
-
-    Parameters
-    ----------
-    dispatcher : numba dispatcher
-
-    Returns
-    -------
-    bool
     """
     cache = getattr(dispatcher, "_cache", None)
     index = getattr(getattr(cache, "_cache_file", None), "_index_path", None)
@@ -507,21 +395,22 @@ def law_function_type(model):
     """
     if not HAVE_NUMBA:
         return None
-    from numba.core import types
     a = types.Array(types.float64, 1, "C")
     return types.FunctionType(types.int64(
         types.float64, a, a, a, a, a, a, a, model, a, a, types.boolean))
 
 
+_ENTRIES = {}
+
+
 def call_with_function(dispatcher, ftype, fn, args):
     """``dispatcher(fn, *args)``, `fn` passed as a first-class function.
 
-    Called directly, numba would type the dispatcher `fn` as that very
-    function and compile `dispatcher` again for every `fn`.  Here
-    `dispatcher` is compiled (or loaded from its disk cache) once for the
-    function type `ftype`, and that overload is called with `fn` (compiled
-    for ``ftype``'s signature first, its own disk cache applying): numba
-    passes `fn`'s machine-code address, and the calls go through it.
+    Called directly, numba would compile `dispatcher` again for every `fn`
+    (typed as that very function).  Here `dispatcher` is compiled (or
+    loaded from its disk cache) once for the function type `ftype`, and
+    called with `fn` compiled for ``ftype``'s signature: numba passes its
+    machine-code address.
     """
     if not HAVE_NUMBA:
         return dispatcher(fn, *args)
@@ -541,15 +430,8 @@ def call_with_function(dispatcher, ftype, fn, args):
     return entry(fn, *args)
 
 
-_ENTRIES = {}
-
-
 def _fingerprint(value):
     try:
         return _compute_fingerprint(value)
     except (TypeError, ValueError, NotImplementedError):
         return numba.typeof(value)
-
-
-if HAVE_NUMBA:
-    from numba._dispatcher import compute_fingerprint as _compute_fingerprint
