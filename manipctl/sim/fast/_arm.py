@@ -1,16 +1,14 @@
 """Arm models as numba objects: what ``arm`` is inside compiled law code.
 
-A control law calls ``arm.mass(q)``, ``arm.coriolis(q, dq)``,
-``arm.gravity(q)``, ``arm.computed_torque(q, dq, w, v)``,
-``arm.acceleration(q, dq, f)`` and reads ``arm.n``.  Compiled, ``arm`` is a
-named tuple for the 2-link arm (:class:`TwoLinkArm`) and a numba
-*structref* for a planar or a spatial serial arm, whose methods call the
-very kernels the arm models' own methods call (those of
-:mod:`manipctl.model.two_link`, the generated ones of
-:mod:`manipctl.model._derive`, the Newton--Euler and CRBA kernels of
+A law calls ``arm.mass(q)``, ``arm.coriolis(q, dq)``, ``arm.gravity(q)``,
+``arm.computed_torque(q, dq, w, v)``, ``arm.acceleration(q, dq, f)`` and
+reads ``arm.n``.  Compiled, ``arm`` is a named tuple for the 2-link arm
+(:class:`TwoLinkArm`) and a numba *structref* for a planar or a serial arm;
+their methods call the kernels the arm models' own methods call (those of
+:mod:`manipctl.model.two_link`, :mod:`manipctl.model._derive`,
 :mod:`manipctl.model.serial`): one source of the dynamics.  Their types are
-attributes of this importable module, so numba caches them on disk.
-Without numba the same method bodies run as plain Python classes.
+attributes of this module, so numba caches them on disk.  Without numba the
+same methods run as plain Python classes.
 """
 
 from __future__ import annotations
@@ -121,9 +119,8 @@ class TwoLinkArm(NamedTuple):
                                      f[1])
 
 
-#: The methods of every compiled arm: their parameters after ``self`` and
-#: the dimensions of the array they return (0: they fill the caller's
-#: ``out``, as the integrator calls them: nothing allocated).
+#: Every compiled arm's methods: parameters after ``self``, dimensions of the
+#: array returned (0: they fill the integrator's ``out``, allocating nothing).
 _SIGNATURES = {"mass": ("q", 2), "coriolis": ("q, dq", 2), "gravity": ("q", 1),
                "computed_torque": ("q, dq, w, v", 1),
                "acceleration": ("q, dq, f", 1),
@@ -144,17 +141,16 @@ if HAVE_NUMBA:
                _tl.solve_mass_terms))
     register_jitable(_make_two_link)
     _overload_methods(types.NamedTuple, _METHODS, TwoLinkArm)
-    _overload_methods(types.NamedUniTuple, _METHODS, TwoLinkArm)
 
 
 # -- the planar and serial arms: structrefs, methods on the array kernels ----
 
 def _kernel_methods(kernels, n, tail=""):
-    """Methods ``kernel(self.k, <params><extra>, out<tail>)`` per ``name: (kernel, extra)``.
+    """The methods ``name: kernel(self.k, <params><extra>, out<tail>)``.
 
-    ``out`` is made of `n` or `n` x `n` (source: ``"3"``, ``"self.n"``)
-    unless the method takes it; the kernel is in a closure cell (a constant
-    to numba).
+    `kernels` maps each name to ``(kernel, extra)``; ``out`` is made of `n`
+    or `n` x `n` (source: ``"3"``, ``"self.n"``) unless the method takes it.
+    The kernel is in a closure cell (a constant to numba).
     """
     methods = {}
     for name, (kernel, extra) in kernels.items():
@@ -201,7 +197,7 @@ def _struct_class(name, fields, methods):
 
 
 def _planar_methods(K):
-    """The methods of the planar arm of ``K.N`` links, on PlanarArm's kernels `K`."""
+    """The methods of the planar arm of ``K.N`` links, on its kernels `K`."""
     n = K.N
     mass_k, coriolis_k, gravity_k = K.mass_k, K.coriolis_k, K.gravity_k
 
@@ -228,28 +224,20 @@ def _planar_methods(K):
 
 
 def planar_class(n):
-    """The compiled object of a planar arm of `n` links, made on first use.
+    """The class ``PlanarArm<n>(k, n)`` of a planar arm of `n` links.
 
-    Parameters
-    ----------
-    n : int
-
-    Returns
-    -------
-    type
-        ``PlanarArm<n>(k, n)``, a numba structref proxy (a plain class
-        without numba); :func:`kind_maker` builds it from the packed row.
+    Made on first use, with its maker (:func:`kind_maker`).
     """
-    kind = f"planar{int(n)}"
+    n = int(n)
+    kind = f"planar{n}"
     if kind not in _CLASSES:
-        K = _pl.generated_kernels(int(n))
+        K = _pl.generated_kernels(n)
         if HAVE_NUMBA:
             _register(getattr(K, f) for f in _pl.KERNEL_NAMES)
-        cls = _struct_class(f"PlanarArm{int(n)}", ("k", "n"),
-                            _planar_methods(K))
+        cls = _struct_class(f"PlanarArm{n}", ("k", "n"), _planar_methods(K))
 
-        def make(P, o, m, n):
-            return cls(P[o:o + m].copy(), n)
+        def make(P, o, m, joints):
+            return cls(P[o:o + m].copy(), joints)
 
         if HAVE_NUMBA:
             register_jitable(make)

@@ -68,7 +68,7 @@ def small_matmul(a, b):
 
 
 def small_dot(a, b):
-    """``np.dot(a, b)``; in the package's compiled code as :func:`small_matmul`."""
+    """``np.dot(a, b)``; compiled by the package, as :func:`small_matmul`."""
     return np.dot(a, b)
 
 
@@ -294,14 +294,12 @@ def jit(cache=True, parallel=False, nogil=False, inline=False):
     callable
         A decorator (the identity without numba).
     """
-    def deco(fn):
-        if not HAVE_NUMBA:
-            return fn
-        finish_compiles_at_exit()
-        return numba.njit(cache=cache, parallel=parallel, nogil=nogil,
-                          error_model="numpy", pipeline_class=PIPELINE,
-                          inline="always" if inline else "never")(fn)
-    return deco
+    if not HAVE_NUMBA:
+        return _same
+    finish_compiles_at_exit()
+    return numba.njit(cache=cache, parallel=parallel, nogil=nogil,
+                      error_model="numpy", pipeline_class=PIPELINE,
+                      inline="always" if inline else "never")
 
 
 def register_jitable(fn, **options):
