@@ -104,7 +104,7 @@ def _vm(a, b):
 
 
 def _by_loop(rows, inner):
-    # whether a product with a rows x inner matrix is summed by _mv
+    # whether a product with a rows x inner matrix is summed by _mv or _vm
     return rows * inner <= SMALL and inner > 0
 
 
