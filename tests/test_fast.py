@@ -316,6 +316,7 @@ def _bad_law(body, name):
     return ns["law"]
 
 
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba's refusal is the subject")
 def test_law_numba_cannot_compile_says_why_in_one_line():
     # float() stops the trace (the scalar form); numba has no .tolist()
     law = _bad_law("return k.kp * np.array(q.tolist()) * float(t) - qd",
@@ -404,6 +405,7 @@ def test_warmup_compiles_only_what_the_paper_laws_first_runs_need(monkeypatch):
     assert held["discontinuous"] and not held["inverse-dynamics"]
 
 
+@pytest.mark.skipif(not fast.HAVE_NUMBA, reason="numba's compiled signatures are the subject")
 def test_one_kernel_serves_held_and_continuous_runs():
     """A law that may be sampled: one entry point for both loops."""
     law = mc.get_law("discontinuous")
