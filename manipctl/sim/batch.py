@@ -375,7 +375,7 @@ def _law_kernels(law, kinds=("two_link", "two_link")):
 
 
 def _run_chunk(law, kinds, held, Pm, L, X0, t_final, sample_time, t_out,
-               rtol, atol, bound, max_evals, qd, jw, out=None, parallel=True):
+               rtol, atol, bound, max_evals, out=None, parallel=True):
     """Simulate the runs of one chunk with the law's compiled sweep kernel.
 
     Module-level (picklable with a registered law's name) so that any
@@ -404,12 +404,8 @@ def _run_chunk(law, kinds, held, Pm, L, X0, t_final, sample_time, t_out,
         Tolerances and state bound.
     max_evals : int
         Work bound per run.
-    qd : ndarray, shape (j, N)
-        Reference on the output grid (for the metrics).
-    jw : int
-        First output index of the final-error window.
     out : tuple of ndarray, optional
-        Arrays to fill in place (``X, U, status, nfev, ncol, tev, M``);
+        Arrays to fill in place (``X, U, status, nfev, ncol, tev``);
         default: new arrays.
     parallel : bool
         Use the multi-threaded kernel (False: one thread, GIL released).
@@ -417,7 +413,9 @@ def _run_chunk(law, kinds, held, Pm, L, X0, t_final, sample_time, t_out,
     Returns
     -------
     tuple of ndarray
-        ``X (m, k, N+1), U (m, j, N+1), status, nfev, ncol, tev, M (m, 4j)``.
+        ``X (m, k, N+1), U (m, j, N+1)`` (the first ``ncol`` columns
+        filled, the last of them at the event for a diverged run),
+        ``status, nfev, ncol, tev``.
     """
     module = _law_kernels(law, kinds)
     m, n = X0.shape
@@ -426,8 +424,7 @@ def _run_chunk(law, kinds, held, Pm, L, X0, t_final, sample_time, t_out,
     if out is None:
         out = (np.empty((m, n, nt + 1)), np.empty((m, nj, nt + 1)),
                np.zeros(m, np.int64), np.zeros(m, np.int64),
-               np.zeros(m, np.int64), np.full(m, np.nan),
-               np.zeros((m, 4 * nj)))
+               np.zeros(m, np.int64), np.full(m, np.nan))
     kernel = module._sweep_kernel if parallel else module._sweep_serial
     # in a worker thread (both kernels release the GIL): a law that never
     # returns cannot make the sweep ignore Ctrl-C (issue 22, class 4)
@@ -437,9 +434,55 @@ def _run_chunk(law, kinds, held, Pm, L, X0, t_final, sample_time, t_out,
         np.ascontiguousarray(L, dtype=np.int64), np.ascontiguousarray(X0),
         float(t_final), float(sample_time),
         np.ascontiguousarray(t_out, dtype=float), float(rtol),
-        float(atol), float(bound), int(max_evals), *out[:6],
-        np.ascontiguousarray(qd), int(jw), out[6])
+        float(atol), float(bound), int(max_evals), *out)
     return out
+
+
+def _metrics(x, qd, u, m, done, jw):
+    """A chunk's metrics: final error, max error from output `jw` on (NaN
+    unless `done`), RMS error, peak torque (j each; NaN where ``m`` is 0).
+
+    A single run's formulas (:func:`manipctl.grid.records.member_record`)
+    over the first ``m[r]`` output columns of run ``r`` (the event's
+    excluded), one joint at a time (temporaries of shape (runs, N)).
+
+    Parameters
+    ----------
+    x : ndarray, shape (runs, k, N + 1)
+        The states (joint angles first) on the output grid.
+    qd : ndarray, shape (j, N)
+        The reference there.
+    u : ndarray, shape (runs, j, N + 1)
+        The torque there.
+    m : ndarray of int, shape (runs,)
+        Valid columns per run.
+    done : ndarray of bool, shape (runs,)
+        Runs that reached the end.
+    jw : int
+        First output of the final window.
+
+    Returns
+    -------
+    ndarray, shape (runs, 4 j)
+    """
+    nj, nt = qd.shape
+    runs = x.shape[0]
+    valid = np.arange(nt) < m[:, None]
+    none = m == 0
+    M = np.empty((runs, 4 * nj))
+    last = np.maximum(m - 1, 0)[:, None]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for i in range(nj):
+            ei = x[:, i, :nt] - qd[i]
+            M[:, i] = np.take_along_axis(ei, last, axis=1)[:, 0]
+            M[:, nj + i] = np.where(done, np.max(np.abs(ei[:, jw:]), axis=1,
+                                                 initial=0.0), np.nan)
+            M[:, 2 * nj + i] = np.sqrt(
+                np.sum(ei * ei, axis=1, where=valid) / m)
+            M[:, 3 * nj + i] = np.max(np.abs(u[:, i, :nt]), axis=1,
+                                      where=valid, initial=0.0)
+    M[none] = np.nan
+    return M
 
 
 def _chunk_size(n_run, executor, chunk_size):
@@ -664,24 +707,27 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
         return (law_ref, kinds, held[sl], Pm[sl], layout.L, X0[sl],
                 base.t_final,
                 base.sample_time, t_out, base.rtol, base.atol,
-                base.state_bound, base.max_rhs_evals, qd_out, jw)
+                base.state_bound, base.max_rhs_evals)
 
     def views(sl):
         if keep_trajectories:
             return (Xall[sl], Uall[sl], status[sl], nfev[sl], ncol[sl],
-                    tev[sl], M[sl])
+                    tev[sl])
         m = sl.stop - sl.start
         return (np.empty((m, n, nt + 1)), np.empty((m, nj, nt + 1)),
-                status[sl], nfev[sl], ncol[sl], tev[sl], M[sl])
+                status[sl], nfev[sl], ncol[sl], tev[sl])
 
     def store(sl, out, inplace):
-        """Copy a chunk's results in place; pick out the event columns."""
+        """Copy a chunk's results in place; the event columns, the metrics."""
         if not inplace:  # came back from an executor
-            status[sl], nfev[sl], ncol[sl], tev[sl], M[sl] = out[2:7]
+            status[sl], nfev[sl], ncol[sl], tev[sl] = out[2:6]
             if keep_trajectories:
                 Xall[sl] = out[0]
                 Uall[sl] = out[1]
         Xc, Uc = (Xall[sl], Uall[sl]) if keep_trajectories else out[:2]
+        after = np.arange(nt + 1) >= ncol[sl][:, None]  # not filled: NaN
+        np.copyto(Xc, np.nan, where=after[:, None, :])
+        np.copyto(Uc, np.nan, where=after[:, None, :])
         div = np.flatnonzero(status[sl] == _fast.DIVERGED)
         if div.size:
             cols = ncol[sl][div] - 1
@@ -689,6 +735,9 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
             u_event[sl.start + div] = Uc[div, :, cols]
             Xc[div, :, cols] = np.nan
             Uc[div, :, cols] = np.nan
+        M[sl] = _metrics(Xc, qd_out, Uc,
+                         ncol[sl] - (status[sl] == _fast.DIVERGED),
+                         status[sl] == _fast.DONE, jw)
 
     # the sweep kernel compiles on its first use: say so before the bar
     # shows (here it would sit at 0 meanwhile)

@@ -22,17 +22,14 @@ prange = numba.prange if HAVE_NUMBA else range
 
 
 # Reference codes (references are physics, not laws: a closed set of classes
-# with numeric parameters).
+# with numeric parameters); status codes of the kernels.
 REF_SINUSOID, REF_SETPOINT, REF_QUINTIC = 0, 1, 2
-
-# Status codes of the kernels.
-RUNNING, DONE, DIVERGED = 0, 1, 2
+RUNNING, DONE, DIVERGED, FAIL_STEP, FAIL_EVALS = 0, 1, 2, -1, -2
 
 #: A law's compiled evaluation returns ``nu * LENGTHS + nr + 1``: the
 #: lengths of its torque (nu) and rate (nr, -1 if not evaluated), which the
 #: engine checks once (see ``_template._probe``).
 LENGTHS = 1 << 20
-FAIL_STEP, FAIL_EVALS = -1, -2
 
 
 if HAVE_NUMBA:  # the model's formulas, compiled where they are called
@@ -51,27 +48,18 @@ def reference(rk, P, r0, n, t, qd, dqd, ddqd):
     model's (:func:`~manipctl.model.reference.sinusoid_terms`,
     :func:`~manipctl.model.reference.quintic_terms`), compiled.
     """
-    if rk == 0:
+    if rk == REF_SINUSOID:
         for i in range(n):
-            q, dq, ddq = sinusoid_terms(P[r0 + i], P[r0 + n + i],
-                                        P[r0 + 2 * n + i], P[r0 + 3 * n + i],
-                                        t)
-            qd[i] = q
-            dqd[i] = dq
-            ddqd[i] = ddq
-    elif rk == 1:
+            qd[i], dqd[i], ddqd[i] = sinusoid_terms(
+                P[r0 + i], P[r0 + n + i], P[r0 + 2 * n + i],
+                P[r0 + 3 * n + i], t)
+    elif rk == REF_SETPOINT:
         for i in range(n):
-            qd[i] = P[r0 + i]
-            dqd[i] = 0.0
-            ddqd[i] = 0.0
+            qd[i], dqd[i], ddqd[i] = P[r0 + i], 0.0, 0.0
     else:
-        T = P[r0 + 2 * n]
-        t0 = P[r0 + 2 * n + 1]
         for i in range(n):
-            q, dq, ddq = quintic_terms(P[r0 + i], P[r0 + n + i], T, t0, t)
-            qd[i] = q
-            dqd[i] = dq
-            ddqd[i] = ddq
+            qd[i], dqd[i], ddqd[i] = quintic_terms(
+                P[r0 + i], P[r0 + n + i], P[r0 + 2 * n], P[r0 + 2 * n + 1], t)
 
 
 # Dormand-Prince 5(4) exactly as scipy.integrate.RK45.
@@ -127,13 +115,12 @@ def bound_gap(bound, y, na):
 def dense(t, t_old, h, y_old, Q, n, out):
     """SciPy's quartic RK45 interpolant at `t` into `out`."""
     x = (t - t_old) / h
-    p1 = x
-    p2 = p1 * x
-    p3 = p2 * x
-    p4 = p3 * x
+    x2 = x * x
+    x3 = x2 * x
+    x4 = x3 * x
     for i in range(n):
-        out[i] = y_old[i] + h * (Q[i, 0] * p1 + Q[i, 1] * p2 + Q[i, 2] * p3
-                                 + Q[i, 3] * p4)
+        out[i] = y_old[i] + h * (Q[i, 0] * x + Q[i, 1] * x2 + Q[i, 2] * x3
+                                 + Q[i, 3] * x4)
 
 
 @jit(cache=False)

@@ -1,71 +1,47 @@
-# Integrator template of the fast engine: the closed loop of ANY law.
-#
-# This file is not imported: manipctl.sim.fast._codegen pastes its text into
-# a module generated once per pair of arm kinds (the controller's model, the
-# true arm), after a header that defines
-#
-#   _jit                 numba.njit with the engine's options (cache on or off)
-#   _make_model,         build the controller's model and the true arm from
-#   _make_plant          the packed row (see _arm.kind_maker)
-#
-# and imports the law-independent kernels of _kernels.py.  The law is not in
-# this code: every entry point takes it as its first argument F, a compiled
-# function of the first-class type _codegen.law_type(model kind),
+# The closed loop of ANY law on the fast engine.  Not imported: _codegen
+# pastes this text after a header that defines _jit (numba.njit with the
+# engine's options), _make_model and _make_plant (the arms' makers,
+# _arm.kind_maker) and imports _kernels.  The law is every entry point's
+# first argument F, its compiled _law_eval (type _codegen.law_type):
 #
 #   F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, with_rate) -> lengths
 #
-# (the law's torque into tau, with_rate its rate into rt; see _codegen's
-# _law_eval), so this loop compiles once per installation and a new law
-# compiles only its own code.  The integrator is
-# a port of scipy.integrate.RK45 (same tableau, initial step, error norm,
-# step control and dense output), with the terminal state-bound event of the
-# block engine, a zero-order-hold loop for sampled laws, work bounds and a
-# resumable state so that Python can watch the clock between chunks.
+# so this loop compiles once per installation.  The integrator is a port of
+# scipy.integrate.RK45 (same tableau, initial step, error norm, step control
+# and dense output) with the block engine's terminal state-bound event, a
+# zero-order-hold loop for sampled laws, work bounds and a resumable state
+# (Python watches the clock between chunks).
 #
-# Layout of the packed row P and the integer row L (see Layout in
-# __init__.py): P[0:ng] gains; L = [n, nx, m, rk, dmode, model, plant,
-# dist, hold, hold_d, ref, m_plant]: joints, controller states, the model's
-# number of constants, reference code, disturbance mode (1: acceleration),
-# the offsets in P of the model's constants, the true arm's constants, the
-# disturbance, the held torque and disturbance of the sampled loop, the
-# reference parameters, and the true arm's number of constants.
+# P is the packed row and L[0:12] the integer row of Layout (__init__.py);
+# the effects' entries of L (offsets are into P): 12 torque limits' offset,
+# 13 a limit is given, 14 actuator states (0, or n with a rate limit or a
+# lag), 15 friction on, 16 anti-windup (0 none, 1 back-calculation,
+# 2 conditional), 17 integral state vectors, 18 one-sample delay, offsets
+# of 19 the rate limits, 20 the lag's time constant, 21 friction (B, Fc, Fs
+# per joint, then w, vs), 22 anti-windup (kaw, then a sign per joint and
+# integral vector), 23 the delay register; the sensors: 24 on, 25 velocity
+# estimated, 26 offset of their data (encoder step per joint, the filter's
+# pole, last reading per joint, last estimate per joint, 1 once read);
+# 27: the integral states' indices in xc (per vector, per joint).  The state
+# vector is the arm's 2n, the law's nx, then the actuator's L[14].
 #
-# The law's argument buffers are separate 1-D arrays (see _buffers), passed
-# down as plain arguments: a row view of one 2-D array (W[3]) made inside
-# the loop costs a reference count increment and decrement on every use,
-# which on a 2-joint arm was more than the law's own arithmetic.
-#
-# The law module passes the law's array arguments through `readonly` (a
-# type change, no copy): a law that writes into one fails to compile (the
-# law contract, manipctl.laws.base.evaluate, on every path of its code).
+# The law's argument buffers are separate 1-D arrays passed down as plain
+# arguments, and scratch rows as (array, row index): a row view made in the
+# loop costs a reference count increment and decrement on every use, which
+# on a 2-joint arm was more than the law's own arithmetic.
 
 from manipctl.sim.fast._codegen import _make_jitable
-# the effects' formulas, written once in manipctl.sim.effects (the block
-# engine calls them on arrays): compiled here on numbers
+# the effects' and the sensors' formulas, written once in manipctl.sim.effects
+# and manipctl.sim.sensors (the block engine calls them on arrays)
 from manipctl.sim.effects import friction_torque as _eff_friction
 from manipctl.sim.effects import lag_rate as _eff_lag_rate
 from manipctl.sim.effects import protected_rate as _eff_protect
 from manipctl.sim.effects import saturate as _eff_saturate
-# the sensors' formulas, written once in manipctl.sim.sensors
 from manipctl.sim.sensors import estimate_velocity as _sen_estimate
 from manipctl.sim.sensors import quantize as _sen_quantize
 
 _make_jitable([_eff_saturate, _eff_lag_rate, _eff_friction, _eff_protect,
                _sen_quantize, _sen_estimate])
-
-# Effects (Layout in __init__.py): L[12] offset in P of the torque limits,
-# L[13] a limit is given, L[14] actuator states (0 or n: a rate limit or a
-# lag), L[15] friction is on, L[16] anti-windup (0 none, 1 back-calculation,
-# 2 conditional), L[17] number of integral state vectors, L[18] one-sample
-# delay, then the offsets in P of the rate limits L[19], the lag's time
-# constant L[20], the friction coefficients L[21] (B, Fc, Fs per joint, then
-# w, vs), the anti-windup data L[22] (kaw, then a sign per joint and
-# integral vector) and the delay register L[23]; the sensors: L[24] on,
-# L[25] velocity estimated, L[26] offset in P of their data (the encoder
-# step per joint, the filter's pole a, the last reading per joint, the last
-# estimate per joint, then 1 once a reading was made); L[27:] the integral
-# states' indices in the controller's state vector (per vector, per joint).
-# The state vector is the arm's 2n, the law's nx, then the actuator's L[14].
 
 
 @_jit()
@@ -85,7 +61,7 @@ def _protect(P, L, tau, out, row):
 
 @_jit()
 def _actuate(P, L, y, tau, out, row):
-    """The torque the arm receives, into tau (which holds the raw command).
+    """The torque the arm receives at state y, into tau (the raw command).
 
     The limit, then (with actuator states) the torque state's rate into
     out[row] and its limited value as the torque.
@@ -94,24 +70,29 @@ def _actuate(P, L, y, tau, out, row):
     if L[13] == 1:
         for i in range(n):
             tau[i] = _eff_saturate(tau[i], P[L[12] + i])
-    na = L[14]
-    if na > 0:
+    if L[14] > 0:
         a0 = 2 * n + L[1]
-        tc = P[L[20]]
         for i in range(n):
-            out[row, a0 + i] = _eff_lag_rate(tau[i], y[a0 + i], tc,
+            out[row, a0 + i] = _eff_lag_rate(tau[i], y[a0 + i], P[L[20]],
                                              P[L[19] + i])
             tau[i] = _eff_saturate(y[a0 + i], P[L[12] + i])
 
 
 @_jit()
-def _applied(P, L, y, tau):
-    """The torque the arm receives at state y for a limited command tau."""
+def _disturbance(P, L, plant, q, out, o):
+    """The disturbance torque at q into out[o:o + n] (acceleration: D(q) d)."""
     n = L[0]
-    if L[14] > 0:
-        a0 = 2 * n + L[1]
+    d0 = L[7]
+    if L[4] == 1:  # the true arm's D
+        D = plant.mass(q)
         for i in range(n):
-            tau[i] = _eff_saturate(y[a0 + i], P[L[12] + i])
+            s = 0.0
+            for j in range(n):
+                s += D[i, j] * P[d0 + j]
+            out[o + i] = s
+    else:
+        for i in range(n):
+            out[o + i] = P[d0 + i]
 
 
 @_jit()
@@ -148,9 +129,7 @@ def _sense(P, L, y, N, row, T, ys):
 def _setup(P, L):
     """The controller's model and the true arm of one run."""
     n = L[0]
-    model = _make_model(P, L[5], L[2], n)
-    plant = _make_plant(P, L[6], L[11], n)
-    return model, plant
+    return _make_model(P, L[5], L[2], n), _make_plant(P, L[6], L[11], n)
 
 
 @_jit()
@@ -213,33 +192,27 @@ def _probe(F, P, L, t, y, tau, dx):
 @_jit()
 def _rhs(P, L, model, plant, F, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
          accel, xc, rt, out, row):
-    """Closed-loop right-hand side (arm, then controller states) into out[row]."""
+    """Closed-loop right-hand side (arm, controller, actuator) into out[row].
+
+    `held` (the sampled loop): the held torque and disturbance, the
+    controller's states constant.
+    """
     n = L[0]
-    if held:  # sampled: torque and disturbance held
+    nx = L[1]
+    for i in range(n):
+        q[i] = y[i]
+        dq[i] = y[n + i]
+    if held:
         for i in range(n):
-            q[i] = y[i]
-            dq[i] = y[n + i]
-        if L[14] > 0:
-            # the held (limited) command drives the actuator's torque state
-            for i in range(n):
-                tau[i] = P[L[8] + i]
-            _actuate(P, L, y, tau, out, row)
-            for i in range(n):
-                f[i] = tau[i] + P[L[9] + i]
-        else:
-            for i in range(n):
-                f[i] = P[L[8] + i] + P[L[9] + i]
-        for i in range(L[1]):  # the controller's states are held
+            tau[i] = P[L[8] + i]
+            f[i] = P[L[9] + i]
+        for i in range(nx):
             out[row, 2 * n + i] = 0.0
     else:
         # the body of _law with_rate, not a call of it: one call level (a
         # dozen array arguments) fewer per evaluation, 15-20 % of a run of
         # a law in scalar form (laws (b), (c): 0.79 -> 0.68, 3.7 -> 3.1 ms)
-        nx = L[1]
         reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
-        for i in range(n):
-            q[i] = y[i]
-            dq[i] = y[n + i]
         for i in range(nx):
             xc[i] = y[2 * n + i]
         F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, nx > 0)
@@ -248,19 +221,11 @@ def _rhs(P, L, model, plant, F, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
                 out[row, 2 * n + i] = rt[i]
             if L[16] > 0:
                 _protect(P, L, tau, out, row)
-        if L[13] == 1 or L[14] > 0:
-            _actuate(P, L, y, tau, out, row)
-        d0 = L[7]
-        if L[4] == 1:  # acceleration mode: d = D(q) delta, true arm's D
-            D = plant.mass(q)
-            for i in range(n):
-                s = 0.0
-                for j in range(n):
-                    s += D[i, j] * P[d0 + j]
-                f[i] = tau[i] + s
-        else:
-            for i in range(n):
-                f[i] = tau[i] + P[d0 + i]
+        _disturbance(P, L, plant, q, f, 0)
+    if L[13] == 1 or L[14] > 0:  # (limiting a held torque again: the same)
+        _actuate(P, L, y, tau, out, row)
+    for i in range(n):
+        f[i] += tau[i]
     if L[15] == 1:  # joint friction of the true arm, summed last
         c0 = L[21]
         for i in range(n):
@@ -311,35 +276,40 @@ def _initial_step(P, L, model, plant, F, held, t0, y0, f0, t_bound, rtol,
 
 
 @_jit()
+def _pause(st, t, h_abs, g, j, nfev, status):
+    """Keep the integrator's resumable state in `st`; return `status`."""
+    st[0] = t
+    st[1] = h_abs
+    st[2] = g
+    st[4] = j
+    st[6] = nfev
+    return status
+
+
+@_jit()
 def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
-               rtol, atol, bound, max_evals, nfev, max_steps, st, work, Q, W,
+               rtol, atol, bound, max_evals, max_steps, st, work, Q, W,
                end_dense):
     """RK45 from (t0, y) to t1 (or the state bound), like ``solve_ivp``.
 
     Fills ``X[:, j]`` for the output times ``t_out[j0:j1]`` (all in
     ``[t0, t1]``) by dense output.  Resumable: ``st`` carries
-    ``[t, h_abs, g, t_event, j, status, nfev, initialised]`` between calls,
-    so the caller can watch the clock every `max_steps` steps.  On return
-    `y` is the state at ``st[0]`` (at the event for a diverged run); with
+    ``[t, h_abs, g, t_event, j, -, nfev, initialised]`` between calls, so
+    the caller can watch the clock every `max_steps` steps.  On return `y`
+    is the state at ``st[0]`` (at the event for a diverged run); with
     `end_dense` the final state is the last step's interpolant at `t1`, as
     ``solve_ivp`` returns it when `t1` is an output time.  ``work`` holds
     11 rows of scratch (stages, f, ...), ``Q`` (n, 4) the interpolant, ``W``
-    the law's argument buffers (:func:`_buffers`).  Only the arm's 2 L[0] states are
-    bounded.  Returns RUNNING (call again), DONE, DIVERGED, FAIL_STEP or
-    FAIL_EVALS.
+    the law's argument buffers (:func:`_buffers`).  Only the arm's 2 L[0]
+    states are bounded.  Returns RUNNING (call again), DONE, DIVERGED,
+    FAIL_STEP or FAIL_EVALS.
     """
     na = min(n, 2 * L[0])
     # the loop's arrays count no references (see unowned): the caller owns
     # them for the whole call
-    P = unowned(P)
-    L = unowned(L)
-    y = unowned(y)
-    t_out = unowned(t_out)
-    X = unowned(X)
-    st = unowned(st)
-    work = unowned(work)
-    Q = unowned(Q)
-    W = _lend(W)
+    P, L, y, t_out, X, st, work, Q, W = (
+        unowned(P), unowned(L), unowned(y), unowned(t_out), unowned(X),
+        unowned(st), unowned(work), unowned(Q), _lend(W))
     qd, dqd, ddqd, q, dq, tau, fj, accel, xc, rt = W
     K = work[0:7]
     f = work[7]
@@ -351,25 +321,17 @@ def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
              fj, accel, xc, rt, work, 7)
         h_abs = _initial_step(P, L, model, plant, F, held, t0, y, f, t1,
                               rtol, atol, n, tmp, work, 8, W)
-        nfev += 2
-        st[0] = t0
-        st[1] = h_abs
-        st[2] = bound_gap(bound, y, na)
-        st[4] = j0
+        _pause(st, t0, h_abs, bound_gap(bound, y, na), j0, int(st[6]) + 2, 0)
         st[7] = 1.0
     t = st[0]
     h_abs = st[1]
     g = st[2]
     j = int(st[4])
+    nfev = int(st[6])
     steps = 0
     while t < t1:
         if steps >= max_steps:
-            st[0] = t
-            st[1] = h_abs
-            st[2] = g
-            st[4] = j
-            st[6] = nfev
-            return 0
+            return _pause(st, t, h_abs, g, j, nfev, 0)
         steps += 1
         min_step = 10 * abs(np.nextafter(t, np.inf) - t)
         if h_abs < min_step:
@@ -380,20 +342,15 @@ def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
         t_new = t
         while not accepted:
             if h_abs < min_step:
-                st[0] = t
-                st[6] = nfev
-                return -1
+                return _pause(st, t, h_abs, g, j, nfev, -1)
             if nfev > max_evals:
-                st[0] = t
-                st[6] = nfev
-                return -2
+                return _pause(st, t, h_abs, g, j, nfev, -2)
             h = h_abs
             t_new = t + h
             if t_new - t1 > 0:
                 t_new = t1
             h = t_new - t
             h_abs = abs(h)
-            # stages
             for i in range(n):
                 K[0, i] = f[i]
             # stages 1-5, then the 5th-order solution and its derivative
@@ -415,7 +372,7 @@ def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
                         y_new[i] = y[i] + h * acc
                     ts = t + h
                     arg = y_new
-                # into work[s] = K[s] (a row index, not a view: see above)
+                # into work[s] = K[s] (a row index, not a view)
                 _rhs(P, L, model, plant, F, held, ts, arg, qd, dqd, ddqd, q,
                      dq, tau, fj, accel, xc, rt, work, s)
             nfev += 6
@@ -451,9 +408,9 @@ def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
                 Q[i, m] = acc
         t_old = t
         t_end = t_new
-        status = 0
         g_new = bound_gap(bound, y_new, na)
-        if (g <= 0 and g_new >= 0) or (g >= 0 and g_new <= 0):
+        event = (g <= 0 and g_new >= 0) or (g >= 0 and g_new <= 0)
+        if event:
             # bisect the event on the interpolant (brentq-like tolerance)
             a = t_old
             b = t_new
@@ -470,19 +427,15 @@ def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
                     a = mid
                     ga = gm
             t_end = b
-            status = 2
         while j < j1 and t_out[j] <= t_end:
             dense(t_out[j], t_old, h, y_old, Q, n, tmp)
             for i in range(n):
                 X[i, j] = tmp[i]
             j += 1
-        if status == 2:
+        if event:
             dense(t_end, t_old, h, y_old, Q, n, y)
-            st[0] = t_end
             st[3] = t_end
-            st[4] = j
-            st[6] = nfev
-            return 2
+            return _pause(st, t_end, h_abs, g, j, nfev, 2)
         if end_dense and t_new == t1:
             dense(t1, t_old, h, y_old, Q, n, y)
         else:
@@ -492,12 +445,7 @@ def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
             f[i] = K[6, i]
         t = t_new
         g = g_new
-    st[0] = t
-    st[1] = h_abs
-    st[2] = g
-    st[4] = j
-    st[6] = nfev
-    return 1
+    return _pause(st, t, h_abs, g, j, nfev, 1)
 
 
 @_jit()
@@ -515,8 +463,7 @@ def _continuous(F, P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
     W = _buffers(L[0], L[1])
     status = _integrate(P, L, model, plant, F, False, 0.0, t_final, y, n,
                         t_out, 0, t_out.size, X, rtol, atol, bound,
-                        max_evals, int(st[6]), max_steps, st, work, Q, W,
-                        False)
+                        max_evals, max_steps, st, work, Q, W, False)
     if status == 1 or status == 2:
         if status == 2:
             ncol = int(st[4])
@@ -577,13 +524,14 @@ def _held_column(P, L, nj, t, j, U, R, qd, dqd, ddqd, X):
 
 @_jit()
 def _command(P, L, model, F, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, rt,
-             work, xn, N, row, ys):
+             work, xn, N, row, ys, step):
     """The digital controller at a sample: its held command into tau.
 
     The law's torque at (t, y), read through the sensors if any (noise row
-    `row` of `N`, the reading in ys); with states, their next value into xn by
-    forward Euler of the (anti-windup protected) rate; with the delay, the
-    register's torque, the new one kept; then the limit.
+    `row` of `N`, the reading in ys); with states, their next value into xn
+    by forward Euler of the (anti-windup protected) rate; with the delay,
+    the register's torque (the new one kept in it if `step`); then the
+    limit.
     """
     nj = L[0]
     nx = L[1]
@@ -602,11 +550,21 @@ def _command(P, L, model, F, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, rt,
         r0 = L[23]
         for i in range(nj):
             held = P[r0 + i]
-            P[r0 + i] = tau[i]
+            if step:
+                P[r0 + i] = tau[i]
             tau[i] = held
     if L[13] == 1:
         for i in range(nj):
             tau[i] = _eff_saturate(tau[i], P[L[12] + i])
+
+
+@_jit()
+def _suspend(ist, k, j, nfev, status):
+    """Keep the sampled loop's resumable state in `ist`; return `status`."""
+    ist[0] = k
+    ist[1] = j
+    ist[2] = nfev
+    return status
 
 
 @_jit()
@@ -616,12 +574,12 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
 
     Any law as a digital controller (:func:`_command`): its states held
     between samples and stepped at them, an optional one-sample delay.
-    ``ist`` carries ``[k (next sample), j (next output), nfev, status]``
-    between calls; ``st`` is scratch for :func:`_integrate` (``st[3]``:
-    event time).  A diverged run ends with the state at the event time in
-    column ``ist[1] - 1``.  ``N``: the sensors' noise, one row per reading
-    (samples, then the output times after the last one; see
-    ``manipctl.sim.sensors.noise_draws``).
+    ``ist`` carries ``[k (next sample), j (next output), nfev]`` between
+    calls (``ist[3]`` is not used); ``st`` is scratch for
+    :func:`_integrate` (``st[3]``: event time).  A diverged run ends with
+    the state at the event time in column ``ist[1] - 1``.  ``N``: the
+    sensors' noise, one row per reading (samples, then the output times
+    after the last one; see ``manipctl.sim.sensors.noise_draws``).
     """
     model, plant = _setup(P, L)
     n = y.size
@@ -631,9 +589,6 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
     qd, dqd, ddqd, q, dq, tau, f, accel, xc, rt = W
     xn = np.zeros(nx)
     ys = np.zeros(n)
-    h0 = L[8]
-    hd0 = L[9]
-    d0 = L[7]
     n_samples = max(1, int(math.ceil(t_final / T - 1e-9)))
     nt = t_out.size
     k = ist[0]
@@ -642,28 +597,15 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
     steps = 0
     while k < n_samples:
         if steps >= max_steps:
-            ist[0] = k
-            ist[1] = j
-            ist[2] = nfev
-            return 0
+            return _suspend(ist, k, j, nfev, 0)
         tk = k * T
         t_next = min((k + 1) * T, t_final)
         _command(P, L, model, F, tk, y, T, qd, dqd, ddqd, q, dq, tau, xc,
-                 rt, work, xn, N, k, ys)
-        if L[4] == 1:
-            for i in range(nj):  # the true q (the law may read sensors)
-                q[i] = y[i]
-            D = plant.mass(q)
-            for i in range(nj):
-                s = 0.0
-                for jj in range(nj):
-                    s += D[i, jj] * P[d0 + jj]
-                P[hd0 + i] = s
-        else:
-            for i in range(nj):
-                P[hd0 + i] = P[d0 + i]
+                 rt, work, xn, N, k, ys, True)
         for i in range(nj):
-            P[h0 + i] = tau[i]
+            P[L[8] + i] = tau[i]
+            q[i] = y[i]  # the true q (the law may read sensors)
+        _disturbance(P, L, plant, q, P, L[9])
         # outputs in [tk, t_next): those at tk take the state before the
         # step, the interior ones the dense output (like solve_ivp t_eval)
         ja = j
@@ -675,18 +617,15 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             for i in range(n):
                 X[i, ji] = y[i]
             ji += 1
-        for i in range(8):
-            st[i] = 0.0
+        st[:] = 0.0
+        st[6] = nfev
         status = _integrate(P, L, model, plant, F, True, tk, t_next, y, n,
                             t_out, ji, jb, X, rtol, atol, bound, max_evals,
-                            nfev, np.int64(1 << 60), st, work, Q, W, jb > ji)
+                            np.int64(1 << 60), st, work, Q, W, jb > ji)
         nfev = int(st[6])
         steps += 1
         if status < 0:
-            ist[0] = k
-            ist[1] = ja
-            ist[2] = nfev
-            return status
+            return _suspend(ist, k, ja, nfev, status)
         if status == 2:
             # like the block engine: no interior output of this sample, then
             # the state at the event
@@ -695,11 +634,7 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
             for jx in range(ja, ji):
                 _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd, X)
             _held_column(P, L, nj, st[3], ji, U, R, qd, dqd, ddqd, X)
-            ist[0] = k
-            ist[1] = ji + 1
-            ist[2] = nfev
-            ist[3] = 2
-            return 2
+            return _suspend(ist, k, ji + 1, nfev, 2)
         for jx in range(ja, jb):
             _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd, X)
         k += 1
@@ -717,39 +652,23 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
                     X[i, jb] = y[i]
                 _held_column(P, L, nj, t_next, jb, U, R, qd, dqd, ddqd, X)
                 st[3] = t_next
-                ist[0] = k
-                ist[1] = jb + 1
-                ist[2] = nfev
-                ist[3] = 2
-                return 2
-    row = n_samples  # the readings after the last sample (block engine's)
+                return _suspend(ist, k, jb + 1, nfev, 2)
+    # the outputs after the last sample: the command as the block engine
+    # reads it there (a reading each, the register not stepped)
+    row = n_samples
     while j < nt:
         for i in range(n):
             X[i, j] = y[i]
-        src = y
-        if L[24] == 1:
-            _sense(P, L, y, N, row, T, ys)
-            src = ys
-            row += 1
-        _law(P, L, model, F, t_out[j], src, qd, dqd, ddqd, q, dq, tau, xc,
-             rt, False, work, 0)
-        if L[18] == 1:
-            for i in range(nj):
-                tau[i] = P[L[23] + i]
-        if L[13] == 1:
-            for i in range(nj):
-                tau[i] = _eff_saturate(tau[i], P[L[12] + i])
-        _applied(P, L, y, tau)
+        _command(P, L, model, F, t_out[j], y, T, qd, dqd, ddqd, q, dq, tau,
+                 xc, rt, work, xn, N, row, ys, False)
+        _actuate(P, L, y, tau, work, 1)
         for i in range(nj):
             U[i, j] = tau[i]
             R[i, j] = qd[i]
             R[nj + i, j] = dqd[i]
+        row += 1
         j += 1
-    ist[0] = k
-    ist[1] = j
-    ist[2] = nfev
-    ist[3] = 1
-    return 1
+    return _suspend(ist, k, j, nfev, 1)
 
 
 # the GIL released: the engine runs it in a worker thread and waits in short
@@ -772,89 +691,45 @@ def _run(F, held, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
 
 @_jit()
 def _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
-               max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
-    """Run `r` of a sweep, then its metrics (see :func:`_sweep_kernel`)."""
+               max_evals, Xall, Uall, status, nfev, ncol, tev):
+    """Run `r` of a sweep (see :func:`_sweep_kernel`)."""
     n = X0.shape[1]
     nj = L[0]
-    nt = t_out.size
-    y = X0[r].copy()
-    P = Pm[r].copy()
     st = np.zeros(8)
-    work = np.zeros((11, n))
-    Q = np.zeros((n, 4))
-    X = Xall[r]
-    U = Uall[r]
     ist = np.zeros(4, np.int64)
-    R = np.empty((2 * nj, nt + 1))
-    hr = held[r]
     # np.int64, not the bare constant: numba types a constant as a literal
-    # and would compile the whole loop again for it (a second signature)
+    # and would compile the whole loop again for it (a second signature);
     # no sensors in a sweep (refused in Python): no noise rows
-    s = _run(F, hr, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
-             max_evals, np.int64(1 << 60), st, work, Q, ist,
-             np.zeros((0, nj)))
-    if hr:
-        m = ist[1] if s > 0 else 0
-        nfev[r] = ist[2]
-    else:
-        m = int(st[4]) if s > 0 else 0
-        nfev[r] = int(st[6])
+    s = _run(F, held[r], Pm[r].copy(), L, X0[r].copy(), t_final, T, t_out,
+             Xall[r], Uall[r], np.empty((2 * nj, t_out.size + 1)), rtol,
+             atol, bound, max_evals, np.int64(1 << 60), st,
+             np.zeros((11, n)), np.zeros((n, 4)), ist, np.zeros((0, nj)))
     status[r] = s
-    ncol[r] = m
+    nfev[r] = ist[2] if held[r] else int(st[6])
+    ncol[r] = 0 if s <= 0 else (ist[1] if held[r] else int(st[4]))
     tev[r] = st[3] if s == 2 else np.nan
-    # metrics over the valid grid columns (the event column excluded)
-    mg = m - 1 if s == 2 else m
-    for i in range(n):
-        for j in range(m, nt + 1):
-            X[i, j] = np.nan
-    for i in range(nj):
-        for j in range(m, nt + 1):
-            U[i, j] = np.nan
-    for i in range(nj):
-        sq = 0.0
-        peak = 0.0
-        last = 0.0
-        for j in range(mg):
-            e = X[i, j] - qd[i, j]
-            sq += e * e
-            if abs(U[i, j]) > peak:
-                peak = abs(U[i, j])
-            if j >= jw and abs(e) > last:
-                last = abs(e)
-        if mg > 0:
-            M[r, i] = X[i, mg - 1] - qd[i, mg - 1]
-            M[r, 2 * nj + i] = math.sqrt(sq / mg)
-            M[r, 3 * nj + i] = peak
-        else:
-            M[r, i] = np.nan
-            M[r, 2 * nj + i] = np.nan
-            M[r, 3 * nj + i] = np.nan
-        M[r, nj + i] = last if s == 1 else np.nan
 
 
 @_jit(parallel=True, nogil=True)
 def _sweep_kernel(F, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
-                  max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
+                  max_evals, Xall, Uall, status, nfev, ncol, tev):
     """Many runs at once: numba ``prange`` over the rows of `Pm`.
 
     Run ``r`` uses parameters ``Pm[r]`` (sampled loop if ``held[r]``) and
-    initial state ``X0[r]``, and fills ``Xall[r]``, ``Uall[r]``
-    (``t_out.size + 1`` columns, NaN after the last valid one),
-    ``status[r]``, ``nfev[r]``, ``ncol[r]`` (filled columns, the last one at
-    the event time for a diverged run), ``tev[r]`` (event time) and the
-    metrics ``M[r]`` = final error (n), max error from output ``jw`` on
-    (n), RMS error (n) and peak torque (n), with ``qd`` the reference on the
-    output grid.
+    initial state ``X0[r]``, and fills ``Xall[r]`` and ``Uall[r]``
+    (``t_out.size + 1`` columns, the first ``ncol[r]`` valid, the last of
+    them at the event time for a diverged run), ``status[r]``, ``nfev[r]``
+    and ``tev[r]`` (event time).
     """
     for r in prange(Pm.shape[0]):
-        _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
-                   max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M)
+        _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol,
+                   bound, max_evals, Xall, Uall, status, nfev, ncol, tev)
 
 
 @_jit(nogil=True)
 def _sweep_serial(F, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
-                  max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M):
+                  max_evals, Xall, Uall, status, nfev, ncol, tev):
     """As :func:`_sweep_kernel`, one thread, GIL released (for executors)."""
     for r in range(Pm.shape[0]):
-        _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
-                   max_evals, Xall, Uall, status, nfev, ncol, tev, qd, jw, M)
+        _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol,
+                   bound, max_evals, Xall, Uall, status, nfev, ncol, tev)
