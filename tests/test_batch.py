@@ -199,3 +199,48 @@ def test_sweep_an_unregistered_user_law():
     if fast.HAVE_NUMBA:
         assert len(_codegen.kernels(user_pd)._run.signatures) == 1
     assert res.scenario(1).gains == {"kp": 90.0, "kd": 18.0}
+
+
+@pytest.mark.parametrize("kw", [
+    # continuous: a run diverges (state bound), one finishes
+    dict(gains={"kd": 1.0, "kp": [1.0, 21.0], "ki": 20.0}, t_final=30.0,
+         state_bound=50.0),
+    # the zero-order-hold loop (law (c) with eps = 0 is sampled): the same
+    dict(controller="discontinuous", gains={"eps": 0.0},
+         disturbances=[(400.0, 400.0), (1.0, 0.5)], state_bound=3.0,
+         t_final=1.5),
+], ids=["continuous", "sampled"])
+def test_sweep_metrics_are_the_single_runs(kw):
+    """The sweep's metrics (numpy, per chunk, in batch) are a single run's
+    (grid.records.member_record) on the same run's grid columns: a diverged
+    run's event column excluded, its last-window error NaN."""
+    from manipctl.grid.records import member_record
+    kw = dict(kw)
+    law = kw.pop("controller", "inverse-dynamics")
+    gains = kw.pop("gains", None)
+    dists = kw.pop("disturbances", None)
+    res = batch.sweep(law, gains, disturbances=dists, progress=False, **kw)
+    assert res.diverged.tolist() == [True, False]
+    for i in range(2):
+        one = mc.simulate(law, {k: v[i] for k, v in res.gains.items()},
+                          disturbance=res.disturbance[i], engine="fast",
+                          **kw)
+        m = one.t.size - int(one.diverged)   # the grid columns
+        rec = member_record(one.t[:m], one.q[:, :m], one.qd[:, :m],
+                            one.u[:, :m], one.controller_states[:, :m],
+                            one.diverged, 2.0)
+        # max, the last column: the same floats
+        np.testing.assert_array_equal(res.final_error[i], rec["final_error"])
+        np.testing.assert_array_equal(res.peak_abs_u[i], rec["peak_abs_u"])
+        np.testing.assert_array_equal(res.max_abs_error_last[i],
+                                      rec["max_abs_error_last"])
+        # a sum of m squares in another order: m eps relative at most
+        np.testing.assert_allclose(res.rms_error[i], rec["rms_error"],
+                                   rtol=m * np.finfo(float).eps, atol=0)
+    # without the trajectories: the same metrics, chunk by chunk
+    lean = batch.sweep(law, gains, disturbances=dists, progress=False,
+                       keep_trajectories=False, chunk_size=1, **kw)
+    assert lean.x is None and lean.u is None
+    for name in ("final_error", "max_abs_error_last", "rms_error",
+                 "peak_abs_u", "x_event", "u_event"):
+        np.testing.assert_array_equal(getattr(lean, name), getattr(res, name))

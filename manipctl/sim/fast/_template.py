@@ -12,19 +12,6 @@
 # zero-order-hold loop for sampled laws, work bounds and a resumable state
 # (Python watches the clock between chunks).
 #
-# P is the packed row and L[0:12] the integer row of Layout (__init__.py);
-# the effects' entries of L (offsets are into P): 12 torque limits' offset,
-# 13 a limit is given, 14 actuator states (0, or n with a rate limit or a
-# lag), 15 friction on, 16 anti-windup (0 none, 1 back-calculation,
-# 2 conditional), 17 integral state vectors, 18 one-sample delay, offsets
-# of 19 the rate limits, 20 the lag's time constant, 21 friction (B, Fc, Fs
-# per joint, then w, vs), 22 anti-windup (kaw, then a sign per joint and
-# integral vector), 23 the delay register; the sensors: 24 on, 25 velocity
-# estimated, 26 offset of their data (encoder step per joint, the filter's
-# pole, last reading per joint, last estimate per joint, 1 once read);
-# 27: the integral states' indices in xc (per vector, per joint).  The state
-# vector is the arm's 2n, the law's nx, then the actuator's L[14].
-#
 # The law's argument buffers are separate 1-D arrays passed down as plain
 # arguments, and scratch rows as (array, row index): a row view made in the
 # loop costs a reference count increment and decrement on every use, which
@@ -44,16 +31,30 @@ _make_jitable([_eff_saturate, _eff_lag_rate, _eff_friction, _eff_protect,
                _sen_quantize, _sen_estimate])
 
 
+# The entries of the integer row L, in the order Layout (__init__.py) builds
+# it: sizes, flags, and the offsets in the packed row P of its blocks (which
+# Layout packs).  The state vector is the arm's 2 n, the law's nx, then the
+# actuator's ACTUATOR_STATES (0, or n with a rate limit or a lag).
+(JOINTS, STATES, MODEL_SIZE, REF_KIND, ACCEL_DIST, MODEL, PLANT, DIST, HOLD,
+ HOLD_D, REF, PLANT_SIZE, LIMIT, LIMITED, ACTUATOR_STATES, FRICTION_ON,
+ WINDUP_MODE, SLOT_VECTORS, DELAYED, RATE, LAG, FRICTION, WINDUP, REGISTER,
+ SENSED, ESTIMATED, SENSOR, SLOTS) = range(28)
+
+
 @_jit()
 def _protect(P, L, tau, out, row):
-    """Anti-windup: the integral states' rates in out[row], from the raw tau."""
-    n = L[0]
-    a0 = L[22]
-    conditional = L[16] == 2
+    """Anti-windup: the integral states' rates in out[row], from the raw tau.
+
+    P's WINDUP block: kaw, then a sign per joint and integral vector; L from
+    SLOTS on: the integral states' indices in xc (per vector, per joint).
+    """
+    n = L[JOINTS]
+    a0 = L[WINDUP]
+    conditional = L[WINDUP_MODE] == 2
     for i in range(n):
-        excess = _eff_saturate(tau[i], P[L[12] + i]) - tau[i]
-        for s in range(L[17]):
-            jj = 2 * n + L[27 + s * n + i]
+        excess = _eff_saturate(tau[i], P[L[LIMIT] + i]) - tau[i]
+        for s in range(L[SLOT_VECTORS]):
+            jj = 2 * n + L[SLOTS + s * n + i]
             out[row, jj] = _eff_protect(out[row, jj], tau[i], excess,
                                         P[a0 + 1 + s * n + i], P[a0],
                                         conditional)
@@ -66,24 +67,24 @@ def _actuate(P, L, y, tau, out, row):
     The limit, then (with actuator states) the torque state's rate into
     out[row] and its limited value as the torque.
     """
-    n = L[0]
-    if L[13] == 1:
+    n = L[JOINTS]
+    if L[LIMITED] == 1:
         for i in range(n):
-            tau[i] = _eff_saturate(tau[i], P[L[12] + i])
-    if L[14] > 0:
-        a0 = 2 * n + L[1]
+            tau[i] = _eff_saturate(tau[i], P[L[LIMIT] + i])
+    if L[ACTUATOR_STATES] > 0:
+        a0 = 2 * n + L[STATES]
         for i in range(n):
-            out[row, a0 + i] = _eff_lag_rate(tau[i], y[a0 + i], P[L[20]],
-                                             P[L[19] + i])
-            tau[i] = _eff_saturate(y[a0 + i], P[L[12] + i])
+            out[row, a0 + i] = _eff_lag_rate(tau[i], y[a0 + i], P[L[LAG]],
+                                             P[L[RATE] + i])
+            tau[i] = _eff_saturate(y[a0 + i], P[L[LIMIT] + i])
 
 
 @_jit()
 def _disturbance(P, L, plant, q, out, o):
     """The disturbance torque at q into out[o:o + n] (acceleration: D(q) d)."""
-    n = L[0]
-    d0 = L[7]
-    if L[4] == 1:  # the true arm's D
+    n = L[JOINTS]
+    d0 = L[DIST]
+    if L[ACCEL_DIST] == 1:  # the true arm's D
         D = plant.mass(q)
         for i in range(n):
             s = 0.0
@@ -101,17 +102,19 @@ def _sense(P, L, y, N, row, T, ys):
 
     The quantised reading plus row `row` of the noise `N` (no rows: no
     noise), the measured or the estimated velocity, the controller's states
-    as they are; the estimate's state is kept in P (resumable).
+    as they are; the estimate's state is kept in P (resumable).  P's SENSOR
+    block: the encoder step per joint, the filter's pole, the last reading
+    per joint, the last estimate per joint, then 1 once a reading was made.
     """
-    n = L[0]
-    s0 = L[26]
+    n = L[JOINTS]
+    s0 = L[SENSOR]
     first = P[s0 + 3 * n + 1] == 0.0
     for i in range(n):
         qm = _sen_quantize(y[i], P[s0 + i])
         if row < N.shape[0]:
             qm = qm + N[row, i]
         ys[i] = qm
-        if L[25] == 1:
+        if L[ESTIMATED] == 1:
             previous = qm if first else P[s0 + n + 1 + i]
             e = _sen_estimate(qm, previous, P[s0 + 2 * n + 1 + i], T,
                               P[s0 + n])
@@ -128,8 +131,9 @@ def _sense(P, L, y, N, row, T, ys):
 @_jit()
 def _setup(P, L):
     """The controller's model and the true arm of one run."""
-    n = L[0]
-    return _make_model(P, L[5], L[2], n), _make_plant(P, L[6], L[11], n)
+    n = L[JOINTS]
+    return (_make_model(P, L[MODEL], L[MODEL_SIZE], n),
+            _make_plant(P, L[PLANT], L[PLANT_SIZE], n))
 
 
 @_jit()
@@ -159,9 +163,9 @@ def _law(P, L, model, F, t, y, qd, dqd, ddqd, q, dq, tau, xc, rt,
 
     Returns the law's lengths (see ``_law_eval``).
     """
-    n = L[0]
-    nx = L[1]
-    reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
+    n = L[JOINTS]
+    nx = L[STATES]
+    reference(L[REF_KIND], P, L[REF], n, t, qd, dqd, ddqd)
     for i in range(n):
         q[i] = y[i]
         dq[i] = y[n + i]
@@ -182,7 +186,7 @@ def _probe(F, P, L, t, y, tau, dx):
     Returns the number of torque entries and of rate entries (-1: no rate).
     """
     model, plant = _setup(P, L)
-    qd, dqd, ddqd, q, dq, _, _, _, xc, _ = _buffers(L[0], L[1])
+    qd, dqd, ddqd, q, dq, _, _, _, xc, _ = _buffers(L[JOINTS], L[STATES])
     # the rate straight into dx (the law's rt), a row of scratch for _law
     lengths = _law(P, L, model, F, t, y, qd, dqd, ddqd, q, dq, tau, xc, dx,
                    True, np.zeros((1, y.size)), 0)
@@ -197,37 +201,38 @@ def _rhs(P, L, model, plant, F, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
     `held` (the sampled loop): the held torque and disturbance, the
     controller's states constant.
     """
-    n = L[0]
-    nx = L[1]
+    n = L[JOINTS]
+    nx = L[STATES]
     for i in range(n):
         q[i] = y[i]
         dq[i] = y[n + i]
     if held:
         for i in range(n):
-            tau[i] = P[L[8] + i]
-            f[i] = P[L[9] + i]
+            tau[i] = P[L[HOLD] + i]
+            f[i] = P[L[HOLD_D] + i]
         for i in range(nx):
             out[row, 2 * n + i] = 0.0
     else:
         # the body of _law with_rate, not a call of it: one call level (a
         # dozen array arguments) fewer per evaluation, 15-20 % of a run of
         # a law in scalar form (laws (b), (c): 0.79 -> 0.68, 3.7 -> 3.1 ms)
-        reference(L[3], P, L[10], n, t, qd, dqd, ddqd)
+        reference(L[REF_KIND], P, L[REF], n, t, qd, dqd, ddqd)
         for i in range(nx):
             xc[i] = y[2 * n + i]
         F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, nx > 0)
         if nx > 0:
             for i in range(nx):
                 out[row, 2 * n + i] = rt[i]
-            if L[16] > 0:
+            if L[WINDUP_MODE] > 0:
                 _protect(P, L, tau, out, row)
         _disturbance(P, L, plant, q, f, 0)
-    if L[13] == 1 or L[14] > 0:  # (limiting a held torque again: the same)
+    # (a held torque is limited already: limited again, the same value)
+    if L[LIMITED] == 1 or L[ACTUATOR_STATES] > 0:
         _actuate(P, L, y, tau, out, row)
     for i in range(n):
         f[i] += tau[i]
-    if L[15] == 1:  # joint friction of the true arm, summed last
-        c0 = L[21]
+    if L[FRICTION_ON] == 1:  # the true arm's; B, Fc, Fs per joint, w, vs
+        c0 = L[FRICTION]
         for i in range(n):
             f[i] += _eff_friction(dq[i], P[c0 + i], P[c0 + n + i],
                                   P[c0 + 2 * n + i], P[c0 + 3 * n],
@@ -300,11 +305,11 @@ def _integrate(P, L, model, plant, F, held, t0, t1, y, n, t_out, j0, j1, X,
     `end_dense` the final state is the last step's interpolant at `t1`, as
     ``solve_ivp`` returns it when `t1` is an output time.  ``work`` holds
     11 rows of scratch (stages, f, ...), ``Q`` (n, 4) the interpolant, ``W``
-    the law's argument buffers (:func:`_buffers`).  Only the arm's 2 L[0]
+    the law's argument buffers (:func:`_buffers`).  Only the arm's 2 n
     states are bounded.  Returns RUNNING (call again), DONE, DIVERGED,
     FAIL_STEP or FAIL_EVALS.
     """
-    na = min(n, 2 * L[0])
+    na = min(n, 2 * L[JOINTS])
     # the loop's arrays count no references (see unowned): the caller owns
     # them for the whole call
     P, L, y, t_out, X, st, work, Q, W = (
@@ -460,7 +465,7 @@ def _continuous(F, P, L, y, t_final, t_out, X, U, R, rtol, atol, bound,
     """
     model, plant = _setup(P, L)
     n = y.size
-    W = _buffers(L[0], L[1])
+    W = _buffers(L[JOINTS], L[STATES])
     status = _integrate(P, L, model, plant, F, False, 0.0, t_final, y, n,
                         t_out, 0, t_out.size, X, rtol, atol, bound,
                         max_evals, max_steps, st, work, Q, W, False)
@@ -480,44 +485,40 @@ def _output_columns(P, L, model, F, status, st, t_out, X, U, R, work, W):
     # lent here, not in the caller: the caller's W stays alive for the call
     # (numba frees a variable after its last use)
     qd, dqd, ddqd, q, dq, tau, f, accel, xc, rt = _lend(W)
-    P = unowned(P)
-    X = unowned(X)
-    U = unowned(U)
-    R = unowned(R)
-    work = unowned(work)
-    n = X.shape[0]
-    nj = L[0]
+    P, X, U, R, work = (unowned(P), unowned(X), unowned(U), unowned(R),
+                        unowned(work))
     ncol = int(st[4])
-    col = work[9]
     for j in range(ncol):
         tj = t_out[j] if j < t_out.size and (status == 1 or j < ncol - 1) \
             else st[3]
-        for i in range(n):
-            col[i] = X[i, j]
-        _law(P, L, model, F, tj, col, qd, dqd, ddqd, q, dq, tau, xc, rt,
-             False, work, 0)
-        if L[13] == 1 or L[14] > 0:
-            _actuate(P, L, col, tau, work, 1)
-        for i in range(nj):
-            U[i, j] = tau[i]
-            R[i, j] = qd[i]
-            R[nj + i, j] = dqd[i]
+        _column(P, L, model, F, False, tj, j, X, U, R, work, qd, dqd, ddqd,
+                q, dq, tau, xc, rt)
 
 
 @_jit()
-def _held_column(P, L, nj, t, j, U, R, qd, dqd, ddqd, X):
-    """Column `j` of a sampled run: the torque the arm receives, the reference.
+def _column(P, L, model, F, held, t, j, X, U, R, work, qd, dqd, ddqd, q, dq,
+            tau, xc, rt):
+    """Output column `j` (time `t`): the torque the arm receives at the
+    state ``X[:, j]`` into ``U[:, j]``, the reference into ``R[:, j]``.
 
-    The held torque, or with actuator states their limited value in
-    ``X[:, j]``.
+    The law's torque there, or `held` the held one (``P``'s HOLD), through
+    the limit and the actuator.  ``work`` rows 0, 1 and 9 are scratch.
     """
-    reference(L[3], P, L[10], nj, t, qd, dqd, ddqd)
-    a0 = 2 * nj + L[1]
+    nj = L[JOINTS]
+    col = work[9]
+    for i in range(X.shape[0]):
+        col[i] = X[i, j]
+    if held:
+        reference(L[REF_KIND], P, L[REF], nj, t, qd, dqd, ddqd)
+        for i in range(nj):
+            tau[i] = P[L[HOLD] + i]
+    else:
+        _law(P, L, model, F, t, col, qd, dqd, ddqd, q, dq, tau, xc, rt,
+             False, work, 0)
+    if L[LIMITED] == 1 or L[ACTUATOR_STATES] > 0:
+        _actuate(P, L, col, tau, work, 1)
     for i in range(nj):
-        if L[14] > 0:
-            U[i, j] = _eff_saturate(X[a0 + i, j], P[L[12] + i])
-        else:
-            U[i, j] = P[L[8] + i]
+        U[i, j] = tau[i]
         R[i, j] = qd[i]
         R[nj + i, j] = dqd[i]
 
@@ -533,29 +534,29 @@ def _command(P, L, model, F, t, y, T, qd, dqd, ddqd, q, dq, tau, xc, rt,
     the register's torque (the new one kept in it if `step`); then the
     limit.
     """
-    nj = L[0]
-    nx = L[1]
+    nj = L[JOINTS]
+    nx = L[STATES]
     src = y
-    if L[24] == 1:
+    if L[SENSED] == 1:
         _sense(P, L, y, N, row, T, ys)
         src = ys
     _law(P, L, model, F, t, src, qd, dqd, ddqd, q, dq, tau, xc, rt, nx > 0,
          work, 0)
     if nx > 0:
-        if L[16] > 0:
+        if L[WINDUP_MODE] > 0:
             _protect(P, L, tau, work, 0)
         for i in range(nx):
             xn[i] = y[2 * nj + i] + T * work[0, 2 * nj + i]
-    if L[18] == 1:
-        r0 = L[23]
+    if L[DELAYED] == 1:
+        r0 = L[REGISTER]
         for i in range(nj):
             held = P[r0 + i]
             if step:
                 P[r0 + i] = tau[i]
             tau[i] = held
-    if L[13] == 1:
+    if L[LIMITED] == 1:
         for i in range(nj):
-            tau[i] = _eff_saturate(tau[i], P[L[12] + i])
+            tau[i] = _eff_saturate(tau[i], P[L[LIMIT] + i])
 
 
 @_jit()
@@ -583,8 +584,8 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
     """
     model, plant = _setup(P, L)
     n = y.size
-    nj = L[0]
-    nx = L[1]
+    nj = L[JOINTS]
+    nx = L[STATES]
     W = _buffers(nj, nx)
     qd, dqd, ddqd, q, dq, tau, f, accel, xc, rt = W
     xn = np.zeros(nx)
@@ -603,9 +604,9 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
         _command(P, L, model, F, tk, y, T, qd, dqd, ddqd, q, dq, tau, xc,
                  rt, work, xn, N, k, ys, True)
         for i in range(nj):
-            P[L[8] + i] = tau[i]
+            P[L[HOLD] + i] = tau[i]
             q[i] = y[i]  # the true q (the law may read sensors)
-        _disturbance(P, L, plant, q, P, L[9])
+        _disturbance(P, L, plant, q, P, L[HOLD_D])
         # outputs in [tk, t_next): those at tk take the state before the
         # step, the interior ones the dense output (like solve_ivp t_eval)
         ja = j
@@ -627,32 +628,26 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
         if status < 0:
             return _suspend(ist, k, ja, nfev, status)
         if status == 2:
-            # like the block engine: no interior output of this sample, then
-            # the state at the event
-            for i in range(n):
-                X[i, ji] = y[i]
-            for jx in range(ja, ji):
-                _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd, X)
-            _held_column(P, L, nj, st[3], ji, U, R, qd, dqd, ddqd, X)
-            return _suspend(ist, k, ji + 1, nfev, 2)
-        for jx in range(ja, jb):
-            _held_column(P, L, nj, t_out[jx], jx, U, R, qd, dqd, ddqd, X)
-        k += 1
-        if nx > 0:
-            inside = True
+            jb = ji  # like the block engine: no interior output of this sample
+        else:
+            k += 1
+            # the controller's states step here, so their bound is checked
+            # here (the solver's event watches the arm), as the block engine
+            # does: the state after the step, at t_next
             for i in range(nx):
                 y[2 * nj + i] = xn[i]
                 if not abs(xn[i]) < bound:
-                    inside = False
-            if not inside:
-                # the solver's event watches the arm; the controller's
-                # states step here, so their bound is checked here (as the
-                # block engine does): the state after the step, at t_next
-                for i in range(n):
-                    X[i, jb] = y[i]
-                _held_column(P, L, nj, t_next, jb, U, R, qd, dqd, ddqd, X)
-                st[3] = t_next
-                return _suspend(ist, k, jb + 1, nfev, 2)
+                    status = 2
+                    st[3] = t_next
+        for jx in range(ja, jb):
+            _column(P, L, model, F, True, t_out[jx], jx, X, U, R, work, qd,
+                    dqd, ddqd, q, dq, tau, xc, rt)
+        if status == 2:  # then the state at the event
+            for i in range(n):
+                X[i, jb] = y[i]
+            _column(P, L, model, F, True, st[3], jb, X, U, R, work, qd, dqd,
+                    ddqd, q, dq, tau, xc, rt)
+            return _suspend(ist, k, jb + 1, nfev, 2)
     # the outputs after the last sample: the command as the block engine
     # reads it there (a reading each, the register not stepped)
     row = n_samples
@@ -694,7 +689,7 @@ def _sweep_one(F, r, held, Pm, L, X0, t_final, T, t_out, rtol, atol, bound,
                max_evals, Xall, Uall, status, nfev, ncol, tev):
     """Run `r` of a sweep (see :func:`_sweep_kernel`)."""
     n = X0.shape[1]
-    nj = L[0]
+    nj = L[JOINTS]
     st = np.zeros(8)
     ist = np.zeros(4, np.int64)
     # np.int64, not the bare constant: numba types a constant as a literal
