@@ -210,6 +210,7 @@ def test_sweep_an_unregistered_user_law():
          disturbances=[(400.0, 400.0), (1.0, 0.5)], state_bound=3.0,
          t_final=1.5),
 ], ids=["continuous", "sampled"])
+@pytest.mark.filterwarnings("ignore:.*no longer guarantees")  # the 400 N m run
 def test_sweep_metrics_are_the_single_runs(kw):
     """The sweep's metrics (numpy, per chunk, in batch) are a single run's
     (grid.records.member_record) on the same run's grid columns: a diverged

@@ -79,7 +79,8 @@ def _actuate(P, L, y, tau, out, row):
             tau[i] = _eff_saturate(y[a0 + i], P[L[LIMIT] + i])
 
 
-@_jit()
+# inlined (numba IR): called in every right-hand side
+@_jit(inline=True)
 def _disturbance(P, L, plant, q, out, o):
     """The disturbance torque at q into out[o:o + n] (acceleration: D(q) d)."""
     n = L[JOINTS]
@@ -487,34 +488,37 @@ def _output_columns(P, L, model, F, status, st, t_out, X, U, R, work, W):
     qd, dqd, ddqd, q, dq, tau, f, accel, xc, rt = _lend(W)
     P, X, U, R, work = (unowned(P), unowned(X), unowned(U), unowned(R),
                         unowned(work))
+    nj = L[JOINTS]
     ncol = int(st[4])
+    col = work[9]
     for j in range(ncol):
         tj = t_out[j] if j < t_out.size and (status == 1 or j < ncol - 1) \
             else st[3]
-        _column(P, L, model, F, False, tj, j, X, U, R, work, qd, dqd, ddqd,
-                q, dq, tau, xc, rt)
+        for i in range(X.shape[0]):
+            col[i] = X[i, j]
+        _law(P, L, model, F, tj, col, qd, dqd, ddqd, q, dq, tau, xc, rt,
+             False, work, 0)
+        if L[LIMITED] == 1 or L[ACTUATOR_STATES] > 0:
+            _actuate(P, L, col, tau, work, 1)
+        for i in range(nj):
+            U[i, j] = tau[i]
+            R[i, j] = qd[i]
+            R[nj + i, j] = dqd[i]
 
 
 @_jit()
-def _column(P, L, model, F, held, t, j, X, U, R, work, qd, dqd, ddqd, q, dq,
-            tau, xc, rt):
-    """Output column `j` (time `t`): the torque the arm receives at the
-    state ``X[:, j]`` into ``U[:, j]``, the reference into ``R[:, j]``.
-
-    The law's torque there, or `held` the held one (``P``'s HOLD), through
-    the limit and the actuator.  ``work`` rows 0, 1 and 9 are scratch.
+def _held_column(P, L, t, j, X, U, R, work, qd, dqd, ddqd, tau):
+    """Output column `j` (time `t`) of a sampled run: the torque the arm
+    receives (the held one through the actuator, at the state ``X[:, j]``)
+    and the reference.  ``work`` rows 1 and 9 are scratch.
     """
     nj = L[JOINTS]
     col = work[9]
     for i in range(X.shape[0]):
         col[i] = X[i, j]
-    if held:
-        reference(L[REF_KIND], P, L[REF], nj, t, qd, dqd, ddqd)
-        for i in range(nj):
-            tau[i] = P[L[HOLD] + i]
-    else:
-        _law(P, L, model, F, t, col, qd, dqd, ddqd, q, dq, tau, xc, rt,
-             False, work, 0)
+    reference(L[REF_KIND], P, L[REF], nj, t, qd, dqd, ddqd)
+    for i in range(nj):
+        tau[i] = P[L[HOLD] + i]
     if L[LIMITED] == 1 or L[ACTUATOR_STATES] > 0:
         _actuate(P, L, col, tau, work, 1)
     for i in range(nj):
@@ -640,13 +644,12 @@ def _sampled(F, P, L, y, t_final, T, t_out, X, U, R, rtol, atol, bound,
                     status = 2
                     st[3] = t_next
         for jx in range(ja, jb):
-            _column(P, L, model, F, True, t_out[jx], jx, X, U, R, work, qd,
-                    dqd, ddqd, q, dq, tau, xc, rt)
+            _held_column(P, L, t_out[jx], jx, X, U, R, work, qd, dqd, ddqd,
+                         tau)
         if status == 2:  # then the state at the event
             for i in range(n):
                 X[i, jb] = y[i]
-            _column(P, L, model, F, True, st[3], jb, X, U, R, work, qd, dqd,
-                    ddqd, q, dq, tau, xc, rt)
+            _held_column(P, L, st[3], jb, X, U, R, work, qd, dqd, ddqd, tau)
             return _suspend(ist, k, jb + 1, nfev, 2)
     # the outputs after the last sample: the command as the block engine
     # reads it there (a reading each, the register not stepped)
