@@ -79,10 +79,12 @@ def _actuate(P, L, y, tau, out, row):
             tau[i] = _eff_saturate(y[a0 + i], P[L[LIMIT] + i])
 
 
-# inlined (numba IR): called in every right-hand side
-@_jit(inline=True)
+@_jit()
 def _disturbance(P, L, plant, q, out, o):
-    """The disturbance torque at q into out[o:o + n] (acceleration: D(q) d)."""
+    """The disturbance torque at q into out[o:o + n] (acceleration: D(q) d).
+
+    The sampled loop's held disturbance; _rhs has the same lines inline.
+    """
     n = L[JOINTS]
     d0 = L[DIST]
     if L[ACCEL_DIST] == 1:  # the true arm's D
@@ -203,21 +205,33 @@ def _rhs(P, L, model, plant, F, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
     controller's states constant.
     """
     n = L[JOINTS]
-    nx = L[STATES]
-    for i in range(n):
-        q[i] = y[i]
-        dq[i] = y[n + i]
     if held:
         for i in range(n):
-            tau[i] = P[L[HOLD] + i]
-            f[i] = P[L[HOLD_D] + i]
-        for i in range(nx):
+            q[i] = y[i]
+            dq[i] = y[n + i]
+        if L[ACTUATOR_STATES] > 0:
+            # the held (limited) command drives the actuator's torque state
+            for i in range(n):
+                tau[i] = P[L[HOLD] + i]
+            _actuate(P, L, y, tau, out, row)
+            for i in range(n):
+                f[i] = tau[i] + P[L[HOLD_D] + i]
+        else:
+            for i in range(n):
+                f[i] = P[L[HOLD] + i] + P[L[HOLD_D] + i]
+        for i in range(L[STATES]):
             out[row, 2 * n + i] = 0.0
     else:
-        # the body of _law with_rate, not a call of it: one call level (a
-        # dozen array arguments) fewer per evaluation, 15-20 % of a run of
-        # a law in scalar form (laws (b), (c): 0.79 -> 0.68, 3.7 -> 3.1 ms)
+        # the bodies of _law with_rate and of _disturbance, not calls: a
+        # call level (a dozen array arguments) fewer per evaluation is
+        # 15-20 % of a run of a law in scalar form (laws (b), (c): 0.79 ->
+        # 0.68, 3.7 -> 3.1 ms); sharing the held branch's code cost 5-8 %
+        # (pid-gravity, 5.5 -> 5.9 ms)
+        nx = L[STATES]
         reference(L[REF_KIND], P, L[REF], n, t, qd, dqd, ddqd)
+        for i in range(n):
+            q[i] = y[i]
+            dq[i] = y[n + i]
         for i in range(nx):
             xc[i] = y[2 * n + i]
         F(t, qd, dqd, ddqd, q, dq, xc, P, model, tau, rt, nx > 0)
@@ -226,12 +240,19 @@ def _rhs(P, L, model, plant, F, held, t, y, qd, dqd, ddqd, q, dq, tau, f,
                 out[row, 2 * n + i] = rt[i]
             if L[WINDUP_MODE] > 0:
                 _protect(P, L, tau, out, row)
-        _disturbance(P, L, plant, q, f, 0)
-    # (a held torque is limited already: limited again, the same value)
-    if L[LIMITED] == 1 or L[ACTUATOR_STATES] > 0:
-        _actuate(P, L, y, tau, out, row)
-    for i in range(n):
-        f[i] += tau[i]
+        if L[LIMITED] == 1 or L[ACTUATOR_STATES] > 0:
+            _actuate(P, L, y, tau, out, row)
+        d0 = L[DIST]
+        if L[ACCEL_DIST] == 1:
+            D = plant.mass(q)
+            for i in range(n):
+                s = 0.0
+                for j in range(n):
+                    s += D[i, j] * P[d0 + j]
+                f[i] = tau[i] + s
+        else:
+            for i in range(n):
+                f[i] = tau[i] + P[d0 + i]
     if L[FRICTION_ON] == 1:  # the true arm's; B, Fc, Fs per joint, w, vs
         c0 = L[FRICTION]
         for i in range(n):
