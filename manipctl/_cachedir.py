@@ -40,7 +40,7 @@ import warnings
 
 __all__ = ["cache_dir", "untrusted", "file_untrusted", "read_trusted",
            "write_private", "remove_quietly", "numba_files_untrusted",
-           "drop_numba_files"]
+           "drop_numba_files", "drop_numba_index"]
 
 _POSIX = hasattr(os, "geteuid")
 _WARNED = set()
@@ -385,3 +385,16 @@ def drop_numba_files(dispatchers, stem):
     for path in _numba_cache_paths(dispatchers) or ():
         for file in _numba_files(path, stem):
             remove_quietly(file)
+
+
+def drop_numba_index(index):
+    """Remove numba's index file `index` (``<base>.nbi``) and its data files.
+
+    Parameters
+    ----------
+    index : str
+        The path of the index; its data files are ``<base>.<n>.nbc``.
+    """
+    folder, name = os.path.split(index)
+    for file in _numba_files(folder, name[:-len(".nbi")]):
+        remove_quietly(file)

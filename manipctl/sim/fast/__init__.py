@@ -1,94 +1,60 @@
 """The fast engine: the same closed loop, compiled with numba, for any law.
 
 ``simulate(law, engine='fast')`` and :func:`manipctl.sim.batch.sweep` run
-here.  Nothing about the physics or the control law is re-typed: the law's
-own ``torque`` and ``rate`` functions (plain numpy arithmetic on their
-arguments and on the ``arm`` methods) are compiled by numba and called from
-a compiled integrator; inside compiled code ``arm`` is a numba object whose
-methods call the very kernels the arm model's own methods call (see
-:mod:`._arm`): the scalar kernels of :mod:`manipctl.model.two_link` for
-:class:`~manipctl.model.two_link.ArmParams`, the generated ones of
-:mod:`manipctl.model._derive` for a :class:`~manipctl.model.planar.PlanarArm`,
-the Newton--Euler and composite-rigid-body kernels of
-:mod:`manipctl.model.serial` for any :class:`~manipctl.model.serial.SerialArm`
-(one compiled form for every chain: the arm's numbers travel in the packed
-row).  The controller's model and the true arm may differ (a payload, a
-wrong link mass).  The references (:class:`~manipctl.model.reference.Sinusoid`,
-:class:`~manipctl.model.reference.SetPoint`,
-:class:`~manipctl.model.reference.QuinticMove`) are evaluated by a compiled
-kernel; any other reference or arm model is not the compiled engine's
-(:func:`unsupported` says why) and :func:`manipctl.sim.engine.run_fast` runs
-it on the block engine with a :class:`~manipctl.errors.ManipctlWarning`.
-
-The integrator is a compiled port of SciPy's ``RK45``: the same tableau,
-initial step, error norm, step-size control, quartic dense output and
-terminal state-bound event, so `rtol` and `atol` mean what they mean for
-``solve_ivp`` and the trajectory agrees with the block engine to round-off
-amplified by the tolerance (tests check 1e-8).  A sampled run (a
-``sample_time``, or ``law.is_sampled(gains)``) runs the block engine's
-zero-order-hold loop, the law's states stepped by forward Euler at the
-samples, the optional one-sample delay.  The effects of
-:mod:`manipctl.sim.effects` and the sensors of :mod:`manipctl.sim.sensors`
-are compiled from the formulas the block engine calls, their coefficients
-packed in the run's row (:class:`Layout`: laid out from the law's gain spec,
-the arms' constants and the joints; no slot typed by hand).
-
-The law contract is the block engine's (:func:`manipctl.laws.base.evaluate`):
-before anything compiles the law is called once as plain Python at the
-initial state with read-only arguments, and in compiled code its array
-arguments are typed read-only, so numba refuses a write on any path.  A law
-numba cannot compile makes ``engine='fast'`` raise one :class:`ValueError`
-saying why.  ``max_rhs_evals`` is counted inside the kernel, which returns to
-Python every few thousand steps for ``max_wall_time``; the run and numba's
-compile happen in a worker thread (:func:`manipctl.sim._bounds.in_worker`),
-so ``max_wall_time`` and Ctrl-C act even on a law that never returns.
-
-The integrator is compiled once per installation (per pair of arm kinds)
-and takes the law as a compiled first-class function; a new law compiles
-only its own torque and rate functions, in a second or two (see
-:mod:`._codegen`).  Both are cached on disk, in a private per-user folder,
-under a hash of everything the code depends on (a law defined in a notebook
-cell compiles in memory); :func:`manipctl.sim.warmup.warmup` compiles the
-integrator and the paper's laws ahead of time (``make setup`` calls it).
-Without numba the same integrator runs as plain Python (slower, correct) and
-a one-time warning says so.
+here.  The law's own ``torque`` and ``rate`` functions are compiled by numba
+and called from a compiled port of SciPy's ``RK45``; inside compiled code
+``arm`` is a numba object whose methods call the arm model's own kernels
+(:mod:`._arm`).  The effects and sensors are compiled from the formulas the
+block engine calls, their coefficients packed in the run's row
+(:class:`Layout`).  Before anything compiles the law is called once as plain
+Python under the contract (:func:`manipctl.laws.base.evaluate`); a law numba
+cannot compile raises one :class:`ValueError` saying why.  What the engine
+cannot run (:func:`unsupported`, :func:`block_only`) is the block engine's
+(:func:`manipctl.sim.engine.run_fast` falls back to it).  The integrator
+compiles once per installation, each law on its own (:mod:`._codegen`),
+both cached on disk.  The speed guide (``docs/guide/speed.md``, "How the
+fast engine works" and "Compile time and the cache") gives the whole
+account.
 """
 
 from __future__ import annotations
 
 import threading
 import time as _time
-import warnings
 import weakref
 
 import numpy as np
 
-from ...errors import ManipctlWarning, SimulationError
+from ..._cachedir import warn_once
+from ...errors import SimulationError
 from ...laws.base import check_output, evaluate, readonly, write_error
 from ...laws.registry import SystemLaw
 from ...model.reference import QuinticMove, SetPoint, Sinusoid
 from .._bounds import in_worker, work_bound_advice
+from ..effects import actuator_states, integral_slots, windup_signs
 from ..result import package_result
+from ..sensors import noise_draws
 from . import _codegen
 from ._arm import arm_kind
-from ._codegen import LawCompileError
-from ._numba_compat import readonly_write
-from ._kernels import (DIVERGED, DONE, FAIL_EVALS, FAIL_STEP, HAVE_NUMBA,
-                       REF_QUINTIC, REF_SETPOINT, REF_SINUSOID, RUNNING)
+from ._codegen import LawCompileError, scalar_form
+from ._kernels import (DIVERGED, DONE, FAIL_EVALS, FAIL_STEP,  # noqa: F401
+                       HAVE_NUMBA, REF_QUINTIC, REF_SETPOINT, REF_SINUSOID,
+                       RUNNING)  # DONE: the sweep's status codes
+from ._numba_compat import first_line, readonly_write, typing_errors
 
-__all__ = [
-    "run_compiled",
-    "block_only",
-    "HAVE_NUMBA",
-    "supports",
-    "unsupported",
-    "Layout",
-    "compile_law",
-    "solve_packed",
-    "LawCompileError",
-    "arm_kinds",
-    "scalar_form",
-]
+__all__ = ["run_compiled", "block_only", "HAVE_NUMBA", "supports",
+           "unsupported", "Layout", "compile_law", "solve_packed",
+           "LawCompileError", "arm_kinds", "scalar_form"]
+
+#: The references the compiled kernel evaluates (exact classes: a subclass
+#: may override ``evaluate``), with their code and numeric parameters.
+_REFERENCES = {
+    Sinusoid: (REF_SINUSOID, lambda r: (*r.amplitude, *r.omega, *r.phase,
+                                        *r.offset)),
+    SetPoint: (REF_SETPOINT, lambda r: tuple(r.target)),
+    QuinticMove: (REF_QUINTIC, lambda r: (*r.start, *r.end,
+                                          float(r.duration), float(r.t0))),
+}
 
 
 def supports(reference):
@@ -102,23 +68,24 @@ def supports(reference):
     Returns
     -------
     bool
-        True for :class:`Sinusoid`, :class:`SetPoint` and
-        :class:`QuinticMove` (exact classes, not subclasses that may
-        override ``evaluate``).
+        True for :class:`Sinusoid`, :class:`SetPoint` and :class:`QuinticMove`
+        (exact classes: a subclass may override ``evaluate``).
     """
-    return type(reference) in (Sinusoid, SetPoint, QuinticMove)
+    return type(reference) in _REFERENCES
+
+
+def _reference_params(reference):
+    """Reference code and numeric parameters of a supported reference."""
+    code, params = _REFERENCES[type(reference)]
+    return code, params(reference)
 
 
 def unsupported(scenario, sweep=False):
     """Why the compiled engine cannot run `scenario` (None if it can).
 
-    Only the reference and the arm models are asked here; whether the law
-    compiles is :func:`compile_law`'s question.  A single run takes every
-    effect of :mod:`manipctl.sim.effects`, the sensors of
-    :mod:`manipctl.sim.sensors` and digital control of any law (states,
-    delay); a sweep's kernel (`sweep`) runs the torque limit,
-    friction and anti-windup, and samples only a static law with its own
-    sampling rule, without delay or actuator states.
+    The reference, the arm models and, for a sweep, the effects and the
+    sampling are asked here (a single run takes every effect, sensor and
+    digital control); whether the law compiles is :func:`compile_law`'s.
 
     Parameters
     ----------
@@ -131,14 +98,25 @@ def unsupported(scenario, sweep=False):
     -------
     str or None
     """
-    if sweep:
-        reason = _sweep_unsupported(scenario)
-        if reason:
-            return reason
+    single = "(a single run does: simulate(..., engine='fast'))"
+    if sweep and scenario.sensors is not None:
+        # a sweep's kernel gets no per-run noise array
+        return ("a sweep runs no sensors (quantization, noise, velocity "
+                f"estimate) yet {single}")
+    if sweep and actuator_states(scenario):
+        return f"a sweep runs no actuator rate limit or torque lag yet {single}"
+    if sweep and scenario.sampled and (
+            scenario.delay or getattr(scenario.law, "_sampled", None) is None
+            or scenario.x0.size > 2 * scenario.n_joints):
+        # a sweep holds, undelayed, the torque of a static law with a
+        # sampling rule (what its packing in manipctl.sim.batch covers)
+        return ("a sweep samples only a static law with its own sampling "
+                "rule, without delay (a single run samples any law: "
+                "simulate(..., engine='fast'))")
     if not supports(scenario.reference):
         return (f"the fast engine cannot evaluate a "
                 f"{type(scenario.reference).__name__} reference (supported: "
-                "Sinusoid, SetPoint, QuinticMove)")
+                f"{', '.join(cls.__name__ for cls in _REFERENCES)})")
     for name, arm in (("arm", scenario.arm), ("model", scenario.model)):
         if arm_kind(arm) is None:
             return (f"the fast engine has no compiled form of the {name} "
@@ -147,24 +125,26 @@ def unsupported(scenario, sweep=False):
     return None
 
 
-def _sweep_unsupported(scenario):
-    """What a sweep's kernel cannot run that a single fast run can."""
-    from ..effects import actuator_states
-    if getattr(scenario, "sensors", None) is not None:
-        # a sweep's kernel gets no per-run noise array
-        return ("a sweep runs no sensors (quantization, noise, velocity "
-                "estimate) yet (a single run does: simulate(..., "
-                "engine='fast'))")
-    if actuator_states(scenario):
-        return ("a sweep runs no actuator rate limit or torque lag yet (a "
-                "single run does: simulate(..., engine='fast'))")
-    if scenario.sampled and (scenario.delay or not _codegen.can_hold(scenario.law)
-                             or scenario.x0.size > 2 * scenario.n_joints):
-        # a sweep holds, undelayed, the torque of a static law with a
-        # sampling rule (what its packing in manipctl.sim.batch covers)
-        return ("a sweep samples only a static law with its own sampling "
-                "rule, without delay (a single run samples any law: "
-                "simulate(..., engine='fast'))")
+def block_only(law):
+    """Why `law` runs on the block engine only (None if it can compile).
+
+    Parameters
+    ----------
+    law : ControlLaw or SystemLaw
+        A resolved law.
+
+    Returns
+    -------
+    str or None
+        One line saying what to do, or None.
+    """
+    if isinstance(law, SystemLaw):
+        return (f"controller {law.name!r} is a hand-written python-control "
+                "system: the fast engine compiles a law's torque function "
+                "(@mc.control_law); use engine='block'")
+    if law.n_states(2) and law.rate_function is None:
+        return (f"law {law.name!r} has states {law.states} but no rate "
+                "function: add one with @law.rate")
     return None
 
 
@@ -184,28 +164,20 @@ def arm_kinds(scenario):
     return arm_kind(scenario.model), arm_kind(scenario.arm)
 
 
-def _reference_params(reference):
-    """Reference code and numeric parameters of a supported reference."""
-    if type(reference) is Sinusoid:
-        return REF_SINUSOID, (*reference.amplitude, *reference.omega,
-                              *reference.phase, *reference.offset)
-    if type(reference) is SetPoint:
-        return REF_SETPOINT, tuple(reference.target)
-    if type(reference) is QuinticMove:
-        return REF_QUINTIC, (*reference.start, *reference.end,
-                             float(reference.duration), float(reference.t0))
-    raise ValueError(f"unsupported reference {type(reference).__name__}")
+#: The integer row ``L`` in the order ``_template`` reads it: the name of a
+#: slice of ``P`` stands for its offset, any other for a value of the run.
+_L_ORDER = ("n nx m rk dmode model plant disturbance hold hold_d reference "
+            "mp limit limit_on actuator friction_on aw_mode ns delay rate "
+            "lag friction windup register sensors_on estimated sensor").split()
 
 
 class Layout:
     """Where each quantity of a run sits in its packed parameter row ``P``.
 
-    Derived from the law's gain names, the lengths of the arms'
-    ``constants()`` and the number of joints: ``P = [gains | model constants | true arm constants |
-    disturbance | held torque | held disturbance | reference parameters |
-    torque limits | rate limits | lag | friction | anti-windup | delay
-    register | sensors]``; the integer row ``L`` tells the compiled code the sizes,
-    offsets and which effects are on (see ``_template``).
+    Laid out from the law's gain names, the lengths of the arms'
+    ``constants()`` and the number of joints, in the order of the slices
+    below; the integer row ``L`` tells the compiled code the sizes, offsets
+    and which effects are on.
 
     Parameters
     ----------
@@ -219,9 +191,9 @@ class Layout:
     limit, rate, lag, friction, windup, register, sensor : slice
         The effects' slices of ``P`` (:mod:`manipctl.sim.effects`).
     L : ndarray of int64
-        ``[n, nx, m, reference code, disturbance mode, offsets of model,
-        plant, disturbance, hold, hold_d, reference, m_plant]`` (``m``,
-        ``m_plant``: the constants of the model and of the true arm).
+        The entries of ``_L_ORDER`` (``m``, ``mp``: the lengths of the
+        model's and the true arm's constants), then the anti-windup's
+        integral slots.
     size : int
         Length of ``P``.
     """
@@ -230,16 +202,14 @@ class Layout:
         law = scenario.law
         n = scenario.n_joints
         self.gain_names = law.gain_names
-        ng = len(self.gain_names)
         m = len(scenario.model.constants())
         mp = len(scenario.arm.constants())
         self.rk, rp = _reference_params(scenario.reference)
         self.ref_params = np.asarray(rp, dtype=float)
-        from ..effects import actuator_states, integral_slots
         aw = scenario.anti_windup
         self.slots = integral_slots(law, n) if aw is not None else []
         ns = len(self.slots)
-        sizes = (("gains", ng), ("model", m), ("plant", mp),
+        sizes = (("gains", len(self.gain_names)), ("model", m), ("plant", mp),
                  ("disturbance", n), ("hold", n), ("hold_d", n),
                  ("reference", self.ref_params.size),
                  # the effects (manipctl.sim.effects): see _template
@@ -253,25 +223,19 @@ class Layout:
             setattr(self, name, slice(start, start + size))
             start += size
         self.size = start
-        dmode = 1 if scenario.disturbance_mode == "acceleration" else 0
-        act = scenario.actuator
-        aw_mode = 0 if aw is None else \
-            (2 if aw.method == "conditional" else 1)
-        self.L = np.array([n, law.n_states(n), m, self.rk, dmode,
-                           self.model.start, self.plant.start,
-                           self.disturbance.start, self.hold.start,
-                           self.hold_d.start, self.reference.start, mp,
-                           self.limit.start,
-                           int(act is not None and act.torque_limit is not None),
-                           actuator_states(scenario),
-                           int(scenario.friction is not None), aw_mode, ns,
-                           int(scenario.delay), self.rate.start,
-                           self.lag.start, self.friction.start,
-                           self.windup.start, self.register.start,
-                           int(scenario.sensors is not None),
-                           int(scenario.sensors is not None
-                               and scenario.sensors.velocity == "estimated"),
-                           self.sensor.start]
+        act, sensors = scenario.actuator, scenario.sensors
+        values = dict(
+            n=n, nx=law.n_states(n), m=m, rk=self.rk, mp=mp, ns=ns,
+            dmode=int(scenario.disturbance_mode == "acceleration"),
+            limit_on=int(act is not None and act.torque_limit is not None),
+            actuator=actuator_states(scenario),
+            friction_on=int(scenario.friction is not None),
+            aw_mode=0 if aw is None else (2 if aw.method == "conditional" else 1),
+            delay=int(scenario.delay), sensors_on=int(sensors is not None),
+            estimated=int(sensors is not None
+                          and sensors.velocity == "estimated"))
+        self.L = np.array([values[k] if k in values else getattr(self, k).start
+                           for k in _L_ORDER]
                           + [int(j) for idx in self.slots for j in idx],
                           dtype=np.int64)
 
@@ -301,27 +265,16 @@ class Layout:
         P[self.disturbance] = (scenario.disturbance if disturbance is None
                                else disturbance)
         P[self.reference] = self.ref_params
-        self._pack_effects(scenario, P)
-        return P
-
-    def _pack_effects(self, scenario, P):
-        """The effects' per-joint coefficients, as the block engine reads them."""
+        # the effects' per-joint coefficients, as the block engine reads them
         n = scenario.n_joints
         act = scenario.actuator
-        if act is not None:
-            P[self.limit] = act.limits(n)
-            P[self.rate] = act.rates(n)
-            P[self.lag] = act.time_constant
-        else:
-            P[self.limit] = np.inf
-            P[self.rate] = np.inf
-            P[self.lag] = 1.0
+        P[self.limit], P[self.rate], P[self.lag] = (np.inf, np.inf, 1.0) \
+            if act is None else (act.limits(n), act.rates(n), act.time_constant)
         fr = scenario.friction
         if fr is not None:
             P[self.friction] = np.concatenate(
                 fr.coefficients(n) + ([fr.width, fr.stribeck_velocity],))
         if scenario.anti_windup is not None:
-            from ..effects import windup_signs
             _, signs = windup_signs(scenario)
             P[self.windup] = np.concatenate([[scenario.anti_windup.kaw],
                                              *signs])
@@ -332,29 +285,8 @@ class Layout:
             reader = sensors.reader(n, scenario.sample_time)
             P[self.sensor.start:self.sensor.start + n] = reader.delta
             P[self.sensor.start + n] = reader.a
+        return P
 
-
-def block_only(law):
-    """Why `law` runs on the block engine only (None if it can compile).
-
-    Parameters
-    ----------
-    law : ControlLaw or SystemLaw
-        A resolved law.
-
-    Returns
-    -------
-    str or None
-        One line saying what to do, or None.
-    """
-    if isinstance(law, SystemLaw):
-        return (f"controller {law.name!r} is a hand-written python-control "
-                "system: the fast engine compiles a law's torque function "
-                "(@mc.control_law); use engine='block'")
-    if law.n_states(2) and law.rate_function is None:
-        return (f"law {law.name!r} has states {law.states} but no rate "
-                "function: add one with @law.rate")
-    return None
 
 
 _CHECKED = weakref.WeakKeyDictionary()
@@ -363,14 +295,11 @@ _CHECKED = weakref.WeakKeyDictionary()
 def compile_law(scenario):
     """The compiled closed loop of the scenario's law, checked on its data.
 
-    Calls the law once as plain Python at the initial state under the
-    contract (:func:`_python_probe`), generates the law's module for the
-    scenario's arm kinds on first use, then evaluates the compiled law once
-    at the initial state (compiling it, or loading it from the disk cache,
-    in a worker thread so that Ctrl-C interrupts it) to check that numba can
-    compile it and that it returns a torque per joint and a rate per state.
-    The check is made once per law, arm kinds and number of joints in a
-    process.
+    The law is called once as plain Python at the initial state
+    (:func:`_python_probe`), then compiled (or loaded from the disk cache)
+    and evaluated there, in a worker thread so that Ctrl-C interrupts it:
+    numba must compile it, and it must return a torque per joint and a rate
+    per state.  Once per law, arm kinds and number of joints in a process.
 
     Parameters
     ----------
@@ -394,11 +323,9 @@ def compile_law(scenario):
     law = scenario.law
     kinds = arm_kinds(scenario)
     n = scenario.n_joints
-    checked = _CHECKED.get(law)
-    if checked is not None:
-        module = checked.get((kinds, n))
-        if module is not None:
-            return module
+    module = _CHECKED.get(law, {}).get((kinds, n))
+    if module is not None:
+        return module
     reason = block_only(law)
     if reason:
         raise ValueError(reason)
@@ -408,7 +335,7 @@ def compile_law(scenario):
     nx = law.n_states(n)
     tau = np.zeros(n)
     dx = np.zeros(nx)
-    errors = _codegen.typing_errors()
+    x0 = np.array(scenario.x0, dtype=float)
     # outside the try: a failure of the cache machinery is not the law's
     module = _codegen.kernels(law, kinds)
     try:
@@ -420,7 +347,6 @@ def compile_law(scenario):
         # KeyboardInterrupt here at once (numba's code cannot swallow it),
         # and the compile is left to finish or die with the process (its
         # cache files are written whole, by rename, or not at all)
-        x0 = np.array(scenario.x0, dtype=float)
         try:
             nu, nr = in_worker(module._probe, P, layout.L, 0.0, x0, tau, dx)
         except Exception as exc:
@@ -428,7 +354,7 @@ def compile_law(scenario):
                 raise
             # numba's files on disk were unreadable (now removed): compile
             nu, nr = in_worker(module._probe, P, layout.L, 0.0, x0, tau, dx)
-    except errors as exc:
+    except typing_errors() as exc:
         if module.__dict__.get("_SCALAR_REASON", "") is None:
             # numba refused the scalar form: the law's own code decides
             _codegen.use_plain(law, kinds)
@@ -442,7 +368,7 @@ def compile_law(scenario):
                              "a read-only array)") from None
         raise LawCompileError(
             f"law {law.name!r} cannot be compiled by numba: "
-            f"{_codegen.first_line(exc)}; use plain numpy arithmetic on the "
+            f"{first_line(exc)}; use plain numpy arithmetic on the "
             "arguments and the arm methods, or engine='block'") from None
     except Exception as exc:  # the law itself failed when evaluated
         text = str(exc).splitlines()[0] if str(exc) else ""
@@ -459,15 +385,13 @@ def compile_law(scenario):
 
 
 def _python_probe(scenario):
-    """The law called once as plain Python at the initial state.
+    """The law called once as plain Python at the initial state, before anything compiles.
 
-    Under the contract of every engine (:func:`manipctl.laws.base.evaluate`:
-    read-only arguments, a torque per joint and a rate per state), before
-    anything compiles: a write into an argument, an index out of range
-    (``dq[2]`` on two joints, which compiled code would read from beyond
-    the array) or any other error of the law surfaces here as the law's
-    own Python error (a ValueError for the contract), and a law that never
-    returns is bounded by `max_wall_time` (a SimulationError) and Ctrl-C.
+    Under the contract of every engine (:func:`manipctl.laws.base.evaluate`):
+    a write into an argument, an index out of range (which compiled code
+    would read from beyond the array) or any other error surfaces as the
+    law's own Python error, and a law that never returns is bounded by
+    `max_wall_time` (a SimulationError) and Ctrl-C.
     """
     law = scenario.law
     n = scenario.n_joints
@@ -492,48 +416,6 @@ def _python_probe(scenario):
     in_worker(call, max_wall=scenario.max_wall_time, on_timeout=timeout)
 
 
-def scalar_form(law):
-    """Whether the fast engine runs `law` traced into scalar code, and why not.
-
-    On the 2-link arm the engine traces a law's torque and rate functions
-    (running them once on values that record each operation, see
-    :mod:`._trace`) into straight-line code on numbers, joint vectors
-    unrolled, returning tuples: no array is made in the inner loop.  The
-    trace keeps every operation and its order, so it computes the law's own
-    floats.  A law the trace cannot follow is compiled as it is (see the
-    speed guide).
-
-    Parameters
-    ----------
-    law : str or ControlLaw
-        A law or the name of a registered one.
-
-    Returns
-    -------
-    form : object or None
-        The traced law (its ``source`` is the generated Python code), or
-        None.
-    reason : str or None
-        None if the law is traced, else why not (one line).
-    """
-    from ...laws.registry import get_law
-    return _codegen.scalar_form(get_law(law))
-
-
-_fallback_warned = False
-
-
-def _note_fallback():
-    global _fallback_warned
-    if not HAVE_NUMBA and not _fallback_warned:
-        warnings.warn(
-            "numba is not installed: the fast engine runs its integrator as "
-            "plain Python (correct, but much slower). Install the 'fast' "
-            "extra (pip install manipctl[fast]) for the compiled engine.",
-            ManipctlWarning, stacklevel=3)
-        _fallback_warned = True
-
-
 def _chunk_steps():
     return 20000 if HAVE_NUMBA else 500
 
@@ -542,7 +424,7 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
                  atol, state_bound, max_rhs_evals, max_wall_time,
                  label="closed loop", advice="raise the bound or loosen "
                  "rtol/atol", with_reference=False, noise=None):
-    """Run the compiled loop for one packed scenario.
+    """Run the compiled loop for one packed scenario (in a worker thread).
 
     Parameters
     ----------
@@ -558,7 +440,6 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     t_final, sample_time : float
         Final time and sampling period (ignored if not `held`) in s.
     t_out : ndarray, shape (N,)
-        Output times.
     rtol, atol, state_bound : float
         Tolerances (``solve_ivp``'s meaning), divergence bound on the arm.
     max_rhs_evals, max_wall_time : int, float
@@ -588,7 +469,11 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     SimulationError
         On a work bound or a step-size underflow.
     """
-    _note_fallback()
+    if not HAVE_NUMBA:
+        warn_once("numba is not installed: the fast engine runs its "
+                  "integrator as plain Python (correct, but much slower). "
+                  "Install the 'fast' extra (pip install manipctl[fast]) for "
+                  "the compiled engine.")
     n = x0.size
     nj = int(L[0])
     nt = t_out.size
@@ -616,14 +501,14 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     cancel = threading.Event()
     start = _time.perf_counter()
 
+    args = (P, L, y, t_final, sample_time, t_out, X, U, R, rtol, atol,
+            state_bound, max_rhs_evals, steps, st, work, Q, ist, noise)
+
     def chunks():
         # back in Python every `steps` steps: the clock is read there too
         # (a run of many short chunks is bounded exactly as before), and an
         # abandoned run stops (a law that never returns cannot be stopped)
         while True:
-            args = (P, L, y, t_final, sample_time, t_out, X, U, R, rtol,
-                    atol, state_bound, max_rhs_evals, steps, st, work, Q, ist,
-                    noise)
             status = run(held, *args)
             if status != RUNNING or cancel.is_set():
                 return status
@@ -667,9 +552,7 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
 def run_compiled(scenario):
     """Simulate a :class:`~manipctl.sim.scenario.Scenario` with the compiled engine.
 
-    The engine's own run, without a fallback: the dispatch (which engine
-    runs a scenario, and the block engine for what this one cannot
-    evaluate) is :func:`manipctl.sim.engine.run_fast`'s.
+    Without a fallback (that is :func:`manipctl.sim.engine.run_fast`'s).
 
     Parameters
     ----------
@@ -702,7 +585,6 @@ def run_compiled(scenario):
     layout = Layout(scenario)
     P = layout.pack(scenario)
     held = scenario.sampled
-    from ..effects import actuator_states
     # the actuator's torque states (rate limit, lag) after the law's, from
     # rest, as in the block diagram; reported as the torque u
     x0 = np.concatenate([scenario.x0, np.zeros(actuator_states(scenario))])
@@ -712,16 +594,12 @@ def run_compiled(scenario):
         scenario.state_bound, scenario.max_rhs_evals, scenario.max_wall_time,
         label=scenario.controller, advice=_Advice(scenario),
         with_reference=True, noise=_noise(scenario))
-    engine = "fast-sampled" if held else "fast"
-    if diverged_time is not None:
-        message = "A termination event occurred."
-    elif held:
-        message = "zero-order hold"
-    else:
-        message = ("The solver successfully reached the end of the "
-                   "integration interval.")
-    return package_result(scenario, t, x[:scenario.x0.size], u, nfev, engine,
-                          diverged_time, message, qd=qd, dqd=dqd)
+    message = ("A termination event occurred." if diverged_time is not None
+               else "zero-order hold" if held else "The solver successfully "
+               "reached the end of the integration interval.")
+    return package_result(scenario, t, x[:scenario.x0.size], u, nfev,
+                          "fast-sampled" if held else "fast", diverged_time,
+                          message, qd=qd, dqd=dqd)
 
 
 def _noise(scenario):
@@ -734,7 +612,6 @@ def _noise(scenario):
     sensors = scenario.sensors
     if sensors is None:
         return None
-    from ..sensors import noise_draws
     T = scenario.sample_time
     n_samples = max(1, int(np.ceil(scenario.t_final / T - 1e-9)))
     t_last = min(n_samples * T, scenario.t_final)
