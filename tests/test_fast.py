@@ -10,7 +10,7 @@ import pytest
 
 import manipctl as mc
 from manipctl.sim import fast
-from manipctl.sim.fast import _codegen, _kernels
+from manipctl.sim.fast import _codegen, _kernels, _numba_compat
 from manipctl.model.reference import QuinticMove, Reference, SetPoint, Sinusoid
 
 SimulationError = mc.SimulationError
@@ -367,7 +367,7 @@ def test_first_line_of_a_numba_error():
     exc = RuntimeError("Failed in nopython mode pipeline (step: x)\n"
                        "\x1b[1mUnknown attribute 'foo' of type array\x1b[0m\n"
                        "\nFile \"a.py\", line 3:\n")
-    assert _codegen.first_line(exc) == "Unknown attribute 'foo' of type array"
+    assert _numba_compat.first_line(exc) == "Unknown attribute 'foo' of type array"
 
 
 # ---------------------------------------------------------------------------
@@ -438,13 +438,13 @@ def test_a_compile_is_announced_once(monkeypatch):
         return arm.gravity(q) + k.kp * (qd - q) + k.kd * (dqd - dq)
 
     module = _codegen.kernels(announced_pd)
-    assert _codegen.is_cold(module, ("_probe", "_run"))
+    assert _codegen.cold_parts(module, ("_probe", "_run"))
     mc.simulate(announced_pd, engine="fast", t_final=0.1)
     mc.simulate(announced_pd, engine="fast", t_final=0.1)
     assert len(said) == 1
     assert said[0].startswith("manipctl: compiling the fast engine for law "
                               "'announced-pd' (in memory")
-    assert not _codegen.is_cold(module, ("_probe", "_run"))
+    assert not _codegen.cold_parts(module, ("_probe", "_run"))
     # the sweep kernel is the integrator's (a lazy compile, once per
     # installation, with its own message): the law's own code, compiled
     # now, does not compile again for it

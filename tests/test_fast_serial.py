@@ -233,7 +233,7 @@ _CHILD = textwrap.dedent("""
               atol=1e-12)
     sc = mc.make_scenario("inverse-dynamics", **kw)
     module = _codegen.kernels(sc.law, arm_kinds(sc))
-    cold = _codegen.is_cold(module, ("_probe", "_run"))
+    cold = bool(_codegen.cold_parts(module, ("_probe", "_run")))
     parts = sorted(_codegen.cold_parts(module, ("_probe", "_run")))
     with warnings.catch_warnings():
         warnings.simplefilter("error")
