@@ -35,7 +35,7 @@ import weakref
 
 import manipctl._cachedir as _cachedir  # the package is lazy: no "from ..."
 import manipctl.laws.fingerprint as _fingerprint
-from manipctl.laws.registry import get_law
+from ...laws.registry import get_law
 from . import _trace
 from ._arm import _JITABLE, kind_key, model_type, scalar_model
 from ._kernels import HAVE_NUMBA
