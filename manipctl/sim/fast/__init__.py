@@ -19,6 +19,7 @@ account.
 
 from __future__ import annotations
 
+import functools
 import threading
 import time as _time
 import weakref
@@ -407,13 +408,16 @@ def _python_probe(scenario):
         if nx:
             evaluate(law, "rate", 0.0, xc, signals, k, scenario.model, nx)
 
-    def timeout():
-        return SimulationError(
-            f"{scenario.controller} simulation stopped after "
-            f"{scenario.max_wall_time:g} s of wall time (max_wall_time): the "
-            "law did not return at the initial state (t = 0 s)")
-
+    timeout = functools.partial(
+        _wall_error, scenario.controller, scenario.max_wall_time,
+        "the law did not return at the initial state (t = 0 s)")
     in_worker(call, max_wall=scenario.max_wall_time, on_timeout=timeout)
+
+
+def _wall_error(label, max_wall_time, why):
+    """The error of a run of `label` stopped by `max_wall_time`, saying `why`."""
+    return SimulationError(f"{label} simulation stopped after {max_wall_time:g} "
+                           f"s of wall time (max_wall_time): {why}")
 
 
 def _chunk_steps():
@@ -500,7 +504,7 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
     t_final, sample_time = float(t_final), float(sample_time)
     cancel = threading.Event()
     start = _time.perf_counter()
-
+    timeout = functools.partial(_wall_error, label, max_wall_time, advice)
     args = (P, L, y, t_final, sample_time, t_out, X, U, R, rtol, atol,
             state_bound, max_rhs_evals, steps, st, work, Q, ist, noise)
 
@@ -514,11 +518,6 @@ def solve_packed(module, held, P, L, x0, t_final, sample_time, t_out, rtol,
                 return status
             if _time.perf_counter() - start > max_wall_time:
                 return None
-
-    def timeout():
-        return SimulationError(
-            f"{label} simulation stopped after {max_wall_time:g} s of wall "
-            f"time (max_wall_time): {advice}")
 
     # in a worker thread (the compiled loop releases the GIL): this thread
     # waits in short intervals, so Ctrl-C and max_wall_time act even on a
