@@ -356,7 +356,7 @@ def compile_law(scenario):
             # numba's files on disk were unreadable (now removed): compile
             nu, nr = in_worker(module._probe, P, layout.L, 0.0, x0, tau, dx)
     except typing_errors() as exc:
-        if module.__dict__.get("_SCALAR_REASON", "") is None:
+        if module._SCALAR_REASON is None:
             # numba refused the scalar form: the law's own code decides
             _codegen.use_plain(law, kinds)
             return compile_law(scenario)

@@ -61,11 +61,7 @@ class LawCompileError(ValueError):
 
 
 def cache_dir():
-    """The private folder of the generated modules (str), or None if none is trusted.
-
-    :func:`manipctl._cachedir.cache_dir` ``('fast')``: where it is and when
-    it is trusted are that function's rules.
-    """
+    """The folder of the generated modules: :func:`manipctl._cachedir.cache_dir` ``('fast')``."""
     return _cachedir.cache_dir("fast")
 
 
@@ -303,8 +299,7 @@ def module_name(law, kinds=DEFAULT_KINDS, scalar=True):
     """Name of the cached module of `law` on arms `kinds` (with its hash), or None.
 
     `scalar`: the module that may hold the law's scalar form (else its own
-    code).  None if not cached on disk (:func:`kernels` says why in the
-    module's ``_NOT_CACHED``).
+    code).  None: not cached on disk (the module's ``_NOT_CACHED`` says why).
     """
     return _plan(law, tuple(kinds), scalar)[1]
 
@@ -397,10 +392,9 @@ _LOOPS = {}
 
 
 def loop(kinds=DEFAULT_KINDS):
-    """The integrator's module on arm kinds `kinds`, for every law.
+    """The integrator's module on arm kinds `kinds`, for every law (once a process).
 
-    Loaded once per process (from the disk cache, as a law's module); its
-    entry points take a law's ``_law_eval`` first (:func:`law_type`).
+    Its entry points take a law's ``_law_eval`` first (:func:`law_type`).
     """
     kinds = tuple(kinds)
     key = (kinds, cache_dir())   # another folder: its own files
@@ -467,8 +461,7 @@ def cache_failure(exc, module):
     was read (else all of the law's and the loop's modules) are removed, so
     the next call compiles afresh.
     """
-    modules = [m for m in (module, module.__dict__.get("_LOOP"))
-               if m is not None and m.__dict__.get("_CACHE")]
+    modules = [m for m in (module, module._LOOP) if m._CACHE]
     marker = os.path.join("numba", "core", "caching.py")
     for frame, _ in traceback.walk_tb(exc.__traceback__ if modules else None):
         if frame.f_code.co_filename.endswith(marker):
@@ -521,8 +514,7 @@ def cold_parts(module, names):
             for name in (names if HAVE_NUMBA else ())
             for dispatcher, owner in getattr(module, name).dispatchers()
             if not dispatcher.signatures and (
-                not owner.__dict__.get("_CACHE")
-                or not cached_on_disk(dispatcher))}
+                not owner._CACHE or not cached_on_disk(dispatcher))}
 
 
 def _print_stderr(text):
@@ -545,10 +537,8 @@ def announce(module, names, what):
     if not cold:
         return False
     _ANNOUNCED.add(key)
-    where = ("once per installation, cached on disk"
-             if module.__dict__.get("_CACHE") else
-             f"in memory, not cached: "
-             f"{module.__dict__.get('_NOT_CACHED') or 'no disk cache'}")
+    where = ("once per installation, cached on disk" if module._CACHE else
+             f"in memory, not cached: {module._NOT_CACHED or 'no disk cache'}")
     if "loop" in cold:  # the integrator: once for every law
         where += "; with the integrator, once per installation"
     announce_hook(f"manipctl: compiling the fast engine for {what} "
