@@ -1,20 +1,12 @@
 """The fast engine: the same closed loop, compiled with numba, for any law.
 
 ``simulate(law, engine='fast')`` and :func:`manipctl.sim.batch.sweep` run
-here.  The law's own ``torque`` and ``rate`` functions are compiled by numba
-and called from a compiled port of SciPy's ``RK45``; inside compiled code
-``arm`` is a numba object whose methods call the arm model's own kernels
-(:mod:`._arm`).  The effects and sensors are compiled from the formulas the
-block engine calls, their coefficients packed in the run's row
-(:class:`Layout`).  Before anything compiles the law is called once as plain
-Python under the contract (:func:`manipctl.laws.base.evaluate`); a law numba
-cannot compile raises one :class:`ValueError` saying why.  What the engine
-cannot run (:func:`unsupported`, :func:`block_only`) is the block engine's
-(:func:`manipctl.sim.engine.run_fast` falls back to it).  The integrator
-compiles once per installation, each law on its own (:mod:`._codegen`),
-both cached on disk.  The speed guide (``docs/guide/speed.md``, "How the
-fast engine works" and "Compile time and the cache") gives the whole
-account.
+here: the law's own ``torque`` and ``rate`` compiled by numba (:mod:`._codegen`,
+the integrator once per installation, each law on its own), called from a
+compiled port of SciPy's ``RK45``, the run's numbers packed in one row
+(:class:`Layout`).  What it cannot run (:func:`unsupported`,
+:func:`block_only`) is the block engine's.  The speed guide
+(``docs/guide/speed.md``, "How the fast engine works") gives the whole account.
 """
 
 from __future__ import annotations

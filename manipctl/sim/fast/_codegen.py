@@ -1,26 +1,20 @@
 """Generate, compile and cache the closed loop: the integrator once, each law alone.
 
-Two kinds of generated module, compiled by numba:
+* the *loop* (:func:`loop`), one per pair of arm kinds (controller's model,
+  true arm): the integrator (:mod:`._template`) after a header binding the
+  arms' makers; its entry points take the law as a compiled first-class
+  function (:func:`law_type`), so it compiles once for every law;
+* the *law's module* (:func:`kernels`), one per law and arm kinds: its
+  ``torque`` and ``rate`` (or their scalar form, :mod:`._trace`), gains and
+  ``_law_eval``, the one function the loop calls; the loop's entry points
+  are bound to it (:class:`Entry`).
 
-* the *loop* (:func:`loop`), one per pair of arm kinds (the controller's
-  model, the true arm): the integrator (:mod:`._template`) after a header
-  binding the arms' makers.  Its entry points take the law as a compiled
-  first-class function (:func:`law_type`): it compiles once per
-  installation and serves every law;
-* the *law's module* (:func:`kernels`), one per law and arm kinds: the
-  law's ``torque`` and ``rate`` (or their scalar form, :mod:`._trace`), its
-  gains and ``_law_eval``, the one function the loop calls, with the loop's
-  entry points bound to it (:class:`Entry`).  A new law compiles only this.
-
-What a module needs (the law) is bound into its namespace before it runs,
-never imported by name, so it works whatever name the law's file was loaded
-under.  Both are cached on disk, in the private per-user folder of
-:func:`cache_dir`, under a hash of everything the compiled code depends on
-(:func:`manipctl.laws.fingerprint.law_fingerprint` for the law, plus what is
-specific to generated code); what the key holds, what is trusted and when a
-law compiles in memory instead is written once, in the speed guide
-(``docs/guide/speed.md``, "Compile time and the cache"), and the trust rules
-are :mod:`manipctl._cachedir`'s.
+The law is bound into its module's namespace, never imported by name.  Both
+are cached on disk under a hash of everything the compiled code depends on
+(:func:`manipctl.laws.fingerprint.law_fingerprint`, plus what is specific to
+generated code); the speed guide's "Compile time and the cache"
+(``docs/guide/speed.md``) gives the rules, :mod:`manipctl._cachedir` keeps
+the trust ones.
 """
 
 from __future__ import annotations
