@@ -182,7 +182,7 @@ class Layout:
     gains, model, plant, disturbance, hold, hold_d, reference : slice
         Slices of ``P``.
     limit, rate, lag, friction, windup, register, sensor : slice
-        The effects' slices of ``P`` (:mod:`manipctl.sim.effects`).
+        The effects' and the sensors' slices of ``P``.
     L : ndarray of int64
         The entries of ``_L_ORDER`` (``m``, ``mp``: the lengths of the
         model's and the true arm's constants), then the anti-windup's
@@ -340,13 +340,14 @@ def compile_law(scenario):
         # KeyboardInterrupt here at once (numba's code cannot swallow it),
         # and the compile is left to finish or die with the process (its
         # cache files are written whole, by rename, or not at all)
+        probe = functools.partial(in_worker, module._probe, P, layout.L, 0.0,
+                                  x0, tau, dx)
         try:
-            nu, nr = in_worker(module._probe, P, layout.L, 0.0, x0, tau, dx)
+            nu, nr = probe()
         except Exception as exc:
             if not _codegen.cache_failure(exc, module):
                 raise
-            # numba's files on disk were unreadable (now removed): compile
-            nu, nr = in_worker(module._probe, P, layout.L, 0.0, x0, tau, dx)
+            nu, nr = probe()  # numba's files were unreadable (now removed)
     except typing_errors() as exc:
         if module._SCALAR_REASON is None:
             # numba refused the scalar form: the law's own code decides

@@ -372,11 +372,10 @@ def _module(name, text, bindings, what, memory_name, reason=None):
         if module is not None and module.__dict__.get("_CACHE") and \
                 os.path.dirname(module.__file__) == folder:
             return module   # same hash: same code, same frozen values
-        reason = "no private cache folder"
-        if folder is not None:
-            module, reason = _load_cached(name, folder, text, bindings, what)
-            if module is not None:
-                return module
+        module, reason = (None, "no private cache folder") if folder is None \
+            else _load_cached(name, folder, text, bindings, what)
+        if module is not None:
+            return module
     return _run_text(memory_name, text, f"<manipctl fast engine: {what}>",
                      dict(bindings, _CACHE=False, _NOT_CACHED=reason),
                      register=False)
