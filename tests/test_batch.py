@@ -213,8 +213,9 @@ def test_sweep_an_unregistered_user_law():
 @pytest.mark.filterwarnings("ignore:.*no longer guarantees")  # the 400 N m run
 def test_sweep_metrics_are_the_single_runs(kw):
     """The sweep's metrics (numpy, per chunk, in batch) are a single run's
-    (grid.records.member_record) on the same run's grid columns: a diverged
-    run's event column excluded, its last-window error NaN."""
+    (grid.records.member_record, both manipctl.sim.metrics) on the same
+    run's columns: a diverged run's event column included, as its
+    SimulationResult has it, and its last-window error NaN."""
     from manipctl.grid.records import member_record
     kw = dict(kw)
     law = kw.pop("controller", "inverse-dynamics")
@@ -226,10 +227,9 @@ def test_sweep_metrics_are_the_single_runs(kw):
         one = mc.simulate(law, {k: v[i] for k, v in res.gains.items()},
                           disturbance=res.disturbance[i], engine="fast",
                           **kw)
-        m = one.t.size - int(one.diverged)   # the grid columns
-        rec = member_record(one.t[:m], one.q[:, :m], one.qd[:, :m],
-                            one.u[:, :m], one.controller_states[:, :m],
-                            one.diverged, 2.0)
+        m = one.t.size
+        rec = member_record(one.t, one.q, one.qd, one.u,
+                            one.controller_states, one.diverged, 2.0)
         # max, the last column: the same floats
         np.testing.assert_array_equal(res.final_error[i], rec["final_error"])
         np.testing.assert_array_equal(res.peak_abs_u[i], rec["peak_abs_u"])

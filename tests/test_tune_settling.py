@@ -79,3 +79,38 @@ def test_band_is_checked():
     with pytest.raises(ValueError, match="tune: band must be a positive"):
         parse_tune('law = "inverse-dynamics"\n[fixed]\nt_final = 1.0\n[grid]\npayload = [0.0]\n'
                    '[tune]\ngains = {kd = [1.0, 2.0]}\nband = -1.0\n')
+
+
+def test_a_band_per_row_is_each_rows_own():
+    # e^{-t} enters the band b at ln(1/b): one band per row (what
+    # manipctl.linear.step_metrics passes: a fraction of each joint's
+    # initial error); interpolation error as in the first test
+    t = np.linspace(0.0, 8.0, 801)
+    dt = t[1] - t[0]
+    got = settling_time(t, np.stack([np.exp(-t), 2 * np.exp(-t)]), [0.1, 0.01])
+    np.testing.assert_allclose(got, [math.log(10.0), math.log(200.0)],
+                               atol=dt**2 / 8 + 1e-12)
+
+
+def test_step_metrics_settle_where_the_linear_error_does():
+    # law (a) on a perfect model, from rest at q = 0 to a set point: the
+    # error dynamics are exactly linear (eq. 6 with d = 0),
+    # e(3) + kd e(2) + kp e(1) + ki e = 0 with e(0) = e0, de(0) = 0, z(0) = 0,
+    # so E(s) = e0 s (s + kd) / p(s), p = (s + 1)^2 (s + 10) at the paper's
+    # gains: each joint enters its band (2 % of |e0|) when the closed form's
+    # |e / e0| last crosses 0.02
+    import control as ct
+
+    from manipctl.linear import step_metrics
+    res = mc.simulate(reference=mc.SetPoint((1.0, 0.5)), t_final=12.0,
+                      initial_state=(0.0, 0.0, 0.0, 0.0),
+                      t_eval=np.linspace(0.0, 12.0, 12001), rtol=1e-10,
+                      atol=1e-12)
+    _, settling = step_metrics(res, band=0.02)
+    tt = np.linspace(0.0, 12.0, 120001)
+    g = ct.impulse_response(ct.tf([1.0, 12.0, 0.0], [1.0, 12.0, 21.0, 10.0]),
+                            tt).outputs
+    expect = settling_time(tt, g, 0.02)
+    assert 3.0 < expect < 10.0                     # a crossing inside the run
+    # the run's samples are 1 ms apart (the crossing interpolated on them)
+    np.testing.assert_allclose(settling, [expect, expect], atol=1e-4)

@@ -43,6 +43,7 @@ import numpy as np
 from .._validate import quote
 from ..errors import deprecated
 from ..laws import get_law
+from ..sim.metrics import settling_time
 
 __all__ = ["tune", "tune_config", "parse_tune", "TuneResult", "load_tune",
            "settling_time", "SCHEDULERS", "check_scheduler",
@@ -184,52 +185,6 @@ def _objective(objective):
                              f"got {quote(w)}")
         out[name] = float(w)
     return out
-
-
-def settling_time(t, err, band):
-    """Time after which ``|err|`` stays within `band`, per row.
-
-    The last crossing out of the band, interpolated linearly between the
-    samples around it: ``0`` when ``|err| <= band`` throughout, ``t[-1]``
-    when it is still outside at the end (the run is too short to tell).
-
-    Parameters
-    ----------
-    t : array_like, shape (nt,)
-        Sample times (s), increasing.
-    err : array_like, shape (..., nt)
-        Errors at those times.
-    band : float
-        Half-width of the band (the units of `err`), positive.
-
-    Returns
-    -------
-    ndarray, shape (...)
-
-    Examples
-    --------
-    >>> t = np.linspace(0.0, 5.0, 5001)
-    >>> float(np.round(settling_time(t, np.exp(-t), 0.05), 4))   # ln 20
-    2.9957
-    """
-    t = np.asarray(t, dtype=float)
-    a = np.abs(np.asarray(err, dtype=float))
-    out = a > band
-    # index of the last sample outside the band (-1: none)
-    k = np.where(out.any(axis=-1),
-                 a.shape[-1] - 1 - np.argmax(out[..., ::-1], axis=-1), -1)
-    ts = np.zeros(a.shape[:-1])
-    inside = k < 0
-    at_end = k == a.shape[-1] - 1
-    mid = ~inside & ~at_end
-    ts[at_end] = t[-1]
-    if np.any(mid):
-        kk = k[mid]
-        a0 = np.take_along_axis(a[mid], kk[:, None], -1)[:, 0]
-        a1 = np.take_along_axis(a[mid], kk[:, None] + 1, -1)[:, 0]
-        # a0 > band >= a1: the crossing lies between t[k] and t[k + 1]
-        ts[mid] = t[kk] + (a0 - band) / (a0 - a1) * (t[kk + 1] - t[kk])
-    return ts
 
 
 def _population_costs(law, groups, n_scen, objective, last, band,

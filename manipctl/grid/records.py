@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sim.metrics import error_metrics, window_start
+
 __all__ = ["STATUSES", "member_record", "empty_records", "trajectory_times"]
 
 #: Status of a member: finished, diverged (state bound hit, trajectory up
@@ -78,18 +80,8 @@ def member_record(t, q, qd, u, xc, diverged, last, traj_times=None):
     """
     e = q - qd
     n = q.shape[0]
-    if diverged:
-        max_last = np.full(n, np.nan)
-    else:
-        window = t >= t[-1] - last - 1e-12
-        max_last = np.max(np.abs(e[:, window]), axis=1)
-    rec = {
-        "max_abs_error_last": max_last,
-        "rms_error": np.sqrt(np.mean(e ** 2, axis=1)),
-        "peak_abs_u": np.max(np.abs(u), axis=1),
-        "final_error": e[:, -1].copy(),
-        "final_state": xc[:, -1].copy(),
-    }
+    rec = error_metrics(e, u, window_start(t, last), done=not diverged)
+    rec["final_state"] = xc[:, -1].copy()
     if traj_times is not None:
         tq = np.full((n, traj_times.size), np.nan)
         tu = np.full((n, traj_times.size), np.nan)

@@ -33,6 +33,7 @@ import control as ct
 import numpy as np
 
 from .._validate import real_number, real_vector
+from ..sim.metrics import settling_time
 from .anyarm import TorqueDemand
 
 __all__ = ["TorquePrediction", "predicted_torque", "scaled_gains",
@@ -533,8 +534,10 @@ def step_metrics(result, band=0.02):
         passes its target; for a joint starting without error, its peak
         ``|e_i|``.
     settling : ndarray, shape (n,)
-        The last output time at which ``|e_i|`` is outside the band (s; 0 if
-        never).
+        When ``|e_i|`` enters the band for good
+        (:func:`manipctl.sim.metrics.settling_time`: the last crossing,
+        interpolated; 0 if never outside, the end time if outside at the
+        end), s.
 
     Notes
     -----
@@ -558,12 +561,7 @@ def step_metrics(result, band=0.02):
                     np.max(np.abs(e), axis=1))
     over = np.maximum(over, 0.0)
     size = np.where(e0 != 0, np.abs(e0), np.max(np.abs(e), axis=1))
-    settling = np.zeros(e.shape[0])
-    for i in range(e.shape[0]):
-        out = np.nonzero(np.abs(e[i]) > band * size[i])[0]
-        if out.size:
-            settling[i] = t[min(out[-1] + 1, t.size - 1)]
-    return over, settling
+    return over, settling_time(t, e, band * size)
 
 
 @dataclasses.dataclass

@@ -38,8 +38,13 @@ from .._validate import LIMITS, float_array, quote, real_number, real_vector
 from ..errors import ManipctlWarning, SimulationError, deprecated
 from ..laws.registry import get_law
 from ._bounds import in_worker
+from .metrics import error_metrics, window_start
 from .result import package_result
 from .scenario import make_scenario
+
+#: The per-run metrics of a sweep, in the order of its metric matrix (the
+#: definitions: manipctl.sim.metrics.error_metrics).
+METRICS = ("final_error", "max_abs_error_last", "rms_error", "peak_abs_u")
 
 
 #: Memory a sweep may allocate (bytes: kept trajectories, chunk buffers,
@@ -438,53 +443,6 @@ def _run_chunk(law, kinds, held, Pm, L, X0, t_final, sample_time, t_out,
     return out
 
 
-def _metrics(x, qd, u, m, done, jw):
-    """A chunk's metrics: final error, max error from output `jw` on (NaN
-    unless `done`), RMS error, peak torque (j each; NaN where ``m`` is 0).
-
-    A single run's formulas (:func:`manipctl.grid.records.member_record`)
-    over the first ``m[r]`` output columns of run ``r`` (the event's
-    excluded), one joint at a time (temporaries of shape (runs, N)).
-
-    Parameters
-    ----------
-    x : ndarray, shape (runs, k, N + 1)
-        The states (joint angles first) on the output grid.
-    qd : ndarray, shape (j, N)
-        The reference there.
-    u : ndarray, shape (runs, j, N + 1)
-        The torque there.
-    m : ndarray of int, shape (runs,)
-        Valid columns per run.
-    done : ndarray of bool, shape (runs,)
-        Runs that reached the end.
-    jw : int
-        First output of the final window.
-
-    Returns
-    -------
-    ndarray, shape (runs, 4 j)
-    """
-    nj, nt = qd.shape
-    runs = x.shape[0]
-    valid = np.arange(nt) < m[:, None]
-    none = m == 0
-    M = np.empty((runs, 4 * nj))
-    last = np.maximum(m - 1, 0)[:, None]
-    with np.errstate(invalid="ignore", divide="ignore"):
-        for i in range(nj):
-            ei = x[:, i, :nt] - qd[i]
-            M[:, i] = np.take_along_axis(ei, last, axis=1)[:, 0]
-            M[:, nj + i] = np.where(done, np.max(np.abs(ei[:, jw:]), axis=1,
-                                                 initial=0.0), np.nan)
-            M[:, 2 * nj + i] = np.sqrt(
-                np.sum(ei * ei, axis=1, where=valid) / m)
-            M[:, 3 * nj + i] = np.max(np.abs(u[:, i, :nt]), axis=1,
-                                      where=valid, initial=0.0)
-    M[none] = np.nan
-    return M
-
-
 def _chunk_size(n_run, executor, chunk_size):
     if chunk_size is not None:
         if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) \
@@ -689,7 +647,7 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     X0 = np.repeat(base.x0[None, :], n_run, axis=0)
     chunks = [slice(k, min(k + size, n_run)) for k in range(0, n_run, size)]
     qd_out = np.ascontiguousarray(base.reference.sample(t_out)[0])
-    jw = int(np.searchsorted(t_out, t_out[-1] - last - 1e-12, side="left"))
+    jw = window_start(t_out, last)
     if keep_trajectories:
         Xall = np.empty((n_run, n, nt + 1))
         Uall = np.empty((n_run, nj, nt + 1))
@@ -728,16 +686,24 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
         after = np.arange(nt + 1) >= ncol[sl][:, None]  # not filled: NaN
         np.copyto(Xc, np.nan, where=after[:, None, :])
         np.copyto(Uc, np.nan, where=after[:, None, :])
+        # the errors on the grid, and a diverged run's at its event (its
+        # last column, at the event time): a single run's columns
+        E = np.full((Xc.shape[0], nj, nt + 1), np.nan)
+        np.subtract(Xc[:, :nj, :nt], qd_out, out=E[:, :, :nt])
         div = np.flatnonzero(status[sl] == _fast.DIVERGED)
+        cols = ncol[sl][div] - 1
         if div.size:
-            cols = ncol[sl][div] - 1
+            qd_event = base.reference.sample(tev[sl][div])[0].T
+            E[div, :, cols] = Xc[div, :nj, cols] - qd_event
+        metrics = error_metrics(E, Uc, jw, count=ncol[sl],
+                                done=status[sl] == _fast.DONE)
+        for k, name in enumerate(METRICS):
+            M[sl, k * nj:(k + 1) * nj] = metrics[name]
+        if div.size:
             x_event[sl.start + div] = Xc[div, :, cols]
             u_event[sl.start + div] = Uc[div, :, cols]
             Xc[div, :, cols] = np.nan
             Uc[div, :, cols] = np.nan
-        M[sl] = _metrics(Xc, qd_out, Uc,
-                         ncol[sl] - (status[sl] == _fast.DIVERGED),
-                         status[sl] == _fast.DONE, jw)
 
     # the sweep kernel compiles on its first use: say so before the bar
     # shows (here it would sit at 0 meanwhile)

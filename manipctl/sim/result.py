@@ -8,6 +8,7 @@ import control as ct
 import numpy as np
 
 from ..errors import deprecated
+from .metrics import error_metrics, window_start
 
 __all__ = ["SimulationResult", "package_result", "load_result", "result_file"]
 
@@ -204,11 +205,11 @@ class SimulationResult:
             ``max_abs_error_last`` (per joint, over the last `last` s),
             ``peak_abs_u`` (per joint), ``diverged``.
         """
-        window = self.t >= self.t[-1] - last - 1e-12
+        # the window of the run's own last `last` s, diverged or not
+        m = error_metrics(self.error, self.u, window_start(self.t, last))
         return {
-            "max_abs_error_last": np.max(np.abs(self.error[:, window]),
-                                         axis=1).tolist(),
-            "peak_abs_u": np.max(np.abs(self.u), axis=1).tolist(),
+            "max_abs_error_last": m["max_abs_error_last"].tolist(),
+            "peak_abs_u": m["peak_abs_u"].tolist(),
             "diverged": self.diverged,
         }
 

@@ -37,7 +37,9 @@ from ._numba_compat import first_line, readonly_write, typing_errors
 
 __all__ = ["run_compiled", "block_only", "HAVE_NUMBA", "supports",
            "unsupported", "Layout", "compile_law", "solve_packed",
-           "LawCompileError", "arm_kinds", "scalar_form"]
+           "LawCompileError", "arm_kinds", "scalar_form",
+           # the loop's run status codes (read by the sweep)
+           "RUNNING", "DONE", "DIVERGED", "FAIL_STEP", "FAIL_EVALS"]
 
 #: The references the compiled kernel evaluates (exact classes: a subclass
 #: may override ``evaluate``), with their code and numeric parameters.
