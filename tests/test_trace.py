@@ -191,6 +191,23 @@ def test_math_with_keywords_on_constants_is_followed(rng):
         np.testing.assert_array_equal(own, scalar)
 
 
+def test_constructors_take_their_dtype_by_position(rng):
+    # np.zeros(2, float) and np.full(2, v, float) passed the dtype twice
+    # (by position and by the stand-in's keyword): numpy's TypeError made
+    # the trace refuse the law, which kept its own (slower) code
+    law = make_law("""
+        def torque(t, q, dq, qd, dqd, ddqd, xc, k, arm):
+            a = np.zeros(2, float)
+            a[0] = q[1]
+            b = np.full(2, 0.5, np.float64)
+            c = np.ones_like(q, float) * dq
+            return a + b * q + c
+        """, "positional-dtype")
+    assert "q[1]" in traced(law).source
+    own, scalar = run_both(law, rng)
+    np.testing.assert_array_equal(own, scalar)
+
+
 def test_a_negative_constant_keeps_its_precedence(rng):
     # written bare, (-2.0) ** x would be the code -2.0 ** x, i.e. -(2.0 ** x)
     law = make_law("""

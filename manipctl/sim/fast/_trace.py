@@ -190,10 +190,19 @@ def _float_like(dtype):
 
 def _made(make, fill=False):
     """A numpy constructor making object arrays (`fill`: of a value given)."""
-    def traced(*args, dtype=None, **kwargs):
+    at = 2 if fill else 1  # dtype's place: zeros(shape, dtype), full(shape, v, dtype)
+
+    def traced(*args, **kwargs):
+        args = list(args)
+        given = len(args) > at
+        dtype = args[at] if given else kwargs.get("dtype")
         if _float_like(dtype):  # 0.0, not 0: the code's constants are floats
             dtype = object if fill else float
-        return make(*args, dtype=dtype, **kwargs).astype(object, copy=False)
+        if given:
+            args[at] = dtype
+        else:
+            kwargs["dtype"] = dtype
+        return make(*args, **kwargs).astype(object, copy=False)
     return traced
 
 
