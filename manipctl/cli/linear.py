@@ -166,7 +166,7 @@ def _law_gains(law, args):
             continue
         if name not in law.gain_names:
             raise ValueError(
-                f"--{name}: controller {law.name!r} has no gain {name!r}; its gains "
+                f"--{name}: law {law.name!r} has no gain {name!r}; its gains "
                 f"are {', '.join(law.gain_names)} (use --gains)")
         if name in gains:
             raise ValueError(f"gain {name!r} given twice (--{name} and --gains)")
@@ -234,7 +234,7 @@ def _run_law_errortf(law, args):
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return 0
-    print(f"controller {law.name}  gains "
+    print(f"law {law.name}  gains "
           + ", ".join(f"{k}={v:g}" for k, v in gains.items()))
     print(f"linear error model: {', '.join(out['inputs'])} -> "
           f"{', '.join(out['outputs'])}")
@@ -427,7 +427,7 @@ def run_compare(args):
     if args.plot is not None:
         if fig is None and not diverged:
             raise ValueError(
-                f"compare --plot: no comparison figure for controller {law.name!r} "
+                f"compare --plot: no comparison figure for law {law.name!r} "
                 "(its check is a pole comparison); drop --plot")
         if fig is not None:
             atomic_savefig(fig(), args.plot)
@@ -436,7 +436,7 @@ def run_compare(args):
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return status
-    print(f"controller {law.name}  gains "
+    print(f"law {law.name}  gains "
           + ", ".join(f"{k}={v:g}" for k, v in gains.items())
           + f"  d = {d[0]:g} {d[1]:g} N m")
     for exc in diverged:
@@ -599,7 +599,7 @@ def _wrong_link_mass(arm, text):
 
 def _arm_lines(law, name, r, link_mass, t_final):
     """Text lines of ``compare --arm``."""
-    yield (f"controller {law.name} on arm {name[:40]} ({len(r.joint_names)} "
+    yield (f"law {law.name} on arm {name[:40]} ({len(r.joint_names)} "
            "joints)  gains " + ", ".join(f"{k}={v:g}" for k, v in r.gains.items()))
     errors = []
     if r.payload:

@@ -116,7 +116,7 @@ def operating_loop(law, gains=None, *, qd, dqd=None, ddqd=None, arm=None,
     scale = 1.0 + float(np.max(np.abs(u0[:n]), initial=0.0))
     if np.max(np.abs(residual(z)), initial=0.0) > 1e-8 * scale:
         raise ValueError(
-            f"controller {law.name!r} cannot hold the arm on the reference at "
+            f"law {law.name!r} cannot hold the arm on the reference at "
             f"q = {np.round(qd, 4).tolist()} (no law states give the torque "
             "it needs): no operating point to linearise about")
     lin = ct.linearize(sys, x0, u0)

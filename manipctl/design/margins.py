@@ -67,7 +67,7 @@ def _source(law, source, arm, q_star):
         raise ValueError(f"source must be one of {', '.join(_SOURCES)}, got "
                          f"{str(source)[:40]!r}")
     if source == "declared" and not _siso_declared(law):
-        raise ValueError(f"controller {law.name!r} declares no per-joint model "
+        raise ValueError(f"law {law.name!r} declares no per-joint model "
                          "with an acceleration input: use source='linearised'")
     if source == "auto":
         # an arm or a rest point asks for the loop of that arm, linearised
@@ -185,7 +185,7 @@ def loop_diagram(law, gains, arm, *, model=None, cut=None):
     cut = tuple(range(n)) if cut is None else tuple(cut)
     ctrl = law.system(gains, model=model, name="controller")
     if ctrl.dt not in (0, None):
-        raise ValueError(f"controller {law.name!r} is sampled at these gains: "
+        raise ValueError(f"law {law.name!r} is sampled at these gains: "
                          "no continuous-time loop to linearise")
     plant = arm_system(arm, name="arm")
     conn = [[f"controller.{s}[{i}]", f"arm.{s}[{i}]"]
@@ -263,7 +263,7 @@ def loop_transfer(law, gains=None, *, arm=None, q_star=None, joints=None):
     scale = 1.0 + float(np.max(np.abs(grav), initial=0.0))
     if np.max(np.abs(drift), initial=0.0) > 1e-9 * scale or \
             np.max(np.abs(out - u0[:len(cut)]), initial=0.0) > 1e-9 * scale:
-        raise ValueError(f"controller {law.name!r} does not hold the arm at "
+        raise ValueError(f"law {law.name!r} does not hold the arm at "
                          f"rest at q* = {np.round(q_star, 6).tolist()} with its "
                          "states zero: no equilibrium to linearise about")
     lin = ct.linearize(sys, x0, u0)

@@ -857,7 +857,7 @@ def _affine_placement(law, poles, **options):
     c0 = cp(g0)
     if c0.size - 1 != n:
         raise ValueError(
-            f"controller {law.name!r}: its characteristic polynomial has degree "
+            f"law {law.name!r}: its characteristic polynomial has degree "
             f"{c0.size - 1} but the law has {n} gains, so coefficient matching cannot "
             "place its poles (and no closed-form placement is known for it)")
     cols = []
@@ -878,7 +878,7 @@ def _affine_placement(law, poles, **options):
     if c1.size != c0.size or np.max(np.abs(c1 - pred)) > 1e-9 * scale \
             or np.max(np.abs(M[0])) > 1e-12 * max(1.0, abs(c0[0])):
         raise ValueError(
-            f"controller {law.name!r}: its characteristic polynomial is not affine in "
+            f"law {law.name!r}: its characteristic polynomial is not affine in "
             "its gains with a fixed leading coefficient, so coefficient matching "
             "cannot place its poles (and no closed-form placement is known for it)")
     lead = c0[0]

@@ -1160,7 +1160,7 @@ def law_routh_array(controller):
     lin = law.linear
     if lin is None or lin.transfer is not None:
         raise ValueError(
-            f"controller {law.name!r} declares no characteristic polynomial in "
+            f"law {law.name!r} declares no characteristic polynomial in "
             "its gains (LinearErrorModel(denominator=...)), so no symbolic "
             "Routh array")
     deg = len(lin.denominator) - 1

@@ -125,7 +125,7 @@ def load_law(spec):
     m = _SPEC.match(spec)
     if not m:
         raise ValueError(
-            f"controller {spec!r}: expected a law name, FILE.py:NAME or "
+            f"law {spec!r}: expected a law name, FILE.py:NAME or "
             "package.module:NAME")
     where, name = m.group("where"), m.group("name")
     if where.endswith(".py"):
@@ -145,7 +145,7 @@ def load_law(spec):
         except (Exception, SystemExit) as exc:  # sys.exit() too: the file's error
             sys.modules.pop(modname, None)
             raise ValueError(
-                f"controller {spec!r}: {where} failed to run: "
+                f"law {spec!r}: {where} failed to run: "
                 f"{type(exc).__name__}: {exc}") from None
     else:
         try:
@@ -153,12 +153,12 @@ def load_law(spec):
                 module = importlib.import_module(where)
         except (Exception, SystemExit) as exc:
             raise ValueError(
-                f"controller {spec!r}: cannot import {where!r}: "
+                f"law {spec!r}: cannot import {where!r}: "
                 f"{type(exc).__name__}: {exc}") from None
     law = getattr(module, name, None)
     if not isinstance(law, ControlLaw):
         raise ValueError(
-            f"controller {spec!r}: {name!r} in {where} is "
+            f"law {spec!r}: {name!r} in {where} is "
             f"{'missing' if law is None else 'not a law made with @mc.control_law'}")
     return law
 

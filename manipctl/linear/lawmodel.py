@@ -377,7 +377,7 @@ def law_linearization_check(controller, gains=None, q_star=None, arm=None,
     cp = law.characteristic_polynomial(gains, **opts)
     if law.is_sampled(gains):
         raise ValueError(
-            f"controller {law.name!r} is sampled for these gains: a discrete "
+            f"law {law.name!r} is sampled for these gains: a discrete "
             "block cannot be linearized against a continuous model")
     ctrl = law.system(gains, model=arm)
     sys = closed_loop(ctrl, arm=arm, reference=SetPoint(tuple(q)))
