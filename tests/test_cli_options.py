@@ -330,3 +330,40 @@ def test_reproduce_config_flag_must_be_true_or_false(tmp_path, text):
     args = build_parser().parse_args(["reproduce", "--config", str(cfg)])
     with pytest.raises(ValueError, match="is a flag of reproduce: true or false"):
         apply_config(args, "reproduce", {})
+
+
+def _option_help(command, option):
+    from manipctl.cli import build_parser
+    sub = build_parser()._subparsers._group_actions[0].choices[command]
+    action = next(a for a in sub._actions if option in a.option_strings)
+    return " ".join(action.help.split())
+
+
+def test_config_help_describes_the_schema_not_the_old_dialect(tmp_path,
+                                                              capsys):
+    # `simulate --help` said "keys as the long options", the flat dialect
+    # that now warns as deprecated; it names the schema's tables
+    text = _option_help("simulate", "--config")
+    assert "[fixed]" in text and "long options" not in text
+    # and a file written as the help says runs without a deprecation warning
+    cfg = tmp_path / "run.toml"
+    cfg.write_text('law = "lyapunov"\n[fixed]\nt_final = 0.05\n'
+                   'gains = {kd = 3}\n')
+    assert main(["simulate", "--config", str(cfg)]) == 0
+    out, err = capsys.readouterr()
+    assert "kd=3" in out and "warning" not in err
+
+
+def test_tune_out_help_names_what_the_file_holds():
+    # the help said "(controller and a [gains] table)"; TuneResult.to_toml
+    # writes law = ... and a [fixed.gains] table
+    from manipctl.design.tune import TuneResult
+    text = _option_help("tune", "--out")
+    assert "law and a [fixed.gains] table" in text
+    from types import SimpleNamespace
+    from manipctl import _toml
+    from manipctl.laws import get_law
+    fake = SimpleNamespace(aggregate="max", scenarios=[None],
+                           law=get_law("lyapunov"), gains={"kd": 3.0})
+    data = _toml.loads(TuneResult.to_toml(fake))
+    assert data == {"law": "lyapunov", "fixed": {"gains": {"kd": 3.0}}}

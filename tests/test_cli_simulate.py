@@ -116,6 +116,43 @@ def test_internal_error_is_one_line_not_a_traceback(capsys, monkeypatch):
                            "division by zero; please report it")
 
 
+def test_closed_pipe_is_quiet_not_an_error(capsys, monkeypatch):
+    # `manipctl simulate | head -1`: the reader leaves while we print.  That
+    # is no bad input: no "manipctl: error: Broken pipe" line, no exit 2,
+    # but the shell's status of a closed pipe (128 + SIGPIPE = 141).
+    import manipctl.cli.simulate as cs
+
+    def reader_left(args):
+        raise BrokenPipeError(32, "Broken pipe")
+    monkeypatch.setattr(cs, "run", reader_left)
+    status = main(["simulate"])
+    assert status == 141
+    assert capsys.readouterr().err == ""
+
+
+def test_closed_pipe_in_a_subprocess():
+    # the real thing: stdout a pipe whose reader has gone; Python's flush
+    # at exit must not print "Exception ignored ... BrokenPipeError" either
+    import os
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        p = subprocess.run([sys.executable, "-m", "manipctl", "arms"],
+                           stdout=w, stderr=subprocess.PIPE, text=True,
+                           timeout=300)
+    finally:
+        os.close(w)
+    assert p.returncode == 141, p.stderr
+    assert p.stderr == ""
+
+
+def test_one_link_is_singular(capsys):
+    status = main(["simulate", "--links", "1", "--t-final", "0.05"])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert out.splitlines()[1].startswith("1 link, disturbance 0 N m")
+
+
 def test_negative_numbers_in_scientific_notation(capsys):
     status = main(["simulate", "--disturbance", "-1e-3", "0",
                    "--initial-state", "-1e-3", "0", "0", "0", "--t-final",

@@ -112,6 +112,8 @@ def test_text_report_names_joints_over_their_limit(capsys, monkeypatch):
     assert status == 0, err
     assert "OVER the torque limit: joint2, joint3" in out
     assert "eq. 6 holds on every joint" in out
+    # the vocabulary's name for what --law selects: "law", not "controller"
+    assert out.splitlines()[0].startswith("law inverse-dynamics on arm puma560")
 
 
 # --- reproduce --arm (a spatial arm) ------------------------------------------

@@ -193,3 +193,41 @@ def test_law_model_commands_work_in_a_fresh_process(argv):
             [["kd", "=", "6"], ["kp", "=", "11"], ["ki", "=", "6"]]
     else:
         assert "stable" in p.stdout
+
+
+# -- a new user's first hour (session 10) -----------------------------------
+
+@pytest.mark.parametrize("args", [
+    ("errortf", "--gains", "kd=3"),
+    ("errortf", "--law", "lyapunov"),
+])
+def test_errortf_names_the_law_not_a_controller(capsys, args):
+    # the vocabulary's one name for the thing --law selects is "law"
+    status, out, err = run_main(capsys, *args)
+    assert status == 0, err
+    first = out.splitlines()[0]
+    assert first.startswith(f"law {get_law_name(args)}  gains "), first
+    assert "controller" not in out
+
+
+def get_law_name(args):
+    return args[args.index("--law") + 1] if "--law" in args else "inverse-dynamics"
+
+
+def test_errortf_unstable_gains_say_it_once(capsys):
+    # kd*kp = 1 < ki = 5: the text says the final value is not defined and
+    # why; the API's warning repeated that same reason on stderr
+    status, out, err = run_main(capsys, "errortf", "--kd", "1", "--kp", "1",
+                                "--ki", "5")
+    assert status == 0
+    assert "final value (eq. 7): not defined  [invalid:" in out
+    assert err == ""
+
+
+def test_errortf_prints_eq6_as_a_polynomial(capsys):
+    # unit coefficients are not written "1 s^2", a zero term is left out
+    _, out, _ = run_main(capsys, "errortf", "--kd", "1", "--kp", "1",
+                         "--ki", "5")
+    assert out.splitlines()[0] == "eq. 6: E(s)/Delta(s) = s / (s^3 + s^2 + s + 5)"
+    _, out, _ = run_main(capsys, "errortf", "--ki", "0")
+    assert out.splitlines()[0] == "eq. 6: E(s)/Delta(s) = s / (s^3 + 12 s^2 + 21 s)"

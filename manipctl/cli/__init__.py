@@ -129,6 +129,8 @@ def _run(argv):
             sys.argv[1:] if argv is None else argv)
         try:
             status = args.func(args)
+            # flush here, not at exit, so that a closed pipe is seen below
+            sys.stdout.flush()
         except SystemExit as exc:
             # No command of manipctl exits this way: user code did (a law
             # file calling sys.exit()).  Never a silent exit 0.
@@ -145,6 +147,12 @@ def _run(argv):
         print(f"manipctl: simulation failed: {' '.join(str(exc).split())}",
               file=sys.stderr)
         return 1
+    except BrokenPipeError:
+        # The reader of our output left (`manipctl laws | head -1`): not an
+        # error of the user's input, so no message, and the shell's status
+        # of a closed pipe (128 + SIGPIPE), as other Unix tools end.
+        _discard_stdout()
+        return 141
     except OSError as exc:
         print(f"manipctl: error: {exc.strerror or exc}: "
               f"{getattr(exc, 'filename', '') or ''}".rstrip(": "),
@@ -169,6 +177,18 @@ def _run(argv):
               "please report it", file=sys.stderr)
         return 1
     return 0 if status is None else int(status)
+
+
+def _discard_stdout():
+    """Point standard output at the null device after its pipe closed, so
+    that Python's flush at exit does not report the closed pipe again."""
+    import os
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass  # not a real file (a test's capture): nothing to flush there
 
 
 def _user_frame(exc):

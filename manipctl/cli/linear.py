@@ -11,8 +11,10 @@ simulated.  A law without a linear model gets one line saying so (exit 2).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+import warnings
 
 from .args import (add_law_argument, atomic_savefig, check_output_path,
                    parse_float, parse_gains)
@@ -166,7 +168,7 @@ def _law_gains(law, args):
             continue
         if name not in law.gain_names:
             raise ValueError(
-                f"--{name}: controller {law.name!r} has no gain {name!r}; its gains "
+                f"--{name}: law {law.name!r} has no gain {name!r}; its gains "
                 f"are {', '.join(law.gain_names)} (use --gains)")
         if name in gains:
             raise ValueError(f"gain {name!r} given twice (--{name} and --gains)")
@@ -227,14 +229,30 @@ def model_options(law, args):
     return {"q_star": [parse_float(v, "--q-star") for v in text]}
 
 
+@contextlib.contextmanager
+def _final_value_said_in_text():
+    """Silence the final value's "unstable system" warning for ``errortf``.
+
+    The command prints the verdict and its reason itself (``final value:
+    not defined [invalid: ...]``; ``final_value_reason`` in ``--json``), so
+    the API's warning would say the same long line again on stderr.
+    """
+    from ..errors import ManipctlWarning
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="final value requested",
+                                category=ManipctlWarning)
+        yield
+
+
 def _run_law_errortf(law, args):
     from ..linear import analyze_law_error_model
     gains = _law_gains(law, args)
-    out = analyze_law_error_model(law, gains, **model_options(law, args))
+    with _final_value_said_in_text():
+        out = analyze_law_error_model(law, gains, **model_options(law, args))
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return 0
-    print(f"controller {law.name}  gains "
+    print(f"law {law.name}  gains "
           + ", ".join(f"{k}={v:g}" for k, v in gains.items()))
     print(f"linear error model: {', '.join(out['inputs'])} -> "
           f"{', '.join(out['outputs'])}")
@@ -303,11 +321,12 @@ def run_errortf(args):
     kd = _nonnegative(pa["kd"] if args.kd is None else args.kd, "--kd")
     kp = _nonnegative(pa["kp"] if args.kp is None else args.kp, "--kp")
     ki = _nonnegative(pa["ki"] if args.ki is None else args.ki, "--ki")
-    out = analyze_error_tf(kd, kp, ki)
+    with _final_value_said_in_text():
+        out = analyze_error_tf(kd, kp, ki)
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return 0
-    print(f"eq. 6: E(s)/Delta(s) = s / (s^3 + {kd:g} s^2 + {kp:g} s + {ki:g})")
+    print(f"eq. 6: E(s)/Delta(s) = s / ({_poly_text([1.0, kd, kp, ki])})")
     print("poles: " + ", ".join(_fmt_complex(*p) for p in out["poles"]))
     print("zeros: " + ", ".join(_fmt_complex(*z) for z in out["zeros"]))
     print(f"stable: {'yes' if out['stable'] else 'no'} "
@@ -427,7 +446,7 @@ def run_compare(args):
     if args.plot is not None:
         if fig is None and not diverged:
             raise ValueError(
-                f"compare --plot: no comparison figure for controller {law.name!r} "
+                f"compare --plot: no comparison figure for law {law.name!r} "
                 "(its check is a pole comparison); drop --plot")
         if fig is not None:
             atomic_savefig(fig(), args.plot)
@@ -436,7 +455,7 @@ def run_compare(args):
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return status
-    print(f"controller {law.name}  gains "
+    print(f"law {law.name}  gains "
           + ", ".join(f"{k}={v:g}" for k, v in gains.items())
           + f"  d = {d[0]:g} {d[1]:g} N m")
     for exc in diverged:
@@ -599,7 +618,7 @@ def _wrong_link_mass(arm, text):
 
 def _arm_lines(law, name, r, link_mass, t_final):
     """Text lines of ``compare --arm``."""
-    yield (f"controller {law.name} on arm {name[:40]} ({len(r.joint_names)} "
+    yield (f"law {law.name} on arm {name[:40]} ({len(r.joint_names)} "
            "joints)  gains " + ", ".join(f"{k}={v:g}" for k, v in r.gains.items()))
     errors = []
     if r.payload:

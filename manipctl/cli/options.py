@@ -106,9 +106,11 @@ def add_run_arguments(parser, *, links=True, output=True):
     add_arm_argument(parser)
     parser.add_argument(
         "--config", metavar="FILE.toml", default=None,
-        help="read any of these options from a TOML file (keys as the "
-             "long options, '-' or '_'); an option on the command line "
-             "overrides the file")
+        help="read the run from a TOML file of the one schema: law, "
+             "engine, a [fixed] table (gains, t_final, disturbance, "
+             "initial_state, ...) and [output] (csv, plot, save); see "
+             "'Run options, config files' in docs/cli.md; an option on the "
+             "command line overrides the file")
 
 
 def add_arm_argument(parser):

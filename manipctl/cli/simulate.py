@@ -282,7 +282,8 @@ def _arm_name(arm, n):
     """How the summary names the arm: ``2 links`` (planar) or ``panda, 7
     joints``."""
     name = getattr(arm, "name", None)
-    return f"{name}, {n} joints" if name else f"{n} links"
+    return (f"{name}, {n} joints" if name else
+            f"{n} link{'' if n == 1 else 's'}")
 
 
 #: Defaults of the options a config file may also set.

@@ -37,7 +37,7 @@ def add_parser(subparsers):
                    help="the tuning file")
     p.add_argument("--out", metavar="TUNED.toml", default=None,
                    help="write the tuned gains as a file 'simulate --config' "
-                        "reads (controller and a [gains] table)")
+                        "reads (law and a [fixed.gains] table)")
     p.add_argument("--save", metavar="RESULT.json", default=None,
                    help="write the whole result (history, every scenario, "
                         "provenance) as JSON")
