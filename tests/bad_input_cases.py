@@ -264,6 +264,10 @@ API_CASES = [
             "real numbers"),
     ApiCase("Sinusoid", "negative frequency",
             lambda: mc.Sinusoid(omega=(-1, 1)), ValueError, "non-negative"),
+    # the command line's text: the message names the objects the API takes
+    ApiCase("simulate", "reference as the command line's text",
+            _sim(reference="setpoint:target=0.5/0.2"), TypeError,
+            "use mc.paper_reference(n), mc.SetPoint(target)"),
     ApiCase("QuinticMove", "zero duration",
             lambda: mc.QuinticMove(duration=0), ValueError, "positive"),
     ApiCase("QuinticMove", "NaN duration",

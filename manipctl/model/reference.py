@@ -524,8 +524,14 @@ def as_reference(reference, n=None):
     if reference is None:
         return paper_reference(2 if n is None else n)
     if not isinstance(reference, Reference):
+        # a str is most often the command line's 'setpoint:target=...':
+        # say which objects the API takes instead
         raise TypeError(
-            f"reference must be a Reference, got {type(reference).__name__}")
+            f"reference must be a Reference, got {type(reference).__name__}: "
+            "use mc.paper_reference(n), mc.SetPoint(target), "
+            "mc.Sinusoid(amplitude, omega, ...) or mc.QuinticMove(start, "
+            "end, duration) (the 'setpoint:target=...' text is the command "
+            "line's --reference)")
     if n is not None and reference.n != n:
         raise ValueError(
             f"the reference describes {reference.n} joints, the arm has {n}")
