@@ -280,3 +280,22 @@ def test_a_law_that_raises_in_the_fast_engine_is_named(law_file, tmp_path,
     assert ("manipctl: error: law 'breaks-later' raised ZeroDivisionError: "
             "my bug at t = 0.05") in err
     assert "internal error" not in err
+
+
+@pytest.mark.parametrize("t_final, window", [("1", "the whole 1 s run"),
+                                             ("3", "the last 2 s")])
+def test_steady_error_line_says_its_window(t_final, window, capsys):
+    # a 1 s run printed "over the last 2 s": the text now names the
+    # samples the maximum is over, and the number is that maximum, held
+    # against the API's own run (same engine, same grid: same numbers)
+    status = main(["simulate", "--law", "lyapunov", "--t-final", t_final])
+    out = capsys.readouterr().out
+    assert status == 0
+    line = next(ln for ln in out.splitlines() if ln.startswith("max |error|"))
+    assert line.startswith(f"max |error| over {window}: q1 ")
+    res = mc.simulate("lyapunov", t_final=float(t_final))
+    t = res.t
+    keep = t >= t[-1] - 2.0 - 1e-9
+    expect = np.abs(res.error[:, keep]).max(axis=1)
+    printed = [float(w.split()[1]) for w in line.split(": ", 1)[1].split(", ")]
+    np.testing.assert_allclose(printed, expect, rtol=1e-3)  # %.3e printed

@@ -243,7 +243,7 @@ def run(args):
     if args.engine == "auto":  # the choice and why: one line, on stderr
         print(f"manipctl: engine auto -> {res.engine}: {res.engine_reason}",
               file=sys.stderr)
-    s = res.summary()
+    s = res.summary(last=STEADY_WINDOW)
     print(f"law {res.law_name}  gains "
           + (", ".join(f"{k}={v:g}" for k, v in res.gains.items())
              or "none"))
@@ -252,7 +252,7 @@ def run(args):
           f"engine {res.engine}")
     if res.diverged:
         print(res.message.replace("diverged:", "DIVERGED:", 1))
-    print("max |error| over the last 2 s: " + ", ".join(
+    print(f"max |error| over {_window_text(res.t)}: " + ", ".join(
         f"q{i + 1} {v:.3e} rad" for i, v in enumerate(s["max_abs_error_last"])))
     print("peak |u|: " + ", ".join(
         f"u{i + 1} {v:.4g} N m" for i, v in enumerate(s["peak_abs_u"])))
@@ -276,6 +276,20 @@ def run(args):
     if args.save is not None:
         print(f"wrote {res.save(args.save)}")
     return 1 if res.diverged else 0
+
+
+#: Length (s) of the final window of the printed steady error.
+STEADY_WINDOW = 2.0
+
+
+def _window_text(t):
+    """``the last 2 s``, or ``the whole 1 s run`` when the run (or its part
+    before a divergence) is no longer than the window: the text says which
+    samples the printed maximum is over."""
+    span = float(t[-1] - t[0])
+    if span <= STEADY_WINDOW:
+        return f"the whole {span:g} s run"
+    return f"the last {STEADY_WINDOW:g} s"
 
 
 def _arm_name(arm, n):
