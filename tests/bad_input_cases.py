@@ -1191,6 +1191,13 @@ CLI_CASES = [
     CliCase("manipctl sweep", "planar parameters as --arm",
             ("sweep", "--config", _TUNE_DATA + "config_unknown_key.toml",
              "--out", "o.nc", "--arm", "m2=1"), "takes an arm name"),
+    # --- a new user's slips (session 10) -----------------------------------
+    CliCase("manipctl simulate", "gains separated by a space, not a comma",
+            ("simulate", "--gains", "kd=12", "kp=21"),
+            "separated by commas: --gains kd=12,kp=21"),
+    CliCase("manipctl laws", "a mistyped option",
+            ("laws", "--jsn"), "unrecognized arguments: --jsn (see "
+            "'manipctl COMMAND --help'"),
 ]
 
 

@@ -58,7 +58,21 @@ class _Parser(argparse.ArgumentParser):
         self._negative_number_matcher = _NEGATIVE_NUMBER
 
     def error(self, message):
+        if message.startswith("unrecognized arguments: "):
+            message += _unrecognized_hint(message.split(": ", 1)[1].split())
         raise CLIError(f"{self.prog}: {message}")
+
+
+def _unrecognized_hint(words):
+    """What to write instead of the extra `words` argparse did not take.
+
+    ``--gains kd=12 kp=21`` (a space, not a comma) is the usual slip: say
+    so; anything else points at the help that lists the options.
+    """
+    if any("=" in w and not w.startswith("-") for w in words):
+        return (" (k=v pairs go in one argument, separated by commas: "
+                "--gains kd=12,kp=21)")
+    return " (see 'manipctl COMMAND --help' for the options)"
 
 
 def build_parser():
