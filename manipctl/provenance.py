@@ -32,7 +32,8 @@ def _version(name):
 @functools.lru_cache(maxsize=1)
 def _commit():  # once a process: simulations call provenance() often
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    if not os.path.isdir(os.path.join(here, ".git")):
+    # .git is a folder in a clone, a file in a worktree or a submodule
+    if not os.path.exists(os.path.join(here, ".git")):
         return None
     try:
         out = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"],

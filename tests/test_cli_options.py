@@ -367,3 +367,28 @@ def test_tune_out_help_names_what_the_file_holds():
                            law=get_law("lyapunov"), gains={"kd": 3.0})
     data = _toml.loads(TuneResult.to_toml(fake))
     assert data == {"law": "lyapunov", "fixed": {"gains": {"kd": 3.0}}}
+
+
+def test_commit_is_found_in_a_worktree_too(tmp_path, capsys, monkeypatch):
+    # `.git` is a file in a git worktree or submodule: the provenance said
+    # "commit: None" there.  Held against git itself on the same tree.
+    import os
+    import shutil
+    from manipctl import provenance as pv
+    here = os.path.dirname(os.path.dirname(os.path.abspath(pv.__file__)))
+    if not os.path.exists(os.path.join(here, ".git")) or not shutil.which("git"):
+        pytest.skip("the package is not in a git checkout here")
+    head = subprocess.run(["git", "-C", here, "rev-parse", "HEAD"],
+                          capture_output=True, text=True).stdout.strip()
+    pv._commit.cache_clear()
+    try:
+        assert pv._commit().split("+")[0] == head
+    finally:
+        pv._commit.cache_clear()
+    # and without a checkout the CSV says so in words, not "None"
+    monkeypatch.setattr(pv, "_commit", lambda: None)
+    out = tmp_path / "p.csv"
+    assert run_main(["simulate", "--t-final", "0.05", "--csv", str(out)],
+                    capsys)[0] == 0
+    comments = read_csv(out)[2]
+    assert "# commit: unknown (not a git checkout)" in comments

@@ -604,7 +604,8 @@ def csv_with_provenance(write, path, record=None, command=None):
     lines = [f"# manipctl {prov['manipctl']} (python {prov['python']}; "
              + ", ".join(f"{k} {v}" for k, v in prov["packages"].items()
                          if v) + ")",
-             f"# commit: {prov['commit']}",
+             "# commit: " + (prov["commit"] or "unknown (not a git "
+                             "checkout)"),
              f"# command: {json.dumps(prov['command'])}"]
     if record:
         scenario = record.get("scenario", record)
