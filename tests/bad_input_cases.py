@@ -264,6 +264,10 @@ API_CASES = [
             "real numbers"),
     ApiCase("Sinusoid", "negative frequency",
             lambda: mc.Sinusoid(omega=(-1, 1)), ValueError, "non-negative"),
+    # the command line's text: the message names the objects the API takes
+    ApiCase("simulate", "reference as the command line's text",
+            _sim(reference="setpoint:target=0.5/0.2"), TypeError,
+            "use mc.paper_reference(n), mc.SetPoint(target)"),
     ApiCase("QuinticMove", "zero duration",
             lambda: mc.QuinticMove(duration=0), ValueError, "positive"),
     ApiCase("QuinticMove", "NaN duration",
@@ -1187,6 +1191,13 @@ CLI_CASES = [
     CliCase("manipctl sweep", "planar parameters as --arm",
             ("sweep", "--config", _TUNE_DATA + "config_unknown_key.toml",
              "--out", "o.nc", "--arm", "m2=1"), "takes an arm name"),
+    # --- a new user's slips (session 10) -----------------------------------
+    CliCase("manipctl simulate", "gains separated by a space, not a comma",
+            ("simulate", "--gains", "kd=12", "kp=21"),
+            "separated by commas: --gains kd=12,kp=21"),
+    CliCase("manipctl laws", "a mistyped option",
+            ("laws", "--jsn"), "unrecognized arguments: --jsn (see "
+            "'manipctl COMMAND --help'"),
 ]
 
 

@@ -116,6 +116,43 @@ def test_internal_error_is_one_line_not_a_traceback(capsys, monkeypatch):
                            "division by zero; please report it")
 
 
+def test_closed_pipe_is_quiet_not_an_error(capsys, monkeypatch):
+    # `manipctl simulate | head -1`: the reader leaves while we print.  That
+    # is no bad input: no "manipctl: error: Broken pipe" line, no exit 2,
+    # but the shell's status of a closed pipe (128 + SIGPIPE = 141).
+    import manipctl.cli.simulate as cs
+
+    def reader_left(args):
+        raise BrokenPipeError(32, "Broken pipe")
+    monkeypatch.setattr(cs, "run", reader_left)
+    status = main(["simulate"])
+    assert status == 141
+    assert capsys.readouterr().err == ""
+
+
+def test_closed_pipe_in_a_subprocess():
+    # the real thing: stdout a pipe whose reader has gone; Python's flush
+    # at exit must not print "Exception ignored ... BrokenPipeError" either
+    import os
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        p = subprocess.run([sys.executable, "-m", "manipctl", "arms"],
+                           stdout=w, stderr=subprocess.PIPE, text=True,
+                           timeout=300)
+    finally:
+        os.close(w)
+    assert p.returncode == 141, p.stderr
+    assert p.stderr == ""
+
+
+def test_one_link_is_singular(capsys):
+    status = main(["simulate", "--links", "1", "--t-final", "0.05"])
+    out = capsys.readouterr().out
+    assert status == 0
+    assert out.splitlines()[1].startswith("1 link, disturbance 0 N m")
+
+
 def test_negative_numbers_in_scientific_notation(capsys):
     status = main(["simulate", "--disturbance", "-1e-3", "0",
                    "--initial-state", "-1e-3", "0", "0", "0", "--t-final",
@@ -243,3 +280,22 @@ def test_a_law_that_raises_in_the_fast_engine_is_named(law_file, tmp_path,
     assert ("manipctl: error: law 'breaks-later' raised ZeroDivisionError: "
             "my bug at t = 0.05") in err
     assert "internal error" not in err
+
+
+@pytest.mark.parametrize("t_final, window", [("1", "the whole 1 s run"),
+                                             ("3", "the last 2 s")])
+def test_steady_error_line_says_its_window(t_final, window, capsys):
+    # a 1 s run printed "over the last 2 s": the text now names the
+    # samples the maximum is over, and the number is that maximum, held
+    # against the API's own run (same engine, same grid: same numbers)
+    status = main(["simulate", "--law", "lyapunov", "--t-final", t_final])
+    out = capsys.readouterr().out
+    assert status == 0
+    line = next(ln for ln in out.splitlines() if ln.startswith("max |error|"))
+    assert line.startswith(f"max |error| over {window}: q1 ")
+    res = mc.simulate("lyapunov", t_final=float(t_final))
+    t = res.t
+    keep = t >= t[-1] - 2.0 - 1e-9
+    expect = np.abs(res.error[:, keep]).max(axis=1)
+    printed = [float(w.split()[1]) for w in line.split(": ", 1)[1].split(", ")]
+    np.testing.assert_allclose(printed, expect, rtol=1e-3)  # %.3e printed

@@ -11,8 +11,10 @@ simulated.  A law without a linear model gets one line saying so (exit 2).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
+import warnings
 
 from .args import (add_law_argument, atomic_savefig, check_output_path,
                    parse_float, parse_gains)
@@ -227,10 +229,26 @@ def model_options(law, args):
     return {"q_star": [parse_float(v, "--q-star") for v in text]}
 
 
+@contextlib.contextmanager
+def _final_value_said_in_text():
+    """Silence the final value's "unstable system" warning for ``errortf``.
+
+    The command prints the verdict and its reason itself (``final value:
+    not defined [invalid: ...]``; ``final_value_reason`` in ``--json``), so
+    the API's warning would say the same long line again on stderr.
+    """
+    from ..errors import ManipctlWarning
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="final value requested",
+                                category=ManipctlWarning)
+        yield
+
+
 def _run_law_errortf(law, args):
     from ..linear import analyze_law_error_model
     gains = _law_gains(law, args)
-    out = analyze_law_error_model(law, gains, **model_options(law, args))
+    with _final_value_said_in_text():
+        out = analyze_law_error_model(law, gains, **model_options(law, args))
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return 0
@@ -303,11 +321,12 @@ def run_errortf(args):
     kd = _nonnegative(pa["kd"] if args.kd is None else args.kd, "--kd")
     kp = _nonnegative(pa["kp"] if args.kp is None else args.kp, "--kp")
     ki = _nonnegative(pa["ki"] if args.ki is None else args.ki, "--ki")
-    out = analyze_error_tf(kd, kp, ki)
+    with _final_value_said_in_text():
+        out = analyze_error_tf(kd, kp, ki)
     if args.json:
         print(json.dumps(out, allow_nan=False))
         return 0
-    print(f"eq. 6: E(s)/Delta(s) = s / (s^3 + {kd:g} s^2 + {kp:g} s + {ki:g})")
+    print(f"eq. 6: E(s)/Delta(s) = s / ({_poly_text([1.0, kd, kp, ki])})")
     print("poles: " + ", ".join(_fmt_complex(*p) for p in out["poles"]))
     print("zeros: " + ", ".join(_fmt_complex(*z) for z in out["zeros"]))
     print(f"stable: {'yes' if out['stable'] else 'no'} "
