@@ -626,7 +626,7 @@ def _arm_lines(law, name, r, link_mass, t_final):
     if link_mass is not None:
         errors.append(f"model's link {link_mass['link']} mass "
                       f"{link_mass['mass']:g} kg")
-    yield (f"eq. 6 per joint, d = D(q) delta, delta = "
+    yield ("eq. 6 per joint, d = D(q) delta, delta = "
            + " ".join(f"{v:g}" for v in r.delta) + f" rad/s^2, {t_final:g} s; "
            + ("model error: " + ", ".join(errors) if errors
               else "perfect model"))
