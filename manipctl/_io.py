@@ -69,6 +69,12 @@ class _Temp:
                 os.unlink(self.path)
 
 
+def _short(path):
+    """`path` quoted for a message, its end kept when it is long."""
+    text = os.fspath(path)
+    return repr(text if len(text) <= 80 else "..." + text[-77:])
+
+
 def is_inside(path, root):
     """Whether `path`'s folder, symlinks resolved, lies inside `root`.
 
@@ -108,9 +114,20 @@ def check_inside(path, root):
     Raises
     ------
     ValueError
-        If the folder of `path`, symlinks resolved, is outside `root`.
+        If `path` is a folder, its folder does not exist, or its folder,
+        symlinks resolved, is outside `root`.
     """
     path = os.path.abspath(os.fspath(path))
+    # refused here, before a temporary file exists: otherwise a folder as
+    # the target put the temporary file in its parent and failed at the
+    # rename, and a missing folder failed naming the temporary file
+    if os.path.isdir(path):
+        raise ValueError(f"cannot write {_short(path)}: it is a folder; "
+                         "give a file name")
+    folder = os.path.dirname(path)
+    if not os.path.isdir(folder):
+        raise ValueError(f"cannot write {_short(path)}: the folder "
+                         f"{_short(folder)} does not exist; create it first")
     if root is not None and not is_inside(path, root):
         folder = os.path.dirname(path)
         raise ValueError(

@@ -817,6 +817,29 @@ API_CASES = [
             lambda: mc.margin_map("pd-gravity", configurations=[[0.0, 0.5]],
                                   payloads=[1.0]),
             ValueError, "cannot hold the arm on the reference"),
+    # a folder or a missing folder as an output file: refused before any
+    # temporary file exists (before, a folder `out` saved `out.npz` beside
+    # it, outside the folder named, and the errors named the temporary file)
+    ApiCase("SimulationResult.save", "a folder as the file name",
+            lambda: mc.simulate(t_final=0.02).save(
+                os.path.dirname(_scratch("x"))),
+            ValueError, "must name a file, got the folder"),
+    ApiCase("load_result", "a folder as the file name",
+            lambda: mc.load_result(os.path.dirname(_scratch("x"))),
+            ValueError, "must name a file, got the folder"),
+    ApiCase("SimulationResult.save", "a file in a missing folder",
+            lambda: mc.simulate(t_final=0.02).save(_scratch("no/run.npz")),
+            ValueError, "does not exist; create it first"),
+    ApiCase("SimulationResult.to_csv", "a folder as the file name",
+            lambda: mc.simulate(t_final=0.02).to_csv(
+                os.path.dirname(_scratch("x"))),
+            ValueError, "it is a folder; give a file name"),
+    ApiCase("simulate", "unknown solver method (block)",
+            _sim(method="rk45"), ValueError,
+            "unknown method 'rk45'; choose one of RK45"),
+    ApiCase("simulate", "unknown solver method (fast: it was ignored)",
+            _sim(method="bogus", engine="fast"), ValueError,
+            "unknown method 'bogus'; choose one of RK45"),
 ]
 
 

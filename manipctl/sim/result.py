@@ -440,12 +440,23 @@ def result_file(path):
     Returns
     -------
     str
+
+    Raises
+    ------
+    ValueError
+        If `path` names a folder (an existing one, or ends in a separator).
     """
     import os
     path = os.fspath(path)
     if not isinstance(path, str):
         raise TypeError(f"a result file name must be a str or os.PathLike, "
                         f"got {type(path).__name__}")
+    # a folder is refused: the suffix rule would otherwise make ``out``
+    # (a folder) name ``out.npz`` beside it, outside the folder named, and
+    # ``out/`` the hidden file ``out/.npz``
+    if os.path.isdir(path) or os.path.basename(path) in ("", ".", ".."):
+        raise ValueError(f"a result file name must name a file, got the "
+                         f"folder {path[-60:]!r}")
     return path if os.path.splitext(path)[1] else path + ".npz"
 
 

@@ -25,7 +25,8 @@ from ..model.reference import Reference
 from ..model.two_link import ArmParams
 
 __all__ = ["Scenario", "make_scenario", "output_times", "sample_period",
-           "MIN_SAMPLE_TIME", "DEFAULT_SAMPLE_TIME", "MAX_OUTPUT_POINTS"]
+           "MIN_SAMPLE_TIME", "DEFAULT_SAMPLE_TIME", "MAX_OUTPUT_POINTS",
+           "SOLVE_IVP_METHODS"]
 
 #: Shortest sampling period of a sampled law (s).
 MIN_SAMPLE_TIME = 1e-6
@@ -35,6 +36,9 @@ DEFAULT_SAMPLE_TIME = 1e-3
 
 #: Most output points one run may store (memory is a bound too).
 MAX_OUTPUT_POINTS = 2_000_000
+
+#: The :func:`scipy.integrate.solve_ivp` methods the block engine may use.
+SOLVE_IVP_METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
 
 _RTOL_FLOOR = 100 * np.finfo(float).eps
 
@@ -325,7 +329,13 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
             "disturbance_mode must be 'torque' or 'acceleration', got "
             f"{disturbance_mode!r}")
     if not isinstance(method, str):
-        raise TypeError(f"method must be a string, got {method!r}")
+        raise TypeError(f"method must be a string, got {method!r:.40}")
+    if method not in SOLVE_IVP_METHODS:
+        # checked here for every engine: the fast engine, which does not use
+        # it, accepted any text, and the block engine passed on scipy's
+        # message quoting its table of solver classes
+        raise ValueError(f"unknown method {method!r:.40}; choose one of "
+                         f"{', '.join(SOLVE_IVP_METHODS)}")
     reference = arm_reference(reference, arm, n)
     true_arm = (arm or _nominal_arm(n))
     if payload:
