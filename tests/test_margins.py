@@ -151,3 +151,22 @@ def test_an_arm_asks_for_the_linearised_loop():
         margins("lyapunov", source="declared")
     with pytest.raises(ValueError, match="source must be one of"):
         margins("inverse-dynamics", source="exact")
+
+
+def test_default_rest_point_fits_any_arm():
+    # Without q_star the rest point is the start of the arm's own default
+    # reference; it was eq. 22's 2-vector for every arm, so any arm but a
+    # 2-joint one was refused ("q_star must be 3 finite numbers").  Closed
+    # form: on a 3-link arm without gravity the loop of (a) at rest is
+    # K / s^2 per joint (as in the 2-link test above), so every joint has
+    # eq. 6's margins (finite differences of ct.linearize: rel 1e-4).
+    ref = margins("inverse-dynamics", PAPER).joints[0]
+    flat = margins("inverse-dynamics", PAPER, arm=mc.planar_arm(3, gravity=0.0))
+    assert len(flat.joints) == 3
+    for j in flat.joints:
+        for key in ("gain_margin", "phase_margin", "disk_margin"):
+            assert j[key] == pytest.approx(ref[key], rel=1e-4)
+    # with gravity the default is that reference's start, (0, 0.5, 0) here
+    arm3 = mc.planar_arm(3)
+    assert repr(margins("inverse-dynamics", arm=arm3)) == repr(
+        margins("inverse-dynamics", arm=arm3, q_star=(0.0, 0.5, 0.0)))

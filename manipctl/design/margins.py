@@ -225,7 +225,9 @@ def loop_transfer(law, gains=None, *, arm=None, q_star=None, joints=None):
     arm : arm model, optional
         Default Table I.
     q_star : array_like, optional
-        Default the start of the reference, ``(0, 0.5)``.
+        Default the start of the arm's default reference
+        (:func:`~manipctl.model.limits.default_reference`; ``(0, 0.5)`` on
+        the 2-link arm).
     joints : sequence of int, optional
         The joints cut (default all: the MIMO loop).
 
@@ -246,8 +248,11 @@ def loop_transfer(law, gains=None, *, arm=None, q_star=None, joints=None):
     arm = as_arm_model(arm, "arm")
     n = arm.n
     if q_star is None:
-        from ..model.reference import paper_reference
-        q_star = paper_reference().evaluate(0.0)[0]
+        # the start of the arm's own default reference, as a run starts:
+        # eq. 22's (0, 0.5) was given to every arm and refused as "q_star
+        # must be n numbers" on any arm but a 2-joint one
+        from ..model.limits import default_reference
+        q_star = default_reference(arm).evaluate(0.0)[0]
     q_star = np.asarray(q_star, dtype=float).reshape(-1)
     if q_star.shape != (n,) or not np.all(np.isfinite(q_star)):
         raise ValueError(f"q_star must be {n} finite numbers")
@@ -491,7 +496,8 @@ def margins(law, gains=None, *, arm=None, q_star=None, omega=None,
     arm : arm model, optional
         Arm of a linearised loop (default Table I).
     q_star : array_like, optional
-        Rest point of a linearised loop (default ``(0, 0.5)``).
+        Rest point of a linearised loop (default the start of the arm's
+        default reference, ``(0, 0.5)`` on the 2-link arm).
     omega : array_like, optional
         Frequencies (rad/s) of the disk margin and the sensitivity peak
         (default :data:`GRID_POINTS` log-spaced, two decades beyond the
