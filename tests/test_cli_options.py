@@ -208,6 +208,13 @@ def test_config_file_and_command_line_override(tmp_path, capsys):
     ("t-final = [1\n", "not valid TOML"),
     ("colour = 'red'\n", "unknown key 'colour'"),
     ("[fixed]\nt_final = 'soon'\n", "fixed.t_final: must be a number"),
+    # a table of another command's schema: named, not read as the flat
+    # dialect (which reported "unknown key 'law'" while listing law)
+    ("law = 'lyapunov'\n[run]\njobs = 1\n",
+     "run: unknown key; allowed: law, engine, fixed, output"),
+    ("[fixed]\nt_final = 0.1\n[tune]\nbudget = 3\n", "tune: unknown key"),
+    ("law = 'lyapunov'\nengine = 'warp'\n",
+     "engine: must be one of block, fast, auto"),
 ])
 def test_bad_config_one_line_exit_2(text, phrase, tmp_path, capsys):
     cfg = tmp_path / "bad.toml"
@@ -215,6 +222,18 @@ def test_bad_config_one_line_exit_2(text, phrase, tmp_path, capsys):
     status, _, err = run_main(["simulate", "--config", str(cfg)], capsys)
     assert status == 2
     assert len(err.strip().splitlines()) == 1 and phrase in err, err
+
+
+def test_config_engine_auto_as_the_option(tmp_path, capsys):
+    # engine = "auto" in a simulate file is --engine auto (it was refused
+    # as "must be block or fast"): the same choice, said on stderr
+    cfg = tmp_path / "auto.toml"
+    cfg.write_text('law = "lyapunov"\nengine = "auto"\n[fixed]\nt_final = 0.1\n')
+    status, stdout, err = run_main(["simulate", "--config", str(cfg)], capsys)
+    assert status == 0, err
+    res = mc.simulate("lyapunov", t_final=0.1, engine="auto")
+    assert f"manipctl: engine auto -> {res.engine}: {res.engine_reason}" in err
+    assert f"engine {res.engine}" in stdout
 
 
 def test_missing_config_file(tmp_path, capsys):

@@ -1025,9 +1025,16 @@ def is_schema(data, command):
     -------
     bool
         True when every top-level key is a key or table of the schema (an
-        empty file too).
+        empty file too), or when any is one the flat dialect never has
+        (``law`` or a table of any command's schema): such a file is the
+        schema's with a key `command` does not take, refused by
+        :func:`read_settings` naming it (read as the flat dialect, ``[run]``
+        in a simulate file was reported as "unknown key 'law'").
     """
-    return set(data) <= set(schema_keys("", command)) | {"grid"}
+    keys = set(data)
+    only_schema = {"law", "grid"} | {t for (t, _k) in SCHEMA if t}
+    return keys <= set(schema_keys("", command)) | {"grid"} \
+        or bool(keys & only_schema)
 
 
 def read_settings(data, command, *, source, base=None, law=None):
@@ -1081,9 +1088,12 @@ def read_settings(data, command, *, source, base=None, law=None):
         if "law" not in doc:
             doc["law"] = law or "inverse-dynamics"
         engine = doc.get("engine", "block")
-        if engine not in ("block", "fast"):
-            where.fail("engine", f"must be block or fast for one run, got "
-                       f"{quote(engine)}")
+        # simulate's engines (``auto`` too, as ``--engine auto``): the
+        # check said "block or fast" after simulate had learnt ``auto``
+        from ..sim.engine import ENGINES as _RUN_ENGINES
+        if engine not in _RUN_ENGINES:
+            where.fail("engine", f"must be one of {', '.join(_RUN_ENGINES)} "
+                       f"for one run, got {quote(engine)}")
         cfg = parse_config(doc, source=source, base=base, command=command)
         if "law" in data:
             settings["law"] = cfg.law
