@@ -840,7 +840,24 @@ API_CASES = [
     ApiCase("simulate", "unknown solver method (fast: it was ignored)",
             _sim(method="bogus", engine="fast"), ValueError,
             "unknown method 'bogus'; choose one of RK45"),
+    # a run index of a sweep, checked (numpy's own IndexError messages, and
+    # an ambiguous-truth ValueError for True, before)
+    ApiCase("SweepResult.result", "run index out of range",
+            lambda: _two_runs().result(2), ValueError,
+            "run index 2 is out of range: the sweep has 2 runs"),
+    ApiCase("SweepResult.result", "run index True",
+            lambda: _two_runs().result(True), TypeError,
+            "a run index must be an integer, got True"),
+    ApiCase("SweepResult.scenario", "run index 1.0",
+            lambda: _two_runs().scenario(1.0), TypeError,
+            "a run index must be an integer, got 1.0"),
 ]
+
+
+def _two_runs():
+    """A sweep of two short runs (the compiled sweep kernel)."""
+    return mc.sweep("inverse-dynamics", {"kp": [21.0, 30.0]}, t_final=0.02,
+                    progress=False)
 
 
 def _scratch(name):

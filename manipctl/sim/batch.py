@@ -29,7 +29,7 @@ import math
 import sys
 import time as _time
 import warnings
-from numbers import Real
+from numbers import Integral, Real
 
 import numpy as np
 
@@ -300,6 +300,19 @@ class SweepResult:
                                  for k, v in row.items()})
         atomic_write(path, write)  # never a truncated file
 
+    def _run_index(self, i):
+        """`i` checked as a run index (negative counts from the end): numpy
+        indexing gave its own messages, and ``True`` an ambiguous-truth
+        error."""
+        n = len(self)
+        if isinstance(i, bool) or not isinstance(i, Integral):
+            raise TypeError(f"a run index must be an integer, got "
+                            f"{i!r:.40}")
+        if not -n <= i < n:
+            raise ValueError(f"run index {int(i)} is out of range: the sweep "
+                             f"has {n} runs (0 to {n - 1}, or -{n} to -1)")
+        return int(i) % n
+
     def scenario(self, i):
         """The validated :class:`~manipctl.sim.scenario.Scenario` of run `i`.
 
@@ -311,7 +324,13 @@ class SweepResult:
         Returns
         -------
         Scenario
+
+        Raises
+        ------
+        TypeError, ValueError
+            If `i` is not an integer index of a run.
         """
+        i = self._run_index(i)
         gains = {name: float(v[i]) for name, v in self.gains.items()}
         kw = dict(self._scenario_kwargs)
         with warnings.catch_warnings():
@@ -338,9 +357,11 @@ class SweepResult:
 
         Raises
         ------
-        ValueError
-            If trajectories were not kept or the run did not complete.
+        TypeError, ValueError
+            If `i` is not an integer index of a run, trajectories were not
+            kept or the run did not complete.
         """
+        i = self._run_index(i)
         if self.x is None:
             raise ValueError("run the sweep with keep_trajectories=True")
         if self.status[i] not in ("ok", "diverged"):
