@@ -834,6 +834,9 @@ API_CASES = [
             lambda: mc.simulate(t_final=0.02).to_csv(
                 os.path.dirname(_scratch("x"))),
             ValueError, "it is a folder; give a file name"),
+    ApiCase("simulate", "t_eval a 2-D table (it was flattened)",
+            _sim(t_eval=[[0.0, 0.01], [0.02, 0.03]]), ValueError,
+            "t_eval must be a 1-D array of times, got shape (2, 2)"),
     ApiCase("simulate", "unknown solver method (block)",
             _sim(method="rk45"), ValueError,
             "unknown method 'rk45'; choose one of RK45"),

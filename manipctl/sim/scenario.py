@@ -358,7 +358,12 @@ def make_scenario(controller="inverse-dynamics", gains=None, *,
         t_eval = output_times(t_final)
     else:
         from .._validate import float_array
-        t_eval = float_array("t_eval", t_eval).reshape(-1)
+        t_eval = float_array("t_eval", t_eval)
+        if t_eval.ndim > 1:
+            # a table of times was flattened row by row into one grid
+            raise ValueError(f"t_eval must be a 1-D array of times, got shape "
+                             f"{t_eval.shape}")
+        t_eval = t_eval.reshape(-1)
         if t_eval.size == 0 or not np.all(np.isfinite(t_eval)) \
                 or np.any(np.diff(t_eval) <= 0) or t_eval[0] < 0 \
                 or t_eval[-1] > t_final:
