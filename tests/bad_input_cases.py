@@ -834,6 +834,12 @@ API_CASES = [
             lambda: mc.simulate(t_final=0.02).to_csv(
                 os.path.dirname(_scratch("x"))),
             ValueError, "it is a folder; give a file name"),
+    ApiCase("error_tf_mimo", "a million joints (unbounded memory before)",
+            lambda: mc.error_tf_mimo(n=10**6), ValueError,
+            "n must be an integer from 1 to 64"),
+    ApiCase("error_ss", "a million joints (unbounded memory before)",
+            lambda: mc.error_ss(n=10**6), ValueError,
+            "n must be an integer from 1 to 64"),
     ApiCase("simulate", "t_eval a 2-D table (it was flattened)",
             _sim(t_eval=[[0.0, 0.01], [0.02, 0.03]]), ValueError,
             "t_eval must be a 1-D array of times, got shape (2, 2)"),

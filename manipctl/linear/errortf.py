@@ -93,9 +93,17 @@ def _exact(x):
 
 
 def _n_joints(n):
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    return n
+    """`n` checked as a number of joints: an integer from 1 to the
+    package's joint limit (unbounded, ``n = 10**6`` built a 10^12-entry
+    transfer matrix until memory ran out)."""
+    from numbers import Integral
+
+    from ..model.reference import MAX_JOINTS
+    if isinstance(n, bool) or not isinstance(n, Integral) \
+            or not 1 <= n <= MAX_JOINTS:
+        raise ValueError(f"n must be an integer from 1 to {MAX_JOINTS} "
+                         f"(joints), got {n!r:.40}")
+    return int(n)
 
 
 def _eq6(kd, kp, ki):
