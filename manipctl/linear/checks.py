@@ -31,6 +31,7 @@ from ..laws import get_law
 from ..errors import ManipctlWarning, SimulationError
 from ..model.reference import SetPoint, as_reference
 from ..sim.engine import simulate
+from ..sim.scenario import MAX_OUTPUT_POINTS
 from .errortf import error_final_value, error_poles, error_ss, error_tf
 from .frozen import _q_star, _vec2, lyapunov_linear_model
 
@@ -132,9 +133,19 @@ def _figure(nrows, ncols, figsize):
     return fig, axes
 
 
-def _int(name, value, minimum):
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+#: Most FFT samples a period and harmonic-balance iterations a prediction
+#: may use (work bounds: unbounded, ``n_samples=10**9`` ran out of memory).
+MAX_SAMPLES, MAX_ITERATIONS = 2 ** 16, 100
+
+
+def _int(name, value, minimum, maximum=None):
+    """`value` as an integer in ``[minimum, maximum]`` (the work bound)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum \
+            or (maximum is not None and value > maximum):
+        allowed = (f">= {minimum}" if maximum is None
+                   else f"from {minimum} to {maximum:,}")
+        raise ValueError(f"{name} must be an integer {allowed}, got "
+                         f"{value!r:.40}")
     return value
 
 
@@ -320,7 +331,7 @@ def exactness_check(delta=(0.2, -0.1), gains=None, reference=None,
         raise ValueError(f"initial_error must be 4 finite numbers, got "
                          f"{initial_error!r}")
     t_final = _positive("t_final", t_final)
-    n_points = _int("n_points", n_points, 2)
+    n_points = _int("n_points", n_points, 2, MAX_OUTPUT_POINTS)
     t = np.linspace(0.0, t_final, n_points)
     qd0, dqd0, _ = ref.evaluate(0.0)
     x0 = (qd0[0] + e0[0], qd0[1] + e0[1], dqd0[0] + e0[2], dqd0[1] + e0[3])
@@ -477,8 +488,8 @@ def predict_residual(disturbance=(1.0, 0.5), gains=None, reference=None,
     if not isinstance(arm, ArmParams):
         raise TypeError(f"arm must be an ArmParams, got {type(arm).__name__}")
     d = _vec2("disturbance", disturbance)
-    n_samples = _int("n_samples", n_samples, 8)
-    iterations = _int("iterations", iterations, 0)
+    n_samples = _int("n_samples", n_samples, 8, MAX_SAMPLES)
+    iterations = _int("iterations", iterations, 0, MAX_ITERATIONS)
     period = ref.period
     if period is None:
         raise ValueError("the reference is not periodic (reference.period is "
@@ -760,7 +771,7 @@ def harmonic_residual_check(disturbance=(1.0, 0.5), gains=None,
     g = get_law("inverse-dynamics").validate_gains(gains)
     ref = as_reference(reference)
     d = _vec2("disturbance", disturbance)
-    n_eval = _int("n_eval", n_eval, 3)
+    n_eval = _int("n_eval", n_eval, 3, MAX_OUTPUT_POINTS)
     first = predict_residual(d, g, ref, n_samples=n_samples)
     refined = predict_residual(d, g, ref, n_samples=n_samples,
                                iterations=refine_iterations)
@@ -996,7 +1007,7 @@ def lyapunov_check(disturbance=(1.0, 0.5), gains=None, q_star=None,
     d = _vec2("disturbance", disturbance)
     q = _q_star(q_star)
     t_final = _positive("t_final", t_final)
-    n_points = _int("n_points", n_points, 2)
+    n_points = _int("n_points", n_points, 2, MAX_OUTPUT_POINTS)
     t = np.linspace(0.0, t_final, n_points)
     res = simulate("lyapunov", g, disturbance=d, reference=SetPoint(tuple(q)),
                    initial_state=(q[0], q[1], 0.0, 0.0), t_final=t_final,

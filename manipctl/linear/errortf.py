@@ -979,7 +979,7 @@ def final_value(sys, amplitude=1.0, tol=1e-9):
     amplitude : float or array_like
         Step size ``c`` (a vector for a MIMO system, one entry per input).
     tol : float
-        A pole counts as in the closed right half-plane if
+        Finite, ``>= 0``.  A pole counts as in the closed right half-plane if
         ``Re(p) >= -tol * max(1, |p|)`` (so a numerically perturbed
         imaginary-axis pole is not mistaken for a stable one).
 
@@ -1007,6 +1007,10 @@ def final_value(sys, amplitude=1.0, tol=1e-9):
                         f"{type(sys).__name__}")
     if not ct.isctime(sys, strict=False):
         raise ValueError("final_value needs a continuous-time system")
+    # a negative or NaN tolerance counted a pole at 0 (an integrator, whose
+    # step response ramps) as stable and returned a "valid" final value
+    from .._validate import real_number
+    tol = real_number("tol", tol, nonneg=True)
     c = np.asarray(amplitude, dtype=float).reshape(-1)
     if not np.all(np.isfinite(c)):
         raise ValueError(f"amplitude must be finite, got {amplitude!r}")
