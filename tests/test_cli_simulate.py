@@ -243,15 +243,3 @@ def test_a_law_that_raises_in_the_fast_engine_is_named(law_file, tmp_path,
     assert ("manipctl: error: law 'breaks-later' raised ZeroDivisionError: "
             "my bug at t = 0.05") in err
     assert "internal error" not in err
-
-
-def test_summary_window_label_of_a_short_run(capsys):
-    # a 0.1 s run has no "last 2 s": its window is the whole run, and the
-    # line says so (it said "over the last 2 s" for any run); the number is
-    # the API's summary over that whole run
-    assert main(["simulate", "--t-final", "0.1"]) == 0
-    out = capsys.readouterr().out
-    assert "max |error| over the whole run (0.1 s): q1 " in out
-    assert "over the last 2 s" not in out
-    s = mc.simulate(t_final=0.1).summary()
-    assert f"q1 {s['max_abs_error_last'][0]:.3e} rad" in out

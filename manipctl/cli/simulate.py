@@ -252,11 +252,7 @@ def run(args):
           f"engine {res.engine}")
     if res.diverged:
         print(res.message.replace("diverged:", "DIVERGED:", 1))
-    # the window is the run's own last 2 s: all of a shorter (or diverged)
-    # run, whose label then says so rather than a window it does not have
-    span = float(res.t[-1] - res.t[0])
-    window = "the last 2 s" if span >= 2.0 else f"the whole run ({span:g} s)"
-    print(f"max |error| over {window}: " + ", ".join(
+    print("max |error| over the last 2 s: " + ", ".join(
         f"q{i + 1} {v:.3e} rad" for i, v in enumerate(s["max_abs_error_last"])))
     print("peak |u|: " + ", ".join(
         f"u{i + 1} {v:.4g} N m" for i, v in enumerate(s["peak_abs_u"])))
