@@ -821,7 +821,69 @@ API_CASES = [
             lambda: mc.margin_map("pd-gravity", configurations=[[0.0, 0.5]],
                                   payloads=[1.0]),
             ValueError, "cannot hold the arm on the reference"),
+    # a folder or a missing folder as an output file: refused before any
+    # temporary file exists (before, a folder `out` saved `out.npz` beside
+    # it, outside the folder named, and the errors named the temporary file)
+    ApiCase("SimulationResult.save", "a folder as the file name",
+            lambda: mc.simulate(t_final=0.02).save(
+                os.path.dirname(_scratch("x"))),
+            ValueError, "must name a file, got the folder"),
+    ApiCase("load_result", "a folder as the file name",
+            lambda: mc.load_result(os.path.dirname(_scratch("x"))),
+            ValueError, "must name a file, got the folder"),
+    ApiCase("SimulationResult.save", "a file in a missing folder",
+            lambda: mc.simulate(t_final=0.02).save(_scratch("no/run.npz")),
+            ValueError, "does not exist; create it first"),
+    ApiCase("SimulationResult.to_csv", "a folder as the file name",
+            lambda: mc.simulate(t_final=0.02).to_csv(
+                os.path.dirname(_scratch("x"))),
+            ValueError, "it is a folder; give a file name"),
+    ApiCase("error_tf_mimo", "a million joints (unbounded memory before)",
+            lambda: mc.error_tf_mimo(n=10**6), ValueError,
+            "n must be an integer from 1 to 64"),
+    ApiCase("error_ss", "a million joints (unbounded memory before)",
+            lambda: mc.error_ss(n=10**6), ValueError,
+            "n must be an integer from 1 to 64"),
+    ApiCase("final_value", "negative tolerance (an integrator was 'valid')",
+            lambda: mc.final_value(__import__("control").tf([1], [1, 0]),
+                                   tol=-1.0), ValueError,
+            "tol must be non-negative"),
+    ApiCase("final_value", "NaN tolerance (an integrator was 'valid')",
+            lambda: mc.final_value(__import__("control").tf([1], [1, 0]),
+                                   tol=NAN), ValueError, "tol must be finite"),
+    ApiCase("predict_residual", "FFT samples beyond the work bound",
+            lambda: mc.predict_residual(n_samples=10**9), ValueError,
+            "n_samples must be an integer from 8 to 65,536"),
+    ApiCase("predict_residual", "iterations beyond the work bound",
+            lambda: mc.predict_residual(iterations=10**9), ValueError,
+            "iterations must be an integer from 0 to 100"),
+    ApiCase("simulate", "t_eval a 2-D table (it was flattened)",
+            _sim(t_eval=[[0.0, 0.01], [0.02, 0.03]]), ValueError,
+            "t_eval must be a 1-D array of times, got shape (2, 2)"),
+    ApiCase("simulate", "unknown solver method (block)",
+            _sim(method="rk45"), ValueError,
+            "unknown method 'rk45'; choose one of RK45"),
+    ApiCase("simulate", "unknown solver method (fast: it was ignored)",
+            _sim(method="bogus", engine="fast"), ValueError,
+            "unknown method 'bogus'; choose one of RK45"),
+    # a run index of a sweep, checked (numpy's own IndexError messages, and
+    # an ambiguous-truth ValueError for True, before)
+    ApiCase("SweepResult.result", "run index out of range",
+            lambda: _two_runs().result(2), ValueError,
+            "run index 2 is out of range: the sweep has 2 runs"),
+    ApiCase("SweepResult.result", "run index True",
+            lambda: _two_runs().result(True), TypeError,
+            "a run index must be an integer, got True"),
+    ApiCase("SweepResult.scenario", "run index 1.0",
+            lambda: _two_runs().scenario(1.0), TypeError,
+            "a run index must be an integer, got 1.0"),
 ]
+
+
+def _two_runs():
+    """A sweep of two short runs (the compiled sweep kernel)."""
+    return mc.sweep("inverse-dynamics", {"kp": [21.0, 30.0]}, t_final=0.02,
+                    progress=False)
 
 
 def _scratch(name):

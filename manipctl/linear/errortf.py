@@ -93,9 +93,17 @@ def _exact(x):
 
 
 def _n_joints(n):
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    return n
+    """`n` checked as a number of joints: an integer from 1 to the
+    package's joint limit (unbounded, ``n = 10**6`` built a 10^12-entry
+    transfer matrix until memory ran out)."""
+    from numbers import Integral
+
+    from ..model.reference import MAX_JOINTS
+    if isinstance(n, bool) or not isinstance(n, Integral) \
+            or not 1 <= n <= MAX_JOINTS:
+        raise ValueError(f"n must be an integer from 1 to {MAX_JOINTS} "
+                         f"(joints), got {n!r:.40}")
+    return int(n)
 
 
 def _eq6(kd, kp, ki):
@@ -971,7 +979,7 @@ def final_value(sys, amplitude=1.0, tol=1e-9):
     amplitude : float or array_like
         Step size ``c`` (a vector for a MIMO system, one entry per input).
     tol : float
-        A pole counts as in the closed right half-plane if
+        Finite, ``>= 0``.  A pole counts as in the closed right half-plane if
         ``Re(p) >= -tol * max(1, |p|)`` (so a numerically perturbed
         imaginary-axis pole is not mistaken for a stable one).
 
@@ -999,6 +1007,10 @@ def final_value(sys, amplitude=1.0, tol=1e-9):
                         f"{type(sys).__name__}")
     if not ct.isctime(sys, strict=False):
         raise ValueError("final_value needs a continuous-time system")
+    # a negative or NaN tolerance counted a pole at 0 (an integrator, whose
+    # step response ramps) as stable and returned a "valid" final value
+    from .._validate import real_number
+    tol = real_number("tol", tol, nonneg=True)
     c = np.asarray(amplitude, dtype=float).reshape(-1)
     if not np.all(np.isfinite(c)):
         raise ValueError(f"amplitude must be finite, got {amplitude!r}")
