@@ -339,7 +339,7 @@ def test_command_line_overrides_the_schema_file(tmp_path, capsys):
      "grid: unknown key; allowed: law, engine, fixed, output"),
     ('law = "lyapunov"\n[output]\nlast = 2\n',
      "output.last: unknown key; allowed: csv, plot, save"),
-    ('law = "lyapunov"\nengine = "auto"\n', "must be block or fast"),
+    ('law = "lyapunov"\nengine = "warp"\n', "must be one of block, fast, auto"),
     ('law = "lyapunov"\n[fixed]\ngains = {kp = 1}\n', "unknown key"),
     ('controler = "lyapunov"\n', "unknown key 'controler'"),
 ])
