@@ -268,8 +268,7 @@ class SweepResult:
             row["diverged_time"] = (float(self.diverged_time[i])
                                     if self.diverged[i] else None)
             row["nfev"] = int(self.nfev[i])
-            for name in ("final_error", "max_abs_error_last", "rms_error",
-                         "peak_abs_u"):
+            for name in METRICS:
                 arr = getattr(self, name)
                 for j in range(arr.shape[1]):
                     row[f"{name}{j + 1}"] = float(arr[i, j])
@@ -676,7 +675,7 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
     nfev = np.zeros(n_run, np.int64)
     ncol = np.zeros(n_run, np.int64)
     tev = np.full(n_run, np.nan)
-    M = np.zeros((n_run, 4 * nj))
+    metrics = {name: np.zeros((n_run, nj)) for name in METRICS}
     x_event = np.full((n_run, n), np.nan)
     u_event = np.full((n_run, nj), np.nan)
 
@@ -716,10 +715,10 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
         if div.size:
             qd_event = base.reference.sample(tev[sl][div])[0].T
             E[div, :, cols] = Xc[div, :nj, cols] - qd_event
-        metrics = error_metrics(E, Uc, jw, count=ncol[sl],
-                                done=status[sl] == _fast.DONE)
-        for k, name in enumerate(METRICS):
-            M[sl, k * nj:(k + 1) * nj] = metrics[name]
+        chunk = error_metrics(E, Uc, jw, count=ncol[sl],
+                              done=status[sl] == _fast.DONE)
+        for name in METRICS:
+            metrics[name][sl] = chunk[name]
         if div.size:
             x_event[sl.start + div] = Xc[div, :, cols]
             u_event[sl.start + div] = Uc[div, :, cols]
@@ -780,8 +779,6 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
 
     X = Xall[:, :, :nt] if keep_trajectories else None
     U = Uall[:, :, :nt] if keep_trajectories else None
-    final_error, max_last, rms, peak_u = (M[:, k * nj:(k + 1) * nj].copy()
-                                          for k in range(4))
     kw_keep = dict(scenario_kwargs, t_final=t_final)
     return SweepResult(
         law_name=law.name, gains=full_gains, disturbance=dist,
@@ -789,6 +786,5 @@ def sweep(controller="inverse-dynamics", gains=None, *, disturbances=None,
         u_event=u_event,
         status=np.array([STATUS_TEXT.get(int(s), "failed") for s in status]),
         diverged=status == _fast.DIVERGED, diverged_time=tev, nfev=nfev,
-        final_error=final_error, max_abs_error_last=max_last, rms_error=rms,
-        peak_abs_u=peak_u, elapsed=_time.perf_counter() - start, law=law,
+        **metrics, elapsed=_time.perf_counter() - start, law=law,
         _scenario_kwargs=kw_keep)
